@@ -1,0 +1,39 @@
+"""metric_core: the image metrics of Rushmeier et al. (1995), for HDR luminance images.
+
+Images and eyes only; nothing here knows a renderer.
+
+>>> import numpy as np, metric_core
+>>> ref = np.full((64, 64), 100.0)
+>>> metric_core.distance(ref, ref, model="model3", fov_deg=35)
+0.0
+"""
+
+from . import csf
+from .csf import CSFS
+from .errormap import error_map, error_map_prepared, pool_tiles
+from .geometry import ViewingGeometry
+from .io import read_image, tonemap_srgb, write_exr, write_map_png, write_png
+from .luminance import luminance
+from .metrics import (
+    MODELS,
+    Metric,
+    Prepared,
+    compare,
+    daly_amplitude_nonlinearity,
+    difference_energy,
+    distance,
+    get_model,
+    prepare,
+    relative_error,
+)
+from .protocol import flat_image, random_image, ratios
+
+__all__ = [
+    "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
+    "daly_amplitude_nonlinearity", "difference_energy", "distance", "error_map",
+    "error_map_prepared", "flat_image", "get_model", "luminance", "pool_tiles", "prepare",
+    "random_image", "ratios", "read_image", "relative_error", "tonemap_srgb", "write_exr",
+    "write_map_png", "write_png",
+]
+
+__version__ = "0.1.0"

@@ -1,0 +1,165 @@
+"""Image I/O through OpenImageIO: read HDR and LDR files to linear float32, write EXR and PNG.
+
+Every write goes to a temporary file in the target folder and is then renamed over the target,
+so an existing file is never left half overwritten.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+#: Extensions read, and what they hold.
+READ_FORMATS = {
+    ".exr": "OpenEXR (linear)", ".hdr": "Radiance HDR (linear)", ".pic": "Radiance HDR (linear)",
+    ".pfm": "portable float map (linear)", ".tif": "TIFF (float: linear; 8/16-bit: sRGB)",
+    ".tiff": "TIFF (float: linear; 8/16-bit: sRGB)", ".png": "PNG (sRGB-decoded)",
+    ".jpg": "JPEG (sRGB-decoded)", ".jpeg": "JPEG (sRGB-decoded)",
+}
+
+
+def _oiio():
+    import OpenImageIO as oiio  # imported here so the metrics work without it installed
+
+    return oiio
+
+
+def srgb_to_linear(values: np.ndarray) -> np.ndarray:
+    """The sRGB decoding curve (IEC 61966-2-1), on values in [0, 1]."""
+    v = np.asarray(values, dtype=np.float32)
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def linear_to_srgb(values: np.ndarray) -> np.ndarray:
+    """The sRGB encoding curve (IEC 61966-2-1); input clipped to [0, 1]."""
+    v = np.clip(np.asarray(values, dtype=np.float32), 0.0, 1.0)
+    return np.where(v <= 0.0031308, v * 12.92, 1.055 * v ** (1 / 2.4) - 0.055).astype(np.float32)
+
+
+def read_image(path) -> np.ndarray:
+    """Read an image to linear float32: H x W for one channel, else H x W x C.
+
+    8- and 16-bit files (PNG, JPEG, integer TIFF) are decoded from sRGB; float files (EXR, HDR,
+    PFM, float TIFF) are taken as linear. PFM is flipped to top-row-first, as OpenImageIO 3.2
+    returns it bottom row first.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"image file not found: {path}")
+    suffix = path.suffix.lower()
+    if suffix not in READ_FORMATS:
+        raise ValueError(f"unsupported image format '{suffix or path.name}' for {path} "
+                         f"(supported: {', '.join(sorted(READ_FORMATS))})")
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        message = oiio.geterror().strip().splitlines()
+        raise ValueError(f"cannot read {path}: {message[0] if message else 'corrupt or unreadable'}")
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
+        if pixels is None:
+            raise ValueError(f"cannot read {path}: {inp.geterror().strip() or 'corrupt file'}")
+        integer_file = spec.format.basetype not in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+    finally:
+        inp.close()
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    if suffix == ".pfm":
+        pixels = pixels[::-1]
+    if integer_file:
+        colour = pixels[..., : min(3, spec.nchannels)]
+        pixels = pixels.copy()
+        pixels[..., : colour.shape[2]] = srgb_to_linear(colour)
+    pixels = np.ascontiguousarray(pixels)
+    return pixels[..., 0] if spec.nchannels == 1 else pixels
+
+
+def atomic_write(path, write) -> Path:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it over ``path``.
+
+    The temporary name keeps the extension, so writers that choose a format by it still work.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {folder}")
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(f"output folder is not writable: {folder}")
+    # The temporary name keeps the extension: OpenImageIO picks the format from it.
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _write_oiio(path: str, pixels: np.ndarray, fmt: str) -> None:
+    oiio = _oiio()
+    # OpenImageIO 3.2's Python write_image misreads a 2-D array (it wrote column-major garbage
+    # past the buffer); give one-channel images an explicit channel axis.
+    pixels = np.ascontiguousarray(pixels if pixels.ndim == 3 else pixels[..., None])
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, fmt)
+    out = oiio.ImageOutput.create(path)
+    if out is None:
+        raise OSError(f"cannot write {path}: {oiio.geterror().strip()}")
+    try:
+        if not out.open(path, spec):
+            raise OSError(f"cannot write {path}: {out.geterror().strip()}")
+        if not out.write_image(pixels):
+            raise OSError(f"cannot write {path}: {out.geterror().strip()}")
+    finally:
+        out.close()
+
+
+def write_exr(path, image) -> Path:
+    """Write a float image (H x W or H x W x C) as a 32-bit float EXR, atomically."""
+    pixels = np.asarray(image, dtype=np.float32)
+    if pixels.ndim not in (2, 3):
+        raise ValueError(f"cannot write a {pixels.ndim}-D array as an image: pass H x W or H x W x C")
+    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "float"))
+
+
+def write_png(path, image_srgb_01) -> Path:
+    """Write an 8-bit PNG from values already encoded for display, in [0, 1], atomically."""
+    pixels = (np.clip(np.asarray(image_srgb_01, dtype=np.float32), 0, 1) * 255 + 0.5).astype(np.uint8)
+    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "uint8"))
+
+
+def tonemap_srgb(image, *, exposure: float = 1.0) -> np.ndarray:
+    """Linear HDR image to sRGB-encoded [0, 1] for viewing (plain exposure and clip)."""
+    return linear_to_srgb(np.asarray(image, dtype=np.float32) * np.float32(exposure))
+
+
+def write_map_png(path, values, *, colormap: str | None = "inferno", vmin: float | None = None,
+                  vmax: float | None = None, scale_px: int = 1) -> Path:
+    """A grayscale (``colormap=None``) or colour-mapped PNG of any 2-D map, for people.
+
+    ``vmin``/``vmax`` default to the map's finite range; each value becomes a ``scale_px``-square
+    block, so small tile maps stay visible.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim != 2:
+        raise ValueError(f"a map must be 2-D, got shape {values.shape}")
+    finite = values[np.isfinite(values)]
+    lo = float(finite.min()) if vmin is None and finite.size else (vmin or 0.0)
+    hi = float(finite.max()) if vmax is None and finite.size else (vmax if vmax is not None else 1.0)
+    norm = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0, 1)
+    norm = np.nan_to_num(norm)
+    if scale_px > 1:
+        norm = np.kron(norm, np.ones((scale_px, scale_px)))
+    if colormap is None:
+        rgb = norm
+    else:
+        from matplotlib import colormaps
+
+        rgb = colormaps[colormap](norm)[..., :3]
+    return write_png(path, rgb)

@@ -1,0 +1,134 @@
+"""The Python API: ``progressive.render``, a drop-in for ``mi.render`` that decides the spp."""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from pathlib import Path
+
+import metric_core
+
+from . import controller, settings as settings_mod
+from .result import RenderResult
+from .settings import Settings
+
+
+def _int_seed(seed) -> int:
+    # Mitsuba hands seeds over as mi.UInt32 as often as int.
+    try:
+        return int(seed)
+    except TypeError:
+        return int(seed[0])
+
+
+def scene_key(scene, defines=None) -> str:
+    """A short identity of a scene argument, for refusing checkpoints of another scene."""
+    h = hashlib.sha256()
+    if isinstance(scene, (str, Path)):
+        path = Path(scene)
+        h.update(path.read_bytes() if path.is_file() else str(path).encode())
+    elif isinstance(scene, dict):
+        h.update(repr(sorted(scene.items(), key=lambda kv: kv[0])).encode())
+    else:
+        h.update(type(scene).__name__.encode())
+    h.update(repr(sorted((defines or {}).items())).encode())
+    return h.hexdigest()[:16]
+
+
+def _progress(progress):
+    if progress is True:
+        from .progress import ProgressBar
+
+        return ProgressBar()
+    return progress or None
+
+
+def render_renderer(renderer, *, preset: str | None = "preview", config=None, seed=0,
+                    overrides: dict | None = None, progress=False, stop_event=None,
+                    checkpoint=None, resume: bool = False, scene_id: str = "",
+                    variant: str = "") -> RenderResult:
+    """Run the progressive loop on any :class:`progressive.renderer.Renderer`.
+
+    This is what :func:`render`, the ``perceptual`` plugin and the CLI share. ``overrides`` are
+    :class:`Settings` fields; ``None`` values count as not given.
+    """
+    s = settings_mod.resolve(preset=preset, config=config, **(overrides or {}))
+    return controller.run(renderer, s, seed=_int_seed(seed), progress=_progress(progress),
+                          stop_event=stop_event, checkpoint_path=checkpoint, resume=resume,
+                          scene_key=scene_id, variant=variant)
+
+
+def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, model=None, seed=0,
+           min_spp=None, max_spp=None, time_limit=None, luminance_scale=None, progress=True,
+           config=None, variant: str = "auto", defines=None, checkpoint=None,
+           resume: bool = False, stop_event: threading.Event | None = None,
+           **settings_overrides) -> RenderResult:
+    """Render ``scene`` until the estimated visible error is below the threshold.
+
+    A drop-in for ``mi.render(scene, sensor=..., seed=...)`` that chooses the spp itself.
+
+    Parameters
+    ----------
+    scene : mi.Scene, str, Path or dict
+        A loaded scene, a path to a scene XML file, or a scene dict.
+    sensor : int
+        Index of the sensor to render.
+    preset : str or None
+        A preset in ``configs/`` (``draft``, ``preview``, ``final``, ``paper``, ...).
+    threshold : float
+        Relative perceptual RMS error at which to stop (unitless; 0.05 = 5%).
+    model : str
+        ``model3`` (Daly, absolute luminance) or ``model1`` (Mannos–Sakrison).
+    seed : int
+        Base seed; every pass derives its own.
+    min_spp, max_spp : int
+    time_limit : float
+        Seconds of wall-clock time, 0 or None for no limit.
+    luminance_scale : float
+        cd/m^2 per render unit.
+    progress : bool or callable
+        Show a progress bar, or call this with each :class:`progressive.controller.ProgressEvent`.
+    config : path
+        A TOML settings file, applied over the preset.
+    variant : str
+        Mitsuba variant, or ``auto`` (CUDA, then LLVM, then scalar).
+    defines : dict
+        ``-D`` style parameters for an XML scene.
+    checkpoint : path
+        Write a checkpoint there after every pass; with ``resume=True`` continue from it.
+    **settings_overrides
+        Any other :class:`Settings` field (``schedule``, ``viewing``, ``ppd``, ...).
+
+    Returns
+    -------
+    RenderResult
+        The image is H x W x C float32. A Ctrl-C during the render returns what has been
+        rendered so far, with ``stop_reason == "interrupted"``.
+    """
+    from . import mitsuba_adapter as adapter
+
+    chosen, _warning = adapter.select_variant(variant)
+    loaded = adapter.load_scene(scene, defines=defines)
+    renderer = adapter.MitsubaRenderer(loaded, sensor=sensor)
+    overrides = dict(threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
+                     time_limit_s=time_limit, luminance_scale=luminance_scale, **settings_overrides)
+    return render_renderer(renderer, preset=preset, config=config, seed=seed, overrides=overrides,
+                           progress=progress, stop_event=stop_event, checkpoint=checkpoint,
+                           resume=resume, scene_id=scene_key(scene, defines), variant=chosen)
+
+
+def measure_error(image, reference, *, settings: Settings) -> float:
+    """The true error of ``image`` against ``reference``, in the unit of the threshold.
+
+    ``sqrt(D(image, reference) / E(image))`` under ``settings`` (a result's ``.settings``):
+    exactly the quantity that ``estimated_error`` estimates.
+    """
+    if settings.viewing == "life-size" and not settings.fov_deg > 0:
+        raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
+                         "of view used, or set fov_deg")
+    kwargs = settings.metric_kwargs(width_px=metric_core.luminance(image).shape[1])
+    current = metric_core.prepare(image, name="image", **kwargs)
+    ref = metric_core.prepare(reference, name="reference", **kwargs)
+    if current.shape != ref.shape:
+        raise ValueError(f"image {current.shape} and reference {ref.shape} differ in size")
+    return metric_core.relative_error(current, ref, estimator=settings.estimator)

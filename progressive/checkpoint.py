@@ -1,0 +1,69 @@
+"""Checkpoints: the accumulated raw sums and the loop state, written atomically after a pass."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .renderer import PassSums
+from .result import PassRecord
+
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """The state needed to continue a render exactly where it stopped."""
+
+    sums: PassSums
+    spp: int
+    pass_index: int
+    passes: tuple
+    seed: int
+    key: str  # settings sampling hash + scene key + film size
+
+    def save(self, path) -> Path:
+        path = Path(path)
+        meta = {"version": FORMAT_VERSION, "spp": self.spp, "pass_index": self.pass_index,
+                "seed": self.seed, "key": self.key, "passes": [list(p) for p in self.passes]}
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, weighted=self.sums.weighted, weight=self.sums.weight,
+                         meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path, *, key: str) -> "Checkpoint":
+        """Load a checkpoint, refusing one made for other settings, another scene or size."""
+        path = Path(path)
+        try:
+            with np.load(path) as data:
+                meta = json.loads(bytes(data["meta"]).decode())
+                sums = PassSums(data["weighted"].copy(), data["weight"].copy())
+        except FileNotFoundError:
+            raise
+        except Exception as exc:  # a truncated or foreign file
+            raise ValueError(f"checkpoint {path} is unreadable ({type(exc).__name__}); delete it "
+                             "to start over") from None
+        if meta.get("version") != FORMAT_VERSION:
+            raise ValueError(f"checkpoint {path} has format {meta.get('version')}, expected "
+                             f"{FORMAT_VERSION}; delete it to start over")
+        if meta["key"] != key:
+            raise ValueError(f"checkpoint {path} was made with other settings or another scene; "
+                             "use the same scene, seed and settings, or delete it to start over")
+        passes = tuple(PassRecord(*p) for p in meta["passes"])
+        return cls(sums, int(meta["spp"]), int(meta["pass_index"]), passes, int(meta["seed"]),
+                   meta["key"])

@@ -1,0 +1,167 @@
+"""``progressive render``: the drop-in for the ``mitsuba`` command."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from metric_core.io import atomic_write, write_exr
+
+from .cli import EXIT_INTERRUPTED
+
+
+def add_render(sub) -> None:
+    p = sub.add_parser(
+        "render", help="render a scene until the visible error is below a threshold",
+        description="Render a Mitsuba scene in passes and stop when the estimated visible "
+        "(CSF-filtered) error is below the threshold. With no scene, renders the built-in "
+        "Cornell box. Writes OUT.exr and OUT.json (and OUT.png with --plot).")
+    p.add_argument("scene", nargs="?", help="scene XML file (default: the built-in Cornell box)")
+    p.add_argument("-o", "--output", metavar="OUT.exr",
+                   help="output EXR (default: the scene's name, or cornell_box.exr)")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--preset", default=None, help="preset in configs/ (default preview)")
+    source.add_argument("--config", metavar="FILE", help="your own TOML settings file")
+    p.add_argument("--threshold", type=float, help="stop at this relative perceptual RMS error (e.g. 0.05)")
+    p.add_argument("--model", help="metric driving the stop: model3 | model1 | fft")
+    p.add_argument("--min-spp", type=int, metavar="N")
+    p.add_argument("--max-spp", type=int, metavar="N")
+    p.add_argument("--time-limit", type=float, metavar="S", help="wall-clock cap, seconds")
+    p.add_argument("--schedule", choices=("doubling", "fixed"))
+    p.add_argument("--ppd", type=float, metavar="N",
+                   help="judge as seen on a display with N pixels per degree (default: life-size)")
+    p.add_argument("--luminance-scale", type=float, metavar="S", help="cd/m^2 per render unit")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="base seed (default 0)")
+    p.add_argument("-D", dest="defines", action="append", default=[], metavar="key=value",
+                   help="scene parameter, as for the mitsuba command")
+    p.add_argument("-m", "--variant", default="auto",
+                   help="Mitsuba variant (default auto: CUDA, then LLVM, then scalar_rgb)")
+    p.add_argument("--sensor", type=int, default=0, metavar="I", help="sensor index (default 0)")
+    p.add_argument("--checkpoint", action="store_true",
+                   help="write OUT.ckpt.npz after every pass")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from OUT.ckpt.npz if it exists (implies --checkpoint)")
+    p.add_argument("--plot", action="store_true", help="also write OUT.png, the convergence curve")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_render)
+
+
+def _output_path(args) -> Path:
+    if args.output:
+        out = Path(args.output)
+    elif args.scene:
+        out = Path(Path(args.scene).stem + ".exr")
+    else:
+        out = Path("cornell_box.exr")
+    if out.suffix.lower() != ".exr":
+        raise ValueError(f"output {out} must end in .exr")
+    folder = out.parent if str(out.parent) else Path(".")
+    if not folder.is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {folder} (create it first)")
+    import os
+
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(f"output folder is not writable: {folder}")
+    return out
+
+
+def _install_signal_handlers(stop_event: threading.Event):
+    """First SIGINT/SIGTERM: finish this pass and save. Second: abandon the pass and save."""
+
+    def handler(signum, frame):
+        if stop_event.is_set():
+            raise KeyboardInterrupt
+        stop_event.set()
+        print("\nprogressive render: stopping after this pass and saving "
+              "(press Ctrl-C again to abandon the pass)", file=sys.stderr)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    return lambda: [signal.signal(s, h) for s, h in previous.items()]
+
+
+def write_plot(path: Path, result) -> Path:
+    """The convergence curve: estimated error vs spp, log-log, with the threshold line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = [(p.spp_total, p.estimated_error) for p in result.passes if p.estimated_error]
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    if pts:
+        ax.loglog(*zip(*pts), "o-", label="estimated error")
+    ax.axhline(result.settings.threshold, color="k", ls="--",
+               label=f"threshold {result.settings.threshold:g}")
+    ax.set_xlabel("samples per pixel")
+    ax.set_ylabel("relative perceptual RMS error")
+    ax.set_title(f"{result.settings.model}: {result.spp} spp, {result.stop_reason}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp))
+    finally:
+        plt.close(fig)
+
+
+def write_json(path: Path, data: dict) -> Path:
+    text = json.dumps(data, indent=2, default=float) + "\n"
+    return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def cmd_render(args) -> int:
+    from . import api, settings as settings_mod
+
+    out = _output_path(args)
+    overrides = dict(threshold=args.threshold, model=args.model, min_spp=args.min_spp,
+                     max_spp=args.max_spp, time_limit_s=args.time_limit, schedule=args.schedule,
+                     luminance_scale=args.luminance_scale)
+    if args.ppd is not None:
+        overrides.update(viewing="display", ppd=args.ppd)
+    preset = args.preset if args.config is None or args.preset else None
+    if args.config is None and preset is None:
+        preset = "preview"
+    settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
+
+    from . import mitsuba_adapter as adapter
+
+    defines = adapter.parse_defines(args.defines)
+    if defines and not args.scene:
+        raise ValueError("-D sets parameters of a scene XML file; give one, or drop -D")
+    variant, warning = adapter.select_variant(args.variant)
+    if warning:
+        print(f"progressive render: warning: {warning}", file=sys.stderr)
+    scene_arg = args.scene if args.scene else adapter.default_scene_dict()
+    scene = adapter.load_scene(scene_arg, defines=defines)
+    renderer = adapter.MitsubaRenderer(scene, sensor=args.sensor)
+    checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
+
+    stop_event = threading.Event()
+    restore = _install_signal_handlers(stop_event)
+    try:
+        result = api.render_renderer(
+            renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
+            progress=not args.quiet, stop_event=stop_event, checkpoint=checkpoint,
+            resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant)
+    finally:
+        restore()
+
+    if result.spp == 0:
+        print("progressive render: interrupted before the first pass finished; nothing written",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    write_exr(out, result.image)
+    sidecar = {**result.to_json_dict(), "scene": args.scene or "built-in cornell_box",
+               "output": str(out), "checkpoint": str(checkpoint) if checkpoint else None}
+    write_json(out.with_suffix(".json"), sidecar)
+    written = [str(out), str(out.with_suffix(".json"))]
+    if args.plot:
+        written.append(str(write_plot(out.with_suffix(".png"), result)))
+    err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4f}"
+    print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
+          f"threshold {result.settings.threshold:g}) in {result.wall_s:.1f} s; wrote "
+          f"{', '.join(written)}", file=sys.stderr)
+    return EXIT_INTERRUPTED if result.stop_reason == "interrupted" else 0

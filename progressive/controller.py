@@ -1,0 +1,205 @@
+"""The progressive loop: render passes until the estimated visible error is small enough.
+
+Error estimate (NOTES.md, "From the closing section to a stopping rule"). Let ``I_N`` be the
+mean of N samples. A pass of k more samples changes the image by an RMS of
+``sigma sqrt(k / (N (N + k)))``, while the remaining error of ``I_(N+k)`` is
+``sigma / sqrt(N + k)``: their ratio is ``sqrt(k / N)``. So the change between the frames
+before and after a pass, times ``sqrt(N / k)``, estimates the remaining error of the newer frame.
+With the default doubling schedule (k = N) the factor is 1 and this is the half-buffer estimator
+of production renderers (Dammertz et al. 2010; Blender Cycles). With fixed passes the uncorrected
+change falls like 1/N, twice as fast as the error, and would stop far too early.
+
+The change is measured by :func:`metric_core.relative_error`: the energy of the CSF-filtered
+difference of the two frames, over the energy of the CSF-filtered newer frame, square-rooted.
+It is multiplied by ``settings.calibration`` (measured against references in the benchmarks).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import metric_core
+
+from .checkpoint import Checkpoint
+from .renderer import PassSums, Renderer
+from .result import PassRecord, RenderResult
+from .settings import Settings
+
+
+def pass_seed(base_seed: int, pass_index: int) -> int:
+    """The seed of pass ``pass_index``: distinct per pass, reproducible from the base seed.
+
+    Passes are only independent if every one has its own seed; a hash (not ``base + i``) keeps
+    runs with neighbouring base seeds from sharing passes.
+    """
+    state = np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, int(pass_index)])
+    return int(state.generate_state(1, dtype=np.uint32)[0])
+
+
+def next_pass_spp(settings: Settings, spp_so_far: int) -> int:
+    """The schedule's next pass size, before caps."""
+    if spp_so_far == 0:
+        return settings.initial_spp
+    if settings.schedule == "doubling":
+        return spp_so_far
+    return settings.increment_spp
+
+
+@dataclass(frozen=True)
+class ProgressEvent:
+    """Sent after every pass (and once at the end, with ``done=True``)."""
+
+    spp: int
+    pass_index: int
+    estimated_error: float | None
+    threshold: float
+    max_spp: int
+    predicted_spp: int
+    elapsed_s: float
+    eta_s: float | None
+    active_share: float = 1.0
+    done: bool = False
+    stop_reason: str | None = None
+
+
+def effective_settings(settings: Settings, renderer: Renderer) -> Settings:
+    """Fill in the life-size field of view from the sensor, where the settings leave it to it."""
+    if settings.viewing == "life-size" and not settings.fov_deg > 0:
+        if renderer.fov_x_deg is None:
+            raise ValueError("the sensor has no field of view (not a perspective camera): set "
+                             "fov_deg, or viewing = \"display\" with ppd")
+        return settings.replace(fov_deg=float(renderer.fov_x_deg))
+    return settings
+
+
+class ErrorEstimator:
+    """Prepares each frame once and estimates the remaining error from two successive frames."""
+
+    def __init__(self, settings: Settings, width_px: int):
+        self.settings = settings
+        self.kwargs = settings.metric_kwargs(width_px=width_px)
+
+    def prepare(self, image: np.ndarray):
+        """The frame's prepared transform, or None for a black frame (nothing to judge yet)."""
+        # Filters with negative lobes (Mitchell, Lanczos) can undershoot below 0; the eye sees
+        # black there, and the metrics refuse negative luminance.
+        try:
+            return metric_core.prepare(np.maximum(image, 0.0), **self.kwargs)
+        except ValueError as exc:
+            if "zero mean" in str(exc):
+                return None
+            raise
+
+    def estimate(self, current, previous, *, spp_before: int, pass_spp: int) -> float | None:
+        if current is None or previous is None:
+            return None
+        if current.energy == 0:
+            return 0.0 if metric_core.difference_energy(current, previous) == 0 else math.inf
+        raw = metric_core.relative_error(current, previous, estimator=self.settings.estimator)
+        return self.settings.calibration * raw * math.sqrt(spp_before / pass_spp)
+
+
+def predicted_spp(settings: Settings, spp: int, estimate: float | None) -> int:
+    """spp at which the error should reach the threshold, from error ~ 1/sqrt(spp)."""
+    if estimate is None or not math.isfinite(estimate):
+        return settings.max_spp
+    need = spp * (estimate / settings.threshold) ** 2
+    return int(min(max(math.ceil(need), spp), settings.max_spp))
+
+
+def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
+        progress: Callable[[ProgressEvent], None] | None = None,
+        stop_event: threading.Event | None = None, checkpoint_path=None, resume: bool = False,
+        scene_key: str = "", variant: str = "", clock=time.perf_counter) -> RenderResult:
+    """Render ``renderer`` in passes under ``settings`` until a stop condition holds.
+
+    Stops when the estimate is at or below the threshold (once ``min_spp`` is reached), at
+    ``max_spp``, at the time limit (a pass that would overshoot it is shrunk, and none starts
+    late), or when ``stop_event`` is set or a ``KeyboardInterrupt`` arrives during a pass (that
+    pass is abandoned). With ``checkpoint_path`` the state is saved atomically after each pass;
+    ``resume`` continues from it.
+    """
+    start = clock()
+    settings = effective_settings(settings, renderer)
+    estimator = ErrorEstimator(settings, renderer.width)
+    ppd = metric_core.ViewingGeometry.resolve(
+        width_px=renderer.width,
+        **{k: v for k, v in estimator.kwargs.items() if k in ("fov_deg", "ppd")}).ppd
+    key = f"{settings.sampling_hash()}:{scene_key}:{renderer.width}x{renderer.height}:{int(seed)}"
+    stop_event = stop_event or threading.Event()
+
+    sums: PassSums | None = None
+    spp, index, passes, estimate, prev = 0, 0, [], None, None
+    resumed_from = 0
+    if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
+        ckpt = Checkpoint.load(checkpoint_path, key=key)
+        sums, spp, index, passes = ckpt.sums, ckpt.spp, ckpt.pass_index, list(ckpt.passes)
+        estimate = passes[-1].estimated_error if passes else None
+        prev = estimator.prepare(sums.develop())
+        resumed_from = spp
+    deadline = start + settings.time_limit_s if settings.time_limit_s > 0 else None
+    render_s, seconds_per_spp = 0.0, None
+    reason = None
+
+    while reason is None:
+        if estimate is not None and spp >= settings.min_spp and estimate <= settings.threshold:
+            reason = "converged"
+            break
+        if spp >= settings.max_spp:
+            reason = "max_spp"
+            break
+        if stop_event.is_set():
+            reason = "interrupted"
+            break
+        k = min(next_pass_spp(settings, spp), settings.max_spp - spp)
+        if deadline is not None:
+            remaining_s = deadline - clock()
+            fit = math.inf if seconds_per_spp is None else math.floor(remaining_s / seconds_per_spp)
+            if remaining_s <= 0 or fit < 1:
+                reason = "time_limit"
+                break
+            k = int(min(k, fit))
+        t0 = clock()
+        try:
+            new = renderer.render_pass(k, pass_seed(seed, index))
+        except KeyboardInterrupt:
+            reason = "interrupted"
+            break
+        dt = clock() - t0
+        render_s += dt
+        seconds_per_spp = dt / k
+        spp_before = spp
+        sums = new if sums is None else sums + new
+        spp += k
+        index += 1
+        current = estimator.prepare(sums.develop())
+        estimate = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
+        prev = current
+        passes.append(PassRecord(spp, k, dt, estimate))
+        if checkpoint_path is not None:
+            Checkpoint(sums, spp, index, tuple(passes), int(seed), key).save(checkpoint_path)
+        if progress is not None:
+            target = predicted_spp(settings, spp, estimate)
+            progress(ProgressEvent(spp, index, estimate, settings.threshold, settings.max_spp,
+                                   target, clock() - start,
+                                   (target - spp) * seconds_per_spp))
+
+    if sums is None:
+        image = np.zeros((renderer.height, renderer.width, renderer.channels), np.float32)
+    else:
+        image = sums.develop()
+    result = RenderResult(image=image, spp=spp, stop_reason=reason, estimated_error=estimate,
+                          passes=tuple(passes), settings=settings, seed=int(seed), ppd=ppd,
+                          wall_s=clock() - start, render_s=render_s, variant=variant,
+                          resumed_from_spp=resumed_from)
+    if progress is not None:
+        progress(ProgressEvent(spp, index, estimate, settings.threshold, settings.max_spp, spp,
+                               result.wall_s, 0.0, done=True, stop_reason=reason))
+    return result

@@ -1,0 +1,80 @@
+"""What a render returns: the image and everything needed to trust it."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from .settings import Settings
+
+STOP_REASONS = ("converged", "max_spp", "time_limit", "interrupted")
+
+
+class PassRecord(NamedTuple):
+    """One pass: spp so far (after it), its own spp, its render seconds, and the estimate then."""
+
+    spp_total: int
+    pass_spp: int
+    seconds: float
+    estimated_error: float | None
+
+
+@dataclass(frozen=True, eq=False)
+class RenderResult:
+    """A finished (or stopped) progressive render.
+
+    Attributes
+    ----------
+    image : ndarray
+        H x W x C float32, linear, the render's own units.
+    spp : int
+        Samples per pixel in ``image``.
+    stop_reason : str
+        One of ``converged``, ``max_spp``, ``time_limit``, ``interrupted``.
+    estimated_error : float or None
+        The calibrated estimate of the relative perceptual RMS error of ``image`` (the unit of
+        ``settings.threshold``); None when fewer than two passes ran.
+    passes : tuple of PassRecord
+    settings : Settings
+        The effective settings, with the field of view actually used filled in.
+    seed : int
+        Base seed; pass i uses :func:`progressive.controller.pass_seed`.
+    ppd : float
+        Pixels per degree the metric used.
+    wall_s, render_s : float
+        Wall-clock seconds of the whole call, and of the renderer's passes alone.
+    variant : str
+        The Mitsuba variant ("" for other renderers).
+    resumed_from_spp : int
+        spp loaded from a checkpoint (0 if none).
+    """
+
+    image: np.ndarray = field(repr=False)
+    spp: int
+    stop_reason: str
+    estimated_error: float | None
+    passes: tuple
+    settings: Settings
+    seed: int
+    ppd: float
+    wall_s: float
+    render_s: float
+    variant: str = ""
+    resumed_from_spp: int = 0
+
+    @property
+    def overhead_s(self) -> float:
+        """Seconds spent outside the renderer (metric, accumulation, bookkeeping)."""
+        return max(self.wall_s - self.render_s, 0.0)
+
+    def to_json_dict(self) -> dict:
+        """Everything but the image, JSON-ready (the CLI's sidecar)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "image"}
+        out["settings"] = self.settings.as_dict()
+        out["passes"] = [p._asdict() for p in self.passes]
+        out["overhead_s"] = self.overhead_s
+        out["height_px"], out["width_px"] = self.image.shape[:2]
+        return out

@@ -1,0 +1,234 @@
+"""Render settings: the presets in ``configs/*.toml``, user config files, and overrides.
+
+A :class:`Settings` is frozen and complete: every result carries the one it was made with, so a
+benchmark or an outside check can recompute the true error in exactly the unit of the stop.
+Precedence, lowest first: the built-in defaults, the preset (or ``--config FILE``), then
+explicit arguments or command-line flags.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+#: Folder of the shipped presets (the repository's ``configs/``).
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+SCHEDULES = ("doubling", "fixed")
+VIEWINGS = ("life-size", "display")
+ESTIMATORS = ("complex", "magnitude")
+CONTROLLER_MODELS = ("model1", "model3", "fft")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything that decides how a render proceeds and when it stops.
+
+    Attributes
+    ----------
+    model : str
+        Metric that drives the stop (``model1``, ``model3`` or ``fft``; see
+        ``progressive compare --list-models``).
+    threshold : float
+        Stop when the estimated relative perceptual RMS error is at or below this (unitless:
+        RMS of the CSF-filtered remaining error over RMS of the CSF-filtered image; 0.05 = 5%).
+    min_spp, max_spp : int
+        Samples per pixel before the stop may trigger, and the hard cap.
+    initial_spp : int
+        Samples per pixel of the first pass.
+    schedule : str
+        ``doubling`` (each pass as large as all before it: the frame-to-frame change is then
+        the remaining error) or ``fixed`` (passes of ``increment_spp``; the change is corrected
+        by ``sqrt(N / k)``).
+    increment_spp : int
+        Pass size of the ``fixed`` schedule.
+    time_limit_s : float
+        Wall-clock cap in seconds, 0 for none. A pass that would overshoot it is shrunk.
+    luminance_scale : float
+        cd/m^2 per render unit; Model 3 reads absolute luminance.
+    viewing : str
+        ``life-size`` (the image subtends the sensor's own horizontal field of view, the
+        paper's convention) or ``display`` (``ppd`` pixels per degree).
+    ppd : float
+        Pixels per degree for ``viewing = "display"``.
+    fov_deg : float
+        Life-size field of view in degrees; 0 takes the sensor's. A result's settings always hold
+        the value used.
+    estimator : str
+        ``complex`` (energy of the CSF-filtered frame difference: unbiased for noise) or
+        ``magnitude`` (the paper's distance on FFT magnitudes, which under-reads at low spp).
+    calibration : float
+        Factor applied to the raw estimate (measured in the benchmarks; 1 = uncalibrated).
+    csf : str
+        CSF override by name, or ``""`` for the model's own.
+    """
+
+    model: str = "model3"
+    threshold: float = 0.1
+    min_spp: int = 4
+    max_spp: int = 1024
+    initial_spp: int = 2
+    schedule: str = "doubling"
+    increment_spp: int = 4
+    time_limit_s: float = 0.0
+    luminance_scale: float = 100.0
+    viewing: str = "life-size"
+    ppd: float = 67.0
+    fov_deg: float = 0.0
+    estimator: str = "complex"
+    calibration: float = 1.0
+    csf: str = ""
+    preset: str = ""
+
+    def __post_init__(self):
+        validate(self)
+
+    def replace(self, **changes) -> "Settings":
+        """A copy with ``changes`` applied (``None`` values are ignored), validated."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        _check_keys(changes, source="settings")
+        return dataclasses.replace(self, **{k: _coerce(k, v, "settings") for k, v in changes.items()})
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def metric_kwargs(self, *, width_px: int) -> dict:
+        """Keyword arguments for :func:`metric_core.prepare` under these settings."""
+        if self.viewing == "display":
+            view = {"ppd": self.ppd}
+        else:
+            if not self.fov_deg > 0:
+                raise ValueError("life-size viewing needs a field of view: the sensor has none, "
+                                 "so set fov_deg, or use viewing = \"display\" with ppd")
+            view = {"fov_deg": self.fov_deg}
+        return dict(model=self.model, luminance_scale=self.luminance_scale,
+                    csf=self.csf or None, **view)
+
+    def sampling_hash(self) -> str:
+        """Hash of what decides which samples are drawn and how they are judged.
+
+        A checkpoint is only resumed under the same hash. The threshold, the spp caps and the
+        time limit are left out: resuming with a stricter threshold or more time is allowed.
+        """
+        keep = {k: v for k, v in self.as_dict().items()
+                if k not in ("threshold", "min_spp", "max_spp", "time_limit_s", "preset")}
+        return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
+_TYPES = {"model": str, "threshold": float, "min_spp": int, "max_spp": int, "initial_spp": int,
+          "schedule": str, "increment_spp": int, "time_limit_s": float, "luminance_scale": float,
+          "viewing": str, "ppd": float, "fov_deg": float, "estimator": str, "calibration": float,
+          "csf": str, "preset": str}
+
+
+def _check_keys(values: dict, *, source: str) -> None:
+    for key in values:
+        if key not in _FIELDS:
+            hint = difflib.get_close_matches(key, list(_FIELDS), n=1)
+            did = f"; did you mean '{hint[0]}'?" if hint else ""
+            raise ValueError(f"{source}: unknown key '{key}'{did} (valid: {', '.join(_FIELDS)})")
+
+
+def _coerce(key: str, value, source: str):
+    kind = _TYPES[key]
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if kind is int and isinstance(value, float) and value.is_integer():
+        return int(value)
+    if not isinstance(value, kind) or isinstance(value, bool):
+        raise ValueError(f"{source}: '{key}' must be {kind.__name__}, got {value!r}")
+    return value
+
+
+def _choice(name, value, valid):
+    if value not in valid:
+        hint = difflib.get_close_matches(str(value), valid, n=1)
+        did = f"; did you mean '{hint[0]}'?" if hint else ""
+        raise ValueError(f"unknown {name} '{value}'{did} (valid: {', '.join(valid)})")
+
+
+def validate(s: Settings) -> None:
+    """Range checks; each message names the key and the valid range."""
+    for key, kind in _TYPES.items():
+        _coerce(key, getattr(s, key), "settings")
+    lowered = s.model.lower()
+    if lowered != s.model:
+        object.__setattr__(s, "model", lowered)
+    if s.model not in CONTROLLER_MODELS:
+        from metric_core import MODELS
+
+        if s.model in MODELS:
+            raise ValueError(f"model '{s.model}' cannot drive the stop: it has no linear "
+                             f"CSF-filtered spectrum (use one of {', '.join(CONTROLLER_MODELS)})")
+        _choice("model", s.model, list(CONTROLLER_MODELS))
+    if not s.threshold > 0:
+        raise ValueError(f"threshold must be positive (a relative error such as 0.05), got {s.threshold}")
+    if s.min_spp < 1 or s.max_spp < 1 or s.initial_spp < 1 or s.increment_spp < 1:
+        raise ValueError("min_spp, max_spp, initial_spp and increment_spp must be at least 1")
+    if s.min_spp > s.max_spp:
+        raise ValueError(f"min_spp ({s.min_spp}) is larger than max_spp ({s.max_spp}): "
+                         "lower min_spp or raise max_spp")
+    _choice("schedule", s.schedule, SCHEDULES)
+    _choice("viewing", s.viewing, VIEWINGS)
+    _choice("estimator", s.estimator, ESTIMATORS)
+    if s.time_limit_s < 0:
+        raise ValueError(f"time_limit_s must be 0 (none) or positive seconds, got {s.time_limit_s}")
+    for key in ("luminance_scale", "ppd", "calibration"):
+        if not getattr(s, key) > 0:
+            raise ValueError(f"{key} must be positive, got {getattr(s, key)}")
+    if s.fov_deg < 0 or s.fov_deg >= 360:
+        raise ValueError(f"fov_deg must be 0 (from the sensor) or in (0, 360) degrees, got {s.fov_deg}")
+    if s.csf:
+        from metric_core.csf import get_csf
+
+        get_csf(s.csf)
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
+
+
+def load_file(path) -> dict:
+    """Read and check the keys of one TOML settings file; values are checked on use."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"config file not found: {path}")
+    try:
+        values = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"config file {path} is not valid TOML: {exc}") from None
+    _check_keys(values, source=str(path))
+    return {k: _coerce(k, v, str(path)) for k, v in values.items()}
+
+
+def load_preset(name: str) -> dict:
+    """The values of a shipped preset, by name (case-insensitive)."""
+    names = preset_names()
+    for candidate in names:
+        if candidate.lower() == str(name).lower():
+            return {**load_file(CONFIG_DIR / f"{candidate}.toml"), "preset": candidate}
+    hint = difflib.get_close_matches(str(name), names, n=1)
+    did = f"; did you mean '{hint[0]}'?" if hint else ""
+    raise ValueError(f"unknown preset '{name}'{did} (valid: {', '.join(names)})")
+
+
+def resolve(*, preset: str | None = "preview", config=None, **overrides) -> Settings:
+    """Defaults, then the preset or the config file, then the overrides (``None`` = not given)."""
+    if preset is not None and config is not None:
+        values = {**load_preset(preset), **load_file(config)}
+    elif config is not None:
+        values = {**load_file(config), "preset": Path(config).name}
+    elif preset is not None:
+        values = load_preset(preset)
+    else:
+        values = {}
+    given = {k: v for k, v in overrides.items() if v is not None}
+    _check_keys(given, source="arguments")
+    values.update({k: _coerce(k, v, "arguments") for k, v in given.items()})
+    return Settings(**values)
