@@ -93,6 +93,10 @@ def atomic_write(path, write) -> Path:
     os.close(fd)
     try:
         write(tmp)
+        # mkstemp creates the file 0600; give it the mode a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -101,8 +105,10 @@ def atomic_write(path, write) -> Path:
     return path
 
 
-def _write_oiio(path: str, pixels: np.ndarray, fmt: str) -> None:
+def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None) -> None:
+    # Errors name ``target`` (the file asked for), not the temporary file written first.
     oiio = _oiio()
+    shown = target if target is not None else path
     # OpenImageIO 3.2's Python write_image misreads a 2-D array (it wrote column-major garbage
     # past the buffer); give one-channel images an explicit channel axis.
     pixels = np.ascontiguousarray(pixels if pixels.ndim == 3 else pixels[..., None])
@@ -110,12 +116,12 @@ def _write_oiio(path: str, pixels: np.ndarray, fmt: str) -> None:
     spec = oiio.ImageSpec(w, h, c, fmt)
     out = oiio.ImageOutput.create(path)
     if out is None:
-        raise OSError(f"cannot write {path}: {oiio.geterror().strip()}")
+        raise OSError(f"cannot write {shown}: {oiio.geterror().strip()}")
     try:
         if not out.open(path, spec):
-            raise OSError(f"cannot write {path}: {out.geterror().strip()}")
+            raise OSError(f"cannot write {shown}: {out.geterror().strip()}")
         if not out.write_image(pixels):
-            raise OSError(f"cannot write {path}: {out.geterror().strip()}")
+            raise OSError(f"cannot write {shown}: {out.geterror().strip()}")
     finally:
         out.close()
 
@@ -125,13 +131,13 @@ def write_exr(path, image) -> Path:
     pixels = np.asarray(image, dtype=np.float32)
     if pixels.ndim not in (2, 3):
         raise ValueError(f"cannot write a {pixels.ndim}-D array as an image: pass H x W or H x W x C")
-    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "float"))
+    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "float", path))
 
 
 def write_png(path, image_srgb_01) -> Path:
     """Write an 8-bit PNG from values already encoded for display, in [0, 1], atomically."""
     pixels = (np.clip(np.asarray(image_srgb_01, dtype=np.float32), 0, 1) * 255 + 0.5).astype(np.uint8)
-    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "uint8"))
+    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "uint8", path))
 
 
 def tonemap_srgb(image, *, exposure: float = 1.0) -> np.ndarray:

@@ -268,12 +268,21 @@ def _c_model2(a, b):
     phase difference, so the pair contributes ``dl^2 ((1 + dp)^2 + (1 - dp)^2)``; columns that
     are their own conjugates contribute ``dl^2 (1 + dp)^2`` for each bin. The sum over bins times
     the bin area ``1 / area_deg2`` approximates an integral over frequency, which keeps it
-    resolution-independent. Wrapping uses ``angle(F_X conj(F_Y))``, which is already in (-pi, pi].
+    resolution-independent. Wrapping uses ``angle(F_X conj(F_Y))``, which is in [-pi, pi]; the
+    self-conjugate (real) bins, where only the sign of a zero decides between pi and -pi, use
+    ``|dp|``.
     """
     dl2 = np.square(a.magnitude - b.magnitude)
     dp = np.angle(a.spectrum * np.conj(b.spectrum))
     paired = half_spectrum_weights(a.shape[1]) == 2
     term = np.where(paired, 2.0 + 2.0 * dp**2, (1.0 + dp) ** 2)
+    # Self-conjugate bins (DC and Nyquist) are real, so their phase difference is 0 or pi, and
+    # rounding picks the sign of pi; pi and -pi are the same difference, so take |dp| (the
+    # (-pi, pi] convention, robust to that sign). Otherwise M(A;B) != M(B;A) on even sizes.
+    rows = [0] + ([a.shape[0] // 2] if a.shape[0] % 2 == 0 else [])
+    cols = [0] + ([a.shape[1] // 2] if a.shape[1] % 2 == 0 else [])
+    self_conjugate = np.ix_(rows, cols)
+    term[self_conjugate] = (1.0 + np.abs(dp[self_conjugate])) ** 2
     area_deg2 = a.shape[0] * a.shape[1] / a.geometry.ppd**2
     return float(np.sum(dl2 * term, dtype=np.float64)) / area_deg2
 

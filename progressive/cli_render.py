@@ -59,10 +59,12 @@ def _output_path(args) -> Path:
     if out.suffix.lower() != ".exr":
         raise ValueError(f"output {out} must end in .exr")
     folder = out.parent if str(out.parent) else Path(".")
-    if not folder.is_dir():
-        raise FileNotFoundError(f"output folder does not exist: {folder} (create it first)")
     import os
 
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PermissionError(f"cannot create output folder {folder}: {exc.strerror}") from None
     if not os.access(folder, os.W_OK):
         raise PermissionError(f"output folder is not writable: {folder}")
     return out

@@ -43,6 +43,28 @@ def pass_seed(base_seed: int, pass_index: int) -> int:
     return int(state.generate_state(1, dtype=np.uint32)[0])
 
 
+#: Samples per renderer call. A pass larger than this is split into calls of equal spp, each
+#: with its own seed, so that a second Ctrl-C (which can only land between calls into the
+#: renderer) takes effect within a second or two, and a wavefront stays a bounded size. The split
+#: depends only on the film size, so it is deterministic.
+CHUNK_SAMPLES = 1 << 24
+
+
+def render_pass_chunked(renderer: Renderer, spp: int, seed: int) -> PassSums:
+    """One pass of ``spp`` samples, in renderer calls of at most :data:`CHUNK_SAMPLES`."""
+    chunk = max(1, CHUNK_SAMPLES // (renderer.width * renderer.height))
+    if spp <= chunk:
+        return renderer.render_pass(spp, seed)
+    sums, done, j = None, 0, 0
+    while done < spp:
+        k = min(chunk, spp - done)
+        part = renderer.render_pass(k, pass_seed(seed, j))
+        sums = part if sums is None else sums + part
+        done += k
+        j += 1
+    return sums
+
+
 def next_pass_spp(settings: Settings, spp_so_far: int) -> int:
     """The schedule's next pass size, before caps."""
     if spp_so_far == 0:
@@ -168,7 +190,7 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
             k = int(min(k, fit))
         t0 = clock()
         try:
-            new = renderer.render_pass(k, pass_seed(seed, index))
+            new = render_pass_chunked(renderer, k, pass_seed(seed, index))
         except KeyboardInterrupt:
             reason = "interrupted"
             break

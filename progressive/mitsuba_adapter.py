@@ -29,7 +29,7 @@ import site
 import sys
 import warnings
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 
@@ -45,6 +45,7 @@ __all__ = [
     "mitsuba_version",
     "parse_defines",
     "parse_llvm_major",
+    "plugin_class",
     "register_plugin",
     "render_albedo",
     "select_variant",
@@ -294,18 +295,21 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
         if requested == mi.variant():
             register_plugin()
             return requested, None
-        if requested.startswith("llvm_"):
-            env = os.environ.get("DRJIT_LIBLLVM_PATH")
-            major = parse_llvm_major(env) if env else None
-            if major is None or major < MIN_LLVM_MAJOR:
-                raise ValueError(f"variant {requested!r} needs libLLVM >= {MIN_LLVM_MAJOR}, and "
-                                 f"none was found. Fix: {_INSTALL_HINT}; or use 'auto' or "
-                                 f"'scalar_rgb'.")
+        if requested.startswith("llvm_") and lib is None:
+            # Left to itself Dr.Jit may load the system's LLVM 14/15 and abort at the first kernel.
+            raise ValueError(f"variant {requested!r} needs libLLVM >= {MIN_LLVM_MAJOR}, and "
+                             f"none was found. Fix: {_INSTALL_HINT}; or use 'auto' or "
+                             f"'scalar_rgb'.")
+        if requested.startswith("cuda_") and not dr.has_backend(dr.JitBackend.CUDA):
+            raise ValueError(f"variant {requested!r} needs a usable CUDA GPU and driver, and "
+                             f"none is available here; use 'auto' to pick the fastest variant "
+                             f"that works.")
         try:
             _set_checked(mi, requested)
         except (ImportError, RuntimeError) as exc:
-            raise ValueError(f"variant {requested!r} is not usable here: "
-                             f"{_short_message(exc)}. Use 'auto' to pick one that is.") from exc
+            reason = _short_message(exc).rstrip(".")
+            raise ValueError(f"variant {requested!r} is not usable here: {reason}. Use 'auto' "
+                             f"to pick one that is.") from exc
         return requested, None
 
     # auto: CUDA first. has_backend answers without crashing when there is no driver/GPU.
@@ -316,22 +320,15 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
                 return "cuda_ad_rgb", None
         except (ImportError, RuntimeError):
             pass
-    problem = None
     if lib is not None and "llvm_ad_rgb" in valid:
-        env = os.environ.get("DRJIT_LIBLLVM_PATH")
-        env_major = parse_llvm_major(env) if env else None
-        if env_major is not None and env_major >= MIN_LLVM_MAJOR:
-            try:
-                _set_checked(mi, "llvm_ad_rgb")
-                if dr.has_backend(dr.JitBackend.LLVM):
-                    return "llvm_ad_rgb", None
-                problem = f"Dr.Jit could not initialise LLVM from {env}"
-            except (ImportError, RuntimeError) as exc:
-                problem = f"llvm_ad_rgb failed with {env}: {_short_message(exc)}"
-        else:
-            # Dr.Jit was imported earlier, bound to whatever it found then.
-            problem = (f"DRJIT_LIBLLVM_PATH={env!r} is not libLLVM >= {MIN_LLVM_MAJOR} and Dr.Jit "
-                       f"was imported before it could be set to {lib}")
+        # _import_mitsuba has pointed DRJIT_LIBLLVM_PATH at `lib`.
+        try:
+            _set_checked(mi, "llvm_ad_rgb")
+            if dr.has_backend(dr.JitBackend.LLVM):
+                return "llvm_ad_rgb", None
+            problem = f"Dr.Jit could not initialise LLVM from {lib}"
+        except (ImportError, RuntimeError) as exc:
+            problem = f"llvm_ad_rgb failed with {lib}: {_short_message(exc)}"
     else:
         problem = f"no libLLVM >= {MIN_LLVM_MAJOR} was found"
     _set_checked(mi, "scalar_rgb")
@@ -711,6 +708,7 @@ class MitsubaRenderer:
         self.treat_filter_as_box = bool(treat_filter_as_box)
         self.fov_x_deg: float | None = self._fov_x_deg()
         self._sample_count = int(self.sensor.sampler().sample_count())
+        self._exact_counts = self.sensor.sampler().class_name() == "IndependentSampler"
         self._pixel_sampler = None
 
     # -- geometry ------------------------------------------------------------------------
@@ -779,6 +777,14 @@ class MitsubaRenderer:
         mi = _mi()
         spp = self._check_spp(spp)
         sampler = self.sensor.sampler()
+        if not self._exact_counts:
+            # Stratified-type samplers round sample counts (to squares, powers of two).
+            probe = sampler.fork()
+            probe.set_sample_count(spp)
+            if int(probe.sample_count()) != spp:
+                raise ValueError(f"the scene's {sampler.class_name()} rounds spp={spp} to "
+                                 f"{probe.sample_count()}: use <sampler type=\"independent\"> "
+                                 f"for exact per-pass counts")
         # An opaque seed keeps one compiled kernel for every seed.
         seed_arg = mi.UInt32(_seed_u32(seed)) if not self.variant.startswith("scalar") \
             else _seed_u32(seed)
@@ -790,16 +796,12 @@ class MitsubaRenderer:
             else:
                 self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
                                        develop=False, evaluate=True)
-            actual = int(sampler.sample_count())
             sums = self._raw_sums()
         finally:
             # The spp override sticks to the sensor's sampler; put the scene's count back so a
             # later plain mi.render(scene) is unaffected.
             if int(sampler.sample_count()) != self._sample_count:
                 sampler.set_sample_count(self._sample_count)
-        if actual != spp:
-            raise ValueError(f"the scene's {sampler.class_name()} rounds spp={spp} to {actual}: "
-                             f"use <sampler type=\"independent\"> for exact per-pass counts")
         return sums
 
     # -- per-pixel sampling --------------------------------------------------------------
@@ -965,8 +967,7 @@ class MitsubaRenderer:
         sampler.seed(0, 1)
 
     def _pixels_scalar(self, pix, counts, seed_u32, weighted, weight) -> None:
-        """Scalar variants: one sample at a time (slow, but the same estimator)."""
-        mi = _mi()
+        """Scalar variants: one sample at a time from one random stream (the same estimator)."""
         sampler = self._sampler()
         sampler.seed(seed_u32, 1)
         for p, c in zip(pix.tolist(), counts.tolist()):
@@ -974,8 +975,6 @@ class MitsubaRenderer:
                 rgb = self._trace(sampler, p, float(c), True)
                 weighted[3 * p:3 * p + 3] += [float(rgb[0]), float(rgb[1]), float(rgb[2])]
                 weight[p] += 1.0
-                sampler.advance()
-        del mi
 
     def __repr__(self) -> str:
         return (f"MitsubaRenderer({self.width}x{self.height}, variant={self.variant!r}, "
@@ -1062,7 +1061,7 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
          with N > 0 sets it to N.
      * - time_limit
        - |float|
-       - Wall-clock budget in seconds (> 0).
+       - Wall-clock budget in seconds (> 0); the ``time_limit_s`` setting.
      * - luminance_scale
        - |float|
        - Factor from scene radiance to display luminance in cd/m^2 (> 0).
@@ -1071,15 +1070,17 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
        - Name of the pass schedule (how many samples each pass adds).
      * - ppd
        - |float|
-       - Viewing resolution in pixels per degree (> 0); by default derived from the sensor's
-         field of view.
+       - Viewing resolution in pixels per degree (> 0); implies ``viewing = "display"``. By
+         default the image is viewed life-size, at the sensor's own field of view.
 
     Attributes
     ----------
     nested : mitsuba.Integrator
         The wrapped integrator.
     overrides : dict
-        The given parameters other than ``preset``, as passed to ``render_renderer``.
+        The given parameters other than ``preset``, as :class:`progressive.settings.Settings`
+        fields (``time_limit`` becomes ``time_limit_s``; ``ppd`` adds ``viewing="display"``),
+        as passed to ``render_renderer``.
     preset : str or None
     last_result : progressive.api.RenderResult or None
         The result of the latest ``render`` call.
@@ -1130,9 +1131,19 @@ def _read_plugin_props(mi, props) -> tuple[Any, dict[str, Any]]:
     return nested, out
 
 
-def _make_plugin_class(mi):
-    import drjit as dr
+def _settings_overrides(params: dict[str, Any]) -> dict[str, Any]:
+    """Plugin parameters as :class:`progressive.settings.Settings` fields (as the CLI maps them)."""
+    out = dict(params)
+    if "time_limit" in out:
+        out["time_limit_s"] = out.pop("time_limit")
+    if "ppd" in out:
+        # A pixels-per-degree value only means something for display viewing.
+        out["viewing"] = "display"
+    return out
 
+
+def _make_plugin_class(mi):
+    # Built per variant: the base class (mi.SamplingIntegrator) is the variant's own.
     class PerceptualIntegrator(mi.SamplingIntegrator):
         __doc__ = _PLUGIN_DOC
         _progressive_perceptual = True
@@ -1142,7 +1153,7 @@ def _make_plugin_class(mi):
             nested, params = _read_plugin_props(mi, props)
             self.nested = nested
             self.preset: str | None = params.pop("preset", None)
-            self.overrides: dict[str, Any] = params
+            self.overrides: dict[str, Any] = _settings_overrides(params)
             self.last_result = None
 
         def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
@@ -1175,7 +1186,6 @@ def _make_plugin_class(mi):
             given = "".join(f", {k}={v!r}" for k, v in self.overrides.items())
             return f"PerceptualIntegrator[preset={self.preset!r}{given}, nested={self.nested}]"
 
-    del dr
     return PerceptualIntegrator
 
 

@@ -69,9 +69,9 @@ class Settings:
     """
 
     model: str = "model3"
-    threshold: float = 0.1
+    threshold: float = 0.15
     min_spp: int = 4
-    max_spp: int = 1024
+    max_spp: int = 4096
     initial_spp: int = 2
     schedule: str = "doubling"
     increment_spp: int = 4

@@ -223,3 +223,13 @@ def test_measure_error_is_the_unit_of_the_estimate():
     true = measure_error(result.image, fake.clean.astype(np.float32), settings=result.settings)
     assert true == pytest.approx(result.estimated_error, rel=0.15)
     assert true == pytest.approx(_predicted_error_fft(0.05, 0.5, result.spp), rel=0.1)
+
+
+def test_large_passes_are_split_into_bounded_calls(monkeypatch):
+    monkeypatch.setattr(controller, "CHUNK_SAMPLES", SIZE * SIZE * 8)
+    fake = FakeRenderer(_flat(), sigma=0.05)
+    result = controller.run(fake, _settings(threshold=1e-9, max_spp=64))
+    assert result.spp == 64
+    assert max(k for k, _ in fake.calls) == 8
+    assert sum(k for k, _ in fake.calls) == 64
+    assert len({s for _, s in fake.calls}) == len(fake.calls)

@@ -1,0 +1,173 @@
+"""``progressive render`` as a subprocess: outputs, signals, resume after SIGKILL, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from metric_core import read_image
+
+SCENE = Path(__file__).parent / "data" / "small.xml"
+CLI = [sys.executable, "-m", "progressive.cli", "render"]
+
+
+def run(*args, timeout=120):
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+
+
+def one_line_error(proc, pattern):
+    assert proc.returncode == 2, proc.stderr
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert pattern in lines[0], lines[0]
+
+
+def test_render_writes_exr_json_and_plot(tmp_path):
+    out = tmp_path / "nested" / "small.exr"
+    proc = run(SCENE, "-o", out, "--preset", "draft", "--max-spp", 32, "--plot")
+    assert proc.returncode == 0, proc.stderr
+    image = read_image(out)
+    assert image.shape == (32, 48, 3) and np.isfinite(image).all()
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["spp"] <= 32 and meta["stop_reason"] in ("converged", "max_spp")
+    assert meta["settings"]["preset"] == "draft" and meta["settings"]["fov_deg"] == pytest.approx(40)
+    assert len(meta["passes"]) >= 2 and "image" not in meta
+    assert out.with_suffix(".png").stat().st_size > 1000
+    assert "spp" in proc.stderr  # the progress bar and the summary go to stderr
+    assert not list(out.parent.glob(".*tmp*"))
+
+
+def test_progress_bar_shows_error_against_threshold(tmp_path):
+    proc = run(SCENE, "-o", tmp_path / "a.exr", "--threshold", 0.2, "--max-spp", 16)
+    assert proc.returncode == 0
+    assert "err " in proc.stderr and "/0.2" in proc.stderr
+
+
+def test_flags_override_config(tmp_path):
+    cfg = tmp_path / "mine.toml"
+    cfg.write_text("threshold = 0.9\nmax_spp = 64\nmodel = \"model1\"\n")
+    out = tmp_path / "c.exr"
+    proc = run(SCENE, "-o", out, "--config", cfg, "--max-spp", 8, "-q")
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["settings"]["threshold"] == 0.9 and meta["settings"]["max_spp"] == 8
+    assert meta["settings"]["model"] == "model1"
+
+
+def test_defines_reach_the_scene(tmp_path):
+    out = tmp_path / "d.exr"
+    proc = run(SCENE, "-o", out, "-D", "width=40", "-D", "height=24", "--max-spp", 4, "-q")
+    assert proc.returncode == 0, proc.stderr
+    assert read_image(out).shape == (24, 40, 3)
+
+
+def test_existing_output_is_replaced_whole(tmp_path):
+    out = tmp_path / "e.exr"
+    out.write_bytes(b"old")
+    assert run(SCENE, "-o", out, "--max-spp", 4, "-q").returncode == 0
+    assert read_image(out).shape == (32, 48, 3)
+
+
+def _wait_for(path: Path, proc, timeout=60.0, min_spp=1):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists():
+            try:
+                with np.load(path) as data:
+                    meta = json.loads(bytes(data["meta"]).decode())
+                if meta["spp"] >= min_spp:
+                    return meta["spp"]
+            except Exception:
+                pass  # caught between writes; the rename makes this rare
+        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        time.sleep(0.01)
+    raise AssertionError(f"{path} did not appear")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_saves_the_image_and_exits_130(tmp_path, sig):
+    out = tmp_path / "i.exr"
+    proc = subprocess.Popen([*CLI, str(SCENE), "-o", str(out), "--threshold", "1e-6",
+                             "--max-spp", "1000000", "--schedule", "fixed", "--checkpoint", "-q"],
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for(out.with_suffix(".ckpt.npz"), proc, min_spp=8)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["stop_reason"] == "interrupted" and meta["spp"] >= 8
+    assert read_image(out).shape == (32, 48, 3)
+
+
+@pytest.mark.slow
+def test_resume_after_sigkill_gives_the_uninterrupted_image(tmp_path):
+    args = [str(SCENE), "--threshold", "1e-6", "--max-spp", "4096", "-D", "width=96",
+            "-D", "height=64", "-q", "--seed", "5"]
+    straight = tmp_path / "straight.exr"
+    assert run(*args, "-o", straight).returncode == 0
+
+    out = tmp_path / "killed.exr"
+    proc = subprocess.Popen([*CLI, *args, "-o", str(out), "--resume"], stderr=subprocess.PIPE,
+                            text=True)
+    killed_at = _wait_for(out.with_suffix(".ckpt.npz"), proc, min_spp=64)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    assert not out.exists() and killed_at < 4096
+
+    resumed = run(*args, "-o", out, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    ref = json.loads(straight.with_suffix(".json").read_text())
+    assert meta["resumed_from_spp"] >= killed_at
+    assert meta["spp"] == ref["spp"] == 4096
+    np.testing.assert_array_equal(read_image(out), read_image(straight))
+
+
+def test_checkpoint_from_other_settings_is_refused(tmp_path):
+    out = tmp_path / "k.exr"
+    assert run(SCENE, "-o", out, "--max-spp", 8, "--checkpoint", "-q").returncode == 0
+    one_line_error(run(SCENE, "-o", out, "--max-spp", 16, "--resume", "--model", "model1", "-q"),
+                   "other settings or another scene")
+
+
+def test_bad_scene_inputs(tmp_path):
+    one_line_error(run(tmp_path / "missing.xml", "-o", tmp_path / "x.exr"), "missing.xml")
+    broken = tmp_path / "broken.xml"
+    broken.write_text("<scene version='3.0.0'><shape type='nosuchshape'/></scene>")
+    one_line_error(run(broken, "-o", tmp_path / "x.exr"), "could not load scene")
+    one_line_error(run(SCENE, "-o", tmp_path / "x.exr", "-D", "width"), "bad -D")
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--preset", "nope"], "unknown preset 'nope'"),
+    (["--model", "modl3"], "did you mean 'model3'"),
+    (["-m", "llvm_ad_rbg"], "llvm_ad_rgb"),
+    (["--threshold", "0"], "threshold must be positive"),
+    (["--threshold", "-0.5"], "threshold must be positive"),
+    (["--min-spp", "64", "--max-spp", "8"], "min_spp (64) is larger than max_spp (8)"),
+    (["--frobnicate"], "unrecognized arguments"),
+])
+def test_bad_flags(tmp_path, flags, message):
+    one_line_error(run(SCENE, "-o", tmp_path / "x.exr", *flags), message)
+
+
+def test_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    one_line_error(run(SCENE, "-o", blocker / "x.exr"), "output folder")
+
+
+def test_output_must_be_exr(tmp_path):
+    one_line_error(run(SCENE, "-o", tmp_path / "x.png"), "must end in .exr")
