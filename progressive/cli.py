@@ -109,12 +109,15 @@ def build_parser() -> argparse.ArgumentParser:
                      description="Perceptual progressive rendering on Mitsuba 3 (Rushmeier et al. 1995).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     _add_compare(sub)
+    from . import cli_render
+
+    cli_render.add_render(sub)
     try:
-        from . import cli_render
-    except ImportError:  # pragma: no cover - render needs the progressive package's extras
-        cli_render = None
-    if cli_render is not None:
-        cli_render.add_render(sub)
+        from . import cli_batch
+    except ImportError:  # batch runs need the [batch] extra (dask.distributed)
+        cli_batch = None
+    if cli_batch is not None:
+        cli_batch.add_batch(sub)
     return parser
 
 

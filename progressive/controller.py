@@ -139,14 +139,16 @@ def predicted_spp(settings: Settings, spp: int, estimate: float | None) -> int:
 def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         progress: Callable[[ProgressEvent], None] | None = None,
         stop_event: threading.Event | None = None, checkpoint_path=None, resume: bool = False,
-        scene_key: str = "", variant: str = "", clock=time.perf_counter) -> RenderResult:
+        scene_key: str = "", variant: str = "", clock=time.perf_counter,
+        on_pass: Callable[[PassRecord, np.ndarray, float], None] | None = None) -> RenderResult:
     """Render ``renderer`` in passes under ``settings`` until a stop condition holds.
 
     Stops when the estimate is at or below the threshold (once ``min_spp`` is reached), at
     ``max_spp``, at the time limit (a pass that would overshoot it is shrunk, and none starts
     late), or when ``stop_event`` is set or a ``KeyboardInterrupt`` arrives during a pass (that
     pass is abandoned). With ``checkpoint_path`` the state is saved atomically after each pass;
-    ``resume`` continues from it.
+    ``resume`` continues from it. ``on_pass(record, image, elapsed_s)`` sees every developed
+    frame (the benchmarks use it); its own time is not counted in the result's timings.
     """
     start = clock()
     settings = effective_settings(settings, renderer)
@@ -167,7 +169,7 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         prev = estimator.prepare(sums.develop())
         resumed_from = spp
     deadline = start + settings.time_limit_s if settings.time_limit_s > 0 else None
-    render_s, seconds_per_spp = 0.0, None
+    render_s, seconds_per_spp, observer_s = 0.0, None, 0.0
     reason = None
 
     while reason is None:
@@ -201,10 +203,15 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         sums = new if sums is None else sums + new
         spp += k
         index += 1
-        current = estimator.prepare(sums.develop())
+        image = sums.develop()
+        current = estimator.prepare(image)
         estimate = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
         prev = current
         passes.append(PassRecord(spp, k, dt, estimate))
+        if on_pass is not None:
+            t_obs = clock()
+            on_pass(passes[-1], image, t_obs - start - observer_s)
+            observer_s += clock() - t_obs
         if checkpoint_path is not None:
             Checkpoint(sums, spp, index, tuple(passes), int(seed), key).save(checkpoint_path)
         if progress is not None:
@@ -219,7 +226,7 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         image = sums.develop()
     result = RenderResult(image=image, spp=spp, stop_reason=reason, estimated_error=estimate,
                           passes=tuple(passes), settings=settings, seed=int(seed), ppd=ppd,
-                          wall_s=clock() - start, render_s=render_s, variant=variant,
+                          wall_s=clock() - start - observer_s, render_s=render_s, variant=variant,
                           resumed_from_spp=resumed_from)
     if progress is not None:
         progress(ProgressEvent(spp, index, estimate, settings.threshold, settings.max_spp, spp,
