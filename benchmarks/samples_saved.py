@@ -19,8 +19,10 @@ the traces:
 * **peer**: a Cycles-style non-perceptual stop, the relative RMS change of pixel luminance
   between frames (``metric_core`` model ``mse``, same sqrt(N/k) correction), with its threshold
   tuned in hindsight to the largest value that meets the target on every scene;
-* **controller**: each model (model3, model1), both schedules, the ``complex`` estimator (the
-  default) and the paper's ``magnitude`` distance (the "before" of the calibration).
+* **controller**: each model (model3, model1), both schedules, and three estimators: the
+  default (``complex`` difference energy with the decay guard), and two "befores" of the
+  improvements: ``complex-noguard`` (without the guard) and ``magnitude`` (the paper's own
+  distance on FFT magnitudes, which under-reads).
 
 True error is ``progressive.measure_error`` against the reference, in the unit of the threshold,
 with the reference's own residual (from its two halves) removed in quadrature; FLIP (HDR mode,
@@ -50,7 +52,9 @@ from . import references
 RESULTS_DIR = Path(__file__).parent / "results"
 MODELS = ("model3", "model1")
 SCHEDULES = ("doubling", "fixed")
-ESTIMATORS = ("complex", "magnitude")
+#: The controller's estimator variants: the default (complex difference energy with the decay
+#: guard), and two "befores": without the guard, and the paper's magnitude distance.
+ESTIMATORS = ("complex", "complex-noguard", "magnitude")
 TARGET_PRESETS = ("draft", "preview", "final")
 #: Pass size of the fixed schedule in the benchmark (and of its first pass).
 FIXED_INCREMENT_SPP = 16
@@ -72,14 +76,17 @@ class Scale:
 
 
 def _preset_targets() -> dict:
-    out = {}
-    for name in TARGET_PRESETS:
-        s = settings_mod.resolve(preset=name)
-        out[name] = (s.threshold, s.min_spp)
-    return out
+    """The draft and preview presets' thresholds, and one between them.
+
+    The final preset (0.07) is left out of the full run: on the room scenes it needs about
+    10^4 spp, and a reference clearly better than that about 10^5, beyond this 2-core machine.
+    """
+    draft, preview = (settings_mod.resolve(preset=n) for n in ("draft", "preview"))
+    return {"draft": (draft.threshold, draft.min_spp), "mid": (0.2, preview.min_spp),
+            "preview": (preview.threshold, preview.min_spp)}
 
 
-FULL = Scale("full", 1.0, references.REFERENCE_SPP, 4096, (0, 1, 2), _preset_targets())
+FULL = Scale("full", 0.75, references.REFERENCE_SPP, 4096, (0, 1, 2), _preset_targets())
 SMALL = Scale("small", 0.25, 1024, 256, (0,), {"loose": (0.6, 4), "medium": (0.4, 4)})
 
 
@@ -147,13 +154,21 @@ def run_trace(renderer, ref: references.Reference, residual: dict, *, scene: str
         effective = result.settings.replace(model=model)
         trace.true[model] = [_debias(progressive.measure_error(f, ref.image, settings=effective),
                                      residual[model]) for f in frames]
+        prepared = {}
         for estimator in ESTIMATORS:
-            est = controller.ErrorEstimator(effective.replace(estimator=estimator), renderer.width)
-            prepared = [est.prepare(f) for f in frames]
+            kind = estimator.split("-")[0]
+            est = controller.ErrorEstimator(effective.replace(estimator=kind), renderer.width)
+            if kind not in prepared:
+                prepared[kind] = [est.prepare(f) for f in frames]
+            frames_p = prepared[kind]
             values = [None]
             for i in range(1, len(frames)):
-                values.append(est.estimate(prepared[i], prepared[i - 1],
-                                           spp_before=trace.spp[i - 1], pass_spp=trace.pass_spp[i]))
+                v = est.estimate(frames_p[i], frames_p[i - 1], spp_before=trace.spp[i - 1],
+                                 pass_spp=trace.pass_spp[i])
+                if not estimator.endswith("noguard"):
+                    v = controller.decay_guard(v, values[-1], spp_before=trace.spp[i - 1],
+                                               spp_after=trace.spp[i])
+                values.append(None if v is None else float(v))
             trace.est[(model, estimator)] = values
     peer = [metric_core.prepare(f, model="mse", ppd=1.0) for f in frames]
     trace.peer = [None] + [metric_core.relative_error(peer[i], peer[i - 1])
@@ -425,12 +440,13 @@ def goals(report: dict) -> list[str]:
         def mark(ok, value):
             return f"{'met' if ok else 'missed'} ({value})"
 
+        within = f"{r['within_share']:.0%}"
         cal_ok = r["cal_median"] is not None and GOAL_CAL[0] <= r["cal_median"] <= GOAL_CAL[1]
         out.append(
             f"| {r['target']} | {r['model']} | "
             f"{mark(r['saved'] is not None and r['saved'] >= GOAL_SAVED, _f(r['saved'], '{:.0%}'))} | "
             f"{mark(r['oracle_ratio'] is not None and r['oracle_ratio'] <= GOAL_ORACLE, _f(r['oracle_ratio']))} | "
-            f"{mark(r['within_share'] >= GOAL_WITHIN, f'{r['within_share']:.0%}')} | "
+            f"{mark(r['within_share'] >= GOAL_WITHIN, within)} | "
             f"{mark(cal_ok, _f(r['cal_median']))} |")
     return out
 

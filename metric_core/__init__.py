@@ -10,7 +10,7 @@ Images and eyes only; nothing here knows a renderer.
 
 from . import csf
 from .csf import CSFS
-from .errormap import error_map, error_map_prepared, pool_tiles
+from .errormap import error_map, error_map_prepared, pool_tiles, relative_tile_error
 from .geometry import ViewingGeometry
 from .io import read_image, tonemap_srgb, write_exr, write_map_png, write_png
 from .luminance import luminance
@@ -31,7 +31,7 @@ from .protocol import flat_image, random_image, ratios
 __all__ = [
     "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
     "daly_amplitude_nonlinearity", "difference_energy", "distance", "error_map",
-    "error_map_prepared", "flat_image", "get_model", "luminance", "pool_tiles", "prepare",
+    "error_map_prepared", "relative_tile_error", "flat_image", "get_model", "luminance", "pool_tiles", "prepare",
     "random_image", "ratios", "read_image", "relative_error", "tonemap_srgb", "write_exr",
     "write_map_png", "write_png",
 ]

@@ -7,38 +7,79 @@ import scipy.fft
 
 from ._validation import as_float_image, check_same_shape
 from .geometry import half_spectrum_weights
-from .metrics import FFT_WORKERS, Prepared, get_model, prepare
+from .metrics import FFT_WORKERS, Prepared, _csf_grid, get_model, prepare
 
 
-def error_map_prepared(a: Prepared, b: Prepared) -> np.ndarray:
+BOUNDARIES = ("mirror", "periodic")
+
+
+def error_map_prepared(a: Prepared, b: Prepared, *, boundary: str = "mirror") -> np.ndarray:
     """Per-pixel energy of the CSF-filtered difference of two prepared images, float32 H x W.
 
-    The CSF weighting is linear, so the inverse FFT of the CSF-weighted difference spectrum is
-    the visible difference in image space; its square, averaged over the frame, equals
-    :func:`metric_core.difference_energy` (Parseval). The FFT is periodic: the frame wraps, so a
-    difference at one border leaks a little into the opposite one. Pixel-domain stages give the
-    squared pixel difference.
+    The CSF weighting is linear, so filtering the *difference* of the two transformed images
+    (cube root for Model 1, Daly's amplitude nonlinearity for Model 3) with the CSF gives the
+    visible difference in image space; its square is the map. Model 2 has no linear filter: its
+    map is that of the normalised images (the NORM stage). Pixel-domain stages give the squared
+    pixel difference.
+
+    Parameters
+    ----------
+    boundary : str
+        ``"mirror"`` (default): the difference is extended by mirror images of itself to 2H x 2W
+        before filtering, so the periodic FFT sees no jump where the frame wraps and the borders
+        show no false error. ``"periodic"``: the frame wraps as the metric's own FFT does; the
+        map's mean then equals :func:`metric_core.difference_energy` exactly (Parseval). With
+        ``"mirror"`` it agrees to within the edge effects.
     """
+    if boundary not in BOUNDARIES:
+        raise ValueError(f"unknown boundary '{boundary}' (valid: {', '.join(BOUNDARIES)})")
     metric = get_model(a.model)
     metric.compare(a, b)  # the shared compatibility check
     if a.pixels is not None:
         return np.square(a.pixels - b.pixels)
-    diff = a.spectrum - b.spectrum
-    if metric.name != "model2":
-        diff = diff / np.sqrt(half_spectrum_weights(a.shape[1]))
-    image = scipy.fft.irfft2(diff, s=a.shape, norm="forward", workers=FFT_WORKERS)
-    return np.square(image).astype(np.float32)
+    if metric.name == "model2":
+        return np.square(a.transformed - b.transformed)
+    if boundary == "periodic":
+        diff = (a.spectrum - b.spectrum) / np.sqrt(half_spectrum_weights(a.shape[1]))
+        image = scipy.fft.irfft2(diff, s=a.shape, norm="forward", workers=FFT_WORKERS)
+        return np.square(image).astype(np.float32)
+    h, w = a.shape
+    d = a.transformed - b.transformed
+    extended = np.block([[d, d[:, ::-1]], [d[::-1, :], d[::-1, ::-1]]])
+    csf_name = dict(a.options)["csf"]
+    grid = _csf_grid((2 * h, 2 * w), a.geometry.ppd, csf_name, dict(a.options)["adaptation_cd_m2"])
+    grid = grid / np.sqrt(half_spectrum_weights(2 * w))
+    spectrum = scipy.fft.rfft2(extended, norm="forward", workers=FFT_WORKERS)
+    spectrum *= grid
+    filtered = scipy.fft.irfft2(spectrum, s=extended.shape, norm="forward", workers=FFT_WORKERS)
+    return np.square(filtered[:h, :w]).astype(np.float32)
+
+
+def relative_tile_error(a: Prepared, b: Prepared, *, tile_px: int,
+                        boundary: str = "mirror") -> np.ndarray:
+    """Each tile's visible error in the unit of the threshold: ``sqrt(tile mean / E(a))``.
+
+    ``E(a)`` is the whole frame's perceptual energy (:attr:`Prepared.energy`), so the root mean
+    square over tiles of the squared values is the whole-frame relative error, and a frame whose
+    tiles are all below a threshold is below it as a whole.
+    """
+    if not a.energy > 0:
+        raise ValueError("the image has no perceptual energy (it is black under this model); "
+                         "check the exposure or luminance_scale")
+    pooled = pool_tiles(error_map_prepared(a, b, boundary=boundary), tile_px=tile_px)
+    return np.sqrt(pooled / a.energy)
 
 
 def error_map(reference, test, *, model: str = "model3", fov_deg=None, ppd=None,
-              luminance_scale: float = 1.0, csf: str | None = None) -> np.ndarray:
+              luminance_scale: float = 1.0, csf: str | None = None,
+              boundary: str = "mirror") -> np.ndarray:
     """Per-pixel visible-difference energy between two images (see :func:`error_map_prepared`)."""
     reference = as_float_image(reference, name="reference")
     test = as_float_image(test, name="test")
     check_same_shape(reference, test)
     kwargs = dict(model=model, fov_deg=fov_deg, ppd=ppd, luminance_scale=luminance_scale, csf=csf)
     return error_map_prepared(prepare(reference, name="reference", **kwargs),
-                              prepare(test, name="test", **kwargs))
+                              prepare(test, name="test", **kwargs), boundary=boundary)
 
 
 def pool_tiles(values: np.ndarray, *, tile_px: int) -> np.ndarray:

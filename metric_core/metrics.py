@@ -70,6 +70,9 @@ class Prepared:
     energy : float
         ``sum_k |g_k|^2`` over the full spectrum (pixel stages: ``mean(x^2)``): the image's own
         perceptual energy, the denominator of the relative error.
+    transformed : ndarray or None
+        The image after the model's per-pixel nonlinearity, before the FFT (spectral models),
+        for error maps with a non-periodic boundary.
     """
 
     model: str
@@ -81,6 +84,7 @@ class Prepared:
     magnitude: np.ndarray | None = field(default=None, repr=False)
     phase: np.ndarray | None = field(default=None, repr=False)
     energy: float = 0.0
+    transformed: np.ndarray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -175,7 +179,7 @@ def _spectral(metric, values, geometry, csf_name, adaptation, options) -> Prepar
     magnitude = np.abs(spectrum)
     flat = magnitude.ravel()
     return Prepared(metric.name, values.shape, geometry, options, spectrum=spectrum,
-                    magnitude=magnitude, energy=float(np.dot(flat, flat)))
+                    magnitude=magnitude, energy=float(np.dot(flat, flat)), transformed=values)
 
 
 def _pixel(metric, values, geometry, options) -> Prepared:
@@ -250,7 +254,8 @@ def _t_model2(m, lum, g, c, ad, o):
     grid = _csf_grid(values.shape, g.ppd, c, ad) / np.sqrt(half_spectrum_weights(values.shape[1]))
     log_mag = np.log1p(np.abs(spectrum) * (grid * np.float32(area_deg2)))
     return Prepared(m.name, values.shape, g, o, spectrum=spectrum, magnitude=log_mag,
-                    energy=float(np.sum(half_spectrum_weights(values.shape[1]) * log_mag**2)))
+                    energy=float(np.sum(half_spectrum_weights(values.shape[1]) * log_mag**2)),
+                    transformed=values)
 
 
 def _c_pixels(a, b):

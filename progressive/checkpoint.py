@@ -26,6 +26,7 @@ class Checkpoint:
     passes: tuple
     seed: int
     key: str  # settings sampling hash + scene key + film size
+    extra: dict | None = None  # mode-specific arrays (the adaptive controller's region state)
 
     def save(self, path) -> Path:
         path = Path(path)
@@ -34,8 +35,9 @@ class Checkpoint:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as f:
+                extra = {f"extra_{k}": v for k, v in (self.extra or {}).items()}
                 np.savez(f, weighted=self.sums.weighted, weight=self.sums.weight,
-                         meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8))
+                         meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **extra)
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, path)
@@ -53,6 +55,8 @@ class Checkpoint:
             with np.load(path) as data:
                 meta = json.loads(bytes(data["meta"]).decode())
                 sums = PassSums(data["weighted"].copy(), data["weight"].copy())
+                extra = {k[len("extra_"):]: data[k].copy() for k in data.files
+                         if k.startswith("extra_")}
         except FileNotFoundError:
             raise
         except Exception as exc:  # a truncated or foreign file
@@ -66,4 +70,4 @@ class Checkpoint:
                              "use the same scene, seed and settings, or delete it to start over")
         passes = tuple(PassRecord(*p) for p in meta["passes"])
         return cls(sums, int(meta["spp"]), int(meta["pass_index"]), passes, int(meta["seed"]),
-                   meta["key"])
+                   meta["key"], extra or None)

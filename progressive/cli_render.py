@@ -34,6 +34,11 @@ def add_render(sub) -> None:
     p.add_argument("--ppd", type=float, metavar="N",
                    help="judge as seen on a display with N pixels per degree (default: life-size)")
     p.add_argument("--luminance-scale", type=float, metavar="S", help="cd/m^2 per render unit")
+    p.add_argument("--adaptive", action="store_true", default=None,
+                   help="region-adaptive: after a whole-frame start, sample only the regions "
+                   "whose own visible error is above the threshold (needs a box filter)")
+    p.add_argument("--tile", type=int, metavar="PX", dest="tile_px",
+                   help="region size for --adaptive, pixels (default 16)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="base seed (default 0)")
     p.add_argument("-D", dest="defines", action="append", default=[], metavar="key=value",
                    help="scene parameter, as for the mitsuba command")
@@ -44,7 +49,9 @@ def add_render(sub) -> None:
                    help="write OUT.ckpt.npz after every pass")
     p.add_argument("--resume", action="store_true",
                    help="continue from OUT.ckpt.npz if it exists (implies --checkpoint)")
-    p.add_argument("--plot", action="store_true", help="also write OUT.png, the convergence curve")
+    p.add_argument("--plot", action="store_true",
+                   help="also write OUT.png (the convergence curve), OUT.error.png (the final "
+                   "error per region) and, with --adaptive, OUT.spp.png (samples per pixel)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
 
@@ -109,6 +116,23 @@ def write_plot(path: Path, result) -> Path:
         plt.close(fig)
 
 
+def write_maps(out: Path, result) -> list[Path]:
+    """OUT.error.png (each region's final estimate) and, for adaptive renders, OUT.spp.png."""
+    import numpy as np
+
+    from metric_core import write_map_png
+
+    written = []
+    t = result.settings.tile_px
+    if result.tile_errors is not None:
+        written.append(write_map_png(out.with_suffix(".error.png"), result.tile_errors,
+                                     vmin=0.0, scale_px=t))
+    if result.spp_map is not None:
+        written.append(write_map_png(out.with_suffix(".spp.png"), np.log2(result.spp_map),
+                                     colormap="viridis"))
+    return written
+
+
 def write_json(path: Path, data: dict) -> Path:
     text = json.dumps(data, indent=2, default=float) + "\n"
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
@@ -120,7 +144,8 @@ def cmd_render(args) -> int:
     out = _output_path(args)
     overrides = dict(threshold=args.threshold, model=args.model, min_spp=args.min_spp,
                      max_spp=args.max_spp, time_limit_s=args.time_limit, schedule=args.schedule,
-                     luminance_scale=args.luminance_scale)
+                     luminance_scale=args.luminance_scale, adaptive=args.adaptive,
+                     tile_px=args.tile_px)
     if args.ppd is not None:
         overrides.update(viewing="display", ppd=args.ppd)
     preset = args.preset if args.config is None or args.preset else None
@@ -162,6 +187,7 @@ def cmd_render(args) -> int:
     written = [str(out), str(out.with_suffix(".json"))]
     if args.plot:
         written.append(str(write_plot(out.with_suffix(".png"), result)))
+        written += [str(p) for p in write_maps(out, result)]
     err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4f}"
     print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
           f"threshold {result.settings.threshold:g}) in {result.wall_s:.1f} s; wrote "

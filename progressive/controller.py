@@ -128,6 +128,44 @@ class ErrorEstimator:
         return self.settings.calibration * raw * math.sqrt(spp_before / pass_spp)
 
 
+def session(renderer: Renderer, settings: Settings, *, seed: int, scene_key: str):
+    """The estimator, pixels per degree and checkpoint key of one run (both controllers)."""
+    estimator = ErrorEstimator(settings, renderer.width)
+    ppd = metric_core.ViewingGeometry.resolve(
+        width_px=renderer.width,
+        **{k: v for k, v in estimator.kwargs.items() if k in ("fov_deg", "ppd")}).ppd
+    key = f"{settings.sampling_hash()}:{scene_key}:{renderer.width}x{renderer.height}:{int(seed)}"
+    return estimator, ppd, key
+
+
+def tile_errors(estimator: ErrorEstimator, current, previous, *, correction=1.0):
+    """Each region's estimate, in the threshold's unit (None until two frames can be judged).
+
+    ``correction`` is the ``sqrt(N / k)`` factor, a scalar or one value per region.
+    """
+    if current is None or previous is None:
+        return None
+    if current.energy == 0:
+        shape = tuple(-(-n // estimator.settings.tile_px) for n in current.shape)
+        return np.zeros(shape)
+    raw = metric_core.relative_tile_error(current, previous, tile_px=estimator.settings.tile_px)
+    return estimator.settings.calibration * raw * correction
+
+
+def decay_guard(estimate, previous, *, spp_before: int, spp_after: int):
+    """The estimate, floored at the previous one scaled by ``sqrt(spp_before / spp_after)``.
+
+    Monte Carlo error cannot fall faster than 1/sqrt(N). When it seems to, a rare light path
+    (a caustic, a small light in a mirror) was missed by both frames, so they agree and their
+    difference under-reads. Holding the estimate to the 1/sqrt(N) decay of the last one costs
+    nothing when the error behaves, and stops the render from quitting on such a lucky pair.
+    Works on scalars and on per-region arrays alike.
+    """
+    if estimate is None or previous is None:
+        return estimate
+    return np.maximum(estimate, np.asarray(previous) * np.sqrt(spp_before / spp_after))
+
+
 def predicted_spp(settings: Settings, spp: int, estimate: float | None) -> int:
     """spp at which the error should reach the threshold, from error ~ 1/sqrt(spp)."""
     if estimate is None or not math.isfinite(estimate):
@@ -152,12 +190,15 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
     """
     start = clock()
     settings = effective_settings(settings, renderer)
-    estimator = ErrorEstimator(settings, renderer.width)
-    ppd = metric_core.ViewingGeometry.resolve(
-        width_px=renderer.width,
-        **{k: v for k, v in estimator.kwargs.items() if k in ("fov_deg", "ppd")}).ppd
-    key = f"{settings.sampling_hash()}:{scene_key}:{renderer.width}x{renderer.height}:{int(seed)}"
+    estimator, ppd, key = session(renderer, settings, seed=seed, scene_key=scene_key)
     stop_event = stop_event or threading.Event()
+    if settings.adaptive:
+        from .adaptive import run_adaptive
+
+        return run_adaptive(renderer, settings, estimator=estimator, ppd=ppd, key=key, seed=seed,
+                            progress=progress, stop_event=stop_event,
+                            checkpoint_path=checkpoint_path, resume=resume, variant=variant,
+                            clock=clock, on_pass=on_pass, start=start)
 
     sums: PassSums | None = None
     spp, index, passes, estimate, prev = 0, 0, [], None, None
@@ -170,6 +211,8 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         resumed_from = spp
     deadline = start + settings.time_limit_s if settings.time_limit_s > 0 else None
     render_s, seconds_per_spp, observer_s = 0.0, None, 0.0
+    previous_frame = None
+    frame = None if sums is None else sums.develop()
     reason = None
 
     while reason is None:
@@ -200,12 +243,16 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         render_s += dt
         seconds_per_spp = dt / k
         spp_before = spp
+        previous_frame = frame
         sums = new if sums is None else sums + new
         spp += k
         index += 1
-        image = sums.develop()
+        image = frame = sums.develop()
         current = estimator.prepare(image)
-        estimate = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
+        raw = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
+        if settings.decay_guard:
+            raw = decay_guard(raw, estimate, spp_before=spp_before, spp_after=spp)
+        estimate = None if raw is None else float(raw)
         prev = current
         passes.append(PassRecord(spp, k, dt, estimate))
         if on_pass is not None:
@@ -224,10 +271,15 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         image = np.zeros((renderer.height, renderer.width, renderer.channels), np.float32)
     else:
         image = sums.develop()
+    regions = None
+    if len(passes) >= 2 and previous_frame is not None:
+        last = passes[-1]
+        regions = tile_errors(estimator, prev, estimator.prepare(previous_frame),
+                              correction=math.sqrt((last.spp_total - last.pass_spp) / last.pass_spp))
     result = RenderResult(image=image, spp=spp, stop_reason=reason, estimated_error=estimate,
                           passes=tuple(passes), settings=settings, seed=int(seed), ppd=ppd,
                           wall_s=clock() - start - observer_s, render_s=render_s, variant=variant,
-                          resumed_from_spp=resumed_from)
+                          resumed_from_spp=resumed_from, tile_errors=regions)
     if progress is not None:
         progress(ProgressEvent(spp, index, estimate, settings.threshold, settings.max_spp, spp,
                                result.wall_s, 0.0, done=True, stop_reason=reason))

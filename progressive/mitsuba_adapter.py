@@ -73,9 +73,11 @@ _REGISTERED_VARIANTS: set[str] = set()
 _PLUGIN_CLASSES: dict[str, type] = {}
 
 _PLUGIN_FLOAT_PARAMS = ("threshold", "time_limit", "luminance_scale", "ppd")
-_PLUGIN_INT_PARAMS = ("min_spp", "max_spp")
+_PLUGIN_INT_PARAMS = ("min_spp", "max_spp", "tile_px")
 _PLUGIN_STRING_PARAMS = ("preset", "model", "schedule")
-_PLUGIN_PARAMS = _PLUGIN_FLOAT_PARAMS + _PLUGIN_INT_PARAMS + _PLUGIN_STRING_PARAMS
+_PLUGIN_BOOL_PARAMS = ("adaptive",)
+_PLUGIN_PARAMS = (_PLUGIN_FLOAT_PARAMS + _PLUGIN_INT_PARAMS + _PLUGIN_STRING_PARAMS
+                  + _PLUGIN_BOOL_PARAMS)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1068,6 +1070,13 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
      * - schedule
        - |string|
        - Name of the pass schedule (how many samples each pass adds).
+     * - adaptive
+       - |bool|
+       - Region-adaptive sampling: after a whole-frame start, only the regions whose own
+         estimate is above ``threshold`` get samples (needs a box filter). (Default: false)
+     * - tile_px
+       - |int|
+       - Region size for ``adaptive``, pixels. (Default: 16)
      * - ppd
        - |float|
        - Viewing resolution in pixels per degree (> 0); implies ``viewing = "display"``. By
@@ -1119,6 +1128,9 @@ def _read_plugin_props(mi, props) -> tuple[Any, dict[str, Any]]:
                 raise ValueError(f"perceptual: {key} must be an integer, got {value!r}")
             if value < 1:
                 raise ValueError(f"perceptual: {key} must be >= 1, got {value}")
+        elif key in _PLUGIN_BOOL_PARAMS:
+            if not isinstance(value, bool):
+                raise ValueError(f"perceptual: {key} must be a boolean, got {value!r}")
         else:
             if not isinstance(value, str) or not value.strip():
                 raise ValueError(f"perceptual: {key} must be a non-empty string, got {value!r}")

@@ -50,6 +50,11 @@ class RenderResult:
         The Mitsuba variant ("" for other renderers).
     resumed_from_spp : int
         spp loaded from a checkpoint (0 if none).
+    spp_map : ndarray or None
+        Samples per pixel, H x W int (adaptive renders; uniform ones have ``spp`` everywhere).
+        ``spp`` is then its mean, rounded.
+    tile_errors : ndarray or None
+        The final estimate per region (``settings.tile_px`` square), in the threshold's unit.
     """
 
     image: np.ndarray = field(repr=False)
@@ -64,6 +69,8 @@ class RenderResult:
     render_s: float
     variant: str = ""
     resumed_from_spp: int = 0
+    spp_map: np.ndarray | None = field(default=None, repr=False)
+    tile_errors: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def overhead_s(self) -> float:
@@ -72,8 +79,16 @@ class RenderResult:
 
     def to_json_dict(self) -> dict:
         """Everything but the image, JSON-ready (the CLI's sidecar)."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "image"}
+        skip = ("image", "spp_map", "tile_errors")
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
         out["settings"] = self.settings.as_dict()
+        if self.spp_map is not None:
+            t = self.settings.tile_px
+            out["spp_map_tiles"] = self.spp_map[::t, ::t].tolist()
+            out["spp_min"], out["spp_max"] = int(self.spp_map.min()), int(self.spp_map.max())
+            out["spp_mean"] = float(self.spp_map.mean())
+        if self.tile_errors is not None:
+            out["tile_errors"] = np.round(self.tile_errors, 6).tolist()
         out["passes"] = [p._asdict() for p in self.passes]
         out["overhead_s"] = self.overhead_s
         out["height_px"], out["width_px"] = self.image.shape[:2]

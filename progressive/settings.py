@@ -66,6 +66,17 @@ class Settings:
         Factor applied to the raw estimate (measured in the benchmarks; 1 = uncalibrated).
     csf : str
         CSF override by name, or ``""`` for the model's own.
+    decay_guard : bool
+        Floor each estimate at the previous one times ``sqrt(N_before / N_after)``: error cannot
+        fall faster than 1/sqrt(N), so a faster fall means both frames missed a rare path.
+    adaptive : bool
+        Region-adaptive sampling: after a whole-frame start, passes go only to the tiles whose
+        own estimated error is above the threshold (:mod:`progressive.adaptive`).
+    tile_px : int
+        Side of an adaptive region (tile), pixels.
+    region_min_spp : int
+        Samples per pixel of the whole-frame start, before regions may stop: every region gets
+        at least this many.
     """
 
     model: str = "model3"
@@ -83,6 +94,10 @@ class Settings:
     estimator: str = "complex"
     calibration: float = 1.0
     csf: str = ""
+    decay_guard: bool = True
+    adaptive: bool = False
+    tile_px: int = 16
+    region_min_spp: int = 16
     preset: str = ""
 
     def __post_init__(self):
@@ -124,7 +139,7 @@ _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 _TYPES = {"model": str, "threshold": float, "min_spp": int, "max_spp": int, "initial_spp": int,
           "schedule": str, "increment_spp": int, "time_limit_s": float, "luminance_scale": float,
           "viewing": str, "ppd": float, "fov_deg": float, "estimator": str, "calibration": float,
-          "csf": str, "preset": str}
+          "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "preset": str}
 
 
 def _check_keys(values: dict, *, source: str) -> None:
@@ -137,6 +152,10 @@ def _check_keys(values: dict, *, source: str) -> None:
 
 def _coerce(key: str, value, source: str):
     kind = _TYPES[key]
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{source}: '{key}' must be true or false, got {value!r}")
+        return value
     if kind is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if kind is int and isinstance(value, float) and value.is_integer():
@@ -184,6 +203,10 @@ def validate(s: Settings) -> None:
             raise ValueError(f"{key} must be positive, got {getattr(s, key)}")
     if s.fov_deg < 0 or s.fov_deg >= 360:
         raise ValueError(f"fov_deg must be 0 (from the sensor) or in (0, 360) degrees, got {s.fov_deg}")
+    if s.tile_px < 4:
+        raise ValueError(f"tile_px must be at least 4 pixels, got {s.tile_px}")
+    if s.region_min_spp < 1:
+        raise ValueError(f"region_min_spp must be at least 1, got {s.region_min_spp}")
     if s.csf:
         from metric_core.csf import get_csf
 

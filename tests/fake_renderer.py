@@ -15,15 +15,18 @@ class FakeRenderer:
 
     channels = 3
 
-    def __init__(self, clean: np.ndarray, *, sigma: float, fov_x_deg: float | None = 40.0,
+    def __init__(self, clean: np.ndarray, *, sigma, fov_x_deg: float | None = 40.0,
                  seconds_per_spp: float = 0.0, clock=None):
         self.clean = np.asarray(clean, dtype=np.float64)
         self.height, self.width = self.clean.shape[:2]
-        self.sigma = sigma
+        # A scalar, or one value per pixel (H x W) for known per-region noise.
+        self.sigma = np.broadcast_to(np.asarray(sigma, dtype=np.float64)[..., None]
+                                     if np.ndim(sigma) == 2 else sigma, self.clean.shape)
         self.fov_x_deg = fov_x_deg
         self.seconds_per_spp = seconds_per_spp
         self.clock = clock
         self.calls: list[tuple[int, int]] = []
+        self.pixel_calls: list = []
 
     def render_pass(self, spp: int, seed: int) -> PassSums:
         self.calls.append((spp, seed))
@@ -35,7 +38,13 @@ class FakeRenderer:
         return PassSums(weighted, np.full(self.clean.shape[:2], float(spp)))
 
     def render_pixels(self, pixel_index, spp, seed):
-        raise NotImplementedError
+        self.pixel_calls.append((np.asarray(pixel_index).copy(), np.asarray(spp).copy(), seed))
+        rng = np.random.default_rng(seed)
+        n = np.zeros(self.clean.shape[0] * self.clean.shape[1])
+        np.add.at(n, np.asarray(pixel_index), np.asarray(spp, dtype=np.float64))
+        n = n.reshape(self.clean.shape[:2])
+        noise = rng.standard_normal(self.clean.shape) * self.sigma * np.sqrt(n)[..., None]
+        return PassSums(n[..., None] * self.clean + noise, n)
 
 
 class FakeClock:

@@ -171,3 +171,18 @@ def test_unwritable_output_folder(tmp_path):
 
 def test_output_must_be_exr(tmp_path):
     one_line_error(run(SCENE, "-o", tmp_path / "x.png"), "must end in .exr")
+
+
+def test_adaptive_render_writes_the_spp_and_error_maps(tmp_path):
+    out = tmp_path / "ad.exr"
+    proc = run(SCENE, "-o", out, "--adaptive", "--tile", 8, "--threshold", 0.3, "--max-spp", 64,
+               "--plot")
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["settings"]["adaptive"] is True
+    assert len(meta["spp_map_tiles"]) == 4 and len(meta["spp_map_tiles"][0]) == 6
+    assert meta["spp_min"] >= 16 and meta["spp_max"] <= 64
+    assert len(meta["tile_errors"]) == 4
+    assert read_image(out.with_suffix(".spp.png")).shape[:2] == (32, 48)
+    assert read_image(out.with_suffix(".error.png")).shape[:2] == (32, 48)
+    assert "active" in proc.stderr  # the progress bar shows the share still sampled

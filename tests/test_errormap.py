@@ -24,7 +24,7 @@ def test_map_mean_is_the_difference_energy(model, pair, request):
     # sum_k |G_a - G_b|^2 (metrics.difference_energy).
     a, b = request.getfixturevalue(pair)
     pa, pb = (mc.prepare(x, model=model, fov_deg=35) for x in (a, b))
-    m = mc.error_map_prepared(pa, pb)
+    m = mc.error_map_prepared(pa, pb, boundary="periodic")
     assert m.shape == a.shape
     assert m.min() >= 0
     assert float(m.mean(dtype=np.float64)) == pytest.approx(mc.difference_energy(pa, pb), rel=1e-4)
@@ -115,3 +115,49 @@ def test_pool_tiles_trivial_sizes(rng):
     values = rng.random((9, 13))
     np.testing.assert_allclose(mc.pool_tiles(values, tile_px=1), values)
     np.testing.assert_allclose(mc.pool_tiles(values, tile_px=100), [[values.mean()]])
+
+
+@pytest.mark.parametrize("model", ["model1", "model3"])
+def test_mirror_boundary_pools_to_the_whole_frame_estimate(model, rng):
+    # A smooth scene plus independent noise in each frame: the pooled mirror-boundary map must
+    # agree with the whole-frame (periodic) difference energy; only the edges differ.
+    y, x = np.mgrid[0:96, 0:128] / 96.0
+    clean = 50 + 30 * np.sin(2 * np.pi * x) * np.cos(np.pi * y)
+    a = clean * (1 + 0.1 * rng.standard_normal(clean.shape))
+    b = clean * (1 + 0.1 * rng.standard_normal(clean.shape))
+    pa, pb = (mc.prepare(np.maximum(v, 0), model=model, fov_deg=20) for v in (a, b))
+    mirror = float(mc.error_map_prepared(pa, pb).mean(dtype=np.float64))
+    assert mirror == pytest.approx(mc.difference_energy(pa, pb), rel=0.05)
+
+
+@pytest.mark.parametrize("model", ["model1", "model3"])
+def test_mirror_boundary_shows_no_false_error_at_the_opposite_border(model):
+    # The difference sits in the left quarter only, and has zero mean, so Model 1's mean
+    # normalisation sees no change elsewhere. Periodic filtering wraps it round to the right
+    # border; the mirror boundary must leave the right border clean.
+    ref = np.full((64, 96), 40.0)
+    test = ref.copy()
+    test[:, :24] += 10.0 * (-1.0) ** (np.arange(24) // 3)[None, :]
+    pa, pb = (mc.prepare(v, model=model, fov_deg=10) for v in (ref, test))
+    periodic = mc.error_map_prepared(pa, pb, boundary="periodic")
+    mirror = mc.error_map_prepared(pa, pb)
+    right = slice(88, 96)
+    assert mirror[:, right].mean() < 0.05 * periodic[:, right].mean()
+    assert mirror[:, :24].mean() > 100 * mirror[:, right].mean()
+
+
+def test_relative_tile_error_pools_to_the_relative_error(rng):
+    clean = np.full((64, 64), 30.0) + 10 * np.add.outer(np.arange(64), np.arange(64)) / 64
+    a = clean * (1 + 0.05 * rng.standard_normal(clean.shape))
+    b = clean * (1 + 0.05 * rng.standard_normal(clean.shape))
+    pa, pb = (mc.prepare(v, model="model3", fov_deg=15) for v in (a, b))
+    tiles = mc.relative_tile_error(pa, pb, tile_px=16, boundary="periodic")
+    assert tiles.shape == (4, 4)
+    assert float(np.sqrt(np.mean(tiles**2))) == pytest.approx(mc.relative_error(pa, pb), rel=1e-4)
+
+
+def test_unknown_boundary(hdr_pair):
+    a, b = hdr_pair
+    pa, pb = (mc.prepare(x, model="model3", fov_deg=35) for x in (a, b))
+    with pytest.raises(ValueError, match="unknown boundary 'wrap'.*mirror, periodic"):
+        mc.error_map_prepared(pa, pb, boundary="wrap")

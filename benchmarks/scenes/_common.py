@@ -16,9 +16,11 @@ from progressive import mitsuba_adapter as _adapter
 VIEWS = ("left", "middle", "right")
 
 #: Default ``path`` depth of each scene (``max_depth`` variant None).
+#: The closed rooms interreflect strongly (depth 8 loses 3% of the indirectly lit room's light,
+#: 12 under 1%, at no measurable cost: Russian roulette from depth 5 ends most paths earlier).
 DEFAULT_MAX_DEPTH = {
-    "downlights": 8, "wall_washers": 8, "indirect_fluorescent": 8, "cornell_box": 8,
-    "textured": 8, "glossy_metal": 8, "dim": 8, "caustic": 12,
+    "downlights": 12, "wall_washers": 12, "indirect_fluorescent": 12, "cornell_box": 8,
+    "textured": 8, "glossy_metal": 8, "dim": 12, "caustic": 12,
 }
 
 #: Samples per pixel written into the sampler (renderers pass their own).

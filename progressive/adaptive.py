@@ -1,0 +1,203 @@
+"""Region-adaptive perceptual sampling: samples go only where the eye would still see noise.
+
+The frame is cut into square regions (tiles) of ``settings.tile_px``. After a whole-frame start
+of ``region_min_spp`` samples per pixel (doubling passes, as in :mod:`progressive.controller`),
+every pass is a per-tile doubling: a tile that is still active gets as many new samples as it
+already has, so for that tile the change between its frames before and after its own last pass
+estimates its remaining error, exactly as the whole-frame rule does (``sqrt(N / k) = 1``; a pass
+shrunk by a cap is corrected by that factor per tile).
+
+The change is measured with the *localised* CSF metric: the difference between the current frame
+and a composite "previous" frame, in which each tile holds its own state before its own last
+pass, is transformed, CSF-filtered and brought back to image space
+(:func:`metric_core.relative_tile_error`, mirror boundary), then pooled per tile in the unit of
+the threshold. A tile's estimate therefore uses only its own samples: tiles that did not take part
+in a pass keep their difference, and so their estimate. The pooled map is the whole-frame
+estimate: the RMS over tiles of the tile errors.
+
+Allocation rule: a tile is active while its estimate is above the threshold; the active mask is
+dilated by one tile (8-neighbourhood), so a feature on a region border is sampled from both sides;
+tiles at ``max_spp`` stop. The render stops when no tile is active (``converged`` if every tile
+is at or below the threshold, ``max_spp`` otherwise), at the time limit, or on an interrupt.
+
+Why 16-pixel tiles and a 16-spp start: a tile's estimate is a variance estimate over its pixels,
+and 256 pixels keep its relative noise near 1/sqrt(256) ~ 6%, small against the factor-of-two
+steps of the schedule; smaller tiles make the stop itself noisy. The CSF's support at life-size
+viewing is a few pixels, so 16-pixel tiles are still local. 16 spp before any tile may stop
+keeps dark or rare-light tiles from looking converged because no sample has hit the light yet.
+Per-pixel counts go through :meth:`Renderer.render_pixels`, which needs a box filter.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .checkpoint import Checkpoint
+from .controller import ProgressEvent, decay_guard, pass_seed, render_pass_chunked, tile_errors
+from .renderer import PassSums
+from .result import PassRecord, RenderResult
+
+
+def dilate(mask: np.ndarray) -> np.ndarray:
+    """Grow a boolean tile mask by one tile in all 8 directions."""
+    padded = np.pad(mask, 1)
+    out = np.zeros_like(mask)
+    h, w = mask.shape
+    for dy in (0, 1, 2):
+        for dx in (0, 1, 2):
+            out |= padded[dy:dy + h, dx:dx + w]
+    return out
+
+
+def _tile_index(height: int, width: int, tile_px: int) -> np.ndarray:
+    """Tile number of every pixel, row-major over tiles, H x W."""
+    tiles_x = -(-width // tile_px)
+    rows = np.arange(height) // tile_px
+    cols = np.arange(width) // tile_px
+    return rows[:, None] * tiles_x + cols[None, :]
+
+
+def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, stop_event,
+                 checkpoint_path, resume, variant, clock, on_pass, start) -> RenderResult:
+    """The region-adaptive loop; see the module docstring. Called by :func:`controller.run`."""
+    if not getattr(renderer, "filter_is_box", True):
+        raise ValueError("adaptive sampling needs a box reconstruction filter (per-pixel sample "
+                         "counts cannot share samples between pixels): add <rfilter type=\"box\"/> "
+                         "to the film, or render without adaptive")
+    h, w, t = renderer.height, renderer.width, settings.tile_px
+    shape_tiles = (-(-h // t), -(-w // t))
+    tile_of_pixel = _tile_index(h, w, t)
+    pixels_per_tile = np.bincount(tile_of_pixel.ravel(), minlength=shape_tiles[0] * shape_tiles[1])
+    floor_spp = max(settings.min_spp, settings.region_min_spp)
+
+    sums = None
+    tile_spp = np.zeros(shape_tiles, dtype=np.int64)
+    last_before = np.zeros(shape_tiles, dtype=np.int64)
+    last_k = np.zeros(shape_tiles, dtype=np.int64)
+    composite = None  # each tile's frame before its own last pass
+    index, passes = 0, []
+    resumed_from = 0
+    if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
+        ckpt = Checkpoint.load(checkpoint_path, key=key)
+        sums, index, passes = ckpt.sums, ckpt.pass_index, list(ckpt.passes)
+        extra = ckpt.extra or {}
+        tile_spp, last_before, last_k = (extra[k].astype(np.int64) for k in
+                                         ("tile_spp", "last_before", "last_k"))
+        composite = extra["composite"]
+        resumed_from = ckpt.spp
+
+    def mean_spp(per_tile) -> float:
+        return float((per_tile.ravel() * pixels_per_tile).sum() / (h * w))
+
+    def estimate_tiles(frame):
+        if composite is None or frame is None or index < 2:
+            return None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            correction = np.where(last_k > 0, np.sqrt(last_before / np.maximum(last_k, 1)), 1.0)
+        return tile_errors(estimator, estimator.prepare(frame), estimator.prepare(composite),
+                           correction=correction)
+
+    frame = None if sums is None else sums.develop()
+    errors = estimate_tiles(frame)
+    render_s, seconds_per_sample, observer_s = 0.0, None, 0.0
+    deadline = start + settings.time_limit_s if settings.time_limit_s > 0 else None
+    reason, share = None, 1.0
+
+    while reason is None:
+        whole_frame = errors is None or tile_spp.min() < floor_spp
+        if whole_frame:
+            active = np.ones(shape_tiles, dtype=bool)
+        else:
+            active = dilate(errors > settings.threshold)
+        active &= tile_spp < settings.max_spp
+        if not active.any():
+            above = errors is None or (errors > settings.threshold).any()
+            reason = "max_spp" if above else "converged"
+            break
+        if stop_event.is_set():
+            reason = "interrupted"
+            break
+        k = np.where(active, np.where(tile_spp > 0, tile_spp, settings.initial_spp), 0)
+        k = np.minimum(k, settings.max_spp - tile_spp)
+        samples = int((k.ravel() * pixels_per_tile).sum())
+        if deadline is not None:
+            remaining_s = deadline - clock()
+            if remaining_s <= 0:
+                reason = "time_limit"
+                break
+            if seconds_per_sample is not None and samples * seconds_per_sample > remaining_s:
+                scale = remaining_s / (samples * seconds_per_sample)
+                k = np.where(active, np.floor(k * scale).astype(np.int64), 0)
+                if not k.any():
+                    reason = "time_limit"
+                    break
+                active &= k > 0
+                samples = int((k.ravel() * pixels_per_tile).sum())
+        share = float(pixels_per_tile[active.ravel()].sum() / (h * w))
+        uniform = active.all() and (k == k.flat[0]).all()
+        t0 = clock()
+        try:
+            if uniform:
+                new = render_pass_chunked(renderer, int(k.flat[0]), pass_seed(seed, index))
+            else:
+                chosen = active.ravel()[tile_of_pixel.ravel()]
+                pixel_index = np.flatnonzero(chosen)
+                per_pixel = k.ravel()[tile_of_pixel.ravel()[pixel_index]]
+                new = renderer.render_pixels(pixel_index, per_pixel, pass_seed(seed, index))
+        except KeyboardInterrupt:
+            reason = "interrupted"
+            break
+        dt = clock() - t0
+        render_s += dt
+        seconds_per_sample = dt / max(samples, 1)
+        if frame is not None:
+            if composite is None:
+                composite = frame.copy()
+            pixel_mask = active.ravel()[tile_of_pixel]
+            composite[pixel_mask] = frame[pixel_mask]
+        last_before = np.where(active, tile_spp, last_before)
+        last_k = np.where(active, k, last_k)
+        sums = new if sums is None else sums + new
+        tile_spp = tile_spp + k
+        index += 1
+        frame = sums.develop()
+        previous_errors = errors
+        errors = estimate_tiles(frame)
+        if settings.decay_guard and errors is not None and previous_errors is not None:
+            # Per region: only the regions that took part in this pass can have fallen.
+            guarded = decay_guard(errors, previous_errors, spp_before=np.maximum(last_before, 1),
+                                  spp_after=np.maximum(tile_spp, 1))
+            errors = np.where(active, guarded, errors)
+        estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
+        record = PassRecord(round(mean_spp(tile_spp), 3), round(samples / (h * w), 3), dt, estimate)
+        passes.append(record)
+        if on_pass is not None:
+            t_obs = clock()
+            on_pass(record, frame, t_obs - start - observer_s)
+            observer_s += clock() - t_obs
+        if checkpoint_path is not None:
+            Checkpoint(sums, int(round(record.spp_total)), index, tuple(passes), int(seed), key,
+                       extra={"tile_spp": tile_spp, "last_before": last_before,
+                              "last_k": last_k, "composite": composite
+                              if composite is not None else frame}).save(checkpoint_path)
+        if progress is not None:
+            progress(ProgressEvent(int(round(record.spp_total)), index, estimate,
+                                   settings.threshold, settings.max_spp,
+                                   int(round(record.spp_total)) + samples // (h * w),
+                                   clock() - start, None, active_share=share))
+
+    image = (np.zeros((h, w, renderer.channels), np.float32) if sums is None else frame)
+    spp_map = tile_spp.ravel()[tile_of_pixel].astype(np.int32)
+    estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
+    spp = int(round(float(spp_map.mean())))
+    result = RenderResult(image=image, spp=spp, stop_reason=reason, estimated_error=estimate,
+                          passes=tuple(passes), settings=settings, seed=int(seed), ppd=ppd,
+                          wall_s=clock() - start - observer_s, render_s=render_s, variant=variant,
+                          resumed_from_spp=resumed_from, spp_map=spp_map, tile_errors=errors)
+    if progress is not None:
+        progress(ProgressEvent(spp, index, estimate, settings.threshold, settings.max_spp, spp,
+                               result.wall_s, 0.0, active_share=0.0, done=True,
+                               stop_reason=reason))
+    return result
