@@ -6,6 +6,8 @@ import hashlib
 import threading
 from pathlib import Path
 
+import numpy as np
+
 import metric_core
 
 from . import controller, settings as settings_mod
@@ -120,8 +122,10 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
 def measure_error(image, reference, *, settings: Settings) -> float:
     """The true error of ``image`` against ``reference``, in the unit of the threshold.
 
-    ``sqrt(D(image, reference) / E(image))`` under ``settings`` (a result's ``.settings``):
-    exactly the quantity that ``estimated_error`` estimates.
+    ``sqrt(D(image, reference) / E(reference))`` under ``settings`` (a result's ``.settings``):
+    the visible error over the visible signal, the quantity that ``estimated_error`` estimates.
+    ``D`` is the energy of the CSF-filtered difference (``estimator = "complex"``) or the
+    paper's magnitude distance (``"magnitude"``); ``E`` the reference's perceptual energy.
     """
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
@@ -131,4 +135,11 @@ def measure_error(image, reference, *, settings: Settings) -> float:
     ref = metric_core.prepare(reference, name="reference", **kwargs)
     if current.shape != ref.shape:
         raise ValueError(f"image {current.shape} and reference {ref.shape} differ in size")
-    return metric_core.relative_error(current, ref, estimator=settings.estimator)
+    if settings.estimator == "magnitude":
+        d = metric_core.compare(current, ref)
+    else:
+        d = metric_core.difference_energy(current, ref)
+    if not ref.energy > 0:
+        raise ValueError("the reference has no perceptual energy (it is black under this "
+                         "model); check its exposure or luminance_scale")
+    return float(np.sqrt(d / ref.energy))

@@ -591,12 +591,14 @@ def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
                        render_wall_s=done.get("wall_s"), job_s=time.perf_counter() - t0,
                        resumed_from_spp=done.get("resumed_from_spp", 0),
                        settings_hash=settings_hash, **common)
+    stop = stop_event if stop_event is not None else _stop_flag(batch_id)
+    if stop.is_set():  # the batch is stopping: do not start
+        return _record(job, "cancelled", job_s=time.perf_counter() - t0, **common)
     from metric_core.io import write_exr
 
     from . import api
     from .cli_render import write_json
 
-    stop = stop_event if stop_event is not None else _stop_flag(batch_id)
     variant = _setup_process(job.variant)
     out = Path(job.output)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -631,6 +633,16 @@ def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
     return _record(job, status, job_s=time.perf_counter() - t0, written=True, **values)
 
 
+def _job_task(job: Job, **kwargs) -> dict:
+    """:func:`run_job` as a Dask task: an error becomes a record (retried by the client)."""
+    try:
+        return run_job(job, **kwargs)
+    except Exception as exc:
+        worker, _ = _worker_identity()
+        return _record(job, "error", error=one_line(exc), worker=worker, pid=os.getpid(),
+                       attempt=kwargs.get("attempt", 1))
+
+
 # --------------------------------------------------------------------------------------------
 # Results
 # --------------------------------------------------------------------------------------------
@@ -640,7 +652,8 @@ class JobResult:
     """How one job of a batch ended.
 
     ``status``: ``done`` (rendered now), ``skipped`` (finished by an earlier run), ``failed``
-    (raised on every attempt; ``error`` says why), ``interrupted`` (stopped by Ctrl-C: its
+    (raised on every attempt; ``error`` says why, ``errors`` lists every attempt's error, also
+    of attempts that a retry made good), ``interrupted`` (stopped by Ctrl-C: its
     outputs say ``stop_reason = "interrupted"``, or none were written if it had not finished a
     pass; a rerun resumes it) or ``cancelled`` (never started before Ctrl-C).
     """
@@ -659,6 +672,7 @@ class JobResult:
     worker: str | None = None
     resumed_from_spp: int = 0
     error: str | None = None
+    errors: tuple = ()
     settings_hash: str | None = None
     preset: str | None = None
     seed: int | None = None
@@ -676,17 +690,24 @@ class JobResult:
 
 @dataclass(frozen=True)
 class BatchResult:
-    """A finished (or stopped) batch; ``summary_path`` is its ``batch.json``."""
+    """A finished (or stopped) batch; ``summary_path`` is its ``batch.json``.
+
+    ``engine`` is ``local`` (an embedded LocalCluster), ``scheduler`` (an existing cluster),
+    ``in-process`` (``workers=0``) or ``none`` (every job was skipped); ``scheduler`` is the
+    address. ``startup_s`` is the part of ``wall_s`` spent starting the engine.
+    """
 
     jobs: tuple
     wall_s: float
-    scheduler: str
+    engine: str
+    scheduler: str | None
     n_workers: int
     threads_per_worker: int | None
     dashboard_link: str | None
     summary_path: str | None
     interrupted: bool = False
     retries: int = DEFAULT_RETRIES
+    startup_s: float = 0.0
 
     def count(self, status: str) -> int:
         return sum(1 for j in self.jobs if j.status == status)
@@ -705,7 +726,8 @@ class BatchResult:
                                             "cancelled")}
 
     def as_dict(self) -> dict:
-        return {"wall_s": self.wall_s, "scheduler": self.scheduler, "n_workers": self.n_workers,
+        return {"wall_s": self.wall_s, "startup_s": self.startup_s, "engine": self.engine,
+                "scheduler": self.scheduler, "n_workers": self.n_workers,
                 "threads_per_worker": self.threads_per_worker,
                 "dashboard_link": self.dashboard_link, "interrupted": self.interrupted,
                 "retries": self.retries, "counts": self.counts(),
@@ -735,7 +757,7 @@ def _write_summary(path: Path | None, result: BatchResult, extra: dict) -> None:
 # --------------------------------------------------------------------------------------------
 
 def default_workers(cores: int | None = None) -> int:
-    """Worker processes of the local cluster: half the cores, but 2 on a 2- or 3-core machine.
+    """Worker processes of the local cluster: half the cores, and 2 on a 2- or 3-core machine.
 
     Each has one Dask thread (one job at a time) and Dr.Jit's default pool; see the module
     docstring and ``benchmarks/RESULTS.md`` for the measurement behind it.
@@ -755,40 +777,49 @@ def _worker_setup_class():
     class WorkerSetup(WorkerPlugin):
         """Sets Mitsuba's variant (and libLLVM) up when a worker starts, once per process.
 
-        On the workers of the embedded local cluster it also ignores SIGINT: they share the
-        terminal's process group, and a Ctrl-C is the client's to handle (it asks the jobs to
-        stop after their pass, then closes the cluster).
+        On the workers of the embedded local cluster it also moves the process out of the
+        terminal's process group and ignores SIGINT: a Ctrl-C is the client's to handle (it asks
+        the jobs to stop after their pass, then closes the cluster). Otherwise it would reach
+        every worker, and Mitsuba's own handler would cut the running pass short. The workers
+        still exit with the client: the nanny watches its parent.
         """
-
-        name = "progressive-batch-setup"
 
         def __init__(self, variant: str = "auto", ignore_sigint: bool = False):
             self.variant = variant
             self.ignore_sigint = ignore_sigint
-            self.error: str | None = None
 
         def setup(self, worker):
-            if self.ignore_sigint and threading.current_thread() is threading.main_thread():
-                import signal
+            if self.ignore_sigint:
+                try:
+                    os.setpgid(0, 0)
+                except (AttributeError, OSError):  # not POSIX, or a session leader
+                    pass
+                if threading.current_thread() is threading.main_thread():
+                    import signal
 
-                signal.signal(signal.SIGINT, signal.SIG_IGN)
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)
             try:
                 _setup_process(self.variant)
-            except Exception as exc:  # reported by the jobs, which set up again and raise
-                self.error = one_line(exc)
+            except Exception:  # the jobs set up again, and fail with the one-line error
+                pass
 
     WorkerSetup.__module__ = __name__
     WorkerSetup.__qualname__ = "WorkerSetup"
     return WorkerSetup
 
 
+def _plugin_class():
+    cls = globals().get("WorkerSetup")
+    if cls is None:
+        cls = globals()["WorkerSetup"] = _worker_setup_class()
+    return cls
+
+
 def __getattr__(name):
-    # Pickle finds the plugin class by name on the workers; define it only when asked, so that
-    # importing this module never imports Dask.
+    # Pickle finds the plugin class by name on the workers; it is defined only when asked, so
+    # that importing this module never imports Dask.
     if name == "WorkerSetup":
-        cls = _worker_setup_class()
-        globals()["WorkerSetup"] = cls
-        return cls
+        return _plugin_class()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -797,21 +828,26 @@ def _import_distributed():
         import distributed
     except ImportError:
         raise ImportError("batch runs on Dask need dask.distributed: pip install -e "
-                          "\".[batch]\" (or pass workers=0 for a plain loop in this "
+                          "\".[batch]\" (or use workers=0, a plain loop in this "
                           "process)") from None
     return distributed
+
+
+def _has_bokeh() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("bokeh") is not None
 
 
 class _Engine:
     """A Dask client on the local cluster it started, or on an existing scheduler."""
 
     def __init__(self, *, scheduler: str | None, workers: int | None,
-                 threads_per_worker: int | None, variant: str, log):
+                 threads_per_worker: int | None, variant: str):
         distributed = _import_distributed()
         import dask
 
         self.cluster = None
-        self.log = log
         if scheduler is not None:
             if workers is not None:
                 raise ValueError("--workers sets the size of the local cluster; with "
@@ -833,7 +869,7 @@ class _Engine:
                 self.client.close()
                 raise ConnectionError(f"the Dask scheduler at {scheduler} has no workers "
                                       f"(waited {WORKER_WAIT_S:g} s): start some with "
-                                      f"dask worker {scheduler}") from None
+                                      f"'dask worker {scheduler}'") from None
             self.address = scheduler
             self.threads_per_worker = None
         else:
@@ -860,37 +896,36 @@ class _Engine:
             self.address = self.cluster.scheduler_address
             self.threads_per_worker = tpw
         try:
-            plugin = _worker_setup_class_cached()(variant, ignore_sigint=self.cluster is not None)
+            plugin = _plugin_class()(variant, ignore_sigint=self.cluster is not None)
             self.client.register_plugin(plugin, name="progressive-batch-setup")
+            self.dashboard_link = self._dashboard()
+            self.dashboard_has_bokeh = bool(
+                self.dashboard_link and self.client.run_on_scheduler(_has_bokeh))
         except BaseException:
             self.close()
             raise
-        self.dashboard_link = self._dashboard()
 
     def _dashboard(self) -> str | None:
         try:
-            services = self.client.scheduler_info().get("services", {})
-        except Exception:
-            return None
-        if "dashboard" not in services:
-            return None
-        try:
+            if "dashboard" not in self.client.scheduler_info().get("services", {}):
+                return None
             return self.client.dashboard_link
         except Exception:
             return None
 
-    def dashboard_has_bokeh(self) -> bool:
-        try:
-            return bool(self.client.run_on_scheduler(_has_bokeh))
-        except Exception:
-            return False
-
     @property
     def n_workers(self) -> int:
         try:
-            return len(self.client.scheduler_info().get("workers", {}))
+            return len(self.client.nthreads())
         except Exception:
             return 0
+
+    def worker_pids(self) -> dict:
+        """Worker address -> process id."""
+        try:
+            return self.client.run(os.getpid)
+        except Exception:
+            return {}
 
     def close(self) -> None:
         try:
@@ -904,36 +939,36 @@ class _Engine:
                 pass
 
 
-def _has_bokeh() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("bokeh") is not None
-
-
-def _worker_setup_class_cached():
-    return __getattr__("WorkerSetup") if "WorkerSetup" not in globals() else globals()[
-        "WorkerSetup"]
-
-
 class _Tracker:
-    """Job counts for the progress bar, fed by the workers' start events (any thread)."""
+    """Job counts for the progress bar, fed by the workers' start events (from any thread)."""
 
-    def __init__(self, total: int, progress):
-        self.total = total
+    def __init__(self, total: int, progress: bool, log, initial: int = 0, on_event=None):
+        self.on_event = on_event
         self.lock = threading.Lock()
         self.running: set[str] = set()
         self.starts: dict[str, int] = {}
         self.counts = {"done": 0, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
+        self.log = log
         self.bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=total, desc="batch", unit="job", dynamic_ncols=True)
+            # Jobs skipped before the start count as done at once, not in the rate (ETA).
+            self.bar = tqdm(total=total, initial=initial, desc="batch", unit="job",
+                            dynamic_ncols=True)
+            self.counts["skipped"] = initial
             self.refresh()
 
-    def write(self, text: str) -> None:
-        if self.bar is not None:
-            self.bar.write(text)
+    def message(self, text: str) -> None:
+        if self.log is None:
+            return
+        if self.bar is None:
+            self.log(text)
+            return
+        from tqdm.auto import tqdm
+
+        with tqdm.external_write_mode():
+            self.log(text)
 
     def started(self, event) -> None:
         msg = event[1] if isinstance(event, tuple) else event
@@ -942,23 +977,35 @@ class _Tracker:
         with self.lock:
             self.running.add(msg["job"])
             self.starts[msg["job"]] = self.starts.get(msg["job"], 0) + 1
+        self._emit(msg)
+
+    def _emit(self, msg: dict) -> None:
+        if self.on_event is not None:
+            try:
+                self.on_event(dict(msg))
+            except Exception:  # an observer never stops the batch
+                pass
 
     def finished(self, name: str, status: str) -> None:
         with self.lock:
             self.running.discard(name)
-            self.counts[status] = self.counts.get(status, 0) + 1
+            self.counts[status] += 1
+        self._emit({"op": "finished", "job": name, "status": status})
         if self.bar is not None:
+            self._postfix()
             self.bar.update(1)
 
-    def refresh(self) -> None:
-        if self.bar is None:
-            return
+    def _postfix(self) -> None:
         with self.lock:
             c = self.counts
             post = (f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
                     f"failed {c['failed']}")
         self.bar.set_postfix_str(post, refresh=False)
-        self.bar.refresh()
+
+    def refresh(self) -> None:
+        if self.bar is not None:
+            self._postfix()
+            self.bar.refresh()
 
     def close(self) -> None:
         if self.bar is not None:
@@ -966,19 +1013,26 @@ class _Tracker:
             self.bar.close()
 
 
-def _default_log(progress) -> Callable[[str], None] | None:
-    if not progress:
-        return None
+def _stderr_log(text: str) -> None:
     import sys
 
-    return lambda text: print(text, file=sys.stderr, flush=True)
+    print(text, file=sys.stderr, flush=True)
+
+
+def _skipped_record(job: Job, rec: dict) -> dict:
+    return _record(job, "skipped", spp=rec.get("spp"), stop_reason=rec.get("stop_reason"),
+                   estimated_error=rec.get("estimated_error"), render_wall_s=rec.get("wall_s"),
+                   job_s=0.0, settings_hash=rec.get("settings_hash"),
+                   resumed_from_spp=rec.get("resumed_from_spp", 0), worker=rec.get("worker"))
 
 
 def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
               threads_per_worker: int | None = None, retries: int | None = None,
               summary_path=None, progress: bool = True,
               log: Callable[[str], None] | None = None,
-              on_start: Callable[[dict], None] | None = None) -> BatchResult:
+              on_start: Callable[[dict], None] | None = None,
+              on_event: Callable[[dict], None] | None = None,
+              stop_event: threading.Event | None = None) -> BatchResult:
     """Render every job on Dask, skipping finished ones; returns how each ended.
 
     Parameters
@@ -1002,18 +1056,26 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     progress : bool
         A progress bar over jobs on stderr (done, skipped, running, failed, ETA).
     log : callable, optional
-        Receives one-line messages (the dashboard address, "stopping ..."); by default they go
-        to stderr when ``progress`` is on.
+        Receives one-line messages (the dashboard address, failures, "stopping ..."); by default
+        they go to stderr when ``progress`` is on, and nowhere when it is off.
     on_start : callable, optional
-        Called once the engine runs, with ``{"scheduler", "dashboard_link", "n_workers",
-        "dashboard_has_bokeh"}``.
+        Called once the engine runs, with ``{"scheduler", "n_workers", "threads_per_worker",
+        "dashboard_link", "dashboard_has_bokeh", "worker_pids"}``.
+    on_event : callable, optional
+        Called with ``{"op": "start", "job", "worker", "pid", "attempt"}`` when a job starts on
+        a worker (again if its worker died and it runs elsewhere) and ``{"op": "finished",
+        "job", "status"}`` when it ends; from Dask's event thread, so it must not block.
+    stop_event : threading.Event, optional
+        Setting it stops the batch as a Ctrl-C does (the CLI's signal handler sets it).
 
     Returns
     -------
     BatchResult
-        Also written to ``batch.json``. A Ctrl-C asks running jobs to stop after their current
-        pass (they write their outputs with ``stop_reason = "interrupted"``), cancels the rest,
-        and returns with ``interrupted=True``; a second Ctrl-C abandons the running passes.
+        Also written to ``batch.json``. A Ctrl-C (KeyboardInterrupt, or ``stop_event``) asks the
+        running jobs to stop after their current pass (they write their outputs with
+        ``stop_reason = "interrupted"``, and a rerun resumes them), starts no other, and returns
+        with ``interrupted=True``; a KeyboardInterrupt while stopping abandons the running
+        passes (their checkpoints of the pass before are kept).
 
     Raises
     ------
@@ -1035,64 +1097,66 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     retries = options.get("retries", DEFAULT_RETRIES) if retries is None else retries
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+    if workers == 0 and scheduler is not None:
+        raise ValueError("workers=0 runs the jobs in this process; it cannot be used with a "
+                         "scheduler address")
     summary = _summary_path(jobs, summary_path if summary_path is not None
                             else options.get("summary"))
-    log = log if log is not None else _default_log(progress)
+    if log is None and progress:
+        log = _stderr_log
     for job in jobs:
         job.settings()  # bad settings fail here, before any engine starts
+    stop_event = stop_event if stop_event is not None else threading.Event()
     t_start = time.perf_counter()
     started_at = time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
-    # Finished outputs this machine can see are skipped without starting anything.
+    # Finished outputs that this machine can see are skipped without starting anything.
     records: dict[str, dict] = {}
     todo = []
     for job in jobs:
         rec = finished_record(job)
         if rec is not None:
-            records[job.name] = _record(job, "skipped", spp=rec.get("spp"),
-                                        stop_reason=rec.get("stop_reason"),
-                                        estimated_error=rec.get("estimated_error"),
-                                        render_wall_s=rec.get("wall_s"), job_s=0.0,
-                                        settings_hash=rec.get("settings_hash"),
-                                        resumed_from_spp=rec.get("resumed_from_spp", 0),
-                                        worker=rec.get("worker"), attempt=0)
+            records[job.name] = _skipped_record(job, rec)
         else:
             todo.append(job)
 
-    tracker = _Tracker(len(jobs), progress)
-    for _ in records:
-        tracker.finished("", "skipped")
+    tracker = _Tracker(len(jobs), progress, log, initial=len(records), on_event=on_event)
+    tracker.counts["skipped"] = len(records)
     attempts: dict[str, int] = {}
+    errors: dict[str, list] = {}
     interrupted = False
     engine = None
-    meta = {"scheduler": "in-process" if workers == 0 else (scheduler or "local"),
-            "n_workers": 1 if workers == 0 else 0, "threads_per_worker": 1 if workers == 0
-            else threads_per_worker, "dashboard_link": None}
+    meta = {"engine": "none", "scheduler": None, "n_workers": 0, "startup_s": 0.0,
+            "threads_per_worker": threads_per_worker, "dashboard_link": None}
     try:
         if todo and workers == 0:
-            if scheduler is not None:
-                raise ValueError("workers=0 runs the jobs in this process; it cannot be used "
-                                 "with a scheduler address")
-            interrupted = _run_in_process(todo, records, attempts, retries, tracker)
+            meta.update(engine="in-process", n_workers=1, threads_per_worker=1)
+            interrupted = _run_in_process(todo, records, attempts, retries, tracker, stop_event,
+                                          errors)
+            if interrupted:
+                tracker.message("stopped: the running job saved its last pass (a rerun "
+                                "resumes it)")
         elif todo:
+            t_engine = time.perf_counter()
             engine = _Engine(scheduler=scheduler, workers=workers,
-                             threads_per_worker=threads_per_worker, variant=jobs[0].variant,
-                             log=log)
-            meta.update(scheduler=engine.address, n_workers=engine.n_workers,
+                             threads_per_worker=threads_per_worker, variant=jobs[0].variant)
+            meta.update(engine="scheduler" if scheduler else "local",
+                        startup_s=time.perf_counter() - t_engine,
+                        scheduler=engine.address, n_workers=engine.n_workers,
                         threads_per_worker=engine.threads_per_worker,
                         dashboard_link=engine.dashboard_link)
-            has_bokeh = engine.dashboard_has_bokeh() if engine.dashboard_link else False
-            if log is not None:
-                if engine.dashboard_link and has_bokeh:
-                    log(f"Dask dashboard: {engine.dashboard_link}")
-                elif engine.dashboard_link:
-                    log(f"Dask dashboard: {engine.dashboard_link} (empty: install bokeh>=3.1 "
-                        f"where the scheduler runs to see it)")
-                else:
-                    log("Dask dashboard: none (the scheduler serves no dashboard)")
+            if engine.dashboard_link and engine.dashboard_has_bokeh:
+                tracker.message(f"Dask dashboard: {engine.dashboard_link}")
+            elif engine.dashboard_link:
+                tracker.message(f"Dask dashboard: {engine.dashboard_link} (empty: bokeh>=3.1 "
+                                f"is not installed where the scheduler runs)")
+            else:
+                tracker.message("Dask dashboard: none (the scheduler serves none)")
             if on_start is not None:
-                on_start({**meta, "dashboard_has_bokeh": has_bokeh})
-            interrupted = _run_on_dask(engine, todo, records, attempts, retries, tracker, log)
+                on_start({**meta, "dashboard_has_bokeh": engine.dashboard_has_bokeh,
+                          "worker_pids": engine.worker_pids()})
+            interrupted = _run_on_dask(engine, todo, records, attempts, retries, tracker,
+                                       stop_event, errors)
     finally:
         tracker.close()
         if engine is not None:
@@ -1102,11 +1166,11 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     results = []
     for job in jobs:
         rec = records.get(job.name) or _record(job, "cancelled")
-        results.append(JobResult.from_record(
-            rec, attempts=attempts.get(job.name, 0), starts=tracker.starts.get(job.name, 0)
-            if job.name in tracker.starts else (1 if rec.get("worker") == "local"
-                                                and rec["status"] != "skipped" else 0)))
+        results.append(JobResult.from_record(rec, attempts=attempts.get(job.name, 0),
+                                             starts=tracker.starts.get(job.name, 0),
+                                             errors=tuple(errors.get(job.name, ()))))
     result = BatchResult(jobs=tuple(results), wall_s=time.perf_counter() - t_start,
+                         engine=meta["engine"], startup_s=meta["startup_s"],
                          scheduler=meta["scheduler"], n_workers=meta["n_workers"],
                          threads_per_worker=meta["threads_per_worker"],
                          dashboard_link=meta["dashboard_link"],
@@ -1117,23 +1181,30 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     return result
 
 
-def _run_in_process(todo, records, attempts, retries, tracker) -> bool:
-    """The plain loop: the same jobs, one after the other, in this process (no Dask)."""
-    stop = threading.Event()
-    for i, job in enumerate(todo):
-        while True:
+def _run_in_process(todo, records, attempts, retries, tracker, stop_event, errors) -> bool:
+    """The plain loop: the same jobs one after the other in this process, without Dask."""
+    for job in todo:
+        while not stop_event.is_set():
             attempts[job.name] = attempts.get(job.name, 0) + 1
+            tracker.started({"op": "start", "job": job.name, "worker": "local",
+                             "pid": os.getpid(), "attempt": attempts[job.name]})
             try:
-                rec = run_job(job, attempt=attempts[job.name], stop_event=stop)
+                rec = run_job(job, attempt=attempts[job.name], stop_event=stop_event)
             except KeyboardInterrupt:
+                # A Ctrl-C with no handler lands here only outside a pass (the render loop
+                # turns one during a pass into stop_reason "interrupted").
                 records[job.name] = _record(job, "interrupted", error="interrupted")
                 tracker.finished(job.name, "interrupted")
                 return True
             except Exception as exc:
+                errors.setdefault(job.name, []).append(one_line(exc))
                 if attempts[job.name] <= retries:
                     continue
-                records[job.name] = _record(job, "failed", error=one_line(exc))
+                records[job.name] = _record(job, "failed", error=one_line(exc), worker="local",
+                                            attempt=attempts[job.name])
                 tracker.finished(job.name, "failed")
+                if tracker.bar is not None:
+                    tracker.message(f"failed: {job.name}: {records[job.name]['error']}")
                 break
             records[job.name] = rec
             tracker.finished(job.name, rec["status"])
@@ -1141,10 +1212,13 @@ def _run_in_process(todo, records, attempts, retries, tracker) -> bool:
                 return True
             break
         tracker.refresh()
+        if stop_event.is_set():
+            return True
     return False
 
 
-def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, log) -> bool:
+def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, stop_event,
+                 errors) -> bool:
     from distributed import KilledWorker
 
     client = engine.client
@@ -1152,82 +1226,83 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, log
     topic = f"progressive-batch-{batch_id}"
     client.subscribe_topic(topic, tracker.started)
     pending: dict = {}
+    stopping = False
 
     def submit(job: Job) -> None:
         attempts[job.name] = attempts.get(job.name, 0) + 1
         n = attempts[job.name]
-        fut = client.submit(run_job, job, batch_id=batch_id, attempt=n, topic=topic,
-                            key=f"progressive-batch-{batch_id}-{len(pending)}-{job.name}-a{n}",
-                            pure=False)
+        fut = client.submit(_job_task, job, batch_id=batch_id, attempt=n, topic=topic,
+                            key=f"progressive-batch-{batch_id}-{job.name}-a{n}", pure=False)
         pending[fut] = job
 
     def collect(fut) -> None:
         job = pending.pop(fut)
+        rec = None
         if fut.status == "finished":
             rec = fut.result()
-            records[job.name] = rec
-            tracker.finished(job.name, rec["status"])
-            return
-        if fut.status == "cancelled":
+            if rec["status"] != "error":
+                records[job.name] = rec
+                tracker.finished(job.name, rec["status"])
+                return
+            message = rec["error"]
+        elif fut.status == "cancelled":
             records[job.name] = _record(job, "cancelled")
             tracker.finished(job.name, "cancelled")
             return
-        exc = fut.exception()
-        if isinstance(exc, KilledWorker):
-            # The scheduler already ran it on several workers, and every one died.
-            message = ("its worker died on every attempt (killed, out of memory or a crash "
-                       "in the renderer)")
-        elif attempts[job.name] <= retries:
+        else:
+            exc = fut.exception()
+            if isinstance(exc, KilledWorker):
+                # The scheduler already ran it on several workers, and each one died.
+                message = ("its worker died on every attempt (killed, out of memory, or a "
+                           "crash in the renderer)")
+                attempts[job.name] = retries + 1  # no more: it would kill more workers
+            else:
+                message = one_line(exc)
+        errors.setdefault(job.name, []).append(message)
+        if attempts[job.name] <= retries and not stopping:
             with tracker.lock:
                 tracker.running.discard(job.name)
             submit(job)
             return
-        else:
-            message = one_line(exc)
-        records[job.name] = _record(job, "failed", error=message)
+        records[job.name] = {**(rec or _record(job, "failed")), "status": "failed",
+                             "error": message}
         tracker.finished(job.name, "failed")
-        if log is not None:
-            tracker.write(f"failed: {job.name}: {message}") if tracker.bar is not None \
-                else log(f"failed: {job.name}: {message}")
+        if tracker.bar is not None:
+            tracker.message(f"failed: {job.name}: {message}")
 
-    try:
-        for job in todo:
-            submit(job)
+    def drain(poll_s: float) -> None:
         while pending:
+            if stop_event.is_set() and not stopping:
+                return
             ready = [f for f in list(pending) if f.done()]
             for fut in ready:
                 collect(fut)
             tracker.refresh()
             if not ready:
-                time.sleep(0.2)
-        return False
-    except KeyboardInterrupt:
-        message = ("stopping: running jobs finish their current pass and save; press Ctrl-C "
-                   "again to abandon them")
-        if log is not None:
-            log(message)
+                time.sleep(poll_s)
+
+    try:
         try:
-            client.run(_stop_batch, batch_id)
-            # Jobs not yet started see the flag at once and return without rendering.
-            while pending:
-                ready = [f for f in list(pending) if f.done()]
-                for fut in ready:
-                    job = pending[fut]
-                    if fut.status == "finished" or fut.status == "cancelled":
-                        collect(fut)
-                    else:
-                        pending.pop(fut)
-                        records[job.name] = _record(job, "interrupted",
-                                                    error=one_line(fut.exception()))
-                        tracker.finished(job.name, "interrupted")
-                if not ready:
-                    time.sleep(0.1)
+            for job in todo:
+                submit(job)
+            drain(0.2)
         except KeyboardInterrupt:
-            if log is not None:
-                log("abandoning the running passes (finished outputs and checkpoints are kept)")
+            stop_event.set()
+        if not stop_event.is_set() and not pending:
+            return False
+        stopping = True
+        tracker.message("stopping: running jobs finish their current pass and save (Ctrl-C "
+                        "again abandons them)")
+        try:
+            # Jobs that have not started see the flag at once and return without rendering.
+            client.run(_stop_batch, batch_id)
+            drain(0.1)
+        except KeyboardInterrupt:
+            tracker.message("abandoning the running passes (finished outputs and the "
+                            "checkpoints of earlier passes are kept)")
             client.cancel(list(pending))
-            for fut, job in list(pending.items()):
-                records[job.name] = _record(job, "interrupted", error="abandoned")
+            for job in list(pending.values()):
+                records[job.name] = _record(job, "interrupted", error="abandoned mid-pass")
                 tracker.finished(job.name, "interrupted")
             pending.clear()
         return True
@@ -1249,13 +1324,16 @@ def map_jobs(func: Callable, items: Iterable, *, scheduler: str | None = None,
              variant: str = "auto") -> list:
     """``[func(item) for item in items]`` on the batch engine, in the order of ``items``.
 
-    ``func`` and the items must be picklable (a module-level function; not a lambda defined in
-    ``__main__`` of a script run on another machine). Workers are set up as for
-    :func:`run_batch` (Mitsuba's variant once per process); ``workers=0`` is a plain loop here.
-    The first item that still raises after ``retries`` further attempts cancels the rest and
-    its exception is raised. A worker that dies mid-item has its item run again elsewhere.
+    ``func`` and the items must be picklable (a module-level function of an importable module).
+    Workers are set up as for :func:`run_batch` (Mitsuba's variant once per process);
+    ``workers=0`` is a plain loop in this process. An item that still raises after ``retries``
+    further attempts cancels the rest, and its exception is raised here. A worker that dies
+    mid-item has the item run again elsewhere.
     """
     items = list(items)
+    if workers == 0 and scheduler is not None:
+        raise ValueError("workers=0 runs in this process; it cannot be used with a scheduler "
+                         "address")
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -1263,9 +1341,6 @@ def map_jobs(func: Callable, items: Iterable, *, scheduler: str | None = None,
         bar = tqdm(total=len(items), desc=desc, unit="job", dynamic_ncols=True)
     try:
         if workers == 0:
-            if scheduler is not None:
-                raise ValueError("workers=0 runs in this process; it cannot be used with a "
-                                 "scheduler address")
             out = []
             for item in items:
                 for attempt in range(retries + 1):
@@ -1281,10 +1356,11 @@ def map_jobs(func: Callable, items: Iterable, *, scheduler: str | None = None,
         if not items:
             return []
         engine = _Engine(scheduler=scheduler, workers=workers,
-                         threads_per_worker=threads_per_worker, variant=variant, log=None)
+                         threads_per_worker=threads_per_worker, variant=variant)
         try:
+            tag = uuid.uuid4().hex[:12]
             futures = engine.client.map(func, items, retries=retries, pure=False,
-                                        key=[f"progressive-map-{uuid.uuid4().hex[:12]}-{i}"
+                                        key=[f"progressive-map-{tag}-{i}"
                                              for i in range(len(items))])
             left = set(futures)
             while left:
@@ -1297,7 +1373,7 @@ def map_jobs(func: Callable, items: Iterable, *, scheduler: str | None = None,
                     if bar is not None:
                         bar.update(1)
                 if not ready:
-                    time.sleep(0.1)
+                    time.sleep(0.05)
             return engine.client.gather(futures)
         finally:
             engine.close()

@@ -125,7 +125,22 @@ class ErrorEstimator:
         if current.energy == 0:
             return 0.0 if metric_core.difference_energy(current, previous) == 0 else math.inf
         raw = metric_core.relative_error(current, previous, estimator=self.settings.estimator)
-        return self.settings.calibration * raw * math.sqrt(spp_before / pass_spp)
+        return self.settings.calibration * signal_relative(raw * math.sqrt(spp_before / pass_spp))
+
+
+def signal_relative(raw):
+    """Turn an error relative to the frame's energy into one relative to the signal's.
+
+    ``raw^2 = D / E(cur)``, and the noisy frame's energy is signal plus noise,
+    ``E(cur) = E_signal + D``, so ``D / E_signal = raw^2 / (1 - raw^2)``. This keeps the estimate
+    in the unit of :func:`progressive.measure_error`, which divides by the reference's energy,
+    instead of saturating near 1 when noise dominates. Scalars or arrays; >= 1 means the frame
+    is all noise (infinite relative error).
+    """
+    raw = np.asarray(raw, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(raw < 1, raw / np.sqrt(np.maximum(1 - raw**2, 0)), np.inf)
+    return float(out) if out.ndim == 0 else out
 
 
 def session(renderer: Renderer, settings: Settings, *, seed: int, scene_key: str):
@@ -149,21 +164,39 @@ def tile_errors(estimator: ErrorEstimator, current, previous, *, correction=1.0)
         shape = tuple(-(-n // estimator.settings.tile_px) for n in current.shape)
         return np.zeros(shape)
     raw = metric_core.relative_tile_error(current, previous, tile_px=estimator.settings.tile_px)
-    return estimator.settings.calibration * raw * correction
+    raw = raw * correction
+    # Every region is judged against the whole signal: remove the frame's noise energy from the
+    # denominator once, with the pooled estimate (see signal_relative).
+    pooled = float(np.sqrt(np.mean(raw**2)))
+    return estimator.settings.calibration * raw * (signal_relative(pooled) / pooled
+                                                   if 0 < pooled < 1 else
+                                                   (1.0 if pooled == 0 else np.inf))
+
+
+#: How much faster than 1/sqrt(N) an estimate may fall before the decay guard holds it. Early
+#: estimates read high (the nonlinear transforms of very noisy frames add a bias difference), and
+#: a floor of exactly 1/sqrt(N) would carry that over-read to the end; 0.7 lets an estimate halve
+#: per doubling (against the regular factor 0.71) and still catches a frame pair that missed a
+#: rare path, whose estimate falls much faster.
+DECAY_GUARD_SLACK = 0.7
 
 
 def decay_guard(estimate, previous, *, spp_before: int, spp_after: int):
-    """The estimate, floored at the previous one scaled by ``sqrt(spp_before / spp_after)``.
+    """The estimate, floored at ``DECAY_GUARD_SLACK * previous * sqrt(spp_before / spp_after)``.
 
-    Monte Carlo error cannot fall faster than 1/sqrt(N). When it seems to, a rare light path
-    (a caustic, a small light in a mirror) was missed by both frames, so they agree and their
-    difference under-reads. Holding the estimate to the 1/sqrt(N) decay of the last one costs
-    nothing when the error behaves, and stops the render from quitting on such a lucky pair.
-    Works on scalars and on per-region arrays alike.
+    Monte Carlo error cannot fall faster than 1/sqrt(N). When the estimate does, a rare light
+    path (a caustic, a small light in a mirror) was missed by both frames, so they agree and
+    their difference under-reads. The floor costs nothing when the error behaves, and stops the
+    render from quitting on such a lucky pair. A previous estimate above 1 (more noise than
+    signal, where the estimate itself is mostly noise) floors nothing. Works on scalars and on
+    per-region arrays alike.
     """
     if estimate is None or previous is None:
         return estimate
-    return np.maximum(estimate, np.asarray(previous) * np.sqrt(spp_before / spp_after))
+    previous = np.asarray(previous, dtype=np.float64)
+    floor = (DECAY_GUARD_SLACK * np.where(previous <= 1.0, previous, 0.0)
+             * np.sqrt(spp_before / spp_after))
+    return np.maximum(estimate, floor)
 
 
 def predicted_spp(settings: Settings, spp: int, estimate: float | None) -> int:

@@ -133,7 +133,7 @@ def mi():
 def test_the_hard_region_ends_with_more_spp(mi):
     import progressive
 
-    r = progressive.render(DATA / "hard.xml", threshold=0.3, adaptive=True, max_spp=512,
+    r = progressive.render(DATA / "hard.xml", threshold=0.5, adaptive=True, max_spp=512,
                            progress=False, seed=2)
     tiles = r.spp_map[::16, ::16]
     assert tiles.shape == (4, 8)

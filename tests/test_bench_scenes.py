@@ -1,0 +1,180 @@
+"""The benchmark scene suite (benchmarks/scenes): every scene builds, loads and renders, the
+variants do what they say, and the special scenes are what they claim to be.
+
+Real Mitsuba renders at tiny sizes (24 x 17 and similar, a few spp), so the whole file takes a
+few seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import metric_core as mc
+from benchmarks.scenes import DEFAULT_MAX_DEPTH, ROOM_SCENES, SCENES, VIEWS, BenchScene, scene_dict
+from progressive import mitsuba_adapter as adapter
+
+W, H = 24, 17
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _variant():
+    adapter.select_variant("auto")
+
+
+def render(name: str, *, spp: int = 2, seed: int = 7, width: int = W, height: int = H,
+           **variant) -> np.ndarray:
+    renderer = adapter.MitsubaRenderer(scene_dict(name, width=width, height=height, **variant))
+    return renderer.render_pass(spp, seed).develop()
+
+
+def albedo(name: str, *, seed: int = 3, width: int = 32, height: int = 23, **variant):
+    return adapter.render_albedo(scene_dict(name, width=width, height=height, **variant),
+                                 spp=4, seed=seed)
+
+
+def mean_abs(a, b) -> float:
+    return float(np.mean(np.abs(np.asarray(a, np.float64) - np.asarray(b, np.float64))))
+
+
+# --- the API ---------------------------------------------------------------------------------
+
+def test_suite_has_the_required_scenes_in_order():
+    required = {"downlights", "wall_washers", "indirect_fluorescent", "cornell_box",
+                "glossy_metal", "textured", "dim", "caustic"}
+    assert len(SCENES) >= 8
+    assert required <= set(SCENES)
+    assert list(SCENES)[:3] == list(ROOM_SCENES)
+    for name, s in SCENES.items():
+        assert isinstance(s, BenchScene) and s.name == name
+        assert s.difficulty in ("easy", "medium", "hard")
+        assert s.description and "\n" not in s.description
+        assert s.width > 0 and s.height > 0 and callable(s.build)
+        assert s.build.__doc__ and len(s.build.__doc__) > 200, f"{name} needs a docstring"
+    assert SCENES["caustic"].difficulty == "hard"
+    for name in ROOM_SCENES:
+        assert (SCENES[name].width, SCENES[name].height) == (128, 90)  # the paper's aspect
+
+
+def test_bench_scene_is_frozen_and_checks_difficulty():
+    s = SCENES["downlights"]
+    with pytest.raises(AttributeError):
+        s.width = 1  # type: ignore[misc]
+    with pytest.raises(ValueError, match="difficulty"):
+        BenchScene("x", "y", "trivial", 8, 8, lambda w, h: {})
+    assert "build" not in repr(s)
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_scene_dict_is_complete(name):
+    s = SCENES[name]
+    d = scene_dict(name)
+    assert d["type"] == "scene"
+    assert d["integrator"] == {"type": "path", "max_depth": DEFAULT_MAX_DEPTH[name]}
+    sensor = d["sensor"]
+    assert sensor["type"] == "perspective" and sensor["fov_axis"] == "x"
+    assert 10 < sensor["fov"] < 90
+    film = sensor["film"]
+    assert film["type"] == "hdrfilm" and film["rfilter"] == {"type": "box"}
+    assert (film["width"], film["height"]) == (s.width, s.height)
+    assert sensor["sampler"]["type"] == "independent"
+    sized = scene_dict(name, width=40, height=30)["sensor"]["film"]
+    assert (sized["width"], sized["height"]) == (40, 30)
+
+
+def test_scene_dict_size_defaults_and_errors():
+    film = scene_dict("downlights", width=64)["sensor"]["film"]
+    assert (film["width"], film["height"]) == (64, 45)
+    film = scene_dict("downlights", height=45)["sensor"]["film"]
+    assert (film["width"], film["height"]) == (64, 45)
+    with pytest.raises(KeyError, match="valid: downlights"):
+        scene_dict("downlight")
+    with pytest.raises(ValueError, match="view"):
+        scene_dict("downlights", view="top")
+    with pytest.raises(ValueError, match="view"):
+        scene_dict("caustic", view="up")
+    with pytest.raises(ValueError, match="max_depth"):
+        scene_dict("downlights", max_depth=0)
+    with pytest.raises(ValueError, match="camera_shift_frac"):
+        scene_dict("textured", camera_shift_frac=math.nan)
+    with pytest.raises(ValueError, match="width"):
+        scene_dict("dim", width=0, height=10)
+    with pytest.raises(TypeError):
+        scene_dict("dim", colour="red")
+
+
+def test_the_room_uses_the_papers_field_of_view():
+    for name in ROOM_SCENES:
+        r = adapter.MitsubaRenderer(scene_dict(name, width=W, height=H))
+        assert r.fov_x_deg == pytest.approx(35.0)
+        assert r.filter_is_box
+
+
+# --- rendering -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_every_scene_renders(name):
+    image = render(name)
+    assert image.shape == (H, W, 3)
+    assert np.isfinite(image).all()
+    assert (image >= 0).all()
+    assert mc.luminance(image).mean() > 1e-4
+    # Not black anywhere large: at least half the pixels receive light.
+    assert np.mean(mc.luminance(image) > 0) > 0.5
+
+
+@pytest.mark.parametrize("name", ["downlights", "textured"])
+def test_builds_are_deterministic(name):
+    a, b = scene_dict(name, view="left"), scene_dict(name, view="left")
+    assert repr(a) == repr(b)  # the reference cache keys on this
+    assert np.array_equal(render(name, seed=11, view="left"), render(name, seed=11, view="left"))
+
+
+def test_textured_key_carries_the_texture_hash():
+    keys = [k for k in scene_dict("textured") if k.startswith(("back_wall_tex_", "box_tex_"))]
+    assert len(keys) == 2 and keys[0].split("_")[-1] == keys[1].split("_")[-1]
+
+
+@pytest.mark.parametrize("name", ["downlights", "glossy_metal"])
+def test_views_differ_and_camera_shift_is_slight(name):
+    views = {v: albedo(name, view=v) for v in VIEWS}
+    view_diffs = [mean_abs(views[a], views[b]) for a, b in
+                  [("left", "middle"), ("middle", "right"), ("left", "right")]]
+    assert min(view_diffs) > 0.01
+    same = albedo(name, view="middle")
+    assert np.array_equal(same, views["middle"])
+    shifted = albedo(name, view="middle", camera_shift_frac=0.01)
+    shift_diff = mean_abs(shifted, views["middle"])
+    assert 0 < shift_diff < 0.5 * min(view_diffs)
+    # Shifting the camera to the right moves the content left: shifted[:, x] ~ base[:, x + d].
+    lum_s, lum_b = mc.luminance(shifted), mc.luminance(views["middle"])
+    assert mean_abs(lum_s[:, :-1], lum_b[:, 1:]) < mean_abs(lum_s[:, 1:], lum_b[:, :-1])
+
+
+def test_max_depth_changes_the_image():
+    full = mc.luminance(render("indirect_fluorescent", spp=4)).mean()
+    one_bounce = mc.luminance(render("indirect_fluorescent", spp=4, max_depth=3)).mean()
+    direct = mc.luminance(render("indirect_fluorescent", spp=4, max_depth=2)).mean()
+    # Lit from the ceiling: direct light alone reaches almost nothing the camera sees.
+    assert direct < 0.05 * full
+    assert direct < one_bounce < full
+    assert scene_dict("caustic", max_depth=5)["integrator"]["max_depth"] == 5
+
+
+def test_dim_scene_is_dim():
+    lum = mc.luminance(render("dim", spp=16, width=32, height=23)).mean()
+    # About 1 cd/m^2 at 100 cd/m^2 per unit: a mean pixel near 0.01.
+    assert 0.003 < lum < 0.03
+    room = mc.luminance(render("downlights", spp=4, width=32, height=23)).mean()
+    assert lum < 0.1 * room
+
+
+def test_caustic_scene_has_a_small_bright_region():
+    lum = mc.luminance(render("caustic", spp=4, width=48, height=34))
+    median = float(np.median(lum))
+    bright = lum > 20 * median
+    assert bright.any()
+    assert bright.mean() < 0.01  # a few pixels
+    assert lum.max() > 100 * median

@@ -1,0 +1,175 @@
+"""benchmarks.paper_tables: the --small run end to end, and the verdict code on hand-made numbers.
+
+The end-to-end run renders 34 tiny images (48 x 34, a few spp) with real Mitsuba: about 5 s on
+2 cores. Its numbers are noise-dominated and not checked for any finding, only for shape,
+finiteness and positivity; the verdicts are tested on the paper's own numbers and on copies of
+them altered so that one finding fails.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import pytest
+
+from benchmarks import paper_tables as pt
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper_tables")
+    rc = pt.main(["--small", "--out-dir", str(out), "--cache-dir", str(out / "cache"), "-q"])
+    assert rc == 0
+    result = json.loads((out / "paper_tables_small.json").read_text())
+    md = (out / "paper_tables_small.md").read_text()
+    return result, md
+
+
+def _leaves(tree, path=()):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _leaves(v, path + (k,))
+    else:
+        yield path, tree
+
+
+def test_small_run_has_every_row_and_column(small_run):
+    result, _ = small_run
+    tables = result["tables"]
+    # Exactly the paper's structure: every table, row and column, nothing else.
+    assert {p for p, _ in _leaves(tables)} == {p for p, _ in _leaves(pt.PAPER)}
+    assert set(tables["table1"]) == set(pt.STAGES)
+    for stage in pt.STAGES:
+        assert set(tables["table1"][stage]) == {"R/S", "F/S", "W/S"}
+    for setup in ("downlights", "wall_washers"):
+        assert set(tables["table2"][setup]) == set(pt.VIEWS)
+        for view in pt.VIEWS:
+            assert set(tables["table2"][setup][view]) == set(pt.MODELS)
+    for view in pt.VIEWS:
+        for m in pt.MODELS:
+            assert set(tables["table3"]["indirect_fluorescent"][view][m]) == {"F/S", "VB/S",
+                                                                              "B/S"}
+        assert set(tables["table4"][view]) == set(pt.MODELS)
+
+
+def test_small_run_ratios_are_finite_and_positive(small_run):
+    result, _ = small_run
+    values = [v for _, v in _leaves(result["tables"])]
+    assert len(values) == 5 * 5 + 2 * 3 * 3 * 2 + 3 * 3 * 3 + 3 * 3
+    assert all(isinstance(v, float) and math.isfinite(v) and v > 0 for v in values)
+
+
+def test_small_run_records_settings_and_verdicts(small_run):
+    result, md = small_run
+    assert result["config"]["width"] == pt.SMALL.width
+    assert result["meta"]["fov_deg"] == 35.0 and result["meta"]["luminance_scale"] == 100.0
+    assert result["meta"]["seconds"] > 0
+    ids = [v["id"] for v in result["verdicts"]]
+    assert ids[:4] == ["rs_grows", "model2_weakest_rs", "model3_largest_fs", "ws_about_1"]
+    assert all(isinstance(v["holds"], bool) for v in result["verdicts"])
+    assert all(v["holds"] for v in result["paper_verdicts"])
+    # Every image has its timing; the flat image its ambient constant.
+    info = result["images"]["wall_washers"]["left"]
+    assert {"measured", "simulated", "warped", "flat"} <= set(info)
+    assert info["flat"]["ambient"] > 0
+    assert set(result["images"]["indirect_fluorescent"]["middle"]) >= {"bad", "very_bad"}
+    # The markdown has the four tables, the paper's values beside ours, and the findings.
+    for text in ("**Table 1.**", "**Table 2.**", "**Table 3.**", "**Table 4.**", "Filt FFT",
+                 "(599.4)", "(1041.3)", "Wall Washers - right view",
+                 "Indirect Fluorescents - middle", "**Findings**", "W/S is about 1"):
+        assert text in md
+
+
+def test_small_run_flat_image_has_the_measured_mean(small_run):
+    result, _ = small_run
+    for setup in pt.SETUPS:
+        for view in pt.VIEWS:
+            info = result["images"][setup][view]
+            assert info["flat"]["mean_luminance_cd_m2"] == pytest.approx(
+                info["measured"]["mean_luminance_cd_m2"], rel=1e-4)
+
+
+def test_measured_falls_back_to_rendering_without_the_cache(monkeypatch):
+    monkeypatch.setattr(pt, "_reference_function", lambda: None)
+    cfg = pt.Config(width=16, height=11, spp_measured=2, spp_good=1, spp_bad=1, depth_bad=4,
+                    spp_very_bad=1, depth_very_bad=3, spp_albedo=1)
+    image, info = pt._measured("downlights", "left", cfg, None)
+    assert image.shape == (11, 16, 3) and info["source"].startswith("rendered here")
+
+
+# --- verdicts on hand-made numbers -----------------------------------------------------------
+
+def _by_id(tables) -> dict:
+    return {v["id"]: v for v in pt.verdicts(tables)}
+
+
+def test_every_finding_holds_on_the_papers_numbers():
+    v = _by_id(pt.PAPER)
+    assert set(v) == {"rs_grows", "model2_weakest_rs", "model3_largest_fs", "ws_about_1",
+                      "ideal_order", "model2_poor_progress", "model2_best_table4"}
+    assert all(x["holds"] for x in v.values()), [x for x in v.values() if not x["holds"]]
+    # The paper's R/S for downlights does not rise from NORM to CUBE ROOT (1.8, 1.8) but never
+    # falls either.
+    assert "never falls" in v["rs_grows"]["detail"]
+
+
+def test_rs_grows_fails_when_filt_fft_is_below_mse():
+    t = copy.deepcopy(pt.PAPER)
+    t["table1"]["model1"]["R/S"]["wall_washers"] = 0.5  # below MSE's 1.0
+    v = _by_id(t)["rs_grows"]
+    assert not v["holds"] and "not monotone" in v["detail"]
+    t = copy.deepcopy(pt.PAPER)
+    t["table1"]["fft"]["R/S"]["downlights"] = 1.0  # a dip, but still ends higher
+    v = _by_id(t)["rs_grows"]
+    assert v["holds"] and "never falls" not in v["detail"]
+
+
+def test_model2_weakest_fails_when_one_row_disagrees():
+    t = copy.deepcopy(pt.PAPER)
+    t["table2"]["downlights"]["middle"]["model2"]["R/S"] = 80.0  # above Model 1's 78.7
+    v = _by_id(t)["model2_weakest_rs"]
+    assert not v["holds"] and "5/6" in v["detail"] and "downlights/middle" in v["detail"]
+
+
+def test_model3_largest_fs_uses_tables_2_and_3():
+    v = _by_id(pt.PAPER)["model3_largest_fs"]
+    assert "9/9" in v["detail"]
+    t = copy.deepcopy(pt.PAPER)
+    t["table3"]["indirect_fluorescent"]["right"]["model3"]["F/S"] = 1.0  # below Model 2's 1.6
+    v = _by_id(t)["model3_largest_fs"]
+    assert not v["holds"] and "8/9" in v["detail"]
+
+
+@pytest.mark.parametrize("value, holds", [(1.0, True), (1.45, True), (0.7, True), (1.6, False),
+                                          (0.6, False), (25.0, False)])
+def test_ws_about_1_tolerance(value, holds):
+    t = copy.deepcopy(pt.PAPER)
+    t["table1"]["norm"]["W/S"]["wall_washers"] = value
+    v = _by_id(t)["ws_about_1"]
+    assert v["holds"] is holds
+    assert ("outside at NORM" in v["detail"]) is (not holds)
+
+
+def test_ideal_order_progress_and_table4_findings_react():
+    t = copy.deepcopy(pt.PAPER)
+    t["table1"]["model1"]["F/S"]["downlights"] = 0.9  # F/S below 1
+    assert not _by_id(t)["ideal_order"]["holds"]
+    t = copy.deepcopy(pt.PAPER)
+    for view in pt.VIEWS:  # Model 2 now sees every improvement
+        t["table3"]["indirect_fluorescent"][view]["model2"].update({"VB/S": 1.2, "B/S": 1.1})
+    v = _by_id(t)["model2_poor_progress"]
+    assert not v["holds"] and "Model 2 3/3" in v["detail"]
+    t = copy.deepcopy(pt.PAPER)
+    for view in pt.VIEWS:
+        t["table4"][view]["model1"] = 1.0
+    assert not _by_id(t)["model2_best_table4"]["holds"]
+
+
+def test_cells_put_ours_first_and_the_papers_in_brackets():
+    assert pt._cell(12.345, 44.6) == "12.3 (44.6)"
+    assert pt._cell(0.123, 0.86) == "0.12 (0.86)"
+    assert pt._cell(1234.5, 1041.3) == "1234 (1041.3)"
+    md = pt.markdown_tables(pt.PAPER)
+    assert "| Filt FFT | 44.6 (44.6) | 599 (599.4) |" in md
