@@ -84,8 +84,8 @@ class Job:
     Attributes
     ----------
     name : str
-        Unique within a batch: the output path relative to the job file's folder, without
-        ``.exr``.
+        Unique within a batch: the output path without ``.exr``, relative to the job file's
+        folder (or else the current folder) when it is inside it.
     scene : str
         Absolute path of the scene XML file.
     output : str
@@ -345,10 +345,11 @@ def expand_jobs(spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
                   "sensor": sensor, "index": len(jobs), **dict(defines)}
         out = Path(_format_output(pattern, values, source)).expanduser()
         out = (out if out.is_absolute() else base / out).resolve()
-        try:
-            name = str(out.relative_to(base.resolve()).with_suffix(""))
-        except ValueError:
-            name = str(out.with_suffix(""))
+        name = str(out.with_suffix(""))
+        for root in (base.resolve(), Path.cwd().resolve()):
+            if out.is_relative_to(root):
+                name = str(out.relative_to(root).with_suffix(""))
+                break
         jobs.append(Job(name=name, scene=str(scene), output=str(out), preset=preset,
                         config=config, seed=int(seed), defines=tuple(defines),
                         overrides=tuple(sorted(overrides.items())), sensor=int(sensor),
@@ -839,6 +840,30 @@ def _has_bokeh() -> bool:
     return importlib.util.find_spec("bokeh") is not None
 
 
+def _check_engine_options(scheduler, workers, threads_per_worker) -> None:
+    for name, value in (("workers", workers), ("threads_per_worker", threads_per_worker)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
+            raise TypeError(f"{name} must be an integer, got {value!r}")
+    if workers is not None and workers < 0:
+        raise ValueError(f"--workers must be at least 1 (or 0: a plain loop without Dask), got "
+                         f"{workers}")
+    if threads_per_worker is not None and threads_per_worker < 1:
+        raise ValueError(f"--threads-per-worker must be at least 1, got {threads_per_worker}")
+    if scheduler is not None:
+        if workers == 0:
+            raise ValueError("--workers 0 runs the jobs in this process; it cannot be used with "
+                             "--scheduler")
+        if workers is not None:
+            raise ValueError("--workers sets the size of the local cluster; with --scheduler "
+                             "the cluster's own workers run the jobs")
+        if threads_per_worker is not None:
+            raise ValueError("--threads-per-worker sets up the local cluster; with --scheduler "
+                             "the cluster's workers have their own")
+        if not isinstance(scheduler, str) or not re.fullmatch(
+                r"(tcp|tls|inproc|ucx|ws|wss)://\S+", scheduler):
+            raise ValueError(f"bad scheduler address '{scheduler}': expected tcp://HOST:PORT")
+
+
 class _Engine:
     """A Dask client on the local cluster it started, or on an existing scheduler."""
 
@@ -848,16 +873,8 @@ class _Engine:
         import dask
 
         self.cluster = None
+        _check_engine_options(scheduler, workers, threads_per_worker)
         if scheduler is not None:
-            if workers is not None:
-                raise ValueError("--workers sets the size of the local cluster; with "
-                                 "--scheduler the cluster's own workers run the jobs")
-            if threads_per_worker is not None:
-                raise ValueError("--threads-per-worker sets up the local cluster; with "
-                                 "--scheduler the cluster's workers have their own")
-            if not re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://\S+", scheduler):
-                raise ValueError(f"bad scheduler address '{scheduler}': expected "
-                                 f"tcp://HOST:PORT")
             try:
                 self.client = distributed.Client(scheduler, timeout=10, set_as_default=False)
             except (OSError, TimeoutError) as exc:
@@ -873,12 +890,6 @@ class _Engine:
             self.address = scheduler
             self.threads_per_worker = None
         else:
-            if workers is not None and workers < 1:
-                raise ValueError(f"--workers must be at least 1 (0 runs a plain loop without "
-                                 f"Dask), got {workers}")
-            if threads_per_worker is not None and threads_per_worker < 1:
-                raise ValueError(f"--threads-per-worker must be at least 1, got "
-                                 f"{threads_per_worker}")
             n = workers or default_workers()
             tpw = threads_per_worker or 1
             with warnings.catch_warnings(), dask.config.set({
@@ -1097,9 +1108,7 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     retries = options.get("retries", DEFAULT_RETRIES) if retries is None else retries
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
-    if workers == 0 and scheduler is not None:
-        raise ValueError("workers=0 runs the jobs in this process; it cannot be used with a "
-                         "scheduler address")
+    _check_engine_options(scheduler, workers, threads_per_worker)
     summary = _summary_path(jobs, summary_path if summary_path is not None
                             else options.get("summary"))
     if log is None and progress:
@@ -1285,7 +1294,7 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
         try:
             for job in todo:
                 submit(job)
-            drain(0.2)
+            drain(0.05)
         except KeyboardInterrupt:
             stop_event.set()
         if not stop_event.is_set() and not pending:
@@ -1331,9 +1340,7 @@ def map_jobs(func: Callable, items: Iterable, *, scheduler: str | None = None,
     mid-item has the item run again elsewhere.
     """
     items = list(items)
-    if workers == 0 and scheduler is not None:
-        raise ValueError("workers=0 runs in this process; it cannot be used with a scheduler "
-                         "address")
+    _check_engine_options(scheduler, workers, threads_per_worker)
     bar = None
     if progress:
         from tqdm.auto import tqdm

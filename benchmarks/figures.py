@@ -1,0 +1,51 @@
+"""The README's picture of region-adaptive sampling: the image beside its spp map.
+
+The built-in Cornell box at 256 x 256, the preview preset with ``adaptive = true``.
+
+    python -m benchmarks.figures      # writes docs/adaptive.png
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+import metric_core
+import progressive
+from progressive import mitsuba_adapter as adapter
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    adapter.select_variant("auto")
+    r = progressive.render(adapter.default_scene_dict(resolution=256), preset="preview",
+                           adaptive=True, progress=False, seed=1)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    axes[0].imshow(metric_core.tonemap_srgb(r.image))
+    axes[0].set_title(f"adaptive render, mean {r.spp_map.mean():.0f} spp")
+    im = axes[1].imshow(np.log2(r.spp_map), cmap="viridis")
+    axes[1].set_title("samples per pixel (log2)")
+    fig.colorbar(im, ax=axes[1], fraction=0.025)
+    im = axes[2].imshow(np.kron(r.tile_errors, np.ones((16, 16))), cmap="inferno", vmin=0)
+    axes[2].set_title(f"final estimated error per region (threshold {r.settings.threshold:g})")
+    fig.colorbar(im, ax=axes[2], fraction=0.025)
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    out = ROOT / "docs" / "adaptive.png"
+    out.parent.mkdir(exist_ok=True)
+    metric_core.io.atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=80))
+    print(f"{out}: {r.spp} spp mean, {r.stop_reason}, min {r.spp_map.min()} max {r.spp_map.max()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
