@@ -84,7 +84,8 @@ def plain_loop(jobs) -> dict:
                           text=True, check=True, cwd=ROOT)
     wall = time.perf_counter() - t0
     inner = json.loads(proc.stdout.strip().splitlines()[-1])
-    return {"wall_s": wall, "startup_s": wall - inner["jobs_s"], "jobs_s": inner["jobs_s"]}
+    return {"wall_s": wall, "startup_s": wall - inner["jobs_s"], "jobs_s": inner["jobs_s"],
+            "n_workers": 1, "sum_job_s": inner["jobs_s"]}
 
 
 def engine_run(jobs, workers: int) -> dict:
@@ -92,7 +93,8 @@ def engine_run(jobs, workers: int) -> dict:
     if not r.ok:
         raise RuntimeError(f"batch failed: {[(j.name, j.error) for j in r.failed]}")
     return {"wall_s": r.wall_s, "startup_s": r.startup_s, "jobs_s": r.wall_s - r.startup_s,
-            "n_workers": r.n_workers, "spp": [j.spp for j in r.jobs]}
+            "n_workers": max(r.n_workers, 1), "spp": [j.spp for j in r.jobs],
+            "sum_job_s": sum(j.job_s for j in r.jobs)}
 
 
 ENGINES = {
@@ -134,15 +136,25 @@ def main(argv=None) -> int:
     for wname, (w, h, n, max_spp) in workloads.items():
         plain = statistics.median(m["jobs_s"] for m in runs[(wname, "plain loop")])
         one = statistics.median(m["jobs_s"] for m in runs[(wname, "Dask, 1 worker")])
+        plain_min = min(m["jobs_s"] for m in runs[(wname, "plain loop")])
+        one_min = min(m["jobs_s"] for m in runs[(wname, "Dask, 1 worker")])
         for ename in ENGINES:
             ms = runs[(wname, ename)]
             jobs_s = statistics.median(m["jobs_s"] for m in ms)
+            best = min(m["jobs_s"] for m in ms)
             start_s = statistics.median(m["startup_s"] for m in ms)
+            # Worker-seconds not spent inside a job (dispatch, waiting, the idle tail), per job.
+            outside = statistics.median((m["jobs_s"] * m["n_workers"] - m["sum_job_s"]) / n
+                                        for m in ms)
             rows.append({"workload": wname, "size": f"{w}x{h}", "jobs": n, "max_spp": max_spp,
-                         "engine": ename, "jobs_s": jobs_s, "startup_s": start_s,
-                         "jobs_per_s": n / jobs_s, "vs_plain": jobs_s / plain,
+                         "engine": ename, "jobs_s": jobs_s, "jobs_s_min": best,
+                         "startup_s": start_s, "jobs_per_s": n / jobs_s,
+                         "vs_plain": jobs_s / plain, "vs_plain_min": best / plain_min,
                          "speedup_vs_1_worker": one / jobs_s,
+                         "speedup_vs_1_worker_min": one_min / best,
+                         "outside_jobs_ms_per_job": 1000 * outside,
                          "all_jobs_s": [m["jobs_s"] for m in ms],
+                         "all_sum_job_s": [m["sum_job_s"] for m in ms],
                          "all_startup_s": [m["startup_s"] for m in ms]})
     meta = {"date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
@@ -157,13 +169,16 @@ def main(argv=None) -> int:
     print(f"Date (UTC) {meta['date_utc']}; {meta['cores']} cores; load average before "
           f"{', '.join(f'{x:.2f}' for x in load_before)}; median of {args.repeats}; "
           f"{meta['wall_s']:.0f} s wall.\n")
-    print("| workload | engine | jobs | jobs phase s | jobs/s | vs plain loop | speed-up vs "
-          "1 worker | start-up s |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print("| workload | engine | jobs | jobs phase s, median (min) | jobs/s | time vs plain "
+          "loop, median (min) | speed-up vs 1 worker, median (min) | worker time outside "
+          "jobs, ms/job | start-up s |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r['workload']} {r['size']}, max {r['max_spp']} spp | {r['engine']} | "
-              f"{r['jobs']} | {r['jobs_s']:.2f} | {r['jobs_per_s']:.2f} | {r['vs_plain']:.2f} | "
-              f"{r['speedup_vs_1_worker']:.2f} | {r['startup_s']:.2f} |")
+              f"{r['jobs']} | {r['jobs_s']:.2f} ({r['jobs_s_min']:.2f}) | {r['jobs_per_s']:.2f} "
+              f"| {r['vs_plain']:.2f} ({r['vs_plain_min']:.2f}) | "
+              f"{r['speedup_vs_1_worker']:.2f} ({r['speedup_vs_1_worker_min']:.2f}) | "
+              f"{r['outside_jobs_ms_per_job']:.0f} | {r['startup_s']:.2f} |")
     print(f"\nRaw: {out.relative_to(ROOT)}")
     return 0
 

@@ -1,6 +1,7 @@
 """Tables 1-4 of Rushmeier et al. (1995), reproduced on the suite's room (issue 4).
 
     python -m benchmarks.paper_tables [--small] [--out-dir DIR] [--cache-dir DIR] [-q]
+                                      [--markdown-only]
 
 The paper compares captured ("measured") luminance images of a conference room under three
 lighting set-ups with simulations of it. Here everything is rendered, in the suite's room
@@ -553,10 +554,36 @@ def markdown_verdicts(ours: list[dict], paper: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _csf_note(result: dict) -> list[str]:
+    """Computed note: what the CSF step (FFT -> Filt FFT) does to F/S, and the CSF's range."""
+    t1, cfg = result["tables"]["table1"], result["config"]
+    lowest, nyquist = 1.0 / FOV_DEG, cfg["width"] / 2.0 / FOV_DEG
+    gain = {name: float(fn(np.array([nyquist]))[0] / fn(np.array([lowest]))[0])
+            for name, fn in (("Model 1", lambda f: mc.csf.mannos_sakrison(f, c=0.144)),
+                             ("Model 3", mc.csf.daly_paper))}
+    steps = "; ".join(f"{SETUP_LABELS[s]} {_fmt(t1['fft']['F/S'][s])} -> "
+                      f"{_fmt(t1['model1']['F/S'][s])}" for s in ("downlights", "wall_washers"))
+    falls = all(t1["model1"]["F/S"][s] < t1["fft"]["F/S"][s]
+                for s in ("downlights", "wall_washers"))
+    why = (": they stress the white Monte Carlo noise of S over the low-frequency light "
+           "distribution that the flat image lacks" if falls else "")
+    return [
+        f"The CSF step of Table 1 (FFT -> Filt FFT) takes F/S from {steps}. At "
+        f"{cfg['width']} px over {FOV_DEG:g} deg the CSFs weight the highest frequency "
+        f"({nyquist:.2f} cpd) "
+        + " and ".join(f"{g:.0f}x ({n})" for n, g in gain.items())
+        + f" more than the lowest ({lowest:.3f} cpd){why}.",
+        "",
+    ]
+
+
 def markdown_report(result: dict) -> str:
     meta, cfg = result["meta"], result["config"]
     noise = result["noise"]
     lines = [
+        f"Run: {meta['date_utc']}, {meta['seconds']:.0f} s wall ({meta['cpu_count']} CPUs; "
+        f"measured images: {meta['measured_source']}).",
+        "",
         f"Settings: {cfg['width']} x {cfg['height']} px, fov_deg = {FOV_DEG:g} (the paper's; "
         f"also the camera's), luminance_scale = {LUMINANCE_SCALE:g} cd/m^2 per unit (Model 3). "
         f"Measured: {cfg['spp_measured']} spp ({meta['measured_source']}); good simulation S: "
@@ -570,10 +597,11 @@ def markdown_report(result: dict) -> str:
         f"S {noise['simulated']:.3f}"
         + (f", M's own {noise['measured']:.3f}" if noise.get("measured") is not None else "")
         + ". Our S differs from M by Monte Carlo noise only; the paper's by every modelling "
-        "error of a real simulation, so our R/S and F/S are much larger and only their pattern "
-        "compares.",
+        "error of a real simulation, so our ratios differ from the paper's and only their "
+        "pattern compares.",
         "",
         markdown_tables(result["tables"]),
+        *_csf_note(result),
         "**Findings** (decided from the numbers by `benchmarks.paper_tables.verdicts`, applied "
         "to the paper's numbers and to ours):",
         "",
@@ -628,8 +656,9 @@ def write_outputs(result: dict, out_dir: Path, stem: str) -> tuple[Path, Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     json_path, md_path = out_dir / f"{stem}.json", out_dir / f"{stem}.md"
+    title = "# Tables 1-4 of Rushmeier et al. (1995), reproduced\n\n"
     for path, text in ((json_path, json.dumps(result, indent=2, allow_nan=False) + "\n"),
-                       (md_path, markdown_report(result))):
+                       (md_path, title + markdown_report(result))):
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(text)
         tmp.replace(path)
@@ -648,11 +677,18 @@ def main(argv=None) -> int:
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="reference cache folder (default: benchmarks.references')")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--markdown-only", action="store_true",
+                        help="render nothing: rewrite the .md from the run's existing .json")
     args = parser.parse_args(argv)
     cfg = SMALL if args.small else FULL
+    stem = "paper_tables_small" if args.small else "paper_tables"
+    if args.markdown_only:
+        result = json.loads((args.out_dir / f"{stem}.json").read_text())
+        write_outputs(result, args.out_dir, stem)
+        print(markdown_report(result))
+        return 0
     result = run(cfg, cache_dir=args.cache_dir, progress=not args.quiet)
-    json_path, md_path = write_outputs(result, args.out_dir,
-                                       "paper_tables_small" if args.small else "paper_tables")
+    json_path, md_path = write_outputs(result, args.out_dir, stem)
     print(markdown_report(result))
     print(f"{result['meta']['seconds']:.1f} s; wrote {json_path} and {md_path}", file=sys.stderr)
     return 0

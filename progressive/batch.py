@@ -361,9 +361,9 @@ def _check_unique(jobs: list[Job], source: str) -> None:
     seen: dict[str, Job] = {}
     for job in jobs:
         if job.output in seen:
-            raise ValueError(f"{source}: two jobs write {job.output} (scenes {seen[job.output].scene} "
-                             f"and {job.scene}): add {{preset}}, {{threshold}}, {{seed}}, "
-                             f"{{defines}} or {{scene_dir}} to the output pattern")
+            raise ValueError(f"{source}: two jobs write {job.output}: add {{preset}}, "
+                             f"{{threshold}}, {{seed}}, {{defines}}, {{scene_dir}} or {{index}} "
+                             f"to the output pattern")
         seen[job.output] = job
 
 
@@ -527,8 +527,9 @@ def one_line(exc: BaseException) -> str:
 def _clean_temporaries(job: Job) -> None:
     """Remove the temporary files of an attempt that died mid-write (atomic_write's names)."""
     out = Path(job.output)
-    patterns = [f".{out.stem}.*.tmp.exr", f".{job.json_path.stem}.*.tmp.json",
-                f".{job.checkpoint_path.name}.*.tmp"]
+    rand = "?" * 8  # tempfile.mkstemp's random part
+    patterns = [f".{out.stem}.{rand}.tmp.exr", f".{job.json_path.stem}.{rand}.tmp.json",
+                f".{job.checkpoint_path.name}.{rand}.tmp"]
     for pattern in patterns:
         for tmp in out.parent.glob(pattern):
             try:
@@ -902,7 +903,7 @@ class _Engine:
                 warnings.simplefilter("ignore", UserWarning)  # "port 8787 is already in use"
                 self.cluster = distributed.LocalCluster(
                     n_workers=n, threads_per_worker=tpw, processes=True,
-                    silence_logs=logging.ERROR, dashboard_address=":8787")
+                    silence_logs=logging.CRITICAL, dashboard_address="127.0.0.1:8787")
             self.client = distributed.Client(self.cluster, set_as_default=False)
             self.address = self.cluster.scheduler_address
             self.threads_per_worker = tpw
@@ -957,6 +958,7 @@ class _Tracker:
         self.on_event = on_event
         self.lock = threading.Lock()
         self.running: set[str] = set()
+        self.ended: set[str] = set()
         self.starts: dict[str, int] = {}
         self.counts = {"done": 0, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
         self.log = log
@@ -986,7 +988,8 @@ class _Tracker:
         if not isinstance(msg, dict) or msg.get("op") != "start":
             return
         with self.lock:
-            self.running.add(msg["job"])
+            if msg["job"] not in self.ended:  # events may come after the job's result
+                self.running.add(msg["job"])
             self.starts[msg["job"]] = self.starts.get(msg["job"], 0) + 1
         self._emit(msg)
 
@@ -1000,6 +1003,7 @@ class _Tracker:
     def finished(self, name: str, status: str) -> None:
         with self.lock:
             self.running.discard(name)
+            self.ended.add(name)
             self.counts[status] += 1
         self._emit({"op": "finished", "job": name, "status": status})
         if self.bar is not None:
@@ -1293,6 +1297,8 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
     try:
         try:
             for job in todo:
+                if stop_event.is_set():  # stopped while the engine started
+                    break
                 submit(job)
             drain(0.05)
         except KeyboardInterrupt:

@@ -121,16 +121,18 @@ def test_job_file_groups_inherit_top_level_keys(tmp_path):
         seeds = [0, 1]
         [[job]]
         preset = "final"
-        max_spp = 8
+        max_spp = 32
     """)
     jobs, options = batch.load_job_file(path)
     assert options == {"variant": "auto", "retries": 1}
     assert [j.name for j in jobs] == ["out/draft-0", "out/draft-1", "out/final-0"]
-    assert dict(jobs[2].overrides) == {"max_spp": 8}
+    assert dict(jobs[2].overrides) == {"max_spp": 32}
     assert jobs[0].scene == str(SCENE.resolve())
     # the command line's flags replace a key in every group
-    over, _ = batch.load_job_file(path, overrides={"seeds": [5], "presets": ["paper"]})
-    assert [j.name for j in over] == ["out/paper-5"]
+    over, _ = batch.load_job_file(path, overrides={"seeds": [5]})
+    assert [j.name for j in over] == ["out/draft-5", "out/final-5"]
+    with pytest.raises(ValueError, match="two jobs write .*out/paper-5.exr"):
+        batch.load_job_file(path, overrides={"seeds": [5], "presets": ["paper"]})
 
 
 def test_example_job_file_parses():
@@ -202,7 +204,7 @@ def test_bad_input_through_the_real_command(tmp_path):
 
 
 def test_in_process_batch_writes_skips_and_resumes(tmp_path):
-    jobs = batch.expand_jobs(tiny(tmp_path, threshold=0.9), base_dir=tmp_path)
+    jobs = batch.expand_jobs(tiny(tmp_path, max_spp=4), base_dir=tmp_path)
     first = batch.run_batch(jobs, workers=0, progress=False)
     assert first.ok and first.engine == "in-process"
     assert [j.status for j in first.jobs] == ["done", "done"]
@@ -216,8 +218,8 @@ def test_in_process_batch_writes_skips_and_resumes(tmp_path):
     assert again.engine == "none"  # nothing left to render: no engine started
     assert [j.spp for j in again.jobs] == [r["spp"] for r in records]
 
-    # A stricter threshold is another job: it resumes from the checkpoint, not from zero.
-    stricter = batch.expand_jobs(tiny(tmp_path, threshold=0.05), base_dir=tmp_path)
+    # A higher cap (or a stricter threshold) is another job: it resumes from the checkpoint.
+    stricter = batch.expand_jobs(tiny(tmp_path, max_spp=16), base_dir=tmp_path)
     third = batch.run_batch(stricter, workers=0, progress=False)
     assert [j.status for j in third.jobs] == ["done", "done"]
     for old, new in zip(first.jobs, third.jobs):
@@ -305,7 +307,7 @@ def test_worker_killed_mid_job_reruns_elsewhere_and_resumes(tmp_path):
     # resume from its checkpoint and still give job 0's image.
     spec = {"scenes": [str(SCENE)], "seeds": [1, 1, 2], "max_spp": 16, "threshold": 1e-6,
             "schedule": "fixed", "initial_spp": 1, "increment_spp": 1,
-            "defines": {"width": "480", "height": "360"}, "output": "out/{index}-{seed}.exr"}
+            "defines": {"width": "320", "height": "240"}, "output": "out/{index}-{seed}.exr"}
     jobs = batch.expand_jobs(spec, base_dir=tmp_path)
     target = jobs[1]
     kill = {}
@@ -330,7 +332,7 @@ def test_worker_killed_mid_job_reruns_elsewhere_and_resumes(tmp_path):
     assert done[target.name].resumed_from_spp >= 1  # from the checkpoint of the killed run
     assert done[target.name].attempts == 1  # a death is not a failed attempt
     for job in jobs:
-        data = assert_valid_outputs(job, shape=(360, 480, 3))
+        data = assert_valid_outputs(job, shape=(240, 320, 3))
         assert data["spp"] == 16
     np.testing.assert_allclose(read_image(target.output), read_image(jobs[0].output),
                                rtol=1e-5, atol=1e-6)
@@ -379,7 +381,7 @@ def dask_cluster():
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
-                               str(port), "--no-dashboard"],
+                               str(port), "--dashboard-address", "127.0.0.1:0"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         deadline = time.time() + 60
@@ -393,7 +395,7 @@ def dask_cluster():
                 time.sleep(0.1)
         procs.append(subprocess.Popen(
             [str(BIN / "dask"), "worker", address, "--host", "127.0.0.1", "--nworkers", "1",
-             "--nthreads", "1", "--no-dashboard"], cwd=REPO,
+             "--nthreads", "1", "--no-nanny", "--no-dashboard"], cwd=REPO,
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         yield address
     finally:
@@ -421,7 +423,8 @@ def test_scheduler_address_with_dask_cli_processes(tmp_path, dask_cluster):
     proc = subprocess.run([*CLI, str(path), "--scheduler", dask_cluster, "--retries", "0", "-q"],
                           capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr  # one job failed, the others finished
-    assert "Dask dashboard: none" in proc.stderr
+    dashboard = [ln for ln in proc.stderr.splitlines() if "Dask dashboard: http://127.0.0.1:" in ln]
+    assert len(dashboard) == 1, proc.stderr
     summary = json.loads((tmp_path / "out" / "batch.json").read_text())
     assert summary["engine"] == "scheduler" and summary["scheduler"] == dask_cluster
     assert [j["status"] for j in summary["jobs"]] == ["done", "done", "failed"]

@@ -24,7 +24,7 @@ def small_run(tmp_path_factory):
     assert rc == 0
     result = json.loads((out / "paper_tables_small.json").read_text())
     md = (out / "paper_tables_small.md").read_text()
-    return result, md
+    return result, md, out
 
 
 def _leaves(tree, path=()):
@@ -36,7 +36,7 @@ def _leaves(tree, path=()):
 
 
 def test_small_run_has_every_row_and_column(small_run):
-    result, _ = small_run
+    result, _, _ = small_run
     tables = result["tables"]
     # Exactly the paper's structure: every table, row and column, nothing else.
     assert {p for p, _ in _leaves(tables)} == {p for p, _ in _leaves(pt.PAPER)}
@@ -55,14 +55,14 @@ def test_small_run_has_every_row_and_column(small_run):
 
 
 def test_small_run_ratios_are_finite_and_positive(small_run):
-    result, _ = small_run
+    result, _, _ = small_run
     values = [v for _, v in _leaves(result["tables"])]
     assert len(values) == 5 * 5 + 2 * 3 * 3 * 2 + 3 * 3 * 3 + 3 * 3
     assert all(isinstance(v, float) and math.isfinite(v) and v > 0 for v in values)
 
 
 def test_small_run_records_settings_and_verdicts(small_run):
-    result, md = small_run
+    result, md, _ = small_run
     assert result["config"]["width"] == pt.SMALL.width
     assert result["meta"]["fov_deg"] == 35.0 and result["meta"]["luminance_scale"] == 100.0
     assert result["meta"]["seconds"] > 0
@@ -82,8 +82,17 @@ def test_small_run_records_settings_and_verdicts(small_run):
         assert text in md
 
 
+def test_markdown_only_rewrites_the_report_from_the_json(small_run):
+    _, md, out = small_run
+    path = out / "paper_tables_small.md"
+    path.unlink()
+    assert pt.main(["--small", "--out-dir", str(out), "--markdown-only"]) == 0
+    assert path.read_text() == md
+    assert md.startswith("# Tables 1-4 of Rushmeier et al. (1995), reproduced")
+
+
 def test_small_run_flat_image_has_the_measured_mean(small_run):
-    result, _ = small_run
+    result, _, _ = small_run
     for setup in pt.SETUPS:
         for view in pt.VIEWS:
             info = result["images"][setup][view]

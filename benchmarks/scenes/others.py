@@ -103,9 +103,10 @@ def build_textured(width: int, height: int, *, view: str = "middle",
                    camera_shift_frac: float = 0.0, max_depth=None) -> dict:
     """Textures: a checkerboard floor, a generated bitmap on the back wall and on a box.
 
-    A floor with Mitsuba's ``checkerboard`` texture (15 x 12.5 squares over 6 x 5 m), a back wall and a
-    cube with :func:`wall_texture` (a seeded numpy array passed as ``mi.Bitmap`` to a ``bitmap``
-    texture), a plain sphere, lit by an overhead area light and a weak constant environment.
+    A floor with Mitsuba's ``checkerboard`` texture (15 x 12.5 squares of 40 cm over 6 x 5 m), a
+    back wall and a cube with :func:`wall_texture` (a seeded numpy array passed as ``mi.Bitmap``
+    to a ``bitmap`` texture), a plain sphere, lit by an overhead area light and a weak constant
+    environment.
 
     Why: texture detail is high-frequency signal that is *not* noise; a perceptual stop rule must
     not mistake it for noise, and misregistration shows on it. The lighting itself is easy.
@@ -179,7 +180,7 @@ def build_dim(width: int, height: int, *, view: str = "middle", camera_shift_fra
     """Low light: a closed corridor lit by one weak wall sconce and a faint exit sign.
 
     A 1.8 m wide, 2.5 m high, 10 m long corridor (grey walls, dark floor, white ceiling) with two
-    doors on each side and one at the far end. A small warm emissive panel on the left wall 4 m
+    doors on each side and one at the far end. A small warm emissive panel on the left wall 4.6 m
     ahead is the only real light; a faint green exit sign over the far door adds a second, weaker
     one. The mean pixel is about 0.01, i.e. ~1 cd/m^2 at the suite's 100 cd/m^2 per unit:
     mesopic, night-time corridor lighting.
@@ -219,9 +220,10 @@ def build_caustic(width: int, height: int, *, view: str = "middle",
     """A caustic: a glass sphere focusing a small, bright light onto the floor.
 
     A ``dielectric`` sphere (IOR 1.5, radius 0.3 m) on a thin stand 0.75 m above a white floor,
-    a small spherical light (radius 3 cm) up and to the left, so that the sphere focuses it into
+    a small spherical light (radius 5 cm) up and to the left, so that the sphere focuses it into
     a small bright spot on the floor to its right; a ``conductor`` mirror panel on the back wall
-    shows the light itself as a second small bright spot. A dim constant environment fills in.
+    shows the light itself as a second small bright spot (in the middle and right views). A dim
+    constant environment fills in.
 
     Why: the hard case. The caustic is light -> glass -> glass -> floor -> camera, which
     next-event estimation cannot connect: a path tracer finds it only when a BSDF-sampled bounce
