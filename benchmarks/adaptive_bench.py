@@ -137,7 +137,7 @@ def run(*, small: bool, scene_names=None, progress=True) -> dict:
     scale = 0.25 if small else 0.75
     ref_spp = 1024 if small else references.REFERENCE_SPP
     max_spp = 256 if small else 4096
-    seeds = (0,) if small else (0, 1)
+    seeds = (0,)
     targets = {"loose": 0.6} if small else {"draft": 0.3, "preview": 0.15}
     names = list(scene_names or SCENES)
     start = time.perf_counter()

@@ -106,6 +106,11 @@ class Trace:
     peer: list = field(default_factory=list)
     flip: dict = field(default_factory=dict)   # pass index -> FLIP mean
     controller_est: list = field(default_factory=list)
+    frames: list = field(default_factory=list, repr=False)  # for FLIP at stops; not in the JSON
+    ppd: float = 0.0
+    variant: str = ""
+    size: tuple = ()
+    one_spp: dict = field(default_factory=dict)  # model -> true error of a 1-spp render
 
 
 def _flip_mean(reference: np.ndarray, test: np.ndarray, ppd: float) -> float:
@@ -179,7 +184,7 @@ def run_trace(renderer, ref: references.Reference, residual: dict, *, scene: str
     for a, b in zip(trace.controller_est, replay):
         if (a is None) != (b is None) or (a is not None and not math.isclose(a, b, rel_tol=1e-6)):
             raise RuntimeError(f"replayed estimate {b} differs from the controller's {a}")
-    trace.frames = frames  # kept for FLIP at stops, dropped before JSON
+    trace.frames = frames
     trace.ppd = result.ppd
     return trace
 
@@ -322,47 +327,73 @@ def _peer(tname, threshold, min_spp, model, doubling, scenes, refs, base_total) 
                               for s in scenes}}
 
 
-def run(scale: Scale, *, scene_names=None, progress=True) -> dict:
-    from benchmarks.scenes import SCENES, scene_dict
+def _scene_size(name: str, scale: Scale) -> tuple[int, int]:
+    from benchmarks.scenes import SCENES
+
+    s = SCENES[name]
+    return (max(8, round(s.width * scale.resolution_scale)),
+            max(8, round(s.height * scale.resolution_scale)))
+
+
+def _renderer(name: str, scale: Scale):
+    from benchmarks.scenes import scene_dict
 
     adapter.select_variant("auto")
+    w, h = _scene_size(name, scale)
+    return adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name, width=w, height=h)))
+
+
+def reference_job(item) -> references.Reference:
+    """One scene's reference (rendered, or read from the cache); a batch-engine task."""
+    name, scale = item
+    adapter.select_variant("auto")
+    w, h = _scene_size(name, scale)
+    return references.reference(name, width=w, height=h, spp=scale.reference_spp)
+
+
+def trace_job(item) -> Trace:
+    """One (scene, schedule, seed) trace and its 1-spp render; a batch-engine task."""
+    name, schedule, seed, scale, ref, residual = item
+    renderer = _renderer(name, scale)
+    trace = run_trace(renderer, ref, residual, scene=name, schedule=schedule, seed=seed,
+                      max_spp=scale.max_spp)
+    trace.variant = renderer.variant
+    trace.size = (renderer.width, renderer.height)
+    if schedule == "doubling":
+        image = renderer.render_pass(1, controller.pass_seed(seed, 10_000)).develop()
+        trace.one_spp = {
+            m: _debias(progressive.measure_error(image, ref.image,
+                                                 settings=scene_settings(renderer, m)),
+                       residual[m]) for m in MODELS}
+    return trace
+
+
+def run(scale: Scale, *, scene_names=None, progress=True, workers: int = 0,
+        scheduler: str | None = None) -> dict:
+    """The whole comparison. ``workers``/``scheduler`` run the references and traces on the
+    batch engine (:func:`progressive.batch.map_jobs`; 0 workers is a plain loop here, which
+    keeps the wall-clock columns free of contention between jobs)."""
+    from benchmarks.scenes import SCENES
+    from progressive.batch import map_jobs
+
     names = list(scene_names or SCENES)
     start = time.perf_counter()
-    jobs = [(s, sch, seed) for s in names for sch in SCHEDULES for seed in scale.seeds]
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(names) + len(jobs), desc="samples_saved", unit="job")
-    refs, renderers, residuals, traces, one_spp = {}, {}, {}, [], {}
+    engine = dict(workers=workers, scheduler=scheduler, progress=progress)
+    refs = dict(zip(names, map_jobs(reference_job, [(s, scale) for s in names],
+                                    desc="references", **engine)))
+    residuals = {}
     for s in names:
-        w = max(8, round(SCENES[s].width * scale.resolution_scale))
-        h = max(8, round(SCENES[s].height * scale.resolution_scale))
-        refs[s] = references.reference(s, width=w, height=h, spp=scale.reference_spp)
-        renderers[s] = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(s, width=w, height=h)))
-        residuals[s] = {m: refs[s].residual_error(scene_settings(renderers[s], m)) for m in MODELS}
-        if bar:
-            bar.update(1)
-    for s, schedule, seed in jobs:
-        if bar:
-            bar.set_postfix_str(f"{s} {schedule} seed {seed}")
-        t = run_trace(renderers[s], refs[s], residuals[s], scene=s, schedule=schedule, seed=seed,
-                      max_spp=scale.max_spp)
-        traces.append(t)
-        if schedule == "doubling":
-            image = renderers[s].render_pass(1, controller.pass_seed(seed, 10_000)).develop()
-            one_spp[(s, seed)] = {
-                m: _debias(progressive.measure_error(image, refs[s].image,
-                                                     settings=scene_settings(renderers[s], m)),
-                           residuals[s][m]) for m in MODELS}
-        if bar:
-            bar.update(1)
-    if bar:
-        bar.close()
+        renderer = _renderer(s, scale)
+        residuals[s] = {m: refs[s].residual_error(scene_settings(renderer, m)) for m in MODELS}
+    items = [(s, sch, seed, scale, refs[s], residuals[s])
+             for s in names for sch in SCHEDULES for seed in scale.seeds]
+    traces = map_jobs(trace_job, items, desc="traces", **engine)
+    one_spp = {(t.scene, t.seed): t.one_spp for t in traces if t.schedule == "doubling"}
     report = analyse(names, traces, refs, residuals, one_spp, scale)
     report["seconds"] = time.perf_counter() - start
-    report["variant"] = renderers[names[0]].variant
-    report["resolution"] = {s: [renderers[s].width, renderers[s].height] for s in names}
+    report["engine"] = {"workers": workers, "scheduler": scheduler}
+    report["variant"] = traces[0].variant
+    report["resolution"] = {t.scene: list(t.size) for t in traces}
     report["max_spp"] = scale.max_spp
     report["seeds"] = list(scale.seeds)
     report["traces"] = [{"scene": t.scene, "schedule": t.schedule, "seed": t.seed, "spp": t.spp,
@@ -518,9 +549,15 @@ def main(argv=None) -> int:
     parser.add_argument("--small", action="store_true", help="the CI-sized run")
     parser.add_argument("--scenes", nargs="*", help="subset of the suite")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--workers", type=int, default=0,
+                        help="run on a local Dask cluster of N processes (default 0: a plain "
+                        "loop, so the wall-clock columns are free of contention)")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="run on an existing Dask cluster (see README, Batch runs)")
     args = parser.parse_args(argv)
     scale = SMALL if args.small else FULL
-    report = run(scale, scene_names=args.scenes)
+    workers = None if args.scheduler else args.workers
+    report = run(scale, scene_names=args.scenes, workers=workers, scheduler=args.scheduler)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"samples_saved_{scale.name}.json").write_text(json.dumps(report, indent=1))
     text = markdown(report)

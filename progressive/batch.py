@@ -14,14 +14,17 @@ reason, and resumes an interrupted one from its checkpoint. A job that raises is
 worker dies is run again elsewhere by the scheduler (and resumes from its last checkpoint).
 
 Worker/thread split (measured in ``benchmarks/RESULTS.md``, "Batch throughput"): the local
-cluster has :func:`default_workers` worker *processes* (half the cores, at least 2 when there
-are 2 or more cores) with **one Dask thread each**, so a process renders one job at a time, and
-Dr.Jit's own LLVM thread pool is left at its default (one thread per core) in every process. A
-job is not only kernels: loading the scene, tracing and compiling them, the CSF metric (NumPy
-FFTs), the EXR and checkpoint writes are serial, so a second process fills the cores while the
-first is in a serial stretch; the short oversubscription while both are in kernels costs little.
-Dr.Jit's pool is not shrunk to one thread per process: ``set_thread_count(1)`` followed by an
-EXR write hangs here, and the Dr.Jit pool is not this module's (it never imports Mitsuba).
+cluster has :func:`default_workers` worker *processes* (half the cores, and 2 on a 2- or 3-core
+machine) with **one Dask thread each**, so a process renders one job at a time, and Dr.Jit's own
+LLVM thread pool is left at its default (one thread per core) in every process. A job is not only
+kernels: loading the scene, launching kernels, the CSF metric, the EXR and checkpoint writes are
+mostly serial, and a second process fills the cores meanwhile; the oversubscription while both
+are in kernels cost nothing measurable (2 workers: 1.13x the throughput of 1 on 1.2 s jobs, on a
+2-core machine already loaded by other work; never slower beyond noise). Dr.Jit's pool is not
+shrunk to one thread per process: ``set_thread_count(1)`` followed by an EXR write hangs here.
+Two Dask threads in one process render concurrently in one Mitsuba, which showed a rare
+transient failure (retried): ``threads_per_worker`` > 1 is possible, not the default. The engine
+costs about 0.1 s per job against a plain loop (dispatch, checkpoints) and 1-2 s of start-up.
 
 This module imports neither Mitsuba nor Dask at import time: Dask is imported when a batch
 starts, Mitsuba inside the job (through :mod:`progressive.api` and the adapter).
@@ -606,9 +609,12 @@ def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
     out.parent.mkdir(parents=True, exist_ok=True)
     _clean_temporaries(job)
     ckpt = job.checkpoint_path
+    overrides = dict(job.overrides)
+    if "time_limit_s" in overrides:  # progressive.render's name for it
+        overrides["time_limit"] = overrides.pop("time_limit_s")
     kwargs = dict(sensor=job.sensor, preset=job.preset, config=job.config, seed=job.seed,
                   progress=False, variant=variant, defines=dict(job.defines) or None,
-                  checkpoint=ckpt, stop_event=stop, **dict(job.overrides))
+                  checkpoint=ckpt, stop_event=stop, **overrides)
     discarded = False
     try:
         result = api.render(job.scene, resume=ckpt.exists(), **kwargs)
@@ -830,7 +836,7 @@ def _import_distributed():
         import distributed
     except ImportError:
         raise ImportError("batch runs on Dask need dask.distributed: pip install -e "
-                          "\".[batch]\" (or use workers=0, a plain loop in this "
+                          "\".[batch]\" (or --workers 0 / workers=0: a plain loop in this "
                           "process)") from None
     return distributed
 

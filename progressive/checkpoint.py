@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from metric_core.io import atomic_write
 
 from .renderer import PassSums
 from .result import PassRecord
@@ -32,19 +33,16 @@ class Checkpoint:
         path = Path(path)
         meta = {"version": FORMAT_VERSION, "spp": self.spp, "pass_index": self.pass_index,
                 "seed": self.seed, "key": self.key, "passes": [list(p) for p in self.passes]}
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                extra = {f"extra_{k}": v for k, v in (self.extra or {}).items()}
+        extra = {f"extra_{k}": v for k, v in (self.extra or {}).items()}
+
+        def write(tmp):
+            with open(tmp, "wb") as f:
                 np.savez(f, weighted=self.sums.weighted, weight=self.sums.weight,
                          meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **extra)
                 f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+                os.fsync(f.fileno())  # the rename must never expose a file still in flight
+
+        atomic_write(path, write)
         return path
 
     @classmethod

@@ -109,15 +109,10 @@ def build_parser() -> argparse.ArgumentParser:
                      description="Perceptual progressive rendering on Mitsuba 3 (Rushmeier et al. 1995).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     _add_compare(sub)
-    from . import cli_render
+    from . import cli_batch, cli_render
 
     cli_render.add_render(sub)
-    try:
-        from . import cli_batch
-    except ImportError:  # batch runs need the [batch] extra (dask.distributed)
-        cli_batch = None
-    if cli_batch is not None:
-        cli_batch.add_batch(sub)
+    cli_batch.add_batch(sub)  # imports Dask only when a batch runs
     return parser
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
-from .cli import EXIT_BAD_INPUT, EXIT_INTERRUPTED, USER_ERRORS, _fail
+from .cli import EXIT_INTERRUPTED, _fail
 
 EXIT_JOBS_FAILED = 1
 
@@ -42,7 +42,8 @@ def add_batch(sub) -> None:
                    help="seed (repeat for several; replaces the job file's seeds)")
     p.add_argument("--max-spp", type=int, metavar="N", help="spp cap of every job")
     p.add_argument("-D", dest="defines", action="append", default=[], metavar="key=value",
-                   help="scene parameter of every job, as for the mitsuba command")
+                   help="scene parameter of every job, as for the mitsuba command (replaces "
+                   "the job file's defines)")
     p.add_argument("-o", "--output", metavar="PATTERN",
                    help="output pattern, e.g. 'out/{scene}/{preset}-seed{seed}.exr' "
                    "(placeholders: scene, scene_dir, preset, threshold, seed, defines, sensor, "
@@ -157,5 +158,4 @@ def cmd_batch(args) -> int:
     return EXIT_JOBS_FAILED if result.failed else 0
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_JOBS_FAILED", "USER_ERRORS", "add_batch", "cmd_batch",
-           "summary_table"]
+__all__ = ["EXIT_JOBS_FAILED", "add_batch", "cmd_batch", "summary_table"]

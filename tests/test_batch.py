@@ -204,11 +204,14 @@ def test_bad_input_through_the_real_command(tmp_path):
 
 
 def test_in_process_batch_writes_skips_and_resumes(tmp_path):
-    jobs = batch.expand_jobs(tiny(tmp_path, max_spp=4), base_dir=tmp_path)
+    jobs = batch.expand_jobs(tiny(tmp_path, max_spp=4, time_limit_s=60.0, schedule="fixed",
+                                  model="model1"), base_dir=tmp_path)
     first = batch.run_batch(jobs, workers=0, progress=False)
     assert first.ok and first.engine == "in-process"
     assert [j.status for j in first.jobs] == ["done", "done"]
     records = [assert_valid_outputs(j) for j in jobs]
+    assert records[0]["settings"]["time_limit_s"] == 60.0  # every Settings key reaches the render
+    assert records[0]["settings"]["model"] == "model1"
     summary = json.loads(Path(first.summary_path).read_text())
     assert Path(first.summary_path) == tmp_path / "out" / "batch.json"
     assert [j["status"] for j in summary["jobs"]] == ["done", "done"]
@@ -219,7 +222,8 @@ def test_in_process_batch_writes_skips_and_resumes(tmp_path):
     assert [j.spp for j in again.jobs] == [r["spp"] for r in records]
 
     # A higher cap (or a stricter threshold) is another job: it resumes from the checkpoint.
-    stricter = batch.expand_jobs(tiny(tmp_path, max_spp=16), base_dir=tmp_path)
+    stricter = batch.expand_jobs(tiny(tmp_path, max_spp=16, time_limit_s=60.0,
+                                      schedule="fixed", model="model1"), base_dir=tmp_path)
     third = batch.run_batch(stricter, workers=0, progress=False)
     assert [j.status for j in third.jobs] == ["done", "done"]
     for old, new in zip(first.jobs, third.jobs):

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 def small_report():
     from benchmarks import samples_saved
 
-    return samples_saved.run(samples_saved.SMALL, progress=False)
+    return samples_saved.run(samples_saved.SMALL, progress=False, workers=2)
 
 
 def test_samples_saved_small_run_has_every_table(small_report, tmp_path):
