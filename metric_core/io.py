@@ -128,6 +128,9 @@ def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None) -> None:
 
 def write_exr(path, image) -> Path:
     """Write a float image (H x W or H x W x C) as a 32-bit float EXR, atomically."""
+    if Path(path).suffix.lower() != ".exr":
+        raise ValueError(f"write_exr writes OpenEXR: {path} must end in .exr (use write_png "
+                         "for 8-bit PNG)")
     pixels = np.asarray(image, dtype=np.float32)
     if pixels.ndim not in (2, 3):
         raise ValueError(f"cannot write a {pixels.ndim}-D array as an image: pass H x W or H x W x C")

@@ -86,8 +86,13 @@ def _cmd_compare(args) -> int:
     b = mc.prepare(test, name="test", **kwargs)
     score = mc.compare(a, b)
     if args.map:
-        pooled = mc.pool_tiles(mc.error_map_prepared(a, b), tile_px=args.tile)
-        mc.write_map_png(args.map, np.sqrt(pooled), scale_px=args.tile)
+        if a.energy > 0 and a.model != "model2":
+            # Each region's visible error relative to the reference's visible signal: the unit
+            # of the render threshold.
+            regions = mc.relative_tile_error(a, b, tile_px=args.tile)
+        else:
+            regions = np.sqrt(mc.pool_tiles(mc.error_map_prepared(a, b), tile_px=args.tile))
+        mc.write_map_png(args.map, regions, vmin=0.0, scale_px=args.tile)
     if args.json:
         options = dict(a.options)
         print(json.dumps({

@@ -269,3 +269,9 @@ def test_write_map_png_handles_nan_and_constant_maps(tmp_path):
     mc.write_map_png(tmp_path / "m.png", values)
     mc.write_map_png(tmp_path / "n.png", np.full((8, 8), np.nan), colormap=None)
     assert _spec(tmp_path / "n.png")[:2] == (8, 8)
+
+
+def test_write_exr_refuses_other_extensions(tmp_path):
+    with pytest.raises(ValueError, match=r"must end in \.exr"):
+        mc.write_exr(tmp_path / "x.png", np.ones((8, 8, 3), np.float32))
+    assert not list(tmp_path.iterdir())
