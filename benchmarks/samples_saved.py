@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import pickle
 import sys
 import time
 from dataclasses import dataclass, field
@@ -209,7 +210,8 @@ def _median(xs):
 
 
 def analyse(scenes, traces, refs, residuals, one_spp, scale: Scale) -> dict:
-    """Every table of the report, as plain data."""
+    """Every table of the report, as plain data, over the scenes ``scenes``."""
+    traces = [t for t in traces if t.scene in scenes]
     doubling = [t for t in traces if t.schedule == "doubling"]
     # Fixed spp: median over seeds of the true error at each power of two.
     fixed = {}
@@ -368,6 +370,48 @@ def trace_job(item) -> Trace:
     return trace
 
 
+def converging_scenes(report: dict, scale: Scale) -> list[str]:
+    """The scenes on which every target is met by some fixed spp within the cap, both models."""
+    return [s for s in report["scenes"]
+            if all(min(report["fixed"][s][m].values()) <= threshold
+                   for m in MODELS for threshold, _ in scale.targets.values())]
+
+
+def analyse_all(names, traces, refs, residuals, scale: Scale) -> dict:
+    """The report over every scene, and again over the scenes where every target is reachable
+    within ``max_spp`` (where the fixed-spp baseline and the oracle exist)."""
+    one_spp = {(t.scene, t.seed): t.one_spp for t in traces if t.schedule == "doubling"}
+    report = analyse(names, traces, refs, residuals, one_spp, scale)
+    subset = converging_scenes(report, scale)
+    report["converging_scenes"] = subset
+    if subset and subset != names:
+        report["converging"] = analyse(subset, traces, refs, residuals, one_spp, scale)
+    return report
+
+
+def reanalyse(scale: Scale) -> dict:
+    """The report again from the pickled traces of the last run at this scale."""
+    with open(references.CACHE_DIR / f"traces_{scale.name}.pkl", "rb") as f:
+        data = pickle.load(f)
+    start = time.perf_counter()
+    report = analyse_all(data["names"], data["traces"], data["refs"], data["residuals"], scale)
+    return _finish(report, data["traces"], scale, start, engine={"reanalysed": True})
+
+
+def _finish(report, traces, scale, start, *, engine) -> dict:
+    report["seconds"] = time.perf_counter() - start
+    report["engine"] = engine
+    report["variant"] = traces[0].variant
+    report["resolution"] = {t.scene: list(t.size) for t in traces}
+    report["max_spp"] = scale.max_spp
+    report["seeds"] = list(scale.seeds)
+    report["traces"] = [{"scene": t.scene, "schedule": t.schedule, "seed": t.seed, "spp": t.spp,
+                         "elapsed_s": t.elapsed_s,
+                         "est": {f"{m}/{e}": v for (m, e), v in t.est.items()},
+                         "true": t.true, "peer": t.peer} for t in traces]
+    return report
+
+
 def run(scale: Scale, *, scene_names=None, progress=True, workers: int = 0,
         scheduler: str | None = None) -> dict:
     """The whole comparison. ``workers``/``scheduler`` run the references and traces on the
@@ -388,19 +432,12 @@ def run(scale: Scale, *, scene_names=None, progress=True, workers: int = 0,
     items = [(s, sch, seed, scale, refs[s], residuals[s])
              for s in names for sch in SCHEDULES for seed in scale.seeds]
     traces = map_jobs(trace_job, items, desc="traces", **engine)
-    one_spp = {(t.scene, t.seed): t.one_spp for t in traces if t.schedule == "doubling"}
-    report = analyse(names, traces, refs, residuals, one_spp, scale)
-    report["seconds"] = time.perf_counter() - start
-    report["engine"] = {"workers": workers, "scheduler": scheduler}
-    report["variant"] = traces[0].variant
-    report["resolution"] = {t.scene: list(t.size) for t in traces}
-    report["max_spp"] = scale.max_spp
-    report["seeds"] = list(scale.seeds)
-    report["traces"] = [{"scene": t.scene, "schedule": t.schedule, "seed": t.seed, "spp": t.spp,
-                         "elapsed_s": t.elapsed_s,
-                         "est": {f"{m}/{e}": v for (m, e), v in t.est.items()},
-                         "true": t.true, "peer": t.peer} for t in traces]
-    return report
+    with open(references.CACHE_DIR / f"traces_{scale.name}.pkl", "wb") as f:
+        pickle.dump({"names": names, "traces": traces, "refs": refs, "residuals": residuals},
+                    f)  # for --reanalyse: new targets or subsets without rendering again
+    report = analyse_all(names, traces, refs, residuals, scale)
+    return _finish(report, traces, scale, start,
+                   engine={"workers": workers, "scheduler": scheduler})
 
 
 # --- the report ---------------------------------------------------------------------------------
@@ -411,15 +448,32 @@ def _f(x, fmt="{:.2f}"):
 
 
 def markdown(report: dict) -> str:
-    lines = [f"Scale **{report['scale']}**: {len(report['scenes'])} scenes, seeds "
-             f"{report['seeds']}, max {report['max_spp']} spp, variant {report['variant']}, "
-             f"{report['seconds'] / 60:.1f} min.", ""]
-    lines += ["### References", "",
-              "| scene | size | spp | residual model3 | residual model1 |", "|---|---|---|---|---|"]
-    for s, r in report["references"].items():
-        w, h = report["resolution"][s]
-        lines.append(f"| {s} | {w}×{h} | {r['spp']} | {r['residual']['model3']:.4f} | "
-                     f"{r['residual']['model1']:.4f} |")
+    text = _markdown_one(report)
+    sub = report.get("converging")
+    if sub:
+        text += (f"\n## The same, on the scenes where every target is reachable within "
+                 f"{report['max_spp']} spp\n\nScenes: {', '.join(report['converging_scenes'])}. "
+                 "On the others no fixed spp up to the cap meets the strictest target, so the "
+                 "baseline and the oracle do not exist there.\n\n")
+        text += _markdown_one({**sub, "seconds": report["seconds"], "variant": report["variant"],
+                               "resolution": report["resolution"], "max_spp": report["max_spp"],
+                               "seeds": report["seeds"], "traces": report["traces"]},
+                              header=False)
+    return text
+
+
+def _markdown_one(report: dict, *, header: bool = True) -> str:
+    lines = []
+    if header:
+        lines += [f"Scale **{report['scale']}**: {len(report['scenes'])} scenes, seeds "
+                  f"{report['seeds']}, max {report['max_spp']} spp, variant {report['variant']}, "
+                  f"{report['seconds'] / 60:.1f} min.", "", "### References", "",
+                  "| scene | size | spp | residual model3 | residual model1 |",
+                  "|---|---|---|---|---|"]
+        for s, r in report["references"].items():
+            w, h = report["resolution"][s]
+            lines.append(f"| {s} | {w}×{h} | {r['spp']} | {r['residual']['model3']:.4f} | "
+                         f"{r['residual']['model1']:.4f} |")
     lines += ["", "### Controller against the fixed-spp baseline and the oracle", "",
               "Samples are per-pixel spp summed over the scenes (mean over seeds). *within* is "
               f"the share of runs whose true error at the stop is ≤ {WITHIN_FACTOR}× the target; "
@@ -554,10 +608,15 @@ def main(argv=None) -> int:
                         "loop, so the wall-clock columns are free of contention)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="run on an existing Dask cluster (see README, Batch runs)")
+    parser.add_argument("--reanalyse", action="store_true",
+                        help="redo the tables from the last run's pickled traces, no rendering")
     args = parser.parse_args(argv)
     scale = SMALL if args.small else FULL
     workers = None if args.scheduler else args.workers
-    report = run(scale, scene_names=args.scenes, workers=workers, scheduler=args.scheduler)
+    if args.reanalyse:
+        report = reanalyse(scale)
+    else:
+        report = run(scale, scene_names=args.scenes, workers=workers, scheduler=args.scheduler)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"samples_saved_{scale.name}.json").write_text(json.dumps(report, indent=1))
     text = markdown(report)
