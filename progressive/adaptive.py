@@ -2,10 +2,10 @@
 
 The frame is cut into square regions (tiles) of ``settings.tile_px``. After a whole-frame start
 of ``region_min_spp`` samples per pixel (doubling passes, as in :mod:`progressive.controller`),
-every pass is a per-tile doubling: a tile that is still active gets as many new samples as it
-already has, so for that tile the change between its frames before and after its own last pass
-estimates its remaining error, exactly as the whole-frame rule does (``sqrt(N / k) = 1``; a pass
-shrunk by a cap is corrected by that factor per tile).
+every pass gives each active tile the samples its estimate predicts it still needs
+(:func:`region_pass_spp`: between a quarter of and as many as it has), so for that tile the
+change between its frames before and after its own last pass, times ``sqrt(N / k)``, estimates
+its remaining error, exactly as the whole-frame rule does.
 
 The change is measured with the *localised* CSF metric: the difference between the current frame
 and a composite "previous" frame, in which each tile holds its own state before its own last
@@ -49,6 +49,28 @@ def dilate(mask: np.ndarray) -> np.ndarray:
         for dx in (0, 1, 2):
             out |= padded[dy:dy + h, dx:dx + w]
     return out
+
+
+#: Margin on a region's predicted need, so that noise in its estimate rarely leaves it just above
+#: the threshold (one more pass) after its top-up.
+NEED_MARGIN = 1.1
+
+
+def region_pass_spp(tile_spp: np.ndarray, errors: np.ndarray, threshold: float) -> np.ndarray:
+    """Samples per pixel each region gets in the next pass (after the whole-frame start).
+
+    Error falls like 1/sqrt(N), so a region at error e after N samples needs about
+    ``N (e / T)^2`` in all; it gets that (times :data:`NEED_MARGIN`) minus what it has, but at
+    least a quarter and at most all of what it has. The floor keeps the pass's own change large
+    enough to estimate from (the ``sqrt(N / k)`` correction handles any size); the ceiling is the
+    doubling schedule. Regions in the dilation ring, already below the threshold, get the
+    quarter. Exact doubling would overshoot the need by up to 2x in every region, a waste that a
+    uniform render tuned to the same error does not pay.
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        need = np.ceil(tile_spp * NEED_MARGIN * np.square(errors / threshold)) - tile_spp
+    need = np.where(np.isfinite(need), need, tile_spp)
+    return np.clip(need, np.ceil(tile_spp / 4), tile_spp).astype(np.int64)
 
 
 def _tile_index(height: int, width: int, tile_px: int) -> np.ndarray:
@@ -119,8 +141,11 @@ def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, sto
         if stop_event.is_set():
             reason = "interrupted"
             break
-        k = np.where(active, np.where(tile_spp > 0, tile_spp, settings.initial_spp), 0)
-        k = np.minimum(k, settings.max_spp - tile_spp)
+        if whole_frame:
+            k = np.where(tile_spp > 0, tile_spp, settings.initial_spp)
+        else:
+            k = region_pass_spp(tile_spp, errors, settings.threshold)
+        k = np.where(active, np.minimum(k, settings.max_spp - tile_spp), 0)
         samples = int((k.ravel() * pixels_per_tile).sum())
         if deadline is not None:
             remaining_s = deadline - clock()

@@ -42,8 +42,10 @@ def test_dilate_grows_by_one_region():
 
 
 def test_allocation_follows_known_per_region_noise():
-    # One noisy region (N* = 90: it must stop at 128) in a quiet frame (N* = 4: stops at the
-    # 16-spp start). The dilated ring around the noisy region follows it; the rest stays at 16.
+    # One noisy region (N* = 90) in a quiet frame (N* = 4: done after the 16-spp start). The
+    # noisy region tops up to about what it needs (more than N*, less than the 128 that plain
+    # doubling would give); the dilated ring around it gets quarter top-ups while it is active;
+    # every other region stays at 16.
     sigma = np.full((SIZE, SIZE), _sigma_for_spp(4))
     r0, c0 = 3 * TILE, 4 * TILE
     sigma[r0:r0 + TILE, c0:c0 + TILE] = _sigma_for_spp(90)
@@ -51,16 +53,26 @@ def test_allocation_follows_known_per_region_noise():
     result = controller.run(fake, _settings())
     assert result.stop_reason == "converged"
     tiles = result.spp_map[::TILE, ::TILE]
-    assert tiles[3, 4] == 128
-    ring = adaptive.dilate(np.pad(np.ones((1, 1), bool), ((3, 4), (4, 3))))
-    assert (tiles[ring] == 128).all()
-    assert (tiles[~ring] == 16).all()
+    assert 90 <= tiles[3, 4] < 128
+    noisy = np.zeros(tiles.shape, bool)
+    noisy[3, 4] = True
+    ring = adaptive.dilate(noisy) & ~noisy
+    assert (tiles[ring] > 16).all() and (tiles[ring] < tiles[3, 4]).all()
+    assert (tiles[~adaptive.dilate(noisy)] == 16).all()
     # Each region's estimate uses its own samples: the noisy one reads its own predicted error.
     y = math.sqrt(0.2126**2 + 0.7152**2 + 0.0722**2)
-    predicted = _sigma_for_spp(90) * y / (3 * 0.5 * math.sqrt(128))
+    predicted = _sigma_for_spp(90) * y / (3 * 0.5 * math.sqrt(tiles[3, 4]))
     assert result.tile_errors[3, 4] == pytest.approx(predicted, rel=0.15)
     assert (result.tile_errors <= 0.01).all()
     assert result.spp == round(result.spp_map.mean())
+
+
+def test_region_pass_size_rule():
+    n = np.array([16, 16, 16, 64, 64])
+    e = np.array([4.0, 1.2, 0.5, 1.1, np.inf]) * 0.1
+    k = adaptive.region_pass_spp(n, e, 0.1)
+    # need = N * 1.1 * (e/T)^2 - N, clipped to [N/4, N]
+    assert k.tolist() == [16, 10, 4, 22, 64]
 
 
 def test_pooled_regions_agree_with_the_whole_frame_estimate():
@@ -102,16 +114,22 @@ def test_only_active_pixels_are_rendered():
 
 
 def test_adaptive_checkpoint_resume_is_exact(tmp_path):
+    import threading
+
     sigma = np.full((SIZE, SIZE), _sigma_for_spp(4))
     sigma[:TILE, :TILE] = _sigma_for_spp(200)
     clean = np.full((SIZE, SIZE, 3), 0.5)
     full = controller.run(FakeRenderer(clean, sigma=sigma), _settings())
+    assert len(full.passes) >= 7
     ckpt = tmp_path / "a.ckpt.npz"
-    part = controller.run(FakeRenderer(clean, sigma=sigma), _settings(max_spp=32),
-                          checkpoint_path=ckpt)
-    assert part.stop_reason == "max_spp"
+    stop = threading.Event()
+    part = controller.run(FakeRenderer(clean, sigma=sigma), _settings(), checkpoint_path=ckpt,
+                          stop_event=stop,
+                          progress=lambda ev: stop.set() if ev.pass_index == 5 else None)
+    assert part.stop_reason == "interrupted" and len(part.passes) == 5
     rest = controller.run(FakeRenderer(clean, sigma=sigma), _settings(), checkpoint_path=ckpt,
                           resume=True)
+    assert [p.spp_total for p in rest.passes] == [p.spp_total for p in full.passes]
     np.testing.assert_array_equal(rest.spp_map, full.spp_map)
     np.testing.assert_array_equal(rest.image, full.image)
 
