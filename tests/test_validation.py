@@ -383,8 +383,10 @@ def test_write_to_unwritable_folder(tmp_path, monkeypatch):
 def test_write_unknown_format_names_the_target(tmp_path):
     path = tmp_path / "a.xyz"
     with pytest.raises(OSError, match=rf"^cannot write {path}: "):
-        mc.write_exr(path, np.ones((8, 8), np.float32))
+        mc.write_png(path, np.ones((8, 8), np.float32))
     assert list(tmp_path.iterdir()) == []  # the temporary file is gone
+    with pytest.raises(ValueError, match=rf"{path} must end in \.exr"):
+        mc.write_exr(path, np.ones((8, 8), np.float32))
 
 
 def test_write_unsupported_channel_count(tmp_path):
