@@ -467,7 +467,9 @@ def _markdown_one(report: dict, *, header: bool = True) -> str:
     if header:
         lines += [f"Scale **{report['scale']}**: {len(report['scenes'])} scenes, seeds "
                   f"{report['seeds']}, max {report['max_spp']} spp, variant {report['variant']}, "
-                  f"{report['seconds'] / 60:.1f} min.", "", "### References", "",
+                  f"{report['seconds'] / 60:.1f} min"
+                  f"{' (re-analysed from the pickled traces)' if report.get('engine', {}).get('reanalysed') else ''}.",
+                  "", "### References", "",
                   "| scene | size | spp | residual model3 | residual model1 |",
                   "|---|---|---|---|---|"]
         for s, r in report["references"].items():
@@ -500,13 +502,11 @@ def _markdown_one(report: dict, *, header: bool = True) -> str:
         lines.append(f"| {p['target']} {p['threshold']:g} | {p['model']} | {p['tau']:.4g} | "
                      f"{p['total_spp']:.0f} | {_f(p['saved'], '{:.0%}')} | "
                      f"{p['within_share']:.0%} | {p['flip_mean']:.4f} |")
-    lines += ["", "### Per scene (model3, complex estimator)", "",
-              "| target | schedule | scene | oracle spp | baseline spp | controller spp | saved | "
-              "true median |", "|---|---|---|---|---|---|---|---|"]
+    lines += ["", "### Per scene (complex estimator)", "",
+              "| target | model | schedule | scene | oracle spp | baseline spp | controller spp | "
+              "saved | true median |", "|---|---|---|---|---|---|---|---|---|"]
     for p in report["per_scene"]:
-        if p["model"] != "model3":
-            continue
-        lines.append(f"| {p['target']} | {p['schedule']} | {p['scene']} | "
+        lines.append(f"| {p['target']} | {p['model']} | {p['schedule']} | {p['scene']} | "
                      f"{_f(p['oracle_spp'], '{:.0f}')} | {_f(p['baseline_spp'], '{:.0f}')} | "
                      f"{p['spp_mean']:.0f} | {_f(p['saved'], '{:.0%}')} | "
                      f"{_f(p['true_median'], '{:.3f}')} |")
@@ -572,23 +572,27 @@ def plots(report: dict, folder: Path) -> list[Path]:
     plt.close(fig)
     written.append(path)
 
-    target = list(report["targets"])[len(report["targets"]) // 2]
-    per = [p for p in report["per_scene"] if p["target"] == target and p["model"] == "model3"
+    # The strictest target and model at which the fixed-spp baseline exists on every scene.
+    with_baseline = [(p["target"], p["model"]) for p in report["per_scene"]
+                     if p["baseline_spp"] is not None and p["schedule"] == "doubling"]
+    target, model = (with_baseline[-1] if with_baseline
+                     else (list(report["targets"])[len(report["targets"]) // 2], "model3"))
+    per = [p for p in report["per_scene"] if p["target"] == target and p["model"] == model
            and p["schedule"] == "doubling"]
-    peer = next((p for p in report["peer"] if p["target"] == target and p["model"] == "model3"), {})
+    peer = next((p for p in report["peer"] if p["target"] == target and p["model"] == model), {})
     x = np.arange(len(per))
     fig, ax = plt.subplots(figsize=(10, 4))
     width = 0.2
     ax.bar(x - 1.5 * width, [p["baseline_spp"] or 0 for p in per], width, label="fixed baseline")
     ax.bar(x - 0.5 * width, [p["oracle_spp"] or 0 for p in per], width, label="oracle")
-    ax.bar(x + 0.5 * width, [p["spp_mean"] for p in per], width, label="controller (model3)")
+    ax.bar(x + 0.5 * width, [p["spp_mean"] for p in per], width, label=f"controller ({model})")
     if peer.get("per_scene_spp"):
         ax.bar(x + 1.5 * width, [peer["per_scene_spp"][p["scene"]] for p in per], width,
                label="peer (relative MSE, tuned)")
     ax.set_xticks(x, [p["scene"] for p in per], rotation=20)
     ax.set_yscale("log", base=2)
     ax.set_ylabel("samples per pixel")
-    ax.set_title(f"samples per scene at the '{target}' target")
+    ax.set_title(f"samples per scene at the '{target}' target, {model}")
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = folder / f"samples_per_scene_{report['scale']}.png"
