@@ -43,7 +43,6 @@ import os
 import re
 import threading
 import time
-import tomllib
 import uuid
 import warnings
 from dataclasses import dataclass, field
@@ -156,6 +155,13 @@ class Job:
 def _closest(key: str, valid: Sequence[str]) -> str:
     hint = difflib.get_close_matches(key, list(valid), n=1)
     return f"; did you mean '{hint[0]}'?" if hint else ""
+
+
+def _check_known(values: Mapping, valid: Sequence[str], source: str) -> None:
+    for key in values:
+        if key not in valid:
+            raise ValueError(f"{source}: unknown key '{key}'{_closest(key, valid)} (valid: "
+                             f"{', '.join(valid)})")
 
 
 def _as_list(value, key: str, kinds: tuple, source: str) -> list:
@@ -298,11 +304,7 @@ def expand_jobs(spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
     """
     base = Path(base_dir)
     group = dict(spec)
-    for key in group:
-        if key not in _GROUP_KEYS and key not in _SETTINGS_KEYS:
-            valid = _GROUP_KEYS + _SETTINGS_KEYS
-            raise ValueError(f"{source}: unknown key '{key}'{_closest(key, valid)} (valid: "
-                             f"{', '.join(valid)})")
+    _check_known(group, _GROUP_KEYS + _SETTINGS_KEYS, source)
     scenes = _pick(group, "scenes", "scene", source)
     if scenes is None:
         raise ValueError(f"{source}: no scenes: give scenes = [\"path/or/*.xml\", ...]")
@@ -379,11 +381,7 @@ def parse_job_file(data: Mapping[str, Any], *, base_dir=".", source: str = "jobs
     ``seeds``, ``output``, ``max_spp``, ``defines``) replace those keys in every group.
     """
     data = dict(data)
-    for key in data:
-        if key not in _TOP_KEYS and key not in _SETTINGS_KEYS:
-            valid = _TOP_KEYS + _SETTINGS_KEYS
-            raise ValueError(f"{source}: unknown key '{key}'{_closest(key, valid)} (valid: "
-                             f"{', '.join(valid)})")
+    _check_known(data, _TOP_KEYS + _SETTINGS_KEYS, source)
     options = {}
     variant = data.pop("variant", "auto")
     if not isinstance(variant, str):
@@ -446,12 +444,7 @@ def load_jobs(path, *, overrides: Mapping[str, Any] | None = None) -> list[Job]:
 def load_job_file(path, *, overrides: Mapping[str, Any] | None = None) -> tuple[list[Job], dict]:
     """:func:`load_jobs` and the file's run options (``variant``, ``retries``, ``summary``)."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"job file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"job file {path} is not valid TOML: {exc}") from None
+    data = settings_mod.read_toml(path, kind="job file")
     return parse_job_file(data, base_dir=path.resolve().parent, source=str(path),
                           overrides=overrides)
 

@@ -217,15 +217,20 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
 
 
-def load_file(path) -> dict:
-    """Read and check the keys of one TOML settings file; values are checked on use."""
+def read_toml(path, *, kind: str = "config file") -> dict:
+    """A TOML file as a dict; a missing or malformed file is a one-line error naming ``kind``."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"config file not found: {path}")
+        raise FileNotFoundError(f"{kind} not found: {path}")
     try:
-        values = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"config file {path} is not valid TOML: {exc}") from None
+        raise ValueError(f"{kind} {path} is not valid TOML: {exc}") from None
+
+
+def load_file(path) -> dict:
+    """Read and check the keys of one TOML settings file; values are checked on use."""
+    values = read_toml(path)
     _check_keys(values, source=str(path))
     return {k: _coerce(k, v, str(path)) for k, v in values.items()}
 
