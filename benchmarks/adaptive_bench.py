@@ -46,7 +46,7 @@ from .samples_saved import RESULTS_DIR, _debias, _flip_mean
 
 MODEL = "model3"
 WORST_FACTOR = 1.5
-PEER_THRESHOLDS = (0.4, 0.2, 0.1, 0.05, 0.025)
+PEER_THRESHOLDS = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
 
 
 def _settings(**kw) -> progressive.Settings:
@@ -58,10 +58,11 @@ def true_errors(image, ref, settings, residual) -> dict:
     kwargs = settings.metric_kwargs(width_px=image.shape[1])
     a = metric_core.prepare(image, **kwargs)
     b = metric_core.prepare(ref.image, **kwargs)
-    whole = _debias(metric_core.relative_error(a, b), residual)
+    # The unit of progressive.measure_error: relative to the reference's perceptual energy.
+    whole = _debias(float(np.sqrt(metric_core.difference_energy(a, b) / b.energy)), residual)
     t = settings.tile_px
     emap = metric_core.error_map_prepared(a, b)
-    worst = float(np.sqrt(metric_core.pool_tiles(emap, tile_px=t).max() / a.energy))
+    worst = float(np.sqrt(metric_core.pool_tiles(emap, tile_px=t).max() / b.energy))
     rows, cols = np.indices(emap.shape)
     border = ((rows % t) == 0) | ((rows % t) == t - 1) | ((cols % t) == 0) | ((cols % t) == t - 1)
     inner = ~border
@@ -189,9 +190,18 @@ def run(*, small: bool, scene_names=None, progress=True) -> dict:
             "seconds": time.perf_counter() - start, "variant": renderer.variant}
 
 
-def summarise(report: dict) -> dict:
+def converging_scenes(report: dict) -> list[str]:
+    """Scenes whose uniform curve reaches every target within the cap."""
+    curves = {r["scene"]: r["curve"] for r in report["rows"] if r["mode"] == "uniform curve"}
+    return [s for s in report["scenes"]
+            if all(min(curves[s].values()) <= t for t in report["targets"].values())]
+
+
+def summarise(report: dict, scenes=None) -> dict:
     out = {"by_mode": [], "peer": []}
-    scenes = report["scenes"]
+    scenes = list(scenes or report["scenes"])
+    report = {**report, "rows": [r for r in report["rows"] if r["scene"] in scenes],
+              "peer_runs": [p for p in report["peer_runs"] if p["scene"] in scenes]}
     for tname, threshold in report["targets"].items():
         for mode in ("adaptive", "whole-frame"):
             rs = [r for r in report["rows"] if r.get("target") == tname and r["mode"] == mode]
@@ -211,8 +221,10 @@ def summarise(report: dict) -> dict:
                                                      for r in rs])),
                 "seam_ratio_median": float(np.median([r["seam_ratio"] for r in rs])),
                 "flip_mean": float(np.mean([r["flip"] for r in rs])),
+                # 1% slack: the whole-frame stop *is* a uniform render of the curve's seed, so its
+                # equal-error spp equals its own spp up to interpolation round-off.
                 "fewer_than_oracle_share": float(np.mean(
-                    [r["spp"] < r["equal_error_uniform_spp"] for r in rs])),
+                    [r["spp"] < 0.99 * r["equal_error_uniform_spp"] for r in rs])),
             })
         # The peer, tuned: the largest tau whose renders meet the target on every scene.
         for tau in PEER_THRESHOLDS:
@@ -237,10 +249,17 @@ def summarise(report: dict) -> dict:
 
 
 def markdown(report: dict, summary: dict) -> str:
-    lines = [f"Scale **{report['scale']}**: {len(report['scenes'])} scenes, seeds "
-             f"{report['seeds']}, max {report['max_spp']} spp, model3, life-size, "
-             f"{report['variant']}, {report['seconds'] / 60:.1f} min.", "",
-             "| target | method | spp (sum over scenes) | equal-error uniform spp | wall s | "
+    text = _markdown_one(report, summary)
+    sub = summary.get("converging")
+    if sub:
+        text += (f"\nOn the scenes whose uniform renders reach every target within "
+                 f"{report['max_spp']} spp ({', '.join(summary['converging_scenes'])}):\n\n")
+        text += "\n".join(_summary_table(sub)) + "\n"
+    return text
+
+
+def _summary_table(summary: dict) -> list[str]:
+    lines = ["| target | method | spp (sum over scenes) | equal-error uniform spp | wall s | "
              "true error | worst region | worst ≤ 1.5× target | seam ratio | FLIP | "
              "fewer spp than equal-error uniform |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in summary["by_mode"]:
@@ -260,6 +279,14 @@ def markdown(report: dict, summary: dict) -> str:
             f"{p['total_spp']:.0f} | | {p['wall_s']:.1f} | {p['true_mean']:.3f} | "
             f"{p['worst_region_mean']:.3f} | {p['worst_within_share']:.0%} | "
             f"{p['seam_ratio_median']:.2f} | {p['flip_mean']:.4f} | |")
+    return lines
+
+
+def _markdown_one(report: dict, summary: dict) -> str:
+    lines = [f"Scale **{report['scale']}**: {len(report['scenes'])} scenes, seeds "
+             f"{report['seeds']}, max {report['max_spp']} spp, model3, life-size, "
+             f"{report['variant']}, {report['seconds'] / 60:.1f} min.", ""]
+    lines += _summary_table(summary)
     lines += ["", "Per scene (adaptive vs whole-frame, spp mean over seeds):", "",
               "| target | scene | adaptive spp | whole-frame spp | equal-error uniform spp (adaptive) | "
               "adaptive worst region | whole-frame worst region |", "|---|---|---|---|---|---|---|"]
@@ -282,9 +309,20 @@ def main(argv=None) -> int:
     parser.add_argument("--small", action="store_true")
     parser.add_argument("--scenes", nargs="*")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--resummarise", action="store_true",
+                        help="redo the tables from the last run's JSON, no rendering")
     args = parser.parse_args(argv)
-    report = run(small=args.small, scene_names=args.scenes)
+    if args.resummarise:
+        report = json.loads((args.out / f"adaptive_{'small' if args.small else 'full'}.json")
+                            .read_text())
+        report.pop("summary", None)
+    else:
+        report = run(small=args.small, scene_names=args.scenes)
     summary = summarise(report)
+    subset = converging_scenes(report)
+    summary["converging_scenes"] = subset
+    if subset and subset != report["scenes"]:
+        summary["converging"] = summarise(report, subset)
     args.out.mkdir(parents=True, exist_ok=True)
     tag = report["scale"]
     (args.out / f"adaptive_{tag}.json").write_text(json.dumps({**report, "summary": summary},
