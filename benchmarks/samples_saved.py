@@ -398,6 +398,70 @@ def reanalyse(scale: Scale) -> dict:
     return _finish(report, data["traces"], scale, start, engine={"reanalysed": True})
 
 
+def predictive_runs(scale: Scale, report: dict) -> dict:
+    """The ``predictive`` schedule on the converging scenes, run for real at each target.
+
+    Its passes depend on the threshold, so no trace can stand in for it: every (scene, seed,
+    target, model) is a render of its own. Judged against the same references and the same
+    fixed-spp baseline as the other rows.
+    """
+    with open(references.CACHE_DIR / f"traces_{scale.name}.pkl", "rb") as f:
+        data = pickle.load(f)
+    refs, residuals = data["refs"], data["residuals"]
+    scenes = report["converging_scenes"]
+    sub = report["converging"]
+    rows = []
+    for tname, (threshold, min_spp) in scale.targets.items():
+        for model in MODELS:
+            runs = []
+            for s in scenes:
+                renderer = _renderer(s, scale)
+                for seed in scale.seeds:
+                    settings = base_settings("doubling", scale.max_spp).replace(
+                        model=model, schedule="predictive", threshold=threshold, min_spp=min_spp)
+                    r = controller.run(renderer, settings, seed=seed)
+                    true = _debias(progressive.measure_error(r.image, refs[s].image,
+                                                             settings=r.settings),
+                                   residuals[s][model])
+                    runs.append({"scene": s, "spp": r.spp, "true": true,
+                                 "est": r.estimated_error, "wall_s": r.wall_s})
+            base = next(x for x in sub["rows"] if x["target"] == tname and x["model"] == model
+                        and x["schedule"] == "doubling" and x["estimator"] == "complex")
+            oracle = {p["scene"]: p["oracle_spp"] for p in sub["per_scene"]
+                      if p["target"] == tname and p["model"] == model
+                      and p["schedule"] == "doubling"}
+            total = sum(float(np.mean([r["spp"] for r in runs if r["scene"] == s]))
+                        for s in scenes)
+            ratios = [r["est"] / r["true"] for r in runs if r["est"] and r["true"] > 0]
+            rows.append({
+                "target": tname, "threshold": threshold, "model": model, "total_spp": total,
+                "doubling_total_spp": base["total_spp"],
+                "baseline_total_spp": base["baseline_total_spp"],
+                "saved": None if not base["baseline_total_spp"]
+                else 1 - total / base["baseline_total_spp"],
+                "oracle_ratio": float(np.mean([np.mean([r["spp"] for r in runs if r["scene"] == s])
+                                               / oracle[s] for s in scenes])),
+                "within_share": float(np.mean([r["true"] <= WITHIN_FACTOR * threshold
+                                               for r in runs])),
+                "cal_median": float(np.median(ratios)) if ratios else None,
+                "wall_s": sum(r["wall_s"] for r in runs) / len(scale.seeds)})
+    return {"scenes": scenes, "rows": rows}
+
+
+def predictive_markdown(pred: dict) -> str:
+    lines = ["", "## The predictive schedule (after), on the converging scenes", "",
+             f"Scenes: {', '.join(pred['scenes'])}; one real render per scene, seed and target.",
+             "", "| target | model | spp | doubling spp (before) | baseline | saved | ÷ oracle | "
+             "within | est/true | wall s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in pred["rows"]:
+        lines.append(
+            f"| {r['target']} {r['threshold']:g} | {r['model']} | {r['total_spp']:.0f} | "
+            f"{r['doubling_total_spp']:.0f} | {_f(r['baseline_total_spp'], '{:.0f}')} | "
+            f"{_f(r['saved'], '{:.0%}')} | {r['oracle_ratio']:.2f} | {r['within_share']:.0%} | "
+            f"{_f(r['cal_median'])} | {r['wall_s']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _finish(report, traces, scale, start, *, engine) -> dict:
     report["seconds"] = time.perf_counter() - start
     report["engine"] = engine
@@ -614,6 +678,8 @@ def main(argv=None) -> int:
                         help="run on an existing Dask cluster (see README, Batch runs)")
     parser.add_argument("--reanalyse", action="store_true",
                         help="redo the tables from the last run's pickled traces, no rendering")
+    parser.add_argument("--predictive", action="store_true",
+                        help="also run the predictive schedule on the converging scenes")
     args = parser.parse_args(argv)
     scale = SMALL if args.small else FULL
     workers = None if args.scheduler else args.workers
@@ -624,6 +690,10 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"samples_saved_{scale.name}.json").write_text(json.dumps(report, indent=1))
     text = markdown(report)
+    if args.predictive and report.get("converging"):
+        report["predictive"] = predictive_runs(scale, report)
+        (args.out / f"samples_saved_{scale.name}.json").write_text(json.dumps(report, indent=1))
+        text += predictive_markdown(report["predictive"])
     (args.out / f"samples_saved_{scale.name}.md").write_text(text)
     plots(report, args.out)
     print(text)

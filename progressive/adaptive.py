@@ -35,7 +35,14 @@ from pathlib import Path
 import numpy as np
 
 from .checkpoint import Checkpoint
-from .controller import ProgressEvent, decay_guard, pass_seed, render_pass_chunked, tile_errors
+from .controller import (
+    ProgressEvent,
+    decay_guard,
+    pass_seed,
+    predicted_pass_spp,
+    render_pass_chunked,
+    tile_errors,
+)
 from .renderer import PassSums
 from .result import PassRecord, RenderResult
 
@@ -51,26 +58,15 @@ def dilate(mask: np.ndarray) -> np.ndarray:
     return out
 
 
-#: Margin on a region's predicted need, so that noise in its estimate rarely leaves it just above
-#: the threshold (one more pass) after its top-up.
-NEED_MARGIN = 1.1
-
-
 def region_pass_spp(tile_spp: np.ndarray, errors: np.ndarray, threshold: float) -> np.ndarray:
     """Samples per pixel each region gets in the next pass (after the whole-frame start).
 
-    Error falls like 1/sqrt(N), so a region at error e after N samples needs about
-    ``N (e / T)^2`` in all; it gets that (times :data:`NEED_MARGIN`) minus what it has, but at
-    least a quarter and at most all of what it has. The floor keeps the pass's own change large
-    enough to estimate from (the ``sqrt(N / k)`` correction handles any size); the ceiling is the
-    doubling schedule. Regions in the dilation ring, already below the threshold, get the
-    quarter. Exact doubling would overshoot the need by up to 2x in every region, a waste that a
-    uniform render tuned to the same error does not pay.
+    :func:`progressive.controller.predicted_pass_spp` per region: what its estimate predicts it
+    still needs, at least a quarter and at most all of what it has. Regions in the dilation ring,
+    already below the threshold, get the quarter. Exact doubling would overshoot the need by up to
+    2x in every region, a waste that a uniform render tuned to the same error does not pay.
     """
-    with np.errstate(invalid="ignore", over="ignore"):
-        need = np.ceil(tile_spp * NEED_MARGIN * np.square(errors / threshold)) - tile_spp
-    need = np.where(np.isfinite(need), need, tile_spp)
-    return np.clip(need, np.ceil(tile_spp / 4), tile_spp).astype(np.int64)
+    return predicted_pass_spp(tile_spp, errors, threshold)
 
 
 def _tile_index(height: int, width: int, tile_px: int) -> np.ndarray:

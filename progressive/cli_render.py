@@ -30,7 +30,7 @@ def add_render(sub) -> None:
     p.add_argument("--min-spp", type=int, metavar="N")
     p.add_argument("--max-spp", type=int, metavar="N")
     p.add_argument("--time-limit", type=float, metavar="S", help="wall-clock cap, seconds")
-    p.add_argument("--schedule", choices=("doubling", "fixed"))
+    p.add_argument("--schedule", choices=("doubling", "fixed", "predictive"))
     p.add_argument("--ppd", type=float, metavar="N",
                    help="judge as seen on a display with N pixels per degree (default: life-size)")
     p.add_argument("--luminance-scale", type=float, metavar="S", help="cd/m^2 per render unit")

@@ -65,12 +65,36 @@ def render_pass_chunked(renderer: Renderer, spp: int, seed: int) -> PassSums:
     return sums
 
 
-def next_pass_spp(settings: Settings, spp_so_far: int) -> int:
+#: Margin on a predicted need, so that noise in the estimate rarely leaves the image just above
+#: the threshold (one more pass) after a top-up.
+NEED_MARGIN = 1.1
+
+
+def predicted_pass_spp(spp, errors, threshold: float):
+    """Samples per pixel to add so that an error ``errors`` at ``spp`` reaches ``threshold``.
+
+    Error falls like 1/sqrt(N), so an image (or region) at error e after N samples needs about
+    ``N (e / T)^2`` in all; this returns that (times :data:`NEED_MARGIN`) minus what it has, but
+    at least a quarter and at most all of what it has. The floor keeps the pass's own change
+    large enough to estimate from (the ``sqrt(N / k)`` correction handles any size); the ceiling
+    is the doubling schedule. Exact doubling overshoots the need by up to 2x. Scalars or arrays.
+    """
+    spp = np.asarray(spp, dtype=np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        need = np.ceil(spp * NEED_MARGIN * np.square(np.asarray(errors, float) / threshold)) - spp
+    need = np.where(np.isfinite(need), need, spp)
+    out = np.clip(need, np.ceil(spp / 4), spp).astype(np.int64)
+    return int(out) if out.ndim == 0 else out
+
+
+def next_pass_spp(settings: Settings, spp_so_far: int, estimate: float | None = None) -> int:
     """The schedule's next pass size, before caps."""
     if spp_so_far == 0:
         return settings.initial_spp
-    if settings.schedule == "doubling":
+    if settings.schedule == "doubling" or (settings.schedule == "predictive" and estimate is None):
         return spp_so_far
+    if settings.schedule == "predictive":
+        return max(1, predicted_pass_spp(spp_so_far, estimate, settings.threshold))
     return settings.increment_spp
 
 
@@ -258,7 +282,7 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         if stop_event.is_set():
             reason = "interrupted"
             break
-        k = min(next_pass_spp(settings, spp), settings.max_spp - spp)
+        k = min(next_pass_spp(settings, spp, estimate), settings.max_spp - spp)
         if deadline is not None:
             remaining_s = deadline - clock()
             fit = math.inf if seconds_per_spp is None else math.floor(remaining_s / seconds_per_spp)

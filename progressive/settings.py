@@ -19,7 +19,7 @@ from pathlib import Path
 #: Folder of the shipped presets (the repository's ``configs/``).
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
-SCHEDULES = ("doubling", "fixed")
+SCHEDULES = ("doubling", "fixed", "predictive")
 VIEWINGS = ("life-size", "display")
 ESTIMATORS = ("complex", "magnitude")
 CONTROLLER_MODELS = ("model1", "model3", "fft")
@@ -43,8 +43,9 @@ class Settings:
         Samples per pixel of the first pass.
     schedule : str
         ``doubling`` (each pass as large as all before it: the frame-to-frame change is then
-        the remaining error) or ``fixed`` (passes of ``increment_spp``; the change is corrected
-        by ``sqrt(N / k)``).
+        the remaining error), ``fixed`` (passes of ``increment_spp``; the change is corrected
+        by ``sqrt(N / k)``) or ``predictive`` (doubling until there is an estimate, then each pass
+        tops up to the spp the estimate predicts, between a quarter of and all of what it has).
     increment_spp : int
         Pass size of the ``fixed`` schedule.
     time_limit_s : float

@@ -233,3 +233,27 @@ def test_large_passes_are_split_into_bounded_calls(monkeypatch):
     assert max(k for k, _ in fake.calls) == 8
     assert sum(k for k, _ in fake.calls) == 64
     assert len({s for _, s in fake.calls}) == len(fake.calls)
+
+
+def test_predictive_schedule_tops_up_instead_of_doubling():
+    sigma, value, threshold = 0.2, 0.5, 0.01  # N* = 99: doubling stops at 128
+    n_star = (_predicted_error_fft(sigma, value, 1) / threshold) ** 2
+    doubling = controller.run(FakeRenderer(_flat(value), sigma=sigma), _settings(threshold=threshold))
+    predictive = controller.run(FakeRenderer(_flat(value), sigma=sigma),
+                                _settings(threshold=threshold, schedule="predictive"))
+    assert predictive.stop_reason == "converged"
+    assert n_star <= predictive.spp < doubling.spp
+    assert predictive.estimated_error <= threshold
+    # The last pass is a top-up, smaller than doubling, and its estimate is still right.
+    last = predictive.passes[-1]
+    assert last.pass_spp < last.spp_total - last.pass_spp
+    assert last.estimated_error == pytest.approx(
+        _predicted_error_fft(sigma, value, predictive.spp), rel=0.1)
+
+
+def test_predicted_pass_spp_rule():
+    # need = N * 1.1 * (e/T)^2 - N, clipped to [N/4, N]
+    assert controller.predicted_pass_spp(16, 0.4, 0.1) == 16
+    assert controller.predicted_pass_spp(16, 0.12, 0.1) == 10
+    assert controller.predicted_pass_spp(16, 0.05, 0.1) == 4
+    assert controller.predicted_pass_spp(64, math.inf, 0.1) == 64
