@@ -40,6 +40,17 @@ def test_samples_saved_small_run_has_every_table(small_report, tmp_path):
     assert all(p.stat().st_size > 1000 for p in paths)
 
 
+def test_predictive_schedule_runs_on_the_converging_scenes(small_report):
+    from benchmarks import samples_saved as ss
+
+    assert small_report["converging_scenes"], "the small suite has scenes that converge"
+    pred = ss.predictive_runs(ss.SMALL, small_report)
+    assert len(pred["rows"]) == len(ss.SMALL.targets) * len(ss.MODELS)
+    for row in pred["rows"]:
+        assert row["total_spp"] > 0 and 0 <= row["within_share"] <= 1
+    assert "predictive schedule" in ss.predictive_markdown(pred)
+
+
 def test_replayed_stop_is_the_real_controllers_stop():
     # Reading a stop off a trace must give exactly what a run with that threshold does.
     import progressive
