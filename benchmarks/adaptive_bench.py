@@ -55,7 +55,7 @@ def _settings(**kw) -> progressive.Settings:
 
 def true_errors(image, ref, settings, residual) -> dict:
     """Whole-frame and worst-region true error, and the seam ratio, of one image."""
-    kwargs = settings.metric_kwargs(width_px=image.shape[1])
+    kwargs = settings.metric_kwargs()
     a = metric_core.prepare(image, **kwargs)
     b = metric_core.prepare(ref.image, **kwargs)
     # The unit of progressive.measure_error: relative to the reference's perceptual energy.

@@ -163,7 +163,7 @@ def run_trace(renderer, ref: references.Reference, residual: dict, *, scene: str
         prepared = {}
         for estimator in ESTIMATORS:
             kind = estimator.split("-")[0]
-            est = controller.ErrorEstimator(effective.replace(estimator=kind), renderer.width)
+            est = controller.ErrorEstimator(effective.replace(estimator=kind))
             if kind not in prepared:
                 prepared[kind] = [est.prepare(f) for f in frames]
             frames_p = prepared[kind]

@@ -130,7 +130,7 @@ def measure_error(image, reference, *, settings: Settings) -> float:
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
                          "of view used, or set fov_deg")
-    kwargs = settings.metric_kwargs(width_px=np.shape(image)[1])
+    kwargs = settings.metric_kwargs()
     current = metric_core.prepare(image, name="image", **kwargs)
     ref = metric_core.prepare(reference, name="reference", **kwargs)
     if current.shape != ref.shape:

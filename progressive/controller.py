@@ -128,9 +128,9 @@ def effective_settings(settings: Settings, renderer: Renderer) -> Settings:
 class ErrorEstimator:
     """Prepares each frame once and estimates the remaining error from two successive frames."""
 
-    def __init__(self, settings: Settings, width_px: int):
+    def __init__(self, settings: Settings):
         self.settings = settings
-        self.kwargs = settings.metric_kwargs(width_px=width_px)
+        self.kwargs = settings.metric_kwargs()
 
     def prepare(self, image: np.ndarray):
         """The frame's prepared transform, or None for a black frame (nothing to judge yet)."""
@@ -169,7 +169,7 @@ def signal_relative(raw):
 
 def session(renderer: Renderer, settings: Settings, *, seed: int, scene_key: str):
     """The estimator, pixels per degree and checkpoint key of one run (both controllers)."""
-    estimator = ErrorEstimator(settings, renderer.width)
+    estimator = ErrorEstimator(settings)
     ppd = metric_core.ViewingGeometry.resolve(
         width_px=renderer.width,
         **{k: v for k, v in estimator.kwargs.items() if k in ("fov_deg", "ppd")}).ppd

@@ -113,7 +113,7 @@ class Settings:
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
-    def metric_kwargs(self, *, width_px: int) -> dict:
+    def metric_kwargs(self) -> dict:
         """Keyword arguments for :func:`metric_core.prepare` under these settings."""
         if self.viewing == "display":
             view = {"ppd": self.ppd}
