@@ -304,6 +304,48 @@ def _markdown_one(report: dict, summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot(report: dict, folder: Path) -> Path:
+    """Per scene: spp of each method (left) and the worst region's true error (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = report["scenes"]
+    targets = list(report["targets"])
+    fig, axes = plt.subplots(len(targets), 2, figsize=(14, 3.4 * len(targets)), squeeze=False)
+    x = np.arange(len(scenes))
+    for row, tname in enumerate(targets):
+        def mean(mode, key):
+            return [float(np.mean([r[key] for r in report["rows"] if r.get("target") == tname
+                                   and r["scene"] == s and r["mode"] == mode])) for s in scenes]
+
+        eq = [min(v, report["max_spp"] * 2) for v in mean("adaptive", "equal_error_uniform_spp")]
+        ax = axes[row, 0]
+        ax.bar(x - 0.27, mean("adaptive", "spp"), 0.27, label="adaptive")
+        ax.bar(x, mean("whole-frame", "spp"), 0.27, label="whole-frame")
+        ax.bar(x + 0.27, eq, 0.27, label="uniform at the adaptive's error (capped)")
+        ax.set_yscale("log", base=2)
+        ax.set_ylabel("samples per pixel")
+        ax.set_title(f"{tname} ({report['targets'][tname]:g}): samples")
+        ax.set_xticks(x, scenes, rotation=20, fontsize=8)
+        ax.legend(fontsize=7)
+        ax = axes[row, 1]
+        ax.bar(x - 0.2, mean("adaptive", "worst_region"), 0.4, label="adaptive")
+        ax.bar(x + 0.2, mean("whole-frame", "worst_region"), 0.4, label="whole-frame")
+        ax.axhline(1.5 * report["targets"][tname], color="k", ls="--", lw=0.8,
+                   label="1.5 x target")
+        ax.set_yscale("log")
+        ax.set_title(f"{tname}: worst region's true error")
+        ax.set_xticks(x, scenes, rotation=20, fontsize=8)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = folder / f"adaptive_{report['scale']}.png"
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Region-adaptive sampling benchmark (issue 5).")
     parser.add_argument("--small", action="store_true")
@@ -329,6 +371,7 @@ def main(argv=None) -> int:
                                                               indent=1, default=float))
     text = markdown(report, summary)
     (args.out / f"adaptive_{tag}.md").write_text(text)
+    plot(report, args.out)
     print(text)
     return 0
 

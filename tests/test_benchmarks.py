@@ -92,6 +92,7 @@ def test_adaptive_small_run(tmp_path):
     assert len(report["peer_runs"]) == 2 * len(ab.PEER_THRESHOLDS)
     text = ab.markdown(report, summary)
     assert "Cycles-style peer" in text
+    assert ab.plot(report, tmp_path).stat().st_size > 1000
     json.dumps({**report, "summary": summary}, default=float)
 
 
