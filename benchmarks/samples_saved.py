@@ -688,12 +688,11 @@ def main(argv=None) -> int:
     else:
         report = run(scale, scene_names=args.scenes, workers=workers, scheduler=args.scheduler)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / f"samples_saved_{scale.name}.json").write_text(json.dumps(report, indent=1))
     text = markdown(report)
     if args.predictive and report.get("converging"):
         report["predictive"] = predictive_runs(scale, report)
-        (args.out / f"samples_saved_{scale.name}.json").write_text(json.dumps(report, indent=1))
         text += predictive_markdown(report["predictive"])
+    (args.out / f"samples_saved_{scale.name}.json").write_text(json.dumps(report, indent=1))
     (args.out / f"samples_saved_{scale.name}.md").write_text(text)
     plots(report, args.out)
     print(text)
