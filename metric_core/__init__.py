@@ -6,6 +6,12 @@ Images and eyes only; nothing here knows a renderer.
 >>> ref = np.full((64, 64), 100.0)
 >>> metric_core.distance(ref, ref, model="model3", fov_deg=35)
 0.0
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
 """
 
 from . import csf

@@ -1,9 +1,20 @@
 """Contrast sensitivity functions, each a function of spatial frequency in cycles per degree.
 
 The registry :data:`CSFS` maps a method name to a :class:`CSF` entry; :func:`contrast_sensitivity`
-dispatches on it (case-insensitive). Sources and readings follow ``shared/paper/NOTES.md``.
+dispatches on it (case-insensitive). Each entry names its source ([1]_ to [3]_ below).
 In the paper the argument is written ``r = u^2 + v^2`` and used as ``sqrt(r)``; here the argument
 is the radial frequency itself, ``f_cpd = sqrt(u^2 + v^2)``.
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
+.. [2] Mannos, J. L. & Sakrison, D. J. (1974). The effects of a visual fidelity criterion on the
+    encoding of images. *IEEE Transactions on Information Theory* 20(4), 525-536.
+.. [3] Daly, S. (1993). The visible differences predictor: an algorithm for the assessment of
+    image fidelity. In A. B. Watson (ed.), *Digital Images and Human Vision*, pp. 179-206.
+    MIT Press, Cambridge, MA.
 """
 
 from __future__ import annotations
@@ -50,8 +61,8 @@ def daly_paper(f_cpd):
     """The paper's eq. (4): Daly's CSF as printed for its 35 deg, 50 cd/m^2 images.
 
     ``A_D = (0.008 / r^1.5 + 1)^-0.2 * 1.42 sqrt(r) exp(-0.3 sqrt(r)) sqrt(1 + 0.06 exp(0.3 sqrt(r)))``
-    with ``sqrt(r) = f_cpd`` (NOTES.md: ``r = rho^2`` makes the first factor Daly's low-frequency
-    term for i = 35 deg). Kept verbatim, including the constants 1.42 and 0.3 that do not follow
+    with ``sqrt(r) = f_cpd`` (reading ``r = rho^2`` makes the first factor Daly's low-frequency
+    term for i = 35 deg, Daly 1993). Kept verbatim, including the constants 1.42 and 0.3 that do not follow
     from Daly's general formula (see :func:`daly`). Zero at f = 0.
 
     Parameters
@@ -70,7 +81,8 @@ def daly(f_cpd, *, image_deg: float, adaptation_cd_m2: float, peak_gain: float =
 
     ``S(rho) = P ((3.23 (rho^2 i^2)^-0.3)^5 + 1)^-0.2  A_l eps rho exp(-B_l eps rho)
     sqrt(1 + 0.06 exp(B_l eps rho))`` with ``A_l = 0.801 (1 + 0.7 / l)^-0.2``,
-    ``B_l = 0.3 (1 + 100 / l)^0.15``, ``eps = 0.9`` and peak gain ``P = 250`` (NOTES.md, Model 3).
+    ``B_l = 0.3 (1 + 100 / l)^0.15``, ``eps = 0.9`` and peak gain ``P = 250`` (Daly 1993, the CSF of
+    the visible differences predictor).
 
     Parameters
     ----------

@@ -1,4 +1,11 @@
-"""Where the error is: a per-pixel map of visible difference, and its pooling per region."""
+"""Where the error is: a per-pixel map of visible difference, and its pooling per region.
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
+"""
 
 from __future__ import annotations
 

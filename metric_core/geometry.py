@@ -14,9 +14,15 @@ them must be given:
     4.3 ppd life-size, which puts its pixel noise near the eye's peak sensitivity; on a 67 ppd
     monitor the same noise sits far above it. The choice changes scores a lot.
 
-Frequencies of an FFT bin (NOTES.md, "Frequencies"): bin ``(ky, kx)`` of an H x W image has
+Frequencies of an FFT bin: bin ``(ky, kx)`` of an H x W image has
 ``kx / width_deg`` cycles/deg horizontally and ``ky / height_deg`` vertically, with square pixels
 ``height_deg = width_deg * H / W``. Both equal ``k / n_px * ppd``, which is what is computed here.
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
 """
 
 from __future__ import annotations

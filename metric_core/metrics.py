@@ -15,6 +15,20 @@ resolution, and bins sit every ``1 / width_deg`` cycles/deg, so at a fixed viewi
 content scores the same at any resolution. ``scipy.fft.rfft2`` keeps half the spectrum; each kept
 column is weighted by its multiplicity (:func:`geometry.half_spectrum_weights`), folded into the
 stored features as ``sqrt(weight)`` so that a distance is one squared norm.
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
+.. [2] Mannos, J. L. & Sakrison, D. J. (1974). The effects of a visual fidelity criterion on the
+    encoding of images. *IEEE Transactions on Information Theory* 20(4), 525-536.
+.. [3] Gervais, M. J., Harvey, L. O. & Roberts, J. O. (1984). Identification confusions among
+    letters of the alphabet. *Journal of Experimental Psychology: Human Perception and
+    Performance* 10(5), 655-666.
+.. [4] Daly, S. (1993). The visible differences predictor: an algorithm for the assessment of
+    image fidelity. In A. B. Watson (ed.), *Digital Images and Human Vision*, pp. 179-206.
+    MIT Press, Cambridge, MA.
 """
 
 from __future__ import annotations
@@ -246,7 +260,7 @@ def _t_model2(m, lum, g, c, ad, o):
     area_deg2`` (the forward DFT times the image area approximates the continuous Fourier
     transform, so g does not change with resolution), then logged as ``log(g + 1)``: eq. (3)
     prints ``log g + 1``, whose +1 cancels in the difference; ``log(g + 1)`` is the plausible
-    intent and keeps log 0 away (NOTES.md, Model 2).
+    intent and keeps log 0 away (Rushmeier et al. 1995, eq. (3)).
     """
     values = _normalised(lum)
     spectrum = _rfft(values)

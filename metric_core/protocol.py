@@ -1,4 +1,11 @@
-"""The paper's test protocol (Sect. 3): random and flat images, and distance ratios."""
+"""The paper's test protocol (Sect. 3): random and flat images, and distance ratios.
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
+"""
 
 from __future__ import annotations
 
