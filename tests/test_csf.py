@@ -27,14 +27,14 @@ def ms_hand(f: float, c: float) -> float:
 
 
 def daly_paper_hand(f: float) -> float:
-    # Paper eq. (4) with sqrt(r) = f (NOTES.md, "Frequencies"):
+    # Paper eq. (4) with sqrt(r) = f (r is the squared radial frequency):
     # A_D = (0.008 / f^3 + 1)^-0.2 * 1.42 f exp(-0.3 f) sqrt(1 + 0.06 exp(0.3 f)).
     return ((0.008 / f**3 + 1) ** -0.2 * 1.42 * f * math.exp(-0.3 * f)
             * math.sqrt(1 + 0.06 * math.exp(0.3 * f)))
 
 
 def daly_hand(f: float, i: float, l: float, p: float = 250.0) -> float:
-    # Daly 1993 (NOTES.md, Model 3): S = P ((3.23 (f^2 i^2)^-0.3)^5 + 1)^-0.2
+    # Daly 1993, the VDP CSF: S = P ((3.23 (f^2 i^2)^-0.3)^5 + 1)^-0.2
     #   * A_l eps f exp(-B_l eps f) sqrt(1 + 0.06 exp(B_l eps f)),
     # A_l = 0.801 (1 + 0.7 / l)^-0.2, B_l = 0.3 (1 + 100 / l)^0.15, eps = 0.9.
     a_l = 0.801 * (1 + 0.7 / l) ** -0.2
@@ -70,7 +70,7 @@ def test_mannos_sakrison_matches_equation_1(f, c):
 
 
 def test_mannos_sakrison_default_is_the_printed_constant():
-    # The paper prints 0.144 in eq. (1); the default reproduces the paper as written (NOTES.md).
+    # The paper prints 0.144 in eq. (1); the default reproduces the paper as written.
     assert csf.MANNOS_SAKRISON_C_PAPER == 0.144
     assert csf.MANNOS_SAKRISON_C_1974 == 0.114
     assert csf.mannos_sakrison(5.0) == pytest.approx(ms_hand(5.0, 0.144), rel=1e-12)
@@ -83,7 +83,7 @@ def test_mannos_sakrison_at_zero_is_the_dc_term():
 
 @pytest.mark.parametrize("c, f_peak", [(0.114, 7.89), (0.144, 6.25)])
 def test_mannos_sakrison_peak(c, f_peak):
-    # NOTES.md: with 0.114 the CSF peaks at 0.981 near 7.9 cycles/deg; with 0.144 the same height
+    # Mannos & Sakrison 1974: with 0.114 the CSF peaks at 0.981 near 7.9 cycles/deg; with 0.144 the same height
     # at about 6.25 cycles/deg. The peak is at x*/c with x* from the derivative (ms_peak_x).
     x = ms_peak_x()
     assert x / c == pytest.approx(f_peak, abs=0.01)
@@ -108,7 +108,7 @@ def test_daly_paper_is_zero_at_dc():
 
 
 def test_daly_paper_peak():
-    # NOTES.md: eq. (4) peaks near 3.6 cycles/deg (Daly's general form near 3.4).
+    # Rushmeier et al. 1995: eq. (4) peaks near 3.6 cycles/deg (Daly's general form near 3.4).
     f = np.linspace(0.5, 10.0, 95_001)
     s = csf.daly_paper(f)
     f_peak = float(f[np.argmax(s)])
@@ -130,7 +130,7 @@ def test_daly_general_other_conditions(i, l):
 
 
 def test_daly_low_frequency_term_at_35_deg_is_equation_4s():
-    # NOTES.md: at i = 35 deg Daly's low-frequency term ((3.23 (f^2 i^2)^-0.3)^5 + 1)^-0.2
+    # Daly 1993: at i = 35 deg Daly's low-frequency term ((3.23 (f^2 i^2)^-0.3)^5 + 1)^-0.2
     # = (3.23^5 / 35^3 / f^3 + 1)^-0.2 = (0.00826 / f^3 + 1)^-0.2, the paper's
     # (0.008 / r^1.5 + 1)^-0.2 with r = f^2. The ratio of daly at i = 35 to daly at a huge image
     # (whose low-frequency term is 1) isolates that term in the function under test.
@@ -145,7 +145,7 @@ def test_daly_low_frequency_term_at_35_deg_is_equation_4s():
 
 
 def test_daly_general_has_about_half_the_scale_of_equation_4():
-    # NOTES.md: Daly's general formula (without P) gives about half eq. (4)'s scale, peak near
+    # Daly 1993: Daly's general formula (without P) gives about half eq. (4)'s scale, peak near
     # 3.4 cycles/deg vs 3.6.
     f = np.linspace(0.5, 10.0, 95_001)
     general = csf.daly(f, image_deg=35, adaptation_cd_m2=50, peak_gain=1.0)

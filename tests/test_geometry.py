@@ -82,7 +82,7 @@ def test_rfft_frequencies_layout():
     assert radial.shape == angle.shape == (h, w // 2 + 1)
     assert radial.dtype == angle.dtype == np.float64
     assert not radial.flags.writeable and not angle.flags.writeable
-    # NOTES.md: bin (ky, kx) has kx / width_deg horizontally and ky / height_deg vertically.
+    # The FFT's frequency axis: bin (ky, kx) has kx / width_deg horizontally and ky / height_deg vertically.
     width_deg, height_deg = w / ppd, h / ppd
     assert radial[0, 0] == 0.0
     assert radial[0, 1] == pytest.approx(1 / width_deg)

@@ -1,6 +1,6 @@
 """The paper's metrics: hand calculations of eq. (1)-(4), the paper's properties, and invariances.
 
-The paper's five properties of a metric (Sect. 2, NOTES.md): M(A;A) = 0; symmetry; dissimilar
+The paper's five properties of a metric (Rushmeier et al. 1995, Sect. 2): M(A;A) = 0; symmetry; dissimilar
 images far apart; similar images near; similar differences give similar distances.
 """
 
@@ -26,7 +26,7 @@ MEAN_DIVIDING = ["norm", "cube_root", "fft", "model1", "model2"]
 
 
 def _full_grid(shape, fov_deg):
-    # NOTES.md: bin (ky, kx) sits at kx / width_deg, ky / height_deg cycles/deg, ppd = W / fov.
+    # The FFT's frequency axis: bin (ky, kx) sits at kx / width_deg, ky / height_deg cycles/deg, ppd = W / fov.
     h, w = shape
     ppd = w / fov_deg
     fy = np.fft.fftfreq(h) * ppd
@@ -70,7 +70,7 @@ def _daly_b(x):
 
 
 def _model2_hand(a, b, fov_deg, wrap=True):
-    """Eq. (3) read as log(g + 1) (NOTES.md): sum_k ((l_a - l_b)(1 + dp))^2 over the full spectrum,
+    """Eq. (3) read as log(g + 1) (the paper prints log g + 1): sum_k ((l_a - l_b)(1 + dp))^2 over the full spectrum,
     l = log(1 + |F| A area), times the bin area 1 / area_deg2; dp wrapped to [-pi, pi)."""
     f, theta, ppd = _full_grid(a.shape, fov_deg)
     area = a.size / ppd**2
@@ -111,7 +111,7 @@ def test_seven_models_with_metadata():
         assert (metric.divides_by_mean, metric.spectral, metric.default_csf) == expected[name]
         if metric.default_csf is not None:
             assert metric.default_csf in mc.CSFS
-    assert "0.144" in MODELS["model1"].description  # the constant as printed (NOTES.md)
+    assert "0.144" in MODELS["model1"].description  # the constant as printed in eq. (1)
     assert "cd/m^2" in MODELS["model3"].input_domain
 
 
@@ -199,7 +199,7 @@ def test_model2_prepared_phase_wrap_formula(rng, make_image):
 
 
 def test_model2_uses_log_of_g_plus_one(rng, make_image):
-    # NOTES.md: eq. (3) prints (log g + 1); the reading chosen is log(g + 1), g = |F| A area.
+    # Rushmeier et al. 1995: eq. (3) prints (log g + 1); the reading chosen is log(g + 1), g = |F| A area.
     img = make_image(rng, (24, 33))
     p = mc.prepare(img, model="model2", fov_deg=35)
     f, theta = mc.geometry.rfft_frequencies(img.shape, p.geometry.ppd)
