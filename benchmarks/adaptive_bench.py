@@ -36,10 +36,10 @@ import numpy as np
 
 import metric_core
 import progressive
-from progressive import controller
-from progressive import mitsuba_adapter as adapter
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 from progressive import settings as settings_mod
-from progressive.renderer import PassSums
+from progressive import PassSums
 
 from . import references
 from .samples_saved import RESULTS_DIR, _debias, _flip_mean

@@ -48,8 +48,8 @@ _PLAIN_LOOP = r"""
 import json, sys, time
 t0 = time.perf_counter()
 import progressive
-from progressive import mitsuba_adapter as adapter
-from progressive.cli_render import write_json
+from progressive import mitsuba as adapter
+from progressive.outputs import write_json
 from metric_core.io import write_exr
 from pathlib import Path
 variant, _ = adapter.select_variant("auto")

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import progressive
-from progressive import mitsuba_adapter as adapter
+from progressive import mitsuba as adapter
 
 RESULTS = Path(__file__).parent / "results"
 

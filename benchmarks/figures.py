@@ -13,7 +13,7 @@ import numpy as np
 
 import metric_core
 import progressive
-from progressive import mitsuba_adapter as adapter
+from progressive import mitsuba as adapter
 
 ROOT = Path(__file__).resolve().parent.parent
 

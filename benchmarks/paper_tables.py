@@ -13,7 +13,7 @@ its left, middle and right views:
   exists, otherwise rendered here;
 * **random** (R): :func:`metric_core.random_image` of the measured image (seeded);
 * **flat** (F): :func:`metric_core.flat_image` of the albedo AOV
-  (:func:`progressive.mitsuba_adapter.render_albedo`), with the ambient constant that gives the
+  (:func:`progressive.mitsuba.render_albedo`), with the ambient constant that gives the
   flat image the measured image's mean luminance;
 * simulations, all with seeds other than the measured one's: **very bad** (VB: path depth 3, one
   indirect bounce, few spp), **bad** (B: depth 4, more spp) and **good** (S: the scene's full
@@ -66,8 +66,8 @@ from typing import Any, Callable
 import numpy as np
 
 import metric_core as mc
-from progressive import controller
-from progressive import mitsuba_adapter as adapter
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 
 RESULTS = Path(__file__).parent / "results"
 

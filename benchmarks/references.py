@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 import metric_core
-from progressive import controller
-from progressive import mitsuba_adapter as adapter
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 
 CACHE_DIR = Path(__file__).parent / "cache"
 #: Samples per pixel of a full-size suite reference (both halves together).

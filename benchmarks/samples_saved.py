@@ -4,7 +4,7 @@
     python -m benchmarks.samples_saved --small    # the CI-sized run: tiny images, low caps
 
 For every suite scene, schedule and seed, one *trace* runs the real controller
-(:func:`progressive.controller.run`) with a threshold it never reaches, to ``max_spp``, and keeps
+(:func:`progressive.loop.run`) with a threshold it never reaches, to ``max_spp``, and keeps
 every developed frame. A stop at threshold T is the first pass whose estimate is <= T (once the
 preset's ``min_spp`` is reached). The passes do not depend on the threshold (no time limit is
 set), so reading the stop off the trace is the same as running once per threshold; the tests
@@ -44,8 +44,8 @@ import numpy as np
 
 import metric_core
 import progressive
-from progressive import controller
-from progressive import mitsuba_adapter as adapter
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 from progressive import settings as settings_mod
 
 from . import references

@@ -1,4 +1,16 @@
-"""The Python API: ``progressive.render``, a drop-in for ``mi.render`` that decides the spp."""
+"""The Python API: ``progressive.render``, a drop-in for ``mi.render`` that decides the spp.
+
+:func:`render` loads the scene with Mitsuba (:mod:`progressive.mitsuba`) and runs the loop
+(:mod:`progressive.loop`) on it; :func:`render_renderer` (from :mod:`progressive.loop.run`)
+runs the loop on any renderer;
+:func:`measure_error` is the true error of an image, in the unit of the stop.
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
+"""
 
 from __future__ import annotations
 
@@ -10,17 +22,11 @@ import numpy as np
 
 import metric_core
 
-from . import controller, settings as settings_mod
+from . import settings as settings_mod
+from .loop.run import render_renderer
+from .mitsuba import MitsubaRenderer, load_scene, select_variant
 from .result import RenderResult
 from .settings import Settings
-
-
-def _int_seed(seed) -> int:
-    # Mitsuba hands seeds over as mi.UInt32 as often as int.
-    try:
-        return int(seed)
-    except TypeError:
-        return int(seed[0])
 
 
 def scene_key(scene, defines=None) -> str:
@@ -35,29 +41,6 @@ def scene_key(scene, defines=None) -> str:
         h.update(type(scene).__name__.encode())
     h.update(repr(sorted((defines or {}).items())).encode())
     return h.hexdigest()[:16]
-
-
-def _progress(progress):
-    if progress is True:
-        from .progress import ProgressBar
-
-        return ProgressBar()
-    return progress or None
-
-
-def render_renderer(renderer, *, preset: str | None = "preview", config=None, seed=0,
-                    overrides: dict | None = None, progress=False, stop_event=None,
-                    checkpoint=None, resume: bool = False, scene_id: str = "",
-                    variant: str = "") -> RenderResult:
-    """Run the progressive loop on any :class:`progressive.renderer.Renderer`.
-
-    This is what :func:`render`, the ``perceptual`` plugin and the CLI share. ``overrides`` are
-    :class:`Settings` fields; ``None`` values count as not given.
-    """
-    s = settings_mod.resolve(preset=preset, config=config, **(overrides or {}))
-    return controller.run(renderer, s, seed=_int_seed(seed), progress=_progress(progress),
-                          stop_event=stop_event, checkpoint_path=checkpoint, resume=resume,
-                          scene_key=scene_id, variant=variant)
 
 
 def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, model=None, seed=0,
@@ -76,7 +59,8 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
     sensor : int
         Index of the sensor to render.
     preset : str or None
-        A preset in ``configs/`` (``draft``, ``preview``, ``final``, ``paper``, ...).
+        A shipped preset (``draft``, ``preview``, ``final``, ``paper``; see
+        :func:`progressive.preset_names`).
     threshold : float
         Relative perceptual RMS error at which to stop (unitless; 0.05 = 5%).
     model : str
@@ -85,11 +69,12 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
         Base seed; every pass derives its own.
     min_spp, max_spp : int
     time_limit : float
-        Seconds of wall-clock time, 0 or None for no limit.
+        Seconds of wall-clock time, 0 or None for no limit: the public spelling of the
+        ``time_limit_s`` setting (either may be given, not both).
     luminance_scale : float
         cd/m^2 per render unit.
     progress : bool or callable
-        Show a progress bar, or call this with each :class:`progressive.controller.ProgressEvent`.
+        Show a progress bar, or call this with each :class:`progressive.ProgressEvent`.
     config : path
         A TOML settings file, applied over the preset.
     variant : str
@@ -107,13 +92,12 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
         The image is H x W x C float32. A Ctrl-C during the render returns what has been
         rendered so far, with ``stop_reason == "interrupted"``.
     """
-    from . import mitsuba_adapter as adapter
-
-    chosen, _warning = adapter.select_variant(variant)
-    loaded = adapter.load_scene(scene, defines=defines)
-    renderer = adapter.MitsubaRenderer(loaded, sensor=sensor)
-    overrides = dict(threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
-                     time_limit_s=time_limit, luminance_scale=luminance_scale, **settings_overrides)
+    overrides = settings_mod.from_aliases(dict(
+        threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
+        time_limit=time_limit, luminance_scale=luminance_scale, **settings_overrides))
+    chosen, _warning = select_variant(variant)
+    loaded = load_scene(scene, defines=defines)
+    renderer = MitsubaRenderer(loaded, sensor=sensor)
     return render_renderer(renderer, preset=preset, config=config, seed=seed, overrides=overrides,
                            progress=progress, stop_event=stop_event, checkpoint=checkpoint,
                            resume=resume, scene_id=scene_key(scene, defines), variant=chosen)

@@ -11,6 +11,7 @@ import numpy as np
 
 from metric_core.io import atomic_write
 
+from .errors import CheckpointMismatch, CheckpointUnreadable
 from .renderer import PassSums
 from .result import PassRecord
 
@@ -47,7 +48,11 @@ class Checkpoint:
 
     @classmethod
     def load(cls, path, *, key: str) -> "Checkpoint":
-        """Load a checkpoint, refusing one made for other settings, another scene or size."""
+        """Load a checkpoint, refusing one made for other settings, another scene or size.
+
+        Raises :class:`~progressive.errors.CheckpointUnreadable` or
+        :class:`~progressive.errors.CheckpointMismatch` (both ``ValueError``).
+        """
         path = Path(path)
         try:
             with np.load(path) as data:
@@ -58,14 +63,15 @@ class Checkpoint:
         except FileNotFoundError:
             raise
         except Exception as exc:  # a truncated or foreign file
-            raise ValueError(f"checkpoint {path} is unreadable ({type(exc).__name__}); delete it "
-                             "to start over") from None
+            raise CheckpointUnreadable(f"checkpoint {path} is unreadable ({type(exc).__name__}); "
+                                       "delete it to start over") from None
         if meta.get("version") != FORMAT_VERSION:
-            raise ValueError(f"checkpoint {path} has format {meta.get('version')}, expected "
-                             f"{FORMAT_VERSION}; delete it to start over")
+            raise CheckpointUnreadable(f"checkpoint {path} has format {meta.get('version')}, "
+                                       f"expected {FORMAT_VERSION}; delete it to start over")
         if meta["key"] != key:
-            raise ValueError(f"checkpoint {path} was made with other settings or another scene; "
-                             "use the same scene, seed and settings, or delete it to start over")
+            raise CheckpointMismatch(f"checkpoint {path} was made with other settings or another "
+                                     "scene; use the same scene, seed and settings, or delete it "
+                                     "to start over")
         passes = tuple(PassRecord(*p) for p in meta["passes"])
         return cls(sums, int(meta["spp"]), int(meta["pass_index"]), passes, int(meta["seed"]),
                    meta["key"], extra or None)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .controller import ProgressEvent
+from .result import ProgressEvent
 
 
 class ProgressBar:

@@ -1,7 +1,7 @@
-"""The renderer boundary: what the controller needs from a renderer, and nothing of Mitsuba.
+"""The renderer boundary: what the loop needs from a renderer, and nothing of Mitsuba.
 
-The controller only ever sees :class:`Renderer`. The Mitsuba implementation lives in
-:mod:`progressive.mitsuba_adapter` (the one module that imports Mitsuba); unit tests use a fake
+The loop only ever sees :class:`Renderer`. The Mitsuba implementation lives in
+:mod:`progressive.mitsuba` (whose backend is the one module that imports Mitsuba); unit tests use a fake
 renderer with known noise.
 
 A renderer returns *accumulable sums*, never developed images: with a non-box reconstruction

@@ -1,4 +1,4 @@
-"""What a render returns: the image and everything needed to trust it."""
+"""What a render returns (the image and everything needed to trust it), and its progress events."""
 
 from __future__ import annotations
 
@@ -10,7 +10,21 @@ import numpy as np
 
 from .settings import Settings
 
-STOP_REASONS = ("converged", "max_spp", "time_limit", "interrupted")
+@dataclass(frozen=True)
+class ProgressEvent:
+    """Sent after every pass (and once at the end, with ``done=True``)."""
+
+    spp: int
+    pass_index: int
+    estimated_error: float | None
+    threshold: float
+    max_spp: int
+    predicted_spp: int
+    elapsed_s: float
+    eta_s: float | None
+    active_share: float = 1.0
+    done: bool = False
+    stop_reason: str | None = None
 
 
 class PassRecord(NamedTuple):
@@ -41,7 +55,7 @@ class RenderResult:
     settings : Settings
         The effective settings, with the field of view actually used filled in.
     seed : int
-        Base seed; pass i uses :func:`progressive.controller.pass_seed`.
+        Base seed; pass i uses :func:`progressive.loop.pass_seed`.
     ppd : float
         Pixels per degree the metric used.
     wall_s, render_s : float

@@ -1,28 +1,37 @@
-"""Render settings: the presets in ``configs/*.toml``, user config files, and overrides.
+"""Render settings: the shipped presets, user config files, and overrides.
 
 A :class:`Settings` is frozen and complete: every result carries the one it was made with, so a
 benchmark or an outside check can recompute the true error in exactly the unit of the stop.
 Precedence, lowest first: the built-in defaults, the preset (or ``--config FILE``), then
 explicit arguments or command-line flags.
+
+The presets are package data, ``progressive/presets/*.toml``, read with :mod:`importlib.resources`
+so that a wheel or a plain ``pip install`` has them too; each key is documented inline there.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
+import importlib.resources
 import json
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-#: Folder of the shipped presets (the repository's ``configs/``).
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+from metric_core import MODELS
+from metric_core._validation import closest_name
+
+#: Folder of the shipped presets, inside the package (a Traversable; a Path when installed).
+PRESET_DIR = importlib.resources.files("progressive") / "presets"
 
 SCHEDULES = ("doubling", "fixed", "predictive")
 VIEWINGS = ("life-size", "display")
 ESTIMATORS = ("complex", "magnitude")
-CONTROLLER_MODELS = ("model1", "model3", "fft")
+#: Models that can drive the stop: those with a linear CSF-filtered spectrum (the registry's
+#: ``spectral`` flag), so a frame difference is an error estimate.
+CONTROLLER_MODELS = tuple(name for name, m in MODELS.items() if m.spectral)
 
 
 @dataclass(frozen=True)
@@ -72,7 +81,7 @@ class Settings:
         fall faster than 1/sqrt(N), so a faster fall means both frames missed a rare path.
     adaptive : bool
         Region-adaptive sampling: after a whole-frame start, passes go only to the tiles whose
-        own estimated error is above the threshold (:mod:`progressive.adaptive`).
+        own estimated error is above the threshold (:mod:`progressive.loop.adaptive`).
     tile_px : int
         Side of an adaptive region (tile), pixels.
     region_min_spp : int
@@ -146,9 +155,8 @@ _TYPES = {"model": str, "threshold": float, "min_spp": int, "max_spp": int, "ini
 def _check_keys(values: dict, *, source: str) -> None:
     for key in values:
         if key not in _FIELDS:
-            hint = difflib.get_close_matches(key, list(_FIELDS), n=1)
-            did = f"; did you mean '{hint[0]}'?" if hint else ""
-            raise ValueError(f"{source}: unknown key '{key}'{did} (valid: {', '.join(_FIELDS)})")
+            raise ValueError(f"{source}: unknown key '{key}'{closest_name(key, _FIELDS)} "
+                             f"(valid: {', '.join(_FIELDS)})")
 
 
 def _coerce(key: str, value, source: str):
@@ -168,9 +176,8 @@ def _coerce(key: str, value, source: str):
 
 def _choice(name, value, valid):
     if value not in valid:
-        hint = difflib.get_close_matches(str(value), valid, n=1)
-        did = f"; did you mean '{hint[0]}'?" if hint else ""
-        raise ValueError(f"unknown {name} '{value}'{did} (valid: {', '.join(valid)})")
+        raise ValueError(f"unknown {name} '{value}'{closest_name(str(value), valid)} "
+                         f"(valid: {', '.join(valid)})")
 
 
 def validate(s: Settings) -> None:
@@ -181,8 +188,6 @@ def validate(s: Settings) -> None:
     if lowered != s.model:
         object.__setattr__(s, "model", lowered)
     if s.model not in CONTROLLER_MODELS:
-        from metric_core import MODELS
-
         if s.model in MODELS:
             raise ValueError(f"model '{s.model}' cannot drive the stop: it has no linear "
                              f"CSF-filtered spectrum (use one of {', '.join(CONTROLLER_MODELS)})")
@@ -214,13 +219,19 @@ def validate(s: Settings) -> None:
         get_csf(s.csf)
 
 
+def _preset_files() -> dict:
+    return {p.name[:-len(".toml")]: p for p in PRESET_DIR.iterdir() if p.name.endswith(".toml")}
+
+
 def preset_names() -> list[str]:
-    return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
+    """The shipped presets' names, sorted."""
+    return sorted(_preset_files())
 
 
 def read_toml(path, *, kind: str = "config file") -> dict:
     """A TOML file as a dict; a missing or malformed file is a one-line error naming ``kind``."""
-    path = Path(path)
+    if isinstance(path, (str, os.PathLike)):
+        path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{kind} not found: {path}")
     try:
@@ -229,22 +240,42 @@ def read_toml(path, *, kind: str = "config file") -> dict:
         raise ValueError(f"{kind} {path} is not valid TOML: {exc}") from None
 
 
-def load_file(path) -> dict:
+def load_file(path, *, source: str | None = None) -> dict:
     """Read and check the keys of one TOML settings file; values are checked on use."""
     values = read_toml(path)
-    _check_keys(values, source=str(path))
-    return {k: _coerce(k, v, str(path)) for k, v in values.items()}
+    source = source or str(path)
+    _check_keys(values, source=source)
+    return {k: _coerce(k, v, source) for k, v in values.items()}
 
 
 def load_preset(name: str) -> dict:
     """The values of a shipped preset, by name (case-insensitive)."""
-    names = preset_names()
+    files = _preset_files()
+    names = sorted(files)
     for candidate in names:
         if candidate.lower() == str(name).lower():
-            return {**load_file(CONFIG_DIR / f"{candidate}.toml"), "preset": candidate}
-    hint = difflib.get_close_matches(str(name), names, n=1)
-    did = f"; did you mean '{hint[0]}'?" if hint else ""
-    raise ValueError(f"unknown preset '{name}'{did} (valid: {', '.join(names)})")
+            return {**load_file(files[candidate]), "preset": candidate}
+    raise ValueError(f"unknown preset '{name}'{closest_name(str(name), names)} "
+                     f"(valid: {', '.join(names)})")
+
+
+#: Public spellings outside :class:`Settings`, each for one field: ``progressive.render``'s
+#: ``time_limit=`` keyword and the plugin's ``time_limit`` parameter (documented in the README).
+ALIASES = {"time_limit": "time_limit_s"}
+
+
+def from_aliases(values: dict) -> dict:
+    """``values`` with every alias renamed to its field; giving both spellings is a TypeError."""
+    out = dict(values)
+    for alias, name in ALIASES.items():
+        if alias not in out:
+            continue
+        value = out.pop(alias)
+        if value is not None and out.get(name) is not None:
+            raise TypeError(f"give {alias} or {name}, not both")
+        if value is not None or name not in out:
+            out[name] = value
+    return out
 
 
 def resolve(*, preset: str | None = "preview", config=None, **overrides) -> Settings:

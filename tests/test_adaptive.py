@@ -11,7 +11,8 @@ import pytest
 
 import metric_core as mc
 from fake_renderer import FakeRenderer
-from progressive import adaptive, controller
+from progressive import loop as controller
+from progressive.loop import adaptive, schedule
 from progressive.settings import Settings
 
 SIZE, TILE = 128, 16  # 8 x 8 regions of 256 pixels
@@ -70,7 +71,7 @@ def test_allocation_follows_known_per_region_noise():
 def test_region_pass_size_rule():
     n = np.array([16, 16, 16, 64, 64])
     e = np.array([4.0, 1.2, 0.5, 1.1, np.inf]) * 0.1
-    k = adaptive.region_pass_spp(n, e, 0.1)
+    k = schedule.predicted_pass_spp(n, e, 0.1)
     # need = N * 1.1 * (e/T)^2 - N, clipped to [N/4, N]
     assert k.tolist() == [16, 10, 4, 22, 64]
 
@@ -141,7 +142,7 @@ DATA = Path(__file__).parent / "data"
 
 @pytest.fixture(scope="module")
 def mi():
-    from progressive import mitsuba_adapter
+    from progressive import mitsuba as mitsuba_adapter
 
     mitsuba_adapter.select_variant("auto")
     return mitsuba_adapter._mi()
@@ -164,7 +165,7 @@ def test_the_hard_region_ends_with_more_spp(mi):
 
 
 def test_pooled_map_agrees_with_the_whole_frame_estimate_on_a_render(mi):
-    from progressive import mitsuba_adapter
+    from progressive import mitsuba as mitsuba_adapter
 
     renderer = mitsuba_adapter.MitsubaRenderer(mitsuba_adapter.load_scene(DATA / "small.xml"))
     first = renderer.render_pass(16, 1)
@@ -178,7 +179,7 @@ def test_pooled_map_agrees_with_the_whole_frame_estimate_on_a_render(mi):
 
 def test_adaptive_needs_a_box_filter(mi):
     import progressive
-    from progressive import mitsuba_adapter
+    from progressive import mitsuba as mitsuba_adapter
 
     d = mitsuba_adapter.default_scene_dict(resolution=32)
     d["sensor"]["film"]["rfilter"] = {"type": "gaussian"}
@@ -187,7 +188,7 @@ def test_adaptive_needs_a_box_filter(mi):
 
 
 def test_adaptive_plugin_from_dict(mi):
-    from progressive import mitsuba_adapter
+    from progressive import mitsuba as mitsuba_adapter
 
     d = mitsuba_adapter.default_scene_dict(resolution=32)
     d["integrator"] = {"type": "perceptual", "nested": {"type": "path"}, "threshold": 0.5,

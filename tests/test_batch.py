@@ -23,6 +23,7 @@ import pytest
 
 from metric_core import read_image
 from progressive import batch, cli
+from progressive.batch import worker
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
 REPO = Path(__file__).resolve().parent.parent
@@ -69,7 +70,7 @@ def free_port() -> int:
 
 
 def test_import_needs_neither_dask_nor_mitsuba():
-    code = ("import sys, progressive.batch, progressive.cli_batch; "
+    code = ("import sys, progressive.batch, progressive.cli.batch; "
             "print(sorted(m for m in ('dask', 'distributed', 'mitsuba', 'drjit') "
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -240,7 +241,7 @@ def test_summary_table_has_a_row_per_job(tmp_path):
                               error="could not load scene x", attempts=3)),
         wall_s=2.0, engine="local", scheduler="tcp://127.0.0.1:1", n_workers=2,
         threads_per_worker=1, dashboard_link=None, summary_path=None)
-    from progressive.cli_batch import summary_table
+    from progressive.cli.batch import summary_table
 
     lines = summary_table(result).splitlines()
     assert lines[0].split() == ["job", "status", "spp", "stop", "est.", "error", "time", "s",
@@ -440,7 +441,7 @@ def test_scheduler_address_with_dask_cli_processes(tmp_path, dask_cluster):
     assert rows[-1].startswith("failed: out/broken-0: could not load scene")
 
     # The same cluster runs any picklable callable (the benchmarks' way in); workers are set up.
-    variants = batch.map_jobs(batch._setup_process, ["auto", "auto"], scheduler=dask_cluster,
+    variants = batch.map_jobs(worker._setup_process, ["auto", "auto"], scheduler=dask_cluster,
                               progress=False)
     assert variants[0] == variants[1] and variants[0].endswith("_rgb")
     with pytest.raises(ValueError):

@@ -14,7 +14,7 @@ import pytest
 
 import metric_core as mc
 from benchmarks.scenes import DEFAULT_MAX_DEPTH, ROOM_SCENES, SCENES, VIEWS, BenchScene, scene_dict
-from progressive import mitsuba_adapter as adapter
+from progressive import mitsuba as adapter
 
 W, H = 24, 17
 

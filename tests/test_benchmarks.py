@@ -56,8 +56,8 @@ def test_replayed_stop_is_the_real_controllers_stop():
     import progressive
     from benchmarks import references, samples_saved as ss
     from benchmarks.scenes import SCENES, scene_dict
-    from progressive import controller
-    from progressive import mitsuba_adapter as adapter
+    from progressive import loop as controller
+    from progressive import mitsuba as adapter
 
     adapter.select_variant("auto")
     name = "cornell_box"

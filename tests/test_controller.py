@@ -11,7 +11,8 @@ import pytest
 import metric_core
 from fake_renderer import FakeClock, FakeRenderer
 from metric_core.metrics import _csf_grid
-from progressive import controller
+from progressive import loop as controller
+from progressive.loop import schedule
 from progressive.settings import Settings
 
 SIZE = 64
@@ -226,7 +227,7 @@ def test_measure_error_is_the_unit_of_the_estimate():
 
 
 def test_large_passes_are_split_into_bounded_calls(monkeypatch):
-    monkeypatch.setattr(controller, "CHUNK_SAMPLES", SIZE * SIZE * 8)
+    monkeypatch.setattr(schedule, "CHUNK_SAMPLES", SIZE * SIZE * 8)
     fake = FakeRenderer(_flat(), sigma=0.05)
     result = controller.run(fake, _settings(threshold=1e-9, max_spp=64))
     assert result.spp == 64

@@ -1,4 +1,4 @@
-"""Tests of progressive.mitsuba_adapter against the real Mitsuba (small films, low spp).
+"""Tests of progressive.mitsuba against the real Mitsuba (small films, low spp).
 
 Statistical tests use fixed seeds, so they are deterministic; their tolerances are several
 standard errors (or robust medians) wide so that a correct estimator passes by a large margin
@@ -11,14 +11,13 @@ import math
 import os
 import subprocess
 import sys
-import types
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-import progressive.mitsuba_adapter as ma
+import progressive.mitsuba as ma
 from progressive.renderer import PassSums, Renderer
 
 REPO = Path(__file__).resolve().parents[1]
@@ -117,7 +116,7 @@ def scene_xml(tmp_path):
 # ----------------------------------------------------------------------------- libLLVM, variants
 
 def test_import_does_not_import_mitsuba():
-    code = ("import sys, progressive.mitsuba_adapter; "
+    code = ("import sys, progressive.mitsuba; "
             "bad = [m for m in ('mitsuba', 'drjit') if m in sys.modules]; "
             "sys.exit(1 if bad else 0)")
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -164,9 +163,9 @@ def test_find_libllvm_rejects_llvm_15(tmp_path, monkeypatch):
 
 FALLBACK_SCRIPT = r"""
 import numpy as np
-import progressive.mitsuba_adapter as ma
+import progressive.mitsuba as ma
 
-ma.find_libllvm = lambda *args, **kwargs: None   # as on a machine without LLVM >= 16
+ma.backend.find_libllvm = lambda *args, **kwargs: None   # as on a machine without LLVM >= 16
 name, message = ma.select_variant("auto")
 assert name == "scalar_rgb", name
 assert "karellen-llvm-core" in message and "libllvm19" in message, message
@@ -201,7 +200,7 @@ def test_select_variant_auto_is_stable(variant):
 
 
 def test_select_variant_unknown_names_closest(variant):
-    with pytest.raises(ValueError, match="Did you mean 'llvm_ad_rgb'") as info:
+    with pytest.raises(ValueError, match="did you mean 'llvm_ad_rgb'") as info:
         ma.select_variant("llvm_ad_rbg")
     assert "scalar_rgb" in str(info.value)
     with pytest.raises(TypeError):
@@ -433,7 +432,7 @@ def test_render_pixels_subset_repeats_and_zero_spp(box_renderer):
 
 def test_render_pixels_in_several_launches(box_renderer, box_reference, monkeypatch):
     """Large requests are cut into launches at pixel boundaries, with the same result."""
-    monkeypatch.setattr(ma, "_MAX_SAMPLES_PER_LAUNCH", 700)
+    monkeypatch.setattr(ma.renderer, "_MAX_SAMPLES_PER_LAUNCH", 700)
     n, k = 32 * 32, 8
     spp = np.full(n, 4)
     spp[100] = 900  # more than one launch holds: goes alone
@@ -497,7 +496,7 @@ class FakeResult:
 
 @pytest.fixture
 def fake_api(monkeypatch):
-    """Stand-in for progressive.api: one pass of max_spp (default 4) samples."""
+    """Stand-in for the loop entry the plugin calls: one pass of max_spp (default 4) samples."""
     calls = []
 
     def render_renderer(renderer, *, preset=None, seed=0, overrides=None):
@@ -506,9 +505,7 @@ def fake_api(monkeypatch):
         spp = (overrides or {}).get("max_spp", 4)
         return FakeResult(renderer.render_pass(spp, seed).develop())
 
-    module = types.ModuleType("progressive.api")
-    module.render_renderer = render_renderer
-    monkeypatch.setitem(sys.modules, "progressive.api", module)
+    monkeypatch.setattr(ma.plugin, "render_renderer", render_renderer)
     return calls
 
 

@@ -29,7 +29,7 @@ LUMINANCE_SCALE = 100.0
 def _mitsuba():
     """Mitsuba with a CPU variant, through the project's adapter when it works."""
     try:
-        from progressive.mitsuba_adapter import select_variant
+        from progressive.mitsuba import select_variant
 
         select_variant("auto")
         import mitsuba as mi

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import progressive
-from progressive import mitsuba_adapter as adapter
+from progressive import mitsuba as adapter
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
 

@@ -18,7 +18,7 @@ def test_every_shipped_preset_loads():
 
 def test_presets_document_every_key_inline():
     keys = {f for f in S._FIELDS if f != "preset"}
-    for path in S.CONFIG_DIR.glob("*.toml"):
+    for path in (p for p in S.PRESET_DIR.iterdir() if p.name.endswith(".toml")):
         lines = [l for l in path.read_text().splitlines() if "=" in l and not l.startswith("#")]
         documented = {l.split("=")[0].strip() for l in lines if "#" in l.split("=", 1)[1]}
         assert documented == keys, path.name

@@ -1,7 +1,7 @@
 """The benchmark scene suite: small Mitsuba scenes defined in code, nothing downloaded.
 
 Each scene is a :class:`BenchScene` in :data:`SCENES`, and :func:`scene_dict` builds its Mitsuba
-scene dict (``mi.load_dict`` / :func:`progressive.mitsuba_adapter.load_scene` accept it). Every
+scene dict (``mi.load_dict`` / :func:`progressive.mitsuba.load_scene` accept it). Every
 dict is complete: a ``path`` integrator with a stated ``max_depth``, a ``perspective`` sensor
 with ``fov_axis = "x"``, an ``hdrfilm`` with a **box** reconstruction filter (so passes add up
 as sample counts and ``render_pixels`` works) and an ``independent`` sampler (16 spp by default;

@@ -1,6 +1,6 @@
 """Building blocks of the suite's scene dicts: sensor, integrator, materials, shapes, lights.
 
-Transforms are ``mi.ScalarTransform4f`` from :func:`progressive.mitsuba_adapter._mi` (which picks
+Transforms are ``mi.ScalarTransform4f`` from :func:`progressive.mitsuba.mitsuba_module` (which picks
 the variant first), so nothing here imports Mitsuba itself. Coordinates are metres, y up.
 """
 
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from progressive import mitsuba_adapter as _adapter
+from progressive import mitsuba as _adapter
 
 #: The camera views of every scene (the paper's left, middle and right views).
 VIEWS = ("left", "middle", "right")
@@ -29,7 +29,7 @@ SAMPLER_SPP = 16
 
 def mi():
     """Mitsuba with a variant set."""
-    return _adapter._mi()
+    return _adapter.mitsuba_module()
 
 
 def T():

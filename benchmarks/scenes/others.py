@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from progressive import mitsuba_adapter as _adapter
+from progressive import mitsuba as _adapter
 
 from . import _common as c
 

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import json
-import signal
+import os
 import sys
 import threading
 from pathlib import Path
 
-from metric_core.io import atomic_write, write_exr
-
-from .cli import EXIT_INTERRUPTED
+from . import EXIT_INTERRUPTED, install_signal_handlers
 
 
 def add_render(sub) -> None:
@@ -23,7 +20,7 @@ def add_render(sub) -> None:
     p.add_argument("-o", "--output", metavar="OUT.exr",
                    help="output EXR (default: the scene's name, or cornell_box.exr)")
     source = p.add_mutually_exclusive_group()
-    source.add_argument("--preset", default=None, help="preset in configs/ (default preview)")
+    source.add_argument("--preset", default=None, help="a shipped preset (default preview)")
     source.add_argument("--config", metavar="FILE", help="your own TOML settings file")
     p.add_argument("--threshold", type=float, help="stop at this relative perceptual RMS error (e.g. 0.05)")
     p.add_argument("--model", help="metric driving the stop: model3 | model1 | fft")
@@ -66,8 +63,6 @@ def _output_path(args) -> Path:
     if out.suffix.lower() != ".exr":
         raise ValueError(f"output {out} must end in .exr")
     folder = out.parent if str(out.parent) else Path(".")
-    import os
-
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -77,69 +72,9 @@ def _output_path(args) -> Path:
     return out
 
 
-def _install_signal_handlers(stop_event: threading.Event):
-    """First SIGINT/SIGTERM: finish this pass and save. Second: abandon the pass and save."""
-
-    def handler(signum, frame):
-        if stop_event.is_set():
-            raise KeyboardInterrupt
-        stop_event.set()
-        print("\nprogressive render: stopping after this pass and saving "
-              "(press Ctrl-C again to abandon the pass)", file=sys.stderr)
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    return lambda: [signal.signal(s, h) for s, h in previous.items()]
-
-
-def write_plot(path: Path, result) -> Path:
-    """The convergence curve: estimated error vs spp, log-log, with the threshold line."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    pts = [(p.spp_total, p.estimated_error) for p in result.passes if p.estimated_error]
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    if pts:
-        ax.loglog(*zip(*pts), "o-", label="estimated error")
-    ax.axhline(result.settings.threshold, color="k", ls="--",
-               label=f"threshold {result.settings.threshold:g}")
-    ax.set_xlabel("samples per pixel")
-    ax.set_ylabel("relative perceptual RMS error")
-    ax.set_title(f"{result.settings.model}: {result.spp} spp, {result.stop_reason}")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp))
-    finally:
-        plt.close(fig)
-
-
-def write_maps(out: Path, result) -> list[Path]:
-    """OUT.error.png (each region's final estimate) and, for adaptive renders, OUT.spp.png."""
-    import numpy as np
-
-    from metric_core import write_map_png
-
-    written = []
-    t = result.settings.tile_px
-    if result.tile_errors is not None:
-        written.append(write_map_png(out.with_suffix(".error.png"), result.tile_errors,
-                                     vmin=0.0, scale_px=t))
-    if result.spp_map is not None:
-        written.append(write_map_png(out.with_suffix(".spp.png"), np.log2(result.spp_map),
-                                     colormap="viridis"))
-    return written
-
-
-def write_json(path: Path, data: dict) -> Path:
-    text = json.dumps(data, indent=2, default=float) + "\n"
-    return atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-
-
 def cmd_render(args) -> int:
-    from . import api, settings as settings_mod
+    from .. import api, settings as settings_mod
+    from ..outputs import write_maps, write_plot, write_render
 
     out = _output_path(args)
     overrides = dict(threshold=args.threshold, model=args.model, min_spp=args.min_spp,
@@ -153,7 +88,7 @@ def cmd_render(args) -> int:
         preset = "preview"
     settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
 
-    from . import mitsuba_adapter as adapter
+    from .. import mitsuba as adapter
 
     defines = adapter.parse_defines(args.defines)
     if defines and not args.scene:
@@ -167,7 +102,9 @@ def cmd_render(args) -> int:
     checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
 
     stop_event = threading.Event()
-    restore = _install_signal_handlers(stop_event)
+    restore = install_signal_handlers(stop_event, message=(
+        "progressive render: stopping after this pass and saving (press Ctrl-C again to "
+        "abandon the pass)"))
     try:
         result = api.render_renderer(
             renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
@@ -180,11 +117,9 @@ def cmd_render(args) -> int:
         print("progressive render: interrupted before the first pass finished; nothing written",
               file=sys.stderr)
         return EXIT_INTERRUPTED
-    write_exr(out, result.image)
-    sidecar = {**result.to_json_dict(), "scene": args.scene or "built-in cornell_box",
-               "output": str(out), "checkpoint": str(checkpoint) if checkpoint else None}
-    write_json(out.with_suffix(".json"), sidecar)
-    written = [str(out), str(out.with_suffix(".json"))]
+    written = [str(p) for p in write_render(out, result, {
+        "scene": args.scene or "built-in cornell_box", "output": str(out),
+        "checkpoint": str(checkpoint) if checkpoint else None})]
     if args.plot:
         written.append(str(write_plot(out.with_suffix(".png"), result)))
         written += [str(p) for p in write_maps(out, result)]

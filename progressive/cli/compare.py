@@ -1,42 +1,18 @@
-"""The ``progressive`` command: ``compare`` two images, ``render`` a scene until it looks done.
+"""``progressive compare``: the perceptual distance between two images, and where it is.
 
-Only this module prints and exits; the library raises. Bad input becomes one line on stderr and
-exit code 2, never a traceback.
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
-from pathlib import Path
-
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
-
-#: Exceptions that mean "the input is wrong", reported in one line.
-USER_ERRORS = (ValueError, TypeError, FileNotFoundError, PermissionError, IsADirectoryError,
-               NotADirectoryError, KeyError)
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, not argparse's usage block
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
-
-
-def _fail(prog: str, exc: BaseException) -> int:
-    message = str(exc).strip().splitlines()
-    text = message[0] if message else type(exc).__name__
-    if isinstance(exc, KeyError):
-        text = text.strip("'\"")
-    print(f"{prog}: error: {text}", file=sys.stderr)
-    return EXIT_BAD_INPUT
-
-
-# --- compare -------------------------------------------------------------------------------------
-
-
-def _add_compare(sub) -> None:
+def add_compare(sub) -> None:
     p = sub.add_parser("compare", help="perceptual distance between two images",
                        description="Distance between two HDR images under one of the metrics "
                        "of Rushmeier et al. (1995). Lower is closer; 0 is identical.")
@@ -54,10 +30,10 @@ def _add_compare(sub) -> None:
     p.add_argument("--map", metavar="OUT.png", help="write a per-region heat map of the visible error")
     p.add_argument("--tile", type=int, default=16, metavar="PX", help="region size of --map, pixels (default 16)")
     p.add_argument("--list-models", action="store_true", help="list the metrics and CSFs, then exit")
-    p.set_defaults(func=_cmd_compare)
+    p.set_defaults(func=cmd_compare)
 
 
-def _cmd_compare(args) -> int:
+def cmd_compare(args) -> int:
     import numpy as np
 
     import metric_core as mc
@@ -86,7 +62,7 @@ def _cmd_compare(args) -> int:
     b = mc.prepare(test, name="test", **kwargs)
     score = mc.compare(a, b)
     if args.map:
-        if a.energy > 0 and a.model != "model2":
+        if a.energy > 0 and mc.get_model(a.model).spectral:
             # Each region's visible error relative to the reference's visible signal: the unit
             # of the render threshold.
             regions = mc.relative_tile_error(a, b, tile_px=args.tile)
@@ -104,37 +80,3 @@ def _cmd_compare(args) -> int:
     else:
         print(f"{score:.6g}")
     return 0
-
-
-# --- entry point ---------------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="progressive",
-                     description="Perceptual progressive rendering on Mitsuba 3 (Rushmeier et al. 1995).")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    _add_compare(sub)
-    from . import cli_batch, cli_render
-
-    cli_render.add_render(sub)
-    cli_batch.add_batch(sub)  # imports Dask only when a batch runs
-    return parser
-
-
-def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_BAD_INPUT
-    prog = f"progressive {args.command}"
-    try:
-        return args.func(args)
-    except USER_ERRORS as exc:
-        return _fail(prog, exc)
-    except OSError as exc:
-        return _fail(prog, exc)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

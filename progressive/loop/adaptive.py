@@ -1,9 +1,10 @@
 """Region-adaptive perceptual sampling: samples go only where the eye would still see noise.
 
 The frame is cut into square regions (tiles) of ``settings.tile_px``. After a whole-frame start
-of ``region_min_spp`` samples per pixel (doubling passes, as in :mod:`progressive.controller`),
+of ``region_min_spp`` samples per pixel (doubling passes, as in :mod:`progressive.loop.uniform`),
 every pass gives each active tile the samples its estimate predicts it still needs
-(:func:`region_pass_spp`: between a quarter of and as many as it has), so for that tile the
+(:func:`progressive.loop.schedule.predicted_pass_spp` per region: between a quarter of
+and as many as it has; exact doubling would overshoot the need by up to 2x in every region), so for that tile the
 change between its frames before and after its own last pass, times ``sqrt(N / k)``, estimates
 its remaining error, exactly as the whole-frame rule does.
 
@@ -26,25 +27,27 @@ steps of the schedule; smaller tiles make the stop itself noisy. The CSF's suppo
 viewing is a few pixels, so 16-pixel tiles are still local. 16 spp before any tile may stop
 keeps dark or rare-light tiles from looking converged because no sample has hit the light yet.
 Per-pixel counts go through :meth:`Renderer.render_pixels`, which needs a box filter.
+
+References
+----------
+Per-region stopping from a two-buffer error estimate follows [1]_; the metric is [2]_'s.
+
+.. [1] Dammertz, H., Hanika, J., Keller, A. & Lensch, H. P. A. (2010). A hierarchical automatic
+    stopping condition for Monte Carlo global illumination. In *Proc. WSCG 2010 (Full Papers)*,
+    pp. 159-164.
+.. [2] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from .checkpoint import Checkpoint
-from .controller import (
-    ProgressEvent,
-    decay_guard,
-    pass_seed,
-    predicted_pass_spp,
-    render_pass_chunked,
-    tile_errors,
-)
-from .renderer import PassSums
-from .result import PassRecord, RenderResult
+from ..result import PassRecord, RenderResult
+from .estimate import decay_guard, tile_errors
+from .schedule import pass_seed, predicted_pass_spp, render_pass_chunked
+from .bookkeeping import Session
 
 
 def dilate(mask: np.ndarray) -> np.ndarray:
@@ -58,17 +61,6 @@ def dilate(mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def region_pass_spp(tile_spp: np.ndarray, errors: np.ndarray, threshold: float) -> np.ndarray:
-    """Samples per pixel each region gets in the next pass (after the whole-frame start).
-
-    :func:`progressive.controller.predicted_pass_spp` per region: what its estimate predicts it
-    still needs, at least a quarter and at most all of what it has. Regions in the dilation ring,
-    already below the threshold, get the quarter. Exact doubling would overshoot the need by up to
-    2x in every region, a waste that a uniform render tuned to the same error does not pay.
-    """
-    return predicted_pass_spp(tile_spp, errors, threshold)
-
-
 def _tile_index(height: int, width: int, tile_px: int) -> np.ndarray:
     """Tile number of every pixel, row-major over tiles, H x W."""
     tiles_x = -(-width // tile_px)
@@ -77,9 +69,9 @@ def _tile_index(height: int, width: int, tile_px: int) -> np.ndarray:
     return rows[:, None] * tiles_x + cols[None, :]
 
 
-def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, stop_event,
-                 checkpoint_path, resume, variant, clock, on_pass, start) -> RenderResult:
-    """The region-adaptive loop; see the module docstring. Called by :func:`controller.run`."""
+def run_adaptive(run: Session) -> RenderResult:
+    """The region-adaptive loop; see the module docstring. Called by :func:`progressive.loop.run`."""
+    renderer, settings, estimator = run.renderer, run.settings, run.estimator
     if not getattr(renderer, "filter_is_box", True):
         raise ValueError("adaptive sampling needs a box reconstruction filter (per-pixel sample "
                          "counts cannot share samples between pixels): add <rfilter type=\"box\"/> "
@@ -95,16 +87,14 @@ def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, sto
     last_before = np.zeros(shape_tiles, dtype=np.int64)
     last_k = np.zeros(shape_tiles, dtype=np.int64)
     composite = None  # each tile's frame before its own last pass
-    index, passes = 0, []
-    resumed_from = 0
-    if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
-        ckpt = Checkpoint.load(checkpoint_path, key=key)
-        sums, index, passes = ckpt.sums, ckpt.pass_index, list(ckpt.passes)
+    index = 0
+    ckpt = run.load_checkpoint()
+    if ckpt is not None:
+        sums, index = ckpt.sums, ckpt.pass_index
         extra = ckpt.extra or {}
         tile_spp, last_before, last_k = (extra[k].astype(np.int64) for k in
                                          ("tile_spp", "last_before", "last_k"))
         composite = extra["composite"]
-        resumed_from = ckpt.spp
 
     def mean_spp(per_tile) -> float:
         return float((per_tile.ravel() * pixels_per_tile).sum() / (h * w))
@@ -119,9 +109,8 @@ def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, sto
 
     frame = None if sums is None else sums.develop()
     errors = estimate_tiles(frame)
-    render_s, seconds_per_sample, observer_s = 0.0, None, 0.0
-    deadline = start + settings.time_limit_s if settings.time_limit_s > 0 else None
-    reason, share = None, 1.0
+    seconds_per_sample = None
+    reason = None
 
     while reason is None:
         whole_frame = errors is None or tile_spp.min() < floor_spp
@@ -134,17 +123,17 @@ def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, sto
             above = errors is None or (errors > settings.threshold).any()
             reason = "max_spp" if above else "converged"
             break
-        if stop_event.is_set():
+        if run.stop_event.is_set():
             reason = "interrupted"
             break
         if whole_frame:
             k = np.where(tile_spp > 0, tile_spp, settings.initial_spp)
         else:
-            k = region_pass_spp(tile_spp, errors, settings.threshold)
+            k = predicted_pass_spp(tile_spp, errors, settings.threshold)
         k = np.where(active, np.minimum(k, settings.max_spp - tile_spp), 0)
         samples = int((k.ravel() * pixels_per_tile).sum())
-        if deadline is not None:
-            remaining_s = deadline - clock()
+        remaining_s = run.remaining_s()
+        if remaining_s is not None:
             if remaining_s <= 0:
                 reason = "time_limit"
                 break
@@ -157,21 +146,18 @@ def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, sto
                 active &= k > 0
                 samples = int((k.ravel() * pixels_per_tile).sum())
         share = float(pixels_per_tile[active.ravel()].sum() / (h * w))
-        uniform = active.all() and (k == k.flat[0]).all()
-        t0 = clock()
-        try:
-            if uniform:
-                new = render_pass_chunked(renderer, int(k.flat[0]), pass_seed(seed, index))
-            else:
-                chosen = active.ravel()[tile_of_pixel.ravel()]
-                pixel_index = np.flatnonzero(chosen)
-                per_pixel = k.ravel()[tile_of_pixel.ravel()[pixel_index]]
-                new = renderer.render_pixels(pixel_index, per_pixel, pass_seed(seed, index))
-        except KeyboardInterrupt:
+        seed = pass_seed(run.seed, index)
+        if active.all() and (k == k.flat[0]).all():
+            done = run.render(lambda: render_pass_chunked(renderer, int(k.flat[0]), seed))
+        else:
+            chosen = active.ravel()[tile_of_pixel.ravel()]
+            pixel_index = np.flatnonzero(chosen)
+            per_pixel = k.ravel()[tile_of_pixel.ravel()[pixel_index]]
+            done = run.render(lambda: renderer.render_pixels(pixel_index, per_pixel, seed))
+        if done is None:
             reason = "interrupted"
             break
-        dt = clock() - t0
-        render_s += dt
+        new, dt = done
         seconds_per_sample = dt / max(samples, 1)
         if frame is not None:
             if composite is None:
@@ -193,32 +179,15 @@ def run_adaptive(renderer, settings, *, estimator, ppd, key, seed, progress, sto
             errors = np.where(active, guarded, errors)
         estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
         record = PassRecord(round(mean_spp(tile_spp), 3), round(samples / (h * w), 3), dt, estimate)
-        passes.append(record)
-        if on_pass is not None:
-            t_obs = clock()
-            on_pass(record, frame, t_obs - start - observer_s)
-            observer_s += clock() - t_obs
-        if checkpoint_path is not None:
-            Checkpoint(sums, int(round(record.spp_total)), index, tuple(passes), int(seed), key,
-                       extra={"tile_spp": tile_spp, "last_before": last_before,
-                              "last_k": last_k, "composite": composite
-                              if composite is not None else frame}).save(checkpoint_path)
-        if progress is not None:
-            progress(ProgressEvent(int(round(record.spp_total)), index, estimate,
-                                   settings.threshold, settings.max_spp,
-                                   int(round(record.spp_total)) + samples // (h * w),
-                                   clock() - start, None, active_share=share))
+        spp_now = int(round(record.spp_total))
+        run.record(record, frame, sums, spp=spp_now, index=index,
+                   extra={"tile_spp": tile_spp, "last_before": last_before, "last_k": last_k,
+                          "composite": composite if composite is not None else frame})
+        run.report(spp_now, index, estimate, spp_now + samples // (h * w), None,
+                   active_share=share)
 
-    image = (np.zeros((h, w, renderer.channels), np.float32) if sums is None else frame)
     spp_map = tile_spp.ravel()[tile_of_pixel].astype(np.int32)
     estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
-    spp = int(round(float(spp_map.mean())))
-    result = RenderResult(image=image, spp=spp, stop_reason=reason, estimated_error=estimate,
-                          passes=tuple(passes), settings=settings, seed=int(seed), ppd=ppd,
-                          wall_s=clock() - start - observer_s, render_s=render_s, variant=variant,
-                          resumed_from_spp=resumed_from, spp_map=spp_map, tile_errors=errors)
-    if progress is not None:
-        progress(ProgressEvent(spp, index, estimate, settings.threshold, settings.max_spp, spp,
-                               result.wall_s, 0.0, active_share=0.0, done=True,
-                               stop_reason=reason))
-    return result
+    return run.finish(image=frame, spp=int(round(float(spp_map.mean()))), index=index,
+                      reason=reason, estimate=estimate, spp_map=spp_map, tile_errors=errors,
+                      final_share=0.0)

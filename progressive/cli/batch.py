@@ -7,10 +7,10 @@ line on stderr, 130 after Ctrl-C (or SIGTERM).
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
-from .cli import EXIT_INTERRUPTED, _fail
+
+from . import EXIT_INTERRUPTED, fail, install_signal_handlers
 
 EXIT_JOBS_FAILED = 1
 
@@ -57,7 +57,7 @@ def add_batch(sub) -> None:
 
 
 def _jobs(args):
-    from . import batch
+    from .. import batch
 
     if args.retries is not None and args.retries < 0:
         raise ValueError(f"--retries must be 0 or more, got {args.retries}")
@@ -66,7 +66,7 @@ def _jobs(args):
                          "progressive batch SCENE.xml ...")
     defines = None
     if args.defines:
-        from .mitsuba_adapter import parse_defines  # does not import Mitsuba
+        from ..mitsuba import parse_defines  # does not import Mitsuba
 
         defines = parse_defines(args.defines)
     tomls = [i for i in args.inputs if i.lower().endswith(".toml")]
@@ -85,18 +85,6 @@ def _jobs(args):
                                   seeds=args.seed, defines=defines, output=args.output,
                                   variant=args.variant or "auto", max_spp=args.max_spp)
     return jobs, {}
-
-
-def _install_signal_handlers(stop_event: threading.Event):
-    """First SIGINT/SIGTERM: jobs finish their pass and save. Second: abandon the passes."""
-
-    def handler(signum, frame):
-        if stop_event.is_set():
-            raise KeyboardInterrupt
-        stop_event.set()  # run_batch says "stopping ..." and stops
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    return lambda: [signal.signal(s, h) for s, h in previous.items()]
 
 
 def _fmt(value, spec: str, none: str = "-") -> str:
@@ -122,12 +110,12 @@ def summary_table(result) -> str:
 
 
 def cmd_batch(args) -> int:
-    from . import batch
+    from .. import batch
 
     prog = "progressive batch"
     jobs, options = _jobs(args)
     stop_event = threading.Event()
-    restore = _install_signal_handlers(stop_event)
+    restore = install_signal_handlers(stop_event)
     try:
         result = batch.run_batch(
             jobs, scheduler=args.scheduler, workers=args.workers,
@@ -137,7 +125,7 @@ def cmd_batch(args) -> int:
             log=lambda text: print(f"{prog}: {text}", file=sys.stderr, flush=True),
             stop_event=stop_event)
     except ImportError as exc:
-        return _fail(prog, exc)
+        return fail(prog, exc)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted before the batch started; nothing was rendered",
               file=sys.stderr)

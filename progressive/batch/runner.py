@@ -1,0 +1,395 @@
+"""Running a batch: skip the finished jobs, run the rest in process or on Dask, retry, summarise."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+import uuid
+from typing import Callable
+
+from ..errors import one_line
+from .engine import _check_engine_options, _Engine
+from .jobs import Job, _check_unique, load_job_file
+from .results import DEFAULT_RETRIES, BatchResult, JobResult, _summary_path, _write_summary
+from .worker import (_forget_batch, _job_task, _record, _stop_batch, finished_record,
+                     run_job)
+
+class _Tracker:
+    """Job counts for the progress bar, fed by the workers' start events (from any thread)."""
+
+    def __init__(self, total: int, progress: bool, log, initial: int = 0, on_event=None):
+        self.on_event = on_event
+        self.lock = threading.Lock()
+        self.running: set[str] = set()
+        self.ended: set[str] = set()
+        self.starts: dict[str, int] = {}
+        self.counts = {"done": 0, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
+        self.log = log
+        self.bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            # Jobs skipped before the start count as done at once, not in the rate (ETA).
+            self.bar = tqdm(total=total, initial=initial, desc="batch", unit="job",
+                            dynamic_ncols=True)
+            self.counts["skipped"] = initial
+            self.refresh()
+
+    def message(self, text: str) -> None:
+        if self.log is None:
+            return
+        if self.bar is None:
+            self.log(text)
+            return
+        from tqdm.auto import tqdm
+
+        with tqdm.external_write_mode():
+            self.log(text)
+
+    def started(self, event) -> None:
+        msg = event[1] if isinstance(event, tuple) else event
+        if not isinstance(msg, dict) or msg.get("op") != "start":
+            return
+        with self.lock:
+            if msg["job"] not in self.ended:  # events may come after the job's result
+                self.running.add(msg["job"])
+            self.starts[msg["job"]] = self.starts.get(msg["job"], 0) + 1
+        self._emit(msg)
+
+    def _emit(self, msg: dict) -> None:
+        if self.on_event is not None:
+            try:
+                self.on_event(dict(msg))
+            except Exception:  # an observer never stops the batch
+                pass
+
+    def finished(self, name: str, status: str) -> None:
+        with self.lock:
+            self.running.discard(name)
+            self.ended.add(name)
+            self.counts[status] += 1
+        self._emit({"op": "finished", "job": name, "status": status})
+        if self.bar is not None:
+            self._postfix()
+            self.bar.update(1)
+
+    def _postfix(self) -> None:
+        with self.lock:
+            c = self.counts
+            post = (f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
+                    f"failed {c['failed']}")
+        self.bar.set_postfix_str(post, refresh=False)
+
+    def refresh(self) -> None:
+        if self.bar is not None:
+            self._postfix()
+            self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.refresh()
+            self.bar.close()
+
+
+def _stderr_log(text: str) -> None:
+    import sys
+
+    print(text, file=sys.stderr, flush=True)
+
+
+def _skipped_record(job: Job, rec: dict) -> dict:
+    return _record(job, "skipped", spp=rec.get("spp"), stop_reason=rec.get("stop_reason"),
+                   estimated_error=rec.get("estimated_error"), render_wall_s=rec.get("wall_s"),
+                   job_s=0.0, settings_hash=rec.get("settings_hash"),
+                   resumed_from_spp=rec.get("resumed_from_spp", 0), worker=rec.get("worker"))
+
+
+def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
+              threads_per_worker: int | None = None, retries: int | None = None,
+              summary_path=None, progress: bool = True,
+              log: Callable[[str], None] | None = None,
+              on_start: Callable[[dict], None] | None = None,
+              on_event: Callable[[dict], None] | None = None,
+              stop_event: threading.Event | None = None) -> BatchResult:
+    """Render every job on Dask, skipping finished ones; returns how each ended.
+
+    Parameters
+    ----------
+    jobs : list of Job, or a path
+        Jobs (:func:`load_jobs`, :func:`jobs_from_scenes`, :func:`expand_jobs`), or the path
+        of a TOML job file (whose ``retries`` and ``summary`` then apply).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a running Dask scheduler; None starts an embedded
+        ``LocalCluster``.
+    workers : int, optional
+        Worker processes of the local cluster (default :func:`default_workers`); 0 runs the
+        jobs in a plain loop in this process, without Dask.
+    threads_per_worker : int, optional
+        Dask threads per local worker (default 1: one job at a time per process).
+    retries : int, optional
+        Further attempts of a job that raised (default :data:`DEFAULT_RETRIES`). A job whose
+        worker died is rerun by the scheduler (up to 3 deaths) and does not count here.
+    summary_path : path, optional
+        Where ``batch.json`` goes (default: the deepest folder that holds every output).
+    progress : bool
+        A progress bar over jobs on stderr (done, skipped, running, failed, ETA).
+    log : callable, optional
+        Receives one-line messages (the dashboard address, failures, "stopping ..."); by default
+        they go to stderr when ``progress`` is on, and nowhere when it is off.
+    on_start : callable, optional
+        Called once the engine runs, with ``{"scheduler", "n_workers", "threads_per_worker",
+        "dashboard_link", "dashboard_has_bokeh", "worker_pids"}``.
+    on_event : callable, optional
+        Called with ``{"op": "start", "job", "worker", "pid", "attempt"}`` when a job starts on
+        a worker (again if its worker died and it runs elsewhere) and ``{"op": "finished",
+        "job", "status"}`` when it ends; from Dask's event thread, so it must not block.
+    stop_event : threading.Event, optional
+        Setting it stops the batch as a Ctrl-C does (the CLI's signal handler sets it).
+
+    Returns
+    -------
+    BatchResult
+        Also written to ``batch.json``. A Ctrl-C (KeyboardInterrupt, or ``stop_event``) asks the
+        running jobs to stop after their current pass (they write their outputs with
+        ``stop_reason = "interrupted"``, and a rerun resumes them), starts no other, and returns
+        with ``interrupted=True``; a KeyboardInterrupt while stopping abandons the running
+        passes (their checkpoints of the pass before are kept).
+
+    Raises
+    ------
+    ValueError, FileNotFoundError, ConnectionError, ImportError
+        Bad jobs or options, an unreachable scheduler, no Dask. A failing job never raises: it is
+        a ``failed`` JobResult.
+    """
+    options: dict = {}
+    if isinstance(jobs, (str, os.PathLike)):
+        jobs, options = load_job_file(jobs)
+    jobs = list(jobs)
+    if not jobs:
+        raise ValueError("no jobs to run")
+    if not all(isinstance(j, Job) for j in jobs):
+        raise TypeError("jobs must be progressive.batch.Job objects (see load_jobs)")
+    _check_unique(jobs, "jobs")
+    if len({j.variant for j in jobs}) > 1:
+        raise ValueError("all jobs of a batch must use the same variant")
+    retries = options.get("retries", DEFAULT_RETRIES) if retries is None else retries
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+    _check_engine_options(scheduler, workers, threads_per_worker)
+    summary = _summary_path(jobs, summary_path if summary_path is not None
+                            else options.get("summary"))
+    if log is None and progress:
+        log = _stderr_log
+    for job in jobs:
+        job.settings()  # bad settings fail here, before any engine starts
+    stop_event = stop_event if stop_event is not None else threading.Event()
+    t_start = time.perf_counter()
+    started_at = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+    # Finished outputs that this machine can see are skipped without starting anything.
+    records: dict[str, dict] = {}
+    todo = []
+    for job in jobs:
+        rec = finished_record(job)
+        if rec is not None:
+            records[job.name] = _skipped_record(job, rec)
+        else:
+            todo.append(job)
+
+    tracker = _Tracker(len(jobs), progress, log, initial=len(records), on_event=on_event)
+    tracker.counts["skipped"] = len(records)
+    attempts: dict[str, int] = {}
+    errors: dict[str, list] = {}
+    interrupted = False
+    engine = None
+    meta = {"engine": "none", "scheduler": None, "n_workers": 0, "startup_s": 0.0,
+            "threads_per_worker": threads_per_worker, "dashboard_link": None}
+    try:
+        if todo and workers == 0:
+            meta.update(engine="in-process", n_workers=1, threads_per_worker=1)
+            interrupted = _run_in_process(todo, records, attempts, retries, tracker, stop_event,
+                                          errors)
+            if interrupted:
+                tracker.message("stopped: the running job saved its last pass (a rerun "
+                                "resumes it)")
+        elif todo:
+            t_engine = time.perf_counter()
+            engine = _Engine(scheduler=scheduler, workers=workers,
+                             threads_per_worker=threads_per_worker, variant=jobs[0].variant)
+            meta.update(engine="scheduler" if scheduler else "local",
+                        startup_s=time.perf_counter() - t_engine,
+                        scheduler=engine.address, n_workers=engine.n_workers,
+                        threads_per_worker=engine.threads_per_worker,
+                        dashboard_link=engine.dashboard_link)
+            if engine.dashboard_link and engine.dashboard_has_bokeh:
+                tracker.message(f"Dask dashboard: {engine.dashboard_link}")
+            elif engine.dashboard_link:
+                tracker.message(f"Dask dashboard: {engine.dashboard_link} (empty: bokeh>=3.1 "
+                                f"is not installed where the scheduler runs)")
+            else:
+                tracker.message("Dask dashboard: none (the scheduler serves none)")
+            if on_start is not None:
+                on_start({**meta, "dashboard_has_bokeh": engine.dashboard_has_bokeh,
+                          "worker_pids": engine.worker_pids()})
+            interrupted = _run_on_dask(engine, todo, records, attempts, retries, tracker,
+                                       stop_event, errors)
+    finally:
+        tracker.close()
+        if engine is not None:
+            meta["n_workers"] = max(meta["n_workers"], engine.n_workers)
+            engine.close()
+
+    results = []
+    for job in jobs:
+        rec = records.get(job.name) or _record(job, "cancelled")
+        results.append(JobResult.from_record(rec, attempts=attempts.get(job.name, 0),
+                                             starts=tracker.starts.get(job.name, 0),
+                                             errors=tuple(errors.get(job.name, ()))))
+    result = BatchResult(jobs=tuple(results), wall_s=time.perf_counter() - t_start,
+                         engine=meta["engine"], startup_s=meta["startup_s"],
+                         scheduler=meta["scheduler"], n_workers=meta["n_workers"],
+                         threads_per_worker=meta["threads_per_worker"],
+                         dashboard_link=meta["dashboard_link"],
+                         summary_path=str(summary) if summary else None,
+                         interrupted=interrupted, retries=retries)
+    _write_summary(summary, result, {"started": started_at,
+                                     "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+    return result
+
+
+def _run_in_process(todo, records, attempts, retries, tracker, stop_event, errors) -> bool:
+    """The plain loop: the same jobs one after the other in this process, without Dask."""
+    for job in todo:
+        while not stop_event.is_set():
+            attempts[job.name] = attempts.get(job.name, 0) + 1
+            tracker.started({"op": "start", "job": job.name, "worker": "local",
+                             "pid": os.getpid(), "attempt": attempts[job.name]})
+            try:
+                rec = run_job(job, attempt=attempts[job.name], stop_event=stop_event)
+            except KeyboardInterrupt:
+                # A Ctrl-C with no handler lands here only outside a pass (the render loop
+                # turns one during a pass into stop_reason "interrupted").
+                records[job.name] = _record(job, "interrupted", error="interrupted")
+                tracker.finished(job.name, "interrupted")
+                return True
+            except Exception as exc:
+                errors.setdefault(job.name, []).append(one_line(exc))
+                if attempts[job.name] <= retries:
+                    continue
+                records[job.name] = _record(job, "failed", error=one_line(exc), worker="local",
+                                            attempt=attempts[job.name])
+                tracker.finished(job.name, "failed")
+                if tracker.bar is not None:
+                    tracker.message(f"failed: {job.name}: {records[job.name]['error']}")
+                break
+            records[job.name] = rec
+            tracker.finished(job.name, rec["status"])
+            if rec["status"] == "interrupted":
+                return True
+            break
+        tracker.refresh()
+        if stop_event.is_set():
+            return True
+    return False
+
+
+def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, stop_event,
+                 errors) -> bool:
+    from distributed import KilledWorker
+
+    client = engine.client
+    batch_id = uuid.uuid4().hex[:12]
+    topic = f"progressive-batch-{batch_id}"
+    client.subscribe_topic(topic, tracker.started)
+    pending: dict = {}
+    stopping = False
+
+    def submit(job: Job) -> None:
+        attempts[job.name] = attempts.get(job.name, 0) + 1
+        n = attempts[job.name]
+        fut = client.submit(_job_task, job, batch_id=batch_id, attempt=n, topic=topic,
+                            key=f"progressive-batch-{batch_id}-{job.name}-a{n}", pure=False)
+        pending[fut] = job
+
+    def collect(fut) -> None:
+        job = pending.pop(fut)
+        rec = None
+        if fut.status == "finished":
+            rec = fut.result()
+            if rec["status"] != "error":
+                records[job.name] = rec
+                tracker.finished(job.name, rec["status"])
+                return
+            message = rec["error"]
+        elif fut.status == "cancelled":
+            records[job.name] = _record(job, "cancelled")
+            tracker.finished(job.name, "cancelled")
+            return
+        else:
+            exc = fut.exception()
+            if isinstance(exc, KilledWorker):
+                # The scheduler already ran it on several workers, and each one died.
+                message = ("its worker died on every attempt (killed, out of memory, or a "
+                           "crash in the renderer)")
+                attempts[job.name] = retries + 1  # no more: it would kill more workers
+            else:
+                message = one_line(exc)
+        errors.setdefault(job.name, []).append(message)
+        if attempts[job.name] <= retries and not stopping:
+            with tracker.lock:
+                tracker.running.discard(job.name)
+            submit(job)
+            return
+        records[job.name] = {**(rec or _record(job, "failed")), "status": "failed",
+                             "error": message}
+        tracker.finished(job.name, "failed")
+        if tracker.bar is not None:
+            tracker.message(f"failed: {job.name}: {message}")
+
+    def drain(poll_s: float) -> None:
+        while pending:
+            if stop_event.is_set() and not stopping:
+                return
+            ready = [f for f in list(pending) if f.done()]
+            for fut in ready:
+                collect(fut)
+            tracker.refresh()
+            if not ready:
+                time.sleep(poll_s)
+
+    try:
+        try:
+            for job in todo:
+                if stop_event.is_set():  # stopped while the engine started
+                    break
+                submit(job)
+            drain(0.05)
+        except KeyboardInterrupt:
+            stop_event.set()
+        if not stop_event.is_set() and not pending:
+            return False
+        stopping = True
+        tracker.message("stopping: running jobs finish their current pass and save (Ctrl-C "
+                        "again abandons them)")
+        try:
+            # Jobs that have not started see the flag at once and return without rendering.
+            client.run(_stop_batch, batch_id)
+            drain(0.1)
+        except KeyboardInterrupt:
+            tracker.message("abandoning the running passes (finished outputs and the "
+                            "checkpoints of earlier passes are kept)")
+            client.cancel(list(pending))
+            for job in list(pending.values()):
+                records[job.name] = _record(job, "interrupted", error="abandoned mid-pass")
+                tracker.finished(job.name, "interrupted")
+            pending.clear()
+        return True
+    finally:
+        try:
+            client.unsubscribe_topic(topic)
+            client.run(_forget_batch, batch_id)
+        except Exception:
+            pass
+
+

@@ -1,0 +1,227 @@
+"""One job on a worker: set the process up once, render (or skip, or resume) the job, write it.
+
+This is the code that runs inside a Dask worker process (or in this process with ``workers=0``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Callable
+
+from ..errors import CheckpointError, one_line
+from .jobs import Job
+
+#: A job's JSON with one of these stop reasons is finished: a rerun skips it.
+FINISHED_REASONS = ("converged", "max_spp", "time_limit")
+
+
+#: Per-process state of a worker: the variant set up, and each batch's stop flag.
+_READY: dict[str, str] = {}
+_READY_LOCK = threading.Lock()
+_STOP_FLAGS: dict[str, threading.Event] = {}
+
+
+def _setup_process(variant: str = "auto") -> str:
+    """Set up Mitsuba's variant (and with it libLLVM) once per process; returns the variant."""
+    with _READY_LOCK:
+        if variant in _READY:
+            return _READY[variant]
+        from ..mitsuba import select_variant
+
+        chosen, _warning = select_variant(variant)
+        _READY[variant] = chosen
+        return chosen
+
+
+def _stop_flag(batch_id: str | None) -> threading.Event:
+    if batch_id is None:
+        return threading.Event()
+    return _STOP_FLAGS.setdefault(batch_id, threading.Event())
+
+
+def _stop_batch(batch_id: str) -> bool:
+    """Run on every worker by Ctrl-C: running jobs of the batch stop after their pass."""
+    _stop_flag(batch_id).set()
+    return True
+
+
+def _forget_batch(batch_id: str) -> bool:
+    _STOP_FLAGS.pop(batch_id, None)
+    return True
+
+
+def _clean_temporaries(job: Job) -> None:
+    """Remove the temporary files of an attempt that died mid-write (atomic_write's names)."""
+    out = Path(job.output)
+    rand = "?" * 8  # tempfile.mkstemp's random part
+    patterns = [f".{out.stem}.{rand}.tmp.exr", f".{job.json_path.stem}.{rand}.tmp.json",
+                f".{job.checkpoint_path.name}.{rand}.tmp"]
+    for pattern in patterns:
+        for tmp in out.parent.glob(pattern):
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+
+
+def finished_record(job: Job, settings_hash: str | None = None) -> dict | None:
+    """The job's JSON if its outputs are finished under the same settings hash, else None."""
+    path = job.json_path
+    if not path.is_file() or not Path(job.output).is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    wanted = settings_hash or job.settings_hash()
+    if data.get("settings_hash") != wanted or data.get("stop_reason") not in FINISHED_REASONS:
+        return None
+    return data
+
+
+def _record(job: Job, status: str, **values) -> dict:
+    return {"name": job.name, "scene": job.scene, "output": job.output, "status": status,
+            "preset": job.preset, "seed": job.seed, "defines": dict(job.defines), **values}
+
+
+def _worker_identity() -> tuple[str, Callable[[str, dict], None] | None]:
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):
+        return "local", None
+    return worker.address, worker.log_event
+
+
+def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
+            stop_event: threading.Event | None = None, topic: str | None = None) -> dict:
+    """Render one job (or skip it), writing its outputs atomically; returns its record.
+
+    This is what a worker runs. Skips a job whose JSON is finished under the same settings hash;
+    resumes from ``OUT.ckpt.npz`` when it exists (starting over if it was made with other
+    sampling settings). Raises what the render raises (a missing or broken scene, ...).
+    """
+    t0 = time.perf_counter()
+    worker, log_event = _worker_identity()
+    if log_event is not None and topic is not None:
+        try:
+            log_event(topic, {"op": "start", "job": job.name, "worker": worker,
+                              "pid": os.getpid(), "attempt": attempt})
+        except Exception:  # visibility only: never fail a job over it
+            pass
+    common = {"worker": worker, "pid": os.getpid(), "attempt": attempt}
+    settings_hash = job.settings_hash()
+    done = finished_record(job, settings_hash)
+    if done is not None:
+        return _record(job, "skipped", spp=done.get("spp"), stop_reason=done.get("stop_reason"),
+                       estimated_error=done.get("estimated_error"),
+                       render_wall_s=done.get("wall_s"), job_s=time.perf_counter() - t0,
+                       resumed_from_spp=done.get("resumed_from_spp", 0),
+                       settings_hash=settings_hash, **common)
+    stop = stop_event if stop_event is not None else _stop_flag(batch_id)
+    if stop.is_set():  # the batch is stopping: do not start
+        return _record(job, "cancelled", job_s=time.perf_counter() - t0, **common)
+    from .. import api
+    from ..outputs import write_render
+
+    variant = _setup_process(job.variant)
+    out = Path(job.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _clean_temporaries(job)
+    ckpt = job.checkpoint_path
+    overrides = dict(job.overrides)
+    kwargs = dict(sensor=job.sensor, preset=job.preset, config=job.config, seed=job.seed,
+                  progress=False, variant=variant, defines=dict(job.defines) or None,
+                  checkpoint=ckpt, stop_event=stop, **overrides)
+    discarded = False
+    try:
+        result = api.render(job.scene, resume=ckpt.exists(), **kwargs)
+    except CheckpointError:
+        if not ckpt.exists():
+            raise
+        # A checkpoint of other sampling settings (the job file changed): it cannot be
+        # continued, and this job's outputs will replace it.
+        discarded = True
+        result = api.render(job.scene, resume=False, **kwargs)
+    values = dict(spp=result.spp, stop_reason=result.stop_reason,
+                  estimated_error=result.estimated_error, render_wall_s=result.wall_s,
+                  resumed_from_spp=result.resumed_from_spp, settings_hash=settings_hash,
+                  variant=result.variant, checkpoint_discarded=discarded, **common)
+    if result.spp == 0:
+        return _record(job, "interrupted", job_s=time.perf_counter() - t0, written=False,
+                       **values)
+    write_render(out, result, {"scene": job.scene, "output": str(out), "checkpoint": str(ckpt),
+                               "settings_hash": settings_hash, "job": job.as_dict(),
+                               "worker": worker, "attempt": attempt})
+    status = "interrupted" if result.stop_reason == "interrupted" else "done"
+    return _record(job, status, job_s=time.perf_counter() - t0, written=True, **values)
+
+
+def _job_task(job: Job, **kwargs) -> dict:
+    """:func:`run_job` as a Dask task: an error becomes a record (retried by the client)."""
+    try:
+        return run_job(job, **kwargs)
+    except Exception as exc:
+        worker, _ = _worker_identity()
+        return _record(job, "error", error=one_line(exc), worker=worker, pid=os.getpid(),
+                       attempt=kwargs.get("attempt", 1))
+
+
+
+def _worker_setup_class():
+    """The WorkerPlugin that sets a worker process up once (defined when Dask is imported)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class WorkerSetup(WorkerPlugin):
+        """Sets Mitsuba's variant (and libLLVM) up when a worker starts, once per process.
+
+        On the workers of the embedded local cluster it also moves the process out of the
+        terminal's process group and ignores SIGINT: a Ctrl-C is the client's to handle (it asks
+        the jobs to stop after their pass, then closes the cluster). Otherwise it would reach
+        every worker, and Mitsuba's own handler would cut the running pass short. The workers
+        still exit with the client: the nanny watches its parent.
+        """
+
+        def __init__(self, variant: str = "auto", ignore_sigint: bool = False):
+            self.variant = variant
+            self.ignore_sigint = ignore_sigint
+
+        def setup(self, worker):
+            if self.ignore_sigint:
+                try:
+                    os.setpgid(0, 0)
+                except (AttributeError, OSError):  # not POSIX, or a session leader
+                    pass
+                if threading.current_thread() is threading.main_thread():
+                    import signal
+
+                    signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                _setup_process(self.variant)
+            except Exception:  # the jobs set up again, and fail with the one-line error
+                pass
+
+    WorkerSetup.__module__ = __name__
+    WorkerSetup.__qualname__ = "WorkerSetup"
+    return WorkerSetup
+
+
+def _plugin_class():
+    cls = globals().get("WorkerSetup")
+    if cls is None:
+        cls = globals()["WorkerSetup"] = _worker_setup_class()
+    return cls
+
+
+def __getattr__(name):
+    # Pickle finds the plugin class by name on the workers; it is defined only when asked, so
+    # that importing this module never imports Dask.
+    if name == "WorkerSetup":
+        return _plugin_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+

@@ -1,0 +1,114 @@
+"""What the uniform and the adaptive loop share: resume, timing, records, checkpoints, progress.
+
+A :class:`Session` holds one run's bookkeeping, so each loop only decides how many samples go
+where. The timings it reports leave out the time spent in the ``on_pass`` observer.
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..checkpoint import Checkpoint
+from ..renderer import PassSums, Renderer
+from ..result import PassRecord, ProgressEvent, RenderResult
+from ..settings import Settings
+from .estimate import ErrorEstimator, effective_settings, session
+
+
+class Session:
+    """One run of a loop: its settings with the field of view filled in, clock and records."""
+
+    def __init__(self, renderer: Renderer, settings: Settings, *, seed: int, scene_key: str,
+                 variant: str, progress: Callable[[ProgressEvent], None] | None,
+                 stop_event: threading.Event | None, checkpoint_path, resume: bool, clock,
+                 on_pass, start: float):
+        self.renderer = renderer
+        self.settings = effective_settings(settings, renderer)
+        self.estimator: ErrorEstimator
+        self.estimator, self.ppd, self.key = session(renderer, self.settings, seed=seed,
+                                                     scene_key=scene_key)
+        self.seed = int(seed)
+        self.variant = variant
+        self.progress = progress
+        self.stop_event = stop_event or threading.Event()
+        self.checkpoint_path = checkpoint_path
+        self.resume = resume
+        self.clock = clock
+        self.on_pass = on_pass
+        self.start = start
+        limit_s = self.settings.time_limit_s
+        self.deadline = start + limit_s if limit_s > 0 else None
+        self.passes: list[PassRecord] = []
+        self.render_s = 0.0
+        self.observer_s = 0.0
+        self.resumed_from = 0
+
+    def load_checkpoint(self) -> Checkpoint | None:
+        """The checkpoint to continue from, when resuming and one exists (its passes adopted)."""
+        path = self.checkpoint_path
+        if not (self.resume and path is not None and Path(path).exists()):
+            return None
+        ckpt = Checkpoint.load(path, key=self.key)
+        self.passes = list(ckpt.passes)
+        self.resumed_from = ckpt.spp
+        return ckpt
+
+    def remaining_s(self) -> float | None:
+        """Seconds left before the time limit, or None without one."""
+        return None if self.deadline is None else self.deadline - self.clock()
+
+    def render(self, call: Callable[[], PassSums]) -> tuple[PassSums, float] | None:
+        """Run one pass; its sums and seconds, or None if a ``KeyboardInterrupt`` abandoned it."""
+        t0 = self.clock()
+        try:
+            new = call()
+        except KeyboardInterrupt:
+            return None
+        dt = self.clock() - t0
+        self.render_s += dt
+        return new, dt
+
+    def record(self, record: PassRecord, frame: np.ndarray, sums: PassSums, *, spp: int,
+               index: int, extra: dict | None = None) -> None:
+        """Keep a finished pass: record it, show it to the observer, save the checkpoint."""
+        self.passes.append(record)
+        if self.on_pass is not None:
+            t_obs = self.clock()
+            self.on_pass(record, frame, t_obs - self.start - self.observer_s)
+            self.observer_s += self.clock() - t_obs
+        if self.checkpoint_path is not None:
+            Checkpoint(sums, spp, index, tuple(self.passes), self.seed, self.key,
+                       extra=extra).save(self.checkpoint_path)
+
+    def report(self, spp: int, index: int, estimate: float | None, predicted_spp: int,
+               eta_s: float | None, active_share: float = 1.0) -> None:
+        """A progress event after a pass."""
+        if self.progress is not None:
+            s = self.settings
+            self.progress(ProgressEvent(spp, index, estimate, s.threshold, s.max_spp,
+                                        predicted_spp, self.clock() - self.start, eta_s,
+                                        active_share=active_share))
+
+    def finish(self, *, image: np.ndarray | None, spp: int, index: int, reason: str,
+               estimate: float | None, spp_map=None, tile_errors=None,
+               final_share: float = 1.0) -> RenderResult:
+        """The result (a black image if no pass finished), and the final progress event."""
+        r = self.renderer
+        if image is None:
+            image = np.zeros((r.height, r.width, r.channels), np.float32)
+        result = RenderResult(image=image, spp=spp, stop_reason=reason, estimated_error=estimate,
+                              passes=tuple(self.passes), settings=self.settings, seed=self.seed,
+                              ppd=self.ppd, wall_s=self.clock() - self.start - self.observer_s,
+                              render_s=self.render_s, variant=self.variant,
+                              resumed_from_spp=self.resumed_from, spp_map=spp_map,
+                              tile_errors=tile_errors)
+        if self.progress is not None:
+            s = self.settings
+            self.progress(ProgressEvent(spp, index, estimate, s.threshold, s.max_spp, spp,
+                                        result.wall_s, 0.0, active_share=final_share, done=True,
+                                        stop_reason=reason))
+        return result

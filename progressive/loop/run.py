@@ -1,0 +1,77 @@
+"""The entry of the progressive loop: render passes until the estimated visible error is low.
+
+:func:`run` picks the whole-frame loop (:mod:`progressive.loop.uniform`) or the region-adaptive
+one (:mod:`progressive.loop.adaptive`); both share their bookkeeping
+(:class:`progressive.loop.bookkeeping.Session`). Everything here works on any
+:class:`progressive.renderer.Renderer`, so unit tests drive it with a fake.
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from .. import settings as settings_mod
+from ..renderer import Renderer
+from ..result import PassRecord, ProgressEvent, RenderResult
+from ..settings import Settings
+from .adaptive import run_adaptive
+from .schedule import as_int_seed
+from .bookkeeping import Session
+from .uniform import run_uniform
+
+
+def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
+        progress: Callable[[ProgressEvent], None] | None = None,
+        stop_event: threading.Event | None = None, checkpoint_path=None, resume: bool = False,
+        scene_key: str = "", variant: str = "", clock=time.perf_counter,
+        on_pass: Callable[[PassRecord, np.ndarray, float], None] | None = None) -> RenderResult:
+    """Render ``renderer`` in passes under ``settings`` until a stop condition holds.
+
+    Stops when the estimate is at or below the threshold (once ``min_spp`` is reached), at
+    ``max_spp``, at the time limit (a pass that would overshoot it is shrunk, and none starts
+    late), or when ``stop_event`` is set or a ``KeyboardInterrupt`` arrives during a pass (that
+    pass is abandoned). With ``checkpoint_path`` the state is saved atomically after each pass;
+    ``resume`` continues from it. ``on_pass(record, image, elapsed_s)`` sees every developed
+    frame (the benchmarks use it); its own time is not counted in the result's timings.
+    """
+    start = clock()
+    session = Session(renderer, settings, seed=seed, scene_key=scene_key, variant=variant,
+                      progress=progress, stop_event=stop_event, checkpoint_path=checkpoint_path,
+                      resume=resume, clock=clock, on_pass=on_pass, start=start)
+    if session.settings.adaptive:
+        return run_adaptive(session)
+    return run_uniform(session)
+
+
+def _progress(progress):
+    if progress is True:
+        from ..progress import ProgressBar
+
+        return ProgressBar()
+    return progress or None
+
+
+def render_renderer(renderer, *, preset: str | None = "preview", config=None, seed=0,
+                    overrides: dict | None = None, progress=False, stop_event=None,
+                    checkpoint=None, resume: bool = False, scene_id: str = "",
+                    variant: str = "") -> RenderResult:
+    """Resolve the settings, then :func:`run` on any :class:`progressive.renderer.Renderer`.
+
+    This is what :func:`progressive.render`, the ``perceptual`` plugin and the CLI share.
+    ``overrides`` are :class:`Settings` fields; ``None`` values count as not given. ``progress``
+    is True (a progress bar), False, or a callable.
+    """
+    s = settings_mod.resolve(preset=preset, config=config, **(overrides or {}))
+    return run(renderer, s, seed=as_int_seed(seed), progress=_progress(progress),
+               stop_event=stop_event, checkpoint_path=checkpoint, resume=resume,
+               scene_key=scene_id, variant=variant)

@@ -1,0 +1,84 @@
+"""The whole-frame loop: every pass adds the same spp to every pixel, until the estimate is low.
+
+Pass sizes come from :mod:`progressive.loop.schedule`, the estimate from
+:mod:`progressive.loop.estimate` (the frame-to-frame change of [1]_'s metrics, corrected by
+``sqrt(N / k)``).
+
+References
+----------
+.. [1] Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and
+    synthetic images: some ideas about metrics. In *Rendering Techniques '95* (Proc. 6th
+    Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..result import PassRecord, RenderResult
+from .estimate import decay_guard, tile_errors
+from .schedule import next_pass_spp, pass_seed, predicted_spp, render_pass_chunked
+from .bookkeeping import Session
+
+
+def run_uniform(run: Session) -> RenderResult:
+    """The whole-frame loop under ``run``'s settings; see :func:`progressive.loop.run`."""
+    renderer, settings, estimator = run.renderer, run.settings, run.estimator
+    sums, spp, index, estimate, prev = None, 0, 0, None, None
+    ckpt = run.load_checkpoint()
+    if ckpt is not None:
+        sums, spp, index = ckpt.sums, ckpt.spp, ckpt.pass_index
+        estimate = run.passes[-1].estimated_error if run.passes else None
+        prev = estimator.prepare(sums.develop())
+    seconds_per_spp = None
+    previous_frame = None
+    frame = None if sums is None else sums.develop()
+    reason = None
+
+    while reason is None:
+        if estimate is not None and spp >= settings.min_spp and estimate <= settings.threshold:
+            reason = "converged"
+            break
+        if spp >= settings.max_spp:
+            reason = "max_spp"
+            break
+        if run.stop_event.is_set():
+            reason = "interrupted"
+            break
+        k = min(next_pass_spp(settings, spp, estimate), settings.max_spp - spp)
+        remaining_s = run.remaining_s()
+        if remaining_s is not None:
+            fit = math.inf if seconds_per_spp is None else math.floor(remaining_s / seconds_per_spp)
+            if remaining_s <= 0 or fit < 1:
+                reason = "time_limit"
+                break
+            k = int(min(k, fit))
+        done = run.render(lambda: render_pass_chunked(renderer, k, pass_seed(run.seed, index)))
+        if done is None:
+            reason = "interrupted"
+            break
+        new, dt = done
+        seconds_per_spp = dt / k
+        spp_before = spp
+        previous_frame = frame
+        sums = new if sums is None else sums + new
+        spp += k
+        index += 1
+        frame = sums.develop()
+        current = estimator.prepare(frame)
+        raw = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
+        if settings.decay_guard:
+            raw = decay_guard(raw, estimate, spp_before=spp_before, spp_after=spp)
+        estimate = None if raw is None else float(raw)
+        prev = current
+        run.record(PassRecord(spp, k, dt, estimate), frame, sums, spp=spp, index=index)
+        target = predicted_spp(settings, spp, estimate)
+        run.report(spp, index, estimate, target, (target - spp) * seconds_per_spp)
+
+    regions = None
+    if len(run.passes) >= 2 and previous_frame is not None:
+        last = run.passes[-1]
+        regions = tile_errors(estimator, prev, estimator.prepare(previous_frame),
+                              correction=math.sqrt((last.spp_total - last.pass_spp) / last.pass_spp))
+    return run.finish(image=frame, spp=spp, index=index, reason=reason, estimate=estimate,
+                      tile_errors=regions)

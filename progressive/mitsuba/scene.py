@@ -1,0 +1,204 @@
+"""Scene input: XML files with ``-D`` parameters, dicts, loaded scenes; the sensor's field of view."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from progressive.mitsuba.backend import _mi, _short_message, _variant_ready
+
+
+# --------------------------------------------------------------------------------------------
+# Scene input
+# --------------------------------------------------------------------------------------------
+
+def parse_defines(items: Iterable[str] | None) -> dict[str, str]:
+    """Turn command-line ``-D key=value`` strings into a dict for :func:`load_scene`.
+
+    Parameters
+    ----------
+    items : iterable of str, or None
+        Strings of the form ``key=value``; the value may contain ``=`` and may be empty.
+
+    Returns
+    -------
+    dict of str to str
+
+    Raises
+    ------
+    ValueError
+        For an item without ``=`` or with an empty or non-identifier key.
+    """
+    out: dict[str, str] = {}
+    for item in items or ():
+        if not isinstance(item, str) or "=" not in item:
+            raise ValueError(f"bad -D {item!r}: expected key=value")
+        key, value = item.split("=", 1)
+        key = key.strip()
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
+            raise ValueError(f"bad -D {item!r}: expected key=value with key a name "
+                             f"(letters, digits, _)")
+        out[key] = value
+    return out
+
+
+def _xml_parameters(path: Path) -> list[str]:
+    """The ``$name`` parameters an XML scene uses (for error messages)."""
+    try:
+        text = path.read_text(errors="replace")
+    except OSError:
+        return []
+    names = set(re.findall(r"\$([A-Za-z_][A-Za-z0-9_]*)", text))
+    names |= set(re.findall(r"<default\s+name\s*=\s*\"([^\"]+)\"", text))
+    return sorted(names)
+
+
+def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
+    """Load a Mitsuba scene from a file, a dict, or pass a loaded one through.
+
+    Parameters
+    ----------
+    scene : mitsuba.Scene, str, path-like or dict
+        A loaded scene (returned as is), the path of a Mitsuba XML file, or a scene dict as
+        accepted by ``mi.load_dict``.
+    defines : dict of str to str, optional
+        Values for the XML file's ``$name`` parameters (as ``mitsuba -D name=value``).
+
+    Returns
+    -------
+    mitsuba.Scene
+
+    Raises
+    ------
+    FileNotFoundError
+        If the path does not exist.
+    ValueError
+        If Mitsuba cannot load the file or dict (the message carries Mitsuba's reason), a define
+        names a parameter the scene does not use, or defines are given for a non-file scene.
+    TypeError
+        For any other kind of ``scene``.
+    """
+    mi = _mi()
+    # A variant set with mi.set_variant directly has not run the hooks: the scene may name
+    # the perceptual integrator.
+    _variant_ready(mi)
+    if isinstance(scene, mi.Scene):
+        if defines:
+            raise ValueError("defines only apply to XML scene files, not to a loaded scene")
+        return scene
+    if isinstance(scene, Mapping):
+        if defines:
+            raise ValueError("defines only apply to XML scene files; put the values in the dict")
+        try:
+            loaded = mi.load_dict(dict(scene))
+        except Exception as exc:  # Mitsuba reports every parse problem as RuntimeError
+            raise ValueError(f"could not load scene dict: {_short_message(exc)}") from exc
+        if not isinstance(loaded, mi.Scene):
+            raise ValueError(f"the dict describes a {type(loaded).__name__}, not a scene: give "
+                             f"it 'type': 'scene' at the top level")
+        return loaded
+    if isinstance(scene, (str, os.PathLike)):
+        path = Path(scene).expanduser()
+        if not path.exists():
+            raise FileNotFoundError(f"scene file not found: {path}")
+        if not path.is_file():
+            raise ValueError(f"scene path is not a file: {path}")
+        kwargs = {str(k): str(v) for k, v in (defines or {}).items()}
+        try:
+            loaded = mi.load_file(str(path), **kwargs)
+        except Exception as exc:
+            text = str(exc)
+            if "unused parameters" in text.lower():
+                used = _xml_parameters(path)
+                unused = re.findall(r"\$([A-Za-z_][A-Za-z0-9_]*)", text)
+                raise ValueError(
+                    f"-D {', '.join(unused) or '?'}: scene {path} has no such parameter "
+                    f"(it uses: {', '.join(used) if used else 'none'}); drop the define or "
+                    f"check its spelling") from exc
+            raise ValueError(f"could not load scene {path}: {_short_message(exc)}") from exc
+        if not isinstance(loaded, mi.Scene):
+            raise ValueError(f"{path} describes a {type(loaded).__name__}, not a <scene>")
+        return loaded
+    raise TypeError(f"scene must be a mitsuba.Scene, an XML path or a scene dict, got "
+                    f"{type(scene).__name__}")
+
+
+def default_scene_dict(resolution: int = 256) -> dict:
+    """Mitsuba's Cornell box, square, with a box filter and an independent sampler.
+
+    The box reconstruction filter makes passes about twice as fast as the default gaussian and
+    lets :meth:`MitsubaRenderer.render_pixels` be used.
+
+    Parameters
+    ----------
+    resolution : int
+        Film width and height in pixels.
+
+    Returns
+    -------
+    dict
+        A scene dict for :func:`load_scene`.
+    """
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) \
+            or resolution < 1:
+        raise ValueError(f"resolution must be a positive integer, got {resolution!r}")
+    mi = _mi()
+    d = mi.cornell_box()
+    film = d["sensor"]["film"]
+    film["width"] = int(resolution)
+    film["height"] = int(resolution)
+    film["rfilter"] = {"type": "box"}
+    count = d["sensor"].get("sampler", {}).get("sample_count", 64)
+    d["sensor"]["sampler"] = {"type": "independent", "sample_count": count}
+    return d
+
+
+# --------------------------------------------------------------------------------------------
+# Field of view
+# --------------------------------------------------------------------------------------------
+
+def fov_x_deg_from_axis(fov_deg: float, fov_axis: str, width: int, height: int) -> float:
+    """Horizontal field of view of a perspective camera, as Mitsuba's ``fov_axis`` defines it.
+
+    Parameters
+    ----------
+    fov_deg : float
+        The camera's ``fov`` in degrees.
+    fov_axis : {"x", "y", "diagonal", "smaller", "larger"}
+        The axis ``fov`` is measured along.
+    width, height : int
+        Film size in pixels (its aspect ratio matters).
+
+    Returns
+    -------
+    float
+        Horizontal field of view in degrees.
+    """
+    if not (0.0 < fov_deg < 180.0):
+        raise ValueError(f"fov must be in (0, 180) degrees, got {fov_deg}")
+    if width <= 0 or height <= 0:
+        raise ValueError(f"film size must be positive, got {width} x {height}")
+    aspect = width / height
+    axis = fov_axis.lower()
+    if axis == "smaller":
+        axis = "y" if aspect > 1 else "x"
+    elif axis == "larger":
+        axis = "x" if aspect > 1 else "y"
+    half_tan = math.tan(math.radians(fov_deg) / 2)
+    if axis == "x":
+        return float(fov_deg)
+    if axis == "y":
+        return math.degrees(2 * math.atan(half_tan * aspect))
+    if axis == "diagonal":
+        # The diagonal's half-extent on the unit-distance image plane is half_tan.
+        half_w = half_tan * aspect / math.sqrt(1 + aspect * aspect)
+        return math.degrees(2 * math.atan(half_w))
+    raise ValueError(f"fov_axis must be one of x, y, diagonal, smaller, larger; got "
+                     f"{fov_axis!r}")
+
+
