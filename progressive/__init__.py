@@ -20,14 +20,14 @@ References
 import sys
 
 from .api import measure_error, render, render_renderer
-from .errors import CheckpointError, CheckpointMismatch, CheckpointUnreadable
+from .errors import CheckpointError, CheckpointMismatch, CheckpointUnreadable, LibLLVMUnusable
 from .loop import pass_seed
 from .renderer import PassSums, Renderer
 from .result import PassRecord, ProgressEvent, RenderResult
 from .settings import Settings, preset_names, resolve as resolve_settings
 
 __all__ = [
-    "CheckpointError", "CheckpointMismatch", "CheckpointUnreadable", "PassRecord", "PassSums", "ProgressEvent", "RenderResult", "Renderer", "Settings",
+    "CheckpointError", "CheckpointMismatch", "CheckpointUnreadable", "LibLLVMUnusable", "PassRecord", "PassSums", "ProgressEvent", "RenderResult", "Renderer", "Settings",
     "measure_error", "pass_seed", "preset_names", "register", "render", "render_renderer",
     "resolve_settings",
 ]
@@ -40,6 +40,15 @@ def register() -> None:
     register_plugin()
 
 
+def _prepare_libllvm() -> None:
+    # Before Mitsuba is imported, point Dr.Jit at a libLLVM >= 16 (it reads the variable only
+    # when first imported): then `import progressive` first, `import mitsuba` second works even
+    # without the progressive_libllvm.pth start-up hook.
+    from .mitsuba.backend import prepare_libllvm
+
+    prepare_libllvm()
+
+
 def _register_if_variant_set() -> None:
     # Only when Mitsuba is already imported with a variant: importing it here would pin the
     # variant (and its libLLVM) before the user chose one.
@@ -48,4 +57,5 @@ def _register_if_variant_set() -> None:
         register()
 
 
+_prepare_libllvm()
 _register_if_variant_set()

@@ -20,6 +20,16 @@ class CheckpointMismatch(CheckpointError):
     """The checkpoint was made with other sampling settings, another scene, size or seed."""
 
 
+class LibLLVMUnusable(RuntimeError):
+    """Dr.Jit was imported with a libLLVM older than 16 and an LLVM variant is asked for.
+
+    Such a library aborts the process at the first kernel ("LLVM ERROR: Cannot select:
+    fminimum"); this error is raised instead, before any kernel. Dr.Jit loads libLLVM once, when
+    ``drjit`` is first imported, so the fix is outside the running process: set
+    ``DRJIT_LIBLLVM_PATH`` before Python starts, or import :mod:`progressive` before Mitsuba.
+    """
+
+
 #: Exceptions that mean "the input is wrong": the CLI reports them in one line, exit code 2,
 #: and a batch reports them without the exception's type.
 USER_ERRORS = (ValueError, TypeError, FileNotFoundError, PermissionError, IsADirectoryError,

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from metric_core._validation import closest_name
+from progressive.errors import LibLLVMUnusable
 
 
 #: Oldest LLVM that Dr.Jit's kernels compile with. Debian's LLVM 14/15 abort the process with
@@ -177,6 +178,81 @@ def find_libllvm(search_dirs: Iterable[str | os.PathLike] | None = None, *,
     return None
 
 
+def prepare_libllvm() -> str | None:
+    """Point ``DRJIT_LIBLLVM_PATH`` at a usable libLLVM if Dr.Jit is not imported yet.
+
+    Called by ``import progressive``, so that importing it before Mitsuba is enough for a later
+    ``mi.set_variant("llvm_ad_rgb")``. Does nothing once ``drjit`` is imported (it has read the
+    variable then). A value naming a missing file or an LLVM older than 16 is replaced, as
+    :func:`_import_mitsuba` does.
+
+    Returns
+    -------
+    str or None
+        The libLLVM now in ``DRJIT_LIBLLVM_PATH``, or None (none found, or too late).
+    """
+    if "drjit" in sys.modules:
+        return None
+    lib = find_libllvm()
+    if lib is not None:
+        os.environ["DRJIT_LIBLLVM_PATH"] = lib
+    return lib
+
+
+def _loaded_libllvm_path() -> str | None:
+    """The libLLVM file mapped into this process (Linux: /proc/self/maps), or None."""
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as maps:
+            for line in maps:
+                path = line.rstrip("\n").split(maxsplit=5)[-1]
+                if os.path.basename(path).startswith("libLLVM"):
+                    return path
+    except OSError:
+        pass
+    return None
+
+
+def loaded_llvm_major() -> int | None:
+    """Major version of the libLLVM Dr.Jit has loaded; None if drjit is not imported or has none.
+
+    Never imports Dr.Jit: before ``import drjit`` nothing is loaded and the choice is still open.
+    """
+    dr = sys.modules.get("drjit")
+    if dr is None:
+        return None
+    try:
+        major = int(dr.detail.llvm_version()[0])
+    except (AttributeError, TypeError, ValueError, IndexError, RuntimeError):
+        return None
+    return major if major > 0 else None
+
+
+def _libllvm_problem() -> str | None:
+    """Why the LLVM variants must not run in this process (an old libLLVM is loaded), or None."""
+    major = loaded_llvm_major()
+    if major is None or major >= MIN_LLVM_MAJOR:
+        return None
+    loaded = _loaded_libllvm_path() or f"a libLLVM {major}"
+    good = find_libllvm()
+    fix = (f"start Python with DRJIT_LIBLLVM_PATH={good}" if good is not None
+           else f"{_INSTALL_HINT}, then start Python again")
+    return (f"Dr.Jit was imported with {loaded} (LLVM {major}), which aborts Mitsuba's LLVM "
+            f"variants (\"LLVM ERROR: Cannot select: fminimum\"); Dr.Jit reads "
+            f"DRJIT_LIBLLVM_PATH only when it is first imported. Fix: {fix}, or import "
+            f"progressive before mitsuba, or use a scalar variant")
+
+
+def check_llvm_variant(variant: str | None) -> None:
+    """Raise :class:`~progressive.errors.LibLLVMUnusable` for an LLVM variant on an old libLLVM.
+
+    A clear Python error in place of the process abort that the first kernel would cause.
+    """
+    if variant and variant.startswith("llvm_"):
+        problem = _libllvm_problem()
+        if problem is not None:
+            raise LibLLVMUnusable(f"variant {variant!r} cannot run here: {problem}.")
+
+
 def _mitsuba_imported():
     """The mitsuba module if something already imported it, else None."""
     return sys.modules.get("mitsuba")
@@ -251,6 +327,7 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
     requested = requested.strip()
     already = _mitsuba_imported()
     if requested == "auto" and already is not None and already.variant() is not None:
+        check_llvm_variant(already.variant())
         _variant_ready(already)
         return already.variant(), None
 
@@ -263,6 +340,7 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
             raise ValueError(f"unknown Mitsuba variant '{requested}'"
                              f"{closest_name(requested, valid)} (valid: {', '.join(valid)}, "
                              "or 'auto')")
+        check_llvm_variant(requested)
         if requested == mi.variant():
             _variant_ready(mi)
             return requested, None
@@ -291,7 +369,10 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
                 return "cuda_ad_rgb", None
         except (ImportError, RuntimeError):
             pass
-    if lib is not None and "llvm_ad_rgb" in valid:
+    too_late = _libllvm_problem()
+    if too_late is not None:
+        problem = too_late
+    elif lib is not None and "llvm_ad_rgb" in valid:
         # _import_mitsuba has pointed DRJIT_LIBLLVM_PATH at `lib`.
         try:
             _set_checked(mi, "llvm_ad_rgb")
@@ -303,8 +384,11 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
     else:
         problem = f"no libLLVM >= {MIN_LLVM_MAJOR} was found"
     _set_checked(mi, "scalar_rgb")
-    message = (f"Mitsuba is using the slow 'scalar_rgb' variant ({problem}). For the fast "
-               f"'llvm_ad_rgb' variant: {_INSTALL_HINT}.")
+    if too_late is not None:
+        message = f"Mitsuba is using the slow 'scalar_rgb' variant: {too_late}."
+    else:
+        message = (f"Mitsuba is using the slow 'scalar_rgb' variant ({problem}). For the fast "
+                   f"'llvm_ad_rgb' variant: {_INSTALL_HINT}.")
     return "scalar_rgb", message
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from metric_core._validation import closest_name
 from progressive.loop.run import render_renderer
 from progressive.loop.schedule import as_int_seed
-from progressive.mitsuba.backend import _mi, _mitsuba_imported, on_variant_set
+from progressive.mitsuba.backend import _mi, _mitsuba_imported, check_llvm_variant, on_variant_set
 from progressive.mitsuba.renderer import MitsubaRenderer
 from progressive.settings import from_aliases
 
@@ -174,6 +174,7 @@ def _make_plugin_class(mi):
             if not develop:
                 raise ValueError("the perceptual integrator returns developed images only: "
                                  "call render with develop=True")
+            check_llvm_variant(mi.variant())
             renderer = MitsubaRenderer(scene, sensor=sensor, integrator=self.nested)
             overrides = dict(self.overrides)
             if int(spp) > 0:
@@ -214,6 +215,9 @@ def register_plugin(mi=None) -> None:
     if mi is None or mi.variant() is None:
         mi = _mi()
     variant = mi.variant()
+    # `import progressive` after mi.set_variant("llvm_...") on a too old libLLVM: say so here,
+    # rather than let the first kernel abort the process.
+    check_llvm_variant(variant)
     if variant in _REGISTERED_VARIANTS:
         return
     cls = _PLUGIN_CLASSES.get(variant)

@@ -7,7 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from progressive.mitsuba.backend import _dr, _mi
+from progressive.mitsuba.backend import _dr, _mi, check_llvm_variant
 from progressive.mitsuba.scene import load_scene
 
 from progressive.renderer import PassSums
@@ -115,6 +115,7 @@ class MitsubaRenderer:
                  treat_filter_as_box: bool = False) -> None:
         mi = _mi()
         self.variant: str = mi.variant()
+        check_llvm_variant(self.variant)
         self.scene = load_scene(scene, defines=defines)
         sensors = self.scene.sensors()
         if isinstance(sensor, (int, np.integer)) and not isinstance(sensor, bool):
