@@ -69,6 +69,10 @@ class RenderResult:
         ``spp`` is then its mean, rounded.
     tile_errors : ndarray or None
         The final estimate per region (``settings.tile_px`` square), in the threshold's unit.
+    notes : tuple of str
+        What the renderer did differently from the scene, decided before the first pass (a
+        replaced sampler, extra film channels dropped), one sentence each; the renderer's
+        ``notes`` attribute.
     """
 
     image: np.ndarray = field(repr=False)
@@ -85,6 +89,7 @@ class RenderResult:
     resumed_from_spp: int = 0
     spp_map: np.ndarray | None = field(default=None, repr=False)
     tile_errors: np.ndarray | None = field(default=None, repr=False)
+    notes: tuple = ()
 
     @property
     def overhead_s(self) -> float:
@@ -104,6 +109,7 @@ class RenderResult:
         if self.tile_errors is not None:
             out["tile_errors"] = np.round(self.tile_errors, 6).tolist()
         out["passes"] = [p._asdict() for p in self.passes]
+        out["notes"] = list(self.notes)
         out["overhead_s"] = self.overhead_s
         out["height_px"], out["width_px"] = self.image.shape[:2]
         return out

@@ -332,15 +332,6 @@ def test_render_pass_gives_exactly_the_spp_asked(box_renderer):
             box_renderer.render_pass(bad, 0)
 
 
-def test_render_pass_rejects_a_rounding_sampler(variant):
-    d = cornell(8)
-    d["sensor"]["sampler"] = {"type": "stratified", "sample_count": 16}
-    r = ma.MitsubaRenderer(d)
-    np.testing.assert_array_equal(r.render_pass(16, 0).weight, 16)
-    with pytest.raises(ValueError, match="rounds spp=8"):
-        r.render_pass(8, 0)
-
-
 def test_render_pass_matches_mi_render_with_gaussian(gauss_renderer, mi):
     ref = np.array(mi.render(gauss_renderer.scene, spp=8, seed=3))
     sums = gauss_renderer.render_pass(8, seed=3)

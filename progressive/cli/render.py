@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 import threading
+import warnings
 from pathlib import Path
 
 from . import EXIT_INTERRUPTED, install_signal_handlers
@@ -98,7 +99,20 @@ def cmd_render(args) -> int:
         print(f"progressive render: warning: {warning}", file=sys.stderr)
     scene_arg = args.scene if args.scene else adapter.default_scene_dict()
     scene = adapter.load_scene(scene_arg, defines=defines)
-    renderer = adapter.MitsubaRenderer(scene, sensor=args.sensor)
+    with warnings.catch_warnings():
+        # Its notes (a replaced sampler, ...) are printed below, once, as one line each.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        renderer = adapter.MitsubaRenderer(scene, sensor=args.sensor)
+    for note in renderer.notes:
+        print(f"progressive render: warning: {note}", file=sys.stderr)
+    wrapper = renderer.perceptual
+    if wrapper is not None:
+        # The scene's own <integrator type="perceptual"> settings, under the flags.
+        if args.preset is None and args.config is None and wrapper.preset is not None:
+            preset = wrapper.preset
+        overrides = {**wrapper.overrides,
+                     **{k: v for k, v in overrides.items() if v is not None}}
+        settings_mod.resolve(preset=preset, config=args.config, **overrides)
     checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
 
     stop_event = threading.Event()

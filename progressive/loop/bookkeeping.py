@@ -105,7 +105,8 @@ class Session:
                               ppd=self.ppd, wall_s=self.clock() - self.start - self.observer_s,
                               render_s=self.render_s, variant=self.variant,
                               resumed_from_spp=self.resumed_from, spp_map=spp_map,
-                              tile_errors=tile_errors)
+                              tile_errors=tile_errors,
+                              notes=tuple(str(n) for n in getattr(r, "notes", ())))
         if self.progress is not None:
             s = self.settings
             self.progress(ProgressEvent(spp, index, estimate, s.threshold, s.max_spp, spp,

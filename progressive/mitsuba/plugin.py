@@ -19,7 +19,7 @@ from progressive.loop.run import render_renderer
 from progressive.loop.schedule import as_int_seed
 from progressive.mitsuba.backend import _mi, _mitsuba_imported, check_llvm_variant, on_variant_set
 from progressive.mitsuba.renderer import MitsubaRenderer
-from progressive.settings import from_aliases
+from progressive.settings import from_aliases, resolve
 
 
 _REGISTERED_VARIANTS: set[str] = set()
@@ -168,6 +168,12 @@ def _make_plugin_class(mi):
             self.nested = nested
             self.preset: str | None = params.pop("preset", None)
             self.overrides: dict[str, Any] = _settings_overrides(params)
+            # An unknown preset or a bad combination is an error when the scene loads, not at
+            # the first mi.render.
+            try:
+                resolve(preset=self.preset, **self.overrides)
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"perceptual: {exc}") from None
             self.last_result = None
 
         def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Mapping
 
 import numpy as np
@@ -12,14 +13,19 @@ from progressive.mitsuba.scene import load_scene
 
 from progressive.renderer import PassSums
 
-# Samples per kernel launch in render_pixels: bounds the host-side index arrays (8 bytes a
-# sample) while staying far above the width that keeps all cores busy.
-_MAX_SAMPLES_PER_LAUNCH = 1 << 24
+# Samples per kernel launch in render_pixels: bounds the host-side arrays (index, spp and the
+# per-sample RGB read back for the deterministic sum: about 30 bytes a sample) while staying far
+# above the width that keeps all cores busy.
+_MAX_SAMPLES_PER_LAUNCH = 1 << 22
 _MIN_LANES = 4
 
 # Stream tags that keep the random numbers of render_pixels apart from those of render_pass:
 # with equal seeds and layouts they would otherwise draw identical samples.
 _STREAM_PIXELS = 0x5EED_0001
+# Full-frame passes of a replaced (non-independent) sampler, and the power-of-two sub-passes of
+# a native pass after the first.
+_STREAM_REPLACED = 0x5EED_0002
+_STREAM_SUBPASS = 0x5EED_0003
 
 
 # --------------------------------------------------------------------------------------------
@@ -42,6 +48,11 @@ def _seed_u32(seed: int, stream: int = 0) -> int:
     z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
     z ^= z >> 31
     return (z ^ (z >> 32)) & 0xFFFFFFFF
+
+
+def _powers_of_two(n: int) -> list[int]:
+    """The powers of two that sum to ``n`` (its binary digits), largest first: 37 -> [32, 4, 1]."""
+    return [1 << b for b in range(n.bit_length() - 1, -1, -1) if n >> b & 1]
 
 
 def _as_float(value) -> float:
@@ -106,6 +117,15 @@ class MitsubaRenderer:
         Whether the film's reconstruction filter is a box (then weights are sample counts).
     scene, sensor, integrator
         The Mitsuba objects used.
+    sampler_name : str
+        Class of the sensor's sampler (``IndependentSampler``, ``StratifiedSampler``, ...).
+    sampler_replaced : bool
+        True for any sampler but the independent one: every pass then draws independent
+        uniform samples instead (said once as a RuntimeWarning, and in ``notes``).
+    notes : list of str
+        What the renderer does differently from the scene, decided here, before any pass.
+    perceptual : mitsuba.Integrator or None
+        The scene's own ``perceptual`` integrator, if it has one (its nested one renders).
     """
 
     channels: int = 3
@@ -129,6 +149,9 @@ class MitsubaRenderer:
             raise TypeError(f"sensor must be an index or a mitsuba.Sensor, got "
                             f"{type(sensor).__name__}")
         integ = self.scene.integrator() if integrator is None else integrator
+        #: The scene's outermost ``perceptual`` integrator (its ``preset`` and ``overrides`` are
+        #: settings for the loop), or None.
+        self.perceptual = integ if integ is not None and _is_perceptual(integ) else None
         while integ is not None and _is_perceptual(integ):
             integ = integ.nested
         if integ is None:
@@ -151,8 +174,37 @@ class MitsubaRenderer:
         self.treat_filter_as_box = bool(treat_filter_as_box)
         self.fov_x_deg: float | None = self._fov_x_deg()
         self._sample_count = int(self.sensor.sampler().sample_count())
-        self._exact_counts = self.sensor.sampler().class_name() == "IndependentSampler"
+        self.sampler_name: str = self.sensor.sampler().class_name()
         self._pixel_sampler = None
+        #: What this renderer does differently from the scene, one sentence each (also in the
+        #: result's ``notes`` and the JSON sidecar).
+        self.notes: list[str] = []
+        self.sampler_replaced: bool = self.sampler_name != "IndependentSampler"
+        if self.sampler_replaced:
+            self._replace_sampler()
+
+    def _replace_sampler(self) -> None:
+        """Decide, before the first pass, how a non-independent sampler is rendered.
+
+        Stratified, multijitter, orthogonal and low-discrepancy samplers round a pass's sample
+        count (to squares, products, squares of primes, powers of four), and their samples are
+        stratified within one pass only: split over many passes they are not one stratified
+        set, and their error does not fall as 1/sqrt(N), which the stop rule's estimator assumes
+        (the change between frames predicts the remaining error only for independent samples).
+        So every pass draws independent uniform samples over each pixel, with the scene's
+        filter, instead: the same estimator of the same image, with per-pass seeds.
+        """
+        if self._film.sample_border():
+            raise ValueError(
+                f"the scene's {self.sampler_name} must be replaced by an independent sampler "
+                f"for progressive passes, which does not support an hdrfilm with sample_border: "
+                f"use <sampler type=\"independent\"> or drop sample_border")
+        note = (f"the scene's {self.sampler_name} is replaced by independent uniform samples "
+                f"(same image in expectation, per-pass seeds): its strata cannot be split "
+                f"into progressive passes, and the stop rule assumes independent samples; use "
+                f"<sampler type=\"independent\"> to silence this")
+        self.notes.append(note)
+        warnings.warn(note, RuntimeWarning, stacklevel=3)
 
     # -- geometry ------------------------------------------------------------------------
 
@@ -217,17 +269,32 @@ class MitsubaRenderer:
             sum of filter weights (the sample count with a box filter, spread over neighbours
             with a wider filter).
         """
-        mi = _mi()
         spp = self._check_spp(spp)
+        if self.sampler_replaced:
+            seed_u32 = _seed_u32(seed, _STREAM_REPLACED)
+            if self.filter_is_box:
+                # Box filter: per-pixel sampling of every pixel is the same estimator, and its
+                # sum is deterministic.
+                n_pix = self.width * self.height
+                return self._render_pixels_u32(np.arange(n_pix), np.full(n_pix, spp), seed_u32)
+            return self._splat_pass(spp, seed_u32)
+        # A pass of 2^a + 2^b + ... samples is rendered as one native call per power of two.
+        # Mitsuba accumulates samples with float32 atomic adds; with a power-of-two spp all
+        # samples of a pixel fall in one of Dr.Jit's (power-of-two) work blocks, so one thread
+        # adds them in a fixed order, and with a box filter the pass is bit-reproducible. Any
+        # other spp lets two threads race on the pixels that straddle a block boundary, and the
+        # last bits of the sum (6e-8 relative) change from run to run.
+        total = None
+        for i, part in enumerate(_powers_of_two(spp)):
+            part_seed = seed if i == 0 else _seed_u32(seed, _STREAM_SUBPASS + i)
+            sums = self._native_pass(part, part_seed)
+            total = sums if total is None else total + sums
+        return total
+
+    def _native_pass(self, spp: int, seed: int) -> PassSums:
+        """One ``integrator.render`` call of ``spp`` samples with the scene's own sampler."""
+        mi = _mi()
         sampler = self.sensor.sampler()
-        if not self._exact_counts:
-            # Stratified-type samplers round sample counts (to squares, powers of two).
-            probe = sampler.fork()
-            probe.set_sample_count(spp)
-            if int(probe.sample_count()) != spp:
-                raise ValueError(f"the scene's {sampler.class_name()} rounds spp={spp} to "
-                                 f"{probe.sample_count()}: use <sampler type=\"independent\"> "
-                                 f"for exact per-pass counts")
         # An opaque seed keeps one compiled kernel for every seed.
         seed_arg = mi.UInt32(_seed_u32(seed)) if not self.variant.startswith("scalar") \
             else _seed_u32(seed)
@@ -246,6 +313,41 @@ class MitsubaRenderer:
             if int(sampler.sample_count()) != self._sample_count:
                 sampler.set_sample_count(self._sample_count)
         return sums
+
+    def _splat_pass(self, spp: int, seed_u32: int) -> PassSums:
+        """A full-frame pass of independent samples splatted with the film's (non-box) filter.
+
+        What Mitsuba's own ``render`` does, with an independent sampler in place of the
+        scene's: one uniform position per sample in its pixel, the integrator's ``sample()``,
+        and the film's image block spreading it over the filter's footprint.
+        """
+        mi = _mi()
+        dr = _dr()
+        film = self._film
+        film.prepare(self.integrator.aov_names())
+        n_pix = self.width * self.height
+        # Cut into launches of whole spp slices, each with its own seed, to bound the wavefront.
+        per_launch = max(1, _MAX_SAMPLES_PER_LAUNCH // n_pix)
+        done, launch = 0, 0
+        offset = mi.ScalarVector2f(film.crop_offset())
+        while done < spp:
+            part = min(per_launch, spp - done)
+            n = n_pix * part
+            sampler = self._sampler()
+            part_seed = seed_u32 if launch == 0 else _seed_u32(seed_u32, launch)
+            sampler.seed(dr.opaque(mi.UInt32, part_seed), n)
+            with dr.suspend_grad():
+                pixel = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, part)
+                rgb, pos, aovs = self._trace(sampler, pixel, mi.Float(spp), True)
+                block = film.create_block()
+                values = [rgb.x, rgb.y, rgb.z]
+                if mi.has_flag(film.flags(), mi.FilmFlags.Alpha):
+                    values.append(mi.Float(1.0))
+                block.put(pos + offset, values + [mi.Float(1.0)] + list(aovs))
+                film.put_block(block)
+            sampler.seed(0, 1)
+            done, launch = done + part, launch + 1
+        return self._raw_sums()
 
     # -- per-pixel sampling --------------------------------------------------------------
 
@@ -337,7 +439,11 @@ class MitsubaRenderer:
         return self._pixel_sampler
 
     def _trace(self, sampler, pixel, spp_f, active):
-        """Radiance of one camera sample per lane, as RGB (``render_sample`` of Mitsuba)."""
+        """One camera sample per lane (``render_sample`` of Mitsuba).
+
+        Returns the radiance as RGB (times the ray weight), the sample's film position in pixels
+        relative to the crop window, and the integrator's AOV values.
+        """
         mi = _mi()
         dr = _dr()
         sensor = self.sensor
@@ -360,10 +466,10 @@ class MitsubaRenderer:
         # Texture filtering footprint shrinks with the pixel's sample count, as in render().
         ray.scale_differential(dr.rsqrt(spp_f))
         if self._is_ad:
-            spec, _valid, _aovs, _state = self.integrator.sample(
+            spec, _valid, aovs, _state = self.integrator.sample(
                 dr.ADMode.Primal, self.scene, sampler, ray, None, None, active)
         else:
-            spec, _valid, _aovs = self.integrator.sample(
+            spec, _valid, aovs = self.integrator.sample(
                 self.scene, sampler, ray, sensor.get_medium(), active)
         spec = ray_weight * spec
         if mi.is_polarized:
@@ -374,7 +480,7 @@ class MitsubaRenderer:
             rgb = mi.Color3f(spec[0])
         else:
             rgb = mi.Color3f(spec)
-        return rgb
+        return rgb, pos, aovs
 
     def _pixels_jit(self, pix, counts, seed_u32, weighted, weight) -> None:
         mi = _mi()
@@ -396,16 +502,17 @@ class MitsubaRenderer:
         pixel = mi.UInt32(lanes_pixel)
         active = dr.arange(mi.UInt32, n_lanes) < dr.opaque(mi.UInt32, n)
         with dr.suspend_grad():
-            rgb = self._trace(sampler, pixel, mi.Float(lanes_spp), active)
-            n_pix = self.width * self.height
-            acc = dr.zeros(mi.Float, n_pix * 3)
-            acc_w = dr.zeros(mi.Float, n_pix)
-            for c in range(3):
-                dr.scatter_reduce(dr.ReduceOp.Add, acc, rgb[c], pixel * 3 + c, active)
-            dr.scatter_reduce(dr.ReduceOp.Add, acc_w, mi.Float(1.0), pixel, active)
-            dr.eval(acc, acc_w)
-        weighted += acc.numpy().astype(np.float64)
-        weight += acc_w.numpy().astype(np.float64)
+            rgb, _pos, _aovs = self._trace(sampler, pixel, mi.Float(lanes_spp), active)
+            dr.eval(rgb)
+        # Summed here, not by dr.scatter_reduce: float atomics from Dr.Jit's threads land in a
+        # different order every run, so the last bits of the sums would change (2e-7 on a
+        # 256^2 frame). The lanes of one request entry are contiguous (np.repeat), so each
+        # entry's run is reduced in a fixed order, in float64, then added to its pixel.
+        values = np.stack([np.asarray(rgb[c].numpy())[:n] for c in range(3)], axis=1)
+        starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+        entry_sums = np.add.reduceat(values.astype(np.float64), starts, axis=0)
+        np.add.at(weighted.reshape(-1, 3), pix, entry_sums)
+        np.add.at(weight, pix, counts.astype(np.float64))
         # Drop the sampler's references to this launch's graph.
         sampler.seed(0, 1)
 
@@ -415,7 +522,7 @@ class MitsubaRenderer:
         sampler.seed(seed_u32, 1)
         for p, c in zip(pix.tolist(), counts.tolist()):
             for _ in range(c):
-                rgb = self._trace(sampler, p, float(c), True)
+                rgb = self._trace(sampler, p, float(c), True)[0]
                 weighted[3 * p:3 * p + 3] += [float(rgb[0]), float(rgb[1]), float(rgb[2])]
                 weight[p] += 1.0
 
