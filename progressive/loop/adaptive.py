@@ -87,6 +87,7 @@ def run_adaptive(run: Session) -> RenderResult:
     last_before = np.zeros(shape_tiles, dtype=np.int64)
     last_k = np.zeros(shape_tiles, dtype=np.int64)
     composite = None  # each tile's frame before its own last pass
+    saved_errors = None
     index = 0
     ckpt = run.load_checkpoint()
     if ckpt is not None:
@@ -95,6 +96,9 @@ def run_adaptive(run: Session) -> RenderResult:
         tile_spp, last_before, last_k = (extra[k].astype(np.int64) for k in
                                          ("tile_spp", "last_before", "last_k"))
         composite = extra["composite"]
+        # The estimates the next pass allocates by, as they were: decay-guarded, which
+        # estimate_tiles alone would not reproduce (the guard needs the pass before).
+        saved_errors = extra.get("errors")
 
     def mean_spp(per_tile) -> float:
         return float((per_tile.ravel() * pixels_per_tile).sum() / (h * w))
@@ -108,7 +112,7 @@ def run_adaptive(run: Session) -> RenderResult:
                            correction=correction)
 
     frame = None if sums is None else sums.develop()
-    errors = estimate_tiles(frame)
+    errors = saved_errors if saved_errors is not None else estimate_tiles(frame)
     seconds_per_sample = None
     reason = None
 
@@ -180,9 +184,11 @@ def run_adaptive(run: Session) -> RenderResult:
         estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
         record = PassRecord(round(mean_spp(tile_spp), 3), round(samples / (h * w), 3), dt, estimate)
         spp_now = int(round(record.spp_total))
-        run.record(record, frame, sums, spp=spp_now, index=index,
-                   extra={"tile_spp": tile_spp, "last_before": last_before, "last_k": last_k,
-                          "composite": composite if composite is not None else frame})
+        state = {"tile_spp": tile_spp, "last_before": last_before, "last_k": last_k,
+                 "composite": composite if composite is not None else frame}
+        if errors is not None:
+            state["errors"] = errors
+        run.record(record, frame, sums, spp=spp_now, index=index, extra=state)
         run.report(spp_now, index, estimate, spp_now + samples // (h * w), None,
                    active_share=share)
 

@@ -1,0 +1,157 @@
+"""Bit-exactness: same seed, same image, for every schedule; resume equals the straight run.
+
+The passes are real Mitsuba renders of a small box-filtered scene. Where the bits came from
+when they differed (6e-8 in the predictive and adaptive schedules): Mitsuba and Dr.Jit add
+samples into pixels with float32 atomics, whose order changes with thread timing wherever a
+pixel's samples are split between two of Dr.Jit's work blocks. Passes are now rendered as
+power-of-two native calls (one block per pixel) and per-pixel passes are summed by numpy in a
+fixed order; the tests below fail if either regresses.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from metric_core import read_image
+
+SMALL = Path(__file__).parent / "data" / "small.xml"
+CLI = [sys.executable, "-m", "progressive.cli", "render"]
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    return MitsubaRenderer(str(SMALL))
+
+
+@pytest.fixture(scope="module")
+def wide_renderer():
+    # 128 x 96 = 12288 pixels: any spp puts pixels across Dr.Jit's work-block boundaries.
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    return MitsubaRenderer(str(SMALL), defines={"width": "128", "height": "96"})
+
+
+@pytest.mark.parametrize("spp", [1, 5, 37])
+def test_a_pass_is_bit_reproducible_for_any_spp(wide_renderer, spp):
+    runs = [wide_renderer.render_pass(spp, 11) for _ in range(3)]
+    for other in runs[1:]:
+        np.testing.assert_array_equal(other.weighted, runs[0].weighted)
+        np.testing.assert_array_equal(other.weight, runs[0].weight)
+    np.testing.assert_array_equal(runs[0].weight, spp)
+
+
+def test_per_pixel_passes_are_bit_reproducible(wide_renderer):
+    n = wide_renderer.width * wide_renderer.height
+    rng = np.random.default_rng(3)
+    pixels = rng.permutation(n)[: n // 2]
+    counts = rng.integers(1, 40, pixels.size)
+    runs = [wide_renderer.render_pixels(pixels, counts, 4) for _ in range(3)]
+    for other in runs[1:]:
+        np.testing.assert_array_equal(other.weighted, runs[0].weighted)
+    expected = np.zeros(n)
+    expected[pixels] = counts
+    np.testing.assert_array_equal(runs[0].weight.ravel(), expected)
+
+
+def test_a_power_of_two_pass_is_one_native_render(renderer):
+    # The split into powers of two leaves power-of-two passes exactly mi.render's.
+    from progressive.mitsuba import mitsuba_module
+
+    mi = mitsuba_module()
+    ref = np.array(mi.render(renderer.scene, spp=16, seed=7), np.float64)
+    np.testing.assert_allclose(renderer.render_pass(16, 7).develop(), ref, rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("overrides", [
+    {"schedule": "doubling"}, {"schedule": "fixed", "increment_spp": 12},
+    {"schedule": "predictive"}, {"adaptive": True, "tile_px": 16},
+], ids=["doubling", "fixed", "predictive", "adaptive"])
+def test_every_schedule_is_bit_reproducible(renderer, overrides):
+    from progressive.loop.run import render_renderer
+
+    def once():
+        return render_renderer(renderer, preset="preview", seed=5,
+                               overrides={"threshold": 0.08, "max_spp": 256, **overrides})
+
+    a, b = once(), once()
+    assert len(a.passes) >= 3
+    np.testing.assert_array_equal(a.image, b.image)
+    assert [p.estimated_error for p in a.passes] == [p.estimated_error for p in b.passes]
+    assert (a.spp, a.stop_reason) == (b.spp, b.stop_reason)
+
+
+@pytest.mark.parametrize("stop_after", [2, 4])
+def test_adaptive_resume_equals_the_straight_run(renderer, tmp_path, stop_after):
+    # A checkpoint is written after every pass; stopping after pass N leaves exactly what a
+    # SIGKILL during pass N + 1 leaves.
+    from progressive.loop.run import render_renderer
+
+    overrides = {"threshold": 0.08, "max_spp": 512, "adaptive": True, "tile_px": 16}
+    straight = render_renderer(renderer, seed=2, overrides=overrides)
+    ckpt = tmp_path / "a.ckpt.npz"
+    stop = threading.Event()
+
+    def progress(event):
+        if event.pass_index >= stop_after and not event.done:
+            stop.set()
+
+    first = render_renderer(renderer, seed=2, overrides=overrides, checkpoint=ckpt,
+                            stop_event=stop, progress=progress)
+    assert first.stop_reason == "interrupted" and len(first.passes) == stop_after
+    resumed = render_renderer(renderer, seed=2, overrides=overrides, checkpoint=ckpt,
+                              resume=True)
+    assert resumed.resumed_from_spp == first.spp
+    np.testing.assert_array_equal(resumed.image, straight.image)
+    np.testing.assert_array_equal(resumed.spp_map, straight.spp_map)
+    assert [p.estimated_error for p in resumed.passes] == \
+        [p.estimated_error for p in straight.passes]
+
+
+def _wait_for(path: Path, proc, timeout=120.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.exists():
+            return
+        if proc.poll() is not None:
+            pytest.fail(f"render ended before its checkpoint: {proc.stderr.read()}")
+        time.sleep(0.02)
+    pytest.fail("no checkpoint appeared")
+
+
+@pytest.mark.slow
+def test_adaptive_cli_resume_after_sigkill_is_bit_identical(tmp_path):
+    args = [str(SMALL), "--adaptive", "--threshold", "0.05", "--max-spp", "2048", "-D",
+            "width=96", "-D", "height=64", "-q", "--seed", "4"]
+    straight = tmp_path / "straight.exr"
+    proc = subprocess.run([*CLI, *args, "-o", str(straight)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "killed.exr"
+    proc = subprocess.Popen([*CLI, *args, "-o", str(out), "--resume"], stderr=subprocess.PIPE,
+                            text=True)
+    _wait_for(out.with_suffix(".ckpt.npz"), proc)  # early: after the first pass
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL and not out.exists()
+    resumed = subprocess.run([*CLI, *args, "-o", str(out), "--resume"], capture_output=True,
+                             text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    ref = json.loads(straight.with_suffix(".json").read_text())
+    assert meta["resumed_from_spp"] > 0
+    assert (meta["spp"], meta["spp_mean"], meta["stop_reason"]) == \
+        (ref["spp"], ref["spp_mean"], ref["stop_reason"])
+    np.testing.assert_array_equal(read_image(out), read_image(straight))
