@@ -105,7 +105,8 @@ def atomic_write(path, write) -> Path:
     return path
 
 
-def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None) -> None:
+def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None,
+                channel_names=None) -> None:
     # Errors name ``target`` (the file asked for), not the temporary file written first.
     oiio = _oiio()
     shown = target if target is not None else path
@@ -114,6 +115,10 @@ def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None) -> None:
     pixels = np.ascontiguousarray(pixels if pixels.ndim == 3 else pixels[..., None])
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, fmt)
+    if channel_names is not None:
+        if len(channel_names) != c:
+            raise ValueError(f"{len(channel_names)} channel names for {c} channels")
+        spec.channelnames = tuple(str(n) for n in channel_names)
     out = oiio.ImageOutput.create(path)
     if out is None:
         raise OSError(f"cannot write {shown}: {oiio.geterror().strip()}")
@@ -126,15 +131,20 @@ def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None) -> None:
         out.close()
 
 
-def write_exr(path, image) -> Path:
-    """Write a float image (H x W or H x W x C) as a 32-bit float EXR, atomically."""
+def write_exr(path, image, channel_names=None) -> Path:
+    """Write a float image (H x W or H x W x C) as a 32-bit float EXR, atomically.
+
+    ``channel_names`` (one per channel, e.g. ``("R", "G", "B", "albedo.R", ...)``) name the
+    EXR's channels; by default OpenImageIO's (R, G, B, A, then channel4, ...; Y for one).
+    """
     if Path(path).suffix.lower() != ".exr":
         raise ValueError(f"write_exr writes OpenEXR: {path} must end in .exr (use write_png "
                          "for 8-bit PNG)")
     pixels = np.asarray(image, dtype=np.float32)
     if pixels.ndim not in (2, 3):
         raise ValueError(f"cannot write a {pixels.ndim}-D array as an image: pass H x W or H x W x C")
-    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "float", path))
+    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "float", path,
+                                                            channel_names))
 
 
 def write_png(path, image_srgb_01) -> Path:

@@ -22,9 +22,14 @@ def write_json(path, data: dict) -> Path:
 
 
 def write_render(out, result, sidecar: dict) -> tuple[Path, Path]:
-    """``OUT.exr`` and ``OUT.json`` (the result's JSON with ``sidecar`` added); both paths."""
+    """``OUT.exr`` and ``OUT.json`` (the result's JSON with ``sidecar`` added); both paths.
+
+    The EXR holds what the film would: RGB (or Y for a luminance film), then the film's other
+    channels under their names (``A``, an ``aov`` integrator's ``albedo.R``, ...).
+    """
     out = Path(out)
-    write_exr(out, result.image)
+    image, names = result.film_image()
+    write_exr(out, image, channel_names=names)
     json_path = write_json(out.with_suffix(".json"), {**result.to_json_dict(), **sidecar})
     return out, json_path
 

@@ -27,13 +27,28 @@ class PassSums:
         Sum over samples of ``filter_weight * radiance``, per pixel and channel.
     weight : float64 array, H x W
         Sum over samples of ``filter_weight``. With a box filter this is the sample count.
+    extra : float64 array, H x W x K, or None
+        The same sums for the film's other channels (alpha, the AOVs of an ``aov`` or
+        ``moment`` integrator), in the renderer's ``extra_channels`` order; None when the film
+        has none. They ride along: the stop rule judges the colour channels only.
     """
 
     weighted: np.ndarray
     weight: np.ndarray
+    extra: np.ndarray | None = None
 
     def __add__(self, other: "PassSums") -> "PassSums":
-        return PassSums(self.weighted + other.weighted, self.weight + other.weight)
+        extra = None
+        if self.extra is not None and other.extra is not None:
+            extra = self.extra + other.extra
+        return PassSums(self.weighted + other.weighted, self.weight + other.weight, extra)
+
+    def develop_extra(self) -> np.ndarray | None:
+        """The extra channels developed like the colour (over the weight), or None."""
+        if self.extra is None:
+            return None
+        safe = np.where(self.weight > 0, self.weight, 1.0)
+        return (self.extra / safe[..., None]).astype(np.float32)
 
     def develop(self) -> np.ndarray:
         """The image these sums stand for: weighted sum over weight, float32, H x W x C."""
@@ -51,6 +66,12 @@ class Renderer(Protocol):
         Film size in pixels.
     channels : int
         Channels of the developed image (3 for RGB).
+    extra_channels : tuple of str, optional
+        Names of the film's other channels carried in :attr:`PassSums.extra` (none if absent).
+    film_format : str, optional
+        ``"rgb"`` (default) or ``"luminance"``: how the output file stores the colour.
+    notes : list of str, optional
+        What the renderer does differently from the scene, one sentence each (in the result).
     fov_x_deg : float or None
         Horizontal field of view of the sensor in degrees (the paper's life-size viewing
         convention), or None where the sensor has none (orthographic, ...).

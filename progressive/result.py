@@ -69,6 +69,13 @@ class RenderResult:
         ``spp`` is then its mean, rounded.
     tile_errors : ndarray or None
         The final estimate per region (``settings.tile_px`` square), in the threshold's unit.
+    extra_image : ndarray or None
+        H x W x K float32: the film's other channels (alpha, AOVs), developed like ``image``;
+        None when the film has none. The stop rule never looks at them.
+    extra_channels : tuple of str
+        Their names (``A``, ``albedo.R``, ``nested.X``, ...).
+    film_format : str
+        ``"rgb"``, or ``"luminance"`` for a luminance film: :meth:`film_image` is then Y.
     notes : tuple of str
         What the renderer did differently from the scene, decided before the first pass (a
         replaced sampler, extra film channels dropped), one sentence each; the renderer's
@@ -89,7 +96,35 @@ class RenderResult:
     resumed_from_spp: int = 0
     spp_map: np.ndarray | None = field(default=None, repr=False)
     tile_errors: np.ndarray | None = field(default=None, repr=False)
+    extra_image: np.ndarray | None = field(default=None, repr=False)
+    extra_channels: tuple = ()
+    film_format: str = "rgb"
     notes: tuple = ()
+
+    def film_image(self) -> tuple[np.ndarray, tuple[str, ...]]:
+        """The image as the film would store it, and its channel names (what OUT.exr holds).
+
+        RGB, or for a luminance film the luminance Y = 0.212671 R + 0.715160 G + 0.072169 B
+        (linear Rec. 709 / sRGB primaries, ITU-R BT.709-6 [1]_, the weights Mitsuba's own
+        luminance film uses); then the extra channels.
+
+        References
+        ----------
+        .. [1] ITU-R Recommendation BT.709-6 (2015). Parameter values for the HDTV standards for
+            production and international programme exchange. International Telecommunication
+            Union, Geneva.
+        """
+        image = np.asarray(self.image, dtype=np.float32)
+        if self.film_format == "luminance" and image.ndim == 3 and image.shape[-1] == 3:
+            y = image @ np.array([0.212671, 0.715160, 0.072169], np.float32)
+            colour, names = y[..., None], ("Y",)
+        else:
+            colour = image if image.ndim == 3 else image[..., None]
+            names = ("R", "G", "B")[:colour.shape[-1]]
+        if self.extra_image is None or not self.extra_channels:
+            return colour, names
+        return (np.concatenate([colour, self.extra_image.astype(np.float32)], axis=-1),
+                names + tuple(self.extra_channels))
 
     @property
     def overhead_s(self) -> float:
@@ -98,7 +133,7 @@ class RenderResult:
 
     def to_json_dict(self) -> dict:
         """Everything but the image, JSON-ready (the CLI's sidecar)."""
-        skip = ("image", "spp_map", "tile_errors")
+        skip = ("image", "spp_map", "tile_errors", "extra_image")
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
         out["settings"] = self.settings.as_dict()
         if self.spp_map is not None:
@@ -110,6 +145,7 @@ class RenderResult:
             out["tile_errors"] = np.round(self.tile_errors, 6).tolist()
         out["passes"] = [p._asdict() for p in self.passes]
         out["notes"] = list(self.notes)
+        out["extra_channels"] = list(self.extra_channels)
         out["overhead_s"] = self.overhead_s
         out["height_px"], out["width_px"] = self.image.shape[:2]
         return out

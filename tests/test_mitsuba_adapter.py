@@ -484,6 +484,9 @@ def test_render_albedo(variant):
 class FakeResult:
     image: np.ndarray
 
+    def film_image(self):
+        return self.image, ("R", "G", "B")
+
 
 @pytest.fixture
 def fake_api(monkeypatch):
@@ -503,7 +506,7 @@ def fake_api(monkeypatch):
 def test_plugin_from_dict_with_mi_render(mi, fake_api):
     d = cornell(16)
     d["integrator"] = {"type": "perceptual", "nested": {"type": "path", "max_depth": 2},
-                       "threshold": 0.05, "preset": "fast", "min_spp": 2, "max_spp": 8,
+                       "threshold": 0.05, "preset": "draft", "min_spp": 2, "max_spp": 8,
                        "ppd": 30, "schedule": "doubling"}
     scene = ma.load_scene(d)
     integrator = scene.integrator()
@@ -511,7 +514,7 @@ def test_plugin_from_dict_with_mi_render(mi, fake_api):
     image = mi.render(scene, seed=3)
     assert isinstance(image, mi.TensorXf) and image.shape == (16, 16, 3)
     call = fake_api[-1]
-    assert call["preset"] == "fast" and call["seed"] == 3
+    assert call["preset"] == "draft" and call["seed"] == 3
     assert call["overrides"] == {"threshold": 0.05, "min_spp": 2, "max_spp": 8, "ppd": 30.0,
                                  "viewing": "display", "schedule": "doubling"}
     assert call["renderer"].integrator is integrator.nested
@@ -529,7 +532,7 @@ def test_plugin_from_xml_file(mi, fake_api, tmp_path):
         '<integrator type="path"><integer name="max_depth" value="3"/></integrator>',
         '<integrator type="perceptual"><integrator type="path"/>'
         '<float name="threshold" value="0.1"/><integer name="max_spp" value="4"/>'
-        '<float name="time_limit" value="2.5"/><string name="model" value="csf"/>'
+        '<float name="time_limit" value="2.5"/><string name="model" value="model1"/>'
         '</integrator>')
     path = tmp_path / "perceptual.xml"
     path.write_text(xml)
@@ -539,7 +542,7 @@ def test_plugin_from_xml_file(mi, fake_api, tmp_path):
     call = fake_api[-1]
     assert "preset" not in call or call["preset"] is None
     assert call["overrides"] == {"threshold": 0.1, "max_spp": 4, "time_limit_s": 2.5,
-                                 "model": "csf"}
+                                 "model": "model1"}
     assert type(scene.integrator().nested).__name__ != "PerceptualIntegrator"
 
 

@@ -46,6 +46,7 @@ class Session:
         self.render_s = 0.0
         self.observer_s = 0.0
         self.resumed_from = 0
+        self.sums: PassSums | None = None  # the latest accumulated sums, for the extra channels
 
     def load_checkpoint(self) -> Checkpoint | None:
         """The checkpoint to continue from, when resuming and one exists (its passes adopted)."""
@@ -55,6 +56,7 @@ class Session:
         ckpt = Checkpoint.load(path, key=self.key)
         self.passes = list(ckpt.passes)
         self.resumed_from = ckpt.spp
+        self.sums = ckpt.sums
         return ckpt
 
     def remaining_s(self) -> float | None:
@@ -76,6 +78,7 @@ class Session:
                index: int, extra: dict | None = None) -> None:
         """Keep a finished pass: record it, show it to the observer, save the checkpoint."""
         self.passes.append(record)
+        self.sums = sums
         if self.on_pass is not None:
             t_obs = self.clock()
             self.on_pass(record, frame, t_obs - self.start - self.observer_s)
@@ -106,6 +109,9 @@ class Session:
                               render_s=self.render_s, variant=self.variant,
                               resumed_from_spp=self.resumed_from, spp_map=spp_map,
                               tile_errors=tile_errors,
+                              extra_image=None if self.sums is None else self.sums.develop_extra(),
+                              extra_channels=tuple(getattr(r, "extra_channels", ())),
+                              film_format=getattr(r, "film_format", "rgb"),
                               notes=tuple(str(n) for n in getattr(r, "notes", ())))
         if self.progress is not None:
             s = self.settings

@@ -190,7 +190,9 @@ def _make_plugin_class(mi):
                 kwargs["preset"] = self.preset
             result = render_renderer(renderer, **kwargs)
             self.last_result = result
-            image = np.ascontiguousarray(result.image, dtype=np.float32)
+            # What mi.render would return for this film: Y for a luminance film, then alpha
+            # and the AOVs of an aov/moment integrator.
+            image = np.ascontiguousarray(result.film_image()[0], dtype=np.float32)
             if image.ndim == 2:
                 image = image[..., None]
             return mi.TensorXf(image)

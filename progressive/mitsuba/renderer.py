@@ -108,6 +108,11 @@ class MitsubaRenderer:
         Size in pixels of the rendered image (the film's crop window).
     channels : int
         3 (RGB).
+    film_format : str
+        ``"rgb"``, or ``"luminance"`` for a film with pixel_format ``luminance`` (written as Y).
+    extra_channels : tuple of str
+        The film's other channels, kept as sums in :attr:`PassSums.extra`: ``A`` for an alpha
+        film, then the integrator's AOVs (``albedo.R``, ``nested.X``, ...).
     fov_x_deg : float or None
         Horizontal field of view of the rendered image in degrees, None for sensors without one
         (orthographic, ...).
@@ -166,6 +171,9 @@ class MitsubaRenderer:
             raise ValueError(f"integrator {type(integ).__name__} is not a sampling integrator; "
                              f"per-pass rendering needs one (path, volpath, direct, aov, prb, ...)")
 
+        #: What this renderer does differently from the scene, one sentence each (also in the
+        #: result's ``notes`` and the JSON sidecar).
+        self.notes: list[str] = []
         film = self.sensor.film()
         self._film = film
         crop = film.crop_size()
@@ -173,15 +181,34 @@ class MitsubaRenderer:
         self.filter_is_box: bool = bool(film.rfilter().is_box_filter())
         self.treat_filter_as_box = bool(treat_filter_as_box)
         self.fov_x_deg: float | None = self._fov_x_deg()
+        self.film_format, self.extra_channels = self._film_channels(mi)
         self._sample_count = int(self.sensor.sampler().sample_count())
         self.sampler_name: str = self.sensor.sampler().class_name()
         self._pixel_sampler = None
-        #: What this renderer does differently from the scene, one sentence each (also in the
-        #: result's ``notes`` and the JSON sidecar).
-        self.notes: list[str] = []
         self.sampler_replaced: bool = self.sampler_name != "IndependentSampler"
         if self.sampler_replaced:
             self._replace_sampler()
+
+    def _film_channels(self, mi) -> tuple[str, tuple[str, ...]]:
+        """How the output stores the colour, and the film's other channels, before any pass.
+
+        The raw block is always R, G, B, [A], W, then the integrator's AOVs (an ``aov`` or
+        ``moment`` integrator's); all but W are kept as sums. A luminance film (``y``, ``ya``)
+        is written as one Y channel; any other colour format (``xyz``, ...) as RGB, with a note.
+        """
+        text = str(self._film)
+        fmt = "rgb"
+        for line in text.splitlines():
+            if line.strip().startswith("pixel_format"):
+                fmt = line.split("=", 1)[1].strip().rstrip(",").strip()
+        alpha = bool(mi.has_flag(self._film.flags(), mi.FilmFlags.Alpha))
+        extra = (("A",) if alpha else ()) + tuple(str(n) for n in self.integrator.aov_names())
+        if fmt in ("y", "ya"):
+            return "luminance", extra
+        if fmt not in ("rgb", "rgba"):
+            self.notes.append(f"the film's pixel_format {fmt!r} is written as RGB (the stop "
+                              f"rule and the output are RGB)")
+        return "rgb", extra
 
     def _replace_sampler(self) -> None:
         """Decide, before the first pass, how a non-independent sampler is rendered.
@@ -249,7 +276,10 @@ class MitsubaRenderer:
                              f"pixel_format rgb or rgba") from None
         weighted = data[..., rgb].astype(np.float64)
         weight = data[..., w].astype(np.float64)
-        return PassSums(weighted, weight)
+        extra = None
+        if self.extra_channels:
+            extra = data[..., [names.index(n) for n in self.extra_channels]].astype(np.float64)
+        return PassSums(weighted, weight, extra)
 
     def render_pass(self, spp: int, seed: int) -> PassSums:
         """Render ``spp`` samples in every pixel with the given seed; return the raw sums.
@@ -338,11 +368,11 @@ class MitsubaRenderer:
             sampler.seed(dr.opaque(mi.UInt32, part_seed), n)
             with dr.suspend_grad():
                 pixel = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, part)
-                rgb, pos, aovs = self._trace(sampler, pixel, mi.Float(spp), True)
+                rgb, pos, aovs, alpha = self._trace(sampler, pixel, mi.Float(spp), True)
                 block = film.create_block()
                 values = [rgb.x, rgb.y, rgb.z]
                 if mi.has_flag(film.flags(), mi.FilmFlags.Alpha):
-                    values.append(mi.Float(1.0))
+                    values.append(alpha)
                 block.put(pos + offset, values + [mi.Float(1.0)] + list(aovs))
                 film.put_block(block)
             sampler.seed(0, 1)
@@ -408,7 +438,8 @@ class MitsubaRenderer:
                 f"default_scene_dict does) or MitsubaRenderer(..., treat_filter_as_box=True)")
         pix, counts = self._check_pixels(pixel_index, spp)
         n_pix = self.width * self.height
-        weighted = np.zeros(n_pix * 3, np.float64)
+        n_extra = len(self.extra_channels)
+        weighted = np.zeros(n_pix * (3 + n_extra), np.float64)  # colour and extras per pixel
         weight = np.zeros(n_pix, np.float64)
         keep = counts > 0
         pix, counts = pix[keep], counts[keep]
@@ -429,8 +460,9 @@ class MitsubaRenderer:
                     self._pixels_jit(pix[start:stop], counts[start:stop], chunk_seed,
                                      weighted, weight)
                     start, chunk = stop, chunk + 1
-        return PassSums(weighted.reshape(self.height, self.width, 3),
-                        weight.reshape(self.height, self.width))
+        both = weighted.reshape(self.height, self.width, 3 + n_extra)
+        return PassSums(np.ascontiguousarray(both[..., :3]), weight.reshape(self.height, self.width),
+                        np.ascontiguousarray(both[..., 3:]) if n_extra else None)
 
     def _sampler(self):
         if self._pixel_sampler is None:
@@ -442,7 +474,8 @@ class MitsubaRenderer:
         """One camera sample per lane (``render_sample`` of Mitsuba).
 
         Returns the radiance as RGB (times the ray weight), the sample's film position in pixels
-        relative to the crop window, and the integrator's AOV values.
+        relative to the crop window, the integrator's AOV values, and alpha (1 where the ray hit
+        something the integrator counts as valid, as in Mitsuba's film).
         """
         mi = _mi()
         dr = _dr()
@@ -466,10 +499,10 @@ class MitsubaRenderer:
         # Texture filtering footprint shrinks with the pixel's sample count, as in render().
         ray.scale_differential(dr.rsqrt(spp_f))
         if self._is_ad:
-            spec, _valid, aovs, _state = self.integrator.sample(
+            spec, valid, aovs, _state = self.integrator.sample(
                 dr.ADMode.Primal, self.scene, sampler, ray, None, None, active)
         else:
-            spec, _valid, aovs = self.integrator.sample(
+            spec, valid, aovs = self.integrator.sample(
                 self.scene, sampler, ray, sensor.get_medium(), active)
         spec = ray_weight * spec
         if mi.is_polarized:
@@ -480,7 +513,8 @@ class MitsubaRenderer:
             rgb = mi.Color3f(spec[0])
         else:
             rgb = mi.Color3f(spec)
-        return rgb, pos, aovs
+        alpha = dr.select(valid, mi.Float(1.0), mi.Float(0.0))
+        return rgb, pos, aovs, alpha
 
     def _pixels_jit(self, pix, counts, seed_u32, weighted, weight) -> None:
         mi = _mi()
@@ -502,28 +536,36 @@ class MitsubaRenderer:
         pixel = mi.UInt32(lanes_pixel)
         active = dr.arange(mi.UInt32, n_lanes) < dr.opaque(mi.UInt32, n)
         with dr.suspend_grad():
-            rgb, _pos, _aovs = self._trace(sampler, pixel, mi.Float(lanes_spp), active)
-            dr.eval(rgb)
+            rgb, _pos, aovs, alpha = self._trace(sampler, pixel, mi.Float(lanes_spp), active)
+            channels = [rgb.x, rgb.y, rgb.z] + self._extra_values(aovs, alpha)
+            dr.eval(channels)
         # Summed here, not by dr.scatter_reduce: float atomics from Dr.Jit's threads land in a
         # different order every run, so the last bits of the sums would change (2e-7 on a
         # 256^2 frame). The lanes of one request entry are contiguous (np.repeat), so each
         # entry's run is reduced in a fixed order, in float64, then added to its pixel.
-        values = np.stack([np.asarray(rgb[c].numpy())[:n] for c in range(3)], axis=1)
+        values = np.stack([np.asarray(ch.numpy())[:n] for ch in channels], axis=1)
         starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
         entry_sums = np.add.reduceat(values.astype(np.float64), starts, axis=0)
-        np.add.at(weighted.reshape(-1, 3), pix, entry_sums)
+        np.add.at(weighted.reshape(-1, len(channels)), pix, entry_sums)
         np.add.at(weight, pix, counts.astype(np.float64))
         # Drop the sampler's references to this launch's graph.
         sampler.seed(0, 1)
+
+    def _extra_values(self, aovs, alpha) -> list:
+        """A sample's values for :attr:`extra_channels` (alpha first if the film has it)."""
+        out = [alpha] if self.extra_channels[:1] == ("A",) else []
+        return out + list(aovs)
 
     def _pixels_scalar(self, pix, counts, seed_u32, weighted, weight) -> None:
         """Scalar variants: one sample at a time from one random stream (the same estimator)."""
         sampler = self._sampler()
         sampler.seed(seed_u32, 1)
+        stride = 3 + len(self.extra_channels)
         for p, c in zip(pix.tolist(), counts.tolist()):
             for _ in range(c):
-                rgb = self._trace(sampler, p, float(c), True)[0]
-                weighted[3 * p:3 * p + 3] += [float(rgb[0]), float(rgb[1]), float(rgb[2])]
+                rgb, _pos, aovs, alpha = self._trace(sampler, p, float(c), True)
+                values = [rgb[0], rgb[1], rgb[2]] + self._extra_values(aovs, alpha)
+                weighted[stride * p:stride * (p + 1)] += [float(v) for v in values]
                 weight[p] += 1.0
 
     def __repr__(self) -> str:
