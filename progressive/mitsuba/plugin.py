@@ -190,8 +190,8 @@ def _make_plugin_class(mi):
                 kwargs["preset"] = self.preset
             result = render_renderer(renderer, **kwargs)
             self.last_result = result
-            # What mi.render would return for this film: Y for a luminance film, then alpha
-            # and the AOVs of an aov/moment integrator.
+            # Every channel of the film's bitmap (what the `mitsuba` command writes): Y for a
+            # luminance film, else RGB; then alpha and the AOVs of an aov/moment integrator.
             image = np.ascontiguousarray(result.film_image()[0], dtype=np.float32)
             if image.ndim == 2:
                 image = image[..., None]

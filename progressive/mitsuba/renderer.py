@@ -9,8 +9,12 @@ from typing import Any, Mapping
 import numpy as np
 
 from progressive.mitsuba.backend import _dr, _mi, check_llvm_variant
+from progressive.mitsuba.lanes import (STREAM_PIXELS as _STREAM_PIXELS,
+                                       STREAM_REPLACED as _STREAM_REPLACED,
+                                       STREAM_SUBPASS as _STREAM_SUBPASS, aligned as _aligned,
+                                       as_float as _as_float, powers_of_two as _powers_of_two,
+                                       seed_u32 as _seed_u32)
 from progressive.mitsuba.scene import load_scene
-
 from progressive.renderer import PassSums
 
 # Samples per kernel launch in render_pixels: bounds the host-side arrays (index, spp and the
@@ -19,63 +23,9 @@ from progressive.renderer import PassSums
 _MAX_SAMPLES_PER_LAUNCH = 1 << 22
 _MIN_LANES = 4
 
-# Stream tags that keep the random numbers of render_pixels apart from those of render_pass:
-# with equal seeds and layouts they would otherwise draw identical samples.
-_STREAM_PIXELS = 0x5EED_0001
-# Full-frame passes of a replaced (non-independent) sampler, and the power-of-two sub-passes of
-# a native pass after the first.
-_STREAM_REPLACED = 0x5EED_0002
-_STREAM_SUBPASS = 0x5EED_0003
-
-
 # --------------------------------------------------------------------------------------------
 # The renderer
 # --------------------------------------------------------------------------------------------
-
-def _seed_u32(seed: int, stream: int = 0) -> int:
-    """A 32-bit sampler seed for a Python int seed and a stream tag.
-
-    Mitsuba takes 32-bit seeds. Seeds already in range and stream 0 pass unchanged (so a pass
-    matches ``integrator.render(seed=seed)``); anything else is hashed (splitmix64) so that large
-    or negative seeds, and different streams, do not collide systematically.
-    """
-    seed = int(seed)
-    if stream == 0 and 0 <= seed < 2**32:
-        return seed
-    z = (seed * 0x9E3779B97F4A7C15 + stream * 0xD1B54A32D192ED03 + 0x632BE59BD9B4E019)
-    z &= 0xFFFFFFFFFFFFFFFF
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
-    z ^= z >> 31
-    return (z ^ (z >> 32)) & 0xFFFFFFFF
-
-
-def _powers_of_two(n: int) -> list[int]:
-    """The powers of two that sum to ``n`` (its binary digits), largest first: 37 -> [32, 4, 1]."""
-    return [1 << b for b in range(n.bit_length() - 1, -1, -1) if n >> b & 1]
-
-
-def _as_float(value) -> float:
-    """A Python float from a Mitsuba scalar or size-1 JIT array."""
-    try:
-        return float(value)
-    except TypeError:
-        return float(np.asarray(value).ravel()[0])
-
-
-def _aligned(array: np.ndarray, alignment: int = 64) -> np.ndarray:
-    """A copy of a 1-D array whose buffer starts on an ``alignment``-byte boundary.
-
-    Dr.Jit uses numpy buffers in place and emits aligned or unaligned loads depending on the
-    address, which changes the kernel's hash: with a random address a kernel can compile twice.
-    """
-    itemsize = array.dtype.itemsize
-    raw = np.empty(array.size + alignment // itemsize, dtype=array.dtype)
-    skip = (-raw.ctypes.data % alignment) // itemsize
-    out = raw[skip:skip + array.size]
-    out[...] = array
-    return out
-
 
 def _is_perceptual(integrator) -> bool:
     return bool(getattr(integrator, "_progressive_perceptual", False))

@@ -1,0 +1,72 @@
+"""Seeds, random streams and lane buffers for Mitsuba kernel launches: plain numpy, no Mitsuba.
+
+What :mod:`progressive.mitsuba.renderer` needs to launch kernels that compile once and draw
+independent numbers: 32-bit sampler seeds from any Python int and a stream tag (splitmix64,
+Steele, Lea & Flood 2014 [1]_), the power-of-two split that keeps native passes
+bit-reproducible, and aligned host buffers.
+
+References
+----------
+.. [1] Steele, G. L., Lea, D. & Flood, C. H. (2014). Fast splittable pseudorandom number
+    generators. In *Proc. OOPSLA 2014*, pp. 453-472. ACM.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["STREAM_PIXELS", "STREAM_REPLACED", "STREAM_SUBPASS", "aligned", "as_float",
+           "powers_of_two", "seed_u32"]
+
+# Stream tags that keep the random numbers of render_pixels apart from those of render_pass:
+# with equal seeds and layouts they would otherwise draw identical samples.
+STREAM_PIXELS = 0x5EED_0001
+# Full-frame passes of a replaced (non-independent) sampler, and the power-of-two sub-passes of
+# a native pass after the first.
+STREAM_REPLACED = 0x5EED_0002
+STREAM_SUBPASS = 0x5EED_0003
+
+
+def seed_u32(seed: int, stream: int = 0) -> int:
+    """A 32-bit sampler seed for a Python int seed and a stream tag.
+
+    Mitsuba takes 32-bit seeds. Seeds already in range and stream 0 pass unchanged (so a pass
+    matches ``integrator.render(seed=seed)``); anything else is hashed (splitmix64) so that large
+    or negative seeds, and different streams, do not collide systematically.
+    """
+    seed = int(seed)
+    if stream == 0 and 0 <= seed < 2**32:
+        return seed
+    z = (seed * 0x9E3779B97F4A7C15 + stream * 0xD1B54A32D192ED03 + 0x632BE59BD9B4E019)
+    z &= 0xFFFFFFFFFFFFFFFF
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
+    z ^= z >> 31
+    return (z ^ (z >> 32)) & 0xFFFFFFFF
+
+
+def powers_of_two(n: int) -> list[int]:
+    """The powers of two that sum to ``n`` (its binary digits), largest first: 37 -> [32, 4, 1]."""
+    return [1 << b for b in range(n.bit_length() - 1, -1, -1) if n >> b & 1]
+
+
+def as_float(value) -> float:
+    """A Python float from a Mitsuba scalar or size-1 JIT array."""
+    try:
+        return float(value)
+    except TypeError:
+        return float(np.asarray(value).ravel()[0])
+
+
+def aligned(array: np.ndarray, alignment: int = 64) -> np.ndarray:
+    """A copy of a 1-D array whose buffer starts on an ``alignment``-byte boundary.
+
+    Dr.Jit uses numpy buffers in place and emits aligned or unaligned loads depending on the
+    address, which changes the kernel's hash: with a random address a kernel can compile twice.
+    """
+    itemsize = array.dtype.itemsize
+    raw = np.empty(array.size + alignment // itemsize, dtype=array.dtype)
+    skip = (-raw.ctypes.data % alignment) // itemsize
+    out = raw[skip:skip + array.size]
+    out[...] = array
+    return out
