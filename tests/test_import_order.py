@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -121,3 +122,27 @@ def test_auto_variant_after_a_bare_mitsuba_import_falls_back_with_the_reason():
     first, warned = proc.stdout.splitlines()[:2]
     assert first == "scalar_rgb 4"
     assert "Dr.Jit was imported with" in warned and "LLVM 1" in warned
+
+
+@pytest.mark.slow
+def test_a_wheel_ships_the_startup_hook(tmp_path):
+    # The editable install of this checkout is tested above (the hook ran in a fresh
+    # interpreter); a wheel must carry the .pth at its root, beside the module it imports.
+    import zipfile
+
+    import shutil
+
+    root = Path(__file__).resolve().parent.parent
+    src = tmp_path / "src"  # a copy, so the build leaves nothing in the checkout
+    shutil.copytree(root, src, ignore=shutil.ignore_patterns(
+        ".venv", ".git", "build", "*.egg-info", "cache", "__pycache__", "out"))
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
+                           str(tmp_path), str(src)], capture_output=True, text=True,
+                          timeout=600)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot build a wheel here: {proc.stderr.strip().splitlines()[-1:]}")
+    wheel = next(tmp_path.glob("*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "progressive_libllvm.pth" in names and "_progressive_libllvm.py" in names
+    pth = zipfile.ZipFile(wheel).read("progressive_libllvm.pth").decode()
+    assert pth.strip() == "import _progressive_libllvm"
