@@ -78,7 +78,7 @@ class RenderResult:
         ``"rgb"``, or ``"luminance"`` for a luminance film: :meth:`film_image` is then Y.
     notes : tuple of str
         What the renderer did differently from the scene, decided before the first pass (a
-        replaced sampler, extra film channels dropped), one sentence each; the renderer's
+        replaced sampler, a colour format written as RGB), one sentence each; the renderer's
         ``notes`` attribute.
     """
 

@@ -493,10 +493,15 @@ class MitsubaRenderer:
         # different order every run, so the last bits of the sums would change (2e-7 on a
         # 256^2 frame). The lanes of one request entry are contiguous (np.repeat), so each
         # entry's run is reduced in a fixed order, in float64, then added to its pixel.
-        values = np.stack([np.asarray(ch.numpy())[:n] for ch in channels], axis=1)
         starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
-        entry_sums = np.add.reduceat(values.astype(np.float64), starts, axis=0)
-        np.add.at(weighted.reshape(-1, len(channels)), pix, entry_sums)
+        per_pixel = weighted.reshape(-1, len(channels))
+        if np.unique(pix).size == pix.size:  # the usual case: each pixel listed once
+            for c, ch in enumerate(channels):
+                per_pixel[pix, c] += np.add.reduceat(ch.numpy()[:n], starts, dtype=np.float64)
+        else:
+            for c, ch in enumerate(channels):
+                np.add.at(per_pixel[:, c], pix,
+                          np.add.reduceat(ch.numpy()[:n], starts, dtype=np.float64))
         np.add.at(weight, pix, counts.astype(np.float64))
         # Drop the sampler's references to this launch's graph.
         sampler.seed(0, 1)

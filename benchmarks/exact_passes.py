@@ -1,0 +1,73 @@
+"""What bit-reproducible passes cost: the power-of-two split and the per-pixel sum in numpy.
+
+A native pass of ``2^a + 2^b + ...`` samples is rendered as one Mitsuba call per power of two
+(so each pixel's samples sit in one of Dr.Jit's work blocks and add in a fixed order), and
+per-pixel passes read every sample back and sum them in float64 (in place of float32 atomics).
+This renders the built-in Cornell box with a box filter and reports, side by side in one
+process, seconds per million samples of:
+
+- ``render_pass(64)``: one native call (the baseline);
+- ``render_pass(63)``: six native calls (32 + 16 + 8 + 4 + 2 + 1), the worst case below 64;
+- ``render_pixels`` with 64 samples in every pixel: the per-pixel path (adaptive passes,
+  replaced samplers), with its read-back and numpy sum;
+
+interleaved over ``--repeats`` rounds (the minimum of each is kept), as ratios to the baseline.
+
+    python -m benchmarks.exact_passes [--resolution 256] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from progressive import mitsuba as adapter
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--resolution", type=int, default=256)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+
+    variant, _warning = adapter.select_variant("auto")
+    renderer = adapter.MitsubaRenderer(adapter.default_scene_dict(resolution=args.resolution))
+    n_pix = renderer.width * renderer.height
+    pixels, counts = np.arange(n_pix), np.full(n_pix, 64)
+    cases = {
+        "render_pass(64)": (lambda seed: renderer.render_pass(64, seed), 64),
+        "render_pass(63)": (lambda seed: renderer.render_pass(63, seed), 63),
+        "render_pixels(64 each)": (lambda seed: renderer.render_pixels(pixels, counts, seed), 64),
+    }
+    for call, _ in cases.values():  # compile every kernel outside the measurement
+        call(0)
+    best = {name: float("inf") for name in cases}
+    for r in range(args.repeats):
+        for name, (call, spp) in cases.items():
+            t0 = time.perf_counter()
+            call(1 + r)
+            best[name] = min(best[name], (time.perf_counter() - t0) / (n_pix * spp) * 1e6)
+    base = best["render_pass(64)"]
+    rows = [{"case": name, "s_per_million_samples": round(s, 4), "ratio": round(s / base, 3)}
+            for name, s in best.items()]
+    for row in rows:
+        print(f"{row['case']:<24} {row['s_per_million_samples']:.4f} s/Msample   "
+              f"x{row['ratio']:.3f}")
+    RESULTS.mkdir(exist_ok=True)
+    out = RESULTS / "exact_passes.json"
+    out.write_text(json.dumps({"variant": variant, "resolution": args.resolution,
+                               "repeats": args.repeats, "machine": platform.machine(),
+                               "rows": rows}, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
