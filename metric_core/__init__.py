@@ -15,6 +15,7 @@ from .geometry import ViewingGeometry
 from .io import read_image, tonemap_srgb, write_exr, write_map_png, write_png
 from .luminance import luminance
 from .metrics import (
+    BOUNDARIES,
     MODELS,
     Metric,
     Prepared,
@@ -22,6 +23,7 @@ from .metrics import (
     daly_amplitude_nonlinearity,
     difference_energy,
     distance,
+    get_boundary,
     get_model,
     prepare,
     relative_error,
@@ -29,9 +31,9 @@ from .metrics import (
 from .protocol import flat_image, random_image, ratios
 
 __all__ = [
-    "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
+    "BOUNDARIES", "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
     "daly_amplitude_nonlinearity", "difference_energy", "distance", "error_map",
-    "error_map_prepared", "relative_tile_error", "flat_image", "get_model", "luminance", "pool_tiles", "prepare",
+    "error_map_prepared", "relative_tile_error", "flat_image", "get_boundary", "get_model", "luminance", "pool_tiles", "prepare",
     "random_image", "ratios", "read_image", "relative_error", "tonemap_srgb", "write_exr",
     "write_map_png", "write_png",
 ]

@@ -7,7 +7,7 @@ import scipy.fft
 
 from ._validation import as_float_image, check_same_shape
 from .geometry import half_spectrum_weights
-from .metrics import FFT_WORKERS, Prepared, _csf_grid, get_model, prepare
+from .metrics import FFT_WORKERS, Prepared, _csf_grid, get_model, mirror_extend, prepare
 
 
 BOUNDARIES = ("mirror", "periodic")
@@ -40,12 +40,16 @@ def error_map_prepared(a: Prepared, b: Prepared, *, boundary: str = "mirror") ->
     if metric.name == "model2":
         return np.square(a.transformed - b.transformed)
     if boundary == "periodic":
+        if dict(a.options)["boundary"] != "periodic":
+            raise ValueError(f"a periodic map needs images prepared with boundary='periodic', "
+                             f"not {dict(a.options)['boundary']!r}: prepare them again or use "
+                             f"boundary='mirror'")
         diff = (a.spectrum - b.spectrum) / np.sqrt(half_spectrum_weights(a.shape[1]))
         image = scipy.fft.irfft2(diff, s=a.shape, norm="forward", workers=FFT_WORKERS)
         return np.square(image).astype(np.float32)
     h, w = a.shape
     d = a.transformed - b.transformed
-    extended = np.block([[d, d[:, ::-1]], [d[::-1, :], d[::-1, ::-1]]])
+    extended = mirror_extend(d)
     csf_name = dict(a.options)["csf"]
     grid = _csf_grid((2 * h, 2 * w), a.geometry.ppd, csf_name, dict(a.options)["adaptation_cd_m2"])
     grid = grid / np.sqrt(half_spectrum_weights(2 * w))

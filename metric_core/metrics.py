@@ -26,6 +26,7 @@ from typing import Callable
 
 import numpy as np
 import scipy.fft
+import scipy.signal
 
 from ._validation import (
     as_float_image,
@@ -73,6 +74,8 @@ class Prepared:
     transformed : ndarray or None
         The image after the model's per-pixel nonlinearity, before the FFT (spectral models),
         for error maps with a non-periodic boundary.
+    spectrum_shape : tuple of int
+        (H, W) of the array the FFT saw: ``shape``, or twice it with ``boundary="mirror"``.
     """
 
     model: str
@@ -85,6 +88,33 @@ class Prepared:
     phase: np.ndarray | None = field(default=None, repr=False)
     energy: float = 0.0
     transformed: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def spectrum_shape(self) -> tuple:
+        return get_boundary(dict(self.options)["boundary"]).spectrum_shape(self.shape)
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """How a spectral model's FFT treats the frame's edges (see :data:`BOUNDARIES`).
+
+    Attributes
+    ----------
+    name : str
+    description : str
+    extend : callable
+        ``extend(values) -> array``: the H x W transformed image -> the array the FFT sees.
+    factor : int
+        The FFT's array is ``factor`` times the image in each direction.
+    """
+
+    name: str
+    description: str
+    extend: Callable = field(repr=False)
+    factor: int = 1
+
+    def spectrum_shape(self, shape: tuple) -> tuple:
+        return (self.factor * shape[0], self.factor * shape[1])
 
 
 @dataclass(frozen=True)
@@ -119,8 +149,10 @@ class Metric:
     _compare: Callable = field(repr=False)
 
     def prepare(self, lum_cd_m2: np.ndarray, geometry: ViewingGeometry, *, csf: str | None = None,
-                adaptation_cd_m2: float = 50.0, name: str = "image") -> Prepared:
+                adaptation_cd_m2: float = 50.0, boundary: str = "periodic",
+                name: str = "image") -> Prepared:
         """Features of a checked, float32 H x W luminance image (cd/m^2)."""
+        boundary_name = get_boundary(boundary).name
         csf_name = None
         if self.spectral or self.name == "model2":
             csf_name = get_csf(csf).name if csf is not None else self.default_csf
@@ -129,7 +161,8 @@ class Metric:
         adaptation = check_positive(adaptation_cd_m2, name="adaptation_cd_m2")
         if self.divides_by_mean:
             check_positive_mean(lum_cd_m2, name=name, model=self.name)
-        options = (("adaptation_cd_m2", adaptation), ("csf", csf_name))
+        options = (("adaptation_cd_m2", adaptation), ("boundary", boundary_name),
+                   ("csf", csf_name))
         return self._transform(self, lum_cd_m2, geometry, csf_name, adaptation, options)
 
     def compare(self, a: Prepared, b: Prepared) -> float:
@@ -146,6 +179,10 @@ def _check_compatible(metric: Metric, a: Prepared, b: Prepared) -> None:
         )
     if a.shape != b.shape:
         raise ValueError(f"images differ in shape: {a.shape} vs {b.shape}; resample one first")
+    ba, bb = dict(a.options)["boundary"], dict(b.options)["boundary"]
+    if ba != bb:
+        raise ValueError(f"prepared images use different boundaries ('{ba}' and '{bb}'): "
+                         f"prepare both with the same boundary")
     if a.geometry != b.geometry or a.options != b.options:
         raise ValueError("prepared images use different viewing geometry or options: prepare "
                          "both with the same fov_deg/ppd and CSF")
@@ -173,9 +210,65 @@ def _csf_grid(shape: tuple, ppd: float, csf_name: str | None, adaptation: float)
     return grid
 
 
+def mirror_extend(values: np.ndarray) -> np.ndarray:
+    """``values`` and its mirror images, 2H x 2W: a frame whose periodic extension is continuous.
+
+    The periodic DFT of the paper's eq. (2) treats the frame as a torus, so a frame whose left
+    and right (or top and bottom) edges differ gets a jump at the wrap, and the jump's spectrum
+    (a 1/f streak along the axes) is part of every distance. Mirroring removes the jump (the DCT
+    idea), at four times the FFT's size.
+    """
+    return np.block([[values, values[:, ::-1]], [values[::-1, :], values[::-1, ::-1]]])
+
+
+#: Fraction of each axis inside the cosine taper of :func:`tukey_window` (half at each edge).
+TUKEY_ALPHA = 0.25
+
+
+def tukey_window(values: np.ndarray) -> np.ndarray:
+    """``mean + (values - mean) w / rms(w)``, w a separable Tukey window (:data:`TUKEY_ALPHA`).
+
+    The frame fades to its own mean at the edges, so the wrap has no jump; dividing by the
+    window's RMS keeps the expected energy of stationary content, and a constant shift puts the
+    mean (the DC bin) back where it was. The taper is a fixed fraction of the frame, so it covers the same angle at any
+    resolution. The price: content near the edges counts less.
+    """
+    h, w = values.shape
+    window = np.outer(scipy.signal.windows.tukey(h, TUKEY_ALPHA),
+                      scipy.signal.windows.tukey(w, TUKEY_ALPHA))
+    window /= np.sqrt(np.mean(np.square(window)))
+    mean = values.mean(dtype=np.float64)
+    faded = (values - mean) * window
+    return (faded + (mean - faded.mean(dtype=np.float64))).astype(np.float32)
+
+
+#: Boundary treatments of the spectral models' FFT. ``periodic`` is the paper's (eq. 2, a plain
+#: DFT of the frame) and the default everywhere.
+BOUNDARIES: dict[str, Boundary] = {
+    b.name: b
+    for b in (
+        Boundary("periodic", "the frame as a torus, the paper's DFT (eq. 2)", lambda v: v),
+        Boundary("mirror", "the frame and its mirror images, 2H x 2W (no jump at the wrap)",
+                 mirror_extend, factor=2),
+        Boundary("window", "the frame faded to its mean by a Tukey window (no jump at the wrap)",
+                 tukey_window),
+    )
+}
+
+
+def get_boundary(name: str) -> Boundary:
+    """The registered boundary of that name (case-insensitive); the error lists valid names."""
+    return lookup(name, BOUNDARIES, "boundary")
+
+
+def _fft_input(values: np.ndarray, options: tuple) -> np.ndarray:
+    return get_boundary(dict(options)["boundary"]).extend(values)
+
+
 def _spectral(metric, values, geometry, csf_name, adaptation, options) -> Prepared:
-    spectrum = _rfft(values)
-    spectrum *= _csf_grid(values.shape, geometry.ppd, csf_name, adaptation)
+    extended = _fft_input(values, options)
+    spectrum = _rfft(extended)
+    spectrum *= _csf_grid(extended.shape, geometry.ppd, csf_name, adaptation)
     magnitude = np.abs(spectrum)
     flat = magnitude.ravel()
     return Prepared(metric.name, values.shape, geometry, options, spectrum=spectrum,
@@ -249,12 +342,14 @@ def _t_model2(m, lum, g, c, ad, o):
     intent and keeps log 0 away (NOTES.md, Model 2).
     """
     values = _normalised(lum)
-    spectrum = _rfft(values)
-    area_deg2 = values.size / g.ppd**2
-    grid = _csf_grid(values.shape, g.ppd, c, ad) / np.sqrt(half_spectrum_weights(values.shape[1]))
+    extended = _fft_input(values, o)
+    spectrum = _rfft(extended)
+    area_deg2 = extended.size / g.ppd**2
+    grid = (_csf_grid(extended.shape, g.ppd, c, ad)
+            / np.sqrt(half_spectrum_weights(extended.shape[1])))
     log_mag = np.log1p(np.abs(spectrum) * (grid * np.float32(area_deg2)))
     return Prepared(m.name, values.shape, g, o, spectrum=spectrum, magnitude=log_mag,
-                    energy=float(np.sum(half_spectrum_weights(values.shape[1]) * log_mag**2)),
+                    energy=float(np.sum(half_spectrum_weights(extended.shape[1]) * log_mag**2)),
                     transformed=values)
 
 
@@ -277,18 +372,26 @@ def _c_model2(a, b):
     self-conjugate (real) bins, where only the sign of a zero decides between pi and -pi, use
     ``|dp|``.
     """
+    h, w = a.spectrum_shape
     dl2 = np.square(a.magnitude - b.magnitude)
     dp = np.angle(a.spectrum * np.conj(b.spectrum))
-    paired = half_spectrum_weights(a.shape[1]) == 2
-    term = np.where(paired, 2.0 + 2.0 * dp**2, (1.0 + dp) ** 2)
+    paired = half_spectrum_weights(w) == 2
+    if dict(a.options)["boundary"] == "periodic":
+        term = np.where(paired, 2.0 + 2.0 * dp**2, (1.0 + dp) ** 2)
+    else:
+        # A mirrored frame's DFT is real up to a known linear phase, so every sign change puts
+        # dp on the branch cut, where rounding picks +pi or -pi. In the unpaired columns (DC,
+        # Nyquist) a bin's conjugate partner is in the same column; their pair average
+        # 1 + dp^2 is the same sum and does not depend on that rounding.
+        term = np.where(paired, 2.0 + 2.0 * dp**2, 1.0 + dp**2)
     # Self-conjugate bins (DC and Nyquist) are real, so their phase difference is 0 or pi, and
     # rounding picks the sign of pi; pi and -pi are the same difference, so take |dp| (the
     # (-pi, pi] convention, robust to that sign). Otherwise M(A;B) != M(B;A) on even sizes.
-    rows = [0] + ([a.shape[0] // 2] if a.shape[0] % 2 == 0 else [])
-    cols = [0] + ([a.shape[1] // 2] if a.shape[1] % 2 == 0 else [])
+    rows = [0] + ([h // 2] if h % 2 == 0 else [])
+    cols = [0] + ([w // 2] if w % 2 == 0 else [])
     self_conjugate = np.ix_(rows, cols)
     term[self_conjugate] = (1.0 + np.abs(dp[self_conjugate])) ** 2
-    area_deg2 = a.shape[0] * a.shape[1] / a.geometry.ppd**2
+    area_deg2 = h * w / a.geometry.ppd**2
     return float(np.sum(dl2 * term, dtype=np.float64)) / area_deg2
 
 
@@ -331,7 +434,7 @@ def get_model(name: str) -> Metric:
 
 
 def prepare(image, *, model: str = "model3", fov_deg=None, ppd=None, luminance_scale: float = 1.0,
-            csf: str | None = None, adaptation_cd_m2: float = 50.0,
+            csf: str | None = None, adaptation_cd_m2: float = 50.0, boundary: str = "periodic",
             name: str = "image") -> Prepared:
     """Check an image and compute its features under ``model``, once.
 
@@ -350,11 +453,16 @@ def prepare(image, *, model: str = "model3", fov_deg=None, ppd=None, luminance_s
         Override the model's CSF with a name from :data:`metric_core.csf.CSFS`.
     adaptation_cd_m2 : float
         Adaptation luminance for the ``daly`` CSF, cd/m^2 (the paper uses 50).
+    boundary : str
+        How the spectral models' FFT treats the frame's edges, a name in :data:`BOUNDARIES`:
+        ``"periodic"`` (default, the paper's eq. 2), ``"mirror"`` or ``"window"``. The pixel
+        stages ignore it; Model 2's phases then belong to the extended or tapered frame.
     """
     metric = get_model(model)
     lum = luminance(image, luminance_scale=luminance_scale, name=name)
     geometry = ViewingGeometry.resolve(width_px=lum.shape[1], fov_deg=fov_deg, ppd=ppd)
-    return metric.prepare(lum, geometry, csf=csf, adaptation_cd_m2=adaptation_cd_m2, name=name)
+    return metric.prepare(lum, geometry, csf=csf, adaptation_cd_m2=adaptation_cd_m2,
+                          boundary=boundary, name=name)
 
 
 def compare(a: Prepared, b: Prepared) -> float:
@@ -364,14 +472,14 @@ def compare(a: Prepared, b: Prepared) -> float:
 
 def distance(reference, test, *, model: str = "model3", fov_deg=None, ppd=None,
              luminance_scale: float = 1.0, csf: str | None = None,
-             adaptation_cd_m2: float = 50.0) -> float:
+             adaptation_cd_m2: float = 50.0, boundary: str = "periodic") -> float:
     """Distance M(reference; test) under one of the paper's metrics; 0 for identical images.
 
     Parameters
     ----------
     reference, test : array_like
         Two H x W luminance arrays (cd/m^2 once scaled) or two H x W x 3 linear-RGB arrays.
-    model, fov_deg, ppd, luminance_scale, csf, adaptation_cd_m2
+    model, fov_deg, ppd, luminance_scale, csf, adaptation_cd_m2, boundary
         As in :func:`prepare`.
 
     Returns
@@ -383,7 +491,7 @@ def distance(reference, test, *, model: str = "model3", fov_deg=None, ppd=None,
     test = as_float_image(test, name="test")
     check_same_shape(reference, test)
     kwargs = dict(model=model, fov_deg=fov_deg, ppd=ppd, luminance_scale=luminance_scale,
-                  csf=csf, adaptation_cd_m2=adaptation_cd_m2)
+                  csf=csf, adaptation_cd_m2=adaptation_cd_m2, boundary=boundary)
     return compare(prepare(reference, name="reference", **kwargs),
                    prepare(test, name="test", **kwargs))
 
