@@ -58,7 +58,7 @@ import platform
 import sys
 import time
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable
@@ -87,10 +87,24 @@ LUMINANCE_SCALE = 100.0
 #: Base seed of every simulation, random and albedo image (the measured image has its own).
 SEED = 0x1995
 
+#: The two experiments: S differs from M by modelling error (the paper's terms, issue 13) or by
+#: Monte Carlo noise (issue 4's tables, what the progressive stop sees).
+EXPERIMENTS = ("model", "noise")
+EXPERIMENT_LABELS = {"model": "Modelling error: simulations from perturbed inputs (the paper's "
+                              "terms)",
+                     "noise": "Monte Carlo noise: S is M's scene at fewer spp (what the "
+                              "progressive stop sees)"}
+EXPERIMENT_SHORT = {"model": "modelling error", "noise": "noise"}
+
 
 @dataclass(frozen=True)
 class Config:
-    """Resolution and sampling of one run."""
+    """Resolution and sampling of one run.
+
+    ``spp_model`` is the spp of every render of the modelling-error experiment (S, W and the
+    direct and one-bounce renders behind VB and B); ``denoise`` denoises them and M there.
+    The other spp belong to the noise experiment.
+    """
 
     width: int
     height: int
@@ -102,14 +116,16 @@ class Config:
     depth_very_bad: int
     spp_albedo: int
     shift_frac: float = 0.01
+    spp_model: int = 512
+    denoise: bool = True
 
 
-#: The full run: half the paper's 512 x 360 in each direction; about 6-8 minutes on 2 cores.
+#: The full run: half the paper's 512 x 360 in each direction.
 FULL = Config(width=256, height=180, spp_measured=1024, spp_good=128, spp_bad=64, depth_bad=4,
               spp_very_bad=16, depth_very_bad=3, spp_albedo=16)
 #: ``--small``: the same code path in seconds.
 SMALL = Config(width=48, height=34, spp_measured=64, spp_good=8, spp_bad=4, depth_bad=4,
-               spp_very_bad=2, depth_very_bad=3, spp_albedo=2)
+               spp_very_bad=2, depth_very_bad=3, spp_albedo=2, spp_model=32)
 
 
 # --------------------------------------------------------------------------------------------
@@ -287,6 +303,96 @@ def _missing(all_rows, ok_rows) -> str:
 
 
 # --------------------------------------------------------------------------------------------
+# The modelling errors of a simulation (the paper's Sect. 1.2), drawn from a seeded generator
+# --------------------------------------------------------------------------------------------
+
+#: Each luminaire's output is off by a relative amount drawn from this range, with a random sign
+#: (the issue's +-20-30%; the paper: fixture data and lamp output are uncertain).
+LIGHT_ERROR_FRAC = (0.20, 0.30)
+#: Each surface's reflectance is scaled by U(1 - x, 1 + x) (the paper: "significant variations
+#: exist in all of the surfaces due to texture, aging and dirt").
+ALBEDO_ERROR_FRAC = 0.10
+#: Each spot's aim is tilted by U(-x, x) degrees about x and about z ("a few degrees uncertainty
+#: in the orientation of the bulb").
+AIM_ERROR_DEG = 2.0
+#: Each view's camera is shifted sideways by this fraction of the view's width, random sign: a
+#: small misregistration of the simulated camera against the measured one (0.2-0.5% is 0.5-1.3
+#: px at 256 px), the same for every set-up of a view (one camera per view).
+CAMERA_ERROR_FRAC = (0.002, 0.005)
+#: Seed of the modelling-error generator.
+MODEL_ERROR_SEED = 1995
+
+
+@dataclass(frozen=True)
+class ModelError:
+    """One draw of the simulation's input errors: what makes S differ from M in the paper.
+
+    Attributes
+    ----------
+    seed : int
+    light_scale : dict
+        Set-up -> one output factor per luminaire (:data:`benchmarks.scenes.room.LUMINAIRES`).
+    aim_deg : dict
+        Set-up -> one (x_deg, z_deg) tilt per luminaire, or None (the uplit tubes have no aim).
+    albedo_scale : dict
+        Surface (:data:`benchmarks.scenes.room.ALBEDO` key) -> reflectance factor, one room.
+    camera_shift_frac : dict
+        View -> sideways camera shift, fraction of the view's width.
+    """
+
+    seed: int
+    light_scale: dict
+    aim_deg: dict
+    albedo_scale: dict
+    camera_shift_frac: dict
+
+    def variant(self, setup: str, view: str, *, registered: bool = False) -> dict:
+        """Scene variant keywords of the simulation of ``setup`` in ``view``.
+
+        ``registered`` drops the camera misregistration and keeps every other error: the
+        paper's warped image W, whose geometry was warped onto the measured one.
+        """
+        return {"light_scale": self.light_scale[setup], "aim_deg": self.aim_deg[setup],
+                "albedo_scale": self.albedo_scale,
+                "camera_shift_frac": 0.0 if registered else self.camera_shift_frac[view]}
+
+
+def draw_model_error(seed: int = MODEL_ERROR_SEED) -> ModelError:
+    """The simulation's input errors, drawn from ``numpy.random.default_rng(seed)``."""
+    from benchmarks.scenes import room
+
+    rng = np.random.default_rng(seed)
+
+    def signed(lo, hi, n):
+        return [float(x) for x in rng.uniform(lo, hi, n) * rng.choice([-1.0, 1.0], n)]
+
+    light, aim = {}, {}
+    for setup in SETUPS:
+        n = room.LUMINAIRES[setup]
+        light[setup] = [1.0 + e for e in signed(*LIGHT_ERROR_FRAC, n)]
+        tilts = rng.uniform(-AIM_ERROR_DEG, AIM_ERROR_DEG, (n, 2))
+        aim[setup] = (None if setup == "indirect_fluorescent"
+                      else [[float(a), float(b)] for a, b in tilts])
+    albedo = {k: float(rng.uniform(1 - ALBEDO_ERROR_FRAC, 1 + ALBEDO_ERROR_FRAC))
+              for k in room.ALBEDO}
+    camera = dict(zip(VIEWS, signed(*CAMERA_ERROR_FRAC, len(VIEWS))))
+    return ModelError(seed, light, aim, albedo, camera)
+
+
+def ambient_term(unshot: np.ndarray, albedo: np.ndarray) -> np.ndarray:
+    """Cohen et al.'s (1988) ambient radiance, per channel: ``mean(unshot) / (1 - mean(albedo))``.
+
+    The light not yet propagated (``unshot``, the radiance of the last bounce computed), spread
+    evenly over a closed room of mean reflectance ``rho`` and interreflected without end
+    (``1 + rho + rho^2 + ... = 1 / (1 - rho)``). A pixel of albedo ``a`` then gets ``a * ambient``
+    more light. Means are over the image, standing in for the paper's area-weighted means over
+    the surfaces.
+    """
+    rho = albedo.reshape(-1, 3).mean(axis=0, dtype=np.float64)
+    return (unshot.reshape(-1, 3).mean(axis=0, dtype=np.float64) / (1.0 - rho)).astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
 # Rendering
 # --------------------------------------------------------------------------------------------
 
@@ -312,8 +418,25 @@ def _render(setup: str, cfg: Config, spp: int, seed: int, **variant) -> np.ndarr
     return controller.render_pass_chunked(renderer, spp, seed).develop()
 
 
+def _cached_render(setup: str, cfg: Config, spp: int, seed: int, cache_dir,
+                   **variant) -> tuple[np.ndarray, dict]:
+    """:func:`_render` through an EXR cache keyed on the scene dict, Mitsuba, spp and seed."""
+    from benchmarks import references
+    from benchmarks.scenes import scene_dict
+
+    scene = scene_dict(setup, width=cfg.width, height=cfg.height, **variant)
+    key = references.scene_key(scene, spp=spp, seed=seed)
+    path = Path(cache_dir or references.CACHE_DIR) / f"paper-{setup}.{key}.exr"
+    if path.exists():
+        return mc.read_image(path), {"cache": path.name}
+    image = _render(setup, cfg, spp, seed, **variant)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mc.write_exr(path, image)
+    return image, {"cache": path.name}
+
+
 def _measured(setup: str, view: str, cfg: Config, cache_dir) -> tuple[np.ndarray, dict]:
-    """The measured image and where it came from (its own noise level when known)."""
+    """The measured image and where it came from (its two halves too, when known)."""
     ref_fn = _reference_function()
     if ref_fn is None:
         image = _render(setup, cfg, cfg.spp_measured, _seed(setup, view, "measured"), view=view)
@@ -328,6 +451,7 @@ def _measured(setup: str, view: str, cfg: Config, cache_dir) -> tuple[np.ndarray
     if a is not None and b is not None:
         # Noise of the mean of two halves: half the RMS difference of the halves.
         info["noise_rel_rms"] = 0.5 * _rel_rms(mc.luminance(a), mc.luminance(b))
+        info["halves"] = (np.asarray(a, np.float32), np.asarray(b, np.float32))
     return np.asarray(ref.image, dtype=np.float32), info
 
 
@@ -336,58 +460,119 @@ def _rel_rms(reference_lum: np.ndarray, test_lum: np.ndarray) -> float:
     return float(np.sqrt(np.mean(d * d)) / reference_lum.mean(dtype=np.float64))
 
 
+def _denoise(image: np.ndarray, albedo: np.ndarray) -> np.ndarray:
+    """Intel Open Image Denoise (pyoidn, HDR, albedo guide): a path trace made smooth.
+
+    Why: the paper's M was a photograph and its S a Radiance solution, neither with per-pixel
+    Monte Carlo noise; at the spp this machine affords, path-traced noise is larger than the
+    modelling error (measured: the distance between two 512-spp renders of one scene is about
+    twice that between the measured image and a simulation with +-25% light output). What the
+    denoiser leaves is low-frequency blotches, much as a Radiance ambient cache leaves.
+    """
+    try:
+        import pyoidn
+    except ImportError as exc:
+        raise RuntimeError("the modelling-error tables denoise with pyoidn: pip install pyoidn "
+                           "(or run with --no-denoise)") from exc
+    return np.asarray(pyoidn.denoise(np.ascontiguousarray(image, dtype=np.float32),
+                                     np.ascontiguousarray(albedo, dtype=np.float32), None,
+                                     hdr=True), dtype=np.float32)
+
+
 @dataclass
 class _Job:
     label: str
     fn: Callable[[], Any]
 
 
-def render_images(cfg: Config, *, cache_dir=None, progress: bool = True) -> tuple[dict, dict]:
-    """Every image the tables need: ``images[setup][view][kind]``, plus per-image info.
+def render_images(cfg: Config, *, cache_dir=None, progress: bool = True,
+                  model_error: ModelError | None = None) -> tuple[dict, dict]:
+    """Every image of both experiments: ``images[experiment][setup][view][kind]``, and info.
 
-    Kinds: ``measured``, ``simulated`` (the good simulation S), ``random``, ``flat``, and for the
-    indirect fluorescents ``very_bad`` and ``bad``; ``warped`` for the wall washers' left view.
+    Experiments (:data:`EXPERIMENTS`):
+
+    * ``"model"``: S, W, VB and B from the perturbed inputs of ``model_error`` at
+      ``cfg.spp_model``, denoised with the measured image when ``cfg.denoise``; F is the
+      perturbed scene's albedo. VB is direct light plus :func:`ambient_term`, B one indirect
+      bounce plus the ambient term of the rest, S the full solution.
+    * ``"noise"``: S is the measured scene at ``cfg.spp_good``, VB and B truncated paths at few
+      spp, W is S with the camera shifted by ``cfg.shift_frac`` (issue 4's tables).
+
+    Kinds: ``measured``, ``simulated``, ``random``, ``flat``; ``very_bad`` and ``bad`` for the
+    indirect fluorescents; ``warped`` for the wall washers' left view.
     """
     from tqdm import tqdm
 
     adapter.select_variant("auto")
-    images: dict = {s: {v: {} for v in VIEWS} for s in SETUPS}
-    info: dict = {s: {v: {} for v in VIEWS} for s in SETUPS}
+    err = model_error or draw_model_error()
+    raw: dict = {s: {v: {} for v in VIEWS} for s in SETUPS}
+    info: dict = {e: {s: {v: {} for v in VIEWS} for s in SETUPS} for e in EXPERIMENTS}
     jobs: list[_Job] = []
 
-    def timed(setup, view, kind, fn):
+    def timed(setup, view, kind, fn, experiment):
         def run():
             t0 = time.perf_counter()
-            result = fn()
-            extra = {}
-            if isinstance(result, tuple):
-                result, extra = result
-            images[setup][view][kind] = result
-            info[setup][view][kind] = {"seconds": round(time.perf_counter() - t0, 3), **extra}
+            result, extra = fn()
+            raw[setup][view][kind] = result
+            info[experiment][setup][view][kind] = {
+                "seconds": round(time.perf_counter() - t0, 3), **extra}
         jobs.append(_Job(f"{setup}/{view}/{kind}", run))
+
+    def model_render(setup, view, kind, spp, **variant):
+        image, extra = _cached_render(setup, cfg, spp, _seed(setup, view, "model", kind),
+                                      cache_dir, view=view, **variant)
+        return image, {"spp": spp, **extra, **{k: v for k, v in variant.items()
+                                               if k in ("max_depth", "camera_shift_frac")}}
+
+    def albedo(setup, view, spp_seed_kind, **variant):
+        from benchmarks.scenes import scene_dict
+
+        scene = scene_dict(setup, width=cfg.width, height=cfg.height, view=view, **variant)
+        image = adapter.render_albedo(scene, spp=cfg.spp_albedo,
+                                      seed=_seed(setup, view, spp_seed_kind) % 2**31)
+        return image, {"albedo_spp": cfg.spp_albedo}
 
     for setup in SETUPS:
         for view in VIEWS:
+            def mvar(registered=False, s=setup, v=view):
+                return err.variant(s, v, registered=registered)
             timed(setup, view, "measured",
-                  lambda s=setup, v=view: _measured(s, v, cfg, cache_dir))
+                  lambda s=setup, v=view: _measured(s, v, cfg, cache_dir), "noise")
+            # Issue 4's noise experiment, unchanged.
             timed(setup, view, "simulated", lambda s=setup, v=view: (
                 _render(s, cfg, cfg.spp_good, _seed(s, v, "good"), view=v),
-                {"spp": cfg.spp_good, "max_depth": "scene default"}))
+                {"spp": cfg.spp_good, "max_depth": "scene default"}), "noise")
             if setup == "indirect_fluorescent":
                 timed(setup, view, "bad", lambda s=setup, v=view: (
                     _render(s, cfg, cfg.spp_bad, _seed(s, v, "bad"), view=v,
                             max_depth=cfg.depth_bad),
-                    {"spp": cfg.spp_bad, "max_depth": cfg.depth_bad}))
+                    {"spp": cfg.spp_bad, "max_depth": cfg.depth_bad}), "noise")
                 timed(setup, view, "very_bad", lambda s=setup, v=view: (
                     _render(s, cfg, cfg.spp_very_bad, _seed(s, v, "very_bad"), view=v,
                             max_depth=cfg.depth_very_bad),
-                    {"spp": cfg.spp_very_bad, "max_depth": cfg.depth_very_bad}))
+                    {"spp": cfg.spp_very_bad, "max_depth": cfg.depth_very_bad}), "noise")
             if setup == "wall_washers" and view == "left":
                 timed(setup, view, "warped", lambda s=setup, v=view: (
                     _render(s, cfg, cfg.spp_good, _seed(s, v, "warped"), view=v,
                             camera_shift_frac=cfg.shift_frac),
-                    {"spp": cfg.spp_good, "camera_shift_frac": cfg.shift_frac}))
-            timed(setup, view, "albedo", lambda s=setup, v=view: _albedo(s, v, cfg))
+                    {"spp": cfg.spp_good, "camera_shift_frac": cfg.shift_frac}), "noise")
+            timed(setup, view, "albedo",
+                  lambda s=setup, v=view: albedo(s, v, "albedo"), "noise")
+            # The modelling-error experiment: perturbed inputs, high spp.
+            timed(setup, view, "model_simulated", lambda s=setup, v=view, mv=mvar: model_render(
+                s, v, "simulated", cfg.spp_model, **mv()), "model")
+            timed(setup, view, "model_albedo",
+                  lambda s=setup, v=view, mv=mvar: albedo(s, v, "model_albedo", **mv()), "model")
+            if setup == "indirect_fluorescent":
+                for kind, depth in (("direct", 2), ("one_bounce", 3)):
+                    timed(setup, view, f"model_{kind}",
+                          lambda s=setup, v=view, mv=mvar, k=kind, d=depth: model_render(
+                              s, v, k, cfg.spp_model, max_depth=d, **mv()), "model")
+            if setup == "wall_washers" and view == "left":
+                timed(setup, view, "model_warped", lambda s=setup, v=view, mv=mvar: model_render(
+                    s, v, "warped", cfg.spp_model, **mv(registered=True)), "model")
+                timed(setup, view, "model_warped_albedo", lambda s=setup, v=view, mv=mvar: albedo(
+                    s, v, "model_warped_albedo", **mv(registered=True)), "model")
 
     bar = tqdm(total=len(jobs), file=sys.stderr, disable=not progress, unit="image",
                desc="paper tables")
@@ -397,54 +582,88 @@ def render_images(cfg: Config, *, cache_dir=None, progress: bool = True) -> tupl
         bar.update(1)
     bar.close()
 
+    images = {e: {s: {v: {} for v in VIEWS} for s in SETUPS} for e in EXPERIMENTS}
     for setup in SETUPS:
         for view in VIEWS:
-            im = images[setup][view]
-            measured = im["measured"]
-            albedo = im.pop("albedo")
-            lum_m = mc.luminance(measured)
-            ambient = float(lum_m.mean(dtype=np.float64)
-                            / mc.luminance(albedo).mean(dtype=np.float64))
-            im["flat"] = mc.flat_image(albedo, ambient=ambient)
-            im["random"] = mc.random_image(measured, seed=_seed(setup, view, "random") % 2**31)
-            meta = info[setup][view]
-            meta["flat"] = {"ambient": ambient, **meta.pop("albedo"),
-                            "mean_luminance_cd_m2": _mean_cd_m2(im["flat"])}
-            meta["measured"]["mean_luminance_cd_m2"] = _mean_cd_m2(measured)
-            for kind in ("simulated", "bad", "very_bad", "warped"):
-                if kind in im:
-                    meta[kind]["rel_rms_vs_measured"] = _rel_rms(lum_m, mc.luminance(im[kind]))
+            _assemble(setup, view, raw[setup][view], images, info, cfg)
     return images, info
+
+
+def _assemble(setup, view, raw, images, info, cfg) -> None:
+    """Both experiments' images of one view from its renders (denoising, F, R, VB, B)."""
+    noise, model = images["noise"][setup][view], images["model"][setup][view]
+    ni, mi = info["noise"][setup][view], info["model"][setup][view]
+    measured = raw["measured"]
+    halves = ni["measured"].pop("halves", None)
+    noise.update({k: raw[k] for k in ("measured", "simulated", "bad", "very_bad", "warped")
+                  if k in raw})
+    _flat_and_random(noise, ni, raw["albedo"], ni.pop("albedo"), setup, view, "random")
+
+    albedo = raw["model_albedo"]
+    den = (lambda image, guide: _denoise(image, guide)) if cfg.denoise else (lambda i, g: i)
+    model["measured"] = den(measured, raw["albedo"])
+    mi["measured"] = {"source": ni["measured"]["source"], "denoised": cfg.denoise}
+    if halves is not None:
+        # The residual noise after denoising, from the two independent halves of M.
+        model["measured_halves"] = tuple(den(h, raw["albedo"]) for h in halves)
+    model["simulated"] = den(raw["model_simulated"], albedo)
+    mi["simulated"] = {**mi.pop("model_simulated"), "denoised": cfg.denoise}
+    if "model_warped" in raw:
+        model["warped"] = den(raw["model_warped"], raw["model_warped_albedo"])
+        mi["warped"] = {**mi.pop("model_warped"), **mi.pop("model_warped_albedo"),
+                        "denoised": cfg.denoise}
+    if "model_direct" in raw:
+        direct = den(raw["model_direct"], albedo)
+        bounced = den(raw["model_one_bounce"], albedo)
+        amb_vb = ambient_term(direct, albedo)
+        amb_b = ambient_term(bounced - direct, albedo)
+        model["very_bad"] = direct + albedo * amb_vb
+        model["bad"] = bounced + albedo * amb_b
+        mi["very_bad"] = {"model": "direct light + ambient term", **mi.pop("model_direct"),
+                          "ambient": amb_vb.tolist(), "denoised": cfg.denoise}
+        mi["bad"] = {"model": "one indirect bounce + ambient term", **mi.pop("model_one_bounce"),
+                     "ambient": amb_b.tolist(), "denoised": cfg.denoise}
+    _flat_and_random(model, mi, albedo, mi.pop("model_albedo"), setup, view, "model_random")
+
+    for experiment, im, meta in (("noise", noise, ni), ("model", model, mi)):
+        lum_m = mc.luminance(im["measured"])
+        meta["measured"]["mean_luminance_cd_m2"] = _mean_cd_m2(im["measured"])
+        for kind in ("simulated", "bad", "very_bad", "warped"):
+            if kind in im:
+                meta[kind]["rel_rms_vs_measured"] = _rel_rms(lum_m, mc.luminance(im[kind]))
+
+
+def _flat_and_random(im: dict, meta: dict, albedo, albedo_info, setup, view, seed_kind) -> None:
+    """F: ``albedo`` lit by the ambient giving M's mean luminance; R: seeded noise of M's."""
+    measured = im["measured"]
+    ambient = float(mc.luminance(measured).mean(dtype=np.float64)
+                    / mc.luminance(albedo).mean(dtype=np.float64))
+    im["flat"] = mc.flat_image(albedo, ambient=ambient)
+    im["random"] = mc.random_image(measured, seed=_seed(setup, view, seed_kind) % 2**31)
+    meta["flat"] = {"ambient": ambient, **albedo_info,
+                    "mean_luminance_cd_m2": _mean_cd_m2(im["flat"])}
 
 
 def _mean_cd_m2(image) -> float:
     return float(mc.luminance(image).mean(dtype=np.float64)) * LUMINANCE_SCALE
 
 
-def _albedo(setup: str, view: str, cfg: Config):
-    from benchmarks.scenes import scene_dict
-
-    scene = scene_dict(setup, width=cfg.width, height=cfg.height, view=view)
-    image = adapter.render_albedo(scene, spp=cfg.spp_albedo,
-                                  seed=_seed(setup, view, "albedo") % 2**31)
-    return image, {"albedo_spp": cfg.spp_albedo}
-
-
 # --------------------------------------------------------------------------------------------
 # Tables
 # --------------------------------------------------------------------------------------------
 
-def _metric_kwargs() -> dict:
-    return {"fov_deg": FOV_DEG, "luminance_scale": LUMINANCE_SCALE}
+def _metric_kwargs(boundary: str = "periodic") -> dict:
+    return {"fov_deg": FOV_DEG, "luminance_scale": LUMINANCE_SCALE, "boundary": boundary}
 
 
-def compute_tables(images: dict) -> dict:
-    """Tables 1-4 from the images of :func:`render_images`, in the structure of :data:`PAPER`."""
-    kw = _metric_kwargs()
+def compute_tables(images: dict, *, boundary: str = "periodic") -> dict:
+    """Tables 1-4 from one experiment's images, in the structure of :data:`PAPER`."""
+    kw = _metric_kwargs(boundary)
     left = {s: images[s]["left"] for s in ("downlights", "wall_washers")}
     table1 = {}
     for stage in STAGES:
-        r = {s: mc.ratios(left[s], model=stage, **kw) for s in left}
+        r = {s: mc.ratios(_ratio_images(left[s], ("random", "flat", "warped")), model=stage, **kw)
+             for s in left}
         table1[stage] = {"R/S": {s: r[s]["R/S"] for s in left},
                          "F/S": {s: r[s]["F/S"] for s in left},
                          "W/S": {"wall_washers": r["wall_washers"]["W/S"]}}
@@ -452,15 +671,13 @@ def compute_tables(images: dict) -> dict:
     for s in table2:
         for v in VIEWS:
             for m in MODELS:
-                r = mc.ratios({k: images[s][v][k] for k in ("measured", "simulated", "random",
-                                                             "flat")}, model=m, **kw)
+                r = mc.ratios(_ratio_images(images[s][v], ("random", "flat")), model=m, **kw)
                 table2[s][v][m] = {"R/S": r["R/S"], "F/S": r["F/S"]}
     table3 = {"indirect_fluorescent": {v: {} for v in VIEWS}}
     for v in VIEWS:
         im = images["indirect_fluorescent"][v]
         for m in MODELS:
-            r = mc.ratios({k: im[k] for k in ("measured", "simulated", "flat", "very_bad",
-                                               "bad")}, model=m, **kw)
+            r = mc.ratios(_ratio_images(im, ("flat", "very_bad", "bad")), model=m, **kw)
             table3["indirect_fluorescent"][v][m] = {"F/S": r["F/S"], "VB/S": r["VB/S"],
                                                      "B/S": r["B/S"]}
     table4 = {}
@@ -470,6 +687,88 @@ def compute_tables(images: dict) -> dict:
                      / mc.distance(dl["measured"], ww["measured"], model=m, **kw)
                      for m in MODELS}
     return {"table1": table1, "table2": table2, "table3": table3, "table4": table4}
+
+
+def _ratio_images(im: dict, kinds) -> dict:
+    return {k: im[k] for k in ("measured", "simulated", *kinds) if k in im}
+
+
+def noise_floor(images: dict, cfg: Config, *, boundary: str = "periodic") -> dict | None:
+    """How much of S is residual noise, per model, in the left views (None without halves).
+
+    ``M_a`` and ``M_b`` are the measured image's two independent halves (``spp_measured / 2``
+    each), each treated as the measured image is (denoised in the modelling experiment). If the
+    noise adds like a variance that falls as 1/spp, ``M(M_a; M_b)`` is twice one half's noise,
+    and the noise inside ``M(M; S)`` is M's plus S's; so its share is
+    ``M(M_a; M_b) (1 + spp_measured / spp_model) / (4 M(M; S))``. Only an estimate: the
+    magnitude metrics do not add exactly like variances, and a denoiser's residual does not
+    fall exactly as 1/spp.
+    """
+    out = {}
+    kw = _metric_kwargs(boundary)
+    factor = (1.0 + cfg.spp_measured / cfg.spp_model) / 4.0
+    for setup in SETUPS:
+        im = images[setup]["left"]
+        if "measured_halves" not in im:
+            return None
+        a, b = im["measured_halves"]
+        out[setup] = {m: factor * mc.distance(a, b, model=m, **kw)
+                      / mc.distance(im["measured"], im["simulated"], model=m, **kw)
+                      for m in ("mse", *MODELS)}
+    return out
+
+
+#: The pairs of the resolution study: (label, first image, second image) per view.
+RESOLUTION_PAIRS = (("M;S", "measured", "simulated"), ("M;F", "measured", "flat"),
+                    ("M;W", "measured", "warped"), ("M;VB", "measured", "very_bad"),
+                    ("M;B", "measured", "bad"))
+
+
+def _half_resolution(image: np.ndarray) -> np.ndarray:
+    """2 x 2 box average: the same content (the same 35 deg) in half the pixels."""
+    h, w = image.shape[0] // 2 * 2, image.shape[1] // 2 * 2
+    x = image[:h, :w]
+    return (0.25 * (x[0::2, 0::2] + x[1::2, 0::2] + x[0::2, 1::2] + x[1::2, 1::2])).astype(
+        np.float32)
+
+
+def resolution_study(images: dict) -> dict:
+    """Each spectral model's distance at half the resolution over at full, per boundary.
+
+    The modelling experiment's images are smooth (high spp, denoised), so halving the pixels
+    keeps their content; the room's frame does not wrap (its left and right edges differ). For
+    every pair of :data:`RESOLUTION_PAIRS` in every view, and the Table 4 pairs (SDL; SWW) and
+    (MDL; MWW), ``d(half) / d(full)`` under each :data:`metric_core.BOUNDARIES`; 1 is
+    resolution-independent.
+    """
+    pairs = []
+    for setup in SETUPS:
+        for view in VIEWS:
+            im = images[setup][view]
+            for label, x, y in RESOLUTION_PAIRS:
+                if x in im and y in im:
+                    pairs.append((f"{setup}/{view} {label}", im[x], im[y]))
+    for view in VIEWS:
+        for kind, tag in (("simulated", "SDL;SWW"), ("measured", "MDL;MWW")):
+            pairs.append((f"{view} {tag}", images["downlights"][view][kind],
+                          images["wall_washers"][view][kind]))
+    half = [(label, _half_resolution(a), _half_resolution(b)) for label, a, b in pairs]
+    out: dict = {"pairs": [p[0] for p in pairs],
+                 "full_px": list(pairs[0][1].shape[:2]), "half_px": list(half[0][1].shape[:2]),
+                 "ratios": {}, "summary": {}}
+    for model in ("fft", *MODELS):
+        out["ratios"][model], out["summary"][model] = {}, {}
+        for boundary in mc.BOUNDARIES:
+            kw = _metric_kwargs(boundary)
+            r = [mc.distance(a2, b2, model=model, **kw) / mc.distance(a, b, model=model, **kw)
+                 for (_, a, b), (_, a2, b2) in zip(pairs, half)]
+            dev = np.abs(np.log(r))
+            out["ratios"][model][boundary] = r
+            out["summary"][model][boundary] = {
+                "median_abs_change": float(np.expm1(np.median(dev))),
+                "max_abs_change": float(np.expm1(np.max(dev))),
+                "median_ratio": float(np.median(r))}
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -549,63 +848,150 @@ def markdown_verdicts(ours: list[dict], paper: list[dict]) -> str:
     by_id = {v["id"]: v for v in paper}
     for v in ours:
         p = by_id.get(v["id"])
-        lines.append(f"| {v['finding']} | {'holds' if p and p['holds'] else 'fails'} "
-                     f"| **{'holds' if v['holds'] else 'fails'}** | {v['detail']} |")
+        lines.append(f"| {v['finding']} | {_holds(p)} | **{_holds(v)}** | {v['detail']} |")
     return "\n".join(lines)
 
 
-def _csf_note(result: dict) -> list[str]:
+def _holds(v) -> str:
+    return "holds" if v and v["holds"] else "fails"
+
+
+def markdown_summary(result: dict) -> str:
+    """One row per finding: holds / fails for the paper, each experiment and boundary."""
+    cols = [("paper", "Paper", result["paper_verdicts"])]
+    for e in EXPERIMENTS:
+        for b, v in result["experiments"][e]["verdicts"].items():
+            cols.append((f"{e}/{b}", f"{EXPERIMENT_SHORT[e]}, {b}", v))
+    lines = ["| Finding | " + " | ".join(c[1] for c in cols) + " |",
+             "|---|" + "---|" * len(cols)]
+    for i, finding in enumerate(result["paper_verdicts"]):
+        cells = [_holds(c[2][i]) for c in cols]
+        lines.append(f"| {finding['finding']} | " + " | ".join(
+            cells[:1] + [f"**{x}**" for x in cells[1:]]) + " |")
+    return "\n".join(lines)
+
+
+def _csf_note(tables: dict, cfg: dict) -> list[str]:
     """Computed note: what the CSF step (FFT -> Filt FFT) does to F/S, and the CSF's range."""
-    t1, cfg = result["tables"]["table1"], result["config"]
+    t1 = tables["table1"]
     lowest, nyquist = 1.0 / FOV_DEG, cfg["width"] / 2.0 / FOV_DEG
     gain = {name: float(fn(np.array([nyquist]))[0] / fn(np.array([lowest]))[0])
             for name, fn in (("Model 1", lambda f: mc.csf.mannos_sakrison(f, c=0.144)),
                              ("Model 3", mc.csf.daly_paper))}
     steps = "; ".join(f"{SETUP_LABELS[s]} {_fmt(t1['fft']['F/S'][s])} -> "
                       f"{_fmt(t1['model1']['F/S'][s])}" for s in ("downlights", "wall_washers"))
-    falls = all(t1["model1"]["F/S"][s] < t1["fft"]["F/S"][s]
-                for s in ("downlights", "wall_washers"))
-    why = (": they stress the white Monte Carlo noise of S over the low-frequency light "
-           "distribution that the flat image lacks" if falls else "")
     return [
         f"The CSF step of Table 1 (FFT -> Filt FFT) takes F/S from {steps}. At "
         f"{cfg['width']} px over {FOV_DEG:g} deg the CSFs weight the highest frequency "
         f"({nyquist:.2f} cpd) "
         + " and ".join(f"{g:.0f}x ({n})" for n, g in gain.items())
-        + f" more than the lowest ({lowest:.3f} cpd){why}.",
+        + f" more than the lowest ({lowest:.3f} cpd).",
         "",
     ]
 
 
+def _model_error_lines(err: dict) -> list[str]:
+    light = "; ".join(f"{SETUP_LABELS[s]} " + ", ".join(f"{x:.2f}" for x in v)
+                      for s, v in err["light_scale"].items())
+    aims = [abs(t) for v in err["aim_deg"].values() if v for pair in v for t in pair]
+    alb = sorted(err["albedo_scale"].values())
+    cam = ", ".join(f"{v} {x:+.4f}" for v, x in err["camera_shift_frac"].items())
+    return [
+        f"Modelling errors (seed {err['seed']}, `draw_model_error`): light output factors "
+        f"{light}; spot aims tilted up to {max(aims):.2f} deg about each axis; reflectance "
+        f"factors {alb[0]:.3f}-{alb[-1]:.3f} over {len(alb)} surfaces; camera shift "
+        f"(fraction of the width) {cam}.",
+        "",
+    ]
+
+
+def _noise_floor_lines(floor: dict | None) -> list[str]:
+    if floor is None:
+        return ["Residual noise share of S: not known (the measured images came without "
+                "halves).", ""]
+    rows = ["| Set-up (left view) | MSE | Model 1 | Model 2 | Model 3 |", "|---|---|---|---|---|"]
+    for s, v in floor.items():
+        rows.append(f"| {SETUP_LABELS[s]} | " + " | ".join(
+            f"{v[m]:.2f}" for m in ("mse", *MODELS)) + " |")
+    return ["Residual noise share of M(M; S), estimated from the two independent halves of M "
+            "(`noise_floor`; 0 = S differs from M by modelling error only, 1 = by noise only):",
+            "",
+            *rows, ""]
+
+
+def markdown_resolution(study: dict) -> str:
+    lines = [f"Resolution study: {len(study['pairs'])} image pairs of the modelling experiment "
+             f"(every view; M against S, F, W, VB, B, and Table 4's pairs) at "
+             f"{study['full_px'][1]} x {study['full_px'][0]} px and, 2 x 2 box-averaged, "
+             f"{study['half_px'][1]} x {study['half_px'][0]} px, the same 35 deg. Each cell: "
+             f"median (max) of abs(d_half / d_full - 1) over the pairs.", "",
+             "| Model | " + " | ".join(mc.BOUNDARIES) + " |",
+             "|---|" + "---|" * len(mc.BOUNDARIES)]
+    for model, by_b in study["summary"].items():
+        label = STAGE_LABELS.get(model, model) if model == "fft" else f"Model {model[-1]}"
+        lines.append(f"| {label} | " + " | ".join(
+            f"{100 * v['median_abs_change']:.1f}% ({100 * v['max_abs_change']:.0f}%)"
+            for v in by_b.values()) + " |")
+    return "\n".join(lines)
+
+
 def markdown_report(result: dict) -> str:
     meta, cfg = result["meta"], result["config"]
-    noise = result["noise"]
+    model, noise = result["experiments"]["model"], result["experiments"]["noise"]
     lines = [
         f"Run: {meta['date_utc']}, {meta['seconds']:.0f} s wall ({meta['cpu_count']} CPUs; "
-        f"measured images: {meta['measured_source']}).",
+        f"measured images: {meta['measured_source']}). Mitsuba {meta['mitsuba']} "
+        f"({meta['variant']}).",
         "",
         f"Settings: {cfg['width']} x {cfg['height']} px, fov_deg = {FOV_DEG:g} (the paper's; "
-        f"also the camera's), luminance_scale = {LUMINANCE_SCALE:g} cd/m^2 per unit (Model 3). "
-        f"Measured: {cfg['spp_measured']} spp ({meta['measured_source']}); good simulation S: "
-        f"{cfg['spp_good']} spp, full depth; bad B: {cfg['spp_bad']} spp, depth "
-        f"{cfg['depth_bad']}; very bad VB: {cfg['spp_very_bad']} spp, depth "
-        f"{cfg['depth_very_bad']}; warped W: S with camera_shift_frac = {cfg['shift_frac']:g}; "
-        f"flat F: albedo AOV x ambient (matching the measured mean); random R: gamma with the "
-        f"measured mean and s.d. Mitsuba {meta['mitsuba']} ({meta['variant']}).",
+        f"also the camera's), luminance_scale = {LUMINANCE_SCALE:g} cd/m^2 per unit (Model 3), "
+        f"boundary = periodic (the paper's FFT) unless a column says otherwise. Measured M: "
+        f"{cfg['spp_measured']} spp ({meta['measured_source']}).",
         "",
-        f"Noise (relative RMS luminance error against M, median over the nine images): "
-        f"S {noise['simulated']:.3f}"
-        + (f", M's own {noise['measured']:.3f}" if noise.get("measured") is not None else "")
-        + ". Our S differs from M by Monte Carlo noise only; the paper's by every modelling "
-        "error of a real simulation, so our ratios differ from the paper's and only their "
-        "pattern compares.",
+        "**Summary of the findings** (decided from the numbers by "
+        "`benchmarks.paper_tables.verdicts`):",
         "",
-        markdown_tables(result["tables"]),
-        *_csf_note(result),
-        "**Findings** (decided from the numbers by `benchmarks.paper_tables.verdicts`, applied "
-        "to the paper's numbers and to ours):",
+        markdown_summary(result),
         "",
-        markdown_verdicts(result["verdicts"], result["paper_verdicts"]),
+        f"## 1. {EXPERIMENT_LABELS['model']}",
+        "",
+        f"S, W, VB and B are simulations from perturbed inputs at {cfg['spp_model']} spp"
+        + (", denoised (OIDN, albedo guide) as M is" if cfg["denoise"] else ", not denoised")
+        + ". S: the full solution (path depth 12). W: S's model with the camera "
+        "misregistration removed (the paper's warp onto the measured geometry). B: one indirect "
+        "bounce plus Cohen et al.'s ambient term for the rest; VB: direct light plus the "
+        "ambient term. F: the perturbed scene's albedo x the ambient giving M's mean "
+        "luminance. R: seeded gamma noise with M's mean and s.d.",
+        "",
+        *_model_error_lines(result["model_error"]),
+        f"Relative RMS luminance difference to M (median over the nine views): S "
+        f"{model['rel_rms']['simulated']:.3f}.",
+        "",
+        *_noise_floor_lines(model["noise_floor"]),
+        markdown_tables(model["tables"]["periodic"]),
+        *_csf_note(model["tables"]["periodic"], cfg),
+        "**Findings, modelling error, periodic (the paper's metric):**",
+        "",
+        markdown_verdicts(model["verdicts"]["periodic"], result["paper_verdicts"]),
+        "",
+        markdown_resolution(model["resolution"]),
+        "",
+        f"## 2. {EXPERIMENT_LABELS['noise']}",
+        "",
+        f"S: the measured scene at {cfg['spp_good']} spp, full depth; B: {cfg['spp_bad']} spp, "
+        f"depth {cfg['depth_bad']}; VB: {cfg['spp_very_bad']} spp, depth "
+        f"{cfg['depth_very_bad']}; W: S with camera_shift_frac = {cfg['shift_frac']:g}; F: the "
+        f"true albedo x ambient; R as above. Relative RMS luminance difference to M (median): "
+        f"S {noise['rel_rms']['simulated']:.3f}"
+        + (f", M's own {noise['rel_rms']['measured']:.3f}"
+           if noise["rel_rms"].get("measured") is not None else "")
+        + ". S differs from M by Monte Carlo noise only.",
+        "",
+        markdown_tables(noise["tables"]["periodic"]),
+        *_csf_note(noise["tables"]["periodic"], cfg),
+        "**Findings, noise:**",
+        "",
+        markdown_verdicts(noise["verdicts"]["periodic"], result["paper_verdicts"]),
         "",
     ]
     return "\n".join(lines)
@@ -615,18 +1001,34 @@ def markdown_report(result: dict) -> str:
 # Run
 # --------------------------------------------------------------------------------------------
 
-def run(cfg: Config = FULL, *, cache_dir=None, progress: bool = True) -> dict:
-    """Render, compute the tables and the verdicts; return everything as a JSON-able dict."""
+def run(cfg: Config = FULL, *, cache_dir=None, progress: bool = True,
+        model_error: ModelError | None = None) -> dict:
+    """Render, compute both experiments' tables and verdicts; return a JSON-able dict."""
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
-    images, info = render_images(cfg, cache_dir=cache_dir, progress=progress)
+    err = model_error or draw_model_error()
+    images, info = render_images(cfg, cache_dir=cache_dir, progress=progress, model_error=err)
     t_render = time.perf_counter() - t0
-    tables = compute_tables(images)
     variant, _ = adapter.select_variant("auto")
-    sources = {info[s][v]["measured"]["source"] for s in SETUPS for v in VIEWS}
-    sims = [info[s][v]["simulated"]["rel_rms_vs_measured"] for s in SETUPS for v in VIEWS]
-    own = [info[s][v]["measured"].get("noise_rel_rms") for s in SETUPS for v in VIEWS]
-    own = [x for x in own if x is not None]
+    sources = {info["noise"][s][v]["measured"]["source"] for s in SETUPS for v in VIEWS}
+    experiments = {}
+    for e in EXPERIMENTS:
+        # The noise experiment's S is noise: mirror and window would only repeat it.
+        boundaries = list(mc.BOUNDARIES) if e == "model" else ["periodic"]
+        tables = {b: compute_tables(images[e], boundary=b) for b in boundaries}
+        sims = [info[e][s][v]["simulated"]["rel_rms_vs_measured"] for s in SETUPS for v in VIEWS]
+        own = [info[e][s][v]["measured"].get("noise_rel_rms") for s in SETUPS for v in VIEWS]
+        own = [x for x in own if x is not None]
+        experiments[e] = {
+            "label": EXPERIMENT_LABELS[e],
+            "images": info[e],
+            "rel_rms": {"simulated": float(np.median(sims)),
+                        "measured": float(np.median(own)) if own else None},
+            "tables": tables,
+            "verdicts": {b: verdicts(t) for b, t in tables.items()},
+        }
+    experiments["model"]["noise_floor"] = noise_floor(images["model"], cfg)
+    experiments["model"]["resolution"] = resolution_study(images["model"])
     return {
         "meta": {
             "date_utc": started.isoformat(timespec="seconds"),
@@ -642,12 +1044,9 @@ def run(cfg: Config = FULL, *, cache_dir=None, progress: bool = True) -> dict:
             "seed": SEED,
         },
         "config": asdict(cfg),
-        "images": info,
-        "noise": {"simulated": float(np.median(sims)),
-                  "measured": float(np.median(own)) if own else None},
-        "tables": tables,
+        "model_error": asdict(err),
+        "experiments": experiments,
         "paper": PAPER,
-        "verdicts": verdicts(tables),
         "paper_verdicts": verdicts(PAPER),
     }
 
@@ -675,19 +1074,26 @@ def main(argv=None) -> int:
     parser.add_argument("--out-dir", type=Path, default=RESULTS,
                         help="where to write paper_tables[_small].{json,md}")
     parser.add_argument("--cache-dir", type=Path, default=None,
-                        help="reference cache folder (default: benchmarks.references')")
+                        help="render cache folder (default: benchmarks.references')")
+    parser.add_argument("--no-denoise", action="store_true",
+                        help="do not denoise M and the modelling-error simulations")
+    parser.add_argument("--model-error-seed", type=int, default=MODEL_ERROR_SEED,
+                        help="seed of the simulation's input errors")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--markdown-only", action="store_true",
                         help="render nothing: rewrite the .md from the run's existing .json")
     args = parser.parse_args(argv)
     cfg = SMALL if args.small else FULL
+    if args.no_denoise:
+        cfg = replace(cfg, denoise=False)
     stem = "paper_tables_small" if args.small else "paper_tables"
     if args.markdown_only:
         result = json.loads((args.out_dir / f"{stem}.json").read_text())
         write_outputs(result, args.out_dir, stem)
         print(markdown_report(result))
         return 0
-    result = run(cfg, cache_dir=args.cache_dir, progress=not args.quiet)
+    result = run(cfg, cache_dir=args.cache_dir, progress=not args.quiet,
+                 model_error=draw_model_error(args.model_error_seed))
     json_path, md_path = write_outputs(result, args.out_dir, stem)
     print(markdown_report(result))
     print(f"{result['meta']['seconds']:.1f} s; wrote {json_path} and {md_path}", file=sys.stderr)

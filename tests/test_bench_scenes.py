@@ -182,3 +182,56 @@ def test_caustic_scene_has_a_small_bright_region():
     assert bright.any()
     assert bright.mean() < 0.01  # a few pixels
     assert lum.max() > 100 * median
+
+
+# --- the room's modelling-error variants (issue 13) ----------------------------------------------
+
+from benchmarks.scenes import room  # noqa: E402
+
+
+@pytest.mark.parametrize("name", ROOM_SCENES)
+def test_neutral_model_error_is_the_unperturbed_room(name):
+    # Factors of 1 and zero tilts must give the very same dict: the reference cache keys on it.
+    n = room.LUMINAIRES[name]
+    neutral = scene_dict(name, view="left", light_scale=[1.0] * n,
+                         aim_deg=None if name == "indirect_fluorescent" else [(0.0, 0.0)] * n,
+                         albedo_scale={k: 1.0 for k in room.ALBEDO})
+    assert repr(neutral) == repr(scene_dict(name, view="left"))
+
+
+@pytest.mark.parametrize("name", ROOM_SCENES)
+def test_light_scale_is_linear(name):
+    # Light transport is linear in the emitters: every luminaire twice as bright, same seed,
+    # gives the same image twice as bright.
+    n = room.LUMINAIRES[name]
+    base = render(name, spp=4)
+    double = render(name, spp=4, light_scale=[2.0] * n)
+    np.testing.assert_allclose(double, 2.0 * base, rtol=1e-4, atol=1e-6)
+    one = render(name, spp=4, light_scale=[2.0] + [1.0] * (n - 1))
+    assert mean_abs(one, base) > 0 and mean_abs(one, double) > 0
+
+
+def test_aim_and_albedo_change_the_image():
+    base = render("wall_washers", spp=8)
+    tilted = render("wall_washers", spp=8, aim_deg=[(2.0, -2.0)] * 6)
+    assert mean_abs(tilted, base) > 0.01 * float(np.mean(base))
+    darker = albedo("downlights", albedo_scale={"far_wall": 0.9})
+    plain = albedo("downlights")
+    assert np.all(darker <= plain + 1e-6) and float(np.sum(plain - darker)) > 0
+    capped = scene_dict("downlights", albedo_scale={"ceiling": 2.0})
+    assert capped["ceiling"]["bsdf"]["material"]["reflectance"]["value"] == [room.MAX_ALBEDO] * 3
+
+
+@pytest.mark.parametrize("variant, message", [
+    ({"light_scale": [1.0] * 5}, r"^downlights has 6 luminaires: give light_scale and aim_deg 6 "
+                                  r"values each, got 5 and 6$"),
+    ({"light_scale": [1.0] * 5 + [-1.0]}, r"^light_scale must be finite and >= 0"),
+    ({"aim_deg": [(0.0, float("nan"))] * 6}, r"^aim_deg must be \(x_deg, z_deg\) pairs"),
+    ({"albedo_scale": {"wall": 1.1}}, r"^unknown surfaces \['wall'\] in albedo_scale \(valid: "),
+    ({"albedo_scale": {"floor": float("inf")}}, r"^albedo_scale values must be finite"),
+])
+def test_model_error_variants_are_checked(variant, message):
+    with pytest.raises(ValueError, match=message):
+        scene_dict("downlights", **variant)
+    with pytest.raises(ValueError, match=r"^the indirect fluorescents have no aim to tilt"):
+        scene_dict("indirect_fluorescent", aim_deg=[(1.0, 0.0)] * 2)

@@ -1,17 +1,19 @@
 """benchmarks.paper_tables: the --small run end to end, and the verdict code on hand-made numbers.
 
-The end-to-end run renders 34 tiny images (48 x 34, a few spp) with real Mitsuba: about 5 s on
-2 cores. Its numbers are noise-dominated and not checked for any finding, only for shape,
-finiteness and positivity; the verdicts are tested on the paper's own numbers and on copies of
-them altered so that one finding fails.
+The end-to-end run renders both experiments' tiny images (48 x 34, a few spp; the modelling
+errors, real pyoidn) with real Mitsuba: about 10 s on 2 cores. Its numbers are not checked for
+any finding, only for shape, finiteness, positivity and what each image must be; the verdicts
+are tested on the paper's own numbers and on copies of them altered so that one finding fails.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 
 from benchmarks import paper_tables as pt
@@ -35,9 +37,15 @@ def _leaves(tree, path=()):
         yield path, tree
 
 
-def test_small_run_has_every_row_and_column(small_run):
+def _tables(result, experiment="noise", boundary="periodic"):
+    return result["experiments"][experiment]["tables"][boundary]
+
+
+@pytest.mark.parametrize("experiment, boundary", [("noise", "periodic"), ("model", "periodic"),
+                                                  ("model", "mirror"), ("model", "window")])
+def test_small_run_has_every_row_and_column(small_run, experiment, boundary):
     result, _, _ = small_run
-    tables = result["tables"]
+    tables = _tables(result, experiment, boundary)
     # Exactly the paper's structure: every table, row and column, nothing else.
     assert {p for p, _ in _leaves(tables)} == {p for p, _ in _leaves(pt.PAPER)}
     assert set(tables["table1"]) == set(pt.STAGES)
@@ -56,9 +64,14 @@ def test_small_run_has_every_row_and_column(small_run):
 
 def test_small_run_ratios_are_finite_and_positive(small_run):
     result, _, _ = small_run
-    values = [v for _, v in _leaves(result["tables"])]
-    assert len(values) == 5 * 5 + 2 * 3 * 3 * 2 + 3 * 3 * 3 + 3 * 3
-    assert all(isinstance(v, float) and math.isfinite(v) and v > 0 for v in values)
+    assert set(result["experiments"]) == set(pt.EXPERIMENTS)
+    assert set(result["experiments"]["model"]["tables"]) == {"periodic", "mirror", "window"}
+    assert set(result["experiments"]["noise"]["tables"]) == {"periodic"}
+    for experiment in result["experiments"].values():
+        for tables in experiment["tables"].values():
+            values = [v for _, v in _leaves(tables)]
+            assert len(values) == 5 * 5 + 2 * 3 * 3 * 2 + 3 * 3 * 3 + 3 * 3
+            assert all(isinstance(v, float) and math.isfinite(v) and v > 0 for v in values)
 
 
 def test_small_run_records_settings_and_verdicts(small_run):
@@ -66,20 +79,34 @@ def test_small_run_records_settings_and_verdicts(small_run):
     assert result["config"]["width"] == pt.SMALL.width
     assert result["meta"]["fov_deg"] == 35.0 and result["meta"]["luminance_scale"] == 100.0
     assert result["meta"]["seconds"] > 0
-    ids = [v["id"] for v in result["verdicts"]]
-    assert ids[:4] == ["rs_grows", "model2_weakest_rs", "model3_largest_fs", "ws_about_1"]
-    assert all(isinstance(v["holds"], bool) for v in result["verdicts"])
+    for experiment in result["experiments"].values():
+        for found in experiment["verdicts"].values():
+            ids = [v["id"] for v in found]
+            assert ids[:4] == ["rs_grows", "model2_weakest_rs", "model3_largest_fs",
+                               "ws_about_1"]
+            assert all(isinstance(v["holds"], bool) for v in found)
     assert all(v["holds"] for v in result["paper_verdicts"])
     # Every image has its timing; the flat image its ambient constant.
-    info = result["images"]["wall_washers"]["left"]
-    assert {"measured", "simulated", "warped", "flat"} <= set(info)
-    assert info["flat"]["ambient"] > 0
-    assert set(result["images"]["indirect_fluorescent"]["middle"]) >= {"bad", "very_bad"}
-    # The markdown has the four tables, the paper's values beside ours, and the findings.
+    for e in pt.EXPERIMENTS:
+        info = result["experiments"][e]["images"]["wall_washers"]["left"]
+        assert {"measured", "simulated", "warped", "flat"} <= set(info)
+        assert info["flat"]["ambient"] > 0
+        assert set(result["experiments"][e]["images"]["indirect_fluorescent"]["middle"]) >= {
+            "bad", "very_bad"}
+    model = result["experiments"]["model"]["images"]
+    assert model["downlights"]["left"]["simulated"]["spp"] == pt.SMALL.spp_model
+    assert model["wall_washers"]["left"]["warped"]["camera_shift_frac"] == 0.0
+    assert model["indirect_fluorescent"]["left"]["very_bad"]["max_depth"] == 2
+    assert model["indirect_fluorescent"]["left"]["bad"]["max_depth"] == 3
+    # The markdown has both experiments' four tables, the paper's values beside ours, the
+    # findings, the noise floor and the resolution study.
     for text in ("**Table 1.**", "**Table 2.**", "**Table 3.**", "**Table 4.**", "Filt FFT",
                  "(599.4)", "(1041.3)", "Wall Washers - right view",
-                 "Indirect Fluorescents - middle", "**Findings**", "W/S is about 1"):
+                 "Indirect Fluorescents - middle", "**Summary of the findings**",
+                 "W/S is about 1", "## 1. Modelling error", "## 2. Monte Carlo noise",
+                 "Residual noise share", "Resolution study", "| periodic | mirror | window |"):
         assert text in md
+    assert md.count("**Table 1.**") == 2
 
 
 def test_markdown_only_rewrites_the_report_from_the_json(small_run):
@@ -93,11 +120,37 @@ def test_markdown_only_rewrites_the_report_from_the_json(small_run):
 
 def test_small_run_flat_image_has_the_measured_mean(small_run):
     result, _, _ = small_run
-    for setup in pt.SETUPS:
-        for view in pt.VIEWS:
-            info = result["images"][setup][view]
-            assert info["flat"]["mean_luminance_cd_m2"] == pytest.approx(
-                info["measured"]["mean_luminance_cd_m2"], rel=1e-4)
+    for e in pt.EXPERIMENTS:
+        for setup in pt.SETUPS:
+            for view in pt.VIEWS:
+                info = result["experiments"][e]["images"][setup][view]
+                assert info["flat"]["mean_luminance_cd_m2"] == pytest.approx(
+                    info["measured"]["mean_luminance_cd_m2"], rel=1e-4)
+
+
+def test_small_run_records_the_model_error_and_studies(small_run):
+    result, _, _ = small_run
+    err = result["model_error"]
+    assert err == dataclasses.asdict(pt.draw_model_error(pt.MODEL_ERROR_SEED))
+    model = result["experiments"]["model"]
+    floor = model["noise_floor"]
+    assert set(floor) == set(pt.SETUPS)
+    assert all(math.isfinite(v) and v > 0 for row in floor.values() for v in row.values())
+    study = model["resolution"]
+    assert study["full_px"] == [pt.SMALL.height, pt.SMALL.width]
+    assert study["half_px"] == [pt.SMALL.height // 2, pt.SMALL.width // 2]
+    assert set(study["summary"]) == {"fft", *pt.MODELS}
+    for by_boundary in study["ratios"].values():
+        assert set(by_boundary) == {"periodic", "mirror", "window"}
+        for r in by_boundary.values():
+            assert len(r) == len(study["pairs"]) and all(x > 0 for x in r)
+
+
+def test_small_run_caches_the_modelling_renders(small_run, tmp_path):
+    _, _, out = small_run
+    cached = sorted((out / "cache").glob("paper-*.exr"))
+    # S in 9 views, W once, the direct and one-bounce renders behind VB and B in 3 views.
+    assert len(cached) == 9 + 1 + 2 * 3
 
 
 def test_measured_falls_back_to_rendering_without_the_cache(monkeypatch):
@@ -106,6 +159,44 @@ def test_measured_falls_back_to_rendering_without_the_cache(monkeypatch):
                     spp_very_bad=1, depth_very_bad=3, spp_albedo=1)
     image, info = pt._measured("downlights", "left", cfg, None)
     assert image.shape == (11, 16, 3) and info["source"].startswith("rendered here")
+    assert "halves" not in info
+
+
+# --- the modelling errors and the coarser models ---------------------------------------------
+
+def test_model_error_draw_is_seeded_and_in_range():
+    from benchmarks.scenes import room
+
+    a, b = pt.draw_model_error(7), pt.draw_model_error(7)
+    assert a == b and a != pt.draw_model_error(8)
+    for setup in pt.SETUPS:
+        scales = a.light_scale[setup]
+        assert len(scales) == room.LUMINAIRES[setup]
+        assert all(0.2 - 1e-12 <= abs(x - 1) <= 0.3 + 1e-12 for x in scales)
+    assert a.aim_deg["indirect_fluorescent"] is None
+    assert all(abs(t) <= 2.0 for pair in a.aim_deg["wall_washers"] for t in pair)
+    assert set(a.albedo_scale) == set(room.ALBEDO)
+    assert all(0.9 <= x <= 1.1 for x in a.albedo_scale.values())
+    assert all(0.002 <= abs(x) <= 0.005 for x in a.camera_shift_frac.values())
+    v = a.variant("downlights", "left", registered=True)
+    assert v["camera_shift_frac"] == 0.0 and v["light_scale"] == a.light_scale["downlights"]
+    assert a.variant("downlights", "left")["camera_shift_frac"] == a.camera_shift_frac["left"]
+
+
+def test_ambient_term_by_hand():
+    # Two pixels, albedo 0.5 and 0.3 (mean 0.4); unshot radiance 0.2 and 0.4 (mean 0.3):
+    # ambient = 0.3 / (1 - 0.4) = 0.5 in every channel.
+    albedo = np.array([[[0.5] * 3, [0.3] * 3]], dtype=np.float32)
+    unshot = np.array([[[0.2] * 3, [0.4] * 3]], dtype=np.float32)
+    np.testing.assert_allclose(pt.ambient_term(unshot, albedo), [0.5] * 3, rtol=1e-6)
+
+
+def test_half_resolution_keeps_the_mean_and_halves_the_size():
+    rng = np.random.default_rng(5)
+    x = rng.uniform(size=(35, 48, 3)).astype(np.float32)
+    h = pt._half_resolution(x)
+    assert h.shape == (17, 24, 3)
+    assert h.mean() == pytest.approx(x[:34].mean(), rel=1e-5)
 
 
 # --- verdicts on hand-made numbers -----------------------------------------------------------
