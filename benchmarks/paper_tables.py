@@ -1,32 +1,39 @@
-"""Tables 1-4 of Rushmeier et al. (1995), reproduced on the suite's room (issue 4).
+"""Tables 1-4 of Rushmeier et al. (1995) on the suite's room, on the paper's own terms (issue 13).
 
     python -m benchmarks.paper_tables [--small] [--out-dir DIR] [--cache-dir DIR] [-q]
-                                      [--markdown-only]
+                                      [--no-denoise] [--model-error-seed N] [--markdown-only]
 
 The paper compares captured ("measured") luminance images of a conference room under three
 lighting set-ups with simulations of it. Here everything is rendered, in the suite's room
 (:mod:`benchmarks.scenes.room`: ``downlights``, ``wall_washers``, ``indirect_fluorescent``), in
-its left, middle and right views:
+its left, middle and right views. The measured image M is a high-spp render from the lead's
+reference cache (:func:`benchmarks.references.reference`, the mean of two independent halves)
+when that module exists, otherwise rendered here. R is :func:`metric_core.random_image` of M
+(seeded); F is :func:`metric_core.flat_image` of an albedo AOV with the ambient constant that
+gives M's mean luminance.
 
-* **measured** (M): a high-spp render, from the lead's reference cache
-  (:func:`benchmarks.references.reference`, the mean of two independent halves) when that module
-  exists, otherwise rendered here;
-* **random** (R): :func:`metric_core.random_image` of the measured image (seeded);
-* **flat** (F): :func:`metric_core.flat_image` of the albedo AOV
-  (:func:`progressive.mitsuba_adapter.render_albedo`), with the ambient constant that gives the
-  flat image the measured image's mean luminance;
-* simulations, all with seeds other than the measured one's: **very bad** (VB: path depth 3, one
-  indirect bounce, few spp), **bad** (B: depth 4, more spp) and **good** (S: the scene's full
-  depth, 1/8 of the measured spp, so clearly noisier than M);
-* **warped** (W): the good simulation rendered with ``camera_shift_frac = 0.01``, the camera
-  moved sideways by ~1% of the image width (the paper's registration test, reversed: there the
-  simulation was warped *onto* the measurement; here a misregistration is put *in*).
+Two experiments (:data:`EXPERIMENTS`), each with all four tables and the findings:
+
+1. **Modelling error** (``"model"``, the paper's terms). The paper's S was a Radiance solution
+   that differed from its photograph by the errors of its inputs (Sect. 1.2: luminaire data and
+   aim, reflectances, registration), not by pixel noise. Here S is rendered from perturbed
+   inputs (:func:`draw_model_error`, seeded and recorded: each luminaire's output off by 20-30%,
+   each spot's aim by up to 2 deg, each reflectance by up to 10%, each view's camera shifted by
+   0.2-0.5% of its width) at ``spp_model`` and denoised with OIDN, as M is (:func:`_denoise`
+   says why). VB and B are coarser *models* of the same inputs at the same spp: direct light
+   plus Cohen et al.'s (1988) ambient term (:func:`ambient_term`), and one indirect bounce plus
+   the ambient term of the rest. W is S's model with its camera misregistration removed: the
+   paper's warp of the simulation onto the measured geometry. F uses the perturbed scene.
+   :func:`noise_floor` estimates how much of M(M; S) is still noise, from M's two halves.
+2. **Monte Carlo noise** (``"noise"``, issue 4's tables, what the progressive stop sees). S is
+   M's own scene at 1/8 of its spp; B is depth 4 and VB depth 3 at few spp; W is S with its
+   camera shifted by ``shift_frac`` (a misregistration put in).
 
 Every distance is :func:`metric_core.distance` on the RGB images (luminance by Rec. 709), at the
 paper's 35 deg horizontal field of view (``fov_deg=35``, also the room camera's own) and
-``luminance_scale = 100`` cd/m^2 per render unit (only Model 3 depends on it; the rooms' mean
-pixel of ~0.4 is then ~40 cd/m^2, an ordinarily lit office). Ratios are
-:func:`metric_core.ratios`.
+``luminance_scale = 100`` cd/m^2 per render unit (only Model 3 depends on it), with the paper's
+periodic FFT; the modelling experiment is also computed with ``boundary="mirror"`` and
+``"window"``. Ratios are :func:`metric_core.ratios`.
 
 * Table 1: stages ``mse``, ``norm``, ``cube_root``, ``fft``, ``model1`` (Filt FFT); R/S and F/S for
   downlights and wall washers, W/S for wall washers; left view.
@@ -36,15 +43,25 @@ pixel of ~0.4 is then ~40 cd/m^2, an ordinarily lit office). Ratios are
 
 Each table is printed in the paper's layout with the paper's value beside ours, and
 :func:`verdicts` decides from the numbers, for ours and for the paper's alike, which of the
-paper's findings hold. One difference matters when reading the ratios: the paper's S differs
-from M by everything a real simulation gets wrong (geometry, fixture data, reflectances,
-registration); ours differs by Monte Carlo noise only (and VB, B also by missing bounces). So our
-S is much closer to M than the paper's, and R/S and F/S are far larger. What can be compared is
-the *pattern*: which model separates what, and how the ratios move from stage to stage.
+paper's findings hold. :func:`resolution_study` measures each spectral model's change between
+the full resolution and a 2 x 2 box average of the same (smooth, non-wrapping) images, per
+boundary.
 
-Writes ``benchmarks/results/paper_tables.json`` (every number, every setting, timings) and
-``paper_tables.md`` (``paper_tables_small.*`` with ``--small``). ``--small`` renders tiny images
-(48 x 34) at low spp through the same code path, in seconds.
+Writes ``benchmarks/results/paper_tables.json`` (every number, every setting, the drawn model
+errors, timings) and ``paper_tables.md`` (``paper_tables_small.*`` with ``--small``). Renders of
+the modelling experiment are cached as EXR in the reference cache folder (``benchmarks/cache/``,
+git-ignored). ``--small`` renders tiny images (48 x 34) at low spp through the same code path,
+in seconds.
+
+References
+----------
+Rushmeier, H., Ward, G., Piatko, C., Sanders, P. & Rust, B. (1995). Comparing real and synthetic
+images: some ideas about metrics. In *Rendering Techniques '95* (Proc. Eurographics Rendering
+Workshop), pp. 82-91. Springer. https://doi.org/10.1007/978-3-7091-9430-0_9
+
+Cohen, M. F., Chen, S. E., Wallace, J. R. & Greenberg, D. P. (1988). A progressive refinement
+approach to fast radiosity image generation. *Computer Graphics (Proc. SIGGRAPH '88)* 22(4),
+pp. 75-84. https://doi.org/10.1145/54852.378487
 """
 
 from __future__ import annotations
@@ -52,7 +69,6 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
-import math
 import os
 import platform
 import sys
@@ -66,36 +82,27 @@ from typing import Any, Callable
 import numpy as np
 
 import metric_core as mc
+from benchmarks.paper_findings import (  # noqa: F401  (re-exported: the benchmark's vocabulary)
+    EXPERIMENT_LABELS,
+    EXPERIMENTS,
+    FOV_DEG,
+    LUMINANCE_SCALE,
+    MODELS,
+    PAPER,
+    SETUPS,
+    STAGES,
+    VIEWS,
+    verdicts,
+)
+from benchmarks.paper_report import markdown_report
 from progressive import controller
 from progressive import mitsuba_adapter as adapter
 
 RESULTS = Path(__file__).parent / "results"
 
-SETUPS = ("downlights", "wall_washers", "indirect_fluorescent")
-VIEWS = ("left", "middle", "right")
-STAGES = ("mse", "norm", "cube_root", "fft", "model1")
-STAGE_LABELS = {"mse": "MSE", "norm": "NORM", "cube_root": "CUBE ROOT", "fft": "FFT",
-                "model1": "Filt FFT"}
-MODELS = ("model1", "model2", "model3")
-SETUP_LABELS = {"downlights": "Downlights", "wall_washers": "Wall Washers",
-                "indirect_fluorescent": "Indirect Fluorescents"}
 
-#: Viewing of every metric: the paper's 35 deg horizontal field of view.
-FOV_DEG = 35.0
-#: cd/m^2 per render unit (Model 3's absolute luminance).
-LUMINANCE_SCALE = 100.0
 #: Base seed of every simulation, random and albedo image (the measured image has its own).
 SEED = 0x1995
-
-#: The two experiments: S differs from M by modelling error (the paper's terms, issue 13) or by
-#: Monte Carlo noise (issue 4's tables, what the progressive stop sees).
-EXPERIMENTS = ("model", "noise")
-EXPERIMENT_LABELS = {"model": "Modelling error: simulations from perturbed inputs (the paper's "
-                              "terms)",
-                     "noise": "Monte Carlo noise: S is M's scene at fewer spp (what the "
-                              "progressive stop sees)"}
-EXPERIMENT_SHORT = {"model": "modelling error", "noise": "noise"}
-
 
 @dataclass(frozen=True)
 class Config:
@@ -126,180 +133,6 @@ FULL = Config(width=256, height=180, spp_measured=1024, spp_good=128, spp_bad=64
 #: ``--small``: the same code path in seconds.
 SMALL = Config(width=48, height=34, spp_measured=64, spp_good=8, spp_bad=4, depth_bad=4,
                spp_very_bad=2, depth_very_bad=3, spp_albedo=2, spp_model=32)
-
-
-# --------------------------------------------------------------------------------------------
-# The paper's numbers (Tables 1-4 of the paper text), in the structure :func:`compute_tables`
-# returns.
-# --------------------------------------------------------------------------------------------
-
-def _t1(rs_dl, rs_ww, fs_dl, fs_ww, ws_ww) -> dict:
-    return {"R/S": {"downlights": rs_dl, "wall_washers": rs_ww},
-            "F/S": {"downlights": fs_dl, "wall_washers": fs_ww},
-            "W/S": {"wall_washers": ws_ww}}
-
-
-def _t2(m1, m2, m3) -> dict:
-    return {m: {"R/S": rs, "F/S": fs} for m, (rs, fs) in zip(MODELS, (m1, m2, m3))}
-
-
-def _t3(m1, m2, m3) -> dict:
-    return {m: {"F/S": v[0], "VB/S": v[1], "B/S": v[2]} for m, v in zip(MODELS, (m1, m2, m3))}
-
-
-PAPER: dict = {
-    "table1": {
-        "mse": _t1(1.2, 1.0, 1.8, 1.2, 0.98),
-        "norm": _t1(1.8, 4.5, 0.8, 2.4, 0.93),
-        "cube_root": _t1(1.8, 13.8, 1.1, 2.6, 1.09),
-        "fft": _t1(7.1, 31.6, 1.4, 2.4, 1.19),
-        "model1": _t1(44.6, 599.4, 1.7, 1.9, 0.77),
-    },
-    "table2": {
-        "downlights": {"left": _t2((44.6, 1.7), (2.5, 0.7), (46.2, 2.9)),
-                       "middle": _t2((78.7, 1.5), (2.7, 0.8), (98.4, 2.6)),
-                       "right": _t2((67.1, 0.9), (2.0, 1.5), (84.3, 4.1))},
-        "wall_washers": {"left": _t2((599.4, 1.9), (7.1, 1.2), (768.3, 3.5)),
-                         "middle": _t2((338.5, 1.4), (4.2, 1.1), (468.7, 1.9)),
-                         "right": _t2((705.1, 1.9), (5.7, 2.3), (1041.3, 4.4))},
-    },
-    "table3": {
-        "indirect_fluorescent": {
-            "left": _t3((1.41, 0.99, 1.00), (0.8, 0.95, 0.95), (4.6, 1.05, 1.02)),
-            "middle": _t3((1.55, 1.03, 1.02), (0.9, 0.96, 0.98), (3.7, 1.05, 1.02)),
-            "right": _t3((1.22, 1.02, 1.01), (1.6, 0.93, 0.98), (12.7, 1.14, 1.06)),
-        },
-    },
-    "table4": {
-        "left": {"model1": 0.86, "model2": 0.97, "model3": 1.41},
-        "middle": {"model1": 1.05, "model2": 1.08, "model3": 0.84},
-        "right": {"model1": 0.79, "model2": 1.13, "model3": 1.42},
-    },
-}
-
-
-# --------------------------------------------------------------------------------------------
-# Verdicts: which of the paper's findings hold, decided from the numbers
-# --------------------------------------------------------------------------------------------
-
-#: "About 1" means within this factor of 1 (the paper's W/S spans 0.77-1.19).
-ABOUT_ONE_FACTOR = 1.5
-
-
-def _rows_t2(tables: dict):
-    for setup, views in tables["table2"].items():
-        for view, models in views.items():
-            yield f"{setup}/{view}", models
-
-
-def _rows_fs(tables: dict):
-    """Every row with F/S of all three models: Table 2's and Table 3's."""
-    yield from _rows_t2(tables)
-    for setup, views in tables["table3"].items():
-        for view, models in views.items():
-            yield f"{setup}/{view}", models
-
-
-def verdicts(tables: dict) -> list[dict]:
-    """Which of the paper's findings hold in ``tables`` (ours, or :data:`PAPER`).
-
-    Each finding is decided from the numbers alone:
-
-    * ``rs_grows``: R/S at Filt FFT exceeds R/S at MSE for both set-ups of Table 1 (the detail
-      also says whether it never falls from stage to stage).
-    * ``model2_weakest_rs``: in every row of Table 2, Model 2's R/S is below both others'.
-    * ``model3_largest_fs``: in every row of Tables 2 and 3, Model 3's F/S is above both others'.
-    * ``ws_about_1``: every W/S of Table 1 is within a factor :data:`ABOUT_ONE_FACTOR` of 1.
-    * ``ideal_order``: R/S > F/S > 1 at Filt FFT for both set-ups (Table 1's IDEAL row).
-    * ``model2_poor_progress``: Model 2 sees the progressive improvement (VB/S > B/S > 1) in
-      fewer rows of Table 3 than either other model.
-    * ``model2_best_table4``: Model 2's Table 4 ratios are closest to 1 (smallest mean
-      ``abs(log ratio)``).
-
-    Returns
-    -------
-    list of dict
-        ``{"id", "finding", "holds": bool, "detail": str}`` per finding, in the order above.
-    """
-    out = []
-    t1 = tables["table1"]
-
-    def add(key, finding, holds, detail):
-        out.append({"id": key, "finding": finding, "holds": bool(holds), "detail": detail})
-
-    # 1. R/S grows from MSE to Filt FFT.
-    parts, grows, monotone = [], True, True
-    for setup in ("downlights", "wall_washers"):
-        seq = [t1[s]["R/S"][setup] for s in STAGES]
-        grows &= seq[-1] > seq[0]
-        mono = all(b >= a for a, b in zip(seq, seq[1:]))
-        monotone &= mono
-        parts.append(f"{SETUP_LABELS[setup]}: " + " -> ".join(_fmt(v) for v in seq)
-                     + ("" if mono else " (not monotone)"))
-    add("rs_grows", "R/S grows from MSE to Filt FFT (Table 1)", grows,
-        "; ".join(parts) + ("; never falls from stage to stage" if monotone else ""))
-
-    # 2. Model 2 weakest on R/S.
-    rows = list(_rows_t2(tables))
-    ok = [name for name, m in rows
-          if m["model2"]["R/S"] < min(m["model1"]["R/S"], m["model3"]["R/S"])]
-    add("model2_weakest_rs", "Model 2 is weakest on R/S (Table 2)", len(ok) == len(rows),
-        f"Model 2 has the smallest R/S in {len(ok)}/{len(rows)} rows"
-        + _missing([n for n, _ in rows], ok))
-
-    # 3. Model 3 largest F/S.
-    rows = list(_rows_fs(tables))
-    ok = [name for name, m in rows
-          if m["model3"]["F/S"] > max(m["model1"]["F/S"], m["model2"]["F/S"])]
-    add("model3_largest_fs", "Model 3 has the largest F/S (Tables 2 and 3)",
-        len(ok) == len(rows), f"Model 3 has the largest F/S in {len(ok)}/{len(rows)} rows"
-        + _missing([n for n, _ in rows], ok))
-
-    # 4. W/S about 1.
-    ws = {s: t1[s]["W/S"]["wall_washers"] for s in STAGES}
-    off = [s for s, v in ws.items() if not (1 / ABOUT_ONE_FACTOR <= v <= ABOUT_ONE_FACTOR)]
-    add("ws_about_1", f"W/S is about 1, within x{ABOUT_ONE_FACTOR:g} (Table 1)", not off,
-        "W/S: " + ", ".join(f"{STAGE_LABELS[s]} {_fmt(v)}" for s, v in ws.items())
-        + (f"; outside at {', '.join(STAGE_LABELS[s] for s in off)}" if off else ""))
-
-    # 5. Table 1's IDEAL row at Filt FFT.
-    parts, ok = [], True
-    for setup in ("downlights", "wall_washers"):
-        rs, fs = t1["model1"]["R/S"][setup], t1["model1"]["F/S"][setup]
-        good = rs > fs > 1
-        ok &= good
-        parts.append(f"{SETUP_LABELS[setup]}: R/S {_fmt(rs)}, F/S {_fmt(fs)}"
-                     + ("" if good else " (fails)"))
-    add("ideal_order", "R/S > F/S > 1 at Filt FFT (Table 1's IDEAL row)", ok, "; ".join(parts))
-
-    # 6. Model 2 poorest at seeing progressive improvements.
-    counts = {m: 0 for m in MODELS}
-    n_rows = 0
-    for setup, views in tables["table3"].items():
-        for view, models in views.items():
-            n_rows += 1
-            for m in MODELS:
-                if models[m]["VB/S"] > models[m]["B/S"] > 1:
-                    counts[m] += 1
-    add("model2_poor_progress",
-        "Model 2 is poorest at seeing progressive improvements, VB/S > B/S > 1 (Table 3)",
-        counts["model2"] < min(counts["model1"], counts["model3"]),
-        "rows with VB/S > B/S > 1: " + ", ".join(f"Model {m[-1]} {counts[m]}/{n_rows}"
-                                                  for m in MODELS))
-
-    # 7. Model 2 closest to 1 in Table 4.
-    dev = {m: float(np.mean([abs(math.log(tables["table4"][v][m]))
-                             for v in tables["table4"]])) for m in MODELS}
-    best = min(dev, key=dev.get)
-    add("model2_best_table4", "Model 2 is most consistent, ratios closest to 1 (Table 4)",
-        best == "model2",
-        "mean abs(log ratio): " + ", ".join(f"Model {m[-1]} {dev[m]:.3f}" for m in MODELS))
-    return out
-
-
-def _missing(all_rows, ok_rows) -> str:
-    miss = [r for r in all_rows if r not in ok_rows]
-    return f" (not in {', '.join(miss)})" if miss else ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -769,232 +602,6 @@ def resolution_study(images: dict) -> dict:
                 "max_abs_change": float(np.expm1(np.max(dev))),
                 "median_ratio": float(np.median(r))}
     return out
-
-
-# --------------------------------------------------------------------------------------------
-# Markdown
-# --------------------------------------------------------------------------------------------
-
-def _fmt(x: float) -> str:
-    if not math.isfinite(x):
-        return str(x)
-    a = abs(x)
-    if a >= 1e5:
-        return f"{x:.3g}"
-    if a >= 100:
-        return f"{x:.0f}"
-    if a >= 10:
-        return f"{x:.1f}"
-    return f"{x:.2f}"
-
-
-def _cell(ours: float, paper: float) -> str:
-    return f"{_fmt(ours)} ({paper})"
-
-
-def markdown_tables(tables: dict, paper: dict = PAPER) -> str:
-    """Tables 1-4 in the paper's layout; each cell is ``ours (paper's)``."""
-    lines = []
-    t1, p1 = tables["table1"], paper["table1"]
-    lines += ["**Table 1.** Comparing the performance of several metrics (left view). "
-              "Each cell: ours (paper's).", "",
-              "| | R/S Downlights | R/S Wall Washers | F/S Downlights | F/S Wall Washers "
-              "| W/S Wall Washers |",
-              "|---|---|---|---|---|---|",
-              "| IDEAL | a big number | a big number | R/S > F/S > 1 | R/S > F/S > 1 "
-              "| about 1 |"]
-    for s in STAGES:
-        cells = [_cell(t1[s][r][k], p1[s][r][k]) for r, k in
-                 [("R/S", "downlights"), ("R/S", "wall_washers"), ("F/S", "downlights"),
-                  ("F/S", "wall_washers"), ("W/S", "wall_washers")]]
-        lines.append(f"| {STAGE_LABELS[s]} | " + " | ".join(cells) + " |")
-    lines += ["", "R = M(measured; random), S = M(measured; simulated), F = M(measured; flat), "
-              "W = M(measured; warped).", ""]
-
-    lines += ["**Table 2.** Comparing models' sensitivities to similar and dissimilar images.",
-              "", "| Model # | 1: R/S | 1: F/S | 2: R/S | 2: F/S | 3: R/S | 3: F/S |",
-              "|---|---|---|---|---|---|---|"]
-    for setup, views in tables["table2"].items():
-        for v, models in views.items():
-            pm = paper["table2"][setup][v]
-            cells = [_cell(models[m][r], pm[m][r]) for m in MODELS for r in ("R/S", "F/S")]
-            lines.append(f"| {SETUP_LABELS[setup]} - {v} view | " + " | ".join(cells) + " |")
-    lines.append("")
-
-    lines += ["**Table 3.** Comparing models' abilities to detect progressive rendering "
-              "improvements.", "",
-              "| Model # | 1: F/S | 1: VB/S | 1: B/S | 2: F/S | 2: VB/S | 2: B/S | 3: F/S "
-              "| 3: VB/S | 3: B/S |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for setup, views in tables["table3"].items():
-        for v, models in views.items():
-            pm = paper["table3"][setup][v]
-            cells = [_cell(models[m][r], pm[m][r]) for m in MODELS
-                     for r in ("F/S", "VB/S", "B/S")]
-            lines.append(f"| {SETUP_LABELS[setup]} - {v} | " + " | ".join(cells) + " |")
-    lines += ["", "VB = M(measured; very bad simulation), B = M(measured; bad simulation).", ""]
-
-    lines += ["**Table 4.** Comparing models with different lighting, but no geometric "
-              "misalignments: M(SDL; SWW) / M(MDL; MWW).", "",
-              "| Model # | 1 | 2 | 3 |", "|---|---|---|---|"]
-    for v, models in tables["table4"].items():
-        cells = [_cell(models[m], paper["table4"][v][m]) for m in MODELS]
-        lines.append(f"| {v} view | " + " | ".join(cells) + " |")
-    lines += ["", "SDL, SWW = simulated downlights, wall washers; MDL, MWW = measured.", ""]
-    return "\n".join(lines)
-
-
-def markdown_verdicts(ours: list[dict], paper: list[dict]) -> str:
-    lines = ["| Finding | Paper's numbers | Ours | Our numbers |", "|---|---|---|---|"]
-    by_id = {v["id"]: v for v in paper}
-    for v in ours:
-        p = by_id.get(v["id"])
-        lines.append(f"| {v['finding']} | {_holds(p)} | **{_holds(v)}** | {v['detail']} |")
-    return "\n".join(lines)
-
-
-def _holds(v) -> str:
-    return "holds" if v and v["holds"] else "fails"
-
-
-def markdown_summary(result: dict) -> str:
-    """One row per finding: holds / fails for the paper, each experiment and boundary."""
-    cols = [("paper", "Paper", result["paper_verdicts"])]
-    for e in EXPERIMENTS:
-        for b, v in result["experiments"][e]["verdicts"].items():
-            cols.append((f"{e}/{b}", f"{EXPERIMENT_SHORT[e]}, {b}", v))
-    lines = ["| Finding | " + " | ".join(c[1] for c in cols) + " |",
-             "|---|" + "---|" * len(cols)]
-    for i, finding in enumerate(result["paper_verdicts"]):
-        cells = [_holds(c[2][i]) for c in cols]
-        lines.append(f"| {finding['finding']} | " + " | ".join(
-            cells[:1] + [f"**{x}**" for x in cells[1:]]) + " |")
-    return "\n".join(lines)
-
-
-def _csf_note(tables: dict, cfg: dict) -> list[str]:
-    """Computed note: what the CSF step (FFT -> Filt FFT) does to F/S, and the CSF's range."""
-    t1 = tables["table1"]
-    lowest, nyquist = 1.0 / FOV_DEG, cfg["width"] / 2.0 / FOV_DEG
-    gain = {name: float(fn(np.array([nyquist]))[0] / fn(np.array([lowest]))[0])
-            for name, fn in (("Model 1", lambda f: mc.csf.mannos_sakrison(f, c=0.144)),
-                             ("Model 3", mc.csf.daly_paper))}
-    steps = "; ".join(f"{SETUP_LABELS[s]} {_fmt(t1['fft']['F/S'][s])} -> "
-                      f"{_fmt(t1['model1']['F/S'][s])}" for s in ("downlights", "wall_washers"))
-    return [
-        f"The CSF step of Table 1 (FFT -> Filt FFT) takes F/S from {steps}. At "
-        f"{cfg['width']} px over {FOV_DEG:g} deg the CSFs weight the highest frequency "
-        f"({nyquist:.2f} cpd) "
-        + " and ".join(f"{g:.0f}x ({n})" for n, g in gain.items())
-        + f" more than the lowest ({lowest:.3f} cpd).",
-        "",
-    ]
-
-
-def _model_error_lines(err: dict) -> list[str]:
-    light = "; ".join(f"{SETUP_LABELS[s]} " + ", ".join(f"{x:.2f}" for x in v)
-                      for s, v in err["light_scale"].items())
-    aims = [abs(t) for v in err["aim_deg"].values() if v for pair in v for t in pair]
-    alb = sorted(err["albedo_scale"].values())
-    cam = ", ".join(f"{v} {x:+.4f}" for v, x in err["camera_shift_frac"].items())
-    return [
-        f"Modelling errors (seed {err['seed']}, `draw_model_error`): light output factors "
-        f"{light}; spot aims tilted up to {max(aims):.2f} deg about each axis; reflectance "
-        f"factors {alb[0]:.3f}-{alb[-1]:.3f} over {len(alb)} surfaces; camera shift "
-        f"(fraction of the width) {cam}.",
-        "",
-    ]
-
-
-def _noise_floor_lines(floor: dict | None) -> list[str]:
-    if floor is None:
-        return ["Residual noise share of S: not known (the measured images came without "
-                "halves).", ""]
-    rows = ["| Set-up (left view) | MSE | Model 1 | Model 2 | Model 3 |", "|---|---|---|---|---|"]
-    for s, v in floor.items():
-        rows.append(f"| {SETUP_LABELS[s]} | " + " | ".join(
-            f"{v[m]:.2f}" for m in ("mse", *MODELS)) + " |")
-    return ["Residual noise share of M(M; S), estimated from the two independent halves of M "
-            "(`noise_floor`; 0 = S differs from M by modelling error only, 1 = by noise only):",
-            "",
-            *rows, ""]
-
-
-def markdown_resolution(study: dict) -> str:
-    lines = [f"Resolution study: {len(study['pairs'])} image pairs of the modelling experiment "
-             f"(every view; M against S, F, W, VB, B, and Table 4's pairs) at "
-             f"{study['full_px'][1]} x {study['full_px'][0]} px and, 2 x 2 box-averaged, "
-             f"{study['half_px'][1]} x {study['half_px'][0]} px, the same 35 deg. Each cell: "
-             f"median (max) of abs(d_half / d_full - 1) over the pairs.", "",
-             "| Model | " + " | ".join(mc.BOUNDARIES) + " |",
-             "|---|" + "---|" * len(mc.BOUNDARIES)]
-    for model, by_b in study["summary"].items():
-        label = STAGE_LABELS.get(model, model) if model == "fft" else f"Model {model[-1]}"
-        lines.append(f"| {label} | " + " | ".join(
-            f"{100 * v['median_abs_change']:.1f}% ({100 * v['max_abs_change']:.0f}%)"
-            for v in by_b.values()) + " |")
-    return "\n".join(lines)
-
-
-def markdown_report(result: dict) -> str:
-    meta, cfg = result["meta"], result["config"]
-    model, noise = result["experiments"]["model"], result["experiments"]["noise"]
-    lines = [
-        f"Run: {meta['date_utc']}, {meta['seconds']:.0f} s wall ({meta['cpu_count']} CPUs; "
-        f"measured images: {meta['measured_source']}). Mitsuba {meta['mitsuba']} "
-        f"({meta['variant']}).",
-        "",
-        f"Settings: {cfg['width']} x {cfg['height']} px, fov_deg = {FOV_DEG:g} (the paper's; "
-        f"also the camera's), luminance_scale = {LUMINANCE_SCALE:g} cd/m^2 per unit (Model 3), "
-        f"boundary = periodic (the paper's FFT) unless a column says otherwise. Measured M: "
-        f"{cfg['spp_measured']} spp ({meta['measured_source']}).",
-        "",
-        "**Summary of the findings** (decided from the numbers by "
-        "`benchmarks.paper_tables.verdicts`):",
-        "",
-        markdown_summary(result),
-        "",
-        f"## 1. {EXPERIMENT_LABELS['model']}",
-        "",
-        f"S, W, VB and B are simulations from perturbed inputs at {cfg['spp_model']} spp"
-        + (", denoised (OIDN, albedo guide) as M is" if cfg["denoise"] else ", not denoised")
-        + ". S: the full solution (path depth 12). W: S's model with the camera "
-        "misregistration removed (the paper's warp onto the measured geometry). B: one indirect "
-        "bounce plus Cohen et al.'s ambient term for the rest; VB: direct light plus the "
-        "ambient term. F: the perturbed scene's albedo x the ambient giving M's mean "
-        "luminance. R: seeded gamma noise with M's mean and s.d.",
-        "",
-        *_model_error_lines(result["model_error"]),
-        f"Relative RMS luminance difference to M (median over the nine views): S "
-        f"{model['rel_rms']['simulated']:.3f}.",
-        "",
-        *_noise_floor_lines(model["noise_floor"]),
-        markdown_tables(model["tables"]["periodic"]),
-        *_csf_note(model["tables"]["periodic"], cfg),
-        "**Findings, modelling error, periodic (the paper's metric):**",
-        "",
-        markdown_verdicts(model["verdicts"]["periodic"], result["paper_verdicts"]),
-        "",
-        markdown_resolution(model["resolution"]),
-        "",
-        f"## 2. {EXPERIMENT_LABELS['noise']}",
-        "",
-        f"S: the measured scene at {cfg['spp_good']} spp, full depth; B: {cfg['spp_bad']} spp, "
-        f"depth {cfg['depth_bad']}; VB: {cfg['spp_very_bad']} spp, depth "
-        f"{cfg['depth_very_bad']}; W: S with camera_shift_frac = {cfg['shift_frac']:g}; F: the "
-        f"true albedo x ambient; R as above. Relative RMS luminance difference to M (median): "
-        f"S {noise['rel_rms']['simulated']:.3f}"
-        + (f", M's own {noise['rel_rms']['measured']:.3f}"
-           if noise["rel_rms"].get("measured") is not None else "")
-        + ". S differs from M by Monte Carlo noise only.",
-        "",
-        markdown_tables(noise["tables"]["periodic"]),
-        *_csf_note(noise["tables"]["periodic"], cfg),
-        "**Findings, noise:**",
-        "",
-        markdown_verdicts(noise["verdicts"]["periodic"], result["paper_verdicts"]),
-        "",
-    ]
-    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 
+from benchmarks import paper_report as pr
 from benchmarks import paper_tables as pt
 
 
@@ -268,8 +269,8 @@ def test_ideal_order_progress_and_table4_findings_react():
 
 
 def test_cells_put_ours_first_and_the_papers_in_brackets():
-    assert pt._cell(12.345, 44.6) == "12.3 (44.6)"
-    assert pt._cell(0.123, 0.86) == "0.12 (0.86)"
-    assert pt._cell(1234.5, 1041.3) == "1234 (1041.3)"
-    md = pt.markdown_tables(pt.PAPER)
+    assert pr._cell(12.345, 44.6) == "12.3 (44.6)"
+    assert pr._cell(0.123, 0.86) == "0.12 (0.86)"
+    assert pr._cell(1234.5, 1041.3) == "1234 (1041.3)"
+    md = pr.markdown_tables(pt.PAPER)
     assert "| Filt FFT | 44.6 (44.6) | 599 (599.4) |" in md
