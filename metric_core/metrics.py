@@ -60,7 +60,8 @@ class Prepared:
     geometry : ViewingGeometry
         The viewing geometry used for the frequency axis.
     options : tuple
-        The metric options used (CSF name, adaptation luminance), as sorted key/value pairs.
+        The metric options used (adaptation luminance, boundary, CSF name), as sorted key/value
+        pairs.
     pixels : ndarray or None
         Pixel-domain values (the MSE, NORM and CUBE ROOT stages).
     spectrum : ndarray or None
@@ -225,6 +226,16 @@ def mirror_extend(values: np.ndarray) -> np.ndarray:
 TUKEY_ALPHA = 0.25
 
 
+@lru_cache(maxsize=8)
+def _tukey_grid(shape: tuple) -> np.ndarray:
+    """The separable Tukey window of :func:`tukey_window`, RMS 1, float32, read-only."""
+    window = np.outer(scipy.signal.windows.tukey(shape[0], TUKEY_ALPHA),
+                      scipy.signal.windows.tukey(shape[1], TUKEY_ALPHA))
+    window = (window / np.sqrt(np.mean(np.square(window)))).astype(np.float32)
+    window.setflags(write=False)
+    return window
+
+
 def tukey_window(values: np.ndarray) -> np.ndarray:
     """``mean + (values - mean) w / rms(w)``, w a separable Tukey window (:data:`TUKEY_ALPHA`).
 
@@ -233,12 +244,8 @@ def tukey_window(values: np.ndarray) -> np.ndarray:
     mean (the DC bin) back where it was. The taper is a fixed fraction of the frame, so it covers the same angle at any
     resolution. The price: content near the edges counts less.
     """
-    h, w = values.shape
-    window = np.outer(scipy.signal.windows.tukey(h, TUKEY_ALPHA),
-                      scipy.signal.windows.tukey(w, TUKEY_ALPHA))
-    window /= np.sqrt(np.mean(np.square(window)))
     mean = values.mean(dtype=np.float64)
-    faded = (values - mean) * window
+    faded = (values - mean) * _tukey_grid(values.shape)
     return (faded + (mean - faded.mean(dtype=np.float64))).astype(np.float32)
 
 
