@@ -95,8 +95,8 @@ from benchmarks.paper_findings import (  # noqa: F401  (re-exported: the benchma
     verdicts,
 )
 from benchmarks.paper_report import markdown_report
-from progressive import controller
-from progressive import mitsuba_adapter as adapter
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 
 RESULTS = Path(__file__).parent / "results"
 
