@@ -161,18 +161,22 @@ def _noise_floor_lines(floor: dict | None) -> list[str]:
 
 def markdown_resolution(study: dict) -> str:
     lines = [f"Resolution study: {len(study['pairs'])} image pairs of the modelling experiment "
-             f"(every view; M against S, F, W, VB, B, and Table 4's pairs) at "
-             f"{study['full_px'][1]} x {study['full_px'][0]} px and, 2 x 2 box-averaged, "
-             f"{study['half_px'][1]} x {study['half_px'][0]} px, the same 35 deg. Each cell: "
-             f"median (max) of abs(d_half / d_full - 1) over the pairs.", "",
-             "| Model | " + " | ".join(mc.BOUNDARIES) + " |",
-             "|---|" + "---|" * len(mc.BOUNDARIES)]
-    for model, by_b in study["summary"].items():
-        label = STAGE_LABELS.get(model, model) if model == "fft" else f"Model {model[-1]}"
-        lines.append(f"| {label} | " + " | ".join(
-            f"{100 * v['median_abs_change']:.1f}% ({100 * v['max_abs_change']:.0f}%)"
-            for v in by_b.values()) + " |")
-    return "\n".join(lines)
+             f"(every view; M against S, F, W, VB, B, and Table 4's pairs), "
+             f"{study['full_px'][1]} x {study['full_px'][0]} px against "
+             f"{study['half_px'][1]} x {study['half_px'][0]} px over the same 35 deg. Each cell: "
+             f"median (max) over the pairs of abs(d_half / d_full - 1); 0 is "
+             f"resolution-independent.", ""]
+    for name, res in study["studies"].items():
+        lines += [f"*{name}*: {res['description']}.", "",
+                  "| Model | " + " | ".join(mc.BOUNDARIES) + " |",
+                  "|---|" + "---|" * len(mc.BOUNDARIES)]
+        for model, by_b in res["summary"].items():
+            label = STAGE_LABELS[model] if model == "fft" else f"Model {model[-1]}"
+            lines.append(f"| {label} | " + " | ".join(
+                f"{100 * v['median_abs_change']:.1f}% ({100 * v['max_abs_change']:.0f}%)"
+                for v in by_b.values()) + " |")
+        lines.append("")
+    return "\n".join(lines).rstrip()
 
 
 def markdown_report(result: dict) -> str:

@@ -140,11 +140,13 @@ def test_small_run_records_the_model_error_and_studies(small_run):
     study = model["resolution"]
     assert study["full_px"] == [pt.SMALL.height, pt.SMALL.width]
     assert study["half_px"] == [pt.SMALL.height // 2, pt.SMALL.width // 2]
-    assert set(study["summary"]) == {"fft", *pt.MODELS}
-    for by_boundary in study["ratios"].values():
-        assert set(by_boundary) == {"periodic", "mirror", "window"}
-        for r in by_boundary.values():
-            assert len(r) == len(study["pairs"]) and all(x > 0 for x in r)
+    assert set(study["studies"]) == set(pt.RESOLUTION_STUDIES)
+    for res in study["studies"].values():
+        assert set(res["summary"]) == {"fft", *pt.MODELS}
+        for by_boundary in res["ratios"].values():
+            assert set(by_boundary) == {"periodic", "mirror", "window"}
+            for r in by_boundary.values():
+                assert len(r) == len(study["pairs"]) and all(x > 0 for x in r)
 
 
 def test_small_run_caches_the_modelling_renders(small_run, tmp_path):
@@ -190,6 +192,15 @@ def test_ambient_term_by_hand():
     albedo = np.array([[[0.5] * 3, [0.3] * 3]], dtype=np.float32)
     unshot = np.array([[[0.2] * 3, [0.4] * 3]], dtype=np.float32)
     np.testing.assert_allclose(pt.ambient_term(unshot, albedo), [0.5] * 3, rtol=1e-6)
+
+
+def test_double_resolution_keeps_smooth_content():
+    # A smooth ramp survives upsampling and box-averaging back: the same content at both sizes.
+    y, x = np.mgrid[0:34, 0:48]
+    image = np.repeat((1.0 + 0.01 * x + 0.02 * y)[..., None], 3, axis=2).astype(np.float32)
+    up = pt._double_resolution(image)
+    assert up.shape == (68, 96, 3) and up.min() >= 0
+    np.testing.assert_allclose(pt._half_resolution(up), image, rtol=2e-3)
 
 
 def test_half_resolution_keeps_the_mean_and_halves_the_size():
