@@ -130,6 +130,18 @@ def _csf_note(tables: dict, cfg: dict) -> list[str]:
     ]
 
 
+def _mean_ratio_text(info: dict) -> str:
+    """S's mean luminance over M's, per set-up (the flat image F has M's mean by construction)."""
+    parts = []
+    for s, views in info.items():
+        r = [v["simulated"].get("mean_luminance_cd_m2", float("nan"))
+             / v["measured"]["mean_luminance_cd_m2"] for v in views.values()]
+        if all(x == x for x in r):
+            parts.append(f"{SETUP_LABELS[s]} {min(r):.2f}-{max(r):.2f}")
+    return (" Mean luminance of S over M's (F has M's mean): " + "; ".join(parts) + "."
+            if parts else "")
+
+
 def _model_error_lines(err: dict) -> list[str]:
     light = "; ".join(f"{SETUP_LABELS[s]} " + ", ".join(f"{x:.2f}" for x in v)
                       for s, v in err["light_scale"].items())
@@ -209,7 +221,7 @@ def markdown_report(result: dict) -> str:
         "",
         *_model_error_lines(result["model_error"]),
         f"Relative RMS luminance difference to M (median over the nine views): S "
-        f"{model['rel_rms']['simulated']:.3f}.",
+        f"{model['rel_rms']['simulated']:.3f}." + _mean_ratio_text(model["images"]),
         "",
         *_noise_floor_lines(model["noise_floor"]),
         markdown_tables(model["tables"]["periodic"]),

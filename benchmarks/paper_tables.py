@@ -464,6 +464,7 @@ def _assemble(setup, view, raw, images, info, cfg) -> None:
         for kind in ("simulated", "bad", "very_bad", "warped"):
             if kind in im:
                 meta[kind]["rel_rms_vs_measured"] = _rel_rms(lum_m, mc.luminance(im[kind]))
+                meta[kind]["mean_luminance_cd_m2"] = _mean_cd_m2(im[kind])
 
 
 def _flat_and_random(im: dict, meta: dict, albedo, albedo_info, setup, view, seed_kind) -> None:
@@ -705,13 +706,14 @@ def main(argv=None) -> int:
                         help=f"tiny images ({SMALL.width} x {SMALL.height}) and low spp: the "
                              f"same code path in seconds")
     parser.add_argument("--out-dir", type=Path, default=RESULTS,
-                        help="where to write paper_tables[_small].{json,md}")
+                        help="where to write paper_tables[_small][_seedN].{json,md}")
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="render cache folder (default: benchmarks.references')")
     parser.add_argument("--no-denoise", action="store_true",
                         help="do not denoise M and the modelling-error simulations")
     parser.add_argument("--model-error-seed", type=int, default=MODEL_ERROR_SEED,
-                        help="seed of the simulation's input errors")
+                        help="seed of the simulation's input errors (another seed writes "
+                             "paper_tables[_small]_seedN.*)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--markdown-only", action="store_true",
                         help="render nothing: rewrite the .md from the run's existing .json")
@@ -719,7 +721,8 @@ def main(argv=None) -> int:
     cfg = SMALL if args.small else FULL
     if args.no_denoise:
         cfg = replace(cfg, denoise=False)
-    stem = "paper_tables_small" if args.small else "paper_tables"
+    stem = "paper_tables" + ("_small" if args.small else "") + (
+        f"_seed{args.model_error_seed}" if args.model_error_seed != MODEL_ERROR_SEED else "")
     if args.markdown_only:
         result = json.loads((args.out_dir / f"{stem}.json").read_text())
         write_outputs(result, args.out_dir, stem)
