@@ -30,6 +30,11 @@ SETUP_LABELS = {"downlights": "Downlights", "wall_washers": "Wall Washers",
 FOV_DEG = 35.0
 #: cd/m^2 per render unit (Model 3's absolute luminance).
 LUMINANCE_SCALE = 100.0
+def metric_kwargs(boundary: str = "periodic") -> dict:
+    """The keyword arguments of every :func:`metric_core.distance` of the tables."""
+    return {"fov_deg": FOV_DEG, "luminance_scale": LUMINANCE_SCALE, "boundary": boundary}
+
+
 #: The two experiments: S differs from M by modelling error (the paper's terms, issue 13) or by
 #: Monte Carlo noise (issue 4's tables, what the progressive stop sees).
 EXPERIMENTS = ("model", "noise")

@@ -17,11 +17,11 @@ Two experiments (:data:`EXPERIMENTS`), each with all four tables and the finding
 1. **Modelling error** (``"model"``, the paper's terms). The paper's S was a Radiance solution
    that differed from its photograph by the errors of its inputs (Sect. 1.2: luminaire data and
    aim, reflectances, registration), not by pixel noise. Here S is rendered from perturbed
-   inputs (:func:`draw_model_error`, seeded and recorded: each luminaire's output off by 20-30%,
+   inputs (:func:`~benchmarks.paper_simulation.draw_model_error`, seeded and recorded: each luminaire's output off by 20-30%,
    each spot's aim by up to 2 deg, each reflectance by up to 10%, each view's camera shifted by
    0.2-0.5% of its width) at ``spp_model`` and denoised with OIDN, as M is (:func:`_denoise`
    says why). VB and B are coarser *models* of the same inputs at the same spp: direct light
-   plus Cohen et al.'s (1988) ambient term (:func:`ambient_term`), and one indirect bounce plus
+   plus Cohen et al.'s (1988) ambient term (:func:`~benchmarks.paper_simulation.ambient_term`), and one indirect bounce plus
    the ambient term of the rest. W is S's model with its camera misregistration removed: the
    paper's warp of the simulation onto the measured geometry. F uses the perturbed scene.
    :func:`noise_floor` estimates how much of M(M; S) is still noise, from M's two halves.
@@ -42,10 +42,15 @@ periodic FFT; the modelling experiment is also computed with ``boundary="mirror"
 * Table 4: ``M(SDL; SWW) / M(MDL; MWW)`` for Models 1-3, three views.
 
 Each table is printed in the paper's layout with the paper's value beside ours, and
-:func:`verdicts` decides from the numbers, for ours and for the paper's alike, which of the
-paper's findings hold. :func:`resolution_study` measures each spectral model's change between
+:func:`~benchmarks.paper_findings.verdicts` decides from the numbers, for ours and for the paper's alike, which of the
+paper's findings hold. :func:`~benchmarks.paper_resolution.resolution_study` measures each spectral model's change between
 the full resolution and a 2 x 2 box average of the same (smooth, non-wrapping) images, per
 boundary.
+
+The pieces: :mod:`benchmarks.paper_findings` (the paper's numbers, the verdicts),
+:mod:`benchmarks.paper_simulation` (the input errors, the ambient term),
+:mod:`benchmarks.paper_resolution` (the resolution study), :mod:`benchmarks.paper_report` (the
+markdown); this module renders, computes the tables and runs it all.
 
 Writes ``benchmarks/results/paper_tables.json`` (every number, every setting, the drawn model
 errors, timings) and ``paper_tables.md`` (``paper_tables_small.*`` with ``--small``). Renders of
@@ -92,17 +97,25 @@ from benchmarks.paper_findings import (  # noqa: F401  (re-exported: the benchma
     SETUPS,
     STAGES,
     VIEWS,
+    metric_kwargs,
     verdicts,
 )
 from benchmarks.paper_report import markdown_report
+from benchmarks.paper_resolution import resolution_study
+from benchmarks.paper_simulation import (
+    MODEL_ERROR_SEED,
+    ModelError,
+    ambient_term,
+    draw_model_error,
+)
 from progressive import loop as controller
 from progressive import mitsuba as adapter
 
 RESULTS = Path(__file__).parent / "results"
 
-
 #: Base seed of every simulation, random and albedo image (the measured image has its own).
 SEED = 0x1995
+
 
 @dataclass(frozen=True)
 class Config:
@@ -133,96 +146,6 @@ FULL = Config(width=256, height=180, spp_measured=1024, spp_good=128, spp_bad=64
 #: ``--small``: the same code path in seconds.
 SMALL = Config(width=48, height=34, spp_measured=64, spp_good=8, spp_bad=4, depth_bad=4,
                spp_very_bad=2, depth_very_bad=3, spp_albedo=2, spp_model=32)
-
-
-# --------------------------------------------------------------------------------------------
-# The modelling errors of a simulation (the paper's Sect. 1.2), drawn from a seeded generator
-# --------------------------------------------------------------------------------------------
-
-#: Each luminaire's output is off by a relative amount drawn from this range, with a random sign
-#: (the issue's +-20-30%; the paper: fixture data and lamp output are uncertain).
-LIGHT_ERROR_FRAC = (0.20, 0.30)
-#: Each surface's reflectance is scaled by U(1 - x, 1 + x) (the paper: "significant variations
-#: exist in all of the surfaces due to texture, aging and dirt").
-ALBEDO_ERROR_FRAC = 0.10
-#: Each spot's aim is tilted by U(-x, x) degrees about x and about z ("a few degrees uncertainty
-#: in the orientation of the bulb").
-AIM_ERROR_DEG = 2.0
-#: Each view's camera is shifted sideways by this fraction of the view's width, random sign: a
-#: small misregistration of the simulated camera against the measured one (0.2-0.5% is 0.5-1.3
-#: px at 256 px), the same for every set-up of a view (one camera per view).
-CAMERA_ERROR_FRAC = (0.002, 0.005)
-#: Seed of the modelling-error generator.
-MODEL_ERROR_SEED = 1995
-
-
-@dataclass(frozen=True)
-class ModelError:
-    """One draw of the simulation's input errors: what makes S differ from M in the paper.
-
-    Attributes
-    ----------
-    seed : int
-    light_scale : dict
-        Set-up -> one output factor per luminaire (:data:`benchmarks.scenes.room.LUMINAIRES`).
-    aim_deg : dict
-        Set-up -> one (x_deg, z_deg) tilt per luminaire, or None (the uplit tubes have no aim).
-    albedo_scale : dict
-        Surface (:data:`benchmarks.scenes.room.ALBEDO` key) -> reflectance factor, one room.
-    camera_shift_frac : dict
-        View -> sideways camera shift, fraction of the view's width.
-    """
-
-    seed: int
-    light_scale: dict
-    aim_deg: dict
-    albedo_scale: dict
-    camera_shift_frac: dict
-
-    def variant(self, setup: str, view: str, *, registered: bool = False) -> dict:
-        """Scene variant keywords of the simulation of ``setup`` in ``view``.
-
-        ``registered`` drops the camera misregistration and keeps every other error: the
-        paper's warped image W, whose geometry was warped onto the measured one.
-        """
-        return {"light_scale": self.light_scale[setup], "aim_deg": self.aim_deg[setup],
-                "albedo_scale": self.albedo_scale,
-                "camera_shift_frac": 0.0 if registered else self.camera_shift_frac[view]}
-
-
-def draw_model_error(seed: int = MODEL_ERROR_SEED) -> ModelError:
-    """The simulation's input errors, drawn from ``numpy.random.default_rng(seed)``."""
-    from benchmarks.scenes import room
-
-    rng = np.random.default_rng(seed)
-
-    def signed(lo, hi, n):
-        return [float(x) for x in rng.uniform(lo, hi, n) * rng.choice([-1.0, 1.0], n)]
-
-    light, aim = {}, {}
-    for setup in SETUPS:
-        n = room.LUMINAIRES[setup]
-        light[setup] = [1.0 + e for e in signed(*LIGHT_ERROR_FRAC, n)]
-        tilts = rng.uniform(-AIM_ERROR_DEG, AIM_ERROR_DEG, (n, 2))
-        aim[setup] = (None if setup == "indirect_fluorescent"
-                      else [[float(a), float(b)] for a, b in tilts])
-    albedo = {k: float(rng.uniform(1 - ALBEDO_ERROR_FRAC, 1 + ALBEDO_ERROR_FRAC))
-              for k in room.ALBEDO}
-    camera = dict(zip(VIEWS, signed(*CAMERA_ERROR_FRAC, len(VIEWS))))
-    return ModelError(seed, light, aim, albedo, camera)
-
-
-def ambient_term(unshot: np.ndarray, albedo: np.ndarray) -> np.ndarray:
-    """Cohen et al.'s (1988) ambient radiance, per channel: ``mean(unshot) / (1 - mean(albedo))``.
-
-    The light not yet propagated (``unshot``, the radiance of the last bounce computed), spread
-    evenly over a closed room of mean reflectance ``rho`` and interreflected without end
-    (``1 + rho + rho^2 + ... = 1 / (1 - rho)``). A pixel of albedo ``a`` then gets ``a * ambient``
-    more light. Means are over the image, standing in for the paper's area-weighted means over
-    the surfaces.
-    """
-    rho = albedo.reshape(-1, 3).mean(axis=0, dtype=np.float64)
-    return (unshot.reshape(-1, 3).mean(axis=0, dtype=np.float64) / (1.0 - rho)).astype(np.float32)
 
 
 # --------------------------------------------------------------------------------------------
@@ -326,7 +249,7 @@ def render_images(cfg: Config, *, cache_dir=None, progress: bool = True,
 
     * ``"model"``: S, W, VB and B from the perturbed inputs of ``model_error`` at
       ``cfg.spp_model``, denoised with the measured image when ``cfg.denoise``; F is the
-      perturbed scene's albedo. VB is direct light plus :func:`ambient_term`, B one indirect
+      perturbed scene's albedo. VB is direct light plus the ambient term, B one indirect
       bounce plus the ambient term of the rest, S the full solution.
     * ``"noise"``: S is the measured scene at ``cfg.spp_good``, VB and B truncated paths at few
       spp, W is S with the camera shifted by ``cfg.shift_frac`` (issue 4's tables).
@@ -486,13 +409,9 @@ def _mean_cd_m2(image) -> float:
 # Tables
 # --------------------------------------------------------------------------------------------
 
-def _metric_kwargs(boundary: str = "periodic") -> dict:
-    return {"fov_deg": FOV_DEG, "luminance_scale": LUMINANCE_SCALE, "boundary": boundary}
-
-
 def compute_tables(images: dict, *, boundary: str = "periodic") -> dict:
     """Tables 1-4 from one experiment's images, in the structure of :data:`PAPER`."""
-    kw = _metric_kwargs(boundary)
+    kw = metric_kwargs(boundary)
     left = {s: images[s]["left"] for s in ("downlights", "wall_washers")}
     table1 = {}
     for stage in STAGES:
@@ -539,7 +458,7 @@ def noise_floor(images: dict, cfg: Config, *, boundary: str = "periodic") -> dic
     fall exactly as 1/spp.
     """
     out = {}
-    kw = _metric_kwargs(boundary)
+    kw = metric_kwargs(boundary)
     factor = (1.0 + cfg.spp_measured / cfg.spp_model) / 4.0
     for setup in SETUPS:
         im = images[setup]["left"]
@@ -549,85 +468,6 @@ def noise_floor(images: dict, cfg: Config, *, boundary: str = "periodic") -> dic
         out[setup] = {m: factor * mc.distance(a, b, model=m, **kw)
                       / mc.distance(im["measured"], im["simulated"], model=m, **kw)
                       for m in ("mse", *MODELS)}
-    return out
-
-
-#: The pairs of the resolution study: (label, first image, second image) per view.
-RESOLUTION_PAIRS = (("M;S", "measured", "simulated"), ("M;F", "measured", "flat"),
-                    ("M;W", "measured", "warped"), ("M;VB", "measured", "very_bad"),
-                    ("M;B", "measured", "bad"))
-
-
-def _half_resolution(image: np.ndarray) -> np.ndarray:
-    """2 x 2 box average: the same content (the same 35 deg) in half the pixels."""
-    h, w = image.shape[0] // 2 * 2, image.shape[1] // 2 * 2
-    x = image[:h, :w]
-    return (0.25 * (x[0::2, 0::2] + x[1::2, 0::2] + x[0::2, 1::2] + x[1::2, 1::2])).astype(
-        np.float32)
-
-
-def _double_resolution(image: np.ndarray) -> np.ndarray:
-    """Cubic-spline 2 x upsampling: the same content in twice the pixels, nothing added above
-    the half-resolution Nyquist (clipped at 0: the spline overshoots at the sharpest edges)."""
-    import scipy.ndimage
-
-    factors = (2, 2) + (1,) * (image.ndim - 2)
-    up = scipy.ndimage.zoom(image, factors, order=3, mode="grid-mirror", grid_mode=True)
-    return np.maximum(up, 0.0).astype(np.float32)
-
-
-#: The resolution studies: how the pair at the lower resolution is made from the full one, and
-#: which pair it is compared with.
-RESOLUTION_STUDIES = {
-    "box": "full-resolution render vs its 2 x 2 box average (the lower resolution drops the "
-           "content above its Nyquist)",
-    "band_limited": "the 2 x 2 box average vs its cubic-spline 2 x upsampling (the same "
-                    "band-limited content at both resolutions)",
-}
-
-
-def resolution_study(images: dict) -> dict:
-    """Each spectral model's distance at half the resolution over at full, per boundary.
-
-    The modelling experiment's images are smooth (high spp, denoised); the room's frame does not
-    wrap (its left and right edges differ). For every pair of :data:`RESOLUTION_PAIRS` in every
-    view, and the Table 4 pairs (SDL; SWW) and (MDL; MWW), ``d(half) / d(full)`` under each
-    :data:`metric_core.BOUNDARIES`, in both :data:`RESOLUTION_STUDIES`; 1 is
-    resolution-independent. Only the band-limited study holds the content fixed; the box study
-    also shows what the lower resolution cannot represent.
-    """
-    pairs = []
-    for setup in SETUPS:
-        for view in VIEWS:
-            im = images[setup][view]
-            for label, x, y in RESOLUTION_PAIRS:
-                if x in im and y in im:
-                    pairs.append((f"{setup}/{view} {label}", im[x], im[y]))
-    for view in VIEWS:
-        for kind, tag in (("simulated", "SDL;SWW"), ("measured", "MDL;MWW")):
-            pairs.append((f"{view} {tag}", images["downlights"][view][kind],
-                          images["wall_washers"][view][kind]))
-    half = [(_half_resolution(a), _half_resolution(b)) for _, a, b in pairs]
-    full = {"box": [(a, b) for _, a, b in pairs],
-            "band_limited": [(_double_resolution(a), _double_resolution(b)) for a, b in half]}
-    out: dict = {"pairs": [p[0] for p in pairs],
-                 "full_px": list(pairs[0][1].shape[:2]), "half_px": list(half[0][0].shape[:2]),
-                 "studies": {}}
-    for study, full_pairs in full.items():
-        res = out["studies"][study] = {"description": RESOLUTION_STUDIES[study],
-                                       "ratios": {}, "summary": {}}
-        for model in ("fft", *MODELS):
-            res["ratios"][model], res["summary"][model] = {}, {}
-            for boundary in mc.BOUNDARIES:
-                kw = _metric_kwargs(boundary)
-                r = [mc.distance(a2, b2, model=model, **kw) / mc.distance(a, b, model=model, **kw)
-                     for (a, b), (a2, b2) in zip(full_pairs, half)]
-                dev = np.abs(np.log(r))
-                res["ratios"][model][boundary] = r
-                res["summary"][model][boundary] = {
-                    "median_abs_change": float(np.expm1(np.median(dev))),
-                    "max_abs_change": float(np.expm1(np.max(dev))),
-                    "median_ratio": float(np.median(r))}
     return out
 
 

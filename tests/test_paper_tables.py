@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 
 from benchmarks import paper_report as pr
+from benchmarks import paper_resolution as prs
+from benchmarks import paper_simulation as psim
 from benchmarks import paper_tables as pt
 
 
@@ -132,7 +134,7 @@ def test_small_run_flat_image_has_the_measured_mean(small_run):
 def test_small_run_records_the_model_error_and_studies(small_run):
     result, _, _ = small_run
     err = result["model_error"]
-    assert err == dataclasses.asdict(pt.draw_model_error(pt.MODEL_ERROR_SEED))
+    assert err == dataclasses.asdict(psim.draw_model_error(psim.MODEL_ERROR_SEED))
     model = result["experiments"]["model"]
     floor = model["noise_floor"]
     assert set(floor) == set(pt.SETUPS)
@@ -140,7 +142,7 @@ def test_small_run_records_the_model_error_and_studies(small_run):
     study = model["resolution"]
     assert study["full_px"] == [pt.SMALL.height, pt.SMALL.width]
     assert study["half_px"] == [pt.SMALL.height // 2, pt.SMALL.width // 2]
-    assert set(study["studies"]) == set(pt.RESOLUTION_STUDIES)
+    assert set(study["studies"]) == set(prs.RESOLUTION_STUDIES)
     for res in study["studies"].values():
         assert set(res["summary"]) == {"fft", *pt.MODELS}
         for by_boundary in res["ratios"].values():
@@ -170,8 +172,8 @@ def test_measured_falls_back_to_rendering_without_the_cache(monkeypatch):
 def test_model_error_draw_is_seeded_and_in_range():
     from benchmarks.scenes import room
 
-    a, b = pt.draw_model_error(7), pt.draw_model_error(7)
-    assert a == b and a != pt.draw_model_error(8)
+    a, b = psim.draw_model_error(7), psim.draw_model_error(7)
+    assert a == b and a != psim.draw_model_error(8)
     for setup in pt.SETUPS:
         scales = a.light_scale[setup]
         assert len(scales) == room.LUMINAIRES[setup]
@@ -191,22 +193,22 @@ def test_ambient_term_by_hand():
     # ambient = 0.3 / (1 - 0.4) = 0.5 in every channel.
     albedo = np.array([[[0.5] * 3, [0.3] * 3]], dtype=np.float32)
     unshot = np.array([[[0.2] * 3, [0.4] * 3]], dtype=np.float32)
-    np.testing.assert_allclose(pt.ambient_term(unshot, albedo), [0.5] * 3, rtol=1e-6)
+    np.testing.assert_allclose(psim.ambient_term(unshot, albedo), [0.5] * 3, rtol=1e-6)
 
 
 def test_double_resolution_keeps_smooth_content():
     # A smooth ramp survives upsampling and box-averaging back: the same content at both sizes.
     y, x = np.mgrid[0:34, 0:48]
     image = np.repeat((1.0 + 0.01 * x + 0.02 * y)[..., None], 3, axis=2).astype(np.float32)
-    up = pt._double_resolution(image)
+    up = prs._double_resolution(image)
     assert up.shape == (68, 96, 3) and up.min() >= 0
-    np.testing.assert_allclose(pt._half_resolution(up), image, rtol=2e-3)
+    np.testing.assert_allclose(prs._half_resolution(up), image, rtol=2e-3)
 
 
 def test_half_resolution_keeps_the_mean_and_halves_the_size():
     rng = np.random.default_rng(5)
     x = rng.uniform(size=(35, 48, 3)).astype(np.float32)
-    h = pt._half_resolution(x)
+    h = prs._half_resolution(x)
     assert h.shape == (17, 24, 3)
     assert h.mean() == pytest.approx(x[:34].mean(), rel=1e-5)
 
