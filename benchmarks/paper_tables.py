@@ -366,7 +366,8 @@ def _assemble(setup, view, raw, images, info, cfg) -> None:
     mi["simulated"] = {**mi.pop("model_simulated"), "denoised": cfg.denoise}
     if "model_warped" in raw:
         model["warped"] = den(raw["model_warped"], raw["model_warped_albedo"])
-        mi["warped"] = {**mi.pop("model_warped"), **mi.pop("model_warped_albedo"),
+        render, guide = mi.pop("model_warped"), mi.pop("model_warped_albedo")
+        mi["warped"] = {**guide, **render, "seconds": render["seconds"] + guide["seconds"],
                         "denoised": cfg.denoise}
     if "model_direct" in raw:
         direct = den(raw["model_direct"], albedo)
