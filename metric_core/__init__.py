@@ -39,7 +39,8 @@ from .protocol import flat_image, random_image, ratios
 __all__ = [
     "BOUNDARIES", "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
     "daly_amplitude_nonlinearity", "difference_energy", "distance", "error_map",
-    "error_map_prepared", "relative_tile_error", "flat_image", "get_boundary", "get_model", "luminance", "pool_tiles", "prepare",
+    "error_map_prepared", "relative_tile_error", "flat_image", "get_boundary", "get_model",
+    "luminance", "pool_tiles", "prepare",
     "random_image", "ratios", "read_image", "relative_error", "tonemap_srgb", "write_exr",
     "write_map_png", "write_png",
 ]

@@ -255,8 +255,8 @@ def tukey_window(values: np.ndarray) -> np.ndarray:
 
     The frame fades to its own mean at the edges, so the wrap has no jump; dividing by the
     window's RMS keeps the expected energy of stationary content, and a constant shift puts the
-    mean (the DC bin) back where it was. The taper is a fixed fraction of the frame, so it covers the same angle at any
-    resolution. The price: content near the edges counts less.
+    mean (the DC bin) back where it was. The taper is a fixed fraction of the frame, so it covers
+    the same angle at any resolution. The price: content near the edges counts less.
     """
     mean = values.mean(dtype=np.float64)
     faded = (values - mean) * _tukey_grid(values.shape)
