@@ -17,12 +17,13 @@ Two experiments (:data:`EXPERIMENTS`), each with all four tables and the finding
 1. **Modelling error** (``"model"``, the paper's terms). The paper's S was a Radiance solution
    that differed from its photograph by the errors of its inputs (Sect. 1.2: luminaire data and
    aim, reflectances, registration), not by pixel noise. Here S is rendered from perturbed
-   inputs (:func:`~benchmarks.paper_simulation.draw_model_error`, seeded and recorded: each luminaire's output off by 20-30%,
-   each spot's aim by up to 2 deg, each reflectance by up to 10%, each view's camera shifted by
-   0.2-0.5% of its width) at ``spp_model`` and denoised with OIDN, as M is (:func:`_denoise`
-   says why). VB and B are coarser *models* of the same inputs at the same spp: direct light
-   plus Cohen et al.'s (1988) ambient term (:func:`~benchmarks.paper_simulation.ambient_term`), and one indirect bounce plus
-   the ambient term of the rest. W is S's model with its camera misregistration removed: the
+   inputs (:func:`~benchmarks.paper_simulation.draw_model_error`, seeded and recorded: each
+   luminaire's output off by 20-30%, each spot's aim by up to 2 deg, each reflectance by up to
+   10%, each view's camera shifted by 0.2-0.5% of its width) at ``spp_model`` and denoised with
+   OIDN, as M is (:func:`_denoise` says why). VB and B are coarser *models* of the same inputs
+   at the same spp: direct light plus Cohen et al.'s (1988) ambient term
+   (:func:`~benchmarks.paper_simulation.ambient_term`), and one indirect bounce plus the
+   ambient term of the rest. W is S's model with its camera misregistration removed: the
    paper's warp of the simulation onto the measured geometry. F uses the perturbed scene.
    :func:`noise_floor` estimates how much of M(M; S) is still noise, from M's two halves.
 2. **Monte Carlo noise** (``"noise"``, issue 4's tables, what the progressive stop sees). S is
@@ -42,10 +43,10 @@ periodic FFT; the modelling experiment is also computed with ``boundary="mirror"
 * Table 4: ``M(SDL; SWW) / M(MDL; MWW)`` for Models 1-3, three views.
 
 Each table is printed in the paper's layout with the paper's value beside ours, and
-:func:`~benchmarks.paper_findings.verdicts` decides from the numbers, for ours and for the paper's alike, which of the
-paper's findings hold. :func:`~benchmarks.paper_resolution.resolution_study` measures each spectral model's change between
-the full resolution and a 2 x 2 box average of the same (smooth, non-wrapping) images, per
-boundary.
+:func:`~benchmarks.paper_findings.verdicts` decides from the numbers, for ours and for the
+paper's alike, which of the paper's findings hold.
+:func:`~benchmarks.paper_resolution.resolution_study` measures each spectral model's change
+between full and half resolution of the same (smooth, non-wrapping) images, per boundary.
 
 The pieces: :mod:`benchmarks.paper_findings` (the paper's numbers, the verdicts),
 :mod:`benchmarks.paper_simulation` (the input errors, the ambient term),
