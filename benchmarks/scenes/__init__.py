@@ -26,6 +26,9 @@ suite scene):
     misregistration). 0.01 is the paper's "warped" case, ~1% of the image width.
 ``max_depth`` : int or None
     The ``path`` integrator's ``max_depth`` (None: the scene's own, see :data:`DEFAULT_MAX_DEPTH`).
+``light_scale``, ``aim_deg``, ``albedo_scale`` (the room only)
+    The input errors of a lighting simulation: each luminaire's output and aim, each surface's
+    reflectance (see :mod:`benchmarks.scenes.room`).
 
 Determinism: a dict holds only numbers, strings, ``mi.ScalarTransform4f`` and (``textured``) a
 ``mi.Bitmap`` made from a seeded numpy array, so two builds render identically with one seed.
