@@ -1,0 +1,36 @@
+"""Denoising, and the visible error of a denoised frame estimated without a reference.
+
+- :class:`Denoiser`, the protocol; :class:`OIDNDenoiser`, Intel Open Image Denoise through
+  ``pyoidn``; :func:`get_denoiser` by name.
+- :mod:`progressive.denoise._estimators`: estimates of the remaining visible error of a
+  *denoised* frame from two independent half-buffers, generic over the error unit (SURE with
+  the denoiser as a black box, the difference of two denoised halves, and a bias term).
+
+Nothing here imports Mitsuba: the inputs are numpy images.
+"""
+
+from ._denoiser import (
+    DENOISERS,
+    OIDN_QUALITIES,
+    Denoiser,
+    DenoiserError,
+    DenoiserUnavailable,
+    OIDNDenoiser,
+    get_denoiser,
+)
+from ._estimators import (
+    ESTIMATORS,
+    DenoisedError,
+    ErrorUnit,
+    SpectralUnit,
+    bias_error,
+    half_buffer_error,
+    noise_error,
+    sure_error,
+)
+
+__all__ = [
+    "DENOISERS", "ESTIMATORS", "OIDN_QUALITIES", "DenoisedError", "Denoiser", "DenoiserError",
+    "DenoiserUnavailable", "ErrorUnit", "OIDNDenoiser", "SpectralUnit", "bias_error",
+    "get_denoiser", "half_buffer_error", "noise_error", "sure_error",
+]

@@ -1,0 +1,300 @@
+"""The visible error of a *denoised* frame, estimated without a reference.
+
+The loop's own estimate (the change between frames, :mod:`progressive.controller`) measures
+the noise of the raw accumulation. A denoiser ``f`` removes most of that noise and adds a bias
+(blur, lost texture, hallucinated detail), so the raw estimate says nothing about ``f(y)``.
+Every estimator here starts from two independent *half-buffers* ``a`` and ``b`` of the same
+pixels (``spp_a`` and ``spp_b`` samples; with the doubling schedule, the frame before the last
+pass and the last pass alone), their combination ``y = (spp_a a + spp_b b) / (spp_a + spp_b)``
+and its denoised image ``d = f(y)``.
+
+Generic over the unit. An :class:`ErrorUnit` maps two images to their *visible difference*, a
+vector whose squared norm is the difference energy (for the spectral models, the CSF-weighted
+spectrum of the difference of the transformed images), and an energy to the stop's unit (for
+the relative unit, ``sqrt(D / E(reference))``). Energies add like variances, so the
+half-buffer scaling and Stein's identity carry over from pixels to any such unit. Below,
+``Q(u - v)`` is the energy of the visible difference of ``u`` and ``v`` and ``<., .>`` the real
+inner product of visible differences; the noise of ``y`` is ``n = y - x``.
+
+- **Noise of the raw frame** (:func:`noise_error`): with per-half noise variance ``v / N_a``
+  and ``v / N_b``, ``a - b`` has variance ``v (1/N_a + 1/N_b)`` and ``y`` has ``v / N``, so
+  ``Q(n) = N_a N_b / N^2 · Q(a - b)`` (one quarter for equal halves).
+- **SURE** (:func:`sure_error`): Stein's unbiased risk estimate (Stein 1981, Theorem 1 / eq.
+  (4)) of the error of ``d`` in the unit's norm,
+  ``E Q(d - x) = Q(d - y) - Q(n) + 2 tr(Q J_f Σ)``, with the divergence term estimated by Monte
+  Carlo with the denoiser as a black box (Ramani, Blu & Unser 2008, eq. (10)):
+  ``tr(Q J_f Σ) ≈ <f(y + ε b) - f(y), b> / ε`` for a random probe ``b`` of covariance ``Σ``
+  (the noise's), averaged over ``probes`` probes, as Firmino, Frisvad & Jensen (2022, Sect. 4)
+  do for OIDN. The probe is the halves' own noise with random signs per pixel,
+  ``b = s ⊙ (a - b) sqrt(N_a N_b) / N``, ``s = ±1``: conditional on the halves its covariance is
+  the per-pixel (and per-channel) noise covariance of ``y``, and for equal halves ``y ± b`` is
+  a per-pixel mix of ``a`` and ``b``, a frame the denoiser has seen the like of.
+  ``antithetic=True`` uses ``(f(y + ε b) - f(y - ε b)) / 2ε`` (twice the calls; cancels the
+  curvature of ``f`` at the probe's scale).
+- **Denoised half-buffers** (:func:`half_buffer_error`): ``f(a) - f(b)`` is the difference of
+  two independent denoised frames, so its energy is ``Var f(a) + Var f(b)``; for a denoiser
+  whose output noise falls like the input's, ``Var f(y) = N_a N_b / N^2 · Q(f(a) - f(b))``. It
+  sees the noise the denoiser lets through and none of its bias.
+- **Bias** (:func:`bias_error`): what the denoiser removed beyond the noise level,
+  ``max(Q(y - d) - Q(n), 0)``. If ``d = x + β`` with the noise all gone,
+  ``E Q(y - d) = Q(β) + Q(n)``, so this is ``Q(β)``. Noise let through lowers it.
+
+Each returns a :class:`DenoisedError` with its parts, the denoise calls it took and their time.
+Which one the stop uses is decided by measurement (``benchmarks/denoise_estimators.py``).
+
+References
+----------
+Stein, C. M. (1981). Estimation of the mean of a multivariate normal distribution. The Annals of
+Statistics 9(6), 1135-1151. https://doi.org/10.1214/aos/1176345632
+
+Ramani, S., Blu, T., & Unser, M. (2008). Monte-Carlo SURE: a black-box optimization of
+regularization parameters for general denoising algorithms. IEEE Transactions on Image
+Processing 17(9), 1540-1554. https://doi.org/10.1109/TIP.2008.2001404
+
+Firmino, A., Frisvad, J. R., & Jensen, H. W. (2022). Progressive denoising of Monte Carlo
+rendered images. Computer Graphics Forum 41(2) (Eurographics 2022), 1-11.
+https://doi.org/10.1111/cgf.14454
+
+Rushmeier, H., Ward, G., Piatko, C., Sanders, P., & Rust, B. (1995). Comparing real and
+synthetic images: some ideas about metrics. In Rendering Techniques '95 (Eurographics Workshop
+on Rendering), 82-91. https://doi.org/10.1007/978-3-7091-9430-0_9 (the unit's metrics)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+import metric_core
+
+from ._denoiser import Denoiser, check_rgb
+
+
+@runtime_checkable
+class ErrorUnit(Protocol):
+    """An error unit whose squared value adds like a variance (the stop's unit)."""
+
+    def prepare(self, image: np.ndarray) -> Any:
+        """Whatever the unit computes once per image."""
+        ...
+
+    def difference(self, a: Any, b: Any) -> np.ndarray:
+        """The visible difference of prepared ``a`` minus ``b``: its squared norm is their
+        difference energy, and it is linear in ``a - b`` to first order."""
+        ...
+
+    def error(self, energy: float, reference: Any) -> float:
+        """A difference energy in the unit, relative to the prepared ``reference``."""
+        ...
+
+
+class SpectralUnit:
+    """The relative perceptual RMS error of :func:`progressive.measure_error` (complex
+    estimator): ``sqrt(D / E(reference))``, ``D`` the energy of the CSF-weighted spectrum of the
+    difference of the transformed images (Rushmeier et al. 1995, Models 1 and 3; the metric's
+    ``difference_energy``).
+
+    Parameters
+    ----------
+    **metric_kwargs
+        Keyword arguments of :func:`metric_core.prepare` (a ``Settings.metric_kwargs()``).
+    """
+
+    def __init__(self, **metric_kwargs):
+        self.metric_kwargs = dict(metric_kwargs)
+        if not metric_core.get_model(self.metric_kwargs.get("model", "model3")).spectral:
+            raise ValueError(f"model '{self.metric_kwargs.get('model')}' has no linear "
+                             "CSF-filtered spectrum: use model1, model3 or fft")
+
+    def prepare(self, image):
+        # Undershoot of negative-lobed filters (and of probes) is black to the eye.
+        return metric_core.prepare(np.maximum(image, 0.0), **self.metric_kwargs)
+
+    def difference(self, a, b) -> np.ndarray:
+        return (a.spectrum - b.spectrum).ravel()
+
+    def error(self, energy: float, reference) -> float:
+        if not reference.energy > 0:
+            raise ValueError("the reference frame has no perceptual energy (black under this "
+                             "model); check the exposure or luminance_scale")
+        return math.sqrt(max(energy, 0.0) / reference.energy)
+
+
+@dataclass(frozen=True)
+class DenoisedError:
+    """An estimate of the visible error of a denoised frame, and how it was made.
+
+    Attributes
+    ----------
+    method : str
+        ``sure``, ``half_buffer`` or ``bias`` (a key of :data:`ESTIMATORS`).
+    error : float
+        The estimate, in the unit (relative to the denoised frame for the relative unit).
+    variance, bias : float or None
+        The parts it was made of, each in the unit (``error^2 = variance^2 + bias^2`` where
+        both are given); None where the method does not split them.
+    noise : float
+        The raw frame's own error in the same unit (what the denoiser had to remove).
+    denoise_calls : int
+        Denoiser calls beyond ``d = f(y)``.
+    denoise_s : float
+        Seconds in those calls.
+    parameters : tuple of (str, value)
+        The method's parameters (probes, epsilon, seed, ...).
+    """
+
+    method: str
+    error: float
+    variance: float | None
+    bias: float | None
+    noise: float
+    denoise_calls: int
+    denoise_s: float
+    parameters: tuple = ()
+
+
+def _energy(v: np.ndarray) -> float:
+    return float(np.vdot(v, v).real)
+
+
+def _inner(u: np.ndarray, v: np.ndarray) -> float:
+    return float(np.vdot(u, v).real)
+
+
+def _check_spp(spp_a, spp_b) -> tuple[float, float]:
+    for name, v in (("spp_a", spp_a), ("spp_b", spp_b)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not v > 0:
+            raise ValueError(f"{name} must be a positive sample count, got {v!r}")
+    return float(spp_a), float(spp_b)
+
+
+class _Halves:
+    """The two halves, their combination and its denoised frame, each prepared once."""
+
+    def __init__(self, half_a, half_b, denoised, *, unit: ErrorUnit, spp_a, spp_b):
+        self.a = check_rgb(half_a, name="half_a")
+        self.b = check_rgb(half_b, name="half_b", like=self.a)
+        n_a, n_b = _check_spp(spp_a, spp_b)
+        n = n_a + n_b
+        #: Q(n) / Q(a - b): the variance of y over that of a - b (module docstring).
+        self.noise_factor = n_a * n_b / n**2
+        self.y = ((n_a * self.a.astype(np.float64) + n_b * self.b) / n).astype(np.float32)
+        self.d = check_rgb(denoised, name="denoised", like=self.a)
+        self.unit = unit
+        self.p_a, self.p_b = unit.prepare(self.a), unit.prepare(self.b)
+        self.p_y, self.p_d = unit.prepare(self.y), unit.prepare(self.d)
+        self.q_noise = self.noise_factor * _energy(unit.difference(self.p_a, self.p_b))
+        self.q_removed = _energy(unit.difference(self.p_y, self.p_d))
+
+    def to_unit(self, energy: float) -> float:
+        return self.unit.error(energy, self.p_d)
+
+    def noise(self) -> float:
+        return self.to_unit(self.q_noise)
+
+    def bias_energy(self) -> float:
+        return max(self.q_removed - self.q_noise, 0.0)
+
+
+def noise_error(half_a, half_b, *, unit: ErrorUnit, reference=None, spp_a=1, spp_b=1) -> float:
+    """The error of the raw combination ``y`` of the halves, in the unit.
+
+    Relative to ``reference`` (default ``y`` itself), ``sqrt(N_a N_b / N^2 · Q(a - b))`` in the
+    unit's normalisation.
+    """
+    a = check_rgb(half_a, name="half_a")
+    b = check_rgb(half_b, name="half_b", like=a)
+    n_a, n_b = _check_spp(spp_a, spp_b)
+    y = (n_a * a.astype(np.float64) + n_b * b) / (n_a + n_b)
+    ref = unit.prepare(y if reference is None else check_rgb(reference, name="reference", like=a))
+    q = n_a * n_b / (n_a + n_b) ** 2 * _energy(unit.difference(unit.prepare(a), unit.prepare(b)))
+    return unit.error(q, ref)
+
+
+def bias_error(half_a, half_b, *, unit: ErrorUnit, denoised, spp_a=1, spp_b=1) -> DenoisedError:
+    """What the denoiser removed beyond the noise level: ``sqrt(max(Q(y - d) - Q(n), 0))``.
+
+    No denoiser calls. A lower bound on the denoised error (it misses the noise let through).
+    """
+    h = _Halves(half_a, half_b, denoised, unit=unit, spp_a=spp_a, spp_b=spp_b)
+    bias = h.to_unit(h.bias_energy())
+    return DenoisedError("bias", bias, None, bias, h.noise(), 0, 0.0)
+
+
+def half_buffer_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised,
+                      albedo=None, normal=None, spp_a=1, spp_b=1, with_bias: bool = True,
+                      denoised_a=None) -> DenoisedError:
+    """The denoised halves' difference, scaled to ``y``, plus (``with_bias``) the bias term.
+
+    ``variance = sqrt(N_a N_b / N^2 · Q(f(a) - f(b)))``; ``error = sqrt(variance^2 + bias^2)``
+    with :func:`bias_error`'s bias, or the variance alone. ``denoised_a`` reuses an ``f(a)``
+    made earlier (the previous frame's, with the doubling schedule), saving one call.
+    """
+    h = _Halves(half_a, half_b, denoised, unit=unit, spp_a=spp_a, spp_b=spp_b)
+    t0 = time.perf_counter()
+    calls = 1
+    if denoised_a is None:
+        denoised_a = denoiser.denoise(h.a, albedo=albedo, normal=normal)
+        calls = 2
+    else:
+        denoised_a = check_rgb(denoised_a, name="denoised_a", like=h.a)
+    denoised_b = denoiser.denoise(h.b, albedo=albedo, normal=normal)
+    seconds = time.perf_counter() - t0
+    q_var = h.noise_factor * _energy(unit.difference(unit.prepare(denoised_a),
+                                                     unit.prepare(denoised_b)))
+    q_bias = h.bias_energy() if with_bias else 0.0
+    variance = h.to_unit(q_var)
+    bias = h.to_unit(q_bias) if with_bias else None
+    return DenoisedError("half_buffer", h.to_unit(q_var + q_bias), variance, bias, h.noise(),
+                         calls, seconds, (("with_bias", with_bias),))
+
+
+def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised, albedo=None,
+               normal=None, spp_a=1, spp_b=1, probes: int = 4, epsilon: float = 1.0,
+               antithetic: bool = False, seed: int = 0) -> DenoisedError:
+    """Monte Carlo SURE of ``d = f(y)`` with the denoiser as a black box (module docstring).
+
+    ``Q(d - x) ≈ Q(d - y) - Q(n) + (2 / P) Σ_p <f(y + ε b_p) - f(y), b_p> / ε`` (Stein 1981;
+    Ramani et al. 2008, eq. (10)), floored at 0. ``probes`` denoiser calls (twice as many with
+    ``antithetic``); ``epsilon`` scales the probe against the noise (1 = the noise's own size).
+    """
+    if isinstance(probes, bool) or not isinstance(probes, int) or probes < 1:
+        raise ValueError(f"probes must be a positive integer, got {probes!r}")
+    if not (isinstance(epsilon, (int, float)) and 0 < epsilon <= 1):
+        raise ValueError(f"epsilon must be in (0, 1] (a fraction of the noise), got {epsilon!r}")
+    h = _Halves(half_a, half_b, denoised, unit=unit, spp_a=spp_a, spp_b=spp_b)
+    rng = np.random.default_rng(seed)
+    spread = (h.a - h.b) * np.float32(math.sqrt(h.noise_factor))
+    t_denoise, divergence = 0.0, 0.0
+    for _ in range(probes):
+        # One sign per pixel for all channels keeps the colour covariance of each pixel's noise.
+        signs = rng.choice(np.array([-1.0, 1.0], np.float32), size=h.a.shape[:2] + (1,))
+        probe = signs * spread
+        t0 = time.perf_counter()
+        plus = denoiser.denoise(np.maximum(h.y + epsilon * probe, 0), albedo=albedo,
+                                normal=normal)
+        if antithetic:
+            minus = denoiser.denoise(np.maximum(h.y - epsilon * probe, 0), albedo=albedo,
+                                     normal=normal)
+        t_denoise += time.perf_counter() - t0
+        seen = unit.difference(unit.prepare(np.maximum(h.y + probe, 0)), h.p_y)
+        if antithetic:
+            moved = unit.difference(unit.prepare(plus), unit.prepare(minus))
+            divergence += _inner(moved, seen) / (2 * epsilon)
+        else:
+            divergence += _inner(unit.difference(unit.prepare(plus), h.p_d), seen) / epsilon
+    divergence /= probes
+    q = h.q_removed - h.q_noise + 2 * divergence
+    calls = probes * (2 if antithetic else 1)
+    return DenoisedError("sure", h.to_unit(q), None, None, h.noise(), calls, t_denoise,
+                         (("probes", probes), ("epsilon", float(epsilon)),
+                          ("antithetic", bool(antithetic)), ("seed", int(seed))))
+
+
+#: The estimators by name (what a ``denoise_estimator`` setting may select).
+ESTIMATORS = {"sure": sure_error, "half_buffer": half_buffer_error, "bias": bias_error}
