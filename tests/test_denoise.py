@@ -187,12 +187,27 @@ def test_oidn_denoises_a_noisy_image(rng):
     np.testing.assert_array_equal(noisy, before)
 
 
+def test_padding_keeps_the_frame_borders(rng):
+    """OIDN alters a frame's outermost pixels; the mirror pad keeps them (measured in the
+    benchmark on the Cornell box: 0.040 -> 0.011 in the stop's unit)."""
+    clean = clean_rgb(48, 64)
+    clean[:, :3] = 0.0  # a black frame edge, as the Cornell box's
+    border = np.zeros(clean.shape[:2], bool)
+    border[:2], border[-2:], border[:, :2], border[:, -2:] = True, True, True, True
+    errs = {}
+    for pad in (0, 8):
+        out = dn.OIDNDenoiser(pad_px=pad).denoise(clean)
+        assert out.shape == clean.shape
+        errs[pad] = float(np.abs(out - clean)[border].mean())
+    assert errs[8] < errs[0]
+
+
 def test_oidn_records_what_it_did():
     den = dn.get_denoiser("OIDN", quality="fast", num_threads=1)
     assert isinstance(den, dn.Denoiser)
     assert den.name == "oidn" and den.version == pyoidn.version.oidn_version
     assert den.settings() == {"quality": "fast", "hdr": True, "clean_aux": False,
-                              "num_threads": 1}
+                              "num_threads": 1, "pad_px": 8}
     # OIDN is not exact on flat images (it wobbles by ~10% per pixel on 8 x 8); the mean holds.
     out = den.denoise(np.ones((32, 32, 3), np.float32))
     assert float(out.mean()) == pytest.approx(1.0, rel=0.05)
@@ -217,6 +232,8 @@ def test_oidn_input_errors():
         dn.OIDNDenoiser(quality="hihg")
     with pytest.raises(ValueError, match="num_threads must be 0"):
         dn.OIDNDenoiser(num_threads=-1)
+    with pytest.raises(ValueError, match="pad_px must be 0 or a positive"):
+        dn.OIDNDenoiser(pad_px=-2)
     with pytest.raises(ValueError, match="only together with an albedo"):
         den.denoise(img, normal=img)
     with pytest.raises(ValueError, match="albedo has shape"):

@@ -95,6 +95,12 @@ class OIDNDenoiser:
     num_threads : int
         Worker threads, 0 for OIDN's default (every core). The ``OIDN_NUM_THREADS``
         environment variable overrides it, as in OIDN itself.
+    pad_px : int
+        Mirror the frame by this many pixels on every side before denoising, and crop after.
+        OIDN alters the outermost pixels of a frame: on the 96-pixel Cornell box of the suite,
+        denoising a 2048-spp reference moved it by 0.040 in the stop's unit (Model 3, 60 ppd),
+        almost all of it in the border rows and columns; mirrored by 8 pixels, by 0.011 (16:
+        0.010). The cost is the padded area: 1.35x at 128 x 90, 1.03x at 1024 x 1024.
 
     Each instance owns its OIDN device (made on first use), so two instances with different
     thread counts do not share one silently. HDR input is always declared (``hdr=True``).
@@ -103,6 +109,7 @@ class OIDNDenoiser:
     quality: str = "high"
     clean_aux: bool = False
     num_threads: int = 0
+    pad_px: int = 8
     name: str = dataclasses.field(default="oidn", init=False)
 
     def __post_init__(self):
@@ -115,6 +122,9 @@ class OIDNDenoiser:
                 or self.num_threads < 0:
             raise ValueError(f"num_threads must be 0 (all cores) or a positive integer, got "
                              f"{self.num_threads!r}")
+        if isinstance(self.pad_px, bool) or not isinstance(self.pad_px, int) or self.pad_px < 0:
+            raise ValueError(f"pad_px must be 0 or a positive number of pixels, got "
+                             f"{self.pad_px!r}")
         if not isinstance(self.clean_aux, bool):
             raise ValueError(f"clean_aux must be true or false, got {self.clean_aux!r}")
         _pyoidn()  # fail at construction, before any rendering, when the package is missing
@@ -125,7 +135,7 @@ class OIDNDenoiser:
 
     def settings(self) -> dict:
         return {"quality": self.quality, "hdr": True, "clean_aux": self.clean_aux,
-                "num_threads": self.num_threads}
+                "num_threads": self.num_threads, "pad_px": self.pad_px}
 
     def replace(self, **changes) -> "OIDNDenoiser":
         """A copy with other settings (``quality="fast"`` for estimates); it gets its own device."""
@@ -143,10 +153,17 @@ class OIDNDenoiser:
             images["albedo"] = check_rgb(albedo, name="albedo", like=color)
         if normal is not None:
             images["normal"] = check_rgb(normal, name="normal", like=color)
-        output = np.empty_like(color)
+        h, w = color.shape[:2]
+        # Mirroring needs a pad smaller than the frame.
+        p = min(self.pad_px, h - 1, w - 1)
+        if p > 0:
+            images = {k: np.ascontiguousarray(np.pad(v, ((p, p), (p, p), (0, 0)),
+                                                     mode="reflect"))
+                      for k, v in images.items()}
+        output = np.empty_like(images["color"])
         images["output"] = output
         _execute(self, images)
-        return output
+        return np.ascontiguousarray(output[p:p + h, p:p + w])
 
 
 def _pyoidn():
