@@ -1,0 +1,103 @@
+"""The denoised stop's judgement of one pass: is a stop plausible, and if so, how far is the
+denoised frame from converged?
+
+The loop hands over the two independent halves a pass leaves (the frame before it, ``spp_a``
+samples, and the pass alone, ``spp_b``), the accumulated feature buffers and the raw frame's own
+estimate. :class:`DenoisedJudge` denoises only when a stop is plausible (the raw estimate within
+:data:`PLAUSIBLE_GAIN` of the threshold: the denoiser cannot gain more than that, see
+``benchmarks/RESULTS.md``), then estimates the denoised frame's error with Monte Carlo SURE
+(:func:`progressive.denoise.sure_error`, chosen by measurement in
+``benchmarks/denoise_estimators.py``). The output frame is denoised once more at the end, at
+the output quality.
+
+References
+----------
+Firmino, A., Frisvad, J. R., & Jensen, H. W. (2022). Progressive denoising of Monte Carlo
+rendered images. Computer Graphics Forum 41(2) (Eurographics 2022), 1-11.
+https://doi.org/10.1111/cgf.14454
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._denoiser import Denoiser
+from ._estimators import DenoisedError, ErrorUnit, sure_error
+
+#: Denoise only when the raw estimate is within this factor of the threshold. The denoiser
+#: lowered the error by at most ~3x on the suite (benchmarks/RESULTS.md, "Denoised error"), so
+#: a raw estimate 4x above the threshold cannot lead to a stop after denoising.
+PLAUSIBLE_GAIN = 4.0
+#: SURE's probes and their scale (fraction of the noise); chosen in the benchmark.
+SURE_PROBES = 2
+SURE_EPSILON = 0.5
+
+
+@dataclass(frozen=True)
+class DenoiseRecord:
+    """One pass's denoised judgement: spp, the estimate, the raw one, calls and seconds."""
+
+    spp_total: int
+    estimated_error: float
+    raw_error: float | None
+    calls: int
+    seconds: float
+
+
+class DenoisedJudge:
+    """Judges the denoised frame of each pass where a stop is plausible.
+
+    Parameters
+    ----------
+    denoiser : Denoiser
+        The one whose output is returned (estimates use it too: SURE needs the very function
+        whose error it estimates).
+    unit : ErrorUnit
+        The stop's unit.
+    threshold : float
+        The stop's threshold in that unit.
+    seed : int
+        Seed of SURE's random probes (each pass derives its own).
+    """
+
+    def __init__(self, denoiser: Denoiser, unit: ErrorUnit, *, threshold: float, seed: int = 0,
+                 probes: int = SURE_PROBES, epsilon: float = SURE_EPSILON):
+        self.denoiser = denoiser
+        self.unit = unit
+        self.threshold = float(threshold)
+        self.seed = int(seed)
+        self.probes = probes
+        self.epsilon = epsilon
+        self.records: list[DenoiseRecord] = []
+        self.seconds = 0.0
+        self.calls = 0
+
+    def plausible(self, raw_estimate: float | None) -> bool:
+        """Whether denoising this pass could reach the threshold."""
+        return raw_estimate is not None and raw_estimate <= PLAUSIBLE_GAIN * self.threshold
+
+    def denoise(self, image, albedo=None, normal=None) -> np.ndarray:
+        t0 = time.perf_counter()
+        out = self.denoiser.denoise(image, albedo=albedo, normal=normal)
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        return out
+
+    def judge(self, half_a, half_b, *, spp_a: int, spp_b: int, albedo=None, normal=None,
+              raw_estimate: float | None = None, pass_index: int = 0):
+        """The denoised frame and its estimate (a :class:`DenoisedError`)."""
+        y = ((spp_a * half_a.astype(np.float64) + spp_b * half_b) / (spp_a + spp_b)).astype(
+            np.float32)
+        denoised = self.denoise(y, albedo, normal)
+        est: DenoisedError = sure_error(
+            self.denoiser, half_a, half_b, unit=self.unit, denoised=denoised, albedo=albedo,
+            normal=normal, spp_a=spp_a, spp_b=spp_b, probes=self.probes, epsilon=self.epsilon,
+            seed=hash((self.seed, pass_index)) & 0xFFFFFFFF)
+        self.seconds += est.denoise_s
+        self.calls += est.denoise_calls
+        self.records.append(DenoiseRecord(int(spp_a + spp_b), est.error, raw_estimate,
+                                          est.denoise_calls + 1, est.denoise_s))
+        return denoised, est
