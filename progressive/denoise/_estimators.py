@@ -255,13 +255,15 @@ def half_buffer_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, de
 
 
 def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised, albedo=None,
-               normal=None, spp_a=1, spp_b=1, probes: int = 4, epsilon: float = 1.0,
+               normal=None, spp_a=1, spp_b=1, probes: int = 2, epsilon: float = 0.5,
                antithetic: bool = False, seed: int = 0) -> DenoisedError:
     """Monte Carlo SURE of ``d = f(y)`` with the denoiser as a black box (module docstring).
 
     ``Q(d - x) ≈ Q(d - y) - Q(n) + (2 / P) Σ_p <f(y + ε b_p) - f(y), b_p> / ε`` (Stein 1981;
     Ramani et al. 2008, eq. (10)), floored at 0. ``probes`` denoiser calls (twice as many with
     ``antithetic``); ``epsilon`` scales the probe against the noise (1 = the noise's own size).
+    The defaults are the benchmark's choice: 2, 4 and 8 probes at 0.5 gave the same spread of
+    estimate/true on the suite, and 0.5 was closer than 1 (``benchmarks/RESULTS.md``).
     """
     if isinstance(probes, bool) or not isinstance(probes, int) or probes < 1:
         raise ValueError(f"probes must be a positive integer, got {probes!r}")

@@ -27,10 +27,13 @@ import numpy as np
 from ._denoiser import Denoiser
 from ._estimators import DenoisedError, ErrorUnit, sure_error
 
-#: Denoise only when the raw estimate is within this factor of the threshold. The denoiser
-#: lowered the error by at most ~3x on the suite (benchmarks/RESULTS.md, "Denoised error"), so
-#: a raw estimate 4x above the threshold cannot lead to a stop after denoising.
-PLAUSIBLE_GAIN = 4.0
+#: Denoise only when the raw estimate is within this factor of the threshold, until a denoised
+#: estimate has measured the scene's own gain. OIDN lowered the true error by at most 9.1x on
+#: the suite (indirect_fluorescent; 1.8-2.5x on the others; benchmarks/RESULTS.md).
+PLAUSIBLE_GAIN = 10.0
+#: Once measured, the gain (raw over denoised estimate) only shrinks with spp (the denoised
+#: error keeps its bias), so the last one times this margin bounds the next.
+GAIN_MARGIN = 1.5
 #: SURE's probes and their scale (fraction of the noise); chosen in the benchmark.
 SURE_PROBES = 2
 SURE_EPSILON = 0.5
@@ -75,9 +78,16 @@ class DenoisedJudge:
         self.seconds = 0.0
         self.calls = 0
 
+    def gain_bound(self) -> float:
+        """How much lower than the raw estimate the denoised one can plausibly be."""
+        for rec in reversed(self.records):
+            if rec.raw_error and rec.estimated_error > 0:
+                return min(PLAUSIBLE_GAIN, GAIN_MARGIN * rec.raw_error / rec.estimated_error)
+        return PLAUSIBLE_GAIN
+
     def plausible(self, raw_estimate: float | None) -> bool:
         """Whether denoising this pass could reach the threshold."""
-        return raw_estimate is not None and raw_estimate <= PLAUSIBLE_GAIN * self.threshold
+        return raw_estimate is not None and raw_estimate <= self.gain_bound() * self.threshold
 
     def denoise(self, image, albedo=None, normal=None) -> np.ndarray:
         t0 = time.perf_counter()
