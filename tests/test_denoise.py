@@ -113,6 +113,20 @@ def test_sure_tracks_a_linear_denoiser(rng, unit):
     assert np.mean(var_ratios) == pytest.approx(1.0, abs=0.15)
 
 
+def test_sure_by_region_pools_to_the_frame_and_finds_the_bias(rng):
+    unit = dn.SpectralUnit(**UNIT_KW)
+    clean = clean_rgb(64, 64)
+    biased = clean.copy()
+    biased[:32, :32] *= 1.5  # the denoiser is wrong in one quadrant only
+    den = OracleDenoiser(biased)
+    a, b = halves(rng, clean, 0.02)
+    d = den.denoise(a)
+    s = dn.sure_error(den, a, b, unit=unit, denoised=d, tile_px=16, seed=3)
+    assert s.tile_errors.shape == (4, 4)
+    assert float(np.sqrt(np.mean(s.tile_errors**2))) == pytest.approx(s.error, rel=0.05)
+    assert s.tile_errors[:2, :2].min() > 3 * s.tile_errors[2:, 2:].max()
+
+
 def test_unequal_halves_are_weighted_by_their_samples(rng):
     unit = dn.SpectralUnit(**UNIT_KW)
     clean = clean_rgb()

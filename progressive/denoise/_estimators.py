@@ -70,6 +70,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 import metric_core
+import scipy.fft
+from metric_core.geometry import half_spectrum_weights
 
 from ._denoiser import Denoiser, check_rgb
 
@@ -117,6 +119,13 @@ class SpectralUnit:
     def difference(self, a, b) -> np.ndarray:
         return (a.spectrum - b.spectrum).ravel()
 
+    def difference_image(self, a, b) -> np.ndarray:
+        """The visible difference in image space, H x W (periodic, as the metric's own FFT):
+        its mean square is :meth:`difference`'s energy (Parseval), so tiles of its products
+        split every energy and inner product of the estimators by region."""
+        diff = (a.spectrum - b.spectrum) / np.sqrt(half_spectrum_weights(a.shape[1]))
+        return scipy.fft.irfft2(diff, s=a.shape, norm="forward")
+
     def error(self, energy: float, reference) -> float:
         if not reference.energy > 0:
             raise ValueError("the reference frame has no perceptual energy (black under this "
@@ -145,6 +154,9 @@ class DenoisedError:
         Seconds in those calls.
     parameters : tuple of (str, value)
         The method's parameters (probes, epsilon, seed, ...).
+    tile_errors : ndarray or None
+        The estimate per ``tile_px`` region (SURE with ``tile_px``), in the unit, relative to
+        the whole frame's energy (their RMS is ``error``, before the floor at 0).
     """
 
     method: str
@@ -155,6 +167,7 @@ class DenoisedError:
     denoise_calls: int
     denoise_s: float
     parameters: tuple = ()
+    tile_errors: np.ndarray | None = None
 
 
 def _energy(v: np.ndarray) -> float:
@@ -256,7 +269,8 @@ def half_buffer_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, de
 
 def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised, albedo=None,
                normal=None, spp_a=1, spp_b=1, probes: int = 2, epsilon: float = 0.5,
-               antithetic: bool = False, seed: int = 0) -> DenoisedError:
+               antithetic: bool = False, seed: int = 0,
+               tile_px: int | None = None) -> DenoisedError:
     """Monte Carlo SURE of ``d = f(y)`` with the denoiser as a black box (module docstring).
 
     ``Q(d - x) ≈ Q(d - y) - Q(n) + (2 / P) Σ_p <f(y + ε b_p) - f(y), b_p> / ε`` (Stein 1981;
@@ -264,6 +278,9 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised,
     ``antithetic``); ``epsilon`` scales the probe against the noise (1 = the noise's own size).
     The defaults are the benchmark's choice: 2, 4 and 8 probes at 0.5 gave the same spread of
     estimate/true on the suite, and 0.5 was closer than 1 (``benchmarks/RESULTS.md``).
+
+    With ``tile_px`` (and a unit with ``difference_image``), every term is also split by region:
+    the same sums over the pixels of each region, which the region map shows.
     """
     if isinstance(probes, bool) or not isinstance(probes, int) or probes < 1:
         raise ValueError(f"probes must be a positive integer, got {probes!r}")
@@ -273,6 +290,11 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised,
     rng = np.random.default_rng(seed)
     spread = (h.a - h.b) * np.float32(math.sqrt(h.noise_factor))
     t_denoise, divergence = 0.0, 0.0
+    split = tile_px is not None
+    if split:
+        image_of = unit.difference_image
+        per_pixel = (np.square(image_of(h.p_y, h.p_d))
+                     - h.noise_factor * np.square(image_of(h.p_a, h.p_b)))
     for _ in range(probes):
         # One sign per pixel for all channels keeps the colour covariance of each pixel's noise.
         signs = rng.choice(np.array([-1.0, 1.0], np.float32), size=h.a.shape[:2] + (1,))
@@ -284,18 +306,27 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised,
             minus = denoiser.denoise(np.maximum(h.y - epsilon * probe, 0), albedo=albedo,
                                      normal=normal)
         t_denoise += time.perf_counter() - t0
-        seen = unit.difference(unit.prepare(np.maximum(h.y + probe, 0)), h.p_y)
+        p_seen = unit.prepare(np.maximum(h.y + probe, 0))
+        seen = unit.difference(p_seen, h.p_y)
+        p_plus = unit.prepare(plus)
         if antithetic:
-            moved = unit.difference(unit.prepare(plus), unit.prepare(minus))
-            divergence += _inner(moved, seen) / (2 * epsilon)
+            p_base, scale = unit.prepare(minus), 1 / (2 * epsilon)
         else:
-            divergence += _inner(unit.difference(unit.prepare(plus), h.p_d), seen) / epsilon
+            p_base, scale = h.p_d, 1 / epsilon
+        divergence += _inner(unit.difference(p_plus, p_base), seen) * scale
+        if split:
+            per_pixel += (2 * scale / probes) * (image_of(p_plus, p_base)
+                                                 * image_of(p_seen, h.p_y))
     divergence /= probes
     q = h.q_removed - h.q_noise + 2 * divergence
+    tiles = None
+    if split:
+        pooled = metric_core.pool_tiles(per_pixel, tile_px=tile_px)
+        tiles = np.sqrt(np.maximum(pooled, 0) / h.p_d.energy)
     calls = probes * (2 if antithetic else 1)
     return DenoisedError("sure", h.to_unit(q), None, None, h.noise(), calls, t_denoise,
                          (("probes", probes), ("epsilon", float(epsilon)),
-                          ("antithetic", bool(antithetic)), ("seed", int(seed))))
+                          ("antithetic", bool(antithetic)), ("seed", int(seed))), tiles)
 
 
 #: The estimators by name (what a ``denoise_estimator`` setting may select).
