@@ -45,9 +45,9 @@ from pathlib import Path
 import numpy as np
 
 import progressive
-from progressive import controller
+from progressive import loop as controller
 from progressive import denoise as dn
-from progressive import mitsuba_adapter as adapter
+from progressive import mitsuba as adapter
 from progressive.settings import Settings
 
 from . import references

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import progressive
-from progressive import mitsuba_adapter as adapter
+from progressive import mitsuba as adapter
 
 from . import references
 from .denoise_estimators import RESULTS_DIR, UNIT_SETTINGS, _spp_at

@@ -35,6 +35,8 @@ class Checkpoint:
         meta = {"version": FORMAT_VERSION, "spp": self.spp, "pass_index": self.pass_index,
                 "seed": self.seed, "key": self.key, "passes": [list(p) for p in self.passes]}
         extra = {f"extra_{k}": v for k, v in (self.extra or {}).items()}
+        if self.sums.features is not None:
+            extra["features"] = self.sums.features
 
         def write(tmp):
             with open(tmp, "wb") as f:
@@ -57,7 +59,8 @@ class Checkpoint:
         try:
             with np.load(path) as data:
                 meta = json.loads(bytes(data["meta"]).decode())
-                sums = PassSums(data["weighted"].copy(), data["weight"].copy())
+                sums = PassSums(data["weighted"].copy(), data["weight"].copy(),
+                                data["features"].copy() if "features" in data.files else None)
                 extra = {k[len("extra_"):]: data[k].copy() for k in data.files
                          if k.startswith("extra_")}
         except FileNotFoundError:

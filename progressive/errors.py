@@ -20,10 +20,18 @@ class CheckpointMismatch(CheckpointError):
     """The checkpoint was made with other sampling settings, another scene, size or seed."""
 
 
+class DenoiserUnavailable(ImportError):
+    """The denoiser's package is not installed (the message names what to install)."""
+
+
+class FeaturesUnavailable(ValueError):
+    """The renderer or scene cannot give the feature buffers (albedo, normal) a denoiser needs."""
+
+
 #: Exceptions that mean "the input is wrong": the CLI reports them in one line, exit code 2,
 #: and a batch reports them without the exception's type.
 USER_ERRORS = (ValueError, TypeError, FileNotFoundError, PermissionError, IsADirectoryError,
-               NotADirectoryError, KeyError)
+               NotADirectoryError, KeyError, DenoiserUnavailable)
 
 
 def one_line(exc: BaseException, *, with_type: bool | None = None) -> str:

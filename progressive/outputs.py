@@ -1,8 +1,10 @@
 """The files a render leaves behind, shared by ``progressive render`` and ``progressive batch``.
 
-``OUT.exr`` (the image), ``OUT.json`` (the result without the image), and on request
-``OUT.png`` (the convergence plot), ``OUT.error.png`` and ``OUT.spp.png`` (per-region maps). Every
-file is written to a temporary name in the target folder and renamed over the target.
+``OUT.exr`` (the image), ``OUT.json`` (the result without the image), with denoising
+``OUT.noisy.exr`` (the raw accumulation), and on request ``OUT.albedo.exr`` and ``OUT.normal.exr``
+(the feature buffers), ``OUT.png`` (the convergence plot), ``OUT.error.png`` and ``OUT.spp.png``
+(per-region maps). Every file is written to a temporary name in the target folder and renamed
+over the target.
 """
 
 from __future__ import annotations
@@ -21,12 +23,29 @@ def write_json(path, data: dict) -> Path:
     return atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
-def write_render(out, result, sidecar: dict) -> tuple[Path, Path]:
-    """``OUT.exr`` and ``OUT.json`` (the result's JSON with ``sidecar`` added); both paths."""
+#: The extra images of a denoised render: the raw accumulation and the feature buffers.
+AUX_KINDS = ("noisy", "albedo", "normal")
+
+
+def write_render(out, result, sidecar: dict, *, aux: bool = False) -> tuple[Path, ...]:
+    """``OUT.exr``, ``OUT.noisy.exr`` (denoised renders), with ``aux`` ``OUT.albedo.exr`` and
+    ``OUT.normal.exr``, then ``OUT.json`` (the result's JSON with ``sidecar`` and the extra
+    files' paths added); the paths written."""
     out = Path(out)
     write_exr(out, result.image)
-    json_path = write_json(out.with_suffix(".json"), {**result.to_json_dict(), **sidecar})
-    return out, json_path
+    written = [out]
+    extras = {"noisy": result.noisy_image}
+    if aux:
+        extras.update(albedo=result.albedo, normal=result.normal)
+    files = {}
+    for kind, image in extras.items():
+        if image is not None:
+            path = out.with_suffix(f".{kind}.exr")
+            write_exr(path, image)
+            written.append(path)
+            files[kind] = str(path)
+    data = {**result.to_json_dict(), **sidecar, **({"files": files} if files else {})}
+    return (*written, write_json(out.with_suffix(".json"), data))
 
 
 def write_plot(path: Path, result) -> Path:
@@ -39,7 +58,14 @@ def write_plot(path: Path, result) -> Path:
     pts = [(p.spp_total, p.estimated_error) for p in result.passes if p.estimated_error]
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     if pts:
-        ax.loglog(*zip(*pts), "o-", label="estimated error")
+        ax.loglog(*zip(*pts), "o-", label="estimated error (the stop's)")
+    judged = (result.denoise or {}).get("passes", [])
+    if judged:
+        ax.loglog([r["spp_total"] for r in judged], [r["estimated_error"] for r in judged], "s",
+                  mfc="none", label=f"denoised frame ({result.denoise['denoiser']}, SURE)")
+        raw = [(r["spp_total"], r["raw_error"]) for r in judged if r["raw_error"]]
+        if raw:
+            ax.loglog(*zip(*raw), "x", color="gray", label="raw frame")
     ax.axhline(result.settings.threshold, color="k", ls="--",
                label=f"threshold {result.settings.threshold:g}")
     ax.set_xlabel("samples per pixel")

@@ -27,13 +27,33 @@ class PassSums:
         Sum over samples of ``filter_weight * radiance``, per pixel and channel.
     weight : float64 array, H x W
         Sum over samples of ``filter_weight``. With a box filter this is the sample count.
+    features : float64 array, H x W x 6, or None
+        Sum over the same samples of ``filter_weight * (albedo R, G, B, normal X, Y, Z)`` of the
+        first visible surface (0 where the ray escapes), for a denoiser; None unless the
+        renderer was asked for features (``enable_features``).
     """
 
     weighted: np.ndarray
     weight: np.ndarray
+    features: np.ndarray | None = None
 
     def __add__(self, other: "PassSums") -> "PassSums":
-        return PassSums(self.weighted + other.weighted, self.weight + other.weight)
+        features = None
+        if self.features is not None and other.features is not None:
+            features = self.features + other.features
+        return PassSums(self.weighted + other.weighted, self.weight + other.weight, features)
+
+    def develop_features(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Albedo (in [0, 1]) and shading normal (in [-1, 1]), H x W x 3 float32 each, or None.
+
+        Averaged like the colour, so antialiased edges blend both sides, as denoisers expect.
+        """
+        if self.features is None:
+            return None
+        safe = np.where(self.weight > 0, self.weight, 1.0)[..., None]
+        f = self.features / safe
+        return (np.clip(f[..., :3], 0, 1).astype(np.float32),
+                np.clip(f[..., 3:6], -1, 1).astype(np.float32))
 
     def develop(self) -> np.ndarray:
         """The image these sums stand for: weighted sum over weight, float32, H x W x C."""
@@ -71,3 +91,7 @@ class Renderer(Protocol):
         Pixels not listed get zero sums. Returns full-frame sums (H x W x C and H x W).
         """
         ...
+
+    # Optional: ``enable_features()`` makes every later ``render_pass`` also return
+    # ``PassSums.features`` (albedo and normal of the first hit, from the same samples), or
+    # raises :class:`progressive.errors.FeaturesUnavailable`. The denoised stop needs it.

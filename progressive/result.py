@@ -68,7 +68,18 @@ class RenderResult:
         Samples per pixel, H x W int (adaptive renders; uniform ones have ``spp`` everywhere).
         ``spp`` is then its mean, rounded.
     tile_errors : ndarray or None
-        The final estimate per region (``settings.tile_px`` square), in the threshold's unit.
+        The final estimate per region (``settings.tile_px`` square), in the threshold's unit
+        (of the denoised frame when ``image`` is the denoised one).
+    noisy_image : ndarray or None
+        With ``settings.denoise``: the raw accumulation, H x W x 3 float32 (``image`` is then the
+        frame the stop judged: the denoised one, or the raw one where the denoiser made it
+        worse, as ``denoise["output"]`` says).
+    albedo, normal : ndarray or None
+        With ``settings.denoise``: the accumulated feature buffers, H x W x 3 float32 each.
+    denoise : dict or None
+        With ``settings.denoise``: the denoiser's name, version and settings, the estimator,
+        which frame was returned (``output``: ``denoised`` or ``raw``), seconds and calls spent
+        denoising, and each judged pass's denoised and raw estimate.
     """
 
     image: np.ndarray = field(repr=False)
@@ -85,6 +96,10 @@ class RenderResult:
     resumed_from_spp: int = 0
     spp_map: np.ndarray | None = field(default=None, repr=False)
     tile_errors: np.ndarray | None = field(default=None, repr=False)
+    noisy_image: np.ndarray | None = field(default=None, repr=False)
+    albedo: np.ndarray | None = field(default=None, repr=False)
+    normal: np.ndarray | None = field(default=None, repr=False)
+    denoise: dict | None = None
 
     @property
     def overhead_s(self) -> float:
@@ -93,7 +108,7 @@ class RenderResult:
 
     def to_json_dict(self) -> dict:
         """Everything but the image, JSON-ready (the CLI's sidecar)."""
-        skip = ("image", "spp_map", "tile_errors")
+        skip = ("image", "spp_map", "tile_errors", "noisy_image", "albedo", "normal")
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
         out["settings"] = self.settings.as_dict()
         if self.spp_map is not None:

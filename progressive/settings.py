@@ -23,12 +23,16 @@ from pathlib import Path
 from metric_core import MODELS
 from metric_core._validation import closest_name
 
+from .denoise import DENOISERS
+
 #: Folder of the shipped presets, inside the package (a Traversable; a Path when installed).
 PRESET_DIR = importlib.resources.files("progressive") / "presets"
 
 SCHEDULES = ("doubling", "fixed", "predictive")
 VIEWINGS = ("life-size", "display")
 ESTIMATORS = ("complex", "magnitude")
+#: ``denoise`` values: no denoising, or a registered denoiser.
+DENOISE_CHOICES = ("none", *DENOISERS)
 #: Models that can drive the stop: those with a linear CSF-filtered spectrum (the registry's
 #: ``spectral`` flag), so a frame difference is an error estimate.
 CONTROLLER_MODELS = tuple(name for name, m in MODELS.items() if m.spectral)
@@ -87,6 +91,10 @@ class Settings:
     region_min_spp : int
         Samples per pixel of the whole-frame start, before regions may stop: every region gets
         at least this many.
+    denoise : str
+        ``none``, or ``oidn`` (Intel Open Image Denoise, with albedo and normal feature buffers):
+        the stop then judges the *denoised* frame, and the result's image is the denoised one
+        (:mod:`progressive.loop.denoised`). Whole-frame loop only (not with ``adaptive``).
     """
 
     model: str = "model3"
@@ -108,6 +116,7 @@ class Settings:
     adaptive: bool = False
     tile_px: int = 16
     region_min_spp: int = 16
+    denoise: str = "none"
     preset: str = ""
 
     def __post_init__(self):
@@ -149,7 +158,7 @@ _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 _TYPES = {"model": str, "threshold": float, "min_spp": int, "max_spp": int, "initial_spp": int,
           "schedule": str, "increment_spp": int, "time_limit_s": float, "luminance_scale": float,
           "viewing": str, "ppd": float, "fov_deg": float, "estimator": str, "calibration": float,
-          "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "preset": str}
+          "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "denoise": str, "preset": str}
 
 
 def _check_keys(values: dict, *, source: str) -> None:
@@ -202,6 +211,13 @@ def validate(s: Settings) -> None:
     _choice("schedule", s.schedule, SCHEDULES)
     _choice("viewing", s.viewing, VIEWINGS)
     _choice("estimator", s.estimator, ESTIMATORS)
+    lowered = s.denoise.lower()
+    if lowered != s.denoise:
+        object.__setattr__(s, "denoise", lowered)
+    _choice("denoise", s.denoise, list(DENOISE_CHOICES))
+    if s.adaptive and s.denoise != "none":
+        raise ValueError(f"adaptive = true cannot be combined with denoise = \"{s.denoise}\": the "
+                         "denoised stop judges the whole frame; turn one of them off")
     if s.time_limit_s < 0:
         raise ValueError(f"time_limit_s must be 0 (none) or positive seconds, got {s.time_limit_s}")
     for key in ("luminance_scale", "ppd", "calibration"):

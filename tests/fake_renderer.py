@@ -27,6 +27,11 @@ class FakeRenderer:
         self.clock = clock
         self.calls: list[tuple[int, int]] = []
         self.pixel_calls: list = []
+        self.features_enabled = False
+
+    def enable_features(self) -> None:
+        """Feature buffers from then on: albedo 0.5 grey, normal facing the camera."""
+        self.features_enabled = True
 
     def render_pass(self, spp: int, seed: int) -> PassSums:
         self.calls.append((spp, seed))
@@ -35,7 +40,12 @@ class FakeRenderer:
         rng = np.random.default_rng(seed)
         noise = rng.standard_normal(self.clean.shape) * self.sigma * np.sqrt(spp)
         weighted = spp * self.clean + noise
-        return PassSums(weighted, np.full(self.clean.shape[:2], float(spp)))
+        features = None
+        if self.features_enabled:
+            one = np.broadcast_to(np.array([0.5, 0.5, 0.5, 0.0, 0.0, 1.0]),
+                                  self.clean.shape[:2] + (6,))
+            features = spp * one
+        return PassSums(weighted, np.full(self.clean.shape[:2], float(spp)), features)
 
     def render_pixels(self, pixel_index, spp, seed):
         self.pixel_calls.append((np.asarray(pixel_index).copy(), np.asarray(spp).copy(), seed))

@@ -36,6 +36,12 @@ def add_render(sub) -> None:
                    "whose own visible error is above the threshold (needs a box filter)")
     p.add_argument("--tile", type=int, metavar="PX", dest="tile_px",
                    help="region size for --adaptive, pixels (default 16)")
+    p.add_argument("--denoise", choices=("none", "oidn"), default=None,
+                   help="stop when the denoised frame (Intel Open Image Denoise, with albedo and "
+                   "normal) looks converged; writes it as OUT.exr and the raw one as "
+                   "OUT.noisy.exr")
+    p.add_argument("--aux", action="store_true",
+                   help="with --denoise, also write OUT.albedo.exr and OUT.normal.exr")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="base seed (default 0)")
     p.add_argument("-D", dest="defines", action="append", default=[], metavar="key=value",
                    help="scene parameter, as for the mitsuba command")
@@ -80,13 +86,17 @@ def cmd_render(args) -> int:
     overrides = dict(threshold=args.threshold, model=args.model, min_spp=args.min_spp,
                      max_spp=args.max_spp, time_limit_s=args.time_limit, schedule=args.schedule,
                      luminance_scale=args.luminance_scale, adaptive=args.adaptive,
-                     tile_px=args.tile_px)
+                     tile_px=args.tile_px, denoise=args.denoise)
     if args.ppd is not None:
         overrides.update(viewing="display", ppd=args.ppd)
     preset = args.preset if args.config is None or args.preset else None
     if args.config is None and preset is None:
         preset = "preview"
-    settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
+    resolved = settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
+    if resolved.denoise != "none":
+        from ..denoise import get_denoiser
+
+        get_denoiser(resolved.denoise)  # a missing package fails before Mitsuba loads too
 
     from .. import mitsuba as adapter
 
@@ -119,7 +129,7 @@ def cmd_render(args) -> int:
         return EXIT_INTERRUPTED
     written = [str(p) for p in write_render(out, result, {
         "scene": args.scene or "built-in cornell_box", "output": str(out),
-        "checkpoint": str(checkpoint) if checkpoint else None})]
+        "checkpoint": str(checkpoint) if checkpoint else None}, aux=args.aux)]
     if args.plot:
         written.append(str(write_plot(out.with_suffix(".png"), result)))
         written += [str(p) for p in write_maps(out, result)]

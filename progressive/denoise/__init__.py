@@ -18,6 +18,7 @@ from ._denoiser import (
     OIDNDenoiser,
     get_denoiser,
 )
+from ._judge import DenoisedJudge, DenoiseRecord
 from ._estimators import (
     ESTIMATORS,
     DenoisedError,
@@ -30,7 +31,8 @@ from ._estimators import (
 )
 
 __all__ = [
-    "DENOISERS", "ESTIMATORS", "OIDN_QUALITIES", "DenoisedError", "Denoiser", "DenoiserError",
+    "DENOISERS", "ESTIMATORS", "OIDN_QUALITIES", "DenoiseRecord", "DenoisedError",
+    "DenoisedJudge", "Denoiser", "DenoiserError",
     "DenoiserUnavailable", "ErrorUnit", "OIDNDenoiser", "SpectralUnit", "bias_error",
     "get_denoiser", "half_buffer_error", "noise_error", "sure_error",
 ]

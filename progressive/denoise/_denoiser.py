@@ -26,12 +26,10 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import DenoiserUnavailable
+
 #: OIDN's quality modes, fastest last (``high`` is its offline, final-frame mode).
 OIDN_QUALITIES = ("high", "balanced", "fast")
-
-
-class DenoiserUnavailable(RuntimeError):
-    """The denoiser's package is not installed (the message says what to install)."""
 
 
 class DenoiserError(RuntimeError):

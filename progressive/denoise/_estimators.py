@@ -326,7 +326,7 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised,
     calls = probes * (2 if antithetic else 1)
     return DenoisedError("sure", h.to_unit(q), None, None, h.noise(), calls, t_denoise,
                          (("probes", probes), ("epsilon", float(epsilon)),
-                          ("antithetic", bool(antithetic)), ("seed", int(seed))), tiles)
+                          ("antithetic", bool(antithetic)), ("seed", repr(seed))), tiles)
 
 
 #: The estimators by name (what a ``denoise_estimator`` setting may select).

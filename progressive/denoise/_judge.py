@@ -20,7 +20,7 @@ https://doi.org/10.1111/cgf.14454
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -39,8 +39,7 @@ SURE_PROBES = 2
 SURE_EPSILON = 0.5
 
 
-@dataclass(frozen=True)
-class DenoiseRecord:
+class DenoiseRecord(NamedTuple):
     """One pass's denoised judgement: spp, the estimate, the raw one, calls and seconds."""
 
     spp_total: int
@@ -64,10 +63,15 @@ class DenoisedJudge:
         The stop's threshold in that unit.
     seed : int
         Seed of SURE's random probes (each pass derives its own).
+    clock : callable
+        Seconds, for the time spent denoising (the loop's own clock, so that it counts against
+        the time limit in the same currency).
     """
 
     def __init__(self, denoiser: Denoiser, unit: ErrorUnit, *, threshold: float, seed: int = 0,
-                 probes: int = SURE_PROBES, epsilon: float = SURE_EPSILON):
+                 probes: int = SURE_PROBES, epsilon: float = SURE_EPSILON,
+                 clock=time.perf_counter):
+        self.clock = clock
         self.denoiser = denoiser
         self.unit = unit
         self.threshold = float(threshold)
@@ -90,24 +94,27 @@ class DenoisedJudge:
         return raw_estimate is not None and raw_estimate <= self.gain_bound() * self.threshold
 
     def denoise(self, image, albedo=None, normal=None) -> np.ndarray:
-        t0 = time.perf_counter()
+        t0 = self.clock()
         out = self.denoiser.denoise(image, albedo=albedo, normal=normal)
-        self.seconds += time.perf_counter() - t0
+        self.seconds += self.clock() - t0
         self.calls += 1
         return out
 
     def judge(self, half_a, half_b, *, spp_a: int, spp_b: int, albedo=None, normal=None,
-              raw_estimate: float | None = None, pass_index: int = 0):
+              raw_estimate: float | None = None, pass_index: int = 0,
+              tile_px: int | None = None):
         """The denoised frame and its estimate (a :class:`DenoisedError`)."""
+        t0 = self.clock()
         y = ((spp_a * half_a.astype(np.float64) + spp_b * half_b) / (spp_a + spp_b)).astype(
             np.float32)
-        denoised = self.denoise(y, albedo, normal)
+        denoised = self.denoiser.denoise(y, albedo=albedo, normal=normal)
         est: DenoisedError = sure_error(
             self.denoiser, half_a, half_b, unit=self.unit, denoised=denoised, albedo=albedo,
             normal=normal, spp_a=spp_a, spp_b=spp_b, probes=self.probes, epsilon=self.epsilon,
-            seed=hash((self.seed, pass_index)) & 0xFFFFFFFF)
-        self.seconds += est.denoise_s
-        self.calls += est.denoise_calls
+            seed=[self.seed & 0xFFFFFFFF, int(pass_index)], tile_px=tile_px)
+        seconds = self.clock() - t0
+        self.seconds += seconds
+        self.calls += est.denoise_calls + 1
         self.records.append(DenoiseRecord(int(spp_a + spp_b), est.error, raw_estimate,
-                                          est.denoise_calls + 1, est.denoise_s))
+                                          est.denoise_calls + 1, seconds))
         return denoised, est

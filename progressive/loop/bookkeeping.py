@@ -16,6 +16,7 @@ from ..checkpoint import Checkpoint
 from ..renderer import PassSums, Renderer
 from ..result import PassRecord, ProgressEvent, RenderResult
 from ..settings import Settings
+from .denoised import DenoisedStop, make_judge
 from .estimate import ErrorEstimator, effective_settings, session
 
 
@@ -42,6 +43,12 @@ class Session:
         self.start = start
         limit_s = self.settings.time_limit_s
         self.deadline = start + limit_s if limit_s > 0 else None
+        #: The denoised side of the stop (``denoise`` set), made before any pass.
+        self.denoised: DenoisedStop | None = None
+        if self.settings.denoise != "none":
+            self.denoised = DenoisedStop(make_judge(renderer, self.settings, seed=self.seed,
+                                                    clock=clock),
+                                         self.settings)
         self.passes: list[PassRecord] = []
         self.render_s = 0.0
         self.observer_s = 0.0
@@ -95,7 +102,7 @@ class Session:
 
     def finish(self, *, image: np.ndarray | None, spp: int, index: int, reason: str,
                estimate: float | None, spp_map=None, tile_errors=None,
-               final_share: float = 1.0) -> RenderResult:
+               final_share: float = 1.0, denoised: dict | None = None) -> RenderResult:
         """The result (a black image if no pass finished), and the final progress event."""
         r = self.renderer
         if image is None:
@@ -105,7 +112,7 @@ class Session:
                               ppd=self.ppd, wall_s=self.clock() - self.start - self.observer_s,
                               render_s=self.render_s, variant=self.variant,
                               resumed_from_spp=self.resumed_from, spp_map=spp_map,
-                              tile_errors=tile_errors)
+                              tile_errors=tile_errors, **(denoised or {}))
         if self.progress is not None:
             s = self.settings
             self.progress(ProgressEvent(spp, index, estimate, s.threshold, s.max_spp, spp,

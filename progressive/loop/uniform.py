@@ -24,14 +24,21 @@ from .bookkeeping import Session
 def run_uniform(run: Session) -> RenderResult:
     """The whole-frame loop under ``run``'s settings; see :func:`progressive.loop.run`."""
     renderer, settings, estimator = run.renderer, run.settings, run.estimator
+    denoised = run.denoised
     sums, spp, index, estimate, prev = None, 0, 0, None, None
     ckpt = run.load_checkpoint()
     if ckpt is not None:
         sums, spp, index = ckpt.sums, ckpt.spp, ckpt.pass_index
         estimate = run.passes[-1].estimated_error if run.passes else None
         prev = estimator.prepare(sums.develop())
+        if denoised is not None:
+            denoised.restore(ckpt.extra, run.passes)
+    # The raw estimate's own chain (the decay guard and the schedule read it); with denoising
+    # the stop's estimate is the lower of it and the denoised one.
+    raw_estimate = estimate if denoised is None else denoised.raw
     seconds_per_spp = None
     previous_frame = None
+    new, spp_before = None, 0
     frame = None if sums is None else sums.develop()
     reason = None
 
@@ -45,8 +52,10 @@ def run_uniform(run: Session) -> RenderResult:
         if run.stop_event.is_set():
             reason = "interrupted"
             break
-        k = min(next_pass_spp(settings, spp, estimate), settings.max_spp - spp)
+        k = min(next_pass_spp(settings, spp, raw_estimate), settings.max_spp - spp)
         remaining_s = run.remaining_s()
+        if remaining_s is not None and denoised is not None:
+            remaining_s -= denoised.reserve_s()  # denoising time counts against the limit
         if remaining_s is not None:
             fit = math.inf if seconds_per_spp is None else math.floor(remaining_s / seconds_per_spp)
             if remaining_s <= 0 or fit < 1:
@@ -68,10 +77,15 @@ def run_uniform(run: Session) -> RenderResult:
         current = estimator.prepare(frame)
         raw = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
         if settings.decay_guard:
-            raw = decay_guard(raw, estimate, spp_before=spp_before, spp_after=spp)
-        estimate = None if raw is None else float(raw)
+            raw = decay_guard(raw, raw_estimate, spp_before=spp_before, spp_after=spp)
+        raw_estimate = estimate = None if raw is None else float(raw)
         prev = current
-        run.record(PassRecord(spp, k, dt, estimate), frame, sums, spp=spp, index=index)
+        if denoised is not None:
+            estimate = denoised.after_pass(raw_estimate, previous_frame=previous_frame,
+                                           pass_sums=new, sums=sums, spp_before=spp_before,
+                                           spp=spp, index=index)
+        run.record(PassRecord(spp, k, dt, estimate), frame, sums, spp=spp, index=index,
+                   extra=None if denoised is None else denoised.state())
         target = predicted_spp(settings, spp, estimate)
         run.report(spp, index, estimate, target, (target - spp) * seconds_per_spp)
 
@@ -80,5 +94,17 @@ def run_uniform(run: Session) -> RenderResult:
         last = run.passes[-1]
         regions = tile_errors(estimator, prev, estimator.prepare(previous_frame),
                               correction=math.sqrt((last.spp_total - last.pass_spp) / last.pass_spp))
+    extra = None
+    if denoised is not None:
+        image, final, info = denoised.finish(frame, sums, spp=spp, previous_frame=previous_frame,
+                                             pass_sums=new, spp_before=spp_before, index=index)
+        extra = dict(noisy_image=frame, denoise=info)
+        if sums is not None and sums.features is not None:
+            extra["albedo"], extra["normal"] = sums.develop_features()
+        if final is not None:
+            estimate = final
+        if info["output"] == "denoised":
+            frame = image
+            regions = denoised.tile_errors if final is not None else None
     return run.finish(image=frame, spp=spp, index=index, reason=reason, estimate=estimate,
-                      tile_errors=regions)
+                      tile_errors=regions, denoised=extra)

@@ -27,7 +27,7 @@ _PLUGIN_CLASSES: dict[str, type] = {}
 
 _PLUGIN_FLOAT_PARAMS = ("threshold", "time_limit", "luminance_scale", "ppd")
 _PLUGIN_INT_PARAMS = ("min_spp", "max_spp", "tile_px")
-_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule")
+_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule", "denoise")
 _PLUGIN_BOOL_PARAMS = ("adaptive",)
 _PLUGIN_PARAMS = (_PLUGIN_FLOAT_PARAMS + _PLUGIN_INT_PARAMS + _PLUGIN_STRING_PARAMS
                   + _PLUGIN_BOOL_PARAMS)
@@ -82,6 +82,10 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
      * - tile_px
        - |int|
        - Region size for ``adaptive``, pixels. (Default: 16)
+     * - denoise
+       - |string|
+       - ``oidn``: stop when the *denoised* frame (Intel Open Image Denoise, with albedo and
+         normal) looks converged, and return it. (Default: none)
      * - ppd
        - |float|
        - Viewing resolution in pixels per degree (> 0); implies ``viewing = "display"``. By

@@ -10,6 +10,7 @@ import numpy as np
 from progressive.mitsuba.backend import _dr, _mi
 from progressive.mitsuba.scene import load_scene
 
+from progressive.errors import FeaturesUnavailable
 from progressive.renderer import PassSums
 
 # Samples per kernel launch in render_pixels: bounds the host-side index arrays (8 bytes a
@@ -152,6 +153,7 @@ class MitsubaRenderer:
         self._sample_count = int(self.sensor.sampler().sample_count())
         self._exact_counts = self.sensor.sampler().class_name() == "IndependentSampler"
         self._pixel_sampler = None
+        self._feature_integrator = None
 
     # -- geometry ------------------------------------------------------------------------
 
@@ -196,7 +198,39 @@ class MitsubaRenderer:
                              f"pixel_format rgb or rgba") from None
         weighted = data[..., rgb].astype(np.float64)
         weight = data[..., w].astype(np.float64)
-        return PassSums(weighted, weight)
+        features = None
+        if self._feature_integrator is not None:
+            # The aov integrator's channels, weighted by the same filter weights as R, G, B.
+            idx = [names.index(f"albedo.{c}") for c in "RGB"] + \
+                [names.index(f"nn.{c}") for c in "XYZ"]
+            features = data[..., idx].astype(np.float64)
+        return PassSums(weighted, weight, features)
+
+    def enable_features(self) -> None:
+        """Make every later :meth:`render_pass` return albedo and shading normal too.
+
+        Mitsuba's ``aov`` integrator wraps the pass integrator, so the feature buffers come from
+        the very camera samples of the colour, with the same per-pixel counts and filter weights
+        (``PassSums.features``). Costs ~35% more per pass (measured on the Cornell box).
+
+        Raises
+        ------
+        FeaturesUnavailable
+            For a scene without shapes (no surface to take albedo and normal from), or an
+            integrator the ``aov`` integrator cannot wrap (Python AD integrators).
+        """
+        mi = _mi()
+        if not len(self.scene.shapes()):
+            raise FeaturesUnavailable(
+                "denoising needs the albedo and normal of visible surfaces, but the scene has no "
+                "shapes: add geometry, or set denoise = \"none\"")
+        if self._is_ad:
+            raise FeaturesUnavailable(
+                f"denoising needs feature buffers, which the {type(self.integrator).__name__} "
+                "integrator cannot give: use a C++ integrator (path, volpath, direct), or set "
+                "denoise = \"none\"")
+        self._feature_integrator = mi.load_dict({
+            "type": "aov", "aovs": "albedo:albedo,nn:sh_normal", "integrator": self.integrator})
 
     def render_pass(self, spp: int, seed: int) -> PassSums:
         """Render ``spp`` samples in every pixel with the given seed; return the raw sums.
@@ -236,8 +270,9 @@ class MitsubaRenderer:
                 self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
                                        develop=True, evaluate=True)
             else:
-                self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
-                                       develop=False, evaluate=True)
+                integ = self._feature_integrator or self.integrator
+                integ.render(self.scene, self.sensor, seed=seed_arg, spp=spp, develop=False,
+                             evaluate=True)
             sums = self._raw_sums()
         finally:
             # The spp override sticks to the sensor's sampler; put the scene's count back so a

@@ -1,0 +1,144 @@
+"""The denoised stop: the whole-frame loop judges the *denoised* frame (``denoise = "oidn"``).
+
+After each pass the loop has two independent halves of the same pixels: the frame before the
+pass (``N_a`` spp) and the pass alone (``N_b``). :class:`DenoisedStop` hands them, with the
+accumulated albedo and normal, to :class:`progressive.denoise.DenoisedJudge` when a stop is
+plausible, which denoises their combination and estimates its visible error with Monte Carlo
+SURE (Firmino, Frisvad & Jensen 2022; chosen by measurement, ``benchmarks/RESULTS.md``). The
+stop's estimate is the lower of the raw and the denoised estimate, and the output is the frame
+it belongs to: at high spp a denoiser can make an image worse (its bias stays while the noise
+goes), and then the raw frame is returned and the result says so.
+
+The raw estimate keeps its own chain (its decay guard floors it by the previous *raw*
+estimate); the denoised estimate has one too, applied only between consecutive judged passes.
+Both chains travel in the checkpoint, so a resumed render stops where an uninterrupted one does.
+
+References
+----------
+Firmino, A., Frisvad, J. R., & Jensen, H. W. (2022). Progressive denoising of Monte Carlo
+rendered images. Computer Graphics Forum 41(2) (Eurographics 2022), 1-11.
+https://doi.org/10.1111/cgf.14454
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..denoise import DenoisedJudge, SpectralUnit, get_denoiser
+from ..errors import FeaturesUnavailable
+from ..renderer import PassSums, Renderer
+from ..settings import Settings
+from .estimate import decay_guard
+
+
+def make_judge(renderer: Renderer, settings: Settings, *, seed: int, clock) -> DenoisedJudge:
+    """The judge of a ``denoise`` run, made (and the renderer's features switched on) before any
+    pass, so a missing package or an unfit scene fails before rendering."""
+    denoiser = get_denoiser(settings.denoise)
+    enable = getattr(renderer, "enable_features", None)
+    if enable is None:
+        raise FeaturesUnavailable(
+            f"denoise = \"{settings.denoise}\" needs albedo and normal feature buffers, which "
+            f"{type(renderer).__name__} cannot render; set denoise = \"none\"")
+    enable()
+    return DenoisedJudge(denoiser, SpectralUnit(**settings.metric_kwargs()),
+                         threshold=settings.threshold, seed=seed, clock=clock)
+
+
+_STATE_KEYS = ("raw", "denoised", "denoised_spp", "gain_raw", "gain_denoised")
+
+
+class DenoisedStop:
+    """The denoised side of one run of the whole-frame loop."""
+
+    def __init__(self, judge: DenoisedJudge, settings: Settings):
+        self.judge = judge
+        self.settings = settings
+        self.raw: float | None = None        # the raw chain's last estimate
+        self.denoised: float | None = None   # the last judged pass's denoised estimate
+        self.denoised_spp: int | None = None
+        self.frame: np.ndarray | None = None  # that pass's denoised frame
+        self.tile_errors = None
+
+    # -- checkpoint state ----------------------------------------------------------------
+
+    def state(self) -> dict:
+        """What a checkpoint must carry for a resumed run to judge exactly as this one."""
+        gain = next(((r.raw_error, r.estimated_error) for r in reversed(self.judge.records)
+                     if r.raw_error), (None, None))
+        values = (self.raw, self.denoised, self.denoised_spp, *gain)
+        return {"denoise_state": np.array([np.nan if v is None else float(v) for v in values])}
+
+    def restore(self, extra: dict | None, passes) -> None:
+        values = None if not extra or "denoise_state" not in extra else extra["denoise_state"]
+        if values is None:
+            self.raw = passes[-1].estimated_error if passes else None
+            return
+        v = dict(zip(_STATE_KEYS, (None if math.isnan(x) else float(x) for x in values)))
+        self.raw, self.denoised = v["raw"], v["denoised"]
+        self.denoised_spp = None if v["denoised_spp"] is None else int(v["denoised_spp"])
+        if v["gain_raw"] is not None and v["gain_denoised"] is not None:
+            from ..denoise import DenoiseRecord
+
+            self.judge.records.append(DenoiseRecord(self.denoised_spp or 0, v["gain_denoised"],
+                                                    v["gain_raw"], 0, 0.0))
+
+    # -- per pass ------------------------------------------------------------------------
+
+    def after_pass(self, raw: float | None, *, previous_frame, pass_sums: PassSums,
+                   sums: PassSums, spp_before: int, spp: int, index: int,
+                   force: bool = False) -> float | None:
+        """The stop's estimate after a pass: the lower of ``raw`` and the denoised estimate."""
+        self.raw = raw
+        if previous_frame is None or not (force or self.judge.plausible(raw)):
+            return raw
+        features = sums.develop_features()
+        albedo, normal = features if features is not None else (None, None)
+        frame, est = self.judge.judge(previous_frame, pass_sums.develop(), spp_a=spp_before,
+                                      spp_b=spp - spp_before, albedo=albedo, normal=normal,
+                                      raw_estimate=raw, pass_index=index,
+                                      tile_px=self.settings.tile_px)
+        e = est.error
+        if self.settings.decay_guard and self.denoised_spp == spp_before:
+            e = float(decay_guard(e, self.denoised, spp_before=spp_before, spp_after=spp))
+        self.denoised, self.denoised_spp, self.frame = e, spp, frame
+        self.tile_errors = est.tile_errors
+        return e if raw is None else min(e, raw)
+
+    def reserve_s(self) -> float:
+        """Seconds to keep free before the time limit: one more judgement and the output."""
+        recs = self.judge.records
+        return 2 * recs[-1].seconds if recs else 0.0
+
+    def finish(self, frame: np.ndarray | None, sums: PassSums | None, *, spp: int,
+               previous_frame, pass_sums: PassSums | None, spp_before: int, index: int):
+        """The output image, the stop's final estimate (None: keep the loop's) and the record.
+
+        A last pass that was not judged (no stop was plausible, or the loop ended on a cap, the
+        time limit or an interrupt) is judged now, so the result always carries the estimate of
+        the image it returns.
+        """
+        if frame is None:
+            return None, None, self.info("raw")
+        if self.denoised_spp != spp and previous_frame is not None and pass_sums is not None:
+            self.after_pass(self.raw, previous_frame=previous_frame, pass_sums=pass_sums,
+                            sums=sums, spp_before=spp_before, spp=spp, index=index, force=True)
+        if self.denoised_spp != spp:
+            # Nothing to judge from (one pass, or resumed at the end): denoise, estimate unknown.
+            features = sums.develop_features()
+            albedo, normal = features if features is not None else (None, None)
+            return self.judge.denoise(frame, albedo, normal), None, self.info("denoised")
+        if self.raw is not None and self.raw < self.denoised:
+            return frame, self.raw, self.info("raw")
+        return self.frame, self.denoised, self.info("denoised")
+
+    def info(self, output: str) -> dict:
+        """The JSON record of the denoiser: name, version, settings, time, per-pass estimates."""
+        den, judge = self.judge.denoiser, self.judge
+        return {"denoiser": den.name, "version": den.version, "settings": den.settings(),
+                "estimator": {"method": "sure", "probes": judge.probes,
+                              "epsilon": judge.epsilon},
+                "output": output, "seconds": judge.seconds, "calls": judge.calls,
+                "passes": [r._asdict() for r in judge.records if r.calls]}
