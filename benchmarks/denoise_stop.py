@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+import metric_core
 import progressive
 from progressive import mitsuba as adapter
 
@@ -37,8 +38,9 @@ from . import references
 from .denoise_estimators import RESULTS_DIR, UNIT_SETTINGS, _spp_at
 
 THRESHOLDS = {"draft": 0.30, "preview": 0.15, "final": 0.07}
+IMAGE_DIR = references.CACHE_DIR / "denoise_stop"
 OVERRIDES = dict(viewing="display", ppd=UNIT_SETTINGS.ppd, model=UNIT_SETTINGS.model,
-                 luminance_scale=UNIT_SETTINGS.luminance_scale, max_spp=4096, min_spp=4)
+                 luminance_scale=UNIT_SETTINGS.luminance_scale, max_spp=1024, min_spp=4)
 
 
 def _judge():
@@ -74,6 +76,11 @@ def run(cfg, *, log) -> dict:
                                estimate=res.estimated_error, true=true, wall_s=res.wall_s,
                                render_s=res.render_s, denoise_s=info.get("seconds", 0.0),
                                denoised_output=info.get("output") == "denoised")
+                    # Kept (git-ignored) so that the judge can score them later, too.
+                    img_path = IMAGE_DIR / f"{name}-{preset}-seed{seed}-{mode}.exr"
+                    IMAGE_DIR.mkdir(parents=True, exist_ok=True)
+                    metric_core.write_exr(img_path, res.image)
+                    row["image"] = str(img_path.relative_to(Path(__file__).parent))
                     if judge is not None:
                         row["jod"] = judge.Judge(ppd=UNIT_SETTINGS.ppd,
                                                  luminance_scale=UNIT_SETTINGS.luminance_scale

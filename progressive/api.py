@@ -84,7 +84,9 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
     checkpoint : path
         Write a checkpoint there after every pass; with ``resume=True`` continue from it.
     **settings_overrides
-        Any other :class:`Settings` field (``schedule``, ``viewing``, ``ppd``, ...).
+        Any other :class:`Settings` field (``schedule``, ``viewing``, ``ppd``, ...), e.g.
+        ``denoise="oidn"``: the stop judges the OIDN-denoised frame and ``image`` is that frame
+        (``noisy_image``, ``albedo``, ``normal`` and ``denoise`` hold the rest).
 
     Returns
     -------

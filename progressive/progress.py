@@ -13,13 +13,18 @@ class ProgressBar:
     """
 
     def __init__(self, *, desc: str = "render", disable: bool = False):
-        from tqdm.auto import tqdm
-
-        self._bar = tqdm(total=1, desc=desc, unit="spp", disable=disable, dynamic_ncols=True,
-                         bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} spp "
-                                    "[{elapsed}<{remaining}{postfix}]")
+        # The bar appears with the first event, so that an error found while the loop sets up
+        # (a missing denoiser, a scene it cannot use) stays a single line on stderr.
+        self._desc, self._disable, self._bar = desc, disable, None
 
     def __call__(self, event: ProgressEvent) -> None:
+        if self._bar is None:
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(total=1, desc=self._desc, unit="spp", disable=self._disable,
+                             dynamic_ncols=True,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                                        "spp [{elapsed}<{remaining}{postfix}]")
         bar = self._bar
         bar.total = max(event.predicted_spp, event.spp, 1)
         bar.n = event.spp

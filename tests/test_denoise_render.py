@@ -1,0 +1,122 @@
+"""Denoised renders end to end: real Mitsuba (feature buffers from the aov integrator), real OIDN,
+real EXR files, the CLI as a subprocess, and its bad inputs (one line, exit code 2)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from metric_core import read_image
+
+pytest.importorskip("pyoidn", reason="needs pyoidn (pip install pyoidn)")
+
+SCENE = Path(__file__).parent / "data" / "small.xml"
+CLI = [sys.executable, "-m", "progressive.cli", "render"]
+
+
+def run_cli(*args, env=None, timeout=180):
+    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def one_line_error(proc, pattern):
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert pattern in lines[0], lines[0]
+
+
+@pytest.fixture(scope="module")
+def mi_renderer():
+    from progressive import mitsuba as adapter
+
+    adapter.select_variant("auto")
+    return adapter
+
+
+def test_feature_buffers_come_with_the_same_samples(mi_renderer):
+    adapter = mi_renderer
+    r = adapter.MitsubaRenderer(adapter.load_scene(str(SCENE)))
+    plain = r.render_pass(4, 7)
+    r.enable_features()
+    sums = r.render_pass(4, 7)
+    # The aov integrator wraps the same integrator: the same seed gives the same colour.
+    np.testing.assert_allclose(sums.weighted, plain.weighted, rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(sums.weight, plain.weight)
+    albedo, normal = (sums + r.render_pass(4, 8)).develop_features()
+    assert albedo.shape == normal.shape == (32, 48, 3)
+    # The red sphere's albedo (0.7, 0.3, 0.2) is in the frame, and the floor faces up (+y).
+    assert np.isclose(albedo.reshape(-1, 3), [0.7, 0.3, 0.2], atol=0.02).all(-1).any()
+    assert normal[-1, :, 1].mean() > 0.9
+
+
+@pytest.mark.slow
+def test_render_with_denoise_returns_the_denoised_frame(mi_renderer):
+    import progressive
+
+    kw = dict(preset="preview", viewing="display", ppd=30.0, threshold=0.08, max_spp=256,
+              progress=False, seed=2)
+    plain = progressive.render(str(SCENE), **kw)
+    den = progressive.render(str(SCENE), denoise="oidn", **kw)
+    assert den.noisy_image.shape == den.image.shape == (32, 48, 3)
+    assert den.denoise["denoiser"] == "oidn" and den.denoise["version"]
+    assert den.denoise["settings"]["hdr"] is True and den.denoise["seconds"] > 0
+    assert den.settings.denoise == "oidn" and plain.denoise is None
+    if den.denoise["output"] == "denoised":
+        assert not np.array_equal(den.image, den.noisy_image)
+    assert den.spp <= plain.spp
+
+
+@pytest.mark.slow
+def test_cli_denoise_writes_denoised_noisy_and_aux(tmp_path):
+    out = tmp_path / "d.exr"
+    proc = run_cli(SCENE, "-o", out, "--denoise", "oidn", "--aux", "--max-spp", 16,
+                   "--ppd", 30, "--plot", "-q")
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["denoise"]["denoiser"] == "oidn" and meta["settings"]["denoise"] == "oidn"
+    assert set(meta["files"]) == {"noisy", "albedo", "normal"}
+    for kind in ("noisy", "albedo", "normal"):
+        assert read_image(out.with_suffix(f".{kind}.exr")).shape == (32, 48, 3)
+    image, noisy = read_image(out), read_image(out.with_suffix(".noisy.exr"))
+    assert image.shape == (32, 48, 3) and np.isfinite(image).all()
+    if meta["denoise"]["output"] == "denoised":
+        assert not np.array_equal(image, noisy)
+    assert out.with_suffix(".png").stat().st_size > 1000
+
+
+def test_cli_refuses_adaptive_with_denoise(tmp_path):
+    one_line_error(run_cli(SCENE, "-o", tmp_path / "a.exr", "--denoise", "oidn", "--adaptive"),
+                   "adaptive = true cannot be combined with denoise")
+
+
+def test_cli_names_the_fix_when_pyoidn_is_missing(tmp_path):
+    # A directory whose pyoidn module fails to import, first on the path.
+    blocker = tmp_path / "block"
+    blocker.mkdir()
+    (blocker / "pyoidn.py").write_text("raise ImportError('blocked for the test')\n")
+    env = {**__import__("os").environ, "PYTHONPATH": str(blocker)}
+    proc = run_cli(SCENE, "-o", tmp_path / "a.exr", "--denoise", "oidn", env=env)
+    one_line_error(proc, "pip install pyoidn")
+    assert not (tmp_path / "a.exr").exists()
+
+
+def test_cli_refuses_a_scene_without_surfaces(tmp_path):
+    scene = tmp_path / "empty.xml"
+    scene.write_text("""<scene version="3.0.0">
+        <integrator type="path"/>
+        <sensor type="perspective">
+            <film type="hdrfilm"><integer name="width" value="16"/>
+                <integer name="height" value="16"/><rfilter type="box"/></film>
+        </sensor>
+        <emitter type="constant"/>
+    </scene>""")
+    one_line_error(run_cli(scene, "-o", tmp_path / "e.exr", "--denoise", "oidn"),
+                   "the scene has no shapes")
+    assert not (tmp_path / "e.exr").exists()
