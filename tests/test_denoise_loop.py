@@ -75,9 +75,11 @@ def test_the_denoised_stop_needs_fewer_samples(blur):
 def test_denoising_waits_until_a_stop_is_plausible(blur):
     den = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(), seed=1)
     judged = [p["spp_total"] for p in den.denoise["passes"]]
-    assert judged and judged[0] > 4  # not from the first estimate on
-    first_raw = next(p.estimated_error for p in den.passes if p.spp_total == judged[0])
-    assert first_raw <= dn.DenoisedJudge.__init__.__globals__["PLAUSIBLE_GAIN"] * 0.05
+    assert judged and judged[0] >= dn.STOP_MIN_SPP  # SURE is too noisy to stop on below it
+    first_raw = den.denoise["passes"][0]["raw_error"]
+    assert first_raw <= dn.PLAUSIBLE_GAIN * 0.05
+    # Every pass from the first judged one on was judged (the gate does not close again).
+    assert judged == [p.spp_total for p in den.passes if p.spp_total >= judged[0]]
 
 
 def test_a_denoiser_that_makes_it_worse_gives_the_raw_frame(monkeypatch):

@@ -18,7 +18,7 @@ from ._denoiser import (
     OIDNDenoiser,
     get_denoiser,
 )
-from ._judge import DenoisedJudge, DenoiseRecord
+from ._judge import PLAUSIBLE_GAIN, STOP_MIN_SPP, DenoisedJudge, DenoiseRecord
 from ._estimators import (
     ESTIMATORS,
     DenoisedError,
@@ -31,7 +31,7 @@ from ._estimators import (
 )
 
 __all__ = [
-    "DENOISERS", "ESTIMATORS", "OIDN_QUALITIES", "DenoiseRecord", "DenoisedError",
+    "DENOISERS", "ESTIMATORS", "OIDN_QUALITIES", "PLAUSIBLE_GAIN", "STOP_MIN_SPP", "DenoiseRecord", "DenoisedError",
     "DenoisedJudge", "Denoiser", "DenoiserError",
     "DenoiserUnavailable", "ErrorUnit", "OIDNDenoiser", "SpectralUnit", "bias_error",
     "get_denoiser", "half_buffer_error", "noise_error", "sure_error",

@@ -27,13 +27,16 @@ import numpy as np
 from ._denoiser import Denoiser
 from ._estimators import DenoisedError, ErrorUnit, sure_error
 
-#: Denoise only when the raw estimate is within this factor of the threshold, until a denoised
-#: estimate has measured the scene's own gain. OIDN lowered the true error by at most 9.1x on
-#: the suite (indirect_fluorescent; 1.8-2.5x on the others; benchmarks/RESULTS.md).
+#: Denoise only when the raw estimate is within this factor of the threshold: OIDN lowered the
+#: true error by at most 9.1x on the suite (indirect_fluorescent; 1.8-2.5x on the others;
+#: benchmarks/RESULTS.md). A gain measured by the run itself is no tighter bound: at low spp
+#: SURE over-reads (1.5x on the Cornell box at 4 spp), so it would shut the gate too early.
 PLAUSIBLE_GAIN = 10.0
-#: Once measured, the gain (raw over denoised estimate) only shrinks with spp (the denoised
-#: error keeps its bias), so the last one times this margin bounds the next.
-GAIN_MARGIN = 1.5
+#: The denoised estimate may stop a render from this many samples per pixel on. Below it SURE
+#: scatters too much to stop on: its 10th percentile of estimate/true was 0.34-0.47 at 4-16 spp
+#: on the suite, 0.61 at 64 and 0.75 at 128 (benchmarks/RESULTS.md); a stop on the lowest of a
+#: few noisy estimates lands well above the target. Earlier stops are the raw estimate's.
+STOP_MIN_SPP = 32
 #: SURE's probes and their scale (fraction of the noise); chosen in the benchmark.
 SURE_PROBES = 2
 SURE_EPSILON = 0.5
@@ -82,16 +85,10 @@ class DenoisedJudge:
         self.seconds = 0.0
         self.calls = 0
 
-    def gain_bound(self) -> float:
-        """How much lower than the raw estimate the denoised one can plausibly be."""
-        for rec in reversed(self.records):
-            if rec.raw_error and rec.estimated_error > 0:
-                return min(PLAUSIBLE_GAIN, GAIN_MARGIN * rec.raw_error / rec.estimated_error)
-        return PLAUSIBLE_GAIN
-
-    def plausible(self, raw_estimate: float | None) -> bool:
-        """Whether denoising this pass could reach the threshold."""
-        return raw_estimate is not None and raw_estimate <= self.gain_bound() * self.threshold
+    def plausible(self, raw_estimate: float | None, spp: int) -> bool:
+        """Whether denoising a pass that leaves ``spp`` could lead to a stop."""
+        return (spp >= STOP_MIN_SPP and raw_estimate is not None
+                and raw_estimate <= PLAUSIBLE_GAIN * self.threshold)
 
     def denoise(self, image, albedo=None, normal=None) -> np.ndarray:
         t0 = self.clock()

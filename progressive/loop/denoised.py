@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ..denoise import DenoisedJudge, SpectralUnit, get_denoiser
+from ..denoise import STOP_MIN_SPP, DenoisedJudge, SpectralUnit, get_denoiser
 from ..errors import FeaturesUnavailable
 from ..renderer import PassSums, Renderer
 from ..settings import Settings
@@ -47,7 +47,7 @@ def make_judge(renderer: Renderer, settings: Settings, *, seed: int, clock) -> D
                          threshold=settings.threshold, seed=seed, clock=clock)
 
 
-_STATE_KEYS = ("raw", "denoised", "denoised_spp", "gain_raw", "gain_denoised")
+_STATE_KEYS = ("raw", "denoised", "denoised_spp")
 
 
 class DenoisedStop:
@@ -66,9 +66,7 @@ class DenoisedStop:
 
     def state(self) -> dict:
         """What a checkpoint must carry for a resumed run to judge exactly as this one."""
-        gain = next(((r.raw_error, r.estimated_error) for r in reversed(self.judge.records)
-                     if r.raw_error), (None, None))
-        values = (self.raw, self.denoised, self.denoised_spp, *gain)
+        values = (self.raw, self.denoised, self.denoised_spp)
         return {"denoise_state": np.array([np.nan if v is None else float(v) for v in values])}
 
     def restore(self, extra: dict | None, passes) -> None:
@@ -79,11 +77,6 @@ class DenoisedStop:
         v = dict(zip(_STATE_KEYS, (None if math.isnan(x) else float(x) for x in values)))
         self.raw, self.denoised = v["raw"], v["denoised"]
         self.denoised_spp = None if v["denoised_spp"] is None else int(v["denoised_spp"])
-        if v["gain_raw"] is not None and v["gain_denoised"] is not None:
-            from ..denoise import DenoiseRecord
-
-            self.judge.records.append(DenoiseRecord(self.denoised_spp or 0, v["gain_denoised"],
-                                                    v["gain_raw"], 0, 0.0))
 
     # -- per pass ------------------------------------------------------------------------
 
@@ -92,7 +85,7 @@ class DenoisedStop:
                    force: bool = False) -> float | None:
         """The stop's estimate after a pass: the lower of ``raw`` and the denoised estimate."""
         self.raw = raw
-        if previous_frame is None or not (force or self.judge.plausible(raw)):
+        if previous_frame is None or not (force or self.judge.plausible(raw, spp)):
             return raw
         features = sums.develop_features()
         albedo, normal = features if features is not None else (None, None)
@@ -105,6 +98,8 @@ class DenoisedStop:
             e = float(decay_guard(e, self.denoised, spp_before=spp_before, spp_after=spp))
         self.denoised, self.denoised_spp, self.frame = e, spp, frame
         self.tile_errors = est.tile_errors
+        if spp < STOP_MIN_SPP:
+            return raw
         return e if raw is None else min(e, raw)
 
     def reserve_s(self) -> float:
