@@ -2,6 +2,7 @@
 
     python -m benchmarks.denoise_stop               # the full run (RESULTS.md)
     python -m benchmarks.denoise_stop --small       # a quick look
+    python -m benchmarks.denoise_stop --figure      # the failure-case picture, from a full run
 
 Per preset threshold and scene and seed, side by side in one run, at a 60 ppd display:
 
@@ -154,11 +155,61 @@ def markdown(summary, cfg, seconds) -> str:
     return "\n".join(lines)
 
 
+#: The failure cases pictured: fine texture (OIDN blurs it, SURE under-reads) and a caustic
+#: (rare paths: both halves miss the same light, and the denoiser smooths what little there is).
+FIGURE_SCENES = ("textured", "caustic", "cornell_box")
+
+
+def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> Path:
+    """Reference, plain stop and denoised stop per scene, each with its visible-error map."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    est = json.loads((RESULTS_DIR / "denoise_estimators_full.json").read_text())
+    rows = {(r["scene"], r["mode"]): r for r in report["rows"]
+            if r["preset"] == preset and r["seed"] == seed}
+    kw = UNIT_SETTINGS.metric_kwargs()
+    fig, axes = plt.subplots(len(FIGURE_SCENES), 5, figsize=(15, 2.6 * len(FIGURE_SCENES)))
+    for i, name in enumerate(FIGURE_SCENES):
+        ref = references.reference(name, spp=est["config"]["reference_spp"]).image
+        exposure = 0.5 / max(float(np.percentile(ref.mean(-1), 95)), 1e-6)
+        images = {m: metric_core.read_image(Path(__file__).parent / rows[(name, m)]["image"])
+                  for m in ("none", "oidn")}
+        maps = {m: metric_core.error_map(ref, img, **kw) for m, img in images.items()}
+        vmax = max(float(np.percentile(v, 99.5)) for v in maps.values())
+        panels = [(metric_core.tonemap_srgb(ref, exposure=exposure), f"{name}: reference"),
+                  *((metric_core.tonemap_srgb(images[m], exposure=exposure),
+                     f"{label}: {rows[(name, m)]['spp']} spp, true {rows[(name, m)]['true']:.3f}")
+                    for m, label in (("none", "plain stop"), ("oidn", "denoised stop"))),
+                  *((maps[m], f"visible error, {label}") for m, label in
+                    (("none", "plain"), ("oidn", "denoised")))]
+        for j, (img, title) in enumerate(panels):
+            ax = axes[i, j]
+            ax.imshow(img, **({} if j < 3 else {"cmap": "inferno", "vmin": 0, "vmax": vmax}))
+            ax.set_title(title, fontsize=8)
+            ax.axis("off")
+    fig.suptitle(f"{preset} (threshold {THRESHOLDS[preset]}), 60 ppd, seed {seed}: where the "
+                 "denoised stop goes wrong", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Denoised stop vs plain stop (issue 12).")
     parser.add_argument("--small", action="store_true")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--figure", action="store_true",
+                        help="only draw the failure cases from the last full run's JSON")
     args = parser.parse_args(argv)
+    if args.figure:
+        adapter.select_variant("auto")
+        report = json.loads((args.out / "denoise_stop_full.json").read_text())
+        print(figure(report, args.out / "denoise_failures.png"))
+        return 0
     from .denoise_estimators import FULL, SMALL
 
     base = SMALL if args.small else FULL

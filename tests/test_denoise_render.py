@@ -120,3 +120,23 @@ def test_cli_refuses_a_scene_without_surfaces(tmp_path):
     one_line_error(run_cli(scene, "-o", tmp_path / "e.exr", "--denoise", "oidn"),
                    "the scene has no shapes")
     assert not (tmp_path / "e.exr").exists()
+
+
+@pytest.mark.slow
+def test_plugin_denoise_property(mi_renderer, tmp_path):
+    mi = mi_renderer._mi()
+    import progressive
+
+    progressive.register()
+    xml = SCENE.read_text().replace(
+        '<integrator type="path">',
+        '<integrator type="perceptual"><string name="denoise" value="oidn"/>'
+        '<integer name="max_spp" value="16"/><integrator type="path">').replace(
+        "</integrator>", "</integrator></integrator>", 1)
+    path = tmp_path / "plugin.xml"
+    path.write_text(xml)
+    scene = mi.load_file(str(path))
+    image = np.array(mi.render(scene))
+    result = scene.integrator().last_result
+    assert result.settings.denoise == "oidn" and result.denoise["denoiser"] == "oidn"
+    np.testing.assert_allclose(image, result.image, rtol=1e-6)
