@@ -3,6 +3,7 @@
     python -m benchmarks.denoise_stop               # the full run (RESULTS.md)
     python -m benchmarks.denoise_stop --small       # a quick look
     python -m benchmarks.denoise_stop --figure      # the failure-case picture, from a full run
+    python -m benchmarks.denoise_stop --judge       # add the judge's JOD to a full run's rows
 
 Per preset threshold and scene and seed, side by side in one run, at a 60 ppd display:
 
@@ -198,13 +199,51 @@ def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> 
     return out
 
 
+def add_jod(report: dict, cfg: dict) -> dict:
+    """Score every saved output with the judge (ColorVideoVDP) and summarise the JOD per preset
+    and mode: median, and the share at or above 9.5 / 9.0 / 8.0."""
+    from . import judge as judge_mod
+
+    est = json.loads((RESULTS_DIR / "denoise_estimators_full.json").read_text())
+    j = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
+                        with_flip=False)
+    refs = {}
+    for row in report["rows"]:
+        if row["scene"] not in refs:
+            refs[row["scene"]] = references.reference(
+                row["scene"], spp=est["config"]["reference_spp"]).image
+        image = metric_core.read_image(Path(__file__).parent / row["image"])
+        row["jod"] = j.jod(image, refs[row["scene"]])
+    out = {}
+    for preset in cfg["thresholds"]:
+        for mode in ("none", "oidn"):
+            v = np.array([r["jod"] for r in report["rows"]
+                          if r["preset"] == preset and r["mode"] == mode])
+            out[f"{preset}/{mode}"] = {"median": float(np.median(v)), "min": float(v.min()),
+                                       **{f">={t}": float(np.mean(v >= t))
+                                          for t in (8.0, 9.0, 9.5)}}
+    report["jod_protocol"] = dict(vars(j.protocol)) if hasattr(j.protocol, "__dict__") else \
+        str(j.protocol)
+    report["jod_summary"] = out
+    return report
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Denoised stop vs plain stop (issue 12).")
     parser.add_argument("--small", action="store_true")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--judge", action="store_true",
+                        help="add the judge's JOD to the last full run (needs the [judge] extra)")
     parser.add_argument("--figure", action="store_true",
                         help="only draw the failure cases from the last full run's JSON")
     args = parser.parse_args(argv)
+    if args.judge:
+        adapter.select_variant("auto")
+        path = args.out / "denoise_stop_full.json"
+        report = add_jod(json.loads(path.read_text()), json.loads(path.read_text())["config"])
+        path.write_text(json.dumps(report, indent=1, default=str))
+        print(json.dumps(report["jod_summary"], indent=1))
+        return 0
     if args.figure:
         adapter.select_variant("auto")
         report = json.loads((args.out / "denoise_stop_full.json").read_text())
