@@ -140,3 +140,19 @@ def test_plugin_denoise_property(mi_renderer, tmp_path):
     result = scene.integrator().last_result
     assert result.settings.denoise == "oidn" and result.denoise["denoiser"] == "oidn"
     np.testing.assert_allclose(image, result.image, rtol=1e-6)
+
+
+@pytest.mark.slow
+def test_denoise_with_a_gaussian_filter(mi_renderer):
+    """Feature buffers are raw weighted sums too, so a non-box filter develops them right."""
+    import progressive
+
+    scene = mi_renderer.default_scene_dict(48)
+    film = scene["sensor"]["film"]
+    film["rfilter"] = {"type": "gaussian"}
+    r = progressive.render(scene, denoise="oidn", viewing="display", ppd=60.0, max_spp=16,
+                           progress=False)
+    assert np.isfinite(r.image).all() and r.denoise["calls"] >= 1
+    assert 0.0 <= r.albedo.min() and r.albedo.max() <= 1.0
+    # The red and green walls' albedo is where a Cornell box has it.
+    assert r.albedo[24, 2, 0] > r.albedo[24, 2, 1] and r.albedo[24, -3, 1] > r.albedo[24, -3, 0]
