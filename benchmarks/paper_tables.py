@@ -217,6 +217,19 @@ def _rel_rms(reference_lum: np.ndarray, test_lum: np.ndarray) -> float:
     return float(np.sqrt(np.mean(d * d)) / reference_lum.mean(dtype=np.float64))
 
 
+class DenoiserMissing(RuntimeError):
+    """pyoidn is not installed and the run denoises."""
+
+
+def _denoiser():
+    try:
+        import pyoidn
+    except ImportError as exc:
+        raise DenoiserMissing("the modelling-error tables denoise with pyoidn: pip install "
+                              "pyoidn (or run with --no-denoise)") from exc
+    return pyoidn
+
+
 def _denoise(image: np.ndarray, albedo: np.ndarray) -> np.ndarray:
     """Intel Open Image Denoise (pyoidn, HDR, albedo guide): a path trace made smooth.
 
@@ -226,11 +239,7 @@ def _denoise(image: np.ndarray, albedo: np.ndarray) -> np.ndarray:
     twice that between the measured image and a simulation with +-25% light output). What the
     denoiser leaves is low-frequency blotches, much as a Radiance ambient cache leaves.
     """
-    try:
-        import pyoidn
-    except ImportError as exc:
-        raise RuntimeError("the modelling-error tables denoise with pyoidn: pip install pyoidn "
-                           "(or run with --no-denoise)") from exc
+    pyoidn = _denoiser()
     return np.asarray(pyoidn.denoise(np.ascontiguousarray(image, dtype=np.float32),
                                      np.ascontiguousarray(albedo, dtype=np.float32), None,
                                      hdr=True), dtype=np.float32)
@@ -480,6 +489,8 @@ def noise_floor(images: dict, cfg: Config, *, boundary: str = "periodic") -> dic
 def run(cfg: Config = FULL, *, cache_dir=None, progress: bool = True,
         model_error: ModelError | None = None) -> dict:
     """Render, compute both experiments' tables and verdicts; return a JSON-able dict."""
+    if cfg.denoise:
+        _denoiser()  # before any rendering
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
     err = model_error or draw_model_error()
@@ -540,6 +551,16 @@ def write_outputs(result: dict, out_dir: Path, stem: str) -> tuple[Path, Path]:
     return json_path, md_path
 
 
+def _seed_arg(text: str) -> int:
+    try:
+        seed = int(text)
+    except ValueError:
+        seed = -1
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    return seed
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m benchmarks.paper_tables",
@@ -553,7 +574,7 @@ def main(argv=None) -> int:
                         help="render cache folder (default: benchmarks.references')")
     parser.add_argument("--no-denoise", action="store_true",
                         help="do not denoise M and the modelling-error simulations")
-    parser.add_argument("--model-error-seed", type=int, default=MODEL_ERROR_SEED,
+    parser.add_argument("--model-error-seed", type=_seed_arg, default=MODEL_ERROR_SEED,
                         help="seed of the simulation's input errors (another seed writes "
                              "paper_tables[_small]_seedN.*)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -570,8 +591,12 @@ def main(argv=None) -> int:
         write_outputs(result, args.out_dir, stem)
         print(markdown_report(result))
         return 0
-    result = run(cfg, cache_dir=args.cache_dir, progress=not args.quiet,
-                 model_error=draw_model_error(args.model_error_seed))
+    try:
+        result = run(cfg, cache_dir=args.cache_dir, progress=not args.quiet,
+                     model_error=draw_model_error(args.model_error_seed))
+    except DenoiserMissing as exc:
+        print(f"paper_tables: {exc}", file=sys.stderr)
+        return 2
     json_path, md_path = write_outputs(result, args.out_dir, stem)
     print(markdown_report(result))
     print(f"{result['meta']['seconds']:.1f} s; wrote {json_path} and {md_path}", file=sys.stderr)

@@ -287,3 +287,29 @@ def test_cells_put_ours_first_and_the_papers_in_brackets():
     assert pr._cell(1234.5, 1041.3) == "1234 (1041.3)"
     md = pr.markdown_tables(pt.PAPER)
     assert "| Filt FFT | 44.6 (44.6) | 599 (599.4) |" in md
+
+
+# --- bad input ---------------------------------------------------------------------------------
+
+def test_bad_seed_is_refused_before_rendering(capsys):
+    with pytest.raises(SystemExit) as exc:
+        pt.main(["--small", "--model-error-seed", "-3"])
+    assert exc.value.code == 2
+    assert "--model-error-seed: must be a non-negative integer, got '-3'" in capsys.readouterr().err
+
+
+def test_missing_denoiser_is_one_line_before_rendering(monkeypatch, tmp_path, capsys):
+    def missing():
+        raise pt.DenoiserMissing("the modelling-error tables denoise with pyoidn: pip install "
+                                 "pyoidn (or run with --no-denoise)")
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("rendered before the check")
+
+    monkeypatch.setattr(pt, "_denoiser", missing)
+    monkeypatch.setattr(pt, "render_images", no_render)
+    assert pt.main(["--small", "--out-dir", str(tmp_path), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["paper_tables: the modelling-error tables denoise with pyoidn: pip install "
+                   "pyoidn (or run with --no-denoise)"]
+    assert not list(tmp_path.iterdir())
