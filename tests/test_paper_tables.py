@@ -1,9 +1,9 @@
 """benchmarks.paper_tables: the --small run end to end, and the verdict code on hand-made numbers.
 
 The end-to-end run renders both experiments' tiny images (48 x 34, a few spp; the modelling
-errors, real pyoidn) with real Mitsuba: 12-27 s measured on the shared 2 cores. Its numbers are not checked for
-any finding, only for shape, finiteness, positivity and what each image must be; the verdicts
-are tested on the paper's own numbers and on copies of them altered so that one finding fails.
+errors, real pyoidn) with real Mitsuba: 12-27 s measured on the shared 2 cores. Its numbers are
+not checked for any finding, only for shape, finiteness, positivity and what each image must be;
+the verdicts are tested on the paper's own numbers and on copies of them altered so that one finding fails.
 """
 
 from __future__ import annotations
