@@ -37,6 +37,8 @@ class Checkpoint:
         extra = {f"extra_{k}": v for k, v in (self.extra or {}).items()}
         if self.sums.extra is not None:
             extra["channel_sums"] = self.sums.extra  # the film's other channels (AOVs, alpha)
+        if self.sums.features is not None:
+            extra["features"] = self.sums.features
 
         def write(tmp):
             with open(tmp, "wb") as f:
@@ -59,9 +61,10 @@ class Checkpoint:
         try:
             with np.load(path) as data:
                 meta = json.loads(bytes(data["meta"]).decode())
-                channel_sums = data["channel_sums"].copy() if "channel_sums" in data.files \
-                    else None
-                sums = PassSums(data["weighted"].copy(), data["weight"].copy(), channel_sums)
+                sums = PassSums(data["weighted"].copy(), data["weight"].copy(),
+                                data["features"].copy() if "features" in data.files else None,
+                                extra=data["channel_sums"].copy()
+                                if "channel_sums" in data.files else None)
                 extra = {k[len("extra_"):]: data[k].copy() for k in data.files
                          if k.startswith("extra_")}
         except FileNotFoundError:

@@ -68,7 +68,18 @@ class RenderResult:
         Samples per pixel, H x W int (adaptive renders; uniform ones have ``spp`` everywhere).
         ``spp`` is then its mean, rounded.
     tile_errors : ndarray or None
-        The final estimate per region (``settings.tile_px`` square), in the threshold's unit.
+        The final estimate per region (``settings.tile_px`` square), in the threshold's unit
+        (of the denoised frame when ``image`` is the denoised one).
+    noisy_image : ndarray or None
+        With ``settings.denoise``: the raw accumulation, H x W x 3 float32 (``image`` is then the
+        frame the stop judged: the denoised one, or the raw one where the denoiser made it
+        worse, as ``denoise["output"]`` says).
+    albedo, normal : ndarray or None
+        With ``settings.denoise``: the accumulated feature buffers, H x W x 3 float32 each.
+    denoise : dict or None
+        With ``settings.denoise``: the denoiser's name, version and settings, the estimator,
+        which frame was returned (``output``: ``denoised`` or ``raw``), seconds and calls spent
+        denoising, and each judged pass's denoised and raw estimate.
     extra_image : ndarray or None
         H x W x K float32: the film's other channels (alpha, AOVs), developed like ``image``;
         None when the film has none. The stop rule never looks at them.
@@ -96,6 +107,10 @@ class RenderResult:
     resumed_from_spp: int = 0
     spp_map: np.ndarray | None = field(default=None, repr=False)
     tile_errors: np.ndarray | None = field(default=None, repr=False)
+    noisy_image: np.ndarray | None = field(default=None, repr=False)
+    albedo: np.ndarray | None = field(default=None, repr=False)
+    normal: np.ndarray | None = field(default=None, repr=False)
+    denoise: dict | None = None
     extra_image: np.ndarray | None = field(default=None, repr=False)
     extra_channels: tuple = ()
     film_format: str = "rgb"
@@ -133,7 +148,8 @@ class RenderResult:
 
     def to_json_dict(self) -> dict:
         """Everything but the image, JSON-ready (the CLI's sidecar)."""
-        skip = ("image", "spp_map", "tile_errors", "extra_image")
+        skip = ("image", "spp_map", "tile_errors", "noisy_image", "albedo", "normal",
+                "extra_image")
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
         out["settings"] = self.settings.as_dict()
         if self.spp_map is not None:

@@ -131,3 +131,21 @@ def test_replaced_sampler_with_a_gaussian_filter_splats_like_mitsuba(mi):
     wa, wb = a.weight[4:-4, 4:-4], b.weight[4:-4, 4:-4]
     assert abs(wa.mean() / wb.mean() - 1) < 0.01
     assert abs(a.develop().mean() - b.develop().mean()) < 0.03 * b.develop().mean()
+
+
+def test_a_replaced_sampler_gives_the_denoiser_its_features(mi):
+    # The replaced sampler's passes (per-pixel sampling) carry the albedo and normal the
+    # denoiser needs, like native passes do: the two accumulated albedos agree.
+    import progressive
+
+    results = {}
+    for sampler in ("stratified", "independent"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            results[sampler] = progressive.render(str(REAL / f"{sampler}.xml"), denoise="oidn",
+                                                  max_spp=32, threshold=0.2, progress=False)
+    a, b = results["stratified"], results["independent"]
+    assert a.albedo is not None and a.normal is not None and a.denoise is not None
+    assert len(a.notes) == 1 and b.notes == ()
+    assert abs(a.albedo.mean() - b.albedo.mean()) < 0.02 * b.albedo.mean()
+    assert np.abs(a.normal - b.normal).mean() < 0.1

@@ -8,7 +8,8 @@ after pointing Dr.Jit at a usable libLLVM. The modules, bottom up:
 - :mod:`~progressive.mitsuba.scene`: :func:`load_scene`, :func:`parse_defines`,
   :func:`default_scene_dict`, :func:`fov_x_deg_from_axis`;
 - :mod:`~progressive.mitsuba.renderer`: :class:`MitsubaRenderer` (full-frame passes and
-  per-pixel adaptive sampling, as raw sums) and :func:`render_albedo`;
+  per-pixel adaptive sampling, as raw sums); :mod:`~progressive.mitsuba.albedo`:
+  :func:`render_albedo`;
 - :mod:`~progressive.mitsuba.plugin`: the ``perceptual`` integrator (:func:`register_plugin`),
   registered for every variant that :func:`select_variant` sets.
 
@@ -20,7 +21,8 @@ from .backend import (MIN_LLVM_MAJOR, _dr, _mi,  # noqa: F401
                       find_libllvm, mitsuba_module, mitsuba_version,
                       on_variant_set, parse_llvm_major, select_variant)
 from .plugin import plugin_class, register_plugin
-from .renderer import MitsubaRenderer, render_albedo
+from .albedo import render_albedo
+from .renderer import MitsubaRenderer
 from .scene import default_scene_dict, fov_x_deg_from_axis, load_scene, parse_defines
 
 __all__ = [

@@ -14,6 +14,7 @@ from progressive.mitsuba.lanes import (STREAM_PIXELS as _STREAM_PIXELS,
                                        STREAM_SUBPASS as _STREAM_SUBPASS, aligned as _aligned,
                                        as_float as _as_float, powers_of_two as _powers_of_two,
                                        seed_u32 as _seed_u32)
+from progressive.errors import FeaturesUnavailable
 from progressive.mitsuba.scene import load_scene
 from progressive.renderer import PassSums
 
@@ -135,6 +136,7 @@ class MitsubaRenderer:
         self._sample_count = int(self.sensor.sampler().sample_count())
         self.sampler_name: str = self.sensor.sampler().class_name()
         self._pixel_sampler = None
+        self._feature_integrator = None
         self.sampler_replaced: bool = self.sampler_name != "IndependentSampler"
         if self.sampler_replaced:
             self._replace_sampler()
@@ -226,10 +228,70 @@ class MitsubaRenderer:
                              f"pixel_format rgb or rgba") from None
         weighted = data[..., rgb].astype(np.float64)
         weight = data[..., w].astype(np.float64)
+        features, extra = self._pick(names, data)
+        return PassSums(weighted, weight, features, extra)
+
+    def _sampling_integrator(self):
+        """The integrator whose ``sample()``/``render()`` makes the passes: the scene's, or the
+        ``aov`` wrapper that adds the denoiser's features (:meth:`enable_features`)."""
+        return self._feature_integrator if self._feature_integrator is not None \
+            else self.integrator
+
+    def _sample_channels(self) -> list[str]:
+        """Names of the values :meth:`_trace` gives per sample after R, G, B (see
+        :meth:`_extra_values`): alpha if the film has it, then the sampling integrator's AOVs."""
+        alpha = ["A"] if self.extra_channels[:1] == ("A",) else []
+        return alpha + [str(n) for n in self._sampling_integrator().aov_names()]
+
+    def _pick(self, names, data) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The features and the extra channels, as float64 sums, from channels named ``names``.
+
+        An AOV of the scene's integrator is found under its own name or, once the feature
+        wrapper nests it, under the wrapper's prefix (``<prefix>.albedo.R``).
+        """
+        def index(name):
+            if name in names:
+                return names.index(name)
+            hits = [i for i, n in enumerate(names) if n.endswith("." + name)]
+            if len(hits) != 1:
+                raise ValueError(f"channel {name!r} is not among the film's {names}")
+            return hits[0]
+
+        features = None
+        if self._feature_integrator is not None:
+            # The aov integrator's channels, weighted by the same filter weights as R, G, B.
+            idx = [index(f"albedo.{c}") for c in "RGB"] + [index(f"nn.{c}") for c in "XYZ"]
+            features = data[..., idx].astype(np.float64)
         extra = None
         if self.extra_channels:
-            extra = data[..., [names.index(n) for n in self.extra_channels]].astype(np.float64)
-        return PassSums(weighted, weight, extra)
+            extra = data[..., [index(n) for n in self.extra_channels]].astype(np.float64)
+        return features, extra
+
+    def enable_features(self) -> None:
+        """Make every later :meth:`render_pass` return albedo and shading normal too.
+
+        Mitsuba's ``aov`` integrator wraps the pass integrator, so the feature buffers come from
+        the very camera samples of the colour, with the same per-pixel counts and filter weights
+        (``PassSums.features``). Costs ~35% more per pass (measured on the Cornell box).
+
+        Raises
+        ------
+        FeaturesUnavailable
+            For a scene without shapes (no surface to take albedo and normal from), or an
+            integrator the ``aov`` integrator cannot wrap (Python AD integrators).
+        """
+        mi = _mi()
+        if not len(self.scene.shapes()):
+            raise FeaturesUnavailable(
+                "denoising needs the albedo and normal of visible surfaces, but the scene has no "
+                "shapes: add geometry, or set denoise = \"none\"")
+        if self._is_ad:
+            raise FeaturesUnavailable(
+                f"denoising needs feature buffers, which the {type(self.integrator).__name__} "
+                "integrator cannot give: use a C++ integrator (path, volpath, direct), or set "
+                "denoise = \"none\"")
+        self._feature_integrator = mi.load_dict({
+            "type": "aov", "aovs": "albedo:albedo,nn:sh_normal", "integrator": self.integrator})
 
     def render_pass(self, spp: int, seed: int) -> PassSums:
         """Render ``spp`` samples in every pixel with the given seed; return the raw sums.
@@ -284,8 +346,9 @@ class MitsubaRenderer:
                 self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
                                        develop=True, evaluate=True)
             else:
-                self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
-                                       develop=False, evaluate=True)
+                integ = self._feature_integrator or self.integrator
+                integ.render(self.scene, self.sensor, seed=seed_arg, spp=spp, develop=False,
+                             evaluate=True)
             sums = self._raw_sums()
         finally:
             # The spp override sticks to the sensor's sampler; put the scene's count back so a
@@ -304,7 +367,7 @@ class MitsubaRenderer:
         mi = _mi()
         dr = _dr()
         film = self._film
-        film.prepare(self.integrator.aov_names())
+        film.prepare(self._sampling_integrator().aov_names())
         n_pix = self.width * self.height
         # Cut into launches of whole spp slices, each with its own seed, to bound the wavefront.
         per_launch = max(1, _MAX_SAMPLES_PER_LAUNCH // n_pix)
@@ -388,8 +451,8 @@ class MitsubaRenderer:
                 f"default_scene_dict does) or MitsubaRenderer(..., treat_filter_as_box=True)")
         pix, counts = self._check_pixels(pixel_index, spp)
         n_pix = self.width * self.height
-        n_extra = len(self.extra_channels)
-        weighted = np.zeros(n_pix * (3 + n_extra), np.float64)  # colour and extras per pixel
+        names = ["R", "G", "B"] + self._sample_channels()
+        weighted = np.zeros(n_pix * len(names), np.float64)  # every channel of every pixel
         weight = np.zeros(n_pix, np.float64)
         keep = counts > 0
         pix, counts = pix[keep], counts[keep]
@@ -410,9 +473,10 @@ class MitsubaRenderer:
                     self._pixels_jit(pix[start:stop], counts[start:stop], chunk_seed,
                                      weighted, weight)
                     start, chunk = stop, chunk + 1
-        both = weighted.reshape(self.height, self.width, 3 + n_extra)
-        return PassSums(np.ascontiguousarray(both[..., :3]), weight.reshape(self.height, self.width),
-                        np.ascontiguousarray(both[..., 3:]) if n_extra else None)
+        channels = weighted.reshape(self.height, self.width, len(names))
+        features, extra = self._pick(names, channels)
+        return PassSums(np.ascontiguousarray(channels[..., :3]),
+                        weight.reshape(self.height, self.width), features, extra)
 
     def _sampler(self):
         if self._pixel_sampler is None:
@@ -452,7 +516,7 @@ class MitsubaRenderer:
             spec, valid, aovs, _state = self.integrator.sample(
                 dr.ADMode.Primal, self.scene, sampler, ray, None, None, active)
         else:
-            spec, valid, aovs = self.integrator.sample(
+            spec, valid, aovs = self._sampling_integrator().sample(
                 self.scene, sampler, ray, sensor.get_medium(), active)
         spec = ray_weight * spec
         if mi.is_polarized:
@@ -515,7 +579,7 @@ class MitsubaRenderer:
         """Scalar variants: one sample at a time from one random stream (the same estimator)."""
         sampler = self._sampler()
         sampler.seed(seed_u32, 1)
-        stride = 3 + len(self.extra_channels)
+        stride = 3 + len(self._sample_channels())
         for p, c in zip(pix.tolist(), counts.tolist()):
             for _ in range(c):
                 rgb, _pos, aovs, alpha = self._trace(sampler, p, float(c), True)
@@ -527,50 +591,3 @@ class MitsubaRenderer:
         return (f"MitsubaRenderer({self.width}x{self.height}, variant={self.variant!r}, "
                 f"integrator={type(self.integrator).__name__}, "
                 f"filter_is_box={self.filter_is_box}, fov_x_deg={self.fov_x_deg})")
-
-
-# --------------------------------------------------------------------------------------------
-# Albedo ("flat image")
-# --------------------------------------------------------------------------------------------
-
-def render_albedo(scene: Any, *, sensor: int = 0, spp: int = 16, seed: int = 0) -> np.ndarray:
-    """The albedo AOV (surface reflectance at the first hit), H x W x 3 float32.
-
-    Rendered with Mitsuba's ``aov`` integrator (``albedo:albedo``) through the scene's film and
-    filter; escaped rays give 0.
-
-    Parameters
-    ----------
-    scene : mitsuba.Scene, str, path-like or dict
-        Anything :func:`load_scene` accepts.
-    sensor : int
-        Sensor index.
-    spp : int
-        Samples per pixel.
-    seed : int
-        Sampler seed.
-    """
-    mi = _mi()
-    loaded = load_scene(scene)
-    spp = MitsubaRenderer._check_spp(spp)
-    sensors = loaded.sensors()
-    if not 0 <= int(sensor) < len(sensors):
-        raise ValueError(f"sensor index {sensor} out of range: the scene has {len(sensors)}")
-    sens = sensors[int(sensor)]
-    integ = mi.load_dict({"type": "aov", "aovs": "albedo:albedo"})
-    sampler = sens.sampler()
-    count = int(sampler.sample_count())
-    seed_arg = _seed_u32(seed) if mi.variant().startswith("scalar") \
-        else mi.UInt32(_seed_u32(seed))
-    try:
-        integ.render(loaded, sens, seed=seed_arg, spp=spp)
-        bitmap = sens.film().bitmap(raw=False)
-        names = [field.name for field in bitmap.struct_()]
-        data = np.array(bitmap, copy=True)
-    finally:
-        if int(sampler.sample_count()) != count:
-            sampler.set_sample_count(count)
-    idx = [names.index(f"albedo.{c}") for c in "RGB"]
-    return np.ascontiguousarray(data[..., idx], dtype=np.float32)
-
-
