@@ -48,7 +48,7 @@ from progressive import controller
 from progressive import mitsuba_adapter as adapter
 from progressive import settings as settings_mod
 
-from . import references
+from . import judge, references
 
 RESULTS_DIR = Path(__file__).parent / "results"
 MODELS = ("model3", "model1")
@@ -115,11 +115,7 @@ class Trace:
 
 
 def _flip_mean(reference: np.ndarray, test: np.ndarray, ppd: float) -> float:
-    import flip_evaluator
-
-    _, mean, _ = flip_evaluator.evaluate(np.maximum(reference, 0), np.maximum(test, 0), "HDR",
-                                         applyMagma=False, parameters={"ppd": float(ppd)})
-    return float(mean)
+    return judge.flip_mean(reference, test, ppd)
 
 
 def _debias(measured: float, residual: float) -> float:
