@@ -27,6 +27,17 @@ from .metrics import (
     relative_error,
 )
 from .protocol import flat_image, random_image, ratios
+from .visibility import (
+    Display,
+    VisibilityFrame,
+    pool_regions,
+    prepare_visibility,
+    visible_contrast,
+    visible_difference,
+    visible_error,
+    visible_error_map,
+    visible_region_error,
+)
 
 __all__ = [
     "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
@@ -34,6 +45,9 @@ __all__ = [
     "error_map_prepared", "relative_tile_error", "flat_image", "get_model", "luminance", "pool_tiles", "prepare",
     "random_image", "ratios", "read_image", "relative_error", "tonemap_srgb", "write_exr",
     "write_map_png", "write_png",
+    # the threshold-scaled unit (issue 11)
+    "Display", "VisibilityFrame", "pool_regions", "prepare_visibility", "visible_contrast",
+    "visible_difference", "visible_error", "visible_error_map", "visible_region_error",
 ]
 
 __version__ = "0.1.0"
