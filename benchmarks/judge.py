@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import sys
 from dataclasses import asdict, dataclass, field
@@ -136,6 +137,12 @@ class Judgement:
                 "height_px": self.height_px, "protocol": self.protocol.as_dict()}
 
 
+def _drop_scale_warning(record: logging.LogRecord) -> bool:
+    # pycvvdp warns when the *input's* mean is below 1, "not in absolute photometric units";
+    # here the input is in render units and the protocol's exposure makes it absolute.
+    return "may not be scaled in absolute photometric units" not in record.getMessage()
+
+
 def require():
     """The ``pycvvdp`` module, imported offline; :class:`JudgeMissing` (with the fix) if absent."""
     # Before the first import: pycvvdp imports huggingface_hub, which must never go online here.
@@ -146,6 +153,9 @@ def require():
         raise JudgeMissing(
             f"the judge needs ColorVideoVDP, which is not installed: pip install -e \".[{EXTRA}]\" "
             f"(or pip install {PACKAGE}; it pulls PyTorch, ~3 GB)") from None
+    root = logging.getLogger()
+    if _drop_scale_warning not in root.filters:
+        root.addFilter(_drop_scale_warning)
     return pycvvdp
 
 

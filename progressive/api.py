@@ -25,6 +25,7 @@ import metric_core
 from . import settings as settings_mod
 from .loop.run import render_renderer
 from .mitsuba import MitsubaRenderer, load_scene, select_variant
+from .quality import calibration
 from .result import RenderResult
 from .settings import Settings
 
@@ -106,14 +107,25 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
 def measure_error(image, reference, *, settings: Settings) -> float:
     """The true error of ``image`` against ``reference``, in the unit of the threshold.
 
-    ``sqrt(D(image, reference) / E(reference))`` under ``settings`` (a result's ``.settings``):
-    the visible error over the visible signal, the quantity that ``estimated_error`` estimates.
-    ``D`` is the energy of the CSF-filtered difference (``estimator = "complex"``) or the
-    paper's magnitude distance (``"magnitude"``); ``E`` the reference's perceptual energy.
+    Under ``settings`` (a result's ``.settings``), the quantity that ``estimated_error``
+    estimates. With ``unit = "visibility"``: :func:`metric_core.visible_error` with the
+    reference's adaptation, in multiples of the detection threshold. With ``unit =
+    "relative"``: ``sqrt(D(image, reference) / E(reference))``, the visible error over the
+    visible signal; ``D`` is the energy of the CSF-filtered difference (``estimator =
+    "complex"``) or the paper's magnitude distance (``"magnitude"``); ``E`` the reference's
+    perceptual energy.
     """
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
                          "of view used, or set fov_deg")
+    if settings.unit == "visibility":
+        kwargs = settings.visibility_kwargs()
+        ref = metric_core.prepare_visibility(np.maximum(reference, 0), name="reference", **kwargs)
+        current = metric_core.prepare_visibility(np.maximum(image, 0), name="image", **kwargs)
+        if current.shape != ref.shape:
+            raise ValueError(f"image {current.shape} and reference {ref.shape} differ in size")
+        pooling = dict(calibration().unit_options).get("pooling", "rms")
+        return metric_core.visible_error(ref, current, pooling=pooling, tile_px=settings.tile_px)
     kwargs = settings.metric_kwargs()
     current = metric_core.prepare(image, name="image", **kwargs)
     ref = metric_core.prepare(reference, name="reference", **kwargs)

@@ -49,8 +49,8 @@ class RenderResult:
     stop_reason : str
         One of ``converged``, ``max_spp``, ``time_limit``, ``interrupted``.
     estimated_error : float or None
-        The calibrated estimate of the relative perceptual RMS error of ``image`` (the unit of
-        ``settings.threshold``); None when fewer than two passes ran.
+        The calibrated estimate of the remaining visible error of ``image``, in the unit of
+        ``settings.threshold`` (``settings.unit``); None when fewer than two passes ran.
     passes : tuple of PassRecord
     settings : Settings
         The effective settings, with the field of view actually used filled in.
@@ -96,6 +96,10 @@ class RenderResult:
         skip = ("image", "spp_map", "tile_errors")
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
         out["settings"] = self.settings.as_dict()
+        # What the stop promised and for which viewing: the target in JOD and in the stop's
+        # unit, and the display (issue 11).
+        out["target"] = self.settings.target()
+        out["display"] = {**self.settings.display(), "ppd_used": self.ppd}
         if self.spp_map is not None:
             t = self.settings.tile_px
             out["spp_map_tiles"] = self.spp_map[::t, ::t].tolist()

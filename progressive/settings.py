@@ -23,11 +23,19 @@ from pathlib import Path
 from metric_core import MODELS
 from metric_core._validation import closest_name
 
+from . import quality as quality_mod
+
 #: Folder of the shipped presets, inside the package (a Traversable; a Path when installed).
 PRESET_DIR = importlib.resources.files("progressive") / "presets"
 
 SCHEDULES = ("doubling", "fixed", "predictive")
 VIEWINGS = ("life-size", "display")
+#: The stop's error units: ``visibility`` (metric_core.visibility: Daly's CSF on contrast at the
+#: adaptation luminance, 1 = at the threshold of visibility) and ``relative`` (the relative
+#: perceptual RMS error of Model 1/3, the unit before issue 11).
+UNITS = ("visibility", "relative")
+#: The quality the built-in defaults stop at (the ``preview`` preset's), JOD.
+DEFAULT_QUALITY_JOD = 9.0
 ESTIMATORS = ("complex", "magnitude")
 #: Models that can drive the stop: those with a linear CSF-filtered spectrum (the registry's
 #: ``spectral`` flag), so a frame difference is an error estimate.
@@ -40,12 +48,24 @@ class Settings:
 
     Attributes
     ----------
+    unit : str
+        The stop's error unit: ``visibility`` (RMS visible difference in multiples of the
+        detection threshold, :mod:`metric_core.visibility`, with the options of the quality
+        calibration) or ``relative`` (Model 1/3's relative perceptual RMS error: the RMS of the
+        CSF-filtered remaining error over the RMS of the CSF-filtered image; 0.05 = 5%).
+    quality : float
+        Target quality in JOD (ColorVideoVDP's unit: 10 = no visible difference to a converged
+        render), mapped to ``threshold`` through :mod:`progressive.quality` (and then it wins
+        over a ``threshold`` given beside it); 0 = none, the threshold is given directly. Needs
+        ``unit = "visibility"``. The built-in default threshold is that of 9.0 JOD.
     model : str
-        Metric that drives the stop (``model1``, ``model3`` or ``fft``; see
-        ``progressive compare --list-models``).
+        Metric that drives the stop with ``unit = "relative"`` (``model1``, ``model3`` or
+        ``fft``; see ``progressive compare --list-models``).
     threshold : float
-        Stop when the estimated relative perceptual RMS error is at or below this (unitless:
-        RMS of the CSF-filtered remaining error over RMS of the CSF-filtered image; 0.05 = 5%).
+        Stop when the estimated error is at or below this, in ``unit``. Set from ``quality``
+        when that is given. :func:`resolve` reads a ``threshold`` given without ``unit`` (and
+        without ``quality``) as the relative unit, its meaning before issue 11, so scripts
+        written against it keep working.
     min_spp, max_spp : int
         Samples per pixel before the stop may trigger, and the hard cap.
     initial_spp : int
@@ -62,10 +82,12 @@ class Settings:
     luminance_scale : float
         cd/m^2 per render unit; Model 3 reads absolute luminance.
     viewing : str
-        ``life-size`` (the image subtends the sensor's own horizontal field of view, the
-        paper's convention) or ``display`` (``ppd`` pixels per degree).
+        ``display`` (default: ``ppd`` pixels per degree) or ``life-size`` (the image subtends the
+        sensor's own horizontal field of view, the paper's convention).
     ppd : float
-        Pixels per degree for ``viewing = "display"``.
+        Pixels per degree of the display for ``viewing = "display"``; 60 (default) is a desktop
+        monitor at arm's length (a 27-inch 4K monitor at about 0.6 m, or a 24-inch 1440p one at
+        0.7 m).
     fov_deg : float
         Life-size field of view in degrees; 0 takes the sensor's. A result's settings always hold
         the value used.
@@ -89,17 +111,19 @@ class Settings:
         at least this many.
     """
 
+    unit: str = "visibility"
+    quality: float = 0.0
     model: str = "model3"
-    threshold: float = 0.15
+    threshold: float = quality_mod.calibration().threshold_for(DEFAULT_QUALITY_JOD)
     min_spp: int = 4
     max_spp: int = 4096
     initial_spp: int = 2
-    schedule: str = "doubling"
+    schedule: str = "predictive"
     increment_spp: int = 4
     time_limit_s: float = 0.0
     luminance_scale: float = 100.0
-    viewing: str = "life-size"
-    ppd: float = 67.0
+    viewing: str = "display"
+    ppd: float = 60.0
     fov_deg: float = 0.0
     estimator: str = "complex"
     calibration: float = 1.0
@@ -114,25 +138,53 @@ class Settings:
         validate(self)
 
     def replace(self, **changes) -> "Settings":
-        """A copy with ``changes`` applied (``None`` values are ignored), validated."""
+        """A copy with ``changes`` applied (``None`` values are ignored), validated.
+
+        A new ``threshold`` (in the current unit) without a ``quality`` drops the quality target.
+        """
         changes = {k: v for k, v in changes.items() if v is not None}
         _check_keys(changes, source="settings")
+        if "threshold" in changes and "quality" not in changes:
+            changes["quality"] = 0.0
         return dataclasses.replace(self, **{k: _coerce(k, v, "settings") for k, v in changes.items()})
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
-    def metric_kwargs(self) -> dict:
-        """Keyword arguments for :func:`metric_core.prepare` under these settings."""
+    def view_kwargs(self) -> dict:
+        """``{"ppd": ...}`` or ``{"fov_deg": ...}``: the viewing geometry for metric_core."""
         if self.viewing == "display":
-            view = {"ppd": self.ppd}
-        else:
-            if not self.fov_deg > 0:
-                raise ValueError("life-size viewing needs a field of view: the sensor has none, "
-                                 "so set fov_deg, or use viewing = \"display\" with ppd")
-            view = {"fov_deg": self.fov_deg}
+            return {"ppd": self.ppd}
+        if not self.fov_deg > 0:
+            raise ValueError("life-size viewing needs a field of view: the sensor has none, "
+                             "so set fov_deg, or use viewing = \"display\" with ppd")
+        return {"fov_deg": self.fov_deg}
+
+    def metric_kwargs(self) -> dict:
+        """Keyword arguments for :func:`metric_core.prepare` under these settings (relative)."""
         return dict(model=self.model, luminance_scale=self.luminance_scale,
-                    csf=self.csf or None, **view)
+                    csf=self.csf or None, **self.view_kwargs())
+
+    def visibility_kwargs(self) -> dict:
+        """Keyword arguments for :func:`metric_core.prepare_visibility` (the visibility unit):
+        the viewing, the luminance scale and the calibrated unit's options (not its pooling)."""
+        options = {k: v for k, v in quality_mod.calibration().unit_options if k != "pooling"}
+        return dict(luminance_scale=self.luminance_scale, **options, **self.view_kwargs())
+
+    def target(self) -> dict:
+        """The stop's target in both units: JOD (given, or read back from the calibration) and
+        the threshold in the stop's unit."""
+        jod = self.quality if self.quality > 0 else (
+            quality_mod.calibration().quality_for(self.threshold)
+            if self.unit == quality_mod.calibration().unit else None)
+        return {"quality_jod": jod, "threshold": self.threshold, "unit": self.unit,
+                "quality_given": self.quality > 0}
+
+    def display(self) -> dict:
+        """The viewing the stop assumed, for the sidecar."""
+        return {"viewing": self.viewing, "ppd": self.ppd if self.viewing == "display" else None,
+                "fov_deg": self.fov_deg if self.viewing == "life-size" else None,
+                "luminance_scale_cd_m2": self.luminance_scale}
 
     def sampling_hash(self) -> str:
         """Hash of what decides which samples are drawn and how they are judged.
@@ -141,12 +193,13 @@ class Settings:
         time limit are left out: resuming with a stricter threshold or more time is allowed.
         """
         keep = {k: v for k, v in self.as_dict().items()
-                if k not in ("threshold", "min_spp", "max_spp", "time_limit_s", "preset")}
+                if k not in ("threshold", "quality", "min_spp", "max_spp", "time_limit_s",
+                             "preset")}
         return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
-_TYPES = {"model": str, "threshold": float, "min_spp": int, "max_spp": int, "initial_spp": int,
+_TYPES = {"unit": str, "quality": float, "model": str, "threshold": float, "min_spp": int, "max_spp": int, "initial_spp": int,
           "schedule": str, "increment_spp": int, "time_limit_s": float, "luminance_scale": float,
           "viewing": str, "ppd": float, "fov_deg": float, "estimator": str, "calibration": float,
           "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "preset": str}
@@ -192,8 +245,20 @@ def validate(s: Settings) -> None:
             raise ValueError(f"model '{s.model}' cannot drive the stop: it has no linear "
                              f"CSF-filtered spectrum (use one of {', '.join(CONTROLLER_MODELS)})")
         _choice("model", s.model, list(CONTROLLER_MODELS))
+    _choice("unit", s.unit, UNITS)
+    if not (s.quality >= 0 and s.quality != float("inf")):
+        raise ValueError(f"quality must be a JOD between {quality_mod.calibration().jod_range[0]:g}"
+                         f" and {quality_mod.calibration().jod_range[1]:g} (e.g. 9.5), or 0 for "
+                         f"none, got {s.quality}")
+    if s.quality > 0:
+        cal = quality_mod.calibration()
+        if s.unit != cal.unit:
+            raise ValueError(f"quality (JOD) is calibrated for unit = \"{cal.unit}\", not "
+                             f"\"{s.unit}\": set unit = \"{cal.unit}\", or give a threshold")
+        object.__setattr__(s, "threshold", cal.threshold_for(s.quality))
     if not s.threshold > 0:
-        raise ValueError(f"threshold must be positive (a relative error such as 0.05), got {s.threshold}")
+        raise ValueError(f"threshold must be positive (in the unit '{s.unit}'), got {s.threshold}"
+                         "; or give quality (a JOD such as 9.5)")
     if s.min_spp < 1 or s.max_spp < 1 or s.initial_spp < 1 or s.increment_spp < 1:
         raise ValueError("min_spp, max_spp, initial_spp and increment_spp must be at least 1")
     if s.min_spp > s.max_spp:
@@ -290,5 +355,17 @@ def resolve(*, preset: str | None = "preview", config=None, **overrides) -> Sett
         values = {}
     given = {k: v for k, v in overrides.items() if v is not None}
     _check_keys(given, source="arguments")
-    values.update({k: _coerce(k, v, "arguments") for k, v in given.items()})
+    given = {k: _coerce(k, v, "arguments") for k, v in given.items()}
+    user = {**(load_file(config) if config is not None else {}), **given}
+    if "threshold" in user and "quality" in user and user["quality"] > 0:
+        raise ValueError("give quality (a JOD) or threshold, not both")
+    values.update(given)
+    if "threshold" in user and "quality" not in user:
+        # A threshold given by the user is the stop's number, not the preset's quality; without
+        # a unit it is the relative unit, its meaning before issue 11.
+        values["quality"] = 0.0
+        if "unit" not in user:
+            values["unit"] = "relative"
+    elif user.get("quality", 0) > 0 and "unit" not in user:
+        values["unit"] = quality_mod.calibration().unit
     return Settings(**values)

@@ -19,7 +19,10 @@ SIZE, TILE = 128, 16  # 8 x 8 regions of 256 pixels
 
 
 def _settings(**kw):
-    base = dict(model="fft", threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
+    # The relative unit, life-size viewing and doubling: the mechanics these tests check by hand
+    # (the defaults changed to the visibility unit, a 60-ppd display and predictive in issue 11).
+    base = dict(unit="relative", viewing="life-size", schedule="doubling", model="fft",
+                threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
                 luminance_scale=1.0, fov_deg=40.0, adaptive=True, tile_px=TILE, region_min_spp=16)
     base.update(kw)
     return Settings(**base)

@@ -40,6 +40,10 @@ def write_jobs(folder: Path, text: str, name: str = "jobs.toml") -> Path:
     return path
 
 
+#: The viewing and stop of the presets before issue 11.
+OLD_VIEWING = {"viewing": "life-size", "unit": "relative", "threshold": 0.15}
+
+
 def tiny(folder: Path, **extra) -> dict:
     """A job group of the small scene: 2 seeds, max 16 spp."""
     return {"scenes": [str(SCENE)], "seeds": [0, 1], "max_spp": 16, "output": "out/{seed}.exr",
@@ -205,8 +209,10 @@ def test_bad_input_through_the_real_command(tmp_path):
 
 
 def test_in_process_batch_writes_skips_and_resumes(tmp_path):
+    # Life-size and the relative unit (the defaults before issue 11): the small scene must not
+    # converge within 4 spp, or the higher cap below would have nothing to refine.
     jobs = batch.expand_jobs(tiny(tmp_path, max_spp=4, time_limit_s=60.0, schedule="fixed",
-                                  model="model1"), base_dir=tmp_path)
+                                  model="model1", **OLD_VIEWING), base_dir=tmp_path)
     first = batch.run_batch(jobs, workers=0, progress=False)
     assert first.ok and first.engine == "in-process"
     assert [j.status for j in first.jobs] == ["done", "done"]
@@ -224,7 +230,8 @@ def test_in_process_batch_writes_skips_and_resumes(tmp_path):
 
     # A higher cap (or a stricter threshold) is another job: it resumes from the checkpoint.
     stricter = batch.expand_jobs(tiny(tmp_path, max_spp=16, time_limit_s=60.0,
-                                      schedule="fixed", model="model1"), base_dir=tmp_path)
+                                      schedule="fixed", model="model1", **OLD_VIEWING),
+                                 base_dir=tmp_path)
     third = batch.run_batch(stricter, workers=0, progress=False)
     assert [j.status for j in third.jobs] == ["done", "done"]
     for old, new in zip(first.jobs, third.jobs):

@@ -39,7 +39,12 @@ def test_render_writes_exr_json_and_plot(tmp_path):
     assert image.shape == (32, 48, 3) and np.isfinite(image).all()
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["spp"] <= 32 and meta["stop_reason"] in ("converged", "max_spp")
-    assert meta["settings"]["preset"] == "draft" and meta["settings"]["fov_deg"] == pytest.approx(40)
+    assert meta["settings"]["preset"] == "draft"
+    # The sidecar records the display and the target in both units (issue 11).
+    assert meta["display"]["viewing"] == "display" and meta["display"]["ppd"] == 60.0
+    assert meta["display"]["ppd_used"] == pytest.approx(60.0)
+    assert meta["target"]["quality_jod"] == 8.0 and meta["target"]["unit"] == "visibility"
+    assert meta["target"]["threshold"] == meta["settings"]["threshold"] > 0
     assert len(meta["passes"]) >= 2 and "image" not in meta
     assert out.with_suffix(".png").stat().st_size > 1000
     assert "spp" in proc.stderr  # the progress bar and the summary go to stderr

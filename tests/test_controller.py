@@ -32,7 +32,10 @@ def _predicted_error_fft(sigma, value, spp):
 
 
 def _settings(**kw):
-    base = dict(model="fft", threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
+    # The relative unit, life-size viewing and doubling: the mechanics these tests check by hand
+    # (the defaults changed to the visibility unit, a 60-ppd display and predictive in issue 11).
+    base = dict(unit="relative", viewing="life-size", schedule="doubling", model="fft",
+                threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
                 luminance_scale=1.0, fov_deg=40.0)
     base.update(kw)
     return Settings(**base)

@@ -31,9 +31,14 @@ def test_render_from_xml_path_returns_a_full_result(mi):
     assert r.stop_reason in ("converged", "max_spp")
     assert r.spp == r.passes[-1].spp_total <= 64
     assert sum(p.pass_spp for p in r.passes) == r.spp
-    assert r.settings.fov_deg == pytest.approx(40.0)  # fov_axis x: the sensor's own
+    # The default viewing (issue 11): a display at 60 pixels per degree, whatever the sensor.
+    assert r.settings.viewing == "display" and r.ppd == pytest.approx(60.0)
     assert r.variant.startswith(("llvm", "scalar", "cuda"))
     assert r.image.mean() > 0
+    life = progressive.render(SCENE, preset="draft", viewing="life-size", max_spp=4,
+                              progress=False)
+    assert life.settings.fov_deg == pytest.approx(40.0)  # fov_axis x: the sensor's own
+    assert life.ppd == pytest.approx(48 / 40.0)
 
 
 def test_render_from_dict_and_loaded_scene(mi):
@@ -89,9 +94,10 @@ def test_estimate_is_near_the_true_error(mi):
 
 
 def test_measure_error_needs_a_field_of_view(mi):
+    # Life-size settings that were never filled in by a render (display viewing needs none).
     with pytest.raises(ValueError, match="fov_deg is 0"):
         progressive.measure_error(np.ones((16, 16)), np.ones((16, 16)),
-                                  settings=progressive.resolve_settings())
+                                  settings=progressive.resolve_settings(viewing="life-size"))
 
 
 def test_progress_callback_sees_every_pass(mi):

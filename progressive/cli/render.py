@@ -22,7 +22,15 @@ def add_render(sub) -> None:
     source = p.add_mutually_exclusive_group()
     source.add_argument("--preset", default=None, help="a shipped preset (default preview)")
     source.add_argument("--config", metavar="FILE", help="your own TOML settings file")
-    p.add_argument("--threshold", type=float, help="stop at this relative perceptual RMS error (e.g. 0.05)")
+    target = p.add_mutually_exclusive_group()
+    target.add_argument("--quality", type=float, metavar="JOD",
+                        help="stop when the image should score this JOD on the display "
+                        "(ColorVideoVDP; 10 = no visible difference; draft 8, preview 9, final 9.5)")
+    target.add_argument("--threshold", type=float,
+                        help="stop at this error instead, in --unit (default: the relative "
+                        "perceptual RMS error, e.g. 0.05)")
+    p.add_argument("--unit", choices=("visibility", "relative"),
+                   help="the stop's error unit (default: the preset's, visibility)")
     p.add_argument("--model", help="metric driving the stop: model3 | model1 | fft")
     p.add_argument("--min-spp", type=int, metavar="N")
     p.add_argument("--max-spp", type=int, metavar="N")
@@ -77,7 +85,8 @@ def cmd_render(args) -> int:
     from ..outputs import write_maps, write_plot, write_render
 
     out = _output_path(args)
-    overrides = dict(threshold=args.threshold, model=args.model, min_spp=args.min_spp,
+    overrides = dict(threshold=args.threshold, quality=args.quality, unit=args.unit,
+                     model=args.model, min_spp=args.min_spp,
                      max_spp=args.max_spp, time_limit_s=args.time_limit, schedule=args.schedule,
                      luminance_scale=args.luminance_scale, adaptive=args.adaptive,
                      tile_px=args.tile_px)
@@ -123,8 +132,11 @@ def cmd_render(args) -> int:
     if args.plot:
         written.append(str(write_plot(out.with_suffix(".png"), result)))
         written += [str(p) for p in write_maps(out, result)]
-    err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4f}"
+    err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4g}"
+    s = result.settings
+    goal = f"{s.quality:g} JOD = " if s.quality > 0 else ""
     print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
-          f"threshold {result.settings.threshold:g}) in {result.wall_s:.1f} s; wrote "
+          f"target {goal}{s.threshold:.4g} {s.unit} at {result.ppd:.3g} ppd) in "
+          f"{result.wall_s:.1f} s; wrote "
           f"{', '.join(written)}", file=sys.stderr)
     return EXIT_INTERRUPTED if result.stop_reason == "interrupted" else 0

@@ -175,7 +175,8 @@ def run_adaptive(run: Session) -> RenderResult:
         if settings.decay_guard and errors is not None and previous_errors is not None:
             # Per region: only the regions that took part in this pass can have fallen.
             guarded = decay_guard(errors, previous_errors, spp_before=np.maximum(last_before, 1),
-                                  spp_after=np.maximum(tile_spp, 1))
+                                  spp_after=np.maximum(tile_spp, 1),
+                                  noise_ceiling=run.estimator.noise_ceiling)
             errors = np.where(active, guarded, errors)
         estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
         record = PassRecord(round(mean_spp(tile_spp), 3), round(samples / (h * w), 3), dt, estimate)

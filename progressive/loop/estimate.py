@@ -9,9 +9,19 @@ of production renderers [2]_ (and Blender Cycles' adaptive sampling). With fixed
 uncorrected change falls like 1/N, twice as fast as the error, and would stop far too early.
 This turns the closing section of [1]_ ("the metric tells when to stop") into a stopping rule.
 
-The change is measured by :func:`metric_core.relative_error`: the energy of the CSF-filtered
-difference of the two frames, over the energy of the CSF-filtered newer frame, square-rooted.
-It is multiplied by ``settings.calibration`` (measured against references in the benchmarks).
+The change is measured in the settings' unit:
+
+* ``unit = "visibility"`` (default): :func:`metric_core.visible_error`, the RMS of the
+  frame difference as contrast at the newer frame's adaptation luminance, filtered by Daly's CSF
+  at that luminance [3]_, in multiples of the detection threshold. It is linear in the difference,
+  so the ``sqrt(N / k)`` argument holds as it stands, and it is not relative to the frame's
+  energy, so no signal correction is needed; the options (adaptation, pooling) are those of the
+  quality calibration (:mod:`progressive.quality`).
+* ``unit = "relative"``: :func:`metric_core.relative_error`, the energy of the CSF-filtered
+  difference of the two frames over the energy of the CSF-filtered newer frame, square-rooted,
+  then :func:`signal_relative`.
+
+Either is multiplied by ``settings.calibration`` (measured against references in the benchmarks).
 
 References
 ----------
@@ -21,6 +31,9 @@ References
 .. [2] Dammertz, H., Hanika, J., Keller, A. & Lensch, H. P. A. (2010). A hierarchical automatic
     stopping condition for Monte Carlo global illumination. In *Proc. WSCG 2010 (Full Papers)*,
     pp. 159-164.
+.. [3] Daly, S. (1993). The visible differences predictor: an algorithm for the assessment of
+    image fidelity. In A. B. Watson (Ed.), *Digital Images and Human Vision*, pp. 179-206.
+    MIT Press.
 """
 
 from __future__ import annotations
@@ -31,6 +44,7 @@ import numpy as np
 
 import metric_core
 
+from ..quality import calibration as quality_calibration
 from ..renderer import Renderer
 from ..settings import Settings
 
@@ -46,12 +60,28 @@ def effective_settings(settings: Settings, renderer: Renderer) -> Settings:
 
 
 class ErrorEstimator:
-    """Prepares each frame once and estimates the remaining error from two successive frames."""
+    """Prepares each frame once and estimates the remaining error from two successive frames.
+
+    ``kwargs`` are the relative unit's :func:`metric_core.prepare` arguments (their viewing is
+    the one both units use); ``noise_ceiling`` is the estimate above which the decay guard
+    floors nothing (see :func:`decay_guard`).
+    """
 
     def __init__(self, settings: Settings):
         self.settings = settings
         self.kwargs = settings.metric_kwargs()
-        self._divides_by_mean = metric_core.get_model(settings.model).divides_by_mean
+        self.visibility = settings.unit == "visibility"
+        if self.visibility:
+            options = dict(quality_calibration().unit_options)
+            self.pooling = options.get("pooling", "rms")
+            self.visibility_kwargs = settings.visibility_kwargs()
+            # Nothing saturates in this unit (it is not relative to the frame), so no estimate
+            # is "mostly noise" in the relative unit's sense.
+            self.noise_ceiling = math.inf
+            self._divides_by_mean = True  # a black frame has nothing to judge yet
+        else:
+            self.noise_ceiling = 1.0
+            self._divides_by_mean = metric_core.get_model(settings.model).divides_by_mean
 
     def prepare(self, image: np.ndarray):
         """The frame's prepared transform, or None for a black frame (nothing to judge yet)."""
@@ -59,20 +89,27 @@ class ErrorEstimator:
         # black there, and the metrics refuse negative luminance.
         image = np.maximum(image, 0.0)
         if self._divides_by_mean:
-            # A model that divides by the mean luminance cannot judge a black frame (no sample
-            # has reached a light yet): wait for the next pass.
+            # No sample has reached a light yet: wait for the next pass (a model that divides by
+            # the mean cannot judge it, and two black frames agreeing mean nothing).
             lum = metric_core.luminance(image, luminance_scale=self.settings.luminance_scale)
             if not float(lum.mean(dtype=np.float64)) > 0:
                 return None
+        if self.visibility:
+            return metric_core.prepare_visibility(image, **self.visibility_kwargs)
         return metric_core.prepare(image, **self.kwargs)
 
     def estimate(self, current, previous, *, spp_before: int, pass_spp: int) -> float | None:
         if current is None or previous is None:
             return None
+        correction = math.sqrt(spp_before / pass_spp)
+        if self.visibility:
+            raw = metric_core.visible_error(current, previous, pooling=self.pooling,
+                                            tile_px=self.settings.tile_px)
+            return self.settings.calibration * raw * correction
         if current.energy == 0:
             return 0.0 if metric_core.difference_energy(current, previous) == 0 else math.inf
         raw = metric_core.relative_error(current, previous, estimator=self.settings.estimator)
-        return self.settings.calibration * signal_relative(raw * math.sqrt(spp_before / pass_spp))
+        return self.settings.calibration * signal_relative(raw * correction)
 
 
 def signal_relative(raw):
@@ -107,6 +144,11 @@ def tile_errors(estimator: ErrorEstimator, current, previous, *, correction=1.0)
     """
     if current is None or previous is None:
         return None
+    if estimator.visibility:
+        # Linear in the difference: each region's RMS times its own correction.
+        return (estimator.settings.calibration * correction
+                * metric_core.visible_region_error(current, previous,
+                                                   tile_px=estimator.settings.tile_px))
     if current.energy == 0:
         shape = tuple(-(-n // estimator.settings.tile_px) for n in current.shape)
         return np.zeros(shape)
@@ -128,19 +170,21 @@ def tile_errors(estimator: ErrorEstimator, current, previous, *, correction=1.0)
 DECAY_GUARD_SLACK = 0.7
 
 
-def decay_guard(estimate, previous, *, spp_before: int, spp_after: int):
+def decay_guard(estimate, previous, *, spp_before: int, spp_after: int,
+                noise_ceiling: float = 1.0):
     """The estimate, floored at ``DECAY_GUARD_SLACK * previous * sqrt(spp_before / spp_after)``.
 
     Monte Carlo error cannot fall faster than 1/sqrt(N). When the estimate does, a rare light
     path (a caustic, a small light in a mirror) was missed by both frames, so they agree and
     their difference under-reads. The floor costs nothing when the error behaves, and stops the
-    render from quitting on such a lucky pair. A previous estimate above 1 (more noise than
-    signal, where the estimate itself is mostly noise) floors nothing. Works on scalars and on
-    per-region arrays alike.
+    render from quitting on such a lucky pair. A previous estimate above ``noise_ceiling`` floors
+    nothing: in the relative unit (ceiling 1) that is more noise than signal, where the estimate
+    itself is mostly noise; the visibility unit has no such regime (ceiling inf,
+    :attr:`ErrorEstimator.noise_ceiling`). Works on scalars and on per-region arrays alike.
     """
     if estimate is None or previous is None:
         return estimate
     previous = np.asarray(previous, dtype=np.float64)
-    floor = (DECAY_GUARD_SLACK * np.where(previous <= 1.0, previous, 0.0)
+    floor = (DECAY_GUARD_SLACK * np.where(previous <= noise_ceiling, previous, 0.0)
              * np.sqrt(spp_before / spp_after))
     return np.maximum(estimate, floor)

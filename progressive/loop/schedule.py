@@ -85,7 +85,10 @@ def next_pass_spp(settings: Settings, spp_so_far: int, estimate: float | None = 
     if settings.schedule == "doubling" or (settings.schedule == "predictive" and estimate is None):
         return spp_so_far
     if settings.schedule == "predictive":
-        return max(1, predicted_pass_spp(spp_so_far, estimate, settings.threshold))
+        # Below min_spp the stop cannot trigger: go straight there (at most doubling, so every
+        # pass still gives an estimate) instead of in quarter top-ups.
+        short = min(settings.min_spp - spp_so_far, spp_so_far)
+        return max(1, short, predicted_pass_spp(spp_so_far, estimate, settings.threshold))
     return settings.increment_spp
 
 

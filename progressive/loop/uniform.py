@@ -68,7 +68,8 @@ def run_uniform(run: Session) -> RenderResult:
         current = estimator.prepare(frame)
         raw = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
         if settings.decay_guard:
-            raw = decay_guard(raw, estimate, spp_before=spp_before, spp_after=spp)
+            raw = decay_guard(raw, estimate, spp_before=spp_before, spp_after=spp,
+                              noise_ceiling=estimator.noise_ceiling)
         estimate = None if raw is None else float(raw)
         prev = current
         run.record(PassRecord(spp, k, dt, estimate), frame, sums, spp=spp, index=index)

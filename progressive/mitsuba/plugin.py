@@ -25,9 +25,9 @@ from progressive.settings import from_aliases
 _REGISTERED_VARIANTS: set[str] = set()
 _PLUGIN_CLASSES: dict[str, type] = {}
 
-_PLUGIN_FLOAT_PARAMS = ("threshold", "time_limit", "luminance_scale", "ppd")
+_PLUGIN_FLOAT_PARAMS = ("threshold", "quality", "time_limit", "luminance_scale", "ppd")
 _PLUGIN_INT_PARAMS = ("min_spp", "max_spp", "tile_px")
-_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule")
+_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule", "unit")
 _PLUGIN_BOOL_PARAMS = ("adaptive",)
 _PLUGIN_PARAMS = (_PLUGIN_FLOAT_PARAMS + _PLUGIN_INT_PARAMS + _PLUGIN_STRING_PARAMS
                   + _PLUGIN_BOOL_PARAMS)
@@ -50,9 +50,17 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
        - |integrator|
        - The integrator that renders the passes, given as an unnamed child (XML) or any key
          (dict, e.g. ``'nested'``). (Default: ``path``)
+     * - quality
+       - |float|
+       - Stop when the image should score this JOD on the display (ColorVideoVDP's unit,
+         10 = no visible difference; the presets: draft 8, preview 9, final 9.5).
      * - threshold
        - |float|
-       - Stop when the perceptual error estimate falls below this value (> 0).
+       - Stop when the perceptual error estimate falls below this value (> 0), in ``unit``
+         (without ``unit``: the relative perceptual RMS error, as before).
+     * - unit
+       - |string|
+       - The stop's error unit: ``visibility`` (the presets') or ``relative``.
      * - preset
        - |string|
        - Name of the :mod:`progressive` parameter preset to start from.
@@ -85,7 +93,8 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
      * - ppd
        - |float|
        - Viewing resolution in pixels per degree (> 0); implies ``viewing = "display"``. By
-         default the image is viewed life-size, at the sensor's own field of view.
+         default the image is seen on a display at 60 pixels per degree (a desktop monitor at
+         arm's length); the ``paper`` preset views it life-size.
 
     Attributes
     ----------

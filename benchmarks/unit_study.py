@@ -1,0 +1,510 @@
+"""Which error unit tracks what the eye sees? Candidate units against ColorVideoVDP (issue 11, part 2).
+
+    python -m benchmarks.unit_study                # renders (cached), judges, fits, writes results
+    python -m benchmarks.unit_study --render-only  # only the renders (the slow part)
+
+For every suite scene (:mod:`benchmarks.scenes`) at :data:`WIDTH_PX` pixels wide: a ladder of
+renders at 1, 2, 4, ... :data:`LADDER_MAX_SPP` samples per pixel (the frames of one doubling
+progression, so each is an ordinary render of its spp) and a reference of :data:`REFERENCE_SPP`
+(two independent halves, :mod:`benchmarks.references`). Every rung is judged at every display,
+ppd 30, 60 and 90 and luminance ``normal`` (100 cd/m^2 per render unit) and ``dim`` (5), by
+:mod:`benchmarks.judge` (ColorVideoVDP's JOD, the reference second) and by each candidate unit
+against the reference:
+
+* ``relative``: the current stop's unit, Model 3's relative perceptual RMS error
+  (:func:`progressive.measure_error`) with the display's ppd;
+* ``abs-frame``: :mod:`metric_core.visibility`, Daly's CSF on contrast at the frame's adaptation
+  luminance, RMS over the frame (1 = at the threshold of visibility);
+* ``abs-local``: the same at each pixel's local adaptation luminance (RMS over the frame);
+* ``abs-local-mink4``: local, Minkowski norm (p = 4) over 16-pixel regions;
+* ``abs-local-max``: local, the worst 16-pixel region;
+* ``abs-local-masked``: local, RMS, with contrast masking by the reference.
+
+Each unit's own noise in the reference is removed in quadrature (from the two halves), as the
+stop's calibration benchmark does; the JOD cannot be debiased that way, so the ladder stops at
+an eighth of the reference's spp and the reference's own JOD (half against half, at 30 ppd, the
+strictest display) is reported. The judge is the slow part (1-7 s a pair on 2 shared cores), so
+each curve is judged from the top rung down and stops at the first rung below 7.5 JOD; JODs are
+cached per scene (``benchmarks/cache/unit_study/``), the units are recomputed every run.
+
+Also recorded, per candidate: the loop's own frame-to-frame estimate at each rung (the change
+from the rung below, a doubling pass, so ``sqrt(N / k) = 1``) over the true value: the
+candidate must work as an estimate between frames, not only against a reference.
+
+Per candidate, a least-squares line ``JOD = a + b log10(unit)`` over all points with JOD >= 7
+(where the targets are) gives the RMS JOD residual, and its inverse the unit's value at
+JOD 8, 9 and 9.5; the *spread* at a target is, over the (scene, display) curves, the range of
+the unit value at which each curve crosses that JOD (interpolated in log spp). The unit whose
+crossings vary least is the one whose fixed threshold means the same JOD everywhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from progressive import loop as controller
+from progressive import mitsuba as adapter
+
+from . import references
+
+RESULTS_DIR = Path(__file__).parent / "results"
+CACHE_DIR = references.CACHE_DIR / "unit_study"
+#: Suite scenes at this width (height from each scene's aspect): issue 11 asks for >= 256.
+WIDTH_PX = 256
+#: Reference spp (both halves) and the ladder's top rung (an eighth of it: the reference's noise
+#: energy is then 1/8 of the top rung's, and it is removed from the units in quadrature).
+REFERENCE_SPP = 2048
+LADDER_MAX_SPP = 256
+LADDER_SEED = 0x11AD
+#: Rungs below this are not judged (1: all are; the top-down stop below skips the hopeless ones).
+JUDGED_MIN_SPP = 1
+#: Judging goes down the ladder from the top and stops at the first rung below this JOD.
+JUDGED_FLOOR_JOD = 7.5
+#: Displays at which the reference's halves are judged against each other (the strictest).
+REFERENCE_CHECK_PPDS = (30.0,)
+PPDS = (30.0, 60.0, 90.0)
+#: cd/m^2 per render unit: a normally lit display and a dim one.
+LUMINANCES = {"normal": 100.0, "dim": 5.0}
+#: Only points at or above this JOD enter the fits (the presets' targets are 8-9.5).
+FIT_MIN_JOD = 7.0
+TARGET_JODS = (8.0, 9.0, 9.5)
+
+
+@dataclass(frozen=True, eq=False)
+class Ladder:
+    """One scene's renders: frames at each spp, and the reference."""
+
+    scene: str
+    spp: tuple
+    frames: tuple
+    reference: references.Reference
+    seconds: float
+
+
+def ladder_spp() -> tuple:
+    return tuple(1 << i for i in range(int(math.log2(LADDER_MAX_SPP)) + 1))
+
+
+def render_ladder(name: str, *, width: int = WIDTH_PX, cache_dir: Path = CACHE_DIR) -> Ladder:
+    """The ladder and reference of scene ``name`` (rendered once, then read from the cache)."""
+    from benchmarks.scenes import scene_dict
+
+    adapter.select_variant("auto")
+    ref = references.reference(name, width=width, spp=REFERENCE_SPP, cache_dir=cache_dir)
+    scene = scene_dict(name, width=width)
+    key = references.scene_key(scene, spp=LADDER_MAX_SPP, seed=LADDER_SEED)
+    path = Path(cache_dir) / f"{name}.{key}.ladder.npz"
+    spps = ladder_spp()
+    if path.exists():
+        with np.load(path) as data:
+            return Ladder(name, spps, tuple(data[f"spp{n}"] for n in spps), ref, 0.0)
+    renderer = adapter.MitsubaRenderer(adapter.load_scene(scene))
+    start = time.perf_counter()
+    frames, sums, have = [], None, 0
+    for i, n in enumerate(spps):
+        part = controller.render_pass_chunked(renderer, n - have, controller.pass_seed(LADDER_SEED, i))
+        sums = part if sums is None else sums + part
+        have = n
+        frames.append(sums.develop())
+    seconds = time.perf_counter() - start
+    Path(cache_dir).mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **{f"spp{n}": f for n, f in zip(spps, frames)})
+    tmp.replace(path)
+    return Ladder(name, spps, tuple(frames), ref, seconds)
+
+
+#: The candidate units: name -> (kind, options). ``relative`` is the current stop's unit; the
+#: others are :mod:`metric_core.visibility` with the options given.
+CANDIDATES = {
+    "relative": ("relative", {}),
+    "abs-frame": ("visibility", {"adaptation": "frame", "pooling": "rms"}),
+    "abs-local": ("visibility", {"adaptation": "local", "pooling": "rms"}),
+    "abs-local-1deg": ("visibility", {"adaptation": "local", "adaptation_sigma_deg": 1.0,
+                                      "pooling": "rms"}),
+    "abs-local-mink4": ("visibility", {"adaptation": "local", "pooling": "minkowski"}),
+    "abs-local-max": ("visibility", {"adaptation": "local", "pooling": "max"}),
+    "abs-local-masked": ("visibility", {"adaptation": "local", "masking": True,
+                                        "pooling": "rms"}),
+}
+TILE_PX = 16
+
+
+def _unit_function(kind: str, options: dict, *, ppd: float, luminance_scale: float):
+    """``(prepare, error)`` of one candidate at one display; ``error(a, b)`` on prepared images,
+    ``a`` the reference (or the newer frame)."""
+    import metric_core as mc
+
+    if kind == "relative":
+        # Model 3 with its own CSF (eq. 4), as the stop uses it: sqrt(D(image, ref) / E(ref)).
+        prep = lambda img: mc.prepare(np.maximum(img, 0), model="model3", ppd=ppd,
+                                      luminance_scale=luminance_scale)
+        return prep, mc.relative_error
+    opts = dict(options)
+    pooling = opts.pop("pooling")
+    prep = lambda img: mc.prepare_visibility(np.maximum(img, 0), ppd=ppd,
+                                             luminance_scale=luminance_scale, **opts)
+    return prep, lambda a, b: mc.visible_error(a, b, pooling=pooling, tile_px=TILE_PX)
+
+
+def _frame_estimate(kind: str, err, cur_p, prev_p, *, spp_before: int, pass_spp: int) -> float:
+    """The loop's estimate of the newer frame's error from two successive frames."""
+    raw = err(cur_p, prev_p) * math.sqrt(spp_before / pass_spp)
+    if kind == "relative":
+        # progressive.controller.signal_relative: the noisy frame's energy is signal + noise.
+        return raw / math.sqrt(1 - raw**2) if raw < 1 else math.inf
+    return raw
+
+
+def _debias(measured: float, residual: float) -> float:
+    # Error energies add: measured^2 = true^2 + reference^2 (independent noise).
+    return math.sqrt(max(measured**2 - residual**2, 0.0))
+
+
+def _jod_cache(lad: Ladder, cache_dir: Path) -> tuple[Path, dict]:
+    from benchmarks.judge import cvvdp_version
+
+    path = Path(cache_dir) / f"{lad.scene}.{lad.reference.key}.jod.json"
+    cached = json.loads(path.read_text()) if path.exists() else {}
+    if cached.get("cvvdp_version") != cvvdp_version():
+        cached = {"cvvdp_version": cvvdp_version(), "jod": {}}
+    return path, cached
+
+
+def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
+    """Every judged rung of every ladder at every display: JOD and each candidate's value.
+
+    JODs are cached per scene (the judge is the slow part); the units are recomputed.
+    """
+    from benchmarks.judge import Judge
+
+    points, references_jod = [], []
+    judges = {}
+    for lad in ladders:
+        path, cache = _jod_cache(lad, cache_dir)
+        ref = lad.reference
+        for lname, scale in LUMINANCES.items():
+            for ppd in PPDS:
+                t = time.perf_counter()
+
+                def jod(test, against, tag):
+                    key = f"{ppd:g}|{scale:g}|{tag}"
+                    if key not in cache["jod"]:
+                        if (ppd, scale) not in judges:
+                            judges[(ppd, scale)] = Judge(ppd=ppd, luminance_scale=scale,
+                                                         with_flip=False)
+                        cache["jod"][key] = judges[(ppd, scale)].jod(test, against)
+                    return cache["jod"][key]
+
+                rungs = [(n, f) for n, f in zip(lad.spp, lad.frames) if n >= JUDGED_MIN_SPP]
+                units, estimates = {}, {}
+                spp_all = list(lad.spp)
+                for cname, (kind, options) in CANDIDATES.items():
+                    prep, err = _unit_function(kind, options, ppd=ppd, luminance_scale=scale)
+                    ref_p = prep(ref.image)
+                    residual = 0.5 * err(prep(ref.half_a), prep(ref.half_b))
+                    frames_p = {n: prep(f) for n, f in zip(lad.spp, lad.frames)}
+                    units[cname] = ([_debias(err(ref_p, frames_p[n]), residual)
+                                     for n, _ in rungs], residual)
+                    # The doubling ladder's frame-to-frame estimate at each judged rung.
+                    estimates[cname] = []
+                    for n, _ in rungs:
+                        i = spp_all.index(n)
+                        estimates[cname].append(None if i == 0 else _frame_estimate(
+                            kind, err, frames_p[n], frames_p[spp_all[i - 1]],
+                            spp_before=spp_all[i - 1], pass_spp=n - spp_all[i - 1]))
+                # Top down, stopping one rung below JUDGED_FLOOR_JOD: JOD rises with spp, so
+                # the rungs further down only lie below every target (and cost judge time).
+                jods = []
+                for n, f in reversed(rungs):
+                    jods.insert(0, jod(f, ref.image, f"spp{n}"))
+                    if jods[0] < JUDGED_FLOOR_JOD:
+                        break
+                rungs = rungs[len(rungs) - len(jods):]
+                for cname in units:
+                    units[cname] = (units[cname][0][-len(jods):], units[cname][1])
+                    estimates[cname] = estimates[cname][-len(jods):]
+                ref_jod = (jod(ref.half_a, ref.half_b, "halves")
+                           if ppd in REFERENCE_CHECK_PPDS else None)
+                references_jod.append({"scene": lad.scene, "ppd": ppd, "luminance": lname,
+                                       "halves_jod": ref_jod,
+                                       "residual": {c: units[c][1] for c in units}})
+                for i, (n, _) in enumerate(rungs):
+                    points.append({"scene": lad.scene, "ppd": ppd, "luminance": lname,
+                                   "luminance_scale": scale, "spp": n, "jod": jods[i],
+                                   "units": {c: units[c][0][i] for c in units},
+                                   "estimates": {c: estimates[c][i] for c in estimates}})
+                log(f"{lad.scene} {ppd:g} ppd {lname}: JOD {jods[0]:.2f}..{jods[-1]:.2f}"
+                    + ("" if ref_jod is None else f", halves {ref_jod:.2f}")
+                    + f" ({time.perf_counter() - t:.1f} s)")
+                tmp = path.with_suffix(".tmp")
+                tmp.write_text(json.dumps(cache))
+                tmp.replace(path)
+    protocol = next(iter(judges.values())).protocol.as_dict() if judges else {}
+    return {"points": points, "references": references_jod,
+            "protocol": protocol | {"ppd": list(PPDS), "luminance_scale": dict(LUMINANCES)}}
+
+
+def crossings(points, unit: str, target: float) -> list:
+    """Per (scene, ppd, luminance) curve, the unit's value where the JOD first reaches
+    ``target`` (log-linear interpolation between the rungs around it); curves that never
+    reach it, or start above it, are left out."""
+    out = []
+    curves = {}
+    for p in points:
+        curves.setdefault((p["scene"], p["ppd"], p["luminance"]), []).append(p)
+    for key, ps in curves.items():
+        ps = sorted(ps, key=lambda p: p["spp"])
+        for lo, hi in zip(ps, ps[1:]):
+            if lo["jod"] < target <= hi["jod"]:
+                u0, u1 = lo["units"][unit], hi["units"][unit]
+                if u0 > 0 and u1 > 0:
+                    t = (target - lo["jod"]) / (hi["jod"] - lo["jod"])
+                    out.append({"curve": key,
+                                "value": float(10 ** ((1 - t) * math.log10(u0)
+                                                      + t * math.log10(u1)))})
+                break
+    return out
+
+
+def fit(points, unit: str) -> dict:
+    """Least squares ``JOD = a + b log10(unit)`` over points with JOD >= FIT_MIN_JOD."""
+    xs, ys = [], []
+    for p in points:
+        u = p["units"][unit]
+        if p["jod"] >= FIT_MIN_JOD and u > 0:
+            xs.append(math.log10(u))
+            ys.append(p["jod"])
+    x, y = np.array(xs), np.array(ys)
+    b, a = np.polyfit(x, y, 1)
+    residual = y - (a + b * x)
+    return {"a": float(a), "b": float(b), "n": int(x.size),
+            "rms_jod_residual": float(np.sqrt(np.mean(residual**2)))}
+
+
+#: A (scene, luminance) whose reference halves score below this JOD against each other at the
+#: strictest display is left out of the fits: its reference is too noisy to judge against.
+REFERENCE_MIN_JOD = 9.5
+
+
+def analyse(data: dict) -> dict:
+    excluded = sorted({(r["scene"], r["luminance"]) for r in data["references"]
+                       if r["halves_jod"] is not None and r["halves_jod"] < REFERENCE_MIN_JOD})
+    points = [p for p in data["points"] if (p["scene"], p["luminance"]) not in excluded]
+    out = {"candidates": {}, "fit_min_jod": FIT_MIN_JOD, "targets": list(TARGET_JODS),
+           "excluded": [list(e) for e in excluded], "reference_min_jod": REFERENCE_MIN_JOD}
+    for unit in CANDIDATES:
+        f = fit(points, unit)
+        spreads = {}
+        for target in TARGET_JODS:
+            values = np.array([c["value"] for c in crossings(points, unit, target)])
+            if values.size < 2:
+                continue
+            logs = np.log10(values)
+            spreads[str(target)] = {
+                "curves": int(values.size), "fit_value": float(10 ** ((target - f["a"]) / f["b"])),
+                "median": float(np.median(values)), "min": float(values.min()),
+                "max": float(values.max()), "p10": float(np.percentile(values, 10)),
+                "sd_log10": float(np.std(logs)), "max_over_min": float(values.max() / values.min()),
+            }
+        ratios = [p["estimates"][unit] / p["units"][unit] for p in points
+                  if p["units"][unit] > 0 and p["jod"] >= FIT_MIN_JOD
+                  and p.get("estimates", {}).get(unit) is not None]
+        out["candidates"][unit] = {"fit": f, "at": spreads,
+                                   "estimate_over_true": {
+                                       "median": float(np.median(ratios)) if ratios else None,
+                                       "p10": float(np.percentile(ratios, 10)) if ratios else None,
+                                       "p90": float(np.percentile(ratios, 90)) if ratios else None},
+                                   "mean_sd_log10": float(np.mean([s["sd_log10"]
+                                                                   for s in spreads.values()]))
+                                   if spreads else math.inf}
+    out["chosen"] = min(out["candidates"], key=lambda u: out["candidates"][u]["mean_sd_log10"])
+    chosen = out["chosen"]
+    grid = [round(j, 2) for j in np.arange(7.0, 9.85, 0.25)]
+    table = []
+    for j in grid:
+        values = np.array([c["value"] for c in crossings(points, chosen, j)])
+        if values.size >= 3:
+            table.append({"jod": j, "curves": int(values.size),
+                          "median": float(np.median(values)),
+                          "p10": float(np.percentile(values, 10)), "min": float(values.min())})
+    out["mapping"] = table
+    return out
+
+
+def plot(data: dict, analysis: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    units = list(CANDIDATES)
+    fig, axes = plt.subplots(2, math.ceil(len(units) / 2), figsize=(4.2 * math.ceil(len(units) / 2), 7.5),
+                             squeeze=False)
+    colours = {30.0: "tab:red", 60.0: "tab:blue", 90.0: "tab:green"}
+    markers = {"normal": "o", "dim": "^"}
+    for ax, unit in zip(axes.ravel(), units):
+        for p in data["points"]:
+            u = p["units"][unit]
+            if u > 0:
+                ax.scatter(u, p["jod"], s=10, c=colours[p["ppd"]], marker=markers[p["luminance"]],
+                           alpha=0.6, linewidths=0)
+        f = analysis["candidates"][unit]["fit"]
+        xs = np.geomspace(*ax.get_xlim(), 50)
+        ax.plot(xs, f["a"] + f["b"] * np.log10(xs), "k-", lw=1)
+        for t in TARGET_JODS:
+            ax.axhline(t, color="0.6", lw=0.5, ls="--")
+        ax.set_xscale("log")
+        ax.set_ylim(6.0, 10.05)
+        c = analysis["candidates"][unit]
+        ax.set_title(f"{unit}\nRMS resid {f['rms_jod_residual']:.2f} JOD, "
+                     f"sd log10 {c['mean_sd_log10']:.2f}", fontsize=9)
+        ax.set_xlabel("unit against the reference")
+        ax.set_ylabel("ColorVideoVDP JOD")
+    for ax in axes.ravel()[len(units):]:
+        ax.axis("off")
+        for ppd, col in colours.items():
+            ax.scatter([], [], c=col, label=f"{ppd:g} ppd")
+        for name, m in markers.items():
+            ax.scatter([], [], c="k", marker=m, label=f"{name} ({LUMINANCES[name]:g} cd/m² per unit)")
+        ax.legend(loc="center")
+    fig.suptitle(f"Candidate units against ColorVideoVDP: suite at {WIDTH_PX} px wide, "
+                 f"1-{LADDER_MAX_SPP} spp (python -m benchmarks.unit_study)", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def report(analysis: dict) -> str:
+    """The comparison table (markdown), as in RESULTS.md."""
+    lines = ["| unit | RMS JOD residual of the fit | unit spread at 8 JOD | at 9 JOD | at 9.5 JOD "
+             "| mean sd of log10 | estimate / true (median, p10-p90) |",
+             "|---|---|---|---|---|---|---|"]
+    for unit, c in analysis["candidates"].items():
+        cells = [f"{c['at'][str(t)]['max_over_min']:.1f}× (sd {c['at'][str(t)]['sd_log10']:.2f}, "
+                 f"n {c['at'][str(t)]['curves']})" if str(t) in c["at"] else "-"
+                 for t in TARGET_JODS]
+        e = c["estimate_over_true"]
+        est = ("" if e["median"] is None else
+               f"{e['median']:.2f} ({e['p10']:.2f}-{e['p90']:.2f})")
+        lines.append(f"| {unit} | {c['fit']['rms_jod_residual']:.2f} | " + " | ".join(cells)
+                     + f" | {c['mean_sd_log10']:.3f} | {est} |")
+    return "\n".join(lines)
+
+
+def markdown(data: dict, analysis: dict) -> str:
+    """The RESULTS.md section's tables: the comparison, the reference check and the mapping."""
+    out = [report(analysis), ""]
+    refs = [r for r in data["references"] if r["halves_jod"] is not None]
+    if refs:
+        out += ["Reference check (JOD of one half against the other, i.e. two "
+                f"{REFERENCE_SPP // 2}-spp renders; the reference itself is better):", "",
+                "| scene | " + " | ".join(f"{r['ppd']:g} ppd {r['luminance']}"
+                                          for r in refs if r["scene"] == refs[0]["scene"]) + " |",
+                "|---|" + "---|" * sum(r["scene"] == refs[0]["scene"] for r in refs)]
+        for scene in dict.fromkeys(r["scene"] for r in refs):
+            out.append(f"| {scene} | " + " | ".join(f"{r['halves_jod']:.2f}" for r in refs
+                                                    if r["scene"] == scene) + " |")
+        out.append("")
+    chosen = analysis["chosen"]
+    out += [f"Mapping for the chosen unit `{chosen}` (the unit's value at which each (scene, "
+            "display) curve reaches the JOD; median, 10th percentile and minimum over curves):", "",
+            "| JOD | curves | median | p10 | min |", "|---|---|---|---|---|"]
+    for row in analysis["mapping"]:
+        out.append(f"| {row['jod']:.2f} | {row['curves']} | {row['median']:.3g} | "
+                   f"{row['p10']:.3g} | {row['min']:.3g} |")
+    return "\n".join(out)
+
+
+#: Where the loop reads the JOD -> threshold table (progressive.quality).
+CALIBRATION_PATH = Path(__file__).resolve().parent.parent / "progressive" / "presets" / "quality.json"
+
+
+def calibration_table(data: dict, analysis: dict) -> dict:
+    """The chosen unit's JOD -> threshold table for :mod:`progressive.quality` (p10 crossings)."""
+    chosen = analysis["chosen"]
+    kind, options = CANDIDATES[chosen]
+    return {
+        "unit": "relative" if kind == "relative" else "visibility",
+        "candidate": chosen,
+        "unit_options": {k: v for k, v in options.items()},
+        "statistic": "p10",
+        "table": [{"jod": r["jod"], "threshold": r["p10"], "curves": r["curves"]}
+                  for r in analysis["mapping"]],
+        "source": (f"python -m benchmarks.unit_study --write-calibration: {len(data['scenes'])} "
+                   f"suite scenes at {data['width_px']} px wide, ppd {list(PPDS)}, "
+                   f"{dict(LUMINANCES)} cd/m^2 per unit, ColorVideoVDP "
+                   f"{data['protocol'].get('cvvdp_version', '')}; the 10th percentile over "
+                   "(scene, display) curves of the threshold at which each reaches the JOD"),
+    }
+
+
+def _write_json(path: Path, obj) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    tmp.replace(path)
+
+
+def main(argv=None) -> int:
+    from benchmarks.scenes import SCENES
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--render-only", action="store_true")
+    parser.add_argument("--from-json", action="store_true",
+                        help="re-analyse benchmarks/results/unit_study.json without judging")
+    parser.add_argument("--write-calibration", action="store_true",
+                        help=f"write the chosen unit's JOD -> threshold table to "
+                        f"{CALIBRATION_PATH.relative_to(CALIBRATION_PATH.parents[2])}")
+    parser.add_argument("names", nargs="*", help="scenes (default: the whole suite)")
+    args = parser.parse_args(argv)
+    raw_path = RESULTS_DIR / "unit_study.json"
+    if args.from_json:
+        data = json.loads(raw_path.read_text())["data"]
+    else:
+        from benchmarks.judge import JudgeMissing, require
+
+        if not args.render_only:
+            try:
+                require()
+            except JudgeMissing as exc:
+                print(f"benchmarks.unit_study: {exc}", file=sys.stderr)
+                return 2
+        names = args.names or list(SCENES)
+        ladders = []
+        for name in names:
+            t = time.perf_counter()
+            ladders.append(render_ladder(name))
+            print(f"{name}: {time.perf_counter() - t:.0f} s", file=sys.stderr, flush=True)
+        if args.render_only:
+            return 0
+        t = time.perf_counter()
+        data = measure(ladders, log=lambda s: print(s, file=sys.stderr, flush=True))
+        data["judge_s"] = time.perf_counter() - t
+        data["scenes"] = names
+        data["width_px"] = WIDTH_PX
+        data["reference_spp"] = REFERENCE_SPP
+        data["ladder_spp"] = [n for n in ladder_spp() if n >= JUDGED_MIN_SPP]
+    analysis = analyse(data)
+    RESULTS_DIR.mkdir(parents=True, exist_ok=True)
+    _write_json(raw_path, {"data": data, "analysis": analysis})
+    plot(data, analysis, RESULTS_DIR / "unit_study.png")
+    if args.write_calibration:
+        _write_json(CALIBRATION_PATH, calibration_table(data, analysis))
+    print(markdown(data, analysis))
+    print(f"\nchosen: {analysis['chosen']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

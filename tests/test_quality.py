@@ -1,0 +1,171 @@
+"""Presets defined by what they look like (issue 11): the JOD -> threshold mapping, the settings
+that use it, and the visibility unit driving the loop. No judge needed: CI-sized."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import metric_core as mc
+import progressive
+from fake_renderer import FakeRenderer
+from progressive import loop, quality
+from progressive.settings import PRESET_DIR, Settings, resolve
+
+PROMISES = {"draft": 8.0, "preview": 9.0, "final": 9.5}
+
+
+def test_calibration_table_is_monotone_and_names_its_unit():
+    cal = quality.calibration()
+    assert cal.unit == "visibility" and cal.statistic == "p10"
+    assert list(cal.jod) == sorted(cal.jod) and len(cal.jod) >= 5
+    assert all(a > b for a, b in zip(cal.threshold, cal.threshold[1:]))  # higher JOD: stricter
+    lo, hi = cal.jod_range
+    assert lo <= 8.0 and hi >= 9.5  # every preset's promise is inside the calibrated range
+
+
+def test_threshold_for_interpolates_in_log_and_round_trips():
+    cal = quality.calibration()
+    # At a table row it is that row's threshold; between rows, the geometric interpolation.
+    assert cal.threshold_for(cal.jod[2]) == pytest.approx(cal.threshold[2])
+    mid = 0.5 * (cal.jod[2] + cal.jod[3])
+    assert cal.threshold_for(mid) == pytest.approx(math.sqrt(cal.threshold[2] * cal.threshold[3]))
+    for q in (8.0, 9.0, 9.5):
+        assert cal.quality_for(cal.threshold_for(q)) == pytest.approx(q)
+    assert cal.quality_for(1e9) is None
+
+
+@pytest.mark.parametrize("bad", [10.0, 3.0, float("nan")])
+def test_quality_outside_the_calibration_is_refused(bad):
+    with pytest.raises(ValueError, match="quality must be a JOD between"):
+        resolve(quality=bad)
+
+
+@pytest.mark.parametrize("name, jod", PROMISES.items())
+def test_presets_promise_their_jod_at_the_default_display(name, jod):
+    s = resolve(preset=name)
+    assert (s.unit, s.quality, s.viewing, s.ppd) == ("visibility", jod, "display", 60.0)
+    assert s.threshold == pytest.approx(quality.calibration().threshold_for(jod))
+    # Each preset file says so in words.
+    head = (PRESET_DIR / f"{name}.toml").read_text().split("\n\n")[0]
+    assert f"at least {jod:.1f} JOD" in head and "60 pixels per degree" in head
+
+
+def test_paper_preset_keeps_the_papers_unit_and_viewing():
+    s = resolve(preset="paper")
+    assert (s.unit, s.quality, s.threshold, s.viewing, s.fov_deg) == (
+        "relative", 0.0, 0.15, "life-size", 35.0)
+
+
+def test_quality_maps_through_the_calibration():
+    s = resolve(quality=9.5)
+    assert s.unit == "visibility"
+    assert s.threshold == pytest.approx(quality.calibration().threshold_for(9.5))
+    assert resolve(quality=9.5).threshold < resolve(quality=8.0).threshold
+    target = s.target()
+    assert target == {"quality_jod": 9.5, "threshold": s.threshold, "unit": "visibility",
+                      "quality_given": True}
+    # From the paper preset (relative unit), asking for a JOD switches to the calibrated unit.
+    assert resolve(preset="paper", quality=9.0).unit == "visibility"
+
+
+def test_a_threshold_without_unit_keeps_its_old_meaning():
+    # Scripts written before issue 11 pass a relative perceptual RMS error.
+    s = resolve(threshold=0.05)
+    assert (s.unit, s.quality, s.threshold) == ("relative", 0.0, 0.05)
+    v = resolve(threshold=5.0, unit="visibility")
+    assert (v.unit, v.quality, v.threshold) == ("visibility", 0.0, 5.0)
+    assert v.target()["quality_jod"] is None or v.target()["quality_jod"] > 9.5
+
+
+def test_quality_and_threshold_together_are_refused():
+    with pytest.raises(ValueError, match="give quality .* or threshold, not both"):
+        resolve(quality=9.0, threshold=0.1)
+
+
+def test_relative_unit_with_a_quality_is_refused():
+    with pytest.raises(ValueError, match="quality .* calibrated for unit = \"visibility\""):
+        resolve(unit="relative")  # the preview preset's quality has no relative calibration
+
+
+def test_replace_threshold_drops_the_quality():
+    s = resolve(preset="final").replace(threshold=3.0)
+    assert (s.quality, s.threshold, s.unit) == (0.0, 3.0, "visibility")
+
+
+def test_settings_defaults_are_the_preview_display():
+    s = Settings()
+    assert (s.unit, s.viewing, s.ppd, s.schedule) == ("visibility", "display", 60.0, "predictive")
+    assert s.threshold == pytest.approx(quality.calibration().threshold_for(9.0))
+
+
+def _visibility_settings(**kw):
+    base = dict(unit="visibility", quality=0.0, threshold=2.0, min_spp=1, max_spp=4096,
+                initial_spp=2, schedule="doubling", luminance_scale=100.0, viewing="display",
+                ppd=30.0)
+    base.update(kw)
+    return Settings(**base)
+
+
+def _clean(size=64):
+    y, x = np.mgrid[0:size, 0:size]
+    value = 0.3 + 0.2 * np.sin(x / 6.0) * np.cos(y / 9.0)
+    return np.repeat(value[..., None], 3, axis=2)
+
+
+def test_visibility_estimate_tracks_the_true_error_on_a_fake_renderer():
+    # Known per-sample noise: the loop's frame-to-frame estimate at the stop (doubling) is close
+    # to the true visible error of the image it returns, in the same unit.
+    clean = _clean()
+    fake = FakeRenderer(clean, sigma=0.2)
+    result = loop.run(fake, _visibility_settings(), seed=5)
+    assert result.stop_reason == "converged"
+    true = progressive.measure_error(result.image, clean.astype(np.float32),
+                                     settings=result.settings)
+    assert 0.75 < result.estimated_error / true < 1.33
+    assert result.estimated_error <= 2.0 < result.passes[-2].estimated_error
+
+
+def test_dim_render_stops_earlier_at_equal_relative_noise():
+    # The same relative noise at 5 instead of 100 cd/m^2 per unit is less visible: fewer spp.
+    clean = _clean()
+    spp = {}
+    for scale in (100.0, 5.0):
+        fake = FakeRenderer(clean, sigma=0.2)
+        spp[scale] = loop.run(fake, _visibility_settings(luminance_scale=scale), seed=1).spp
+    assert spp[5.0] < spp[100.0]
+
+
+def test_predictive_does_not_double_when_a_hair_above():
+    # An estimate 5% above the threshold asks for a quarter more samples, not twice as many.
+    s = _visibility_settings(schedule="predictive")
+    assert loop.next_pass_spp(s, 64, 1.05 * s.threshold) == 16
+    assert loop.next_pass_spp(s.replace(schedule="doubling"), 64, 1.05 * s.threshold) == 64
+
+
+def test_predictive_goes_straight_to_min_spp():
+    s = _visibility_settings(schedule="predictive", min_spp=16)
+    assert loop.next_pass_spp(s, 8, 0.1 * s.threshold) == 8  # 8 -> 16, not 8 -> 10
+    assert loop.next_pass_spp(s, 2, 0.1 * s.threshold) == 2  # at most doubling
+
+
+def test_visibility_regions_pool_to_the_frame_estimate():
+    clean = _clean()
+    fake = FakeRenderer(clean, sigma=0.2)
+    result = loop.run(fake, _visibility_settings(), seed=2)
+    regions = result.tile_errors
+    assert regions is not None and regions.shape == (4, 4)
+    assert math.sqrt(float(np.mean(regions**2))) == pytest.approx(result.estimated_error,
+                                                                 rel=1e-4)
+
+
+def test_measure_error_is_the_visibility_unit():
+    clean = _clean().astype(np.float32)
+    noisy = np.maximum(clean + 0.01 * np.random.default_rng(0).standard_normal(clean.shape),
+                       0).astype(np.float32)
+    s = _visibility_settings()
+    expected = mc.visible_difference(clean, noisy, ppd=30.0, luminance_scale=100.0,
+                                     **dict(quality.calibration().unit_options))
+    assert progressive.measure_error(noisy, clean, settings=s) == pytest.approx(expected)
