@@ -351,14 +351,17 @@ def plot(data: dict, analysis: dict, path: Path) -> None:
                              squeeze=False)
     colours = {30.0: "tab:red", 60.0: "tab:blue", 90.0: "tab:green"}
     markers = {"normal": "o", "dim": "^"}
+    excluded = {tuple(e) for e in analysis["excluded"]}
+    points = [p for p in data["points"] if (p["scene"], p["luminance"]) not in excluded]
     for ax, unit in zip(axes.ravel(), units):
-        for p in data["points"]:
+        values = [p["units"][unit] for p in points if p["units"][unit] > 0]
+        for p in points:
             u = p["units"][unit]
             if u > 0:
                 ax.scatter(u, p["jod"], s=10, c=colours[p["ppd"]], marker=markers[p["luminance"]],
                            alpha=0.6, linewidths=0)
         f = analysis["candidates"][unit]["fit"]
-        xs = np.geomspace(*ax.get_xlim(), 50)
+        xs = np.geomspace(min(values), max(values), 50)
         ax.plot(xs, f["a"] + f["b"] * np.log10(xs), "k-", lw=1)
         for t in TARGET_JODS:
             ax.axhline(t, color="0.6", lw=0.5, ls="--")
@@ -377,7 +380,9 @@ def plot(data: dict, analysis: dict, path: Path) -> None:
             ax.scatter([], [], c="k", marker=m, label=f"{name} ({LUMINANCES[name]:g} cd/m² per unit)")
         ax.legend(loc="center")
     fig.suptitle(f"Candidate units against ColorVideoVDP: suite at {WIDTH_PX} px wide, "
-                 f"1-{LADDER_MAX_SPP} spp (python -m benchmarks.unit_study)", fontsize=10)
+                 f"1-{LADDER_MAX_SPP} spp, line: fit over JOD >= {FIT_MIN_JOD:g}; left out (noisy "
+                 f"reference): {', '.join('/'.join(e) for e in sorted(excluded)) or 'none'} "
+                 "(python -m benchmarks.unit_study)", fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.png")
