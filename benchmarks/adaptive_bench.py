@@ -50,6 +50,8 @@ PEER_THRESHOLDS = (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125)
 
 
 def _settings(**kw) -> progressive.Settings:
+    # Issue 5's set-up: the relative unit under life-size viewing (the defaults until issue 11).
+    kw.setdefault("viewing", "life-size")
     return settings_mod.resolve(preset="preview", model=MODEL, **kw)
 
 
@@ -153,7 +155,7 @@ def run(*, small: bool, scene_names=None, progress=True) -> dict:
         w, h = max(8, round(s.width * scale)), max(8, round(s.height * scale))
         ref = references.reference(name, width=w, height=h, spp=ref_spp)
         renderer = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name, width=w, height=h)))
-        base = controller.effective_settings(_settings(), renderer)
+        base = controller.effective_settings(_settings(threshold=0.15), renderer)
         residual = ref.residual_error(base)
         ppd = controller.session(renderer, base, seed=0, scene_key="")[1]
         for seed in seeds:
@@ -162,6 +164,7 @@ def run(*, small: bool, scene_names=None, progress=True) -> dict:
                 for mode in ("adaptive", "whole-frame"):
                     r = progressive.render_renderer(renderer, preset="preview", seed=seed,
                                                     overrides=dict(model=MODEL, threshold=threshold,
+                                                                   viewing="life-size",
                                                                    max_spp=max_spp,
                                                                    adaptive=mode == "adaptive"))
                     errs = true_errors(r.image, ref, r.settings, residual)

@@ -77,14 +77,16 @@ class Scale:
 
 
 def _preset_targets() -> dict:
-    """The draft and preview presets' thresholds, and one between them.
+    """The draft and preview presets' thresholds of issue 4, and one between them.
 
-    The final preset (0.07) is left out of the full run: on the room scenes it needs about
-    10^4 spp, and a reference clearly better than that about 10^5, beyond this 2-core machine.
+    This benchmark measures the relative unit under life-size viewing, the presets of issue 4
+    (draft 0.30, preview 0.15; since issue 11 the presets are JOD targets in the visibility
+    unit, measured by benchmarks.unit_study and the presets benchmark). The final preset (0.07)
+    is left out of the full run: on the room scenes it needs about 10^4 spp, and a reference
+    clearly better than that about 10^5, beyond this 2-core machine.
     """
-    draft, preview = (settings_mod.resolve(preset=n) for n in ("draft", "preview"))
-    return {"draft": (draft.threshold, draft.min_spp), "mid": (0.2, preview.min_spp),
-            "preview": (preview.threshold, preview.min_spp)}
+    min_spp = settings_mod.resolve(preset="preview").min_spp
+    return {"draft": (0.30, min_spp), "mid": (0.2, min_spp), "preview": (0.15, min_spp)}
 
 
 FULL = Scale("full", 0.75, references.REFERENCE_SPP, 4096, (0, 1, 2), _preset_targets())
@@ -126,8 +128,10 @@ def _debias(measured: float, residual: float) -> float:
 def base_settings(schedule: str, max_spp: int) -> progressive.Settings:
     extra = ({"initial_spp": FIXED_INCREMENT_SPP, "increment_spp": FIXED_INCREMENT_SPP}
              if schedule == "fixed" else {})
+    # The relative unit (a bare threshold) under life-size viewing, as in issue 4.
     return settings_mod.resolve(preset="preview", model="model3", threshold=1e-9,
-                                min_spp=1, max_spp=max_spp, schedule=schedule, **extra)
+                                viewing="life-size", min_spp=1, max_spp=max_spp,
+                                schedule=schedule, **extra)
 
 
 def scene_settings(renderer, model: str) -> progressive.Settings:

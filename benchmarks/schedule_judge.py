@@ -30,10 +30,18 @@ DEFAULT_SCENES = ("cornell_box", "textured", "glossy_metal", "dim", "caustic")
 
 
 def oracle_spp(ladder, judge, target: float) -> float | None:
-    """The interpolated uniform spp (log-linear in spp) at which the ladder reaches ``target``."""
+    """The interpolated uniform spp (log-linear in spp) at which the ladder reaches ``target``.
+
+    The ladder's JODs come from the unit study's cache where it has them.
+    """
+    _, cache = unit_study._jod_cache(ladder, unit_study.CACHE_DIR)
+    p = judge.protocol
     prev = None
     for n, frame in zip(ladder.spp, ladder.frames):
-        j = judge.jod(frame, ladder.reference.image)
+        key = f"{p.ppd:g}|{p.luminance_scale:g}|spp{n}"
+        j = cache["jod"].get(key)
+        if j is None:
+            j = judge.jod(frame, ladder.reference.image)
         if j >= target:
             if prev is None:
                 return float(n)

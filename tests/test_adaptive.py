@@ -155,8 +155,10 @@ def mi():
 def test_the_hard_region_ends_with_more_spp(mi):
     import progressive
 
+    # Life-size (the viewing before issue 11): there the caustic stays above the relative
+    # threshold 0.5 up to the cap, which is what this allocation check needs.
     r = progressive.render(DATA / "hard.xml", threshold=0.5, adaptive=True, max_spp=512,
-                           progress=False, seed=2)
+                           viewing="life-size", progress=False, seed=2)
     tiles = r.spp_map[::16, ::16]
     assert tiles.shape == (4, 8)
     # The caustic under the glass sphere (lower right) against the plainly lit far corner.
