@@ -25,8 +25,11 @@ def main() -> int:
     import matplotlib.pyplot as plt
 
     adapter.select_variant("auto")
+    # The figure's set-up (made before issue 11): the relative unit at 0.15, life-size viewing,
+    # where the adaptive allocation is most visible.
     r = progressive.render(adapter.default_scene_dict(resolution=256), preset="preview",
-                           adaptive=True, progress=False, seed=1)
+                           threshold=0.15, viewing="life-size", adaptive=True, progress=False,
+                           seed=1)
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     axes[0].imshow(metric_core.tonemap_srgb(r.image))
     axes[0].set_title(f"adaptive render, mean {r.spp_map.mean():.0f} spp")

@@ -26,7 +26,9 @@ import progressive
 from . import unit_study
 
 SCHEDULES = ("doubling", "predictive")
-DEFAULT_SCENES = ("cornell_box", "textured", "glossy_metal", "dim", "caustic")
+#: The unit study's scenes whose references are clean enough to judge against (the caustic and
+#: the rooms at normal luminance are not at 2048 spp; see RESULTS.md).
+DEFAULT_SCENES = ("cornell_box", "textured", "glossy_metal", "dim")
 
 
 def oracle_spp(ladder, judge, target: float) -> float | None:

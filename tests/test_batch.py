@@ -444,7 +444,10 @@ def test_scheduler_address_with_dask_cli_processes(tmp_path, dask_cluster):
     for job in jobs[:2]:
         assert_valid_outputs(job)
     rows = proc.stdout.splitlines()
-    assert rows[2].split()[:3] == ["out/small-0", "done", "16"]
+    # The table shows each job's spp (at the default 60-ppd display the small scene converges
+    # before the 16-spp cap, so the number is the job's own, not the cap).
+    assert rows[2].split()[:3] == ["out/small-0", "done", str(summary["jobs"][0]["spp"])]
+    assert 0 < summary["jobs"][0]["spp"] <= 16
     assert rows[-1].startswith("failed: out/broken-0: could not load scene")
 
     # The same cluster runs any picklable callable (the benchmarks' way in); workers are set up.

@@ -163,6 +163,9 @@ def test_bad_scene_inputs(tmp_path):
     (["--threshold", "-0.5"], "threshold must be positive"),
     (["--min-spp", "64", "--max-spp", "8"], "min_spp (64) is larger than max_spp (8)"),
     (["--frobnicate"], "unrecognized arguments"),
+    (["--quality", "10.5"], "quality must be a JOD between"),
+    (["--quality", "9", "--threshold", "0.1"], "not allowed with argument"),
+    (["--unit", "relative"], "quality (JOD) is calibrated for unit"),
 ])
 def test_bad_flags(tmp_path, flags, message):
     one_line_error(run(SCENE, "-o", tmp_path / "x.exr", *flags), message)
@@ -191,3 +194,13 @@ def test_adaptive_render_writes_the_spp_and_error_maps(tmp_path):
     assert read_image(out.with_suffix(".spp.png")).shape[:2] == (32, 48)
     assert read_image(out.with_suffix(".error.png")).shape[:2] == (32, 48)
     assert "active" in proc.stderr  # the progress bar shows the share still sampled
+
+
+def test_quality_flag_sets_the_target_in_both_units(tmp_path):
+    out = tmp_path / "q.exr"
+    proc = run(SCENE, "-o", out, "--quality", "9.5", "--ppd", "90", "--max-spp", "16", "-q")
+    assert proc.returncode == 0, proc.stderr
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["target"]["quality_jod"] == 9.5 and meta["target"]["unit"] == "visibility"
+    assert meta["display"]["ppd"] == 90.0 and meta["settings"]["viewing"] == "display"
+    assert "9.5 JOD" in proc.stderr

@@ -582,3 +582,22 @@ def test_plugin_with_the_real_api(mi):
     settings = scene.integrator().last_result.settings
     assert settings.time_limit_s == 30.0 and settings.viewing == "display"
     assert settings.ppd == 40.0 and settings.preset == "draft"
+
+
+def test_plugin_quality_and_unit_reach_the_settings(mi):
+    """``quality`` (JOD) maps through the calibration; a ``threshold`` with ``unit`` keeps it."""
+    from progressive import quality
+
+    d = cornell(16)
+    d["integrator"] = {"type": "perceptual", "quality": 9.5, "max_spp": 4, "min_spp": 2}
+    scene = ma.load_scene(d)
+    mi.render(scene, seed=1)
+    s = scene.integrator().last_result.settings
+    assert (s.unit, s.quality, s.viewing, s.ppd) == ("visibility", 9.5, "display", 60.0)
+    assert s.threshold == pytest.approx(quality.calibration().threshold_for(9.5))
+    d["integrator"] = {"type": "perceptual", "threshold": 3.0, "unit": "visibility",
+                       "max_spp": 4, "min_spp": 2}
+    scene = ma.load_scene(d)
+    mi.render(scene, seed=1)
+    s = scene.integrator().last_result.settings
+    assert (s.unit, s.quality, s.threshold) == ("visibility", 0.0, 3.0)
