@@ -436,21 +436,28 @@ def markdown(data: dict, analysis: dict) -> str:
 CALIBRATION_PATH = Path(__file__).resolve().parent.parent / "progressive" / "presets" / "quality.json"
 
 
+#: Which crossing statistic the shipped table holds: the smallest threshold at which any
+#: (scene, display) curve of the study reaches the JOD, so that every one of them has. The 10th
+#: percentile left glossy_metal short of 9.0 and 9.5 JOD under the predictive schedule (see
+#: RESULTS.md, "The schedule, judged").
+CALIBRATION_STATISTIC = "min"
+
+
 def calibration_table(data: dict, analysis: dict) -> dict:
-    """The chosen unit's JOD -> threshold table for :mod:`progressive.quality` (p10 crossings)."""
+    """The chosen unit's JOD -> threshold table for :mod:`progressive.quality`."""
     chosen = analysis["chosen"]
     kind, options = CANDIDATES[chosen]
     return {
         "unit": "relative" if kind == "relative" else "visibility",
         "candidate": chosen,
         "unit_options": {k: v for k, v in options.items()},
-        "statistic": "p10",
-        "table": [{"jod": r["jod"], "threshold": r["p10"], "curves": r["curves"]}
+        "statistic": CALIBRATION_STATISTIC,
+        "table": [{"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC], "curves": r["curves"]}
                   for r in analysis["mapping"]],
         "source": (f"python -m benchmarks.unit_study --write-calibration: {len(data['scenes'])} "
                    f"suite scenes at {data['width_px']} px wide, ppd {list(PPDS)}, "
                    f"{dict(LUMINANCES)} cd/m^2 per unit, ColorVideoVDP "
-                   f"{data['protocol'].get('cvvdp_version', '')}; the 10th percentile over "
+                   f"{data['protocol'].get('cvvdp_version', '')}; the {CALIBRATION_STATISTIC} over "
                    "(scene, display) curves of the threshold at which each reaches the JOD"),
     }
 

@@ -6,10 +6,12 @@ stop needs a threshold in its own unit. The table that maps one to the other is 
 ``progressive/presets/quality.json``, written by ``python -m benchmarks.unit_study
 --write-calibration`` from the suite's renders judged by ColorVideoVDP (Mantiuk et al. 2024) at
 30, 60 and 90 pixels per degree and at 100 and 5 cd/m^2 per render unit. For each JOD it holds
-the stop's threshold at which 90% of the (scene, display) curves of that study have reached the
-JOD (the 10th percentile of the thresholds at which they cross it): a fixed threshold in the
-visibility unit means nearly the same JOD across scenes, displays and luminance (that is why the
-unit was chosen; see ``benchmarks/RESULTS.md``), and the 10th percentile covers the rest.
+the stop's threshold at which every (scene, display) curve of that study has reached the JOD
+(the smallest of the thresholds at which they cross it): a fixed threshold in the visibility
+unit means nearly the same JOD across scenes, displays and luminance (that is why the unit was
+chosen; the crossings vary by a factor 1.8-2.2, see ``benchmarks/RESULTS.md``), and the minimum
+covers that spread. The 10th percentile was tried first and left the glossy scene 0.03-0.07 JOD
+short under the predictive schedule.
 
 The same file names the unit and its options (:mod:`metric_core.visibility`: adaptation and
 pooling), so the loop measures exactly the unit that was calibrated.
@@ -50,7 +52,7 @@ class QualityCalibration:
     threshold : tuple of float
         The threshold for each JOD (decreasing).
     statistic : str
-        Which statistic of the per-curve crossings the table holds (``"p10"``).
+        Which statistic of the per-curve crossings the table holds (``"min"``).
     source : str
         The command that wrote it and what it ran on.
     """

@@ -19,7 +19,7 @@ PROMISES = {"draft": 8.0, "preview": 9.0, "final": 9.5}
 
 def test_calibration_table_is_monotone_and_names_its_unit():
     cal = quality.calibration()
-    assert cal.unit == "visibility" and cal.statistic == "p10"
+    assert cal.unit == "visibility" and cal.statistic == "min"
     assert list(cal.jod) == sorted(cal.jod) and len(cal.jod) >= 5
     assert all(a > b for a, b in zip(cal.threshold, cal.threshold[1:]))  # higher JOD: stricter
     lo, hi = cal.jod_range
@@ -77,7 +77,9 @@ def test_a_threshold_without_unit_keeps_its_old_meaning():
     assert (s.unit, s.quality, s.threshold) == ("relative", 0.0, 0.05)
     v = resolve(threshold=5.0, unit="visibility")
     assert (v.unit, v.quality, v.threshold) == ("visibility", 0.0, 5.0)
-    assert v.target()["quality_jod"] is None or v.target()["quality_jod"] > 9.5
+    # The sidecar still gives the JOD this threshold stands for, read back from the table.
+    assert v.target()["quality_jod"] == pytest.approx(quality.calibration().quality_for(5.0))
+    assert v.target()["quality_given"] is False
 
 
 def test_quality_and_threshold_together_are_refused():
