@@ -35,6 +35,17 @@ from .metrics import (
     relative_error,
 )
 from .protocol import flat_image, random_image, ratios
+from .visibility import (
+    Display,
+    VisibilityFrame,
+    pool_regions,
+    prepare_visibility,
+    visible_contrast,
+    visible_difference,
+    visible_error,
+    visible_error_map,
+    visible_region_error,
+)
 
 __all__ = [
     "BOUNDARIES", "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
@@ -43,6 +54,9 @@ __all__ = [
     "luminance", "pool_tiles", "prepare",
     "random_image", "ratios", "read_image", "relative_error", "tonemap_srgb", "write_exr",
     "write_map_png", "write_png",
+    # the threshold-scaled unit (issue 11)
+    "Display", "VisibilityFrame", "pool_regions", "prepare_visibility", "visible_contrast",
+    "visible_difference", "visible_error", "visible_error_map", "visible_region_error",
 ]
 
 __version__ = "0.1.0"

@@ -19,7 +19,10 @@ SIZE, TILE = 128, 16  # 8 x 8 regions of 256 pixels
 
 
 def _settings(**kw):
-    base = dict(model="fft", threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
+    # The relative unit, life-size viewing and doubling: the mechanics these tests check by hand
+    # (the defaults changed to the visibility unit, a 60-ppd display and predictive in issue 11).
+    base = dict(unit="relative", viewing="life-size", schedule="doubling", model="fft",
+                threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
                 luminance_scale=1.0, fov_deg=40.0, adaptive=True, tile_px=TILE, region_min_spp=16)
     base.update(kw)
     return Settings(**base)
@@ -152,8 +155,10 @@ def mi():
 def test_the_hard_region_ends_with_more_spp(mi):
     import progressive
 
+    # Life-size (the viewing before issue 11): there the caustic stays above the relative
+    # threshold 0.5 up to the cap, which is what this allocation check needs.
     r = progressive.render(DATA / "hard.xml", threshold=0.5, adaptive=True, max_spp=512,
-                           progress=False, seed=2)
+                           viewing="life-size", progress=False, seed=2)
     tiles = r.spp_map[::16, ::16]
     assert tiles.shape == (4, 8)
     # The caustic under the glass sphere (lower right) against the plainly lit far corner.

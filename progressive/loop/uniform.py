@@ -77,7 +77,8 @@ def run_uniform(run: Session) -> RenderResult:
         current = estimator.prepare(frame)
         raw = estimator.estimate(current, prev, spp_before=spp_before, pass_spp=k)
         if settings.decay_guard:
-            raw = decay_guard(raw, raw_estimate, spp_before=spp_before, spp_after=spp)
+            raw = decay_guard(raw, raw_estimate, spp_before=spp_before, spp_after=spp,
+                              noise_ceiling=estimator.noise_ceiling)
         raw_estimate = estimate = None if raw is None else float(raw)
         prev = current
         if denoised is not None:
