@@ -17,6 +17,8 @@ from fake_denoiser import BlurDenoiser, IdentityDenoiser, OracleDenoiser
 
 #: The stop's unit at a 30 ppd display (noise near the eye's peak sensitivity is the hard case).
 UNIT_KW = dict(model="model3", ppd=30.0, luminance_scale=100.0)
+#: The default stop unit (threshold-scaled visibility, local adaptation) at the same display.
+VIS_KW = dict(ppd=30.0, luminance_scale=100.0, adaptation="local")
 
 
 def clean_rgb(h=48, w=64) -> np.ndarray:
@@ -93,8 +95,9 @@ def test_noise_free_oracle_reads_its_bias(rng):
             assert h.error == pytest.approx(bias.error)
 
 
-@pytest.mark.parametrize("unit", [dn.SpectralUnit(**UNIT_KW), PixelUnit()],
-                         ids=["model3", "pixel-rms"])
+@pytest.mark.parametrize("unit", [dn.SpectralUnit(**UNIT_KW), dn.VisibilityUnit(**VIS_KW),
+                                  PixelUnit()],
+                         ids=["model3", "visibility", "pixel-rms"])
 def test_sure_tracks_a_linear_denoiser(rng, unit):
     """Stein's identity is exact for a linear filter: SURE's mean is the true error."""
     clean = clean_rgb()
@@ -113,8 +116,9 @@ def test_sure_tracks_a_linear_denoiser(rng, unit):
     assert np.mean(var_ratios) == pytest.approx(1.0, abs=0.15)
 
 
-def test_sure_by_region_pools_to_the_frame_and_finds_the_bias(rng):
-    unit = dn.SpectralUnit(**UNIT_KW)
+@pytest.mark.parametrize("unit", [dn.SpectralUnit(**UNIT_KW), dn.VisibilityUnit(**VIS_KW)],
+                         ids=["model3", "visibility"])
+def test_sure_by_region_pools_to_the_frame_and_finds_the_bias(rng, unit):
     clean = clean_rgb(64, 64)
     biased = clean.copy()
     biased[:32, :32] *= 1.5  # the denoiser is wrong in one quadrant only
@@ -124,7 +128,13 @@ def test_sure_by_region_pools_to_the_frame_and_finds_the_bias(rng):
     s = dn.sure_error(den, a, b, unit=unit, denoised=d, tile_px=16, seed=3)
     assert s.tile_errors.shape == (4, 4)
     assert float(np.sqrt(np.mean(s.tile_errors**2))) == pytest.approx(s.error, rel=0.05)
-    assert s.tile_errors[:2, :2].min() > 3 * s.tile_errors[2:, 2:].max()
+    if isinstance(unit, dn.VisibilityUnit):
+        # Daly's CSF is band-pass: a uniform offset shows mostly at its edges, so the quadrant's
+        # corner region reads low and its error spreads one region past the quadrant's border.
+        assert s.tile_errors[:2, :2].mean() > 3 * s.tile_errors[2:, 2:].max()
+        assert s.tile_errors[3, 3] < 0.1 * s.tile_errors[:2, :2].mean()
+    else:
+        assert s.tile_errors[:2, :2].min() > 3 * s.tile_errors[2:, 2:].max()
 
 
 def test_unequal_halves_are_weighted_by_their_samples(rng):

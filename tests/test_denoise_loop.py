@@ -27,8 +27,11 @@ def clean_rgb() -> np.ndarray:
 
 
 def settings(**kw) -> Settings:
-    base = dict(model="model3", threshold=0.05, min_spp=1, max_spp=4096, initial_spp=2,
-                luminance_scale=100.0, viewing="display", ppd=30.0, denoise="oidn")
+    # The relative unit and the doubling schedule these tests were written for (the defaults
+    # became the visibility unit and the predictive schedule with issue 11).
+    base = dict(unit="relative", schedule="doubling", model="model3", threshold=0.05,
+                min_spp=1, max_spp=4096, initial_spp=2, luminance_scale=100.0,
+                viewing="display", ppd=30.0, denoise="oidn")
     base.update(kw)
     return Settings(**base)
 
@@ -179,3 +182,20 @@ def test_a_renderer_without_feature_buffers_is_refused(blur):
 def test_adaptive_with_denoise_is_refused():
     with pytest.raises(ValueError, match="adaptive = true cannot be combined with denoise"):
         settings(adaptive=True)
+
+
+def test_the_denoised_stop_works_in_the_visibility_unit(blur):
+    """The default unit: the denoised frame is judged in threshold units (VisibilityUnit), and
+    its true visible error against the clean image meets the same threshold."""
+    import metric_core
+
+    kw = dict(unit="visibility", threshold=2.0)
+    plain = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(denoise="none", **kw), seed=1)
+    den = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(**kw), seed=1)
+    assert plain.stop_reason == den.stop_reason == "converged"
+    assert den.denoise["output"] == "denoised" and den.spp < plain.spp
+    vis = den.settings.visibility_kwargs()
+    truth = metric_core.visible_difference(clean_rgb().astype(np.float32), den.image, **vis)
+    noisy = metric_core.visible_difference(clean_rgb().astype(np.float32), den.noisy_image, **vis)
+    assert truth < 0.8 * noisy
+    assert truth <= 2.0 * 1.25

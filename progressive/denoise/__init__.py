@@ -24,6 +24,7 @@ from ._estimators import (
     DenoisedError,
     ErrorUnit,
     SpectralUnit,
+    VisibilityUnit,
     bias_error,
     half_buffer_error,
     noise_error,
@@ -33,6 +34,6 @@ from ._estimators import (
 __all__ = [
     "DENOISERS", "ESTIMATORS", "OIDN_QUALITIES", "PLAUSIBLE_GAIN", "STOP_MIN_SPP", "DenoiseRecord", "DenoisedError",
     "DenoisedJudge", "Denoiser", "DenoiserError",
-    "DenoiserUnavailable", "ErrorUnit", "OIDNDenoiser", "SpectralUnit", "bias_error",
+    "DenoiserUnavailable", "ErrorUnit", "OIDNDenoiser", "SpectralUnit", "VisibilityUnit", "bias_error",
     "get_denoiser", "half_buffer_error", "noise_error", "sure_error",
 ]

@@ -127,10 +127,56 @@ class SpectralUnit:
         return scipy.fft.irfft2(diff, s=a.shape, norm="forward")
 
     def error(self, energy: float, reference) -> float:
+        return math.sqrt(max(energy, 0.0) / self._signal(reference))
+
+    def tile_error(self, mean_square: np.ndarray, reference) -> np.ndarray:
+        """Per-region errors from the region means of ``difference_image``'s squares."""
+        return np.sqrt(np.maximum(mean_square, 0.0) / self._signal(reference))
+
+    @staticmethod
+    def _signal(reference) -> float:
         if not reference.energy > 0:
             raise ValueError("the reference frame has no perceptual energy (black under this "
                              "model); check the exposure or luminance_scale")
-        return math.sqrt(max(energy, 0.0) / reference.energy)
+        return reference.energy
+
+
+class VisibilityUnit:
+    """The threshold-scaled visible error of :mod:`metric_core.visibility` (the stop's default
+    unit, ``unit = "visibility"``): Daly's CSF applied to contrast at the adaptation luminance,
+    RMS over the pixels, 1 = at the threshold of visibility.
+
+    The visible difference of two frames is the CSF-filtered contrast image ``v``
+    (:func:`metric_core.visible_contrast`), linear in their difference once the adaptation is
+    fixed (the first frame's), so its squared norm adds like a variance and every estimator
+    above applies. The unit is absolute: an energy becomes ``sqrt(energy / pixels)`` whatever
+    the reference.
+
+    Parameters
+    ----------
+    **visibility_kwargs
+        Keyword arguments of :func:`metric_core.prepare_visibility` (a
+        ``Settings.visibility_kwargs()``).
+    """
+
+    def __init__(self, **visibility_kwargs):
+        self.visibility_kwargs = dict(visibility_kwargs)
+
+    def prepare(self, image):
+        return metric_core.prepare_visibility(np.maximum(image, 0.0), **self.visibility_kwargs)
+
+    def difference_image(self, a, b) -> np.ndarray:
+        """The visible difference ``v`` in threshold units, H x W (float64)."""
+        return metric_core.visible_contrast(a, b).astype(np.float64)
+
+    def difference(self, a, b) -> np.ndarray:
+        return self.difference_image(a, b).ravel()
+
+    def error(self, energy: float, reference) -> float:
+        return math.sqrt(max(energy, 0.0) / (reference.shape[0] * reference.shape[1]))
+
+    def tile_error(self, mean_square: np.ndarray, reference) -> np.ndarray:
+        return np.sqrt(np.maximum(mean_square, 0.0))
 
 
 @dataclass(frozen=True)
@@ -322,7 +368,7 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised,
     tiles = None
     if split:
         pooled = metric_core.pool_tiles(per_pixel, tile_px=tile_px)
-        tiles = np.sqrt(np.maximum(pooled, 0) / h.p_d.energy)
+        tiles = unit.tile_error(pooled, h.p_d)
     calls = probes * (2 if antithetic else 1)
     return DenoisedError("sure", h.to_unit(q), None, None, h.noise(), calls, t_denoise,
                          (("probes", probes), ("epsilon", float(epsilon)),

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ..denoise import STOP_MIN_SPP, DenoisedJudge, SpectralUnit, get_denoiser
+from ..denoise import STOP_MIN_SPP, DenoisedJudge, SpectralUnit, VisibilityUnit, get_denoiser
 from ..errors import FeaturesUnavailable
 from ..renderer import PassSums, Renderer
 from ..settings import Settings
@@ -43,7 +43,10 @@ def make_judge(renderer: Renderer, settings: Settings, *, seed: int, clock) -> D
             f"denoise = \"{settings.denoise}\" needs albedo and normal feature buffers, which "
             f"{type(renderer).__name__} cannot render; set denoise = \"none\"")
     enable()
-    return DenoisedJudge(denoiser, SpectralUnit(**settings.metric_kwargs()),
+    # The denoised frame is judged in the stop's own unit, so one threshold serves both.
+    unit = (VisibilityUnit(**settings.visibility_kwargs()) if settings.unit == "visibility"
+            else SpectralUnit(**settings.metric_kwargs()))
+    return DenoisedJudge(denoiser, unit,
                          threshold=settings.threshold, seed=seed, clock=clock)
 
 
