@@ -17,20 +17,37 @@ References
     Eurographics Rendering Workshop, Dublin), pp. 82-91. Springer, Vienna.
 """
 
+import importlib
 import sys
 
-from .api import measure_error, render, render_renderer
-from .errors import CheckpointError, CheckpointMismatch, CheckpointUnreadable
-from .loop import pass_seed
-from .renderer import PassSums, Renderer
-from .result import PassRecord, ProgressEvent, RenderResult
-from .settings import Settings, preset_names, resolve as resolve_settings
+#: Public name -> the submodule that defines it. Imported on first use (PEP 562), so that
+#: ``import progressive.cli`` is quick and the command can take over Ctrl-C before NumPy,
+#: SciPy and Mitsuba load.
+_EXPORTS = {
+    "measure_error": "api", "render": "api", "render_renderer": "api",
+    "CheckpointError": "errors", "CheckpointMismatch": "errors",
+    "CheckpointUnreadable": "errors",
+    "pass_seed": "loop",
+    "PassSums": "renderer", "Renderer": "renderer",
+    "PassRecord": "result", "ProgressEvent": "result", "RenderResult": "result",
+    "Settings": "settings", "preset_names": "settings", "resolve_settings": "settings",
+}
+_RENAMED = {"resolve_settings": "resolve"}
 
-__all__ = [
-    "CheckpointError", "CheckpointMismatch", "CheckpointUnreadable", "PassRecord", "PassSums", "ProgressEvent", "RenderResult", "Renderer", "Settings",
-    "measure_error", "pass_seed", "preset_names", "register", "render", "render_renderer",
-    "resolve_settings",
-]
+__all__ = sorted([*_EXPORTS, "register"])
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), _RENAMED.get(name, name))
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
 
 
 def register() -> None:

@@ -22,7 +22,7 @@ import numpy as np
 
 import metric_core
 
-from . import settings as settings_mod
+from . import interrupts, settings as settings_mod
 from .loop.run import render_renderer
 from .mitsuba import MitsubaRenderer, load_scene, select_variant
 from .result import RenderResult
@@ -43,7 +43,7 @@ def scene_key(scene, defines=None) -> str:
     return h.hexdigest()[:16]
 
 
-def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, model=None, seed=0,
+def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET, threshold=None, model=None, seed=0,
            min_spp=None, max_spp=None, time_limit=None, luminance_scale=None, progress=True,
            config=None, variant: str = "auto", defines=None, checkpoint=None,
            resume: bool = False, stop_event: threading.Event | None = None,
@@ -89,18 +89,22 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
     Returns
     -------
     RenderResult
-        The image is H x W x C float32. A Ctrl-C during the render returns what has been
-        rendered so far, with ``stop_reason == "interrupted"``.
+        The image is H x W x C float32. A Ctrl-C anywhere in the call returns what has been
+        rendered so far, with ``stop_reason == "interrupted"`` (the first one lets the running
+        pass finish, a second abandons it; see :mod:`progressive.interrupts`).
     """
     overrides = settings_mod.from_aliases(dict(
         threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
         time_limit=time_limit, luminance_scale=luminance_scale, **settings_overrides))
-    chosen, _warning = select_variant(variant)
-    loaded = load_scene(scene, defines=defines)
-    renderer = MitsubaRenderer(loaded, sensor=sensor)
-    return render_renderer(renderer, preset=preset, config=config, seed=seed, overrides=overrides,
-                           progress=progress, stop_event=stop_event, checkpoint=checkpoint,
-                           resume=resume, scene_id=scene_key(scene, defines), variant=chosen)
+    # A Ctrl-C while Mitsuba loads is held until the loop, which then returns at once.
+    with interrupts.guard(stop_event) as g:
+        chosen, _warning = select_variant(variant)
+        loaded = load_scene(scene, defines=defines)
+        renderer = MitsubaRenderer(loaded, sensor=sensor)
+        return render_renderer(renderer, preset=preset, config=config, seed=seed,
+                               overrides=overrides, progress=progress,
+                               stop_event=stop_event or g.stop_event, checkpoint=checkpoint,
+                               resume=resume, scene_id=scene_key(scene, defines), variant=chosen)
 
 
 def measure_error(image, reference, *, settings: Settings) -> float:

@@ -8,17 +8,67 @@ file is written to a temporary name in the target folder and renamed over the ta
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
+
+import numpy as np
 
 from metric_core.io import atomic_write, write_exr
 
-__all__ = ["write_exr", "write_json", "write_maps", "write_plot", "write_render"]
+__all__ = ["output_paths", "remove_temporaries", "strict_json", "write_exr", "write_json",
+           "write_maps", "write_plot", "write_render"]
+
+
+def strict_json(value):
+    """``value`` with every NaN or infinite number replaced by None (JSON ``null``).
+
+    Strict JSON has no ``NaN`` or ``Infinity``: an estimate that is missing (fewer than two
+    passes) or infinite (a frame of pure noise) is written as ``null``. NumPy scalars and arrays
+    become plain numbers and lists.
+    """
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
 
 
 def write_json(path, data: dict) -> Path:
-    """``data`` as indented JSON, atomically."""
-    text = json.dumps(data, indent=2, default=float) + "\n"
+    """``data`` as indented, strict JSON (see :func:`strict_json`), atomically."""
+    text = json.dumps(strict_json(data), indent=2, allow_nan=False, default=float) + "\n"
     return atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def output_paths(out) -> list[Path]:
+    """Every file a render to ``OUT.exr`` may write: the EXR, JSON, checkpoint, plot and maps."""
+    out = Path(out)
+    return [out, out.with_suffix(".json"), out.with_suffix(".ckpt.npz"), out.with_suffix(".png"),
+            out.with_suffix(".error.png"), out.with_suffix(".spp.png")]
+
+
+def remove_temporaries(out) -> list[Path]:
+    """Remove what a killed writer left of ``OUT``'s files; the paths removed.
+
+    :func:`metric_core.io.atomic_write` writes ``.STEM.XXXXXXXX.tmp.SUFFIX`` beside the target
+    (``mkstemp``'s eight random characters) and renames it; a SIGKILL mid-write leaves it behind.
+    """
+    removed = []
+    for path in output_paths(out):
+        for tmp in path.parent.glob(f".{path.stem}.{'?' * 8}.tmp{path.suffix}"):
+            try:
+                tmp.unlink()
+                removed.append(tmp)
+            except OSError:  # gone already, or not ours to remove: harmless either way
+                pass
+    return removed
 
 
 def write_render(out, result, sidecar: dict) -> tuple[Path, Path]:

@@ -26,6 +26,9 @@ from metric_core._validation import closest_name
 #: Folder of the shipped presets, inside the package (a Traversable; a Path when installed).
 PRESET_DIR = importlib.resources.files("progressive") / "presets"
 
+#: The preset used when none is named (``progressive.render``, the CLI, the plugin).
+DEFAULT_PRESET = "preview"
+
 SCHEDULES = ("doubling", "fixed", "predictive")
 VIEWINGS = ("life-size", "display")
 ESTIMATORS = ("complex", "magnitude")
@@ -278,7 +281,7 @@ def from_aliases(values: dict) -> dict:
     return out
 
 
-def resolve(*, preset: str | None = "preview", config=None, **overrides) -> Settings:
+def resolve(*, preset: str | None = DEFAULT_PRESET, config=None, **overrides) -> Settings:
     """Defaults, then the preset or the config file, then the overrides (``None`` = not given)."""
     if preset is not None and config is not None:
         values = {**load_preset(preset), **load_file(config)}

@@ -62,8 +62,8 @@ def test_max_spp_is_honoured(mi):
 def test_time_limit_is_honoured(mi):
     r = progressive.render(SCENE, threshold=1e-6, max_spp=1 << 20, time_limit=1.5, progress=False)
     assert r.stop_reason == "time_limit"
-    # A pass is shrunk to fit, never started late; the kernel-time estimate is from the last pass.
-    assert r.wall_s < 1.5 * 1.5
+    # How close to the limit is measured under load in benchmarks.time_limit, not asserted here
+    # (a busy machine must not fail a test); tests/test_time_limit.py checks it on a fake clock.
 
 
 def test_min_spp_is_honoured(mi):

@@ -60,7 +60,7 @@ class Job:
     name: str
     scene: str
     output: str
-    preset: str | None = "preview"
+    preset: str | None = settings_mod.DEFAULT_PRESET
     config: str | None = None
     seed: int = 0
     defines: tuple = ()
@@ -268,7 +268,7 @@ def expand_jobs(spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
         config = str((config_path if config_path.is_absolute() else base / config_path)
                      .resolve())
     preset_list = _as_list(presets, "presets", (str,), source) if presets is not None else \
-        [None if config else "preview"]
+        [None if config else settings_mod.DEFAULT_PRESET]
     threshold_list = _as_list(thresholds, "thresholds", (int, float), source) \
         if thresholds is not None else [None]
     seed_list = _as_list(seeds, "seeds", (int,), source) if seeds is not None else [0]

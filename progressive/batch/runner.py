@@ -111,7 +111,8 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
               log: Callable[[str], None] | None = None,
               on_start: Callable[[dict], None] | None = None,
               on_event: Callable[[dict], None] | None = None,
-              stop_event: threading.Event | None = None) -> BatchResult:
+              stop_event: threading.Event | None = None,
+              abandon_event: threading.Event | None = None) -> BatchResult:
     """Render every job on Dask, skipping finished ones; returns how each ended.
 
     Parameters
@@ -145,7 +146,9 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
         a worker (again if its worker died and it runs elsewhere) and ``{"op": "finished",
         "job", "status"}`` when it ends; from Dask's event thread, so it must not block.
     stop_event : threading.Event, optional
-        Setting it stops the batch as a Ctrl-C does (the CLI's signal handler sets it).
+        Setting it stops the batch as a Ctrl-C does (the CLI's signal guard sets it).
+    abandon_event : threading.Event, optional
+        Setting it while stopping abandons the running passes, as a second Ctrl-C does.
 
     Returns
     -------
@@ -184,6 +187,7 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     for job in jobs:
         job.settings()  # bad settings fail here, before any engine starts
     stop_event = stop_event if stop_event is not None else threading.Event()
+    abandon_event = abandon_event if abandon_event is not None else threading.Event()
     t_start = time.perf_counter()
     started_at = time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
@@ -233,7 +237,7 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
                 on_start({**meta, "dashboard_has_bokeh": engine.dashboard_has_bokeh,
                           "worker_pids": engine.worker_pids()})
             interrupted = _run_on_dask(engine, todo, records, attempts, retries, tracker,
-                                       stop_event, errors)
+                                       stop_event, errors, abandon_event)
     finally:
         tracker.close()
         if engine is not None:
@@ -295,7 +299,7 @@ def _run_in_process(todo, records, attempts, retries, tracker, stop_event, error
 
 
 def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, stop_event,
-                 errors) -> bool:
+                 errors, abandon_event: threading.Event) -> bool:
     from distributed import KilledWorker
 
     client = engine.client
@@ -351,6 +355,8 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
         while pending:
             if stop_event.is_set() and not stopping:
                 return
+            if stopping and abandon_event.is_set():
+                raise KeyboardInterrupt  # the second Ctrl-C, recorded by the CLI's guard
             ready = [f for f in list(pending) if f.done()]
             for fut in ready:
                 collect(fut)

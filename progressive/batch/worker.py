@@ -30,9 +30,10 @@ def _setup_process(variant: str = "auto") -> str:
     with _READY_LOCK:
         if variant in _READY:
             return _READY[variant]
-        from ..mitsuba import select_variant
+        from ..mitsuba import log_to_stderr, select_variant
 
         chosen, _warning = select_variant(variant)
+        log_to_stderr()  # a local cluster's workers share the terminal's stdout
         _READY[variant] = chosen
         return chosen
 
@@ -52,20 +53,6 @@ def _stop_batch(batch_id: str) -> bool:
 def _forget_batch(batch_id: str) -> bool:
     _STOP_FLAGS.pop(batch_id, None)
     return True
-
-
-def _clean_temporaries(job: Job) -> None:
-    """Remove the temporary files of an attempt that died mid-write (atomic_write's names)."""
-    out = Path(job.output)
-    rand = "?" * 8  # tempfile.mkstemp's random part
-    patterns = [f".{out.stem}.{rand}.tmp.exr", f".{job.json_path.stem}.{rand}.tmp.json",
-                f".{job.checkpoint_path.name}.{rand}.tmp"]
-    for pattern in patterns:
-        for tmp in out.parent.glob(pattern):
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
 
 
 def finished_record(job: Job, settings_hash: str | None = None) -> dict | None:
@@ -127,12 +114,12 @@ def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
     if stop.is_set():  # the batch is stopping: do not start
         return _record(job, "cancelled", job_s=time.perf_counter() - t0, **common)
     from .. import api
-    from ..outputs import write_render
+    from ..outputs import remove_temporaries, write_render
 
     variant = _setup_process(job.variant)
     out = Path(job.output)
     out.parent.mkdir(parents=True, exist_ok=True)
-    _clean_temporaries(job)
+    remove_temporaries(out)
     ckpt = job.checkpoint_path
     overrides = dict(job.overrides)
     kwargs = dict(sensor=job.sensor, preset=job.preset, config=job.config, seed=job.seed,

@@ -9,12 +9,19 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-import threading
+import time
 
-from ..errors import USER_ERRORS, one_line
+#: When the command started (its imports included): the CLI's time limit counts from here.
+STARTED_AT = time.perf_counter()
+
+from .. import interrupts  # noqa: E402 (after the clock: the imports count)
+from ..errors import USER_ERRORS, one_line  # noqa: E402
+from ..interrupts import InterruptGuard  # noqa: E402
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+#: As a C tool killed by SIGPIPE: the reader of stdout closed it.
+EXIT_BROKEN_PIPE = 141
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,22 +35,12 @@ def fail(prog: str, exc: BaseException) -> int:
     return EXIT_BAD_INPUT
 
 
-def install_signal_handlers(stop_event: threading.Event, *, message: str | None = None):
-    """First SIGINT/SIGTERM: set ``stop_event`` (finish this pass and save), printing ``message``.
-
-    A second one raises ``KeyboardInterrupt`` (abandon the pass and save). Returns a function
-    that restores the previous handlers.
-    """
-
-    def handler(signum, frame):
-        if stop_event.is_set():
-            raise KeyboardInterrupt
-        stop_event.set()
-        if message:
-            print("\n" + message, file=sys.stderr)
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    return lambda: [signal.signal(s, h) for s, h in previous.items()]
+def command_guard() -> InterruptGuard:
+    """The guard :func:`main` installed for SIGINT and SIGTERM (one for the whole command)."""
+    g = interrupts.active()
+    if g is None:  # cmd_* called directly (tests): guard SIGINT/SIGTERM from here on
+        g = InterruptGuard(signals=(signal.SIGINT, signal.SIGTERM)).install()
+    return g
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,19 +56,51 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return EXIT_BAD_INPUT
-    prog = f"progressive {args.command}"
+    # From the first instruction: a signal is recorded, never a traceback (see
+    # progressive.interrupts); commands decide what it means for them.
+    g = InterruptGuard(signals=(signal.SIGINT, signal.SIGTERM)).install()
+    prog = "progressive"
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return EXIT_BAD_INPUT
+        prog = f"progressive {args.command}"
+        if g.interrupted:
+            raise KeyboardInterrupt
         return args.func(args)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # The reader went away (`progressive compare ... | head`): nothing to report to it.
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except USER_ERRORS as exc:
         return fail(prog, exc)
     except OSError as exc:
         return fail(prog, exc)
+    finally:
+        g.uninstall()
+        if argv is None:
+            # The command ends here, its files written and its exit code chosen. Python's
+            # shutdown would put SIG_DFL back, and a late Ctrl-C would then kill the process
+            # with SIGINT's status instead: ignored signals stay ignored through shutdown.
+            for s in g.signals:
+                signal.signal(s, signal.SIG_IGN)
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "build_parser", "fail",
-           "install_signal_handlers", "main"]
+def _silence_stdout() -> None:
+    # Python flushes stdout at exit, which would raise (and print) BrokenPipeError again.
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "STARTED_AT", "build_parser",
+           "command_guard", "fail", "main"]

@@ -8,9 +8,9 @@ line on stderr, 130 after Ctrl-C (or SIGTERM).
 from __future__ import annotations
 
 import sys
-import threading
 
-from . import EXIT_INTERRUPTED, fail, install_signal_handlers
+from .. import interrupts
+from . import EXIT_INTERRUPTED, command_guard, fail
 
 EXIT_JOBS_FAILED = 1
 
@@ -114,24 +114,20 @@ def cmd_batch(args) -> int:
 
     prog = "progressive batch"
     jobs, options = _jobs(args)
-    stop_event = threading.Event()
-    restore = install_signal_handlers(stop_event)
+    g = command_guard()
     try:
-        result = batch.run_batch(
-            jobs, scheduler=args.scheduler, workers=args.workers,
-            threads_per_worker=args.threads_per_worker,
-            retries=args.retries if args.retries is not None else options.get("retries"),
-            summary_path=args.summary or options.get("summary"), progress=not args.quiet,
-            log=lambda text: print(f"{prog}: {text}", file=sys.stderr, flush=True),
-            stop_event=stop_event)
+        # The guard only records signals from here on (the batch polls them): the summary is
+        # always written, however many Ctrl-Cs arrive.
+        with interrupts.phase("loop"):
+            result = batch.run_batch(
+                jobs, scheduler=args.scheduler, workers=args.workers,
+                threads_per_worker=args.threads_per_worker,
+                retries=args.retries if args.retries is not None else options.get("retries"),
+                summary_path=args.summary or options.get("summary"), progress=not args.quiet,
+                log=lambda text: print(f"{prog}: {text}", file=sys.stderr, flush=True),
+                stop_event=g.stop_event, abandon_event=g.abandon_event)
     except ImportError as exc:
         return fail(prog, exc)
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted before the batch started; nothing was rendered",
-              file=sys.stderr)
-        return EXIT_INTERRUPTED
-    finally:
-        restore()
     print(summary_table(result))
     counts = ", ".join(f"{n} {s}" for s, n in result.counts().items() if n)
     workers = f"{result.n_workers} worker{'s' * (result.n_workers != 1)}"
@@ -141,7 +137,7 @@ def cmd_batch(args) -> int:
              "none": "no engine (nothing to render)"}[result.engine]
     print(f"{prog}: {counts} in {result.wall_s:.1f} s on {where}; wrote {result.summary_path}",
           file=sys.stderr)
-    if result.interrupted:
+    if result.interrupted or g.interrupted:
         return EXIT_INTERRUPTED
     return EXIT_JOBS_FAILED if result.failed else 0
 

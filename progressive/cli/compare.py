@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 
+from ..outputs import strict_json
+
 
 def add_compare(sub) -> None:
     p = sub.add_parser("compare", help="perceptual distance between two images",
@@ -71,12 +73,12 @@ def cmd_compare(args) -> int:
         mc.write_map_png(args.map, regions, vmin=0.0, scale_px=args.tile)
     if args.json:
         options = dict(a.options)
-        print(json.dumps({
+        print(json.dumps(strict_json({
             "score": score, "model": a.model, "reference": args.reference, "test": args.test,
             "height_px": a.shape[0], "width_px": a.shape[1], **a.geometry.as_dict(),
             "luminance_scale": args.luminance_scale, **options,
             "map": args.map, "tile_px": args.tile if args.map else None,
-        }, indent=2))
+        }), indent=2, allow_nan=False))
     else:
         print(f"{score:.6g}")
     return 0

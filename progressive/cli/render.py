@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import os
 import sys
-import threading
 from pathlib import Path
 
-from . import EXIT_INTERRUPTED, install_signal_handlers
+from . import EXIT_INTERRUPTED, STARTED_AT, command_guard
 
 
 def add_render(sub) -> None:
@@ -72,10 +71,15 @@ def _output_path(args) -> Path:
     return out
 
 
-def cmd_render(args) -> int:
-    from .. import api, settings as settings_mod
-    from ..outputs import write_maps, write_plot, write_render
+#: Exit code when the time limit ran out before any pass: nothing was written.
+EXIT_NOTHING_RENDERED = 1
 
+
+def cmd_render(args) -> int:
+    from .. import api, interrupts, settings as settings_mod
+    from ..outputs import remove_temporaries, write_maps, write_plot, write_render
+
+    g = command_guard()
     out = _output_path(args)
     overrides = dict(threshold=args.threshold, model=args.model, min_spp=args.min_spp,
                      max_spp=args.max_spp, time_limit_s=args.time_limit, schedule=args.schedule,
@@ -85,7 +89,7 @@ def cmd_render(args) -> int:
         overrides.update(viewing="display", ppd=args.ppd)
     preset = args.preset if args.config is None or args.preset else None
     if args.config is None and preset is None:
-        preset = "preview"
+        preset = settings_mod.DEFAULT_PRESET
     settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
 
     from .. import mitsuba as adapter
@@ -94,37 +98,44 @@ def cmd_render(args) -> int:
     if defines and not args.scene:
         raise ValueError("-D sets parameters of a scene XML file; give one, or drop -D")
     variant, warning = adapter.select_variant(args.variant)
+    adapter.log_to_stderr()  # Mitsuba's own warnings stay off stdout
     if warning:
         print(f"progressive render: warning: {warning}", file=sys.stderr)
     scene_arg = args.scene if args.scene else adapter.default_scene_dict()
     scene = adapter.load_scene(scene_arg, defines=defines)
     renderer = adapter.MitsubaRenderer(scene, sensor=args.sensor)
     checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
+    if checkpoint is not None:
+        remove_temporaries(out)  # what a killed earlier run left mid-write
 
-    stop_event = threading.Event()
-    restore = install_signal_handlers(stop_event, message=(
-        "progressive render: stopping after this pass and saving (press Ctrl-C again to "
-        "abandon the pass)"))
-    try:
-        result = api.render_renderer(
-            renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
-            progress=not args.quiet, stop_event=stop_event, checkpoint=checkpoint,
-            resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant)
-    finally:
-        restore()
+    g.on_first = lambda: print(
+        "\nprogressive render: stopping after this pass and saving (press Ctrl-C again to "
+        "abandon the pass)", file=sys.stderr)
+    result = api.render_renderer(
+        renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
+        progress=not args.quiet, stop_event=g.stop_event, checkpoint=checkpoint,
+        resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant,
+        start_s=STARTED_AT)
 
     if result.spp == 0:
+        if result.stop_reason == "time_limit":
+            print(f"progressive render: the time limit ({result.settings.time_limit_s:g} s, "
+                  "counted from the command's start) ran out before the first pass; nothing "
+                  "written", file=sys.stderr)
+            return EXIT_NOTHING_RENDERED
         print("progressive render: interrupted before the first pass finished; nothing written",
               file=sys.stderr)
         return EXIT_INTERRUPTED
-    written = [str(p) for p in write_render(out, result, {
-        "scene": args.scene or "built-in cornell_box", "output": str(out),
-        "checkpoint": str(checkpoint) if checkpoint else None})]
-    if args.plot:
-        written.append(str(write_plot(out.with_suffix(".png"), result)))
-        written += [str(p) for p in write_maps(out, result)]
+    with interrupts.phase("saving"):  # a further Ctrl-C now waits for the files
+        written = [str(p) for p in write_render(out, result, {
+            "scene": args.scene or "built-in cornell_box", "output": str(out),
+            "checkpoint": str(checkpoint) if checkpoint else None})]
+        if args.plot:
+            written.append(str(write_plot(out.with_suffix(".png"), result)))
+            written += [str(p) for p in write_maps(out, result)]
     err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4f}"
     print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
           f"threshold {result.settings.threshold:g}) in {result.wall_s:.1f} s; wrote "
           f"{', '.join(written)}", file=sys.stderr)
-    return EXIT_INTERRUPTED if result.stop_reason == "interrupted" else 0
+    # An acknowledged Ctrl-C exits 130 even when its pass was the last one anyway.
+    return EXIT_INTERRUPTED if g.interrupted else 0

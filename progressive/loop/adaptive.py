@@ -46,7 +46,7 @@ import numpy as np
 
 from ..result import PassRecord, RenderResult
 from .estimate import decay_guard, tile_errors
-from .schedule import pass_seed, predicted_pass_spp, render_pass_chunked
+from .schedule import pass_seed, predicted_pass_spp, render_pass_chunked, render_pass_timed
 from .bookkeeping import Session
 
 
@@ -123,7 +123,7 @@ def run_adaptive(run: Session) -> RenderResult:
             above = errors is None or (errors > settings.threshold).any()
             reason = "max_spp" if above else "converged"
             break
-        if run.stop_event.is_set():
+        if run.stop_requested():
             reason = "interrupted"
             break
         if whole_frame:
@@ -148,16 +148,27 @@ def run_adaptive(run: Session) -> RenderResult:
         share = float(pixels_per_tile[active.ravel()].sum() / (h * w))
         seed = pass_seed(run.seed, index)
         if active.all() and (k == k.flat[0]).all():
-            done = run.render(lambda: render_pass_chunked(renderer, int(k.flat[0]), seed))
+            k_all = int(k.flat[0])
+            if run.deadline is None or seconds_per_sample is None:
+                done = run.render(lambda: (render_pass_chunked(renderer, k_all, seed), k_all))
+            else:  # in short calls, with the deadline checked between them
+                done = run.render(lambda: render_pass_timed(
+                    renderer, k_all, seed, seconds_per_spp=seconds_per_sample * h * w,
+                    deadline=run.deadline, clock=run.clock)[:2])
         else:
+            # Per-pixel passes are sized to fit the time left (above), in one call.
             chosen = active.ravel()[tile_of_pixel.ravel()]
             pixel_index = np.flatnonzero(chosen)
             per_pixel = k.ravel()[tile_of_pixel.ravel()[pixel_index]]
-            done = run.render(lambda: renderer.render_pixels(pixel_index, per_pixel, seed))
+            done = run.render(lambda: (renderer.render_pixels(pixel_index, per_pixel, seed),
+                                       None))
         if done is None:
             reason = "interrupted"
             break
-        new, dt = done
+        (new, k_done), dt = done
+        if k_done is not None and k_done < k_all:  # the deadline came first
+            k = np.where(active, k_done, 0)
+            samples = int((k.ravel() * pixels_per_tile).sum())
         seconds_per_sample = dt / max(samples, 1)
         if frame is not None:
             if composite is None:

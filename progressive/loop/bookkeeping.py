@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from .. import interrupts
 from ..checkpoint import Checkpoint
 from ..renderer import PassSums, Renderer
 from ..result import PassRecord, ProgressEvent, RenderResult
@@ -25,7 +26,7 @@ class Session:
     def __init__(self, renderer: Renderer, settings: Settings, *, seed: int, scene_key: str,
                  variant: str, progress: Callable[[ProgressEvent], None] | None,
                  stop_event: threading.Event | None, checkpoint_path, resume: bool, clock,
-                 on_pass, start: float):
+                 on_pass, start: float, guard: interrupts.InterruptGuard | None = None):
         self.renderer = renderer
         self.settings = effective_settings(settings, renderer)
         self.estimator: ErrorEstimator
@@ -35,6 +36,7 @@ class Session:
         self.variant = variant
         self.progress = progress
         self.stop_event = stop_event or threading.Event()
+        self.guard = guard
         self.checkpoint_path = checkpoint_path
         self.resume = resume
         self.clock = clock
@@ -57,15 +59,25 @@ class Session:
         self.resumed_from = ckpt.spp
         return ckpt
 
+    def stop_requested(self) -> bool:
+        """Whether the caller's ``stop_event`` or a signal asks the loop to stop."""
+        return self.stop_event.is_set() or (self.guard is not None
+                                            and self.guard.stop_event.is_set())
+
     def remaining_s(self) -> float | None:
         """Seconds left before the time limit, or None without one."""
         return None if self.deadline is None else self.deadline - self.clock()
 
-    def render(self, call: Callable[[], PassSums]) -> tuple[PassSums, float] | None:
-        """Run one pass; its sums and seconds, or None if a ``KeyboardInterrupt`` abandoned it."""
+    def render(self, call: Callable[[], tuple]) -> tuple[tuple, float] | None:
+        """Run one pass; what ``call`` returns and its seconds, or None if abandoned.
+
+        A ``KeyboardInterrupt`` (a second Ctrl-C, see :mod:`progressive.interrupts`) abandons
+        the pass: the loop then stops with the passes before it.
+        """
         t0 = self.clock()
         try:
-            new = call()
+            with interrupts.rendering():
+                new = call()
         except KeyboardInterrupt:
             return None
         dt = self.clock() - t0

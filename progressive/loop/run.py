@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from .. import settings as settings_mod
+from .. import interrupts, settings as settings_mod
 from ..renderer import Renderer
 from ..result import PassRecord, ProgressEvent, RenderResult
 from ..settings import Settings
@@ -34,23 +34,30 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         progress: Callable[[ProgressEvent], None] | None = None,
         stop_event: threading.Event | None = None, checkpoint_path=None, resume: bool = False,
         scene_key: str = "", variant: str = "", clock=time.perf_counter,
-        on_pass: Callable[[PassRecord, np.ndarray, float], None] | None = None) -> RenderResult:
+        on_pass: Callable[[PassRecord, np.ndarray, float], None] | None = None,
+        start_s: float | None = None) -> RenderResult:
     """Render ``renderer`` in passes under ``settings`` until a stop condition holds.
 
     Stops when the estimate is at or below the threshold (once ``min_spp`` is reached), at
     ``max_spp``, at the time limit (a pass that would overshoot it is shrunk, and none starts
     late), or when ``stop_event`` is set or a ``KeyboardInterrupt`` arrives during a pass (that
-    pass is abandoned). With ``checkpoint_path`` the state is saved atomically after each pass;
+    pass is abandoned). SIGINT is handled as :mod:`progressive.interrupts` describes: a first
+    Ctrl-C anywhere stops after the pass, a second abandons the pass; either way the passes
+    before it come back with ``stop_reason="interrupted"``. With ``checkpoint_path`` the state is saved atomically after each pass;
     ``resume`` continues from it. ``on_pass(record, image, elapsed_s)`` sees every developed
     frame (the benchmarks use it); its own time is not counted in the result's timings.
+    ``start_s`` is the ``clock()`` value the time limit and ``wall_s`` count from (default: now;
+    the CLI passes its own start).
     """
-    start = clock()
-    session = Session(renderer, settings, seed=seed, scene_key=scene_key, variant=variant,
-                      progress=progress, stop_event=stop_event, checkpoint_path=checkpoint_path,
-                      resume=resume, clock=clock, on_pass=on_pass, start=start)
-    if session.settings.adaptive:
-        return run_adaptive(session)
-    return run_uniform(session)
+    start = clock() if start_s is None else start_s
+    with interrupts.guard(stop_event) as g, interrupts.phase("loop"):
+        session = Session(renderer, settings, seed=seed, scene_key=scene_key, variant=variant,
+                          progress=progress, stop_event=stop_event,
+                          checkpoint_path=checkpoint_path, resume=resume, clock=clock,
+                          on_pass=on_pass, start=start, guard=g)
+        if session.settings.adaptive:
+            return run_adaptive(session)
+        return run_uniform(session)
 
 
 def _progress(progress):
@@ -61,10 +68,10 @@ def _progress(progress):
     return progress or None
 
 
-def render_renderer(renderer, *, preset: str | None = "preview", config=None, seed=0,
+def render_renderer(renderer, *, preset: str | None = settings_mod.DEFAULT_PRESET, config=None, seed=0,
                     overrides: dict | None = None, progress=False, stop_event=None,
                     checkpoint=None, resume: bool = False, scene_id: str = "",
-                    variant: str = "") -> RenderResult:
+                    variant: str = "", start_s: float | None = None) -> RenderResult:
     """Resolve the settings, then :func:`run` on any :class:`progressive.renderer.Renderer`.
 
     This is what :func:`progressive.render`, the ``perceptual`` plugin and the CLI share.
@@ -74,4 +81,4 @@ def render_renderer(renderer, *, preset: str | None = "preview", config=None, se
     s = settings_mod.resolve(preset=preset, config=config, **(overrides or {}))
     return run(renderer, s, seed=as_int_seed(seed), progress=_progress(progress),
                stop_event=stop_event, checkpoint_path=checkpoint, resume=resume,
-               scene_key=scene_id, variant=variant)
+               scene_key=scene_id, variant=variant, start_s=start_s)

@@ -54,6 +54,48 @@ def render_pass_chunked(renderer: Renderer, spp: int, seed: int) -> PassSums:
     return sums
 
 
+#: Under a time limit no renderer call is planned longer than this share of the limit (and
+#: :data:`MIN_SLICE_S`): the deadline is checked between calls, so the last pass overshoots by
+#: at most about one call, even when the machine slows down mid-pass.
+TIME_SLICE_SHARE = 0.02
+MIN_SLICE_S = 0.1
+
+
+def render_pass_timed(renderer: Renderer, spp: int, seed: int, *, seconds_per_spp: float | None,
+                      deadline: float, clock) -> tuple[PassSums, int, float | None]:
+    """Up to ``spp`` samples, in calls short enough to stop near ``deadline``.
+
+    Returns the sums, the spp actually rendered (fewer when the deadline came first; always at
+    least one call's worth) and the latest measured seconds per spp. The calls take a power of
+    two spp each, so their kernels are compiled once and reused by later passes; call ``j`` of
+    a split pass has seed ``pass_seed(seed, j)``, as in :func:`render_pass_chunked`.
+    """
+    by_samples = max(1, CHUNK_SAMPLES // (renderer.width * renderer.height))
+    if seconds_per_spp is None or seconds_per_spp <= 0:
+        return render_pass_chunked(renderer, spp, seed), spp, seconds_per_spp
+    limit_s = max(deadline - clock(), 0.0)
+    slice_s = max(MIN_SLICE_S, TIME_SLICE_SHARE * limit_s)
+    chunk = min(by_samples, max(1, math.floor(slice_s / seconds_per_spp)))
+    if spp <= chunk:
+        t0 = clock()
+        sums = renderer.render_pass(spp, seed)
+        return sums, spp, (clock() - t0) / spp
+    chunk = 1 << (chunk.bit_length() - 1)
+    sums, done, j = None, 0, 0
+    while done < spp:
+        k = min(chunk, spp - done)
+        if done and clock() + k * seconds_per_spp > deadline:
+            break
+        t0 = clock()
+        part = renderer.render_pass(k, pass_seed(seed, j))
+        # The latest call's speed: a machine that gets busier is seen within the pass.
+        seconds_per_spp = max((clock() - t0) / k, 1e-12)
+        sums = part if sums is None else sums + part
+        done += k
+        j += 1
+    return sums, done, seconds_per_spp
+
+
 #: Margin on a predicted need, so that noise in the estimate rarely leaves the image just above
 #: the threshold (one more pass) after a top-up.
 NEED_MARGIN = 1.1

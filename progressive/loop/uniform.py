@@ -17,7 +17,8 @@ import math
 
 from ..result import PassRecord, RenderResult
 from .estimate import decay_guard, tile_errors
-from .schedule import next_pass_spp, pass_seed, predicted_spp, render_pass_chunked
+from .schedule import (next_pass_spp, pass_seed, predicted_spp, render_pass_chunked,
+                       render_pass_timed)
 from .bookkeeping import Session
 
 
@@ -42,7 +43,7 @@ def run_uniform(run: Session) -> RenderResult:
         if spp >= settings.max_spp:
             reason = "max_spp"
             break
-        if run.stop_event.is_set():
+        if run.stop_requested():
             reason = "interrupted"
             break
         k = min(next_pass_spp(settings, spp, estimate), settings.max_spp - spp)
@@ -53,12 +54,18 @@ def run_uniform(run: Session) -> RenderResult:
                 reason = "time_limit"
                 break
             k = int(min(k, fit))
-        done = run.render(lambda: render_pass_chunked(renderer, k, pass_seed(run.seed, index)))
+        seed = pass_seed(run.seed, index)
+        if run.deadline is None:
+            done = run.render(lambda: (render_pass_chunked(renderer, k, seed), k, None))
+        else:  # in short calls, with the deadline checked between them
+            done = run.render(lambda: render_pass_timed(
+                renderer, k, seed, seconds_per_spp=seconds_per_spp, deadline=run.deadline,
+                clock=run.clock))
         if done is None:
             reason = "interrupted"
             break
-        new, dt = done
-        seconds_per_spp = dt / k
+        (new, k, measured), dt = done
+        seconds_per_spp = measured if measured is not None else dt / k
         spp_before = spp
         previous_frame = frame
         sums = new if sums is None else sums + new

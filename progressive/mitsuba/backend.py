@@ -324,6 +324,34 @@ def mitsuba_module():
     return _mi()
 
 
+_STDERR_LOGGING: list = []
+
+
+def log_to_stderr() -> None:
+    """Send Mitsuba's log (warnings, "Received interrupt signal") to stderr, not stdout.
+
+    Mitsuba logs to stdout by default, where it mixes with a command's output (``compare``
+    prints its score there). Idempotent; sets the variant if none is set yet.
+    """
+    mi = _mi()
+    if _STDERR_LOGGING:
+        return
+
+    class StderrAppender(mi.Appender):
+        def append(self, level, text):
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+
+        def log_progress(self, progress, name, formatted, eta, ptr=None):
+            pass  # Mitsuba's own progress bars: the loop shows its own
+
+    logger = mi.logger()
+    logger.clear_appenders()
+    appender = StderrAppender()
+    logger.add_appender(appender)
+    _STDERR_LOGGING.append(appender)  # keep it alive as long as the logger may call it
+
+
 def _dr():
     _mi()
     import drjit as dr

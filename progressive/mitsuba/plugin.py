@@ -19,7 +19,7 @@ from progressive.loop.run import render_renderer
 from progressive.loop.schedule import as_int_seed
 from progressive.mitsuba.backend import _mi, _mitsuba_imported, on_variant_set
 from progressive.mitsuba.renderer import MitsubaRenderer
-from progressive.settings import from_aliases
+from progressive.settings import DEFAULT_PRESET, from_aliases
 
 
 _REGISTERED_VARIANTS: set[str] = set()
@@ -196,8 +196,13 @@ def _make_plugin_class(mi):
             return self.nested.aov_names()
 
         def to_string(self):
+            # The preset the run uses: the last run's, else the one given, else the default.
+            if self.last_result is not None:
+                preset = self.last_result.settings.preset
+            else:
+                preset = self.preset if self.preset is not None else DEFAULT_PRESET
             given = "".join(f", {k}={v!r}" for k, v in self.overrides.items())
-            return f"PerceptualIntegrator[preset={self.preset!r}{given}, nested={self.nested}]"
+            return f"PerceptualIntegrator[preset={preset!r}{given}, nested={self.nested}]"
 
     return PerceptualIntegrator
 

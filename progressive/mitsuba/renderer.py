@@ -238,6 +238,10 @@ class MitsubaRenderer:
             else:
                 self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
                                        develop=False, evaluate=True)
+            if self.variant.startswith("scalar") and self.integrator.should_stop():
+                # Mitsuba's own SIGINT handler cut the scalar render short (JIT kernels run to
+                # their end): the film holds part of the pass, so the pass is abandoned.
+                raise KeyboardInterrupt("the render was interrupted; the pass is incomplete")
             sums = self._raw_sums()
         finally:
             # The spp override sticks to the sensor's sampler; put the scene's count back so a
