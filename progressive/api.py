@@ -24,6 +24,7 @@ import metric_core
 
 from . import interrupts, settings as settings_mod
 from .loop.run import render_renderer
+from .loop.schedule import as_int_seed
 from .mitsuba import MitsubaRenderer, load_scene, select_variant
 from .result import RenderResult
 from .settings import Settings
@@ -93,6 +94,10 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET,
         rendered so far, with ``stop_reason == "interrupted"`` (the first one lets the running
         pass finish, a second abandons it; see :mod:`progressive.interrupts`).
     """
+    as_int_seed(seed)  # misuse fails here, before Mitsuba loads
+    if not (isinstance(progress, bool) or progress is None or callable(progress)):
+        raise TypeError(f"progress must be True, False or a callable taking a ProgressEvent, "
+                        f"got {progress!r}")
     overrides = settings_mod.from_aliases(dict(
         threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
         time_limit=time_limit, luminance_scale=luminance_scale, **settings_overrides))
@@ -115,6 +120,9 @@ def measure_error(image, reference, *, settings: Settings) -> float:
     ``D`` is the energy of the CSF-filtered difference (``estimator = "complex"``) or the
     paper's magnitude distance (``"magnitude"``); ``E`` the reference's perceptual energy.
     """
+    if not isinstance(settings, Settings):
+        raise TypeError(f"settings must be a progressive.Settings (a result's .settings), got "
+                        f"{type(settings).__name__}")
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
                          "of view used, or set fov_deg")

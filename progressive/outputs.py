@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
 from metric_core.io import atomic_write, write_exr
 
-__all__ = ["output_paths", "remove_temporaries", "strict_json", "write_exr", "write_json",
+__all__ = ["check_output", "output_paths", "remove_temporaries", "strict_json", "write_exr", "write_json",
            "write_maps", "write_plot", "write_render"]
 
 
@@ -52,6 +53,35 @@ def output_paths(out) -> list[Path]:
     out = Path(out)
     return [out, out.with_suffix(".json"), out.with_suffix(".ckpt.npz"), out.with_suffix(".png"),
             out.with_suffix(".error.png"), out.with_suffix(".spp.png")]
+
+
+def check_output(out, *, create: bool = True) -> Path:
+    """Check before any rendering that ``OUT.exr`` and its sidecars can be written there.
+
+    The folder is created when ``create`` (else its nearest existing parent must be writable);
+    an output that is a folder, or a folder that is a file or not writable, is an error.
+    """
+    out = Path(out)
+    if out.suffix.lower() != ".exr":
+        raise ValueError(f"output {out} must end in .exr")
+    for path in output_paths(out):
+        if path.is_dir():
+            raise IsADirectoryError(f"output {path} is a folder: give a file name")
+    folder = out.parent if str(out.parent) else Path(".")
+    if create:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise PermissionError(f"cannot create output folder {folder}: "
+                                  f"{exc.strerror or exc}") from None
+    else:
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+    if not folder.is_dir():
+        raise NotADirectoryError(f"output folder {folder} is a file")
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(f"output folder is not writable: {folder}")
+    return out
 
 
 def remove_temporaries(out) -> list[Path]:

@@ -15,6 +15,7 @@ import dataclasses
 import hashlib
 import importlib.resources
 import json
+import math
 import os
 import tomllib
 from dataclasses import dataclass
@@ -187,6 +188,10 @@ def validate(s: Settings) -> None:
     """Range checks; each message names the key and the valid range."""
     for key, kind in _TYPES.items():
         _coerce(key, getattr(s, key), "settings")
+        if kind is float and not math.isfinite(getattr(s, key)):
+            # inf and NaN would pass the range checks below (or fail none of them): a NaN time
+            # limit would mean no limit, an infinite threshold an instant "converged".
+            raise ValueError(f"{key} must be a finite number, got {getattr(s, key)}")
     lowered = s.model.lower()
     if lowered != s.model:
         object.__setattr__(s, "model", lowered)
@@ -235,6 +240,8 @@ def read_toml(path, *, kind: str = "config file") -> dict:
     """A TOML file as a dict; a missing or malformed file is a one-line error naming ``kind``."""
     if isinstance(path, (str, os.PathLike)):
         path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{kind} {path} is a folder: give a TOML file")
     if not path.is_file():
         raise FileNotFoundError(f"{kind} not found: {path}")
     try:

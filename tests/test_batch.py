@@ -285,9 +285,10 @@ def test_local_cluster_two_workers_broken_scene_and_rerun(tmp_path):
     assert [j.status for j in good] == ["done"] * 4
     assert len({j.worker for j in good}) == 2  # both worker processes rendered
     broken = by_name["out/broken-0"]
-    assert broken.status == "failed" and broken.attempts == 2
+    # A broken scene is bad input: another attempt would fail the same way, so none is made.
+    assert broken.status == "failed" and broken.attempts == 1
     assert broken.error.startswith("could not load scene ") and "\n" not in broken.error
-    assert "no_such_plugin" in broken.error and len(broken.errors) == 2
+    assert "no_such_plugin" in broken.error and len(broken.errors) == 1
     assert not first.ok and first.failed == (broken,)
     jobs = batch.load_jobs(path)
     for job in jobs[:4]:

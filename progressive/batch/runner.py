@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import threading
 import time
 import uuid
 from typing import Callable
 
-from ..errors import one_line
+from ..errors import USER_ERRORS, one_line
 from .engine import _check_engine_options, _Engine
 from .jobs import Job, _check_unique, load_job_file
 from .results import DEFAULT_RETRIES, BatchResult, JobResult, _summary_path, _write_summary
@@ -184,8 +185,22 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
                             else options.get("summary"))
     if log is None and progress:
         log = _stderr_log
+    # Bad input fails here, before any engine starts or any job renders: settings, seeds,
+    # output locations, the summary's location and the variant.
+    from ..loop.schedule import as_int_seed
+    from ..outputs import check_output
+
     for job in jobs:
-        job.settings()  # bad settings fail here, before any engine starts
+        job.settings()
+        as_int_seed(job.seed)
+        check_output(job.output, create=False)
+    if summary is not None:
+        _check_summary_path(summary)
+    if named := {j.variant for j in jobs} - {"auto"}:
+        from ..mitsuba import check_variant_name
+
+        for name in sorted(named):
+            check_variant_name(name)
     stop_event = stop_event if stop_event is not None else threading.Event()
     abandon_event = abandon_event if abandon_event is not None else threading.Event()
     t_start = time.perf_counter()
@@ -262,6 +277,22 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     return result
 
 
+def _check_summary_path(path: Path) -> None:
+    if path.is_dir():
+        raise IsADirectoryError(f"summary {path} is a folder: give a .json file name")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        raise PermissionError(f"the summary cannot be written: {folder} is not a writable "
+                              "folder (--summary)")
+
+
+def _deterministic(exc: BaseException) -> bool:
+    """A job error that another attempt would repeat: bad input (a broken scene, ...)."""
+    return isinstance(exc, USER_ERRORS)
+
+
 def _run_in_process(todo, records, attempts, retries, tracker, stop_event, errors) -> bool:
     """The plain loop: the same jobs one after the other in this process, without Dask."""
     for job in todo:
@@ -279,7 +310,7 @@ def _run_in_process(todo, records, attempts, retries, tracker, stop_event, error
                 return True
             except Exception as exc:
                 errors.setdefault(job.name, []).append(one_line(exc))
-                if attempts[job.name] <= retries:
+                if attempts[job.name] <= retries and not _deterministic(exc):
                     continue
                 records[job.name] = _record(job, "failed", error=one_line(exc), worker="local",
                                             attempt=attempts[job.name])
@@ -319,6 +350,7 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
     def collect(fut) -> None:
         job = pending.pop(fut)
         rec = None
+        again = True
         if fut.status == "finished":
             rec = fut.result()
             if rec["status"] != "error":
@@ -326,6 +358,7 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
                 tracker.finished(job.name, rec["status"])
                 return
             message = rec["error"]
+            again = not rec.get("deterministic")  # bad input: another attempt would repeat it
         elif fut.status == "cancelled":
             records[job.name] = _record(job, "cancelled")
             tracker.finished(job.name, "cancelled")
@@ -340,7 +373,7 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
             else:
                 message = one_line(exc)
         errors.setdefault(job.name, []).append(message)
-        if attempts[job.name] <= retries and not stopping:
+        if again and attempts[job.name] <= retries and not stopping:
             with tracker.lock:
                 tracker.running.discard(job.name)
             submit(job)

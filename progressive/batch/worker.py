@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from ..errors import CheckpointError, one_line
+from ..errors import USER_ERRORS, CheckpointError, one_line
 from .jobs import Job
 
 #: A job's JSON with one of these stop reasons is finished: a rerun skips it.
@@ -156,7 +156,8 @@ def _job_task(job: Job, **kwargs) -> dict:
     except Exception as exc:
         worker, _ = _worker_identity()
         return _record(job, "error", error=one_line(exc), worker=worker, pid=os.getpid(),
-                       attempt=kwargs.get("attempt", 1))
+                       attempt=kwargs.get("attempt", 1),
+                       deterministic=isinstance(exc, USER_ERRORS))
 
 
 

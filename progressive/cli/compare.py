@@ -10,6 +10,7 @@ References
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from ..outputs import strict_json
 
@@ -53,11 +54,17 @@ def cmd_compare(args) -> int:
         raise ValueError("give the viewing geometry: --fov DEG (life-size; the paper uses 35) "
                          "or --ppd N (a display; FLIP uses 67)")
     mc.get_model(args.model)  # a bad name fails before the files are read
+    for path in (args.reference, args.test):
+        if Path(path).is_dir():
+            raise IsADirectoryError(f"{path} is a folder: give an image file")
     ref = mc.read_image(args.reference)
     test = mc.read_image(args.test)
     ref = mc.metrics.as_float_image(ref, name=f"reference {args.reference}")
     test = mc.metrics.as_float_image(test, name=f"test {args.test}")
     mc.metrics.check_same_shape(ref, test)
+    if args.map and args.tile > max(ref.shape[:2]):
+        raise ValueError(f"--tile {args.tile} is larger than the image ({ref.shape[1]} x "
+                         f"{ref.shape[0]} pixels): use at most {max(ref.shape[:2])}")
     kwargs = dict(model=args.model, fov_deg=args.fov, ppd=args.ppd,
                   luminance_scale=args.luminance_scale, csf=args.csf)
     a = mc.prepare(ref, name="reference", **kwargs)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -53,22 +52,15 @@ def add_render(sub) -> None:
 
 
 def _output_path(args) -> Path:
+    from ..outputs import check_output
+
     if args.output:
         out = Path(args.output)
     elif args.scene:
         out = Path(Path(args.scene).stem + ".exr")
     else:
         out = Path("cornell_box.exr")
-    if out.suffix.lower() != ".exr":
-        raise ValueError(f"output {out} must end in .exr")
-    folder = out.parent if str(out.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PermissionError(f"cannot create output folder {folder}: {exc.strerror}") from None
-    if not os.access(folder, os.W_OK):
-        raise PermissionError(f"output folder is not writable: {folder}")
-    return out
+    return check_output(out)
 
 
 #: Exit code when the time limit ran out before any pass: nothing was written.
@@ -77,6 +69,7 @@ EXIT_NOTHING_RENDERED = 1
 
 def cmd_render(args) -> int:
     from .. import api, interrupts, settings as settings_mod
+    from ..loop.schedule import as_int_seed
     from ..outputs import remove_temporaries, write_maps, write_plot, write_render
 
     g = command_guard()
@@ -91,6 +84,7 @@ def cmd_render(args) -> int:
     if args.config is None and preset is None:
         preset = settings_mod.DEFAULT_PRESET
     settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
+    as_int_seed(args.seed)
 
     from .. import mitsuba as adapter
 

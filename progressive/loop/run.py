@@ -49,6 +49,12 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
     ``start_s`` is the ``clock()`` value the time limit and ``wall_s`` count from (default: now;
     the CLI passes its own start).
     """
+    seed = as_int_seed(seed)
+    if not isinstance(settings, Settings):
+        raise TypeError(f"settings must be a progressive.Settings, got {type(settings).__name__}")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be a callable taking a ProgressEvent, or None, got "
+                        f"{progress!r}")
     start = clock() if start_s is None else start_s
     with interrupts.guard(stop_event) as g, interrupts.phase("loop"):
         session = Session(renderer, settings, seed=seed, scene_key=scene_key, variant=variant,
@@ -65,7 +71,12 @@ def _progress(progress):
         from ..progress import ProgressBar
 
         return ProgressBar()
-    return progress or None
+    if progress is False or progress is None:
+        return None
+    if not callable(progress):
+        raise TypeError(f"progress must be True, False or a callable taking a ProgressEvent, "
+                        f"got {progress!r}")
+    return progress
 
 
 def render_renderer(renderer, *, preset: str | None = settings_mod.DEFAULT_PRESET, config=None, seed=0,
@@ -78,7 +89,9 @@ def render_renderer(renderer, *, preset: str | None = settings_mod.DEFAULT_PRESE
     ``overrides`` are :class:`Settings` fields; ``None`` values count as not given. ``progress``
     is True (a progress bar), False, or a callable.
     """
+    seed = as_int_seed(seed)  # a bad seed or progress fails before the settings load
+    progress = _progress(progress)
     s = settings_mod.resolve(preset=preset, config=config, **(overrides or {}))
-    return run(renderer, s, seed=as_int_seed(seed), progress=_progress(progress),
+    return run(renderer, s, seed=seed, progress=progress,
                stop_event=stop_event, checkpoint_path=checkpoint, resume=resume,
                scene_key=scene_id, variant=variant, start_s=start_s)

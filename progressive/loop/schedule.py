@@ -14,12 +14,28 @@ from ..renderer import PassSums, Renderer
 from ..settings import Settings
 
 
+#: Seeds are 32-bit, as Mitsuba's samplers take them: a larger one would wrap silently.
+SEED_LIMIT = 1 << 32
+
+
 def as_int_seed(seed) -> int:
-    """A Python int from a seed that Mitsuba may hand over as a JIT ``UInt32`` (one lane)."""
+    """A seed as a Python int in [0, 2**32), also from a JIT ``UInt32`` (one lane) of Mitsuba.
+
+    Raises TypeError for what is not an integer (``"x"``, ``1.5``, ``True``) and ValueError for
+    an integer out of range.
+    """
+    if isinstance(seed, (bool, np.bool_, str, bytes, float, np.floating)):
+        raise TypeError(f"seed must be an integer in [0, 2**32), got {seed!r}")
     try:
-        return int(seed)
+        value = int(seed)
     except TypeError:
-        return int(np.asarray(seed).ravel()[0])
+        try:
+            value = int(np.asarray(seed).ravel()[0])
+        except (TypeError, ValueError, IndexError):
+            raise TypeError(f"seed must be an integer in [0, 2**32), got {seed!r}") from None
+    if not 0 <= value < SEED_LIMIT:
+        raise ValueError(f"seed must be in [0, 2**32) (seeds are 32-bit), got {value}")
+    return value
 
 
 def pass_seed(base_seed: int, pass_index: int) -> int:

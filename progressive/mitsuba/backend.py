@@ -220,6 +220,27 @@ def _set_checked(mi, variant: str) -> None:
     _variant_ready(mi)
 
 
+def check_variant_name(requested: str) -> str:
+    """``requested`` if it is ``auto`` or a variant this Mitsuba has; never sets a variant.
+
+    For callers that must refuse a bad name before they start work elsewhere (a batch checks
+    it before any worker starts, so that a typo is not a job failure retried on every job).
+    """
+    if not isinstance(requested, str):
+        raise TypeError(f"variant must be a string, got {type(requested).__name__}")
+    name = requested.strip()
+    if name == "auto":
+        return name
+    mi = _mitsuba_imported()
+    if mi is None:
+        mi, _ = _import_mitsuba()
+    valid = list(mi.variants())
+    if name not in valid:
+        raise ValueError(f"unknown Mitsuba variant '{name}'{closest_name(name, valid)} "
+                         f"(valid: {', '.join(valid)}, or 'auto')")
+    return name
+
+
 def select_variant(requested: str = "auto") -> tuple[str, str | None]:
     """Choose and set the Mitsuba variant, fastest usable first.
 
@@ -259,10 +280,7 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
 
     valid = list(mi.variants())
     if requested != "auto":
-        if requested not in valid:
-            raise ValueError(f"unknown Mitsuba variant '{requested}'"
-                             f"{closest_name(requested, valid)} (valid: {', '.join(valid)}, "
-                             "or 'auto')")
+        check_variant_name(requested)
         if requested == mi.variant():
             _variant_ready(mi)
             return requested, None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from typing import Any, Mapping
 
 import numpy as np
@@ -64,6 +65,37 @@ def _aligned(array: np.ndarray, alignment: int = 64) -> np.ndarray:
     out = raw[skip:skip + array.size]
     out[...] = array
     return out
+
+
+#: Largest film a pass can hold: Dr.Jit sizes a wavefront with 32 bits, and a pass of one
+#: sample per pixel is W x H lanes of several channels.
+MAX_FILM_PIXELS = 1 << 26
+
+#: Bytes per pixel the loop keeps (float64 sums, developed frames, prepared transforms).
+_BYTES_PER_PIXEL = 200
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):  # not POSIX
+        return None
+
+
+def check_film_size(width: int, height: int) -> None:
+    """Refuse a film no pass can render (empty, too many pixels, or more than memory holds)."""
+    if width < 1 or height < 1:
+        raise ValueError(f"the film is {width} x {height} pixels: width and height must be at "
+                         "least 1 (check the scene's film and its -D values)")
+    pixels = width * height
+    if pixels > MAX_FILM_PIXELS:
+        raise ValueError(f"the film is {width} x {height} = {pixels:,} pixels, more than the "
+                         f"{MAX_FILM_PIXELS:,} a pass can hold: lower width or height")
+    memory = _physical_memory_bytes()
+    if memory is not None and pixels * _BYTES_PER_PIXEL > memory // 2:
+        raise ValueError(f"the film is {width} x {height} pixels: its sums and frames need about "
+                         f"{pixels * _BYTES_PER_PIXEL / 2**30:.0f} GiB, more than half this "
+                         f"machine's {memory / 2**30:.0f} GiB: lower width or height")
 
 
 def _is_perceptual(integrator) -> bool:
@@ -146,6 +178,7 @@ class MitsubaRenderer:
         self._film = film
         crop = film.crop_size()
         self.width, self.height = int(crop[0]), int(crop[1])
+        check_film_size(self.width, self.height)
         self.filter_is_box: bool = bool(film.rfilter().is_box_filter())
         self.treat_filter_as_box = bool(treat_filter_as_box)
         self.fov_x_deg: float | None = self._fov_x_deg()
