@@ -1,35 +1,111 @@
-"""A progress bar for the render loop (tqdm, on stderr)."""
+"""Progress of a render on stderr: a tqdm bar on a terminal, plain periodic lines otherwise."""
 
 from __future__ import annotations
 
+import math
+import sys
+import time
+
 from .result import ProgressEvent
+
+#: Weight of the newest prediction in the smoothed total (in log spp): the total moves towards
+#: a new prediction, never jumps to it.
+SMOOTHING = 0.35
+
+#: Seconds between plain lines when stderr is not a terminal (a log file, a pipe).
+LINE_INTERVAL_S = 5.0
+
+
+def _error_text(event: ProgressEvent) -> str:
+    e = event.estimated_error
+    if e is None:
+        return "-"
+    if not math.isfinite(e):
+        return "noise"  # the frame is all noise: the relative error has no finite value yet
+    return f"{e:.4f}"
+
+
+class _Total:
+    """A steady total: the cap until there is a finite estimate, then a smoothed prediction.
+
+    The first prediction replaces the cap at once (one step, from "unknown"); later ones move
+    the total by :data:`SMOOTHING` in log spp.
+    """
+
+    def __init__(self):
+        self.value: float | None = None
+        self.predicted = False
+
+    def update(self, event: ProgressEvent) -> int:
+        if event.done:
+            return max(event.spp, 1)
+        estimated = event.estimated_error is not None and math.isfinite(event.estimated_error)
+        if not estimated:
+            target = event.max_spp if self.value is None else self.value
+        else:
+            target = event.predicted_spp
+        target = min(max(target, event.spp, 1), event.max_spp)
+        if not self.predicted:
+            self.value = float(target)
+            self.predicted = estimated
+        else:
+            self.value = math.exp((1 - SMOOTHING) * math.log(self.value)
+                                  + SMOOTHING * math.log(target))
+        self.value = min(max(self.value, event.spp, 1), event.max_spp)
+        return int(round(self.value))
 
 
 class ProgressBar:
-    """Shows spp against the predicted spp to converge, the estimate against the threshold, ETA.
+    """Shows spp against a steady total, the estimate against the threshold, and the time.
 
-    The bar's total is the spp at which the error is predicted to reach the threshold (error
-    falls like 1/sqrt(spp)), so tqdm's own ETA is the time to converge.
+    On a terminal it is a tqdm bar whose total is a smoothed prediction of the spp at which the
+    error reaches the threshold (error falls like 1/sqrt(spp)), so its ETA is the time to
+    converge; the final state is drawn once. Elsewhere (stderr piped to a log) it writes a plain
+    line every :data:`LINE_INTERVAL_S` seconds and one at the end.
     """
 
-    def __init__(self, *, desc: str = "render", disable: bool = False):
-        from tqdm.auto import tqdm
+    def __init__(self, *, desc: str = "render", disable: bool = False, stream=None,
+                 clock=time.monotonic):
+        self.desc = desc
+        self.stream = stream if stream is not None else sys.stderr
+        self.disable = disable
+        self.clock = clock
+        self._total = _Total()
+        self._last_line = None
+        self._bar = None
+        isatty = getattr(self.stream, "isatty", lambda: False)
+        if not disable and isatty():
+            from tqdm.auto import tqdm
 
-        self._bar = tqdm(total=1, desc=desc, unit="spp", disable=disable, dynamic_ncols=True,
-                         bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} spp "
-                                    "[{elapsed}<{remaining}{postfix}]")
+            self._bar = tqdm(total=1, desc=desc, unit="spp", dynamic_ncols=True,
+                             file=self.stream,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                                        "spp [{elapsed}<{remaining}{postfix}]")
 
-    def __call__(self, event: ProgressEvent) -> None:
-        bar = self._bar
-        bar.total = max(event.predicted_spp, event.spp, 1)
-        bar.n = event.spp
-        err = "-" if event.estimated_error is None else f"{event.estimated_error:.4f}"
-        post = f"pass {event.pass_index}, err {err}/{event.threshold:g}"
-        if event.active_share < 1:
+    def _postfix(self, event: ProgressEvent) -> str:
+        post = f"pass {event.pass_index}, err {_error_text(event)}/{event.threshold:g}"
+        if event.active_share < 1 and not event.done:
             post += f", active {event.active_share:.0%}"
         if event.done:
             post += f", {event.stop_reason}"
-        bar.set_postfix_str(post, refresh=False)
-        bar.refresh()
-        if event.done:
-            bar.close()
+        return post
+
+    def __call__(self, event: ProgressEvent) -> None:
+        if self.disable:
+            return
+        total = self._total.update(event)
+        if self._bar is not None:
+            bar = self._bar
+            bar.total = total
+            bar.n = event.spp
+            bar.set_postfix_str(self._postfix(event), refresh=False)
+            if event.done:
+                bar.close()  # draws the final state once
+            else:
+                bar.refresh()
+            return
+        now = self.clock()
+        if event.done or self._last_line is None or now - self._last_line >= LINE_INTERVAL_S:
+            self._last_line = now
+            print(f"{self.desc}: {event.spp}/{total} spp, {self._postfix(event)}, "
+                  f"{event.elapsed_s:.1f} s", file=self.stream, flush=True)

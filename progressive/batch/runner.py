@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 import threading
 import time
@@ -16,6 +17,10 @@ from .results import DEFAULT_RETRIES, BatchResult, JobResult, _summary_path, _wr
 from .worker import (_forget_batch, _job_task, _record, _stop_batch, finished_record,
                      run_job)
 
+#: Seconds between plain progress lines when stderr is not a terminal.
+PLAIN_LINE_INTERVAL_S = 5.0
+
+
 class _Tracker:
     """Job counts for the progress bar, fed by the workers' start events (from any thread)."""
 
@@ -28,7 +33,13 @@ class _Tracker:
         self.counts = {"done": 0, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
         self.log = log
         self.bar = None
-        if progress:
+        self.total = total
+        # Not a terminal (a log file, a pipe): plain lines now and then, not bar redraws.
+        self.plain = progress and not sys.stderr.isatty()
+        self._last_line: float | None = None
+        if self.plain:
+            self.counts["skipped"] = initial
+        elif progress:
             from tqdm.auto import tqdm
 
             # Jobs skipped before the start count as done at once, not in the rate (ETA).
@@ -74,13 +85,24 @@ class _Tracker:
         if self.bar is not None:
             self._postfix()
             self.bar.update(1)
+        elif self.plain:
+            self._plain_line(final=False)
 
-    def _postfix(self) -> None:
+    def _counts_text(self) -> str:
         with self.lock:
             c = self.counts
-            post = (f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
+            return (f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
                     f"failed {c['failed']}")
-        self.bar.set_postfix_str(post, refresh=False)
+
+    def _plain_line(self, *, final: bool) -> None:
+        now = time.monotonic()
+        if final or self._last_line is None or now - self._last_line >= PLAIN_LINE_INTERVAL_S:
+            self._last_line = now
+            ended = sum(self.counts.values())
+            self.message(f"{ended}/{self.total} jobs: {self._counts_text()}")
+
+    def _postfix(self) -> None:
+        self.bar.set_postfix_str(self._counts_text(), refresh=False)
 
     def refresh(self) -> None:
         if self.bar is not None:
@@ -89,13 +111,13 @@ class _Tracker:
 
     def close(self) -> None:
         if self.bar is not None:
-            self.refresh()
-            self.bar.close()
+            self._postfix()
+            self.bar.close()  # draws the final state once
+        elif self.plain:
+            self._plain_line(final=True)
 
 
 def _stderr_log(text: str) -> None:
-    import sys
-
     print(text, file=sys.stderr, flush=True)
 
 

@@ -21,17 +21,21 @@ def add_compare(sub) -> None:
                        "of Rushmeier et al. (1995). Lower is closer; 0 is identical.")
     p.add_argument("reference", nargs="?", help="reference image (EXR, HDR, PFM, TIFF, PNG, JPEG)")
     p.add_argument("test", nargs="?", help="test image, same size as the reference")
-    p.add_argument("--model", default="model3", help="metric name (default model3; see --list-models)")
+    p.add_argument("--model", default=None, help="metric name (default model3; see --list-models)")
     view = p.add_mutually_exclusive_group()
     view.add_argument("--fov", type=float, metavar="DEG",
                       help="horizontal field of view of the displayed image, degrees (life-size; the paper uses 35)")
     view.add_argument("--ppd", type=float, metavar="N", help="pixels per degree of a display (FLIP uses 67)")
-    p.add_argument("--luminance-scale", type=float, default=1.0, metavar="S",
+    p.add_argument("--luminance-scale", type=float, default=None, metavar="S",
                    help="cd/m^2 per image unit (Model 3 uses absolute luminance; default 1)")
     p.add_argument("--csf", default=None, help="override the model's CSF (see --list-models)")
     p.add_argument("--json", action="store_true", help="print a JSON object with the score and every parameter used")
     p.add_argument("--map", metavar="OUT.png", help="write a per-region heat map of the visible error")
     p.add_argument("--tile", type=int, default=16, metavar="PX", help="region size of --map, pixels (default 16)")
+    p.add_argument("--like", metavar="OUT.json",
+                   help="judge as that render did: its model, viewing and luminance scale, and "
+                   "print the error in the unit of its threshold (relative perceptual RMS; the "
+                   "image the JSON names is the render, the other the reference)")
     p.add_argument("--list-models", action="store_true", help="list the metrics and CSFs, then exit")
     p.set_defaults(func=cmd_compare)
 
@@ -50,6 +54,10 @@ def cmd_compare(args) -> int:
         return 0
     if args.reference is None or args.test is None:
         raise ValueError("compare needs two images: progressive compare REF TEST --fov DEG")
+    if args.like is not None:
+        return _compare_like(args)
+    args.model = args.model or "model3"
+    args.luminance_scale = 1.0 if args.luminance_scale is None else args.luminance_scale
     if args.fov is None and args.ppd is None:
         raise ValueError("give the viewing geometry: --fov DEG (life-size; the paper uses 35) "
                          "or --ppd N (a display; FLIP uses 67)")
@@ -88,4 +96,50 @@ def cmd_compare(args) -> int:
         }), indent=2, allow_nan=False))
     else:
         print(f"{score:.6g}")
+    return 0
+
+
+def _compare_like(args) -> int:
+    """``--like OUT.json``: the error in the unit of the render's threshold, with its settings."""
+    import metric_core as mc
+
+    from .. import api
+    from ..settings import Settings
+
+    like = Path(args.like)
+    if like.is_dir():
+        raise IsADirectoryError(f"--like {like} is a folder: give a render's OUT.json")
+    try:
+        data = json.loads(like.read_text(encoding="utf-8"))
+        settings = Settings(**data["settings"])
+    except FileNotFoundError:
+        raise FileNotFoundError(f"--like file not found: {like}") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"--like {like} is not a render's JSON sidecar "
+                         f"({type(exc).__name__}: {exc})") from None
+    for name in ("model", "fov", "ppd", "luminance_scale", "csf", "map"):
+        if getattr(args, name) is not None:
+            flag = name.replace("_", "-")
+            raise ValueError(f"--like takes the model and viewing from {like}: drop --{flag}")
+    # The render is the image the JSON names; the other one is the reference.
+    named = Path(str(data.get("output", ""))).resolve()
+    first, second = Path(args.reference), Path(args.test)
+    if first.resolve() == named and second.resolve() != named:
+        image_path, ref_path = first, second
+    else:
+        image_path, ref_path = second, first
+    for path in (image_path, ref_path):
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a folder: give an image file")
+    image = mc.read_image(image_path)
+    reference = mc.read_image(ref_path)
+    error = api.measure_error(image, reference, settings=settings)
+    if args.json:
+        print(json.dumps(strict_json({
+            "error": error, "unit": "relative perceptual RMS error (the threshold's unit)",
+            "threshold": settings.threshold, "below_threshold": error <= settings.threshold,
+            "image": str(image_path), "reference": str(ref_path), "like": str(like),
+            "settings": settings.as_dict()}), indent=2, allow_nan=False))
+    else:
+        print(f"{error:.6g}")
     return 0
