@@ -61,7 +61,8 @@ class ProgressBar:
     On a terminal it is a tqdm bar whose total is a smoothed prediction of the spp at which the
     error reaches the threshold (error falls like 1/sqrt(spp)), so its ETA is the time to
     converge; the final state is drawn once. Elsewhere (stderr piped to a log) it writes a plain
-    line every :data:`LINE_INTERVAL_S` seconds and one at the end.
+    line every :data:`LINE_INTERVAL_S` seconds, one when an adaptive render starts sampling only
+    part of the frame, and one at the end.
     """
 
     def __init__(self, *, desc: str = "render", disable: bool = False, stream=None,
@@ -72,6 +73,7 @@ class ProgressBar:
         self.clock = clock
         self._total = _Total()
         self._last_line = None
+        self._regions_shown = False
         self._bar = None
         isatty = getattr(self.stream, "isatty", lambda: False)
         if not disable and isatty():
@@ -105,7 +107,11 @@ class ProgressBar:
                 bar.refresh()
             return
         now = self.clock()
-        if event.done or self._last_line is None or now - self._last_line >= LINE_INTERVAL_S:
+        # Also the first pass that samples only part of the frame: the adaptive phase began.
+        regions_began = event.active_share < 1 and not event.done and not self._regions_shown
+        self._regions_shown |= regions_began
+        if (event.done or regions_began or self._last_line is None
+                or now - self._last_line >= LINE_INTERVAL_S):
             self._last_line = now
             print(f"{self.desc}: {event.spp}/{total} spp, {self._postfix(event)}, "
                   f"{event.elapsed_s:.1f} s", file=self.stream, flush=True)

@@ -203,3 +203,24 @@ def test_a_scalar_pass_cut_short_by_mitsuba_is_never_kept():
     lines = [ln.split("\x1b[0m")[-1] for ln in done.stdout.splitlines()]
     lines = [ln for ln in lines if ln.startswith(("kept", "abandoned", "next"))]
     assert lines == ["abandoned", "next 2.0"], done.stdout
+
+
+@pytest.mark.slow
+def test_batch_on_a_local_cluster_double_ctrl_c_writes_the_summary(tmp_path):
+    args = ["batch", SCENE, "-D", "width=240", "-D", "height=180", "--max-spp", "100000",
+            "--threshold", "1e-6", "--workers", "2", "-q", "--output", f"{tmp_path}/out/{{seed}}.exr"]
+    for seed in range(4):
+        args += ["--seed", str(seed)]
+    proc = _start(args)
+    try:
+        _double_ctrl_c_once(proc, tmp_path / "out", "*.ckpt.npz")
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "nothing was rendered" not in stderr
+    assert "abandoning the running passes" in stderr
+    summary = json.loads((tmp_path / "out" / "batch.json").read_text())
+    assert summary["interrupted"] is True
+    assert set(j["status"] for j in summary["jobs"]) <= {"interrupted", "cancelled"}

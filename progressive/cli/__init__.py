@@ -7,12 +7,33 @@ exit code 2, never a traceback. Nothing in the library imports it.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
 
-#: When the command started (its imports included): the CLI's time limit counts from here.
-STARTED_AT = time.perf_counter()
+
+
+def _process_start() -> float:
+    """``time.perf_counter()`` at the moment this process started (Linux), else now.
+
+    The kernel records a process's start in clock ticks since boot (``/proc/self/stat``, field
+    22); its age is the uptime minus that. Elsewhere the module's import time is the best guess.
+    """
+    now = time.perf_counter()
+    try:
+        with open("/proc/self/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime") as f:
+            uptime_s = float(f.read().split()[0])
+        age_s = uptime_s - int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return now
+    return now - min(max(age_s, 0.0), 60.0)  # a clock oddity never moves the start far
+
+
+#: When the command's process started: the CLI's time limit counts from here.
+STARTED_AT = _process_start()
 
 from .. import interrupts  # noqa: E402 (after the clock: the imports count)
 from ..errors import USER_ERRORS, one_line  # noqa: E402
@@ -91,6 +112,22 @@ def main(argv=None) -> int:
                 signal.signal(s, signal.SIG_IGN)
 
 
+def console_main() -> None:
+    """The ``progressive`` command: :func:`main`, then a quick exit.
+
+    Every file is written and closed when :func:`main` returns, so the process ends at once
+    (``os._exit``) instead of tearing Mitsuba's JIT down, which takes seconds on a loaded
+    machine and would run past a time limit.
+    """
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more to say to it
+            pass
+    os._exit(code)
+
+
 def _silence_stdout() -> None:
     # Python flushes stdout at exit, which would raise (and print) BrokenPipeError again.
     import os
@@ -103,4 +140,4 @@ def _silence_stdout() -> None:
 
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "STARTED_AT", "build_parser",
-           "command_guard", "fail", "main"]
+           "command_guard", "console_main", "fail", "main"]

@@ -1,7 +1,5 @@
 """python -m progressive.cli: the same as the ``progressive`` command."""
 
-import sys
+from . import console_main
 
-from . import main
-
-sys.exit(main())
+console_main()

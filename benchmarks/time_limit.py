@@ -1,0 +1,136 @@
+"""How close a render stops to its time limit, idle and under artificial CPU load (issue 9).
+
+The target: within 10% of the limit or 0.2 s, whichever is larger. Renders the built-in Cornell
+box (256 x 256, llvm where libLLVM is found) to a threshold it never reaches, with a time limit,
+through ``progressive.render`` (wall time of the call) and through ``progressive render`` (wall
+time of the whole process, which counts from its start), each idle and with ``--load`` busy
+processes spinning on the CPUs. ``split`` is the loop as shipped (the last pass in calls of at
+most 2% of the limit, the deadline checked between them); ``unsplit`` makes that share
+huge, which is the loop before issue 9 (a pass sized from the previous pass's speed, in one
+call). Both run side by side in one process, so their ratio is fair on a noisy machine.
+
+    python -m benchmarks.time_limit [--limits 1 2 4] [--cli-limits 4 8] [--load 2] [--reps 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import progressive
+from progressive import mitsuba as adapter
+from progressive.loop import schedule
+
+RESULTS = Path(__file__).parent / "results"
+RESOLUTION = 256
+
+
+def _spin() -> None:
+    while True:
+        pass
+
+
+def _target_s(limit_s: float) -> float:
+    return limit_s + max(0.1 * limit_s, 0.2)
+
+
+def _api_run(scene, limit_s: float, split: bool) -> float:
+    saved = schedule.TIME_SLICE_SHARE, schedule.MIN_SLICE_S
+    if not split:
+        schedule.TIME_SLICE_SHARE = schedule.MIN_SLICE_S = 1e9  # one call per pass
+    try:
+        t0 = time.perf_counter()
+        r = progressive.render(scene, threshold=1e-6, max_spp=1 << 22, time_limit=limit_s,
+                               progress=False, seed=1)
+        wall = time.perf_counter() - t0
+    finally:
+        schedule.TIME_SLICE_SHARE, schedule.MIN_SLICE_S = saved
+    assert r.stop_reason == "time_limit", r.stop_reason
+    return wall
+
+
+def _cli_run(limit_s: float, folder: Path) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "progressive.cli", "render", "-o",
+                           str(folder / "cli.exr"), "--threshold", "1e-6", "--max-spp",
+                           str(1 << 22), "--time-limit", str(limit_s), "-q"],
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    # Exit 1: the start-up (imports, variant, scene, first kernel) used the whole limit.
+    assert done.returncode in (0, 1), done.stderr
+    return wall, done.returncode
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--limits", type=float, nargs="+", default=[1.0, 2.0, 4.0],
+                        help="time limits of the progressive.render runs, seconds")
+    parser.add_argument("--cli-limits", type=float, nargs="+", default=[4.0, 8.0],
+                        help="time limits of the command's runs (it counts from its start)")
+    parser.add_argument("--load", type=int, default=2, help="busy processes for the loaded runs")
+    parser.add_argument("--reps", type=int, default=2)
+    args = parser.parse_args(argv)
+
+    variant, _ = adapter.select_variant("auto")
+    scene = adapter.load_scene(adapter.default_scene_dict(resolution=RESOLUTION))
+    progressive.render(scene, max_spp=64, progress=False)  # compile outside the measurement
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for load in (0, args.load):
+            spinners = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(load)]
+            for p in spinners:
+                p.start()
+            try:
+                time.sleep(0.5 if load else 0.0)
+                for rep in range(args.reps):
+                    for limit_s in args.limits:
+                        for mode in ("split", "unsplit"):
+                            rows.append(dict(load=load, limit_s=limit_s, mode=mode, via="api",
+                                             wall_s=_api_run(scene, limit_s, mode == "split")))
+                    for limit_s in args.cli_limits:
+                        wall, rc = _cli_run(limit_s, Path(tmp))
+                        rows.append(dict(load=load, limit_s=limit_s, mode="split", via="cli",
+                                         wall_s=wall, exit_code=rc))
+            finally:
+                for p in spinners:
+                    p.terminate()
+                    p.join()
+    for row in rows:
+        row["over_s"] = row["wall_s"] - row["limit_s"]
+        row["within_target"] = row["wall_s"] <= _target_s(row["limit_s"])
+    print("| load | limit s | via | mode | worst wall s | worst over s | within target | "
+          "nothing rendered |")
+    print("|---|---|---|---|---|---|---|---|")
+    keys = sorted({(r["load"], r["limit_s"], r["via"], r["mode"]) for r in rows})
+    summary = []
+    for load, limit_s, via, mode in keys:
+        sel = [r for r in rows if (r["load"], r["limit_s"], r["via"], r["mode"])
+               == (load, limit_s, via, mode)]
+        worst = max(sel, key=lambda r: r["wall_s"])
+        ok = all(r["within_target"] for r in sel)
+        # Exit 1: the command's start-up (imports, variant, scene) used the whole limit.
+        empty = sum(r.get("exit_code") == 1 for r in sel)
+        summary.append(dict(load=load, limit_s=limit_s, via=via, mode=mode,
+                            worst_wall_s=worst["wall_s"], worst_over_s=worst["over_s"],
+                            all_within_target=ok, runs=len(sel), nothing_rendered=empty))
+        print(f"| {load} | {limit_s:g} | {via} | {mode} | {worst['wall_s']:.2f} | "
+              f"{worst['over_s']:+.2f} | {'yes' if ok else 'no'} ({len(sel)} runs) | "
+              f"{empty if via == 'cli' else '-'} |")
+    RESULTS.mkdir(exist_ok=True)
+    out = RESULTS / "time_limit.json"
+    out.write_text(json.dumps({"variant": variant, "resolution": RESOLUTION,
+                               "machine": platform.platform(), "load": args.load,
+                               "rows": rows, "summary": summary}, indent=2) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
