@@ -16,8 +16,8 @@ import numpy as np
 
 from metric_core.io import atomic_write, write_exr
 
-__all__ = ["check_output", "output_paths", "remove_temporaries", "strict_json", "write_exr", "write_json",
-           "write_maps", "write_plot", "write_render"]
+__all__ = ["check_output", "output_paths", "remove_temporaries", "strict_json", "write_exr",
+           "write_json", "write_maps", "write_plot", "write_render"]
 
 
 def strict_json(value):

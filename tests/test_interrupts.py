@@ -208,7 +208,8 @@ def test_a_scalar_pass_cut_short_by_mitsuba_is_never_kept():
 @pytest.mark.slow
 def test_batch_on_a_local_cluster_double_ctrl_c_writes_the_summary(tmp_path):
     args = ["batch", SCENE, "-D", "width=240", "-D", "height=180", "--max-spp", "100000",
-            "--threshold", "1e-6", "--workers", "2", "-q", "--output", f"{tmp_path}/out/{{seed}}.exr"]
+            "--threshold", "1e-6", "--workers", "2", "-q",
+            "--output", f"{tmp_path}/out/{{seed}}.exr"]
     for seed in range(4):
         args += ["--seed", str(seed)]
     proc = _start(args)

@@ -1,4 +1,4 @@
-"""How the jobs of a batch ended: one :class:`JobResult` per job, the :class:`BatchResult`, the summary."""
+"""How the jobs of a batch ended: a :class:`JobResult` each, the :class:`BatchResult`, the summary."""
 
 from __future__ import annotations
 

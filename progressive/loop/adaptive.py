@@ -4,7 +4,8 @@ The frame is cut into square regions (tiles) of ``settings.tile_px``. After a wh
 of ``region_min_spp`` samples per pixel (doubling passes, as in :mod:`progressive.loop.uniform`),
 every pass gives each active tile the samples its estimate predicts it still needs
 (:func:`progressive.loop.schedule.predicted_pass_spp` per region: between a quarter of
-and as many as it has; exact doubling would overshoot the need by up to 2x in every region), so for that tile the
+and as many as it has; exact doubling would overshoot the need by up to 2x in every region),
+so for that tile the
 change between its frames before and after its own last pass, times ``sqrt(N / k)``, estimates
 its remaining error, exactly as the whole-frame rule does.
 
@@ -70,7 +71,7 @@ def _tile_index(height: int, width: int, tile_px: int) -> np.ndarray:
 
 
 def run_adaptive(run: Session) -> RenderResult:
-    """The region-adaptive loop; see the module docstring. Called by :func:`progressive.loop.run`."""
+    """The region-adaptive loop (see the module docstring), called by :func:`loop.run`."""
     renderer, settings, estimator = run.renderer, run.settings, run.estimator
     if not getattr(renderer, "filter_is_box", True):
         raise ValueError("adaptive sampling needs a box reconstruction filter (per-pixel sample "

@@ -43,8 +43,8 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
     late), or when ``stop_event`` is set or a ``KeyboardInterrupt`` arrives during a pass (that
     pass is abandoned). SIGINT is handled as :mod:`progressive.interrupts` describes: a first
     Ctrl-C anywhere stops after the pass, a second abandons the pass; either way the passes
-    before it come back with ``stop_reason="interrupted"``. With ``checkpoint_path`` the state is saved atomically after each pass;
-    ``resume`` continues from it. ``on_pass(record, image, elapsed_s)`` sees every developed
+    before it come back with ``stop_reason="interrupted"``. With ``checkpoint_path`` the state
+    is saved atomically after each pass; ``resume`` continues from it. ``on_pass(record, image, elapsed_s)`` sees every developed
     frame (the benchmarks use it); its own time is not counted in the result's timings.
     ``start_s`` is the ``clock()`` value the time limit and ``wall_s`` count from (default: now;
     the CLI passes its own start).
@@ -79,8 +79,8 @@ def _progress(progress):
     return progress
 
 
-def render_renderer(renderer, *, preset: str | None = settings_mod.DEFAULT_PRESET, config=None, seed=0,
-                    overrides: dict | None = None, progress=False, stop_event=None,
+def render_renderer(renderer, *, preset: str | None = settings_mod.DEFAULT_PRESET, config=None,
+                    seed=0, overrides: dict | None = None, progress=False, stop_event=None,
                     checkpoint=None, resume: bool = False, scene_id: str = "",
                     variant: str = "", start_s: float | None = None) -> RenderResult:
     """Resolve the settings, then :func:`run` on any :class:`progressive.renderer.Renderer`.
