@@ -15,6 +15,7 @@ import dataclasses
 import hashlib
 import importlib.resources
 import json
+import math
 import os
 import tomllib
 from dataclasses import dataclass
@@ -28,6 +29,9 @@ from .denoise import DENOISERS
 
 #: Folder of the shipped presets, inside the package (a Traversable; a Path when installed).
 PRESET_DIR = importlib.resources.files("progressive") / "presets"
+
+#: The preset used when none is named (``progressive.render``, the CLI, the plugin).
+DEFAULT_PRESET = "preview"
 
 SCHEDULES = ("doubling", "fixed", "predictive")
 VIEWINGS = ("life-size", "display")
@@ -245,6 +249,10 @@ def validate(s: Settings) -> None:
     """Range checks; each message names the key and the valid range."""
     for key, kind in _TYPES.items():
         _coerce(key, getattr(s, key), "settings")
+        if kind is float and not math.isfinite(getattr(s, key)):
+            # inf and NaN would pass the range checks below (or fail none of them): a NaN time
+            # limit would mean no limit, an infinite threshold an instant "converged".
+            raise ValueError(f"{key} must be a finite number, got {getattr(s, key)}")
     lowered = s.model.lower()
     if lowered != s.model:
         object.__setattr__(s, "model", lowered)
@@ -312,6 +320,8 @@ def read_toml(path, *, kind: str = "config file") -> dict:
     """A TOML file as a dict; a missing or malformed file is a one-line error naming ``kind``."""
     if isinstance(path, (str, os.PathLike)):
         path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{kind} {path} is a folder: give a TOML file")
     if not path.is_file():
         raise FileNotFoundError(f"{kind} not found: {path}")
     try:
@@ -358,7 +368,7 @@ def from_aliases(values: dict) -> dict:
     return out
 
 
-def resolve(*, preset: str | None = "preview", config=None, **overrides) -> Settings:
+def resolve(*, preset: str | None = DEFAULT_PRESET, config=None, **overrides) -> Settings:
     """Defaults, then the preset or the config file, then the overrides (``None`` = not given)."""
     if preset is not None and config is not None:
         values = {**load_preset(preset), **load_file(config)}

@@ -10,6 +10,9 @@ References
 from __future__ import annotations
 
 import json
+from pathlib import Path
+
+from ..outputs import strict_json
 
 
 def add_compare(sub) -> None:
@@ -18,17 +21,21 @@ def add_compare(sub) -> None:
                        "of Rushmeier et al. (1995). Lower is closer; 0 is identical.")
     p.add_argument("reference", nargs="?", help="reference image (EXR, HDR, PFM, TIFF, PNG, JPEG)")
     p.add_argument("test", nargs="?", help="test image, same size as the reference")
-    p.add_argument("--model", default="model3", help="metric name (default model3; see --list-models)")
+    p.add_argument("--model", default=None, help="metric name (default model3; see --list-models)")
     view = p.add_mutually_exclusive_group()
     view.add_argument("--fov", type=float, metavar="DEG",
                       help="horizontal field of view of the displayed image, degrees (life-size; the paper uses 35)")
     view.add_argument("--ppd", type=float, metavar="N", help="pixels per degree of a display (FLIP uses 67)")
-    p.add_argument("--luminance-scale", type=float, default=1.0, metavar="S",
+    p.add_argument("--luminance-scale", type=float, default=None, metavar="S",
                    help="cd/m^2 per image unit (Model 3 uses absolute luminance; default 1)")
     p.add_argument("--csf", default=None, help="override the model's CSF (see --list-models)")
     p.add_argument("--json", action="store_true", help="print a JSON object with the score and every parameter used")
     p.add_argument("--map", metavar="OUT.png", help="write a per-region heat map of the visible error")
     p.add_argument("--tile", type=int, default=16, metavar="PX", help="region size of --map, pixels (default 16)")
+    p.add_argument("--like", metavar="OUT.json",
+                   help="judge as that render did: its model, viewing and luminance scale, and "
+                   "print the error in the unit of its threshold (relative perceptual RMS; the "
+                   "image the JSON names is the render, the other the reference)")
     p.add_argument("--list-models", action="store_true", help="list the metrics and CSFs, then exit")
     p.set_defaults(func=cmd_compare)
 
@@ -47,15 +54,25 @@ def cmd_compare(args) -> int:
         return 0
     if args.reference is None or args.test is None:
         raise ValueError("compare needs two images: progressive compare REF TEST --fov DEG")
+    if args.like is not None:
+        return _compare_like(args)
+    args.model = args.model or "model3"
+    args.luminance_scale = 1.0 if args.luminance_scale is None else args.luminance_scale
     if args.fov is None and args.ppd is None:
         raise ValueError("give the viewing geometry: --fov DEG (life-size; the paper uses 35) "
                          "or --ppd N (a display; FLIP uses 67)")
     mc.get_model(args.model)  # a bad name fails before the files are read
+    for path in (args.reference, args.test):
+        if Path(path).is_dir():
+            raise IsADirectoryError(f"{path} is a folder: give an image file")
     ref = mc.read_image(args.reference)
     test = mc.read_image(args.test)
     ref = mc.metrics.as_float_image(ref, name=f"reference {args.reference}")
     test = mc.metrics.as_float_image(test, name=f"test {args.test}")
     mc.metrics.check_same_shape(ref, test)
+    if args.map and args.tile > max(ref.shape[:2]):
+        raise ValueError(f"--tile {args.tile} is larger than the image ({ref.shape[1]} x "
+                         f"{ref.shape[0]} pixels): use at most {max(ref.shape[:2])}")
     kwargs = dict(model=args.model, fov_deg=args.fov, ppd=args.ppd,
                   luminance_scale=args.luminance_scale, csf=args.csf)
     a = mc.prepare(ref, name="reference", **kwargs)
@@ -71,12 +88,58 @@ def cmd_compare(args) -> int:
         mc.write_map_png(args.map, regions, vmin=0.0, scale_px=args.tile)
     if args.json:
         options = dict(a.options)
-        print(json.dumps({
+        print(json.dumps(strict_json({
             "score": score, "model": a.model, "reference": args.reference, "test": args.test,
             "height_px": a.shape[0], "width_px": a.shape[1], **a.geometry.as_dict(),
             "luminance_scale": args.luminance_scale, **options,
             "map": args.map, "tile_px": args.tile if args.map else None,
-        }, indent=2))
+        }), indent=2, allow_nan=False))
     else:
         print(f"{score:.6g}")
+    return 0
+
+
+def _compare_like(args) -> int:
+    """``--like OUT.json``: the error in the unit of the render's threshold, with its settings."""
+    import metric_core as mc
+
+    from .. import api
+    from ..settings import Settings
+
+    like = Path(args.like)
+    if like.is_dir():
+        raise IsADirectoryError(f"--like {like} is a folder: give a render's OUT.json")
+    try:
+        data = json.loads(like.read_text(encoding="utf-8"))
+        settings = Settings(**data["settings"])
+    except FileNotFoundError:
+        raise FileNotFoundError(f"--like file not found: {like}") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"--like {like} is not a render's JSON sidecar "
+                         f"({type(exc).__name__}: {exc})") from None
+    for name in ("model", "fov", "ppd", "luminance_scale", "csf", "map"):
+        if getattr(args, name) is not None:
+            flag = name.replace("_", "-")
+            raise ValueError(f"--like takes the model and viewing from {like}: drop --{flag}")
+    # The render is the image the JSON names; the other one is the reference.
+    named = Path(str(data.get("output", ""))).resolve()
+    first, second = Path(args.reference), Path(args.test)
+    if first.resolve() == named and second.resolve() != named:
+        image_path, ref_path = first, second
+    else:
+        image_path, ref_path = second, first
+    for path in (image_path, ref_path):
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a folder: give an image file")
+    image = mc.read_image(image_path)
+    reference = mc.read_image(ref_path)
+    error = api.measure_error(image, reference, settings=settings)
+    if args.json:
+        print(json.dumps(strict_json({
+            "error": error, "unit": "relative perceptual RMS error (the threshold's unit)",
+            "threshold": settings.threshold, "below_threshold": error <= settings.threshold,
+            "image": str(image_path), "reference": str(ref_path), "like": str(like),
+            "settings": settings.as_dict()}), indent=2, allow_nan=False))
+    else:
+        print(f"{error:.6g}")
     return 0
