@@ -183,7 +183,8 @@ def test_output_must_be_exr(tmp_path):
 
 def test_adaptive_render_writes_the_spp_and_error_maps(tmp_path):
     out = tmp_path / "ad.exr"
-    proc = run(SCENE, "-o", out, "--adaptive", "--tile", 8, "--threshold", 0.3, "--max-spp", 64,
+    # A relative threshold strict enough at the default 60 ppd display for regions to part ways.
+    proc = run(SCENE, "-o", out, "--adaptive", "--tile", 8, "--threshold", 0.08, "--max-spp", 64,
                "--plot")
     assert proc.returncode == 0, proc.stderr
     meta = json.loads(out.with_suffix(".json").read_text())

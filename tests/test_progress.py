@@ -84,7 +84,8 @@ def test_a_render_with_stderr_in_a_file_writes_a_few_plain_lines(tmp_path):
     log = tmp_path / "log.txt"
     with open(log, "w") as err:
         done = subprocess.run([sys.executable, "-m", "progressive.cli", "render", str(SCENE),
-                               "-o", str(tmp_path / "o.exr"), "--max-spp", "64"],
+                               "-o", str(tmp_path / "o.exr"), "--max-spp", "64",
+                               "--threshold", "0.01"],  # strict: it runs to the cap
                               stderr=err, stdout=subprocess.PIPE, text=True, timeout=120)
     assert done.returncode == 0
     text = log.read_text()

@@ -37,10 +37,15 @@ def test_threshold_for_interpolates_in_log_and_round_trips():
     assert cal.quality_for(1e9) is None
 
 
-@pytest.mark.parametrize("bad", [10.0, 3.0, float("nan")])
+@pytest.mark.parametrize("bad", [10.0, 3.0])
 def test_quality_outside_the_calibration_is_refused(bad):
     with pytest.raises(ValueError, match="quality must be a JOD between"):
         resolve(quality=bad)
+
+
+def test_quality_nan_is_refused():
+    with pytest.raises(ValueError, match="quality must be a finite number, got nan"):
+        resolve(quality=float("nan"))
 
 
 @pytest.mark.parametrize("name, jod", PROMISES.items())
