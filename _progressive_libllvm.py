@@ -40,10 +40,31 @@ def bundled_libllvm(prefix=None):
     return None if best is None else best[1]
 
 
-def set_env():
-    """Set ``DRJIT_LIBLLVM_PATH`` to :func:`bundled_libllvm` if it is unset and one exists."""
-    if os.environ.get("DRJIT_LIBLLVM_PATH") or "drjit" in sys.modules:
+def _major(path):
+    """LLVM major version from a library's file name (libLLVM-15.so.1, libLLVM.so.23.1), or None."""
+    name = os.path.basename(path)
+    for prefix in ("libLLVM-", "libLLVM.so."):
+        if name.startswith(prefix):
+            digits = name[len(prefix):].split(".")[0]
+            return int(digits) if digits.isdigit() else None
+    return None
+
+
+def set_env(replace_old=False):
+    """Set ``DRJIT_LIBLLVM_PATH`` to :func:`bundled_libllvm` if it is unset and one exists.
+
+    With ``replace_old`` (what ``import progressive`` asks), a value naming a missing file or an
+    LLVM older than 16 is replaced too. Nothing changes once ``drjit`` is imported.
+    """
+    if "drjit" in sys.modules:
         return
+    current = os.environ.get("DRJIT_LIBLLVM_PATH")
+    if current:
+        if not replace_old:
+            return
+        major = _major(current)
+        if os.path.isfile(current) and (major is None or major >= MIN_LLVM_MAJOR):
+            return
     path = bundled_libllvm()
     if path is not None:
         os.environ["DRJIT_LIBLLVM_PATH"] = path

@@ -22,9 +22,11 @@ import numpy as np
 
 import metric_core
 
-from . import settings as settings_mod
+from . import interrupts, settings as settings_mod
 from .loop.run import render_renderer
+from .loop.schedule import as_int_seed
 from .mitsuba import MitsubaRenderer, load_scene, select_variant
+from .quality import calibration
 from .result import RenderResult
 from .settings import Settings
 
@@ -43,7 +45,7 @@ def scene_key(scene, defines=None) -> str:
     return h.hexdigest()[:16]
 
 
-def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, model=None, seed=0,
+def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET, threshold=None, model=None, seed=0,
            min_spp=None, max_spp=None, time_limit=None, luminance_scale=None, progress=True,
            config=None, variant: str = "auto", defines=None, checkpoint=None,
            resume: bool = False, stop_event: threading.Event | None = None,
@@ -91,31 +93,53 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
     Returns
     -------
     RenderResult
-        The image is H x W x C float32. A Ctrl-C during the render returns what has been
-        rendered so far, with ``stop_reason == "interrupted"``.
+        The image is H x W x C float32. A Ctrl-C anywhere in the call returns what has been
+        rendered so far, with ``stop_reason == "interrupted"`` (the first one lets the running
+        pass finish, a second abandons it; see :mod:`progressive.interrupts`).
     """
+    as_int_seed(seed)  # misuse fails here, before Mitsuba loads
+    if not (isinstance(progress, bool) or progress is None or callable(progress)):
+        raise TypeError(f"progress must be True, False or a callable taking a ProgressEvent, "
+                        f"got {progress!r}")
     overrides = settings_mod.from_aliases(dict(
         threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
         time_limit=time_limit, luminance_scale=luminance_scale, **settings_overrides))
-    chosen, _warning = select_variant(variant)
-    loaded = load_scene(scene, defines=defines)
-    renderer = MitsubaRenderer(loaded, sensor=sensor)
-    return render_renderer(renderer, preset=preset, config=config, seed=seed, overrides=overrides,
-                           progress=progress, stop_event=stop_event, checkpoint=checkpoint,
-                           resume=resume, scene_id=scene_key(scene, defines), variant=chosen)
+    # A Ctrl-C while Mitsuba loads is held until the loop, which then returns at once.
+    with interrupts.guard(stop_event) as g:
+        chosen, _warning = select_variant(variant)
+        loaded = load_scene(scene, defines=defines)
+        renderer = MitsubaRenderer(loaded, sensor=sensor)
+        return render_renderer(renderer, preset=preset, config=config, seed=seed,
+                               overrides=overrides, progress=progress,
+                               stop_event=stop_event or g.stop_event, checkpoint=checkpoint,
+                               resume=resume, scene_id=scene_key(scene, defines), variant=chosen)
 
 
 def measure_error(image, reference, *, settings: Settings) -> float:
     """The true error of ``image`` against ``reference``, in the unit of the threshold.
 
-    ``sqrt(D(image, reference) / E(reference))`` under ``settings`` (a result's ``.settings``):
-    the visible error over the visible signal, the quantity that ``estimated_error`` estimates.
-    ``D`` is the energy of the CSF-filtered difference (``estimator = "complex"``) or the
-    paper's magnitude distance (``"magnitude"``); ``E`` the reference's perceptual energy.
+    Under ``settings`` (a result's ``.settings``), the quantity that ``estimated_error``
+    estimates. With ``unit = "visibility"``: :func:`metric_core.visible_error` with the
+    reference's adaptation, in multiples of the detection threshold. With ``unit =
+    "relative"``: ``sqrt(D(image, reference) / E(reference))``, the visible error over the
+    visible signal; ``D`` is the energy of the CSF-filtered difference (``estimator =
+    "complex"``) or the paper's magnitude distance (``"magnitude"``); ``E`` the reference's
+    perceptual energy.
     """
+    if not isinstance(settings, Settings):
+        raise TypeError(f"settings must be a progressive.Settings (a result's .settings), got "
+                        f"{type(settings).__name__}")
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
                          "of view used, or set fov_deg")
+    if settings.unit == "visibility":
+        kwargs = settings.visibility_kwargs()
+        ref = metric_core.prepare_visibility(np.maximum(reference, 0), name="reference", **kwargs)
+        current = metric_core.prepare_visibility(np.maximum(image, 0), name="image", **kwargs)
+        if current.shape != ref.shape:
+            raise ValueError(f"image {current.shape} and reference {ref.shape} differ in size")
+        pooling = dict(calibration().unit_options).get("pooling", "rms")
+        return metric_core.visible_error(ref, current, pooling=pooling, tile_px=settings.tile_px)
     kwargs = settings.metric_kwargs()
     current = metric_core.prepare(image, name="image", **kwargs)
     ref = metric_core.prepare(reference, name="reference", **kwargs)

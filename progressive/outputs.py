@@ -10,21 +10,102 @@ over the target.
 from __future__ import annotations
 
 import json
+import math
+import os
 from pathlib import Path
+
+import numpy as np
 
 from metric_core.io import atomic_write, write_exr
 
-__all__ = ["write_exr", "write_json", "write_maps", "write_plot", "write_render"]
+__all__ = ["check_output", "output_paths", "remove_temporaries", "strict_json", "write_exr",
+           "write_json", "write_maps", "write_plot", "write_render"]
+
+
+def strict_json(value):
+    """``value`` with every NaN or infinite number replaced by None (JSON ``null``).
+
+    Strict JSON has no ``NaN`` or ``Infinity``: an estimate that is missing (fewer than two
+    passes) or infinite (a frame of pure noise) is written as ``null``. NumPy scalars and arrays
+    become plain numbers and lists.
+    """
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
 
 
 def write_json(path, data: dict) -> Path:
-    """``data`` as indented JSON, atomically."""
-    text = json.dumps(data, indent=2, default=float) + "\n"
+    """``data`` as indented, strict JSON (see :func:`strict_json`), atomically."""
+    text = json.dumps(strict_json(data), indent=2, allow_nan=False, default=float) + "\n"
     return atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 #: The extra images of a denoised render: the raw accumulation and the feature buffers.
 AUX_KINDS = ("noisy", "albedo", "normal")
+
+
+def output_paths(out) -> list[Path]:
+    """Every file a render to ``OUT.exr`` may write: the EXR, JSON, checkpoint, plot and maps."""
+    out = Path(out)
+    return [out, out.with_suffix(".json"), out.with_suffix(".ckpt.npz"), out.with_suffix(".png"),
+            out.with_suffix(".error.png"), out.with_suffix(".spp.png"),
+            *(out.with_suffix(f".{kind}.exr") for kind in AUX_KINDS)]
+
+
+def check_output(out, *, create: bool = True) -> Path:
+    """Check before any rendering that ``OUT.exr`` and its sidecars can be written there.
+
+    The folder is created when ``create`` (else its nearest existing parent must be writable);
+    an output that is a folder, or a folder that is a file or not writable, is an error.
+    """
+    out = Path(out)
+    if out.suffix.lower() != ".exr":
+        raise ValueError(f"output {out} must end in .exr")
+    for path in output_paths(out):
+        if path.is_dir():
+            raise IsADirectoryError(f"output {path} is a folder: give a file name")
+    folder = out.parent if str(out.parent) else Path(".")
+    if create:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise PermissionError(f"cannot create output folder {folder}: "
+                                  f"{exc.strerror or exc}") from None
+    else:
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+    if not folder.is_dir():
+        raise NotADirectoryError(f"output folder {folder} is a file")
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(f"output folder is not writable: {folder}")
+    return out
+
+
+def remove_temporaries(out) -> list[Path]:
+    """Remove what a killed writer left of ``OUT``'s files; the paths removed.
+
+    :func:`metric_core.io.atomic_write` writes ``.STEM.XXXXXXXX.tmp.SUFFIX`` beside the target
+    (``mkstemp``'s eight random characters) and renames it; a SIGKILL mid-write leaves it behind.
+    """
+    removed = []
+    for path in output_paths(out):
+        for tmp in path.parent.glob(f".{path.stem}.{'?' * 8}.tmp{path.suffix}"):
+            try:
+                tmp.unlink()
+                removed.append(tmp)
+            except OSError:  # gone already, or not ours to remove: harmless either way
+                pass
+    return removed
 
 
 def write_render(out, result, sidecar: dict, *, aux: bool = False) -> tuple[Path, ...]:

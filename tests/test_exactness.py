@@ -83,8 +83,9 @@ def test_every_schedule_is_bit_reproducible(renderer, overrides):
     from progressive.loop.run import render_renderer
 
     def once():
-        return render_renderer(renderer, preset="preview", seed=5,
-                               overrides={"threshold": 0.08, "max_spp": 256, **overrides})
+        # A threshold no pass reaches: every run goes to the cap through many passes.
+        return render_renderer(renderer, seed=5,
+                               overrides={"threshold": 1e-4, "max_spp": 96, **overrides})
 
     a, b = once(), once()
     assert len(a.passes) >= 3

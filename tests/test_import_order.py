@@ -54,7 +54,7 @@ def test_readme_plugin_order_works_in_a_fresh_interpreter():
                 + textwrap.dedent(_PLUGIN_EXAMPLE), llvm_path=None)
     assert proc.returncode == 0, proc.stderr[-2000:]
     words = proc.stdout.split()
-    assert words[:2] == ["spp", "8"] and int(words[3]) >= 16
+    assert words[0] == "spp" and 1 <= int(words[1]) <= 8 and int(words[3]) >= 16
 
 
 def test_startup_hook_sets_the_variable_at_interpreter_start():
@@ -146,3 +146,16 @@ def test_a_wheel_ships_the_startup_hook(tmp_path):
     assert "progressive_libllvm.pth" in names and "_progressive_libllvm.py" in names
     pth = zipfile.ZipFile(wheel).read("progressive_libllvm.pth").decode()
     assert pth.strip() == "import _progressive_libllvm"
+
+
+def test_import_progressive_replaces_an_old_value_but_the_hook_does_not(tmp_path):
+    assert startup._major("/usr/lib/x86_64-linux-gnu/libLLVM-15.so.1") == 15
+    assert startup._major("libLLVM-14.0.6.so.1") == 14 and startup._major("libLLVM.so.23.1") == 23
+    assert startup._major("libLTO.so.23") is None
+    old = tmp_path / "libLLVM-15.so.1"
+    old.write_bytes(b"")
+    code = ("import os; print(os.environ['DRJIT_LIBLLVM_PATH']); import progressive; "
+            "print(os.environ['DRJIT_LIBLLVM_PATH'])")
+    lines = _run(code, llvm_path=str(old)).stdout.split()
+    assert lines[0] == str(old)  # the start-up hook keeps a value the user set
+    assert lines[1] == (str(_BUNDLED) if _BUNDLED else str(old))

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import os
 import sys
-import threading
 import warnings
 from pathlib import Path
 
-from . import EXIT_INTERRUPTED, install_signal_handlers
+from . import EXIT_INTERRUPTED, STARTED_AT, command_guard
 
 
 def add_render(sub) -> None:
@@ -23,7 +21,15 @@ def add_render(sub) -> None:
     source = p.add_mutually_exclusive_group()
     source.add_argument("--preset", default=None, help="a shipped preset (default preview)")
     source.add_argument("--config", metavar="FILE", help="your own TOML settings file")
-    p.add_argument("--threshold", type=float, help="stop at this relative perceptual RMS error (e.g. 0.05)")
+    target = p.add_mutually_exclusive_group()
+    target.add_argument("--quality", type=float, metavar="JOD",
+                        help="stop when the image should score this JOD on the display "
+                        "(ColorVideoVDP; 10 = no visible difference; draft 8, preview 9, final 9.5)")
+    target.add_argument("--threshold", type=float,
+                        help="stop at this error instead, in --unit (default: the relative "
+                        "perceptual RMS error, e.g. 0.05)")
+    p.add_argument("--unit", choices=("visibility", "relative"),
+                   help="the stop's error unit (default: the preset's, visibility)")
     p.add_argument("--model", help="metric driving the stop: model3 | model1 | fft")
     p.add_argument("--min-spp", type=int, metavar="N")
     p.add_argument("--max-spp", type=int, metavar="N")
@@ -61,30 +67,30 @@ def add_render(sub) -> None:
 
 
 def _output_path(args) -> Path:
+    from ..outputs import check_output
+
     if args.output:
         out = Path(args.output)
     elif args.scene:
         out = Path(Path(args.scene).stem + ".exr")
     else:
         out = Path("cornell_box.exr")
-    if out.suffix.lower() != ".exr":
-        raise ValueError(f"output {out} must end in .exr")
-    folder = out.parent if str(out.parent) else Path(".")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PermissionError(f"cannot create output folder {folder}: {exc.strerror}") from None
-    if not os.access(folder, os.W_OK):
-        raise PermissionError(f"output folder is not writable: {folder}")
-    return out
+    return check_output(out)
+
+
+#: Exit code when the time limit ran out before any pass: nothing was written.
+EXIT_NOTHING_RENDERED = 1
 
 
 def cmd_render(args) -> int:
-    from .. import api, settings as settings_mod
-    from ..outputs import write_maps, write_plot, write_render
+    from .. import api, interrupts, settings as settings_mod
+    from ..loop.schedule import as_int_seed
+    from ..outputs import remove_temporaries, write_maps, write_plot, write_render
 
+    g = command_guard()
     out = _output_path(args)
-    overrides = dict(threshold=args.threshold, model=args.model, min_spp=args.min_spp,
+    overrides = dict(threshold=args.threshold, quality=args.quality, unit=args.unit,
+                     model=args.model, min_spp=args.min_spp,
                      max_spp=args.max_spp, time_limit_s=args.time_limit, schedule=args.schedule,
                      luminance_scale=args.luminance_scale, adaptive=args.adaptive,
                      tile_px=args.tile_px, denoise=args.denoise)
@@ -92,8 +98,9 @@ def cmd_render(args) -> int:
         overrides.update(viewing="display", ppd=args.ppd)
     preset = args.preset if args.config is None or args.preset else None
     if args.config is None and preset is None:
-        preset = "preview"
+        preset = settings_mod.DEFAULT_PRESET
     resolved = settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
+    as_int_seed(args.seed)
     if resolved.denoise != "none":
         from ..denoise import get_denoiser
 
@@ -105,6 +112,7 @@ def cmd_render(args) -> int:
     if defines and not args.scene:
         raise ValueError("-D sets parameters of a scene XML file; give one, or drop -D")
     variant, warning = adapter.select_variant(args.variant)
+    adapter.log_to_stderr()  # Mitsuba's own warnings stay off stdout
     if warning:
         print(f"progressive render: warning: {warning}", file=sys.stderr)
     scene_arg = args.scene if args.scene else adapter.default_scene_dict()
@@ -124,31 +132,40 @@ def cmd_render(args) -> int:
                      **{k: v for k, v in overrides.items() if v is not None}}
         settings_mod.resolve(preset=preset, config=args.config, **overrides)
     checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
+    if checkpoint is not None:
+        remove_temporaries(out)  # what a killed earlier run left mid-write
 
-    stop_event = threading.Event()
-    restore = install_signal_handlers(stop_event, message=(
-        "progressive render: stopping after this pass and saving (press Ctrl-C again to "
-        "abandon the pass)"))
-    try:
-        result = api.render_renderer(
-            renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
-            progress=not args.quiet, stop_event=stop_event, checkpoint=checkpoint,
-            resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant)
-    finally:
-        restore()
+    g.on_first = lambda: print(
+        "\nprogressive render: stopping after this pass and saving (press Ctrl-C again to "
+        "abandon the pass)", file=sys.stderr)
+    result = api.render_renderer(
+        renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
+        progress=not args.quiet, stop_event=g.stop_event, checkpoint=checkpoint,
+        resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant,
+        start_s=STARTED_AT)
 
     if result.spp == 0:
+        if result.stop_reason == "time_limit":
+            print(f"progressive render: the time limit ({result.settings.time_limit_s:g} s, "
+                  "counted from the command's start) ran out before the first pass; nothing "
+                  "written", file=sys.stderr)
+            return EXIT_NOTHING_RENDERED
         print("progressive render: interrupted before the first pass finished; nothing written",
               file=sys.stderr)
         return EXIT_INTERRUPTED
-    written = [str(p) for p in write_render(out, result, {
-        "scene": args.scene or "built-in cornell_box", "output": str(out),
-        "checkpoint": str(checkpoint) if checkpoint else None}, aux=args.aux)]
-    if args.plot:
-        written.append(str(write_plot(out.with_suffix(".png"), result)))
-        written += [str(p) for p in write_maps(out, result)]
-    err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4f}"
+    with interrupts.phase("saving"):  # a further Ctrl-C now waits for the files
+        written = [str(p) for p in write_render(out, result, {
+            "scene": args.scene or "built-in cornell_box", "output": str(out),
+            "checkpoint": str(checkpoint) if checkpoint else None}, aux=args.aux)]
+        if args.plot:
+            written.append(str(write_plot(out.with_suffix(".png"), result)))
+            written += [str(p) for p in write_maps(out, result)]
+    err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4g}"
+    s = result.settings
+    goal = f"{s.quality:g} JOD = " if s.quality > 0 else ""
     print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
-          f"threshold {result.settings.threshold:g}) in {result.wall_s:.1f} s; wrote "
+          f"target {goal}{s.threshold:.4g} {s.unit} at {result.ppd:.3g} ppd) in "
+          f"{result.wall_s:.1f} s; wrote "
           f"{', '.join(written)}", file=sys.stderr)
-    return EXIT_INTERRUPTED if result.stop_reason == "interrupted" else 0
+    # An acknowledged Ctrl-C exits 130 even when its pass was the last one anyway.
+    return EXIT_INTERRUPTED if g.interrupted else 0

@@ -4,7 +4,8 @@ The frame is cut into square regions (tiles) of ``settings.tile_px``. After a wh
 of ``region_min_spp`` samples per pixel (doubling passes, as in :mod:`progressive.loop.uniform`),
 every pass gives each active tile the samples its estimate predicts it still needs
 (:func:`progressive.loop.schedule.predicted_pass_spp` per region: between a quarter of
-and as many as it has; exact doubling would overshoot the need by up to 2x in every region), so for that tile the
+and as many as it has; exact doubling would overshoot the need by up to 2x in every region),
+so for that tile the
 change between its frames before and after its own last pass, times ``sqrt(N / k)``, estimates
 its remaining error, exactly as the whole-frame rule does.
 
@@ -46,7 +47,7 @@ import numpy as np
 
 from ..result import PassRecord, RenderResult
 from .estimate import decay_guard, tile_errors
-from .schedule import pass_seed, predicted_pass_spp, render_pass_chunked
+from .schedule import pass_seed, predicted_pass_spp, render_pass_chunked, render_pass_timed
 from .bookkeeping import Session
 
 
@@ -70,7 +71,7 @@ def _tile_index(height: int, width: int, tile_px: int) -> np.ndarray:
 
 
 def run_adaptive(run: Session) -> RenderResult:
-    """The region-adaptive loop; see the module docstring. Called by :func:`progressive.loop.run`."""
+    """The region-adaptive loop (see the module docstring), called by :func:`loop.run`."""
     renderer, settings, estimator = run.renderer, run.settings, run.estimator
     if not getattr(renderer, "filter_is_box", True):
         raise ValueError("adaptive sampling needs a box reconstruction filter (per-pixel sample "
@@ -127,7 +128,7 @@ def run_adaptive(run: Session) -> RenderResult:
             above = errors is None or (errors > settings.threshold).any()
             reason = "max_spp" if above else "converged"
             break
-        if run.stop_event.is_set():
+        if run.stop_requested():
             reason = "interrupted"
             break
         if whole_frame:
@@ -152,16 +153,27 @@ def run_adaptive(run: Session) -> RenderResult:
         share = float(pixels_per_tile[active.ravel()].sum() / (h * w))
         seed = pass_seed(run.seed, index)
         if active.all() and (k == k.flat[0]).all():
-            done = run.render(lambda: render_pass_chunked(renderer, int(k.flat[0]), seed))
+            k_all = int(k.flat[0])
+            if run.deadline is None or seconds_per_sample is None:
+                done = run.render(lambda: (render_pass_chunked(renderer, k_all, seed), k_all))
+            else:  # in short calls, with the deadline checked between them
+                done = run.render(lambda: render_pass_timed(
+                    renderer, k_all, seed, seconds_per_spp=seconds_per_sample * h * w,
+                    deadline=run.deadline, clock=run.clock)[:2])
         else:
+            # Per-pixel passes are sized to fit the time left (above), in one call.
             chosen = active.ravel()[tile_of_pixel.ravel()]
             pixel_index = np.flatnonzero(chosen)
             per_pixel = k.ravel()[tile_of_pixel.ravel()[pixel_index]]
-            done = run.render(lambda: renderer.render_pixels(pixel_index, per_pixel, seed))
+            done = run.render(lambda: (renderer.render_pixels(pixel_index, per_pixel, seed),
+                                       None))
         if done is None:
             reason = "interrupted"
             break
-        new, dt = done
+        (new, k_done), dt = done
+        if k_done is not None and k_done < k_all:  # the deadline came first
+            k = np.where(active, k_done, 0)
+            samples = int((k.ravel() * pixels_per_tile).sum())
         seconds_per_sample = dt / max(samples, 1)
         if frame is not None:
             if composite is None:
@@ -179,7 +191,8 @@ def run_adaptive(run: Session) -> RenderResult:
         if settings.decay_guard and errors is not None and previous_errors is not None:
             # Per region: only the regions that took part in this pass can have fallen.
             guarded = decay_guard(errors, previous_errors, spp_before=np.maximum(last_before, 1),
-                                  spp_after=np.maximum(tile_spp, 1))
+                                  spp_after=np.maximum(tile_spp, 1),
+                                  noise_ceiling=run.estimator.noise_ceiling)
             errors = np.where(active, guarded, errors)
         estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
         record = PassRecord(round(mean_spp(tile_spp), 3), round(samples / (h * w), 3), dt, estimate)

@@ -178,27 +178,6 @@ def find_libllvm(search_dirs: Iterable[str | os.PathLike] | None = None, *,
     return None
 
 
-def prepare_libllvm() -> str | None:
-    """Point ``DRJIT_LIBLLVM_PATH`` at a usable libLLVM if Dr.Jit is not imported yet.
-
-    Called by ``import progressive``, so that importing it before Mitsuba is enough for a later
-    ``mi.set_variant("llvm_ad_rgb")``. Does nothing once ``drjit`` is imported (it has read the
-    variable then). A value naming a missing file or an LLVM older than 16 is replaced, as
-    :func:`_import_mitsuba` does.
-
-    Returns
-    -------
-    str or None
-        The libLLVM now in ``DRJIT_LIBLLVM_PATH``, or None (none found, or too late).
-    """
-    if "drjit" in sys.modules:
-        return None
-    lib = find_libllvm()
-    if lib is not None:
-        os.environ["DRJIT_LIBLLVM_PATH"] = lib
-    return lib
-
-
 def _loaded_libllvm_path() -> str | None:
     """The libLLVM file mapped into this process (Linux: /proc/self/maps), or None."""
     try:
@@ -296,6 +275,27 @@ def _set_checked(mi, variant: str) -> None:
     _variant_ready(mi)
 
 
+def check_variant_name(requested: str) -> str:
+    """``requested`` if it is ``auto`` or a variant this Mitsuba has; never sets a variant.
+
+    For callers that must refuse a bad name before they start work elsewhere (a batch checks
+    it before any worker starts, so that a typo is not a job failure retried on every job).
+    """
+    if not isinstance(requested, str):
+        raise TypeError(f"variant must be a string, got {type(requested).__name__}")
+    name = requested.strip()
+    if name == "auto":
+        return name
+    mi = _mitsuba_imported()
+    if mi is None:
+        mi, _ = _import_mitsuba()
+    valid = list(mi.variants())
+    if name not in valid:
+        raise ValueError(f"unknown Mitsuba variant '{name}'{closest_name(name, valid)} "
+                         f"(valid: {', '.join(valid)}, or 'auto')")
+    return name
+
+
 def select_variant(requested: str = "auto") -> tuple[str, str | None]:
     """Choose and set the Mitsuba variant, fastest usable first.
 
@@ -336,10 +336,7 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
 
     valid = list(mi.variants())
     if requested != "auto":
-        if requested not in valid:
-            raise ValueError(f"unknown Mitsuba variant '{requested}'"
-                             f"{closest_name(requested, valid)} (valid: {', '.join(valid)}, "
-                             "or 'auto')")
+        check_variant_name(requested)
         check_llvm_variant(requested)
         if requested == mi.variant():
             _variant_ready(mi)
@@ -406,6 +403,34 @@ def _mi():
 def mitsuba_module():
     """The mitsuba module with a variant set (``select_variant('auto')`` if none is yet)."""
     return _mi()
+
+
+_STDERR_LOGGING: list = []
+
+
+def log_to_stderr() -> None:
+    """Send Mitsuba's log (warnings, "Received interrupt signal") to stderr, not stdout.
+
+    Mitsuba logs to stdout by default, where it mixes with a command's output (``compare``
+    prints its score there). Idempotent; sets the variant if none is set yet.
+    """
+    mi = _mi()
+    if _STDERR_LOGGING:
+        return
+
+    class StderrAppender(mi.Appender):
+        def append(self, level, text):
+            sys.stderr.write(text + "\n")
+            sys.stderr.flush()
+
+        def log_progress(self, progress, name, formatted, eta, ptr=None):
+            pass  # Mitsuba's own progress bars: the loop shows its own
+
+    logger = mi.logger()
+    logger.clear_appenders()
+    appender = StderrAppender()
+    logger.add_appender(appender)
+    _STDERR_LOGGING.append(appender)  # keep it alive as long as the logger may call it
 
 
 def _dr():

@@ -1,4 +1,6 @@
-"""Seeds, random streams and lane buffers for Mitsuba kernel launches: plain numpy, no Mitsuba.
+"""Seeds, random streams, lane buffers and film-size limits for Mitsuba kernel launches.
+
+Plain numpy, no Mitsuba.
 
 What :mod:`progressive.mitsuba.renderer` needs to launch kernels that compile once and draw
 independent numbers: 32-bit sampler seeds from any Python int and a stream tag (splitmix64,
@@ -13,10 +15,12 @@ References
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
-__all__ = ["STREAM_PIXELS", "STREAM_REPLACED", "STREAM_SUBPASS", "aligned", "as_float",
-           "powers_of_two", "seed_u32"]
+__all__ = ["MAX_FILM_PIXELS", "STREAM_PIXELS", "STREAM_REPLACED", "STREAM_SUBPASS", "aligned",
+           "as_float", "check_film_size", "powers_of_two", "seed_u32"]
 
 # Stream tags that keep the random numbers of render_pixels apart from those of render_pass:
 # with equal seeds and layouts they would otherwise draw identical samples.
@@ -70,3 +74,34 @@ def aligned(array: np.ndarray, alignment: int = 64) -> np.ndarray:
     out = raw[skip:skip + array.size]
     out[...] = array
     return out
+
+
+#: Largest film a pass can hold: Dr.Jit sizes a wavefront with 32 bits, and a pass of one
+#: sample per pixel is W x H lanes of several channels.
+MAX_FILM_PIXELS = 1 << 26
+
+#: Bytes per pixel the loop keeps (float64 sums, developed frames, prepared transforms).
+_BYTES_PER_PIXEL = 200
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):  # not POSIX
+        return None
+
+
+def check_film_size(width: int, height: int) -> None:
+    """Refuse a film no pass can render (empty, too many pixels, or more than memory holds)."""
+    if width < 1 or height < 1:
+        raise ValueError(f"the film is {width} x {height} pixels: width and height must be at "
+                         "least 1 (check the scene's film and its -D values)")
+    pixels = width * height
+    if pixels > MAX_FILM_PIXELS:
+        raise ValueError(f"the film is {width} x {height} = {pixels:,} pixels, more than the "
+                         f"{MAX_FILM_PIXELS:,} a pass can hold: lower width or height")
+    memory = _physical_memory_bytes()
+    if memory is not None and pixels * _BYTES_PER_PIXEL > memory // 2:
+        raise ValueError(f"the film is {width} x {height} pixels: its sums and frames need about "
+                         f"{pixels * _BYTES_PER_PIXEL / 2**30:.0f} GiB, more than half this "
+                         f"machine's {memory / 2**30:.0f} GiB: lower width or height")

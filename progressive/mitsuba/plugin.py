@@ -19,15 +19,15 @@ from progressive.loop.run import render_renderer
 from progressive.loop.schedule import as_int_seed
 from progressive.mitsuba.backend import _mi, _mitsuba_imported, check_llvm_variant, on_variant_set
 from progressive.mitsuba.renderer import MitsubaRenderer
-from progressive.settings import from_aliases, resolve
+from progressive.settings import DEFAULT_PRESET, from_aliases, resolve
 
 
 _REGISTERED_VARIANTS: set[str] = set()
 _PLUGIN_CLASSES: dict[str, type] = {}
 
-_PLUGIN_FLOAT_PARAMS = ("threshold", "time_limit", "luminance_scale", "ppd")
+_PLUGIN_FLOAT_PARAMS = ("threshold", "quality", "time_limit", "luminance_scale", "ppd")
 _PLUGIN_INT_PARAMS = ("min_spp", "max_spp", "tile_px")
-_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule", "denoise")
+_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule", "unit", "denoise")
 _PLUGIN_BOOL_PARAMS = ("adaptive",)
 _PLUGIN_PARAMS = (_PLUGIN_FLOAT_PARAMS + _PLUGIN_INT_PARAMS + _PLUGIN_STRING_PARAMS
                   + _PLUGIN_BOOL_PARAMS)
@@ -50,9 +50,17 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
        - |integrator|
        - The integrator that renders the passes, given as an unnamed child (XML) or any key
          (dict, e.g. ``'nested'``). (Default: ``path``)
+     * - quality
+       - |float|
+       - Stop when the image should score this JOD on the display (ColorVideoVDP's unit,
+         10 = no visible difference; the presets: draft 8, preview 9, final 9.5).
      * - threshold
        - |float|
-       - Stop when the perceptual error estimate falls below this value (> 0).
+       - Stop when the perceptual error estimate falls below this value (> 0), in ``unit``
+         (without ``unit``: the relative perceptual RMS error, as before).
+     * - unit
+       - |string|
+       - The stop's error unit: ``visibility`` (the presets') or ``relative``.
      * - preset
        - |string|
        - Name of the :mod:`progressive` parameter preset to start from.
@@ -89,7 +97,8 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
      * - ppd
        - |float|
        - Viewing resolution in pixels per degree (> 0); implies ``viewing = "display"``. By
-         default the image is viewed life-size, at the sensor's own field of view.
+         default the image is seen on a display at 60 pixels per degree (a desktop monitor at
+         arm's length); the ``paper`` preset views it life-size.
 
     Attributes
     ----------
@@ -209,8 +218,13 @@ def _make_plugin_class(mi):
             return self.nested.aov_names()
 
         def to_string(self):
+            # The preset the run uses: the last run's, else the one given, else the default.
+            if self.last_result is not None:
+                preset = self.last_result.settings.preset
+            else:
+                preset = self.preset if self.preset is not None else DEFAULT_PRESET
             given = "".join(f", {k}={v!r}" for k, v in self.overrides.items())
-            return f"PerceptualIntegrator[preset={self.preset!r}{given}, nested={self.nested}]"
+            return f"PerceptualIntegrator[preset={preset!r}{given}, nested={self.nested}]"
 
     return PerceptualIntegrator
 

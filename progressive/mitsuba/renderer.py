@@ -13,7 +13,7 @@ from progressive.mitsuba.lanes import (STREAM_PIXELS as _STREAM_PIXELS,
                                        STREAM_REPLACED as _STREAM_REPLACED,
                                        STREAM_SUBPASS as _STREAM_SUBPASS, aligned as _aligned,
                                        as_float as _as_float, powers_of_two as _powers_of_two,
-                                       seed_u32 as _seed_u32)
+                                       seed_u32 as _seed_u32, check_film_size)
 from progressive.errors import FeaturesUnavailable
 from progressive.mitsuba.scene import load_scene
 from progressive.renderer import PassSums
@@ -129,6 +129,7 @@ class MitsubaRenderer:
         self._film = film
         crop = film.crop_size()
         self.width, self.height = int(crop[0]), int(crop[1])
+        check_film_size(self.width, self.height)
         self.filter_is_box: bool = bool(film.rfilter().is_box_filter())
         self.treat_filter_as_box = bool(treat_filter_as_box)
         self.fov_x_deg: float | None = self._fov_x_deg()
@@ -349,6 +350,10 @@ class MitsubaRenderer:
                 integ = self._feature_integrator or self.integrator
                 integ.render(self.scene, self.sensor, seed=seed_arg, spp=spp, develop=False,
                              evaluate=True)
+            if self.variant.startswith("scalar") and self.integrator.should_stop():
+                # Mitsuba's own SIGINT handler cut the scalar render short (JIT kernels run to
+                # their end): the film holds part of the pass, so the pass is abandoned.
+                raise KeyboardInterrupt("the render was interrupted; the pass is incomplete")
             sums = self._raw_sums()
         finally:
             # The spp override sticks to the sensor's sampler; put the scene's count back so a
