@@ -86,8 +86,8 @@ class Settings:
         sensor's own horizontal field of view, the paper's convention).
     ppd : float
         Pixels per degree of the display for ``viewing = "display"``; 60 (default) is a desktop
-        monitor at arm's length (a 27-inch 4K monitor at about 0.6 m, or a 24-inch 1440p one at
-        0.7 m).
+        monitor at arm's length (a 24-inch 1440p monitor at 0.7 m, a 27-inch 1440p one at
+        0.75 m).
     fov_deg : float
         Life-size field of view in degrees; 0 takes the sensor's. A result's settings always hold
         the value used.
