@@ -327,17 +327,22 @@ def analyse(data: dict) -> dict:
                                                                    for s in spreads.values()]))
                                    if spreads else math.inf}
     out["chosen"] = min(out["candidates"], key=lambda u: out["candidates"][u]["mean_sd_log10"])
-    chosen = out["chosen"]
-    grid = [round(j, 2) for j in np.arange(7.0, 9.85, 0.25)]
+    out["mapping"] = _mapping(points, out["chosen"])
+    # The relative unit's own table too: the denoised stop (issue 12) judges in that unit.
+    out["relative_mapping"] = _mapping(points, "relative")
+    return out
+
+
+def _mapping(points, unit: str) -> list:
+    """Per JOD on a grid, the unit's crossing values over curves: median, p10, min."""
     table = []
-    for j in grid:
-        values = np.array([c["value"] for c in crossings(points, chosen, j)])
+    for j in [round(j, 2) for j in np.arange(7.0, 9.85, 0.25)]:
+        values = np.array([c["value"] for c in crossings(points, unit, j)])
         if values.size >= 3:
             table.append({"jod": j, "curves": int(values.size),
                           "median": float(np.median(values)),
                           "p10": float(np.percentile(values, 10)), "min": float(values.min())})
-    out["mapping"] = table
-    return out
+    return table
 
 
 def plot(data: dict, analysis: dict, path: Path) -> None:
@@ -454,6 +459,10 @@ def calibration_table(data: dict, analysis: dict) -> dict:
         "statistic": CALIBRATION_STATISTIC,
         "table": [{"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC], "curves": r["curves"]}
                   for r in analysis["mapping"]],
+        # The relative unit's table, for stops that judge in it (the denoised stop); its
+        # crossings spread 5-6x, so its minimum over-renders most scenes.
+        "relative_table": [{"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC],
+                            "curves": r["curves"]} for r in analysis["relative_mapping"]],
         "source": (f"python -m benchmarks.unit_study --write-calibration: {len(data['scenes'])} "
                    f"suite scenes at {data['width_px']} px wide, ppd {list(PPDS)}, "
                    f"{dict(LUMINANCES)} cd/m^2 per unit, ColorVideoVDP "

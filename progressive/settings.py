@@ -24,6 +24,7 @@ from metric_core import MODELS
 from metric_core._validation import closest_name
 
 from . import quality as quality_mod
+from .denoise import DENOISERS
 
 #: Folder of the shipped presets, inside the package (a Traversable; a Path when installed).
 PRESET_DIR = importlib.resources.files("progressive") / "presets"
@@ -37,6 +38,8 @@ UNITS = ("visibility", "relative")
 #: The quality the built-in defaults stop at (the ``preview`` preset's), JOD.
 DEFAULT_QUALITY_JOD = 9.0
 ESTIMATORS = ("complex", "magnitude")
+#: ``denoise`` values: no denoising, or a registered denoiser.
+DENOISE_CHOICES = ("none", *DENOISERS)
 #: Models that can drive the stop: those with a linear CSF-filtered spectrum (the registry's
 #: ``spectral`` flag), so a frame difference is an error estimate.
 CONTROLLER_MODELS = tuple(name for name, m in MODELS.items() if m.spectral)
@@ -56,8 +59,9 @@ class Settings:
     quality : float
         Target quality in JOD (ColorVideoVDP's unit: 10 = no visible difference to a converged
         render), mapped to ``threshold`` through :mod:`progressive.quality` (and then it wins
-        over a ``threshold`` given beside it); 0 = none, the threshold is given directly. Needs
-        ``unit = "visibility"``. The built-in default threshold is that of 9.0 JOD.
+        over a ``threshold`` given beside it); 0 = none, the threshold is given directly. Each
+        unit has its own table; the visibility unit's is the one to trust (its crossings spread
+        about 2x, the relative unit's 5-6x). The built-in default threshold is that of 9.0 JOD.
     model : str
         Metric that drives the stop with ``unit = "relative"`` (``model1``, ``model3`` or
         ``fft``; see ``progressive compare --list-models``).
@@ -109,6 +113,11 @@ class Settings:
     region_min_spp : int
         Samples per pixel of the whole-frame start, before regions may stop: every region gets
         at least this many.
+    denoise : str
+        ``none``, or ``oidn`` (Intel Open Image Denoise, with albedo and normal feature buffers):
+        the stop then judges the *denoised* frame, and the result's image is the denoised one
+        (:mod:`progressive.loop.denoised`). Whole-frame loop only (not with ``adaptive``), and
+        in the relative unit (:func:`resolve` picks it when ``denoise`` is given without a unit).
     """
 
     unit: str = "visibility"
@@ -132,6 +141,7 @@ class Settings:
     adaptive: bool = False
     tile_px: int = 16
     region_min_spp: int = 16
+    denoise: str = "none"
     preset: str = ""
 
     def __post_init__(self):
@@ -174,9 +184,8 @@ class Settings:
     def target(self) -> dict:
         """The stop's target in both units: JOD (given, or read back from the calibration) and
         the threshold in the stop's unit."""
-        jod = self.quality if self.quality > 0 else (
-            quality_mod.calibration().quality_for(self.threshold)
-            if self.unit == quality_mod.calibration().unit else None)
+        jod = (self.quality if self.quality > 0 else
+               quality_mod.calibration().quality_for(self.threshold, unit=self.unit))
         return {"quality_jod": jod, "threshold": self.threshold, "unit": self.unit,
                 "quality_given": self.quality > 0}
 
@@ -202,7 +211,7 @@ _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 _TYPES = {"unit": str, "quality": float, "model": str, "threshold": float, "min_spp": int, "max_spp": int, "initial_spp": int,
           "schedule": str, "increment_spp": int, "time_limit_s": float, "luminance_scale": float,
           "viewing": str, "ppd": float, "fov_deg": float, "estimator": str, "calibration": float,
-          "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "preset": str}
+          "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "denoise": str, "preset": str}
 
 
 def _check_keys(values: dict, *, source: str) -> None:
@@ -247,15 +256,12 @@ def validate(s: Settings) -> None:
         _choice("model", s.model, list(CONTROLLER_MODELS))
     _choice("unit", s.unit, UNITS)
     if not (s.quality >= 0 and s.quality != float("inf")):
-        raise ValueError(f"quality must be a JOD between {quality_mod.calibration().jod_range[0]:g}"
-                         f" and {quality_mod.calibration().jod_range[1]:g} (e.g. 9.5), or 0 for "
+        lo, hi = quality_mod.calibration().jod_range()
+        raise ValueError(f"quality must be a JOD between {lo:g} and {hi:g} (e.g. 9.5), or 0 for "
                          f"none, got {s.quality}")
     if s.quality > 0:
-        cal = quality_mod.calibration()
-        if s.unit != cal.unit:
-            raise ValueError(f"quality (JOD) is calibrated for unit = \"{cal.unit}\", not "
-                             f"\"{s.unit}\": set unit = \"{cal.unit}\", or give a threshold")
-        object.__setattr__(s, "threshold", cal.threshold_for(s.quality))
+        object.__setattr__(s, "threshold",
+                           quality_mod.calibration().threshold_for(s.quality, unit=s.unit))
     if not s.threshold > 0:
         raise ValueError(f"threshold must be positive (in the unit '{s.unit}'), got {s.threshold}"
                          "; or give quality (a JOD such as 9.5)")
@@ -267,6 +273,16 @@ def validate(s: Settings) -> None:
     _choice("schedule", s.schedule, SCHEDULES)
     _choice("viewing", s.viewing, VIEWINGS)
     _choice("estimator", s.estimator, ESTIMATORS)
+    lowered = s.denoise.lower()
+    if lowered != s.denoise:
+        object.__setattr__(s, "denoise", lowered)
+    _choice("denoise", s.denoise, list(DENOISE_CHOICES))
+    if s.adaptive and s.denoise != "none":
+        raise ValueError(f"adaptive = true cannot be combined with denoise = \"{s.denoise}\": the "
+                         "denoised stop judges the whole frame; turn one of them off")
+    if s.denoise != "none" and s.unit != "relative":
+        raise ValueError(f"denoise = \"{s.denoise}\" judges the denoised frame in the relative "
+                         f"unit: set unit = \"relative\" (not \"{s.unit}\"), or denoise = \"none\"")
     if s.time_limit_s < 0:
         raise ValueError(f"time_limit_s must be 0 (none) or positive seconds, got {s.time_limit_s}")
     for key in ("luminance_scale", "ppd", "calibration"):
@@ -368,4 +384,8 @@ def resolve(*, preset: str | None = "preview", config=None, **overrides) -> Sett
             values["unit"] = "relative"
     elif user.get("quality", 0) > 0 and "unit" not in user:
         values["unit"] = quality_mod.calibration().unit
+    if user.get("denoise", "none") != "none" and "unit" not in user:
+        # The denoised stop judges in the relative unit (issue 12); a quality target then maps
+        # through that unit's own calibration table.
+        values["unit"] = "relative"
     return Settings(**values)

@@ -165,7 +165,7 @@ def test_bad_scene_inputs(tmp_path):
     (["--frobnicate"], "unrecognized arguments"),
     (["--quality", "10.5"], "quality must be a JOD between"),
     (["--quality", "9", "--threshold", "0.1"], "not allowed with argument"),
-    (["--unit", "relative"], "quality (JOD) is calibrated for unit"),
+    (["--unit", "visibility", "--denoise", "oidn"], "judges the denoised frame in the relative"),
 ])
 def test_bad_flags(tmp_path, flags, message):
     one_line_error(run(SCENE, "-o", tmp_path / "x.exr", *flags), message)
