@@ -284,6 +284,8 @@ def fit(points, unit: str) -> dict:
             xs.append(math.log10(u))
             ys.append(p["jod"])
     x, y = np.array(xs), np.array(ys)
+    if x.size < 2:
+        return {"a": math.nan, "b": math.nan, "n": int(x.size), "rms_jod_residual": math.nan}
     b, a = np.polyfit(x, y, 1)
     residual = y - (a + b * x)
     return {"a": float(a), "b": float(b), "n": int(x.size),
