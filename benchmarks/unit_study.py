@@ -184,7 +184,7 @@ def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
 
     JODs are cached per scene (the judge is the slow part); the units are recomputed.
     """
-    from benchmarks.judge import Judge
+    from benchmarks.judge import Judge, JudgeProtocol, cvvdp_version
 
     points, references_jod = [], []
     judges = {}
@@ -248,7 +248,9 @@ def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
                 tmp = path.with_suffix(".tmp")
                 tmp.write_text(json.dumps(cache))
                 tmp.replace(path)
-    protocol = next(iter(judges.values())).protocol.as_dict() if judges else {}
+    # The protocol of every judgement (also when all came from the cache).
+    protocol = JudgeProtocol(ppd=PPDS[0], luminance_scale=LUMINANCES["normal"],
+                             cvvdp_version=cvvdp_version()).as_dict()
     return {"points": points, "references": references_jod,
             "protocol": protocol | {"ppd": list(PPDS), "luminance_scale": dict(LUMINANCES)}}
 
