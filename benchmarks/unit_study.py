@@ -184,7 +184,7 @@ def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
 
     JODs are cached per scene (the judge is the slow part); the units are recomputed.
     """
-    from benchmarks.judge import Judge
+    from benchmarks.judge import Judge, JudgeProtocol, cvvdp_version
 
     points, references_jod = [], []
     judges = {}
@@ -248,7 +248,9 @@ def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
                 tmp = path.with_suffix(".tmp")
                 tmp.write_text(json.dumps(cache))
                 tmp.replace(path)
-    protocol = next(iter(judges.values())).protocol.as_dict() if judges else {}
+    # The protocol of every judgement (also when all came from the cache).
+    protocol = JudgeProtocol(ppd=PPDS[0], luminance_scale=LUMINANCES["normal"],
+                             cvvdp_version=cvvdp_version()).as_dict()
     return {"points": points, "references": references_jod,
             "protocol": protocol | {"ppd": list(PPDS), "luminance_scale": dict(LUMINANCES)}}
 
@@ -284,6 +286,8 @@ def fit(points, unit: str) -> dict:
             xs.append(math.log10(u))
             ys.append(p["jod"])
     x, y = np.array(xs), np.array(ys)
+    if x.size < 2:
+        return {"a": math.nan, "b": math.nan, "n": int(x.size), "rms_jod_residual": math.nan}
     b, a = np.polyfit(x, y, 1)
     residual = y - (a + b * x)
     return {"a": float(a), "b": float(b), "n": int(x.size),
@@ -327,17 +331,22 @@ def analyse(data: dict) -> dict:
                                                                    for s in spreads.values()]))
                                    if spreads else math.inf}
     out["chosen"] = min(out["candidates"], key=lambda u: out["candidates"][u]["mean_sd_log10"])
-    chosen = out["chosen"]
-    grid = [round(j, 2) for j in np.arange(7.0, 9.85, 0.25)]
+    out["mapping"] = _mapping(points, out["chosen"])
+    # The relative unit's own table too: the denoised stop (issue 12) judges in that unit.
+    out["relative_mapping"] = _mapping(points, "relative")
+    return out
+
+
+def _mapping(points, unit: str) -> list:
+    """Per JOD on a grid, the unit's crossing values over curves: median, p10, min."""
     table = []
-    for j in grid:
-        values = np.array([c["value"] for c in crossings(points, chosen, j)])
+    for j in [round(j, 2) for j in np.arange(7.0, 9.85, 0.25)]:
+        values = np.array([c["value"] for c in crossings(points, unit, j)])
         if values.size >= 3:
             table.append({"jod": j, "curves": int(values.size),
                           "median": float(np.median(values)),
                           "p10": float(np.percentile(values, 10)), "min": float(values.min())})
-    out["mapping"] = table
-    return out
+    return table
 
 
 def plot(data: dict, analysis: dict, path: Path) -> None:
@@ -454,6 +463,10 @@ def calibration_table(data: dict, analysis: dict) -> dict:
         "statistic": CALIBRATION_STATISTIC,
         "table": [{"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC], "curves": r["curves"]}
                   for r in analysis["mapping"]],
+        # The relative unit's table, for stops that judge in it (the denoised stop); its
+        # crossings spread 5-6x, so its minimum over-renders most scenes.
+        "relative_table": [{"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC],
+                            "curves": r["curves"]} for r in analysis["relative_mapping"]],
         "source": (f"python -m benchmarks.unit_study --write-calibration: {len(data['scenes'])} "
                    f"suite scenes at {data['width_px']} px wide, ppd {list(PPDS)}, "
                    f"{dict(LUMINANCES)} cd/m^2 per unit, ColorVideoVDP "

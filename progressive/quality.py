@@ -39,63 +39,77 @@ CALIBRATION_FILE = importlib.resources.files("progressive") / "presets" / "quali
 
 @dataclass(frozen=True)
 class QualityCalibration:
-    """The JOD -> threshold table of one unit, and what it was measured on.
+    """The JOD -> threshold tables, one per stop unit, and what they were measured on.
 
     Attributes
     ----------
     unit : str
-        The stop's unit the thresholds are in (``"visibility"``).
+        The unit the study chose (``"visibility"``); the presets' quality targets use it.
     unit_options : tuple
-        (key, value) pairs for :func:`metric_core.prepare_visibility` and the pooling.
-    jod : tuple of float
-        Increasing JOD values of the table.
-    threshold : tuple of float
-        The threshold for each JOD (decreasing).
+        (key, value) pairs of that unit for :func:`metric_core.prepare_visibility` and pooling.
+    tables : tuple
+        ``(unit, jod, threshold)`` per unit: increasing JOD values and the threshold for each
+        (decreasing). The relative unit's table serves a ``quality`` asked for with ``unit =
+        "relative"``; its crossings spread 5-6x, so its thresholds are far stricter than most
+        scenes need.
     statistic : str
-        Which statistic of the per-curve crossings the table holds (``"min"``).
+        Which statistic of the per-curve crossings the tables hold (``"min"``).
     source : str
         The command that wrote it and what it ran on.
     """
 
     unit: str
     unit_options: tuple
-    jod: tuple
-    threshold: tuple
+    tables: tuple
     statistic: str
     source: str
 
-    @property
-    def jod_range(self) -> tuple[float, float]:
-        return self.jod[0], self.jod[-1]
+    def _table(self, unit: str | None):
+        unit = self.unit if unit is None else unit
+        for name, jod, threshold in self.tables:
+            if name == unit:
+                return jod, threshold
+        raise ValueError(f"quality (JOD) has no calibration for unit \"{unit}\" (calibrated: "
+                         f"{', '.join(t[0] for t in self.tables)}): give a threshold instead")
 
-    def threshold_for(self, quality_jod: float) -> float:
-        """The threshold for ``quality_jod``, interpolated linearly in ``log threshold``.
+    def jod_range(self, unit: str | None = None) -> tuple[float, float]:
+        jod, _ = self._table(unit)
+        return jod[0], jod[-1]
 
-        Raises ValueError outside the calibrated range (the message gives it).
-        """
-        lo, hi = self.jod_range
+    def threshold_for(self, quality_jod: float, unit: str | None = None) -> float:
+        """The threshold for ``quality_jod`` in ``unit`` (default the chosen one), interpolated
+        linearly in ``log threshold``. Raises ValueError outside the calibrated range."""
+        jod, threshold = self._table(unit)
+        lo, hi = jod[0], jod[-1]
         q = float(quality_jod)
         if not (math.isfinite(q) and lo <= q <= hi):
             raise ValueError(f"quality must be a JOD between {lo:g} and {hi:g} (the calibrated "
                              f"range; 10 = no visible difference), got {quality_jod!r}")
-        return float(10 ** np.interp(q, self.jod, np.log10(self.threshold)))
+        return float(10 ** np.interp(q, jod, np.log10(threshold)))
 
-    def quality_for(self, threshold: float) -> float | None:
-        """The JOD a threshold of this unit stands for (None outside the table)."""
+    def quality_for(self, threshold: float, unit: str | None = None) -> float | None:
+        """The JOD a threshold of ``unit`` stands for (None outside the table)."""
+        jod, table = self._table(unit)
         t = float(threshold)
-        logs = np.log10(self.threshold)[::-1]  # increasing
+        logs = np.log10(table)[::-1]  # increasing
         if not (t > 0 and logs[0] <= math.log10(t) <= logs[-1]):
             return None
-        return float(np.interp(math.log10(t), logs, np.asarray(self.jod)[::-1]))
+        return float(np.interp(math.log10(t), logs, np.asarray(jod)[::-1]))
+
+
+def _rows(rows) -> tuple:
+    rows = sorted(rows, key=lambda r: r["jod"])
+    return tuple(float(r["jod"]) for r in rows), tuple(float(r["threshold"]) for r in rows)
 
 
 @lru_cache(maxsize=1)
 def calibration() -> QualityCalibration:
     """The shipped calibration (read once)."""
     data = json.loads(CALIBRATION_FILE.read_text(encoding="utf-8"))
-    rows = sorted(data["table"], key=lambda r: r["jod"])
+    tables = [(data["unit"], *_rows(data["table"]))]
+    if "relative_table" in data and data["unit"] != "relative":
+        tables.append(("relative", *_rows(data["relative_table"])))
     return QualityCalibration(unit=data["unit"],
                               unit_options=tuple(sorted(data["unit_options"].items())),
-                              jod=tuple(float(r["jod"]) for r in rows),
-                              threshold=tuple(float(r["threshold"]) for r in rows),
-                              statistic=data["statistic"], source=data["source"])
+                              tables=tuple(tables), statistic=data["statistic"],
+                              source=data["source"])
