@@ -63,8 +63,9 @@ class Settings:
     quality : float
         Target quality in JOD (ColorVideoVDP's unit: 10 = no visible difference to a converged
         render), mapped to ``threshold`` through :mod:`progressive.quality` (and then it wins
-        over a ``threshold`` given beside it); 0 = none, the threshold is given directly. Needs
-        ``unit = "visibility"``. The built-in default threshold is that of 9.0 JOD.
+        over a ``threshold`` given beside it); 0 = none, the threshold is given directly. Each
+        unit has its own table; the visibility unit's is the one to trust (its crossings spread
+        about 2x, the relative unit's 5-6x). The built-in default threshold is that of 9.0 JOD.
     model : str
         Metric that drives the stop with ``unit = "relative"`` (``model1``, ``model3`` or
         ``fft``; see ``progressive compare --list-models``).
@@ -93,8 +94,8 @@ class Settings:
         sensor's own horizontal field of view, the paper's convention).
     ppd : float
         Pixels per degree of the display for ``viewing = "display"``; 60 (default) is a desktop
-        monitor at arm's length (a 27-inch 4K monitor at about 0.6 m, or a 24-inch 1440p one at
-        0.7 m).
+        monitor at arm's length (a 24-inch 1440p monitor at 0.7 m, a 27-inch 1440p one at
+        0.75 m).
     fov_deg : float
         Life-size field of view in degrees; 0 takes the sensor's. A result's settings always hold
         the value used.
@@ -119,7 +120,8 @@ class Settings:
     denoise : str
         ``none``, or ``oidn`` (Intel Open Image Denoise, with albedo and normal feature buffers):
         the stop then judges the *denoised* frame, and the result's image is the denoised one
-        (:mod:`progressive.loop.denoised`). Whole-frame loop only (not with ``adaptive``).
+        (:mod:`progressive.loop.denoised`), judged in the stop's own ``unit``. Whole-frame loop
+        only (not with ``adaptive``).
     """
 
     unit: str = "visibility"
@@ -186,9 +188,8 @@ class Settings:
     def target(self) -> dict:
         """The stop's target in both units: JOD (given, or read back from the calibration) and
         the threshold in the stop's unit."""
-        jod = self.quality if self.quality > 0 else (
-            quality_mod.calibration().quality_for(self.threshold)
-            if self.unit == quality_mod.calibration().unit else None)
+        jod = (self.quality if self.quality > 0 else
+               quality_mod.calibration().quality_for(self.threshold, unit=self.unit))
         return {"quality_jod": jod, "threshold": self.threshold, "unit": self.unit,
                 "quality_given": self.quality > 0}
 
@@ -263,15 +264,12 @@ def validate(s: Settings) -> None:
         _choice("model", s.model, list(CONTROLLER_MODELS))
     _choice("unit", s.unit, UNITS)
     if not (s.quality >= 0 and s.quality != float("inf")):
-        raise ValueError(f"quality must be a JOD between {quality_mod.calibration().jod_range[0]:g}"
-                         f" and {quality_mod.calibration().jod_range[1]:g} (e.g. 9.5), or 0 for "
+        lo, hi = quality_mod.calibration().jod_range()
+        raise ValueError(f"quality must be a JOD between {lo:g} and {hi:g} (e.g. 9.5), or 0 for "
                          f"none, got {s.quality}")
     if s.quality > 0:
-        cal = quality_mod.calibration()
-        if s.unit != cal.unit:
-            raise ValueError(f"quality (JOD) is calibrated for unit = \"{cal.unit}\", not "
-                             f"\"{s.unit}\": set unit = \"{cal.unit}\", or give a threshold")
-        object.__setattr__(s, "threshold", cal.threshold_for(s.quality))
+        object.__setattr__(s, "threshold",
+                           quality_mod.calibration().threshold_for(s.quality, unit=s.unit))
     if not s.threshold > 0:
         raise ValueError(f"threshold must be positive (in the unit '{s.unit}'), got {s.threshold}"
                          "; or give quality (a JOD such as 9.5)")

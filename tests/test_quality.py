@@ -20,18 +20,21 @@ PROMISES = {"draft": 8.0, "preview": 9.0, "final": 9.5}
 def test_calibration_table_is_monotone_and_names_its_unit():
     cal = quality.calibration()
     assert cal.unit == "visibility" and cal.statistic == "min"
-    assert list(cal.jod) == sorted(cal.jod) and len(cal.jod) >= 5
-    assert all(a > b for a, b in zip(cal.threshold, cal.threshold[1:]))  # higher JOD: stricter
-    lo, hi = cal.jod_range
+    for unit, jod, threshold in cal.tables:
+        assert list(jod) == sorted(jod) and len(jod) >= 5, unit
+        assert all(a > b for a, b in zip(threshold, threshold[1:])), unit  # higher JOD: stricter
+    assert {t[0] for t in cal.tables} == {"visibility", "relative"}
+    lo, hi = cal.jod_range()
     assert lo <= 8.0 and hi >= 9.5  # every preset's promise is inside the calibrated range
 
 
 def test_threshold_for_interpolates_in_log_and_round_trips():
     cal = quality.calibration()
+    _, jod, thr = cal.tables[0]
     # At a table row it is that row's threshold; between rows, the geometric interpolation.
-    assert cal.threshold_for(cal.jod[2]) == pytest.approx(cal.threshold[2])
-    mid = 0.5 * (cal.jod[2] + cal.jod[3])
-    assert cal.threshold_for(mid) == pytest.approx(math.sqrt(cal.threshold[2] * cal.threshold[3]))
+    assert cal.threshold_for(jod[2]) == pytest.approx(thr[2])
+    mid = 0.5 * (jod[2] + jod[3])
+    assert cal.threshold_for(mid) == pytest.approx(math.sqrt(thr[2] * thr[3]))
     for q in (8.0, 9.0, 9.5):
         assert cal.quality_for(cal.threshold_for(q)) == pytest.approx(q)
     assert cal.quality_for(1e9) is None
@@ -92,9 +95,22 @@ def test_quality_and_threshold_together_are_refused():
         resolve(quality=9.0, threshold=0.1)
 
 
-def test_relative_unit_with_a_quality_is_refused():
-    with pytest.raises(ValueError, match="quality .* calibrated for unit = \"visibility\""):
-        resolve(unit="relative")  # the preview preset's quality has no relative calibration
+def test_relative_unit_maps_quality_through_its_own_table():
+    cal = quality.calibration()
+    s = resolve(unit="relative")  # the preview preset's 9.0 JOD, in the relative unit
+    assert (s.unit, s.quality) == ("relative", 9.0)
+    assert s.threshold == pytest.approx(cal.threshold_for(9.0, unit="relative"))
+    assert s.threshold < 0.15  # stricter than the old preview: the relative unit spreads 5-6x
+
+
+def test_denoise_judges_in_the_presets_unit():
+    """The denoised stop judges in the stop's own unit: a preset's quality keeps its threshold."""
+    s = resolve(denoise="oidn")
+    assert (s.unit, s.quality) == ("visibility", 9.0)
+    assert s.threshold == pytest.approx(resolve().threshold)
+    r = resolve(denoise="oidn", unit="relative")
+    assert r.unit == "relative"
+    assert r.threshold == pytest.approx(quality.calibration().threshold_for(9.0, unit="relative"))
 
 
 def test_replace_threshold_drops_the_quality():
