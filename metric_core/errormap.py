@@ -44,7 +44,7 @@ def error_map_prepared(a: Prepared, b: Prepared, *, boundary: str = "mirror") ->
     metric.compare(a, b)  # the shared compatibility check
     if a.pixels is not None:
         return np.square(a.pixels - b.pixels)
-    if metric.name == "model2":
+    if not metric.spectral:  # a CSF but no linear filter (Model 2): the normalised images
         return np.square(a.transformed - b.transformed)
     if boundary == "periodic":
         if dict(a.options)["boundary"] != "periodic":

@@ -100,7 +100,6 @@ class Prepared:
     pixels: np.ndarray | None = field(default=None, repr=False)
     spectrum: np.ndarray | None = field(default=None, repr=False)
     magnitude: np.ndarray | None = field(default=None, repr=False)
-    phase: np.ndarray | None = field(default=None, repr=False)
     energy: float = 0.0
     transformed: np.ndarray | None = field(default=None, repr=False)
 
@@ -144,11 +143,14 @@ class Metric:
         What in the paper it reproduces.
     input_domain : str
         What the luminance input means to it.
-    lower_is_better : bool
     divides_by_mean : bool
         Whether each image is normalised by its own mean (so a black image is refused).
     spectral : bool
-        Whether it has a CSF-weighted spectrum, and so a linear error estimate.
+        Whether its features are the CSF-weighted spectrum itself, linear in the transformed
+        image, so the difference of two spectra is a linear error estimate (and an error map).
+    uses_csf : bool
+        Whether a CSF weights its spectrum, so ``csf=`` may override ``default_csf``. Model 2
+        uses one but is not ``spectral``: it logs the filtered magnitudes.
     default_csf : str or None
     """
 
@@ -156,9 +158,9 @@ class Metric:
     description: str
     reproduces: str
     input_domain: str
-    lower_is_better: bool
     divides_by_mean: bool
     spectral: bool
+    uses_csf: bool
     default_csf: str | None
     _transform: Callable = field(repr=False)
     _compare: Callable = field(repr=False)
@@ -169,7 +171,7 @@ class Metric:
         """Features of a checked, float32 H x W luminance image (cd/m^2)."""
         boundary_name = get_boundary(boundary).name
         csf_name = None
-        if self.spectral or self.name == "model2":
+        if self.uses_csf:
             csf_name = get_csf(csf).name if csf is not None else self.default_csf
         elif csf is not None:
             raise ValueError(f"model '{self.name}' has no CSF; drop csf={csf!r}")
@@ -422,26 +424,33 @@ MODELS: dict[str, Metric] = {
     m.name: m
     for m in (
         Metric("mse", "pixel-by-pixel MSE of raw luminance", "Table 1, MSE row",
-               "luminance, any unit", True, False, False, None, _t_mse, _c_pixels),
-        Metric("norm", "MSE of L / L_mean", "Table 1, NORM row", _REL, True, True, False, None,
-               _t_norm, _c_pixels),
-        Metric("cube_root", "MSE of (L / L_mean)^(1/3)", "Table 1, CUBE ROOT row", _REL, True,
-               True, False, None, _t_cube_root, _c_pixels),
+               "luminance, any unit", divides_by_mean=False, spectral=False, uses_csf=False,
+               default_csf=None, _transform=_t_mse, _compare=_c_pixels),
+        Metric("norm", "MSE of L / L_mean", "Table 1, NORM row", _REL, divides_by_mean=True,
+               spectral=False, uses_csf=False, default_csf=None, _transform=_t_norm,
+               _compare=_c_pixels),
+        Metric("cube_root", "MSE of (L / L_mean)^(1/3)", "Table 1, CUBE ROOT row", _REL,
+               divides_by_mean=True, spectral=False, uses_csf=False, default_csf=None,
+               _transform=_t_cube_root, _compare=_c_pixels),
         Metric("fft", "MSE of the FFT magnitudes of (L / L_mean)^(1/3), no CSF",
-               "Table 1, FFT row", _REL, True, True, True, None, _t_cube_root_spectrum,
-               _c_magnitude),
+               "Table 1, FFT row", _REL, divides_by_mean=True, spectral=True, uses_csf=True,
+               default_csf=None, _transform=_t_cube_root_spectrum, _compare=_c_magnitude),
         Metric("model1", "Model 1 (after Mannos & Sakrison): MSE of CSF-filtered FFT magnitudes "
                "of (L / L_mean)^(1/3); CSF constant 0.144 as printed in eq. (1)",
-               "eq. (1)-(2); Table 1 Filt FFT row; Tables 2-4 Model 1", _REL, True, True, True,
-               "mannos_sakrison_paper", _t_cube_root_spectrum, _c_magnitude),
+               "eq. (1)-(2); Table 1 Filt FFT row; Tables 2-4 Model 1", _REL,
+               divides_by_mean=True, spectral=True, uses_csf=True,
+               default_csf="mannos_sakrison_paper", _transform=_t_cube_root_spectrum,
+               _compare=_c_magnitude),
         Metric("model2", "Model 2 (after Gervais et al.): log magnitudes and wrapped phases of "
                "the anisotropically filtered spectrum of L / L_mean",
-               "eq. (3); Tables 2-4 Model 2", _REL, True, True, False,
-               "mannos_sakrison_oblique", _t_model2, _c_model2),
+               "eq. (3); Tables 2-4 Model 2", _REL, divides_by_mean=True, spectral=False,
+               uses_csf=True, default_csf="mannos_sakrison_oblique", _transform=_t_model2,
+               _compare=_c_model2),
         Metric("model3", "Model 3 (after Daly): MSE of CSF-filtered FFT magnitudes of the "
                "amplitude nonlinearity L / (L + 12.6 L^0.63); CSF eq. (4)",
-               "eq. (4) and Sect. 2; Tables 2-4 Model 3", "absolute luminance, cd/m^2", True,
-               False, True, "daly_paper", _t_model3, _c_magnitude),
+               "eq. (4) and Sect. 2; Tables 2-4 Model 3", "absolute luminance, cd/m^2",
+               divides_by_mean=False, spectral=True, uses_csf=True, default_csf="daly_paper",
+               _transform=_t_model3, _compare=_c_magnitude),
     )
 }
 

@@ -103,6 +103,22 @@ def test_map_writes_a_png(tile, files, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".png") == ["map.png"]
 
 
+@pytest.mark.parametrize("boundary", ["periodic", "mirror", "window"])
+def test_boundary_flag_is_the_library_option(boundary, files, tmp_path):
+    result = run(files["ref"], files["test"], "--fov", 35, "--model", "model1", "--boundary",
+                 boundary.upper(), "--json", "--map", "map.png", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["boundary"] == boundary
+    ref, test = mc.read_image(files["ref"]), mc.read_image(files["test"])
+    expected = mc.distance(ref, test, model="model1", fov_deg=35, boundary=boundary)
+    assert out["score"] == pytest.approx(expected, rel=1e-6)
+    if boundary != "periodic":  # the option changes the score: it reached the metric
+        periodic = mc.distance(ref, test, model="model1", fov_deg=35)
+        assert abs(out["score"] - periodic) > 1e-3 * periodic
+    assert (tmp_path / "map.png").is_file()
+
+
 def test_list_models(tmp_path):
     result = run("--list-models", cwd=tmp_path)
     assert result.returncode == 0
@@ -135,6 +151,9 @@ BAD_INPUT = {
                                  "daly"], r"model 'mse' has no CSF"),
     "map to missing folder": (["{ref}", "{test}", "--fov", "35", "--map", "{missing_dir}/m.png"],
                               r"output folder does not exist"),
+    "unknown boundary": (["{ref}", "{test}", "--fov", "35", "--boundary", "mirorr"],
+                         r"unknown boundary 'mirorr'; did you mean 'mirror'\? \(valid: periodic, "
+                         r"mirror, window\)$"),
     "zero tile": (["{ref}", "{test}", "--fov", "35", "--map", "m.png", "--tile", "0"],
                   r"tile_px must be a positive integer, got 0"),
 }

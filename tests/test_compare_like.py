@@ -49,7 +49,8 @@ def test_like_prints_measure_error_with_the_renders_settings(render_and_referenc
 def test_like_refuses_its_own_settings_twice(render_and_reference, tmp_path):
     out, ref = render_and_reference
     for flags, message in [(["--model", "model1"], "drop --model"),
-                           (["--fov", "40"], "drop --fov")]:
+                           (["--fov", "40"], "drop --fov"),
+                           (["--boundary", "mirror"], "drop --boundary")]:
         proc = run("compare", out, ref, "--like", out.with_suffix(".json"), *flags)
         assert proc.returncode == 2 and message in proc.stderr, proc.stderr
     bad = tmp_path / "bad.json"

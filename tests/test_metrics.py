@@ -95,20 +95,20 @@ def _model2_hand(a, b, fov_deg, wrap=True):
 
 def test_seven_models_with_metadata():
     assert ALL_MODELS == ["mse", "norm", "cube_root", "fft", "model1", "model2", "model3"]
-    expected = {  # name: (divides_by_mean, spectral, default_csf)
-        "mse": (False, False, None),
-        "norm": (True, False, None),
-        "cube_root": (True, False, None),
-        "fft": (True, True, None),
-        "model1": (True, True, "mannos_sakrison_paper"),
-        "model2": (True, False, "mannos_sakrison_oblique"),
-        "model3": (False, True, "daly_paper"),
+    expected = {  # name: (divides_by_mean, spectral, uses_csf, default_csf)
+        "mse": (False, False, False, None),
+        "norm": (True, False, False, None),
+        "cube_root": (True, False, False, None),
+        "fft": (True, True, True, None),
+        "model1": (True, True, True, "mannos_sakrison_paper"),
+        "model2": (True, False, True, "mannos_sakrison_oblique"),
+        "model3": (False, True, True, "daly_paper"),
     }
     for name, metric in MODELS.items():
         assert metric.name == name
         assert metric.description and metric.reproduces and metric.input_domain
-        assert metric.lower_is_better is True
-        assert (metric.divides_by_mean, metric.spectral, metric.default_csf) == expected[name]
+        assert (metric.divides_by_mean, metric.spectral, metric.uses_csf,
+                metric.default_csf) == expected[name]
         if metric.default_csf is not None:
             assert metric.default_csf in mc.CSFS
     assert "0.144" in MODELS["model1"].description  # the constant as printed in eq. (1)

@@ -176,6 +176,16 @@ def test_csf_for_a_model_without_one(model, img):
         mc.prepare(img, model=model, fov_deg=35, csf="daly")
 
 
+@pytest.mark.parametrize("model", ["fft", "model1", "model2", "model3"])
+def test_csf_override_is_used_by_every_model_with_a_csf(model, img):
+    # The registry's uses_csf flag: Model 2 is not linear (spectral) but still takes a CSF.
+    a = mc.prepare(img, model=model, fov_deg=35, csf="daly")
+    assert dict(a.options)["csf"] == "daly"
+    b = mc.prepare(img * 1.01 + 0.01, model=model, fov_deg=35, csf="daly")
+    c = mc.prepare(img * 1.01 + 0.01, model=model, fov_deg=35)
+    assert mc.compare(a, b) != mc.compare(mc.prepare(img, model=model, fov_deg=35), c)
+
+
 # --- geometry ----------------------------------------------------------------------------------
 
 

@@ -29,6 +29,9 @@ def add_compare(sub) -> None:
     p.add_argument("--luminance-scale", type=float, default=None, metavar="S",
                    help="cd/m^2 per image unit (Model 3 uses absolute luminance; default 1)")
     p.add_argument("--csf", default=None, help="override the model's CSF (see --list-models)")
+    p.add_argument("--boundary", default=None, metavar="NAME",
+                   help="how the spectral models' FFT treats the frame's edges: periodic (the "
+                   "paper's, default), mirror or window (see README, 'Frame edges')")
     p.add_argument("--json", action="store_true", help="print a JSON object with the score and every parameter used")
     p.add_argument("--map", metavar="OUT.png", help="write a per-region heat map of the visible error")
     p.add_argument("--tile", type=int, default=16, metavar="PX", help="region size of --map, pixels (default 16)")
@@ -61,7 +64,9 @@ def cmd_compare(args) -> int:
     if args.fov is None and args.ppd is None:
         raise ValueError("give the viewing geometry: --fov DEG (life-size; the paper uses 35) "
                          "or --ppd N (a display; FLIP uses 67)")
+    args.boundary = args.boundary or "periodic"
     mc.get_model(args.model)  # a bad name fails before the files are read
+    mc.get_boundary(args.boundary)
     for path in (args.reference, args.test):
         if Path(path).is_dir():
             raise IsADirectoryError(f"{path} is a folder: give an image file")
@@ -74,7 +79,7 @@ def cmd_compare(args) -> int:
         raise ValueError(f"--tile {args.tile} is larger than the image ({ref.shape[1]} x "
                          f"{ref.shape[0]} pixels): use at most {max(ref.shape[:2])}")
     kwargs = dict(model=args.model, fov_deg=args.fov, ppd=args.ppd,
-                  luminance_scale=args.luminance_scale, csf=args.csf)
+                  luminance_scale=args.luminance_scale, csf=args.csf, boundary=args.boundary)
     a = mc.prepare(ref, name="reference", **kwargs)
     b = mc.prepare(test, name="test", **kwargs)
     score = mc.compare(a, b)
@@ -117,7 +122,7 @@ def _compare_like(args) -> int:
     except (ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"--like {like} is not a render's JSON sidecar "
                          f"({type(exc).__name__}: {exc})") from None
-    for name in ("model", "fov", "ppd", "luminance_scale", "csf", "map"):
+    for name in ("model", "fov", "ppd", "luminance_scale", "csf", "boundary", "map"):
         if getattr(args, name) is not None:
             flag = name.replace("_", "-")
             raise ValueError(f"--like takes the model and viewing from {like}: drop --{flag}")
