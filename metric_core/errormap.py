@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
-from ._validation import as_float_image, check_same_shape
+from ._validation import as_float_image, check_same_shape, lookup
 from .geometry import half_spectrum_weights
 from .metrics import FFT_WORKERS, Prepared, _csf_grid, get_model, mirror_extend, prepare
 
@@ -38,8 +38,7 @@ def error_map_prepared(a: Prepared, b: Prepared, *, boundary: str = "mirror") ->
         map's mean then equals :func:`metric_core.difference_energy` exactly (Parseval). With
         ``"mirror"`` it agrees to within the edge effects.
     """
-    if boundary not in BOUNDARIES:
-        raise ValueError(f"unknown boundary '{boundary}' (valid: {', '.join(BOUNDARIES)})")
+    boundary = lookup(boundary, {name: name for name in BOUNDARIES}, "boundary")
     metric = get_model(a.model)
     metric.compare(a, b)  # the shared compatibility check
     if a.pixels is not None:

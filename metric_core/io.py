@@ -157,7 +157,8 @@ def write_map_png(path, values, *, colormap: str | None = "inferno", vmin: float
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 2:
-        raise ValueError(f"a map must be 2-D, got shape {values.shape}")
+        raise ValueError(f"a map must be 2-D, got shape {values.shape}: pass H x W values "
+                         "(one per pixel or region)")
     finite = values[np.isfinite(values)]
     lo = float(finite.min()) if vmin is None and finite.size else (vmin or 0.0)
     hi = float(finite.max()) if vmax is None and finite.size else (vmax if vmax is not None else 1.0)

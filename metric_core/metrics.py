@@ -202,7 +202,7 @@ def _check_compatible(metric: Metric, a: Prepared, b: Prepared) -> None:
                          f"prepare both with the same boundary")
     if a.geometry != b.geometry or a.options != b.options:
         raise ValueError("prepared images use different viewing geometry or options: prepare "
-                         "both with the same fov_deg/ppd and CSF")
+                         "both with the same fov_deg/ppd, CSF and adaptation_cd_m2")
 
 
 # --- shared pieces -----------------------------------------------------------------------------
@@ -538,7 +538,9 @@ def difference_energy(a: Prepared, b: Prepared) -> float:
     _check_compatible(metric, a, b)
     if not metric.spectral:
         if a.pixels is None:
-            raise ValueError(f"model '{a.model}' has no linear spectrum; use model1 or model3")
+            linear = " or ".join(n for n, m in MODELS.items() if m.spectral and m.uses_csf
+                                 and m.default_csf is not None)
+            raise ValueError(f"model '{a.model}' has no linear spectrum; use {linear}")
         return _c_pixels(a, b)
     d = (a.spectrum - b.spectrum).ravel()
     return float(np.vdot(d, d).real)

@@ -85,6 +85,6 @@ def ratios(images: Mapping[str, np.ndarray], *, model: str, **metric_kwargs) -> 
     s = distance(measured, images["simulated"], model=model, **metric_kwargs)
     if s == 0:
         raise ValueError("the simulation equals the measured image under this model, so every "
-                         "ratio divides by zero")
+                         "ratio divides by zero: pass a simulation that differs from it")
     return {ratio: distance(measured, images[name], model=model, **metric_kwargs) / s
             for ratio, name in RATIO_IMAGES.items() if name in images}

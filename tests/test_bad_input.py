@@ -16,6 +16,8 @@ import pytest
 import progressive
 from progressive import batch
 
+from cli_errors import one_line_error
+
 SCENE = Path(__file__).parent / "data" / "small.xml"
 BROKEN_XML = '<scene version="3.0.0"><shape type="no_such_plugin"/></scene>\n'
 CLI = [sys.executable, "-m", "progressive.cli"]
@@ -24,15 +26,6 @@ CLI = [sys.executable, "-m", "progressive.cli"]
 def run(*args, timeout=120):
     return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True,
                           timeout=timeout)
-
-
-def one_line_error(proc, pattern):
-    assert proc.returncode == 2, (proc.returncode, proc.stderr)
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert pattern in lines[0], lines[0]
-    assert ".tmp" not in lines[0]  # never a temporary file's name
 
 
 @pytest.mark.parametrize("flags, message", [

@@ -15,20 +15,14 @@ import pytest
 
 from metric_core import read_image
 
+from cli_errors import one_line_error
+
 SCENE = Path(__file__).parent / "data" / "small.xml"
 CLI = [sys.executable, "-m", "progressive.cli", "render"]
 
 
 def run(*args, timeout=120):
     return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=timeout)
-
-
-def one_line_error(proc, pattern):
-    assert proc.returncode == 2, proc.stderr
-    lines = [l for l in proc.stderr.splitlines() if l.strip()]
-    assert len(lines) == 1, proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert pattern in lines[0], lines[0]
 
 
 def test_render_writes_exr_json_and_plot(tmp_path):

@@ -13,6 +13,8 @@ import pytest
 
 from metric_core import read_image
 
+from cli_errors import one_line_error
+
 pytest.importorskip("pyoidn", reason="needs pyoidn (pip install pyoidn)")
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
@@ -22,14 +24,6 @@ CLI = [sys.executable, "-m", "progressive.cli", "render"]
 def run_cli(*args, env=None, timeout=180):
     return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True,
                           timeout=timeout, env=env)
-
-
-def one_line_error(proc, pattern):
-    assert proc.returncode == 2, proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1, proc.stderr
-    assert "Traceback" not in proc.stderr
-    assert pattern in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")

@@ -161,3 +161,6 @@ def test_unknown_boundary(hdr_pair):
     pa, pb = (mc.prepare(x, model="model3", fov_deg=35) for x in (a, b))
     with pytest.raises(ValueError, match="unknown boundary 'wrap'.*mirror, periodic"):
         mc.error_map_prepared(pa, pb, boundary="wrap")
+    # Case-insensitive, as every registry name: the map is the default mirror one.
+    np.testing.assert_array_equal(mc.error_map_prepared(pa, pb, boundary="MIRROR"),
+                                  mc.error_map_prepared(pa, pb))

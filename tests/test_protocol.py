@@ -158,7 +158,8 @@ def test_ratios_unknown_image_names(toy_images):
 def test_ratios_simulation_equal_to_measured(toy_images):
     images = {"measured": toy_images["measured"], "simulated": toy_images["measured"].copy()}
     with pytest.raises(ValueError, match=r"^the simulation equals the measured image under this "
-                       r"model, so every ratio divides by zero$"):
+                       r"model, so every ratio divides by zero: pass a simulation that "
+                       r"differs from it$"):
         mc.ratios(images, model="model1", fov_deg=35)
 
 

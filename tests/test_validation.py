@@ -269,7 +269,8 @@ def test_compare_prepared_with_different_geometry_or_options(other, img):
     a = mc.prepare(img, model="model3", fov_deg=35)
     b = mc.prepare(img, model="model3", **other)
     with pytest.raises(ValueError, match=r"^prepared images use different viewing geometry or "
-                       r"options: prepare both with the same fov_deg/ppd and CSF$"):
+                       r"options: prepare both with the same fov_deg/ppd, CSF and "
+                       r"adaptation_cd_m2$"):
         mc.compare(a, b)
 
 
@@ -414,5 +415,6 @@ def test_write_exr_dimensions(shape, tmp_path):
 
 
 def test_write_map_png_needs_2d(tmp_path):
-    with pytest.raises(ValueError, match=r"^a map must be 2-D, got shape \(4, 4, 3\)$"):
+    with pytest.raises(ValueError, match=r"^a map must be 2-D, got shape \(4, 4, 3\): pass H x W "
+                       r"values \(one per pixel or region\)$"):
         mc.write_map_png(tmp_path / "a.png", np.ones((4, 4, 3)))
