@@ -89,7 +89,11 @@ def atomic_write(path, write) -> Path:
     if not os.access(folder, os.W_OK):
         raise PermissionError(f"output folder is not writable: {folder}")
     # The temporary name keeps the extension: OpenImageIO picks the format from it.
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}",
+                                   dir=folder)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
         write(tmp)
@@ -105,6 +109,11 @@ def atomic_write(path, write) -> Path:
     return path
 
 
+def _scrub(message: str, tmp: str, shown) -> str:
+    # OpenImageIO's messages name the file it was given: the temporary one, not the target.
+    return message.strip().replace(str(tmp), str(shown))
+
+
 def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None) -> None:
     # Errors name ``target`` (the file asked for), not the temporary file written first.
     oiio = _oiio()
@@ -116,12 +125,12 @@ def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None) -> None:
     spec = oiio.ImageSpec(w, h, c, fmt)
     out = oiio.ImageOutput.create(path)
     if out is None:
-        raise OSError(f"cannot write {shown}: {oiio.geterror().strip()}")
+        raise OSError(f"cannot write {shown}: {_scrub(oiio.geterror(), path, shown)}")
     try:
         if not out.open(path, spec):
-            raise OSError(f"cannot write {shown}: {out.geterror().strip()}")
+            raise OSError(f"cannot write {shown}: {_scrub(out.geterror(), path, shown)}")
         if not out.write_image(pixels):
-            raise OSError(f"cannot write {shown}: {out.geterror().strip()}")
+            raise OSError(f"cannot write {shown}: {_scrub(out.geterror(), path, shown)}")
     finally:
         out.close()
 

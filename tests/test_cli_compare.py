@@ -154,6 +154,8 @@ BAD_INPUT = {
     "unknown boundary": (["{ref}", "{test}", "--fov", "35", "--boundary", "mirorr"],
                          r"unknown boundary 'mirorr'; did you mean 'mirror'\? \(valid: periodic, "
                          r"mirror, window\)$"),
+    "map not a png": (["{ref}", "{test}", "--fov", "35", "--map", "m.txt"],
+                      r"--map writes a PNG heat map: m\.txt must end in \.png$"),
     "zero tile": (["{ref}", "{test}", "--fov", "35", "--map", "m.png", "--tile", "0"],
                   r"tile_px must be a positive integer, got 0"),
 }

@@ -391,10 +391,22 @@ def test_write_to_unwritable_folder(tmp_path, monkeypatch):
         mc.write_exr(tmp_path / "a.exr", np.ones((8, 8), np.float32))
 
 
+def test_temporary_file_refused_names_the_target(tmp_path, monkeypatch):
+    # A folder that passes the access check but refuses new files (/proc, a full disk).
+    def refuse(*args, **kwargs):
+        raise OSError(28, "No space left on device", str(tmp_path / ".a.x.tmp.exr"))
+
+    monkeypatch.setattr(mc.io.tempfile, "mkstemp", refuse)
+    path = tmp_path / "a.exr"
+    with pytest.raises(OSError, match=rf"^cannot write {path}: No space left on device$"):
+        mc.write_exr(path, np.ones((8, 8), np.float32))
+
+
 def test_write_unknown_format_names_the_target(tmp_path):
     path = tmp_path / "a.xyz"
-    with pytest.raises(OSError, match=rf"^cannot write {path}: "):
+    with pytest.raises(OSError, match=rf"^cannot write {path}: ") as info:
         mc.write_png(path, np.ones((8, 8), np.float32))
+    assert ".tmp" not in str(info.value)  # OpenImageIO's own text names the target too
     assert list(tmp_path.iterdir()) == []  # the temporary file is gone
     with pytest.raises(ValueError, match=rf"{path} must end in \.exr"):
         mc.write_exr(path, np.ones((8, 8), np.float32))

@@ -65,6 +65,8 @@ def cmd_compare(args) -> int:
         raise ValueError("give the viewing geometry: --fov DEG (life-size; the paper uses 35) "
                          "or --ppd N (a display; FLIP uses 67)")
     args.boundary = args.boundary or "periodic"
+    if args.map and Path(args.map).suffix.lower() != ".png":
+        raise ValueError(f"--map writes a PNG heat map: {args.map} must end in .png")
     mc.get_model(args.model)  # a bad name fails before the files are read
     mc.get_boundary(args.boundary)
     for path in (args.reference, args.test):
