@@ -146,7 +146,7 @@ class Metric:
     divides_by_mean : bool
         Whether each image is normalised by its own mean (so a black image is refused).
     spectral : bool
-        Whether its features are the CSF-weighted spectrum itself, linear in the transformed
+        Whether its features are the (CSF-weighted) spectrum itself, linear in the transformed
         image, so the difference of two spectra is a linear error estimate (and an error map).
     uses_csf : bool
         Whether a CSF weights its spectrum, so ``csf=`` may override ``default_csf``. Model 2
@@ -538,8 +538,8 @@ def difference_energy(a: Prepared, b: Prepared) -> float:
     _check_compatible(metric, a, b)
     if not metric.spectral:
         if a.pixels is None:
-            linear = " or ".join(n for n, m in MODELS.items() if m.spectral and m.uses_csf
-                                 and m.default_csf is not None)
+            linear = " or ".join(n for n, m in MODELS.items()
+                                 if m.spectral and m.default_csf is not None)
             raise ValueError(f"model '{a.model}' has no linear spectrum; use {linear}")
         return _c_pixels(a, b)
     d = (a.spectrum - b.spectrum).ravel()
