@@ -89,7 +89,11 @@ def atomic_write(path, write) -> Path:
     if not os.access(folder, os.W_OK):
         raise PermissionError(f"output folder is not writable: {folder}")
     # The temporary name keeps the extension: OpenImageIO picks the format from it.
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}",
+                                   dir=folder)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
     os.close(fd)
     try:
         write(tmp)
@@ -103,6 +107,11 @@ def atomic_write(path, write) -> Path:
             os.unlink(tmp)
         raise
     return path
+
+
+def _scrub(message: str, tmp: str, shown) -> str:
+    # OpenImageIO's messages name the file it was given: the temporary one, not the target.
+    return message.strip().replace(str(tmp), str(shown))
 
 
 def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None,
@@ -121,12 +130,12 @@ def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None,
         spec.channelnames = tuple(str(n) for n in channel_names)
     out = oiio.ImageOutput.create(path)
     if out is None:
-        raise OSError(f"cannot write {shown}: {oiio.geterror().strip()}")
+        raise OSError(f"cannot write {shown}: {_scrub(oiio.geterror(), path, shown)}")
     try:
         if not out.open(path, spec):
-            raise OSError(f"cannot write {shown}: {out.geterror().strip()}")
+            raise OSError(f"cannot write {shown}: {_scrub(out.geterror(), path, shown)}")
         if not out.write_image(pixels):
-            raise OSError(f"cannot write {shown}: {out.geterror().strip()}")
+            raise OSError(f"cannot write {shown}: {_scrub(out.geterror(), path, shown)}")
     finally:
         out.close()
 
@@ -167,7 +176,8 @@ def write_map_png(path, values, *, colormap: str | None = "inferno", vmin: float
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 2:
-        raise ValueError(f"a map must be 2-D, got shape {values.shape}")
+        raise ValueError(f"a map must be 2-D, got shape {values.shape}: pass H x W values "
+                         "(one per pixel or region)")
     finite = values[np.isfinite(values)]
     lo = float(finite.min()) if vmin is None and finite.size else (vmin or 0.0)
     hi = float(finite.max()) if vmax is None and finite.size else (vmax if vmax is not None else 1.0)

@@ -176,6 +176,16 @@ def test_csf_for_a_model_without_one(model, img):
         mc.prepare(img, model=model, fov_deg=35, csf="daly")
 
 
+@pytest.mark.parametrize("model", ["fft", "model1", "model2", "model3"])
+def test_csf_override_is_used_by_every_model_with_a_csf(model, img):
+    # The registry's uses_csf flag: Model 2 is not linear (spectral) but still takes a CSF.
+    a = mc.prepare(img, model=model, fov_deg=35, csf="daly")
+    assert dict(a.options)["csf"] == "daly"
+    b = mc.prepare(img * 1.01 + 0.01, model=model, fov_deg=35, csf="daly")
+    c = mc.prepare(img * 1.01 + 0.01, model=model, fov_deg=35)
+    assert mc.compare(a, b) != mc.compare(mc.prepare(img, model=model, fov_deg=35), c)
+
+
 # --- geometry ----------------------------------------------------------------------------------
 
 
@@ -259,7 +269,8 @@ def test_compare_prepared_with_different_geometry_or_options(other, img):
     a = mc.prepare(img, model="model3", fov_deg=35)
     b = mc.prepare(img, model="model3", **other)
     with pytest.raises(ValueError, match=r"^prepared images use different viewing geometry or "
-                       r"options: prepare both with the same fov_deg/ppd and CSF$"):
+                       r"options: prepare both with the same fov_deg/ppd, CSF and "
+                       r"adaptation_cd_m2$"):
         mc.compare(a, b)
 
 
@@ -380,10 +391,22 @@ def test_write_to_unwritable_folder(tmp_path, monkeypatch):
         mc.write_exr(tmp_path / "a.exr", np.ones((8, 8), np.float32))
 
 
+def test_temporary_file_refused_names_the_target(tmp_path, monkeypatch):
+    # A folder that passes the access check but refuses new files (/proc, a full disk).
+    def refuse(*args, **kwargs):
+        raise OSError(28, "No space left on device", str(tmp_path / ".a.x.tmp.exr"))
+
+    monkeypatch.setattr(mc.io.tempfile, "mkstemp", refuse)
+    path = tmp_path / "a.exr"
+    with pytest.raises(OSError, match=rf"^cannot write {path}: No space left on device$"):
+        mc.write_exr(path, np.ones((8, 8), np.float32))
+
+
 def test_write_unknown_format_names_the_target(tmp_path):
     path = tmp_path / "a.xyz"
-    with pytest.raises(OSError, match=rf"^cannot write {path}: "):
+    with pytest.raises(OSError, match=rf"^cannot write {path}: ") as info:
         mc.write_png(path, np.ones((8, 8), np.float32))
+    assert ".tmp" not in str(info.value)  # OpenImageIO's own text names the target too
     assert list(tmp_path.iterdir()) == []  # the temporary file is gone
     with pytest.raises(ValueError, match=rf"{path} must end in \.exr"):
         mc.write_exr(path, np.ones((8, 8), np.float32))
@@ -404,5 +427,6 @@ def test_write_exr_dimensions(shape, tmp_path):
 
 
 def test_write_map_png_needs_2d(tmp_path):
-    with pytest.raises(ValueError, match=r"^a map must be 2-D, got shape \(4, 4, 3\)$"):
+    with pytest.raises(ValueError, match=r"^a map must be 2-D, got shape \(4, 4, 3\): pass H x W "
+                       r"values \(one per pixel or region\)$"):
         mc.write_map_png(tmp_path / "a.png", np.ones((4, 4, 3)))
