@@ -1,0 +1,198 @@
+"""Held-out real scenes: public Mitsuba 3 scenes at a pinned commit, materialised from git.
+
+    python -m benchmarks.realscenes                 # write every scene into the cache, check it
+    python -m benchmarks.realscenes --render        # ... and render each once (16 spp, llvm)
+    python -m benchmarks.realscenes --mirrors DIR   # mirrors in DIR/<owner>+<name>/repo
+
+The list (:data:`MANIFEST`, ``benchmarks/realscenes.toml``, committed) names for each scene its
+repository, commit, XML path, assets, licence, and the only changes made: the XML's own
+``<default>`` parameters (``defines``, as ``mitsuba -D``) and literal text edits where the XML
+has none (``xml_edits``), both limited to resolution, spp and sampler. The files themselves are
+not committed (the Lego scene alone is 77 MB): :func:`materialise` writes them with
+``git --git-dir=MIRROR show COMMIT:PATH`` into ``benchmarks/cache/realscenes/<name>/``, keeping
+the repository's layout so that the XML's relative paths hold, and writes ``provenance.json``
+beside them (repository, commit, licence, every path with its blob id, the edits).
+
+These scenes are held out: the benchmark reports them apart from the suite, and no calibration
+of the stop sees them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+MANIFEST = Path(__file__).with_name("realscenes.toml")
+CACHE_DIR = Path(__file__).parent / "cache" / "realscenes"
+#: Where ``fetch`` leaves its mirrors here; ``--mirrors`` or REALSCENES_MIRRORS override it.
+DEFAULT_MIRRORS = Path("/work/.mirror")
+
+
+class RealSceneError(RuntimeError):
+    """A mirror, commit or file of a real scene is missing or does not match the manifest."""
+
+
+@dataclass(frozen=True)
+class RealScene:
+    """One entry of the manifest (see ``benchmarks/realscenes.toml`` for the keys)."""
+
+    name: str
+    repo: str
+    commit: str
+    scene: str
+    assets: tuple
+    licence: str
+    defines: dict
+    xml_edits: tuple
+    why: str
+
+    @property
+    def folder(self) -> Path:
+        return CACHE_DIR / self.name
+
+    @property
+    def xml_path(self) -> Path:
+        """The materialised scene XML."""
+        return self.folder / self.scene
+
+
+def load_manifest(path: Path = MANIFEST) -> dict[str, RealScene]:
+    """The manifest's scenes by name, checked for the keys and a 40-hex commit."""
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    out = {}
+    keys = set(RealScene.__dataclass_fields__)
+    for entry in data.get("scene", []):
+        if set(entry) != keys:
+            raise RealSceneError(f"{path}: scene {entry.get('name')!r} has keys "
+                                 f"{sorted(entry)}; expected {sorted(keys)}")
+        if len(entry["commit"]) != 40 or any(c not in "0123456789abcdef" for c in entry["commit"]):
+            raise RealSceneError(f"{path}: scene {entry['name']!r}: commit must be 40 hex digits")
+        out[entry["name"]] = RealScene(
+            **{**entry, "assets": tuple(entry["assets"]),
+               "xml_edits": tuple(tuple(e) for e in entry["xml_edits"])})
+    return out
+
+
+def mirror_dir(repo: str, mirrors: Path | None = None) -> Path:
+    """The git directory of ``repo``'s mirror (``<mirrors>/<owner>+<name>/repo`` or ``.git``)."""
+    root = Path(mirrors or os.environ.get("REALSCENES_MIRRORS") or DEFAULT_MIRRORS)
+    for candidate in (root / repo.replace("/", "+") / "repo", root / f"{repo.split('/')[1]}.git"):
+        if candidate.is_dir():
+            return candidate
+    raise RealSceneError(
+        f"no git mirror of {repo} under {root}: run `git clone --mirror "
+        f"https://github.com/{repo} {root / repo.replace('/', '+') / 'repo'}` or pass --mirrors")
+
+
+def _git(git_dir: Path, *args: str) -> bytes:
+    proc = subprocess.run(["git", f"--git-dir={git_dir}", *args], capture_output=True)
+    if proc.returncode != 0:
+        raise RealSceneError(f"git {' '.join(args)} in {git_dir}: "
+                             f"{proc.stderr.decode(errors='replace').strip()}")
+    return proc.stdout
+
+
+def _blobs(git_dir: Path, commit: str, path: str) -> list[tuple[str, str]]:
+    """(blob id, path) of the file ``path`` or of every file under the folder ``path``."""
+    listing = _git(git_dir, "ls-tree", "-r", commit, "--", path).decode().splitlines()
+    out = []
+    for line in listing:
+        meta, name = line.split("\t", 1)
+        _mode, kind, blob = meta.split()
+        if kind == "blob":
+            out.append((blob, name))
+    if not out:
+        raise RealSceneError(f"{path} is not in commit {commit[:12]} of {git_dir}")
+    return out
+
+
+def materialise(scene: RealScene, *, mirrors: Path | None = None) -> Path:
+    """Write ``scene``'s files into the cache (once) and return the XML's path.
+
+    A folder whose ``provenance.json`` matches the manifest entry is reused as is.
+    """
+    provenance_path = scene.folder / "provenance.json"
+    record = {"name": scene.name, "repo": scene.repo, "commit": scene.commit,
+              "scene": scene.scene, "licence": scene.licence, "defines": scene.defines,
+              "xml_edits": [list(e) for e in scene.xml_edits]}
+    if provenance_path.exists():
+        old = json.loads(provenance_path.read_text())
+        if {k: old.get(k) for k in record} == record and scene.xml_path.exists():
+            return scene.xml_path
+    git_dir = mirror_dir(scene.repo, mirrors)
+    files = []
+    for path in (scene.scene, *scene.assets):
+        files += _blobs(git_dir, scene.commit, path)
+    unmatched = {path for path, _old, _new in scene.xml_edits} - {name for _b, name in files}
+    if unmatched:
+        raise RealSceneError(f"{scene.name}: xml_edits name {sorted(unmatched)}, which are not "
+                             f"among its files")
+    for blob, name in files:
+        data = _git(git_dir, "cat-file", "blob", blob)
+        edits = [(old, new) for path, old, new in scene.xml_edits if path == name]
+        if edits:
+            text = data.decode()
+            for old_text, new_text in edits:
+                if text.count(old_text) != 1:
+                    raise RealSceneError(f"{scene.name}: edit {old_text!r} matches "
+                                         f"{text.count(old_text)} times in {name}, not once")
+                text = text.replace(old_text, new_text)
+            data = text.encode()
+        target = scene.folder / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_bytes(data)
+        tmp.replace(target)
+    record["files"] = [{"path": name, "blob": blob} for blob, name in files]
+    tmp = provenance_path.with_name("provenance.json.tmp")
+    tmp.write_text(json.dumps(record, indent=1))
+    tmp.replace(provenance_path)
+    return scene.xml_path
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="Materialise the held-out real scenes.")
+    parser.add_argument("names", nargs="*", help="scenes (default: all in the manifest)")
+    parser.add_argument("--mirrors", type=Path, help="folder of git mirrors")
+    parser.add_argument("--render", action="store_true",
+                        help="render each once at 16 spp and print its size and time")
+    args = parser.parse_args(argv)
+    try:
+        scenes = load_manifest()
+        unknown = [n for n in args.names if n not in scenes]
+        if unknown:
+            raise RealSceneError(f"unknown scene {unknown[0]!r}; valid: {', '.join(scenes)}")
+        paths = {n: materialise(scenes[n], mirrors=args.mirrors)
+                 for n in (args.names or list(scenes))}
+    except RealSceneError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for name, path in paths.items():
+        line = f"{name}: {path}"
+        if args.render:
+            import numpy as np
+
+            import progressive
+
+            start = time.perf_counter()
+            result = progressive.render(str(path), defines=scenes[name].defines, preset=None,
+                                        schedule="fixed", initial_spp=16, min_spp=16,
+                                        max_spp=16, progress=False)
+            image = np.asarray(result.image)
+            line += (f" | {image.shape[1]}x{image.shape[0]}, 16 spp in "
+                     f"{time.perf_counter() - start:.1f} s, mean {image.mean():.3g}, "
+                     f"variant {result.variant}")
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
