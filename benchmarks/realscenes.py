@@ -2,6 +2,7 @@
 
     python -m benchmarks.realscenes                 # write every scene into the cache, check it
     python -m benchmarks.realscenes --render        # ... and render each once (16 spp, llvm)
+    python -m benchmarks.realscenes --width 128     # at another film width (default 256)
     python -m benchmarks.realscenes --mirrors DIR   # mirrors in DIR/<owner>+<name>/repo
 
 The list (:data:`MANIFEST`, ``benchmarks/realscenes.toml``, committed) names for each scene its
@@ -9,7 +10,8 @@ repository, commit, XML path, assets, licence, and the only changes made: the XM
 ``<default>`` parameters (``defines``, as ``mitsuba -D``) and literal text edits where the XML
 has none (``xml_edits``), both limited to resolution, spp and sampler. The files themselves are
 not committed (the Lego scene alone is 77 MB): :func:`materialise` writes them with
-``git --git-dir=MIRROR show COMMIT:PATH`` into ``benchmarks/cache/realscenes/<name>/``, keeping
+``git --git-dir=MIRROR show COMMIT:PATH`` into ``benchmarks/cache/realscenes/<name>-w<width>/``,
+keeping
 the repository's layout so that the XML's relative paths hold, and writes ``provenance.json``
 beside them (repository, commit, licence, every path with its blob id, the edits).
 
@@ -49,18 +51,26 @@ class RealScene:
     scene: str
     assets: tuple
     licence: str
+    size: tuple
     defines: dict
     xml_edits: tuple
     why: str
 
-    @property
-    def folder(self) -> Path:
-        return CACHE_DIR / self.name
+    def height_for(self, width: int) -> int:
+        """The film height at ``width`` pixels, keeping the file's aspect."""
+        return max(1, round(width * self.size[1] / self.size[0]))
 
-    @property
-    def xml_path(self) -> Path:
-        """The materialised scene XML."""
-        return self.folder / self.scene
+    def defines_for(self, width: int) -> dict:
+        """The ``-D`` values at film width ``width``."""
+        size = {"width": width, "height": self.height_for(width)}
+        return {k: v.format(**size) for k, v in self.defines.items()}
+
+    def edits_for(self, width: int) -> list:
+        size = {"width": width, "height": self.height_for(width)}
+        return [[path, old, new.format(**size)] for path, old, new in self.xml_edits]
+
+    def folder_for(self, width: int) -> Path:
+        return CACHE_DIR / f"{self.name}-w{width}"
 
 
 def load_manifest(path: Path = MANIFEST) -> dict[str, RealScene]:
@@ -77,6 +87,7 @@ def load_manifest(path: Path = MANIFEST) -> dict[str, RealScene]:
             raise RealSceneError(f"{path}: scene {entry['name']!r}: commit must be 40 hex digits")
         out[entry["name"]] = RealScene(
             **{**entry, "assets": tuple(entry["assets"]),
+               "size": tuple(entry["size"]),
                "xml_edits": tuple(tuple(e) for e in entry["xml_edits"])})
     return out
 
@@ -114,39 +125,44 @@ def _blobs(git_dir: Path, commit: str, path: str) -> list[tuple[str, str]]:
     return out
 
 
-def materialise(scene: RealScene, *, mirrors: Path | None = None) -> Path:
-    """Write ``scene``'s files into the cache (once) and return the XML's path.
+def materialise(scene: RealScene, *, width: int, mirrors: Path | None = None) -> Path:
+    """Write ``scene``'s files at film width ``width`` into the cache (once); return the XML.
 
-    A folder whose ``provenance.json`` matches the manifest entry is reused as is.
+    Load the XML with ``defines=scene.defines_for(width)``. A folder whose
+    ``provenance.json`` matches the manifest entry is reused as is.
     """
-    provenance_path = scene.folder / "provenance.json"
+    folder = scene.folder_for(width)
+    xml_path = folder / scene.scene
+    provenance_path = folder / "provenance.json"
+    edits = scene.edits_for(width)
     record = {"name": scene.name, "repo": scene.repo, "commit": scene.commit,
-              "scene": scene.scene, "licence": scene.licence, "defines": scene.defines,
-              "xml_edits": [list(e) for e in scene.xml_edits]}
+              "scene": scene.scene, "licence": scene.licence,
+              "size": [width, scene.height_for(width)], "defines": scene.defines_for(width),
+              "xml_edits": edits}
     if provenance_path.exists():
         old = json.loads(provenance_path.read_text())
-        if {k: old.get(k) for k in record} == record and scene.xml_path.exists():
-            return scene.xml_path
+        if {k: old.get(k) for k in record} == record and xml_path.exists():
+            return xml_path
     git_dir = mirror_dir(scene.repo, mirrors)
     files = []
     for path in (scene.scene, *scene.assets):
         files += _blobs(git_dir, scene.commit, path)
-    unmatched = {path for path, _old, _new in scene.xml_edits} - {name for _b, name in files}
+    unmatched = {path for path, _old, _new in edits} - {name for _b, name in files}
     if unmatched:
         raise RealSceneError(f"{scene.name}: xml_edits name {sorted(unmatched)}, which are not "
                              f"among its files")
     for blob, name in files:
         data = _git(git_dir, "cat-file", "blob", blob)
-        edits = [(old, new) for path, old, new in scene.xml_edits if path == name]
-        if edits:
+        mine = [(old, new) for path, old, new in edits if path == name]
+        if mine:
             text = data.decode()
-            for old_text, new_text in edits:
+            for old_text, new_text in mine:
                 if text.count(old_text) != 1:
                     raise RealSceneError(f"{scene.name}: edit {old_text!r} matches "
                                          f"{text.count(old_text)} times in {name}, not once")
                 text = text.replace(old_text, new_text)
             data = text.encode()
-        target = scene.folder / name
+        target = folder / name
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_name(target.name + ".tmp")
         tmp.write_bytes(data)
@@ -155,13 +171,14 @@ def materialise(scene: RealScene, *, mirrors: Path | None = None) -> Path:
     tmp = provenance_path.with_name("provenance.json.tmp")
     tmp.write_text(json.dumps(record, indent=1))
     tmp.replace(provenance_path)
-    return scene.xml_path
+    return xml_path
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Materialise the held-out real scenes.")
     parser.add_argument("names", nargs="*", help="scenes (default: all in the manifest)")
     parser.add_argument("--mirrors", type=Path, help="folder of git mirrors")
+    parser.add_argument("--width", type=int, default=256, help="film width, pixels (default 256)")
     parser.add_argument("--render", action="store_true",
                         help="render each once at 16 spp and print its size and time")
     args = parser.parse_args(argv)
@@ -170,7 +187,7 @@ def main(argv=None) -> int:
         unknown = [n for n in args.names if n not in scenes]
         if unknown:
             raise RealSceneError(f"unknown scene {unknown[0]!r}; valid: {', '.join(scenes)}")
-        paths = {n: materialise(scenes[n], mirrors=args.mirrors)
+        paths = {n: materialise(scenes[n], width=args.width, mirrors=args.mirrors)
                  for n in (args.names or list(scenes))}
     except RealSceneError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -183,7 +200,8 @@ def main(argv=None) -> int:
             import progressive
 
             start = time.perf_counter()
-            result = progressive.render(str(path), defines=scenes[name].defines, preset=None,
+            result = progressive.render(str(path), defines=scenes[name].defines_for(args.width),
+                                        preset=None,
                                         schedule="fixed", initial_spp=16, min_spp=16,
                                         max_spp=16, progress=False)
             image = np.asarray(result.image)
