@@ -1,0 +1,499 @@
+"""Presets judged by ColorVideoVDP, at the viewing users have (issue 11, part 5).
+
+    python -m benchmarks.presets_bench            # the full run (RESULTS.md gives its size)
+    python -m benchmarks.presets_bench --small    # CI-sized: tiny images, two suite scenes
+    python -m benchmarks.presets_bench --reanalyse  # the tables again from the last JSON
+
+For every scene of the suite (``benchmarks/scenes``) and of the held-out real scenes
+(``benchmarks/realscenes.toml``, reported apart, never used for calibration), at each display
+(60 and 30 pixels per degree):
+
+* a **reference** clearly better than the target (:mod:`benchmarks.judged_references`: one half
+  against the other scores >= 9.9 JOD at every ppd of the run);
+* a **uniform ladder**: renders at 1, 2, 4, ... spp (each frame the sum of all passes before it,
+  i.e. a fixed-spp render of its spp), seeds of their own, judged at every ppd, until every ppd
+  scores at least :data:`LADDER_STOP_JOD` or the cap;
+* **controller runs**: ``progressive.render_renderer`` with each preset (draft, preview, final)
+  as the user would call it at that display (``viewing = "display"``, ``ppd``), one per seed,
+  judged against the reference.
+
+From these, per preset, ppd and scene group:
+
+* **met**: the share of runs whose JOD meets the preset's target (goal >= 95%);
+* **÷ oracle**: the runs' total spp over the *JOD oracle*, the uniform spp that just meets the
+  target on each scene, interpolated on the ladder in log2(spp) between the rungs that straddle
+  it (median JOD over the ladder seeds; goal <= 1.25);
+* **saved**: 1 - the runs' total spp over the *fixed baseline*, the smallest single spp (also
+  interpolated) that meets the target on every scene of the group, times the number of scenes
+  (goal >= 60%);
+* **wall**: seconds of the runs (the controller included: the whole ``render_renderer`` call),
+  beside the baseline's render time at its spp (seconds per spp from the ladder).
+
+The JOD targets are the issue's (draft 8.0, preview 9.0, final 9.5); a preset whose settings
+carry a ``quality`` (JOD) target uses that instead. Nothing here needs the judge when
+``--small`` runs without it: the judge columns are then left out with the reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+import progressive
+
+from . import judged_references, realscenes
+
+RESULTS_DIR = Path(__file__).parent / "results"
+LADDER_CACHE = Path(__file__).parent / "cache" / "presets_ladders"
+PRESETS = ("draft", "preview", "final")
+#: The issue's JOD targets at the default display (issue 11, part 3).
+JOD_TARGETS = {"draft": 8.0, "preview": 9.0, "final": 9.5}
+GOAL_MET, GOAL_ORACLE, GOAL_SAVED = 0.95, 1.25, 0.60
+#: The ladder stops once every ppd scores this: above every target, with room for the crossing.
+LADDER_STOP_JOD = 9.8
+LADDER_SEED = 0x1ADD
+LUMINANCE_SCALE = 100.0
+
+
+@dataclass(frozen=True)
+class Scale:
+    """The size of one run (full or CI-sized); frozen into the results."""
+
+    name: str
+    width: int
+    ppds: tuple
+    seeds: tuple
+    ladder_seeds: tuple
+    ladder_max_spp: int
+    run_max_spp: int          # cap on every run's max_spp (the preset's own when larger)
+    reference_start_spp: int
+    reference_max_spp: int
+    suite: tuple
+    held_out: tuple
+
+
+def _suite_names() -> tuple:
+    from benchmarks.scenes import SCENES
+
+    return tuple(SCENES)
+
+
+FULL = Scale("full", 128, (60.0, 30.0), (0, 1, 2), (0, 1), 4096, 4096, 4096, 16384,
+             _suite_names(), tuple(realscenes.load_manifest()))
+SMALL = Scale("small", 48, (60.0, 30.0), (0,), (0,), 64, 64, 256, 256,
+              ("cornell_box", "textured"), ())
+
+
+# --- the two hooks into the package's internals, in one place -----------------------------------
+
+def _mitsuba():
+    """(adapter module, chunked-pass function): the renderer and the reference passes."""
+    from progressive import controller
+    from progressive import mitsuba_adapter as adapter
+
+    adapter.select_variant("auto")
+    return adapter, controller.render_pass_chunked
+
+
+# --- scenes -------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Source:
+    """One benchmark scene: what to load, and what identifies it for the caches."""
+
+    name: str
+    group: str          # "suite" or "held-out"
+    scene: object       # a scene dict or an XML path
+    defines: dict | None
+    identity: str
+
+    def renderer(self):
+        adapter, _ = _mitsuba()
+        return adapter.MitsubaRenderer(adapter.load_scene(self.scene, defines=self.defines))
+
+
+def sources(scale: Scale) -> list[Source]:
+    from benchmarks.scenes import scene_dict
+
+    _mitsuba()  # scene dicts hold Mitsuba transforms: the variant first
+    out = []
+    for name in scale.suite:
+        d = scene_dict(name, width=scale.width)
+        out.append(Source(name, "suite", d, None, f"suite|{d!r}"))
+    manifest = realscenes.load_manifest()
+    for name in scale.held_out:
+        s = manifest[name]
+        xml = realscenes.materialise(s, width=scale.width)
+        identity = json.dumps({"repo": s.repo, "commit": s.commit, "scene": s.scene,
+                               "defines": s.defines_for(scale.width),
+                               "edits": s.edits_for(scale.width)}, sort_keys=True)
+        out.append(Source(name, "held-out", str(xml), s.defines_for(scale.width), identity))
+    return out
+
+
+# --- the judge ----------------------------------------------------------------------------------
+
+def judges(scale: Scale, *, required: bool):
+    """One ``benchmarks.judge.Judge`` per ppd, or None (with the reason) where it is missing."""
+    from benchmarks import judge
+
+    try:
+        return {ppd: judge.Judge(ppd=ppd, luminance_scale=LUMINANCE_SCALE) for ppd in scale.ppds}, ""
+    except judge.JudgeMissing as exc:
+        if required:
+            raise
+        return None, str(exc)
+
+
+# --- the three measurements ---------------------------------------------------------------------
+
+def ladder(source: Source, renderer, ref, judge_by_ppd, scale: Scale, log) -> dict:
+    """JOD of uniform renders at 1, 2, 4, ... spp, per ladder seed and ppd (cached)."""
+    key = judged_references.cache_key(f"{source.identity}|ref {ref.key} {ref.spp}|"
+                                      f"{scale.ladder_max_spp}|{sorted(judge_by_ppd)}",
+                                      _mitsuba()[0].mitsuba_version())
+    path = LADDER_CACHE / f"{source.name}-w{scale.width}.{key}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    _, render_pass = _mitsuba()
+    out = {"seeds": {}, "seconds_per_spp": None}
+    per_spp = []
+    for seed in scale.ladder_seeds:
+        rungs, sums, n, i = [], None, 0, 0
+        while n < scale.ladder_max_spp:
+            add = max(1, n)
+            start = time.perf_counter()
+            part = render_pass(renderer, add, progressive.pass_seed(LADDER_SEED + seed, i))
+            sums = part if sums is None else sums + part
+            image = sums.develop()
+            seconds = time.perf_counter() - start
+            n, i = n + add, i + 1
+            if add >= 64:
+                per_spp.append(seconds / add)
+            jods = {str(p): j.jod(image, ref.image) for p, j in judge_by_ppd.items()}
+            rungs.append({"spp": n, "jod": jods})
+            if min(jods.values()) >= LADDER_STOP_JOD:
+                break
+        out["seeds"][str(seed)] = rungs
+        log(f"ladder {source.name} seed {seed}: up to {n} spp, "
+            + ", ".join(f"{p} ppd {q:.2f}" for p, q in rungs[-1]["jod"].items()))
+    out["seconds_per_spp"] = float(np.median(per_spp)) if per_spp else None
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out))
+    return out
+
+
+def preset_target(preset: str) -> float:
+    """The preset's JOD target: its own ``quality`` where the settings have one."""
+    settings = progressive.resolve_settings(preset=preset)
+    quality = getattr(settings, "quality", None)
+    return float(quality) if quality else JOD_TARGETS[preset]
+
+
+def run_preset(renderer, preset: str, ppd: float, seed: int, scale: Scale) -> progressive.RenderResult:
+    """The preset as a user at a ``ppd`` display calls it."""
+    own = progressive.resolve_settings(preset=preset)
+    return progressive.render_renderer(
+        renderer, preset=preset, seed=seed,
+        overrides={"viewing": "display", "ppd": ppd,
+                   "max_spp": min(own.max_spp, scale.run_max_spp),
+                   "min_spp": min(own.min_spp, scale.run_max_spp)})
+
+
+# --- analysis -----------------------------------------------------------------------------------
+
+def median_curve(lad: dict, ppd: float) -> list[tuple[int, float]]:
+    """(spp, median JOD over the ladder seeds) at the rungs every seed reached."""
+    seeds = list(lad["seeds"].values())
+    depth = min(len(r) for r in seeds)
+    return [(seeds[0][i]["spp"], float(np.median([r[i]["jod"][str(ppd)] for r in seeds])))
+            for i in range(depth)]
+
+
+def oracle_spp(curve, target: float) -> float | None:
+    """The uniform spp that just meets ``target``: the first crossing, linear in log2(spp)."""
+    if not curve:
+        return None
+    if curve[0][1] >= target:
+        return float(curve[0][0])
+    for (n0, j0), (n1, j1) in zip(curve, curve[1:]):
+        if j0 < target <= j1:
+            t = (target - j0) / (j1 - j0)
+            return float(2 ** (math.log2(n0) + t * (math.log2(n1) - math.log2(n0))))
+    return None
+
+
+def analyse(data: dict) -> dict:
+    """The tables, from the raw data of a run (``data["runs"]``, ``["ladders"]``, ...)."""
+    rows, per_scene = [], []
+    groups = [g for g in ("suite", "held-out") if any(s["group"] == g for s in data["scenes"])]
+    judged = data["judge"]["available"]
+    for group in groups:
+        names = [s["name"] for s in data["scenes"] if s["group"] == group]
+        for ppd in data["scale"]["ppds"]:
+            for preset in PRESETS:
+                target = data["targets"][preset]
+                runs = [r for r in data["runs"] if r["scene"] in names and r["ppd"] == ppd
+                        and r["preset"] == preset]
+                mean_spp = {s: float(np.mean([r["spp"] for r in runs if r["scene"] == s]))
+                            for s in names}
+                total = sum(mean_spp.values())
+                wall = sum(float(np.mean([r["wall_s"] for r in runs if r["scene"] == s]))
+                           for s in names)
+                row = {"group": group, "ppd": ppd, "preset": preset, "target_jod": target,
+                       "runs": len(runs), "total_spp": total, "wall_s": wall,
+                       "max_spp_stops": sum(r["stop_reason"] == "max_spp" for r in runs),
+                       "met": None, "jod_min": None, "jod_median": None, "oracle_total": None,
+                       "oracle_ratio": None, "baseline_spp": None, "saved": None,
+                       "baseline_wall_s": None, "unreached": []}
+                if judged:
+                    jods = [r["jod"] for r in runs]
+                    oracle = {s: oracle_spp(median_curve(data["ladders"][s], ppd), target)
+                              for s in names}
+                    unreached = [s for s, o in oracle.items() if o is None]
+                    row.update(met=float(np.mean([q >= target for q in jods])),
+                               jod_min=float(min(jods)), jod_median=float(np.median(jods)),
+                               unreached=unreached)
+                    if not unreached:
+                        baseline = max(oracle.values())
+                        row.update(oracle_total=sum(oracle.values()),
+                                   oracle_ratio=total / sum(oracle.values()),
+                                   baseline_spp=baseline,
+                                   saved=1 - total / (baseline * len(names)))
+                        sps = [data["ladders"][s]["seconds_per_spp"] for s in names]
+                        if all(sps):
+                            row["baseline_wall_s"] = baseline * sum(sps)
+                    for s in names:
+                        mine = [r for r in runs if r["scene"] == s]
+                        per_scene.append({
+                            "group": group, "ppd": ppd, "preset": preset, "scene": s,
+                            "oracle_spp": oracle[s], "spp_mean": mean_spp[s],
+                            "jod": [r["jod"] for r in mine],
+                            "met": float(np.mean([r["jod"] >= target for r in mine])),
+                            "stop_reasons": sorted({r["stop_reason"] for r in mine})})
+                rows.append(row)
+    return {"rows": rows, "per_scene": per_scene}
+
+
+def _run_line(r: dict) -> str:
+    jod = "" if r["jod"] is None else f" {r['jod']:.2f} JOD"
+    return f"{r['preset']}@{r['ppd']:g} {r['spp']} spp{jod}"
+
+
+# --- the run ------------------------------------------------------------------------------------
+
+def run(scale: Scale, *, names=None, log=print) -> dict:
+    judge_by_ppd, missing = judges(scale, required=scale.name != "small")
+    adapter, render_pass = _mitsuba()
+    start = time.perf_counter()
+    srcs = [s for s in sources(scale) if not names or s.name in names]
+    data = {"scale": asdict(scale), "variant": adapter.select_variant("auto")[0],
+            "mitsuba": adapter.mitsuba_version(),
+            "judge": {"available": judge_by_ppd is not None, "missing": missing,
+                      "protocol": None if judge_by_ppd is None else
+                      {str(p): j.protocol.as_dict() for p, j in judge_by_ppd.items()}},
+            "targets": {p: preset_target(p) for p in PRESETS},
+            "presets": {p: {k: v for k, v in asdict(progressive.resolve_settings(preset=p)).items()}
+                        for p in PRESETS},
+            "scenes": [], "references": {}, "ladders": {}, "runs": []}
+    for src in srcs:
+        t0 = time.perf_counter()
+        renderer = src.renderer()
+        load_s = time.perf_counter() - t0
+        ref = judged_references.judged_reference(
+            f"{src.name}-w{scale.width}", src.identity, renderer,
+            list((judge_by_ppd or {}).values()), start_spp=scale.reference_start_spp,
+            max_spp=scale.reference_max_spp, render_pass=render_pass,
+            mitsuba_version=adapter.mitsuba_version(), log=log)
+        data["scenes"].append({"name": src.name, "group": src.group,
+                               "size": [renderer.width, renderer.height], "load_s": load_s})
+        data["references"][src.name] = {"spp": ref.spp, "seconds": ref.seconds,
+                                        "half_jod": {str(k): v for k, v in ref.half_jod.items()},
+                                        "clearly_better": ref.clearly_better if judge_by_ppd
+                                        else None, "history": ref.history}
+        if judge_by_ppd:
+            data["ladders"][src.name] = ladder(src, renderer, ref, judge_by_ppd, scale, log)
+        for ppd in scale.ppds:
+            for preset in PRESETS:
+                for seed in scale.seeds:
+                    t0 = time.perf_counter()
+                    result = run_preset(renderer, preset, ppd, seed, scale)
+                    wall = time.perf_counter() - t0
+                    judged = (judge_by_ppd[ppd].judge(result.image, ref.image)
+                              if judge_by_ppd else None)
+                    data["runs"].append({
+                        "scene": src.name, "group": src.group, "ppd": ppd, "preset": preset,
+                        "seed": seed, "spp": result.spp, "stop_reason": result.stop_reason,
+                        "estimated_error": result.estimated_error, "wall_s": wall,
+                        "render_s": result.render_s,
+                        "jod": None if judged is None else judged.jod,
+                        "flip": None if judged is None else judged.flip_mean})
+        log(f"{src.name}: " + ", ".join(_run_line(r) for r in data["runs"]
+                                        if r["scene"] == src.name and r["seed"] == scale.seeds[0]))
+    data["seconds"] = time.perf_counter() - start
+    data.update(analyse(data))
+    return data
+
+
+# --- the report ---------------------------------------------------------------------------------
+
+def _f(x, fmt="{:.2f}"):
+    return "–" if x is None else fmt.format(x)
+
+
+def _mark(ok, text):
+    return f"{text} {'✓' if ok else '✗'}"
+
+
+def markdown(data: dict) -> str:
+    sc = data["scale"]
+    lines = [f"Scale **{sc['name']}**: {len(data['scenes'])} scenes at {sc['width']} px wide, "
+             f"ppd {', '.join(f'{p:g}' for p in sc['ppds'])}, seeds {list(sc['seeds'])} "
+             f"(ladder seeds {list(sc['ladder_seeds'])}), runs capped at {sc['run_max_spp']} spp, "
+             f"variant {data['variant']}, Mitsuba {data['mitsuba']}, "
+             f"{data['seconds'] / 60:.1f} min.", ""]
+    lines += ["Presets as run (threshold in the stop's unit; the JOD target each is judged "
+              "against):", "", "| preset | threshold | schedule | min / max spp | model | "
+              "target JOD |", "|---|---|---|---|---|---|"]
+    for p in PRESETS:
+        s = data["presets"][p]
+        lines.append(f"| {p} | {s['threshold']:g} | {s['schedule']} | {s['min_spp']} / "
+                     f"{min(s['max_spp'], sc['run_max_spp'])} | {s['model']} | "
+                     f"{data['targets'][p]:g} |")
+    if not data["judge"]["available"]:
+        lines += ["", f"**Judge columns left out**: {data['judge']['missing']}", ""]
+    lines += ["", "### References", "", "Each is two halves of equal spp (own seeds); *half vs "
+              "half* is ColorVideoVDP's JOD of one half against the other (each a second, "
+              "independent reference of the other at half the spp), which must be ≥ 9.9.", "",
+              "| scene | group | size | spp | seconds | half vs half JOD |",
+              "|---|---|---|---|---|---|"]
+    for s in data["scenes"]:
+        r = data["references"][s["name"]]
+        hj = ", ".join(f"{q:.3f} @ {float(p):g} ppd" for p, q in r["half_jod"].items()) or "–"
+        ok = "" if r["clearly_better"] is None else (" ✓" if r["clearly_better"] else " ✗")
+        lines.append(f"| {s['name']} | {s['group']} | {s['size'][0]}×{s['size'][1]} | "
+                     f"{r['spp']} | {r['seconds']:.0f} | {hj}{ok} |")
+    lines += ["", "### Per preset", "",
+              "*met*: runs whose JOD meets the target (goal ≥ 95%); *÷ oracle*: total spp over "
+              "the JOD oracle's (goal ≤ 1.25); *saved*: against the smallest single fixed spp "
+              "meeting the target on every scene of the group (goal ≥ 60%); *wall*: seconds "
+              "summed over the scenes (mean over seeds), controller included, beside the "
+              "fixed baseline's render time.", "",
+              "| group | ppd | preset | target | runs | met | JOD min / median | spp | oracle spp | "
+              "÷ oracle | baseline spp | saved | wall s (baseline) | max-spp stops |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in data["rows"]:
+        met = None if r["met"] is None else _mark(r["met"] >= GOAL_MET, f"{r['met']:.0%}")
+        ratio = (None if r["oracle_ratio"] is None else
+                 _mark(r["oracle_ratio"] <= GOAL_ORACLE, f"{r['oracle_ratio']:.2f}"))
+        saved = None if r["saved"] is None else _mark(r["saved"] >= GOAL_SAVED,
+                                                       f"{r['saved']:.0%}")
+        oracle = _f(r["oracle_total"], "{:.0f}")
+        if r["unreached"]:
+            oracle = f"not reached on {', '.join(r['unreached'])}"
+        lines.append(
+            f"| {r['group']} | {r['ppd']:g} | {r['preset']} | {r['target_jod']:g} | {r['runs']} | "
+            f"{_f(met, '{}')} | {_f(r['jod_min'])} / {_f(r['jod_median'])} | "
+            f"{r['total_spp']:.0f} | {oracle} | {_f(ratio, '{}')} | "
+            f"{_f(r['baseline_spp'], '{:.0f}')} | {_f(saved, '{}')} | {r['wall_s']:.1f} "
+            f"({_f(r['baseline_wall_s'], '{:.1f}')}) | {r['max_spp_stops']} |")
+    if data["per_scene"]:
+        lines += ["", "### Per scene", "", "| group | ppd | preset | scene | oracle spp | "
+                  "spp (mean) | JOD per seed | stop |", "|---|---|---|---|---|---|---|---|"]
+        for p in data["per_scene"]:
+            lines.append(f"| {p['group']} | {p['ppd']:g} | {p['preset']} | {p['scene']} | "
+                         f"{_f(p['oracle_spp'], '{:.1f}')} | {p['spp_mean']:.0f} | "
+                         f"{', '.join(f'{q:.2f}' for q in p['jod'])} | "
+                         f"{', '.join(p['stop_reasons'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def plots(data: dict, folder: Path) -> list[Path]:
+    """JOD against spp per scene (ladder, targets, the runs' stops), one figure per ppd."""
+    if not data["judge"]["available"]:
+        return []
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    names = [s["name"] for s in data["scenes"]]
+    cols = 5
+    rows = math.ceil(len(names) / cols)
+    for ppd in data["scale"]["ppds"]:
+        fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False)
+        for ax, s in zip(axes.flat, names):
+            curve = median_curve(data["ladders"][s], ppd)
+            ax.semilogx(*zip(*curve), "k-", base=2, label="uniform (median)")
+            for k, preset in enumerate(PRESETS):
+                runs = [r for r in data["runs"] if r["scene"] == s and r["ppd"] == ppd
+                        and r["preset"] == preset]
+                ax.plot([r["spp"] for r in runs], [r["jod"] for r in runs], "o", ms=4,
+                        color=f"C{k}", alpha=0.8, label=preset)
+                ax.axhline(data["targets"][preset], ls="--", lw=0.7, color=f"C{k}")
+            group = next(x["group"] for x in data["scenes"] if x["name"] == s)
+            ax.set_title(f"{s} ({group})", fontsize=9)
+            ax.set_ylim(6.5, 10.05)
+            ax.grid(True, which="both", alpha=0.3)
+        for ax in list(axes.flat)[len(names):]:
+            ax.axis("off")
+        axes[0, 0].legend(fontsize=6)
+        fig.supxlabel("samples per pixel")
+        fig.supylabel("ColorVideoVDP JOD")
+        fig.suptitle(f"{ppd:g} pixels per degree")
+        fig.tight_layout()
+        path = folder / f"presets_jod_vs_spp_{data['scale']['name']}_{ppd:g}ppd.png"
+        fig.savefig(path, dpi=80)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="Presets judged by ColorVideoVDP (issue 11).")
+    parser.add_argument("--small", action="store_true", help="the CI-sized run")
+    parser.add_argument("--scenes", nargs="*", help="a subset of the scenes")
+    parser.add_argument("--out", type=Path, default=RESULTS_DIR)
+    parser.add_argument("--reanalyse", action="store_true",
+                        help="redo the tables from the last run's JSON, no rendering")
+    args = parser.parse_args(argv)
+    scale = SMALL if args.small else FULL
+    out_json = args.out / f"presets_bench_{scale.name}.json"
+    try:
+        if args.reanalyse:
+            data = json.loads(out_json.read_text())
+            data.update(analyse(data))
+        else:
+            data = run(scale, names=args.scenes, log=lambda m: print(m, file=sys.stderr,
+                                                                      flush=True))
+    except (realscenes.RealSceneError, OSError) as exc:
+        print(f"presets_bench: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # the judge missing for a full run
+        from benchmarks import judge
+
+        if isinstance(exc, judge.JudgeMissing):
+            print(f"presets_bench: {exc}", file=sys.stderr)
+            return 2
+        raise
+    args.out.mkdir(parents=True, exist_ok=True)
+    text = markdown(data)
+    tmp = out_json.with_name(out_json.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(out_json)
+    (args.out / f"presets_bench_{scale.name}.md").write_text(text)
+    plots(data, args.out)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
