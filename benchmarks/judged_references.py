@@ -92,8 +92,8 @@ def _save(path: Path, a: PassSums, b: PassSums, spp_half: int, seconds: float, h
 
 
 def judged_reference(tag: str, identity: str, renderer, judges, *, start_spp: int,
-                     max_spp: int, render_pass, mitsuba_version: str,
-                     cache_dir: Path = CACHE_DIR, log=None) -> JudgedReference:
+                     max_spp: int, render_pass, mitsuba_version: str, also=(),
+                     cache_dir: Path | None = None, log=None) -> JudgedReference:
     """The reference of one scene, grown until every judge in ``judges`` scores it clearly better.
 
     Parameters
@@ -102,13 +102,17 @@ def judged_reference(tag: str, identity: str, renderer, judges, *, start_spp: in
         File-name tag, and the text that identifies the scene for the cache key.
     renderer : progressive.Renderer
     judges : list of benchmarks.judge.Judge
-        One per ppd of the run (each carries its ppd and luminance scale). Empty: no check.
+        The displays the reference must be clearly better at (each judge carries its ppd and
+        luminance scale); it grows until every one scores >= :data:`REFERENCE_JOD`. Empty: no
+        check.
+    also : list of benchmarks.judge.Judge
+        Displays checked and recorded at the final spp, without growing for them.
     start_spp, max_spp : int
         Reference spp (both halves) to start with and to stop growing at.
     render_pass : callable
         ``render_pass(renderer, spp, seed) -> PassSums`` (the controller's chunked pass).
     """
-    path = Path(cache_dir) / f"{tag}.{cache_key(identity, mitsuba_version)}.npz"
+    path = Path(cache_dir or CACHE_DIR) / f"{tag}.{cache_key(identity, mitsuba_version)}.npz"
     if path.exists():
         a, b, spp_half, seconds, history, step = _load(path)
     else:
@@ -139,5 +143,11 @@ def judged_reference(tag: str, identity: str, renderer, judges, *, start_spp: in
         spp_half *= 2
         step += 1
         _save(path, a, b, spp_half, seconds, history, step)
+    for j in also:
+        known = [q for n, ppd, q in history if n == 2 * spp_half and ppd == j.protocol.ppd]
+        checks[j.protocol.ppd] = known[-1] if known else j.jod(a.develop(), b.develop())
+        if not known:
+            history.append((2 * spp_half, j.protocol.ppd, checks[j.protocol.ppd]))
+    _save(path, a, b, spp_half, seconds, history, step)
     return JudgedReference(tag, path.stem.split(".")[-1], 2 * spp_half, seconds, checks,
                            history, a, b)

@@ -12,7 +12,7 @@ For every scene of the suite (``benchmarks/scenes``) and of the held-out real sc
   against the other scores >= 9.9 JOD at every ppd of the run);
 * a **uniform ladder**: renders at 1, 2, 4, ... spp (each frame the sum of all passes before it,
   i.e. a fixed-spp render of its spp), seeds of their own, judged at every ppd, until every ppd
-  scores at least :data:`LADDER_STOP_JOD` or the cap;
+  meets the strictest target or the cap;
 * **controller runs**: ``progressive.render_renderer`` with each preset (draft, preview, final)
   as the user would call it at that display (``viewing = "display"``, ``ppd``), one per seed,
   judged against the reference.
@@ -56,8 +56,8 @@ PRESETS = ("draft", "preview", "final")
 #: The issue's JOD targets at the default display (issue 11, part 3).
 JOD_TARGETS = {"draft": 8.0, "preview": 9.0, "final": 9.5}
 GOAL_MET, GOAL_ORACLE, GOAL_SAVED = 0.95, 1.25, 0.60
-#: The ladder stops once every ppd scores this: above every target, with room for the crossing.
-LADDER_STOP_JOD = 9.8
+#: The ladder stops at the first rung where every ppd meets the strictest target (the oracle
+#: needs the rungs that straddle each target, nothing above).
 LADDER_SEED = 0x1ADD
 LUMINANCE_SCALE = 100.0
 
@@ -75,6 +75,8 @@ class Scale:
     run_max_spp: int          # cap on every run's max_spp (the preset's own when larger)
     reference_start_spp: int
     reference_max_spp: int
+    reference_ppds: tuple     # where a reference must be clearly better (grown for); the
+                              # other ppds are checked and reported only
     suite: tuple
     held_out: tuple
 
@@ -85,9 +87,9 @@ def _suite_names() -> tuple:
     return tuple(SCENES)
 
 
-FULL = Scale("full", 128, (60.0, 30.0), (0, 1, 2), (0, 1), 4096, 4096, 4096, 16384,
+FULL = Scale("full", 128, (60.0, 30.0), (0, 1), (0,), 4096, 2048, 4096, 16384, (60.0,),
              _suite_names(), tuple(realscenes.load_manifest()))
-SMALL = Scale("small", 48, (60.0, 30.0), (0,), (0,), 64, 64, 256, 256,
+SMALL = Scale("small", 48, (60.0, 30.0), (0,), (0,), 64, 64, 256, 256, (60.0,),
               ("cornell_box", "textured"), ())
 
 
@@ -179,7 +181,7 @@ def ladder(source: Source, renderer, ref, judge_by_ppd, scale: Scale, log) -> di
                 per_spp.append(seconds / add)
             jods = {str(p): j.jod(image, ref.image) for p, j in judge_by_ppd.items()}
             rungs.append({"spp": n, "jod": jods})
-            if min(jods.values()) >= LADDER_STOP_JOD:
+            if min(jods.values()) >= max(preset_target(p) for p in PRESETS):
                 break
         out["seeds"][str(seed)] = rungs
         log(f"ladder {source.name} seed {seed}: up to {n} spp, "
@@ -236,8 +238,12 @@ def analyse(data: dict) -> dict:
     groups = [g for g in ("suite", "held-out") if any(s["group"] == g for s in data["scenes"])]
     judged = data["judge"]["available"]
     for group in groups:
-        names = [s["name"] for s in data["scenes"] if s["group"] == group]
         for ppd in data["scale"]["ppds"]:
+            # Only the scenes run at this display so far (all of them once a run completes).
+            names = [s["name"] for s in data["scenes"] if s["group"] == group and any(
+                r["scene"] == s["name"] and r["ppd"] == ppd for r in data["runs"])]
+            if not names:
+                continue
             for preset in PRESETS:
                 target = data["targets"][preset]
                 runs = [r for r in data["runs"] if r["scene"] in names and r["ppd"] == ppd
@@ -248,7 +254,7 @@ def analyse(data: dict) -> dict:
                 wall = sum(float(np.mean([r["wall_s"] for r in runs if r["scene"] == s]))
                            for s in names)
                 row = {"group": group, "ppd": ppd, "preset": preset, "target_jod": target,
-                       "runs": len(runs), "total_spp": total, "wall_s": wall,
+                       "scenes": len(names), "runs": len(runs), "total_spp": total, "wall_s": wall,
                        "max_spp_stops": sum(r["stop_reason"] == "max_spp" for r in runs),
                        "met": None, "jod_min": None, "jod_median": None, "oracle_total": None,
                        "oracle_ratio": None, "baseline_spp": None, "saved": None,
@@ -289,29 +295,36 @@ def _run_line(r: dict) -> str:
 
 # --- the run ------------------------------------------------------------------------------------
 
-def run(scale: Scale, *, names=None, log=print) -> dict:
+def run(scale: Scale, *, names=None, log=print, on_progress=None) -> dict:
+    """The whole benchmark; ``on_progress(data)`` after each scene and display (partial data).
+
+    Displays in the order of ``scale.ppds`` (60 first): all scenes at the default display
+    before any at the next, so that a run cut short still has the default complete.
+    """
     judge_by_ppd, missing = judges(scale, required=scale.name != "small")
     adapter, render_pass = _mitsuba()
     start = time.perf_counter()
     srcs = [s for s in sources(scale) if not names or s.name in names]
     data = {"scale": asdict(scale), "variant": adapter.select_variant("auto")[0],
-            "mitsuba": adapter.mitsuba_version(),
+            "mitsuba": adapter.mitsuba_version(), "complete": False,
             "judge": {"available": judge_by_ppd is not None, "missing": missing,
                       "protocol": None if judge_by_ppd is None else
                       {str(p): j.protocol.as_dict() for p, j in judge_by_ppd.items()}},
             "targets": {p: preset_target(p) for p in PRESETS},
-            "presets": {p: {k: v for k, v in asdict(progressive.resolve_settings(preset=p)).items()}
-                        for p in PRESETS},
+            "presets": {p: asdict(progressive.resolve_settings(preset=p)) for p in PRESETS},
             "scenes": [], "references": {}, "ladders": {}, "runs": []}
-    for src in srcs:
+    prepared = {}
+
+    def prepare(src):
         t0 = time.perf_counter()
         renderer = src.renderer()
         load_s = time.perf_counter() - t0
         ref = judged_references.judged_reference(
             f"{src.name}-w{scale.width}", src.identity, renderer,
-            list((judge_by_ppd or {}).values()), start_spp=scale.reference_start_spp,
-            max_spp=scale.reference_max_spp, render_pass=render_pass,
-            mitsuba_version=adapter.mitsuba_version(), log=log)
+            [j for p, j in (judge_by_ppd or {}).items() if p in scale.reference_ppds],
+            also=[j for p, j in (judge_by_ppd or {}).items() if p not in scale.reference_ppds],
+            start_spp=scale.reference_start_spp, max_spp=scale.reference_max_spp,
+            render_pass=render_pass, mitsuba_version=adapter.mitsuba_version(), log=log)
         data["scenes"].append({"name": src.name, "group": src.group,
                                "size": [renderer.width, renderer.height], "load_s": load_s})
         data["references"][src.name] = {"spp": ref.spp, "seconds": ref.seconds,
@@ -320,7 +333,13 @@ def run(scale: Scale, *, names=None, log=print) -> dict:
                                         else None, "history": ref.history}
         if judge_by_ppd:
             data["ladders"][src.name] = ladder(src, renderer, ref, judge_by_ppd, scale, log)
-        for ppd in scale.ppds:
+        return renderer, ref
+
+    for ppd in scale.ppds:
+        for src in srcs:
+            if src.name not in prepared:
+                prepared[src.name] = prepare(src)
+            renderer, ref = prepared[src.name]
             for preset in PRESETS:
                 for seed in scale.seeds:
                     t0 = time.perf_counter()
@@ -335,9 +354,14 @@ def run(scale: Scale, *, names=None, log=print) -> dict:
                         "render_s": result.render_s,
                         "jod": None if judged is None else judged.jod,
                         "flip": None if judged is None else judged.flip_mean})
-        log(f"{src.name}: " + ", ".join(_run_line(r) for r in data["runs"]
-                                        if r["scene"] == src.name and r["seed"] == scale.seeds[0]))
+            log(f"{src.name} @ {ppd:g} ppd: " + ", ".join(
+                _run_line(r) for r in data["runs"] if r["scene"] == src.name and r["ppd"] == ppd
+                and r["seed"] == scale.seeds[0]))
+            if on_progress:
+                data["seconds"] = time.perf_counter() - start
+                on_progress({**data, **analyse(data)})
     data["seconds"] = time.perf_counter() - start
+    data["complete"] = True
     data.update(analyse(data))
     return data
 
@@ -358,7 +382,9 @@ def markdown(data: dict) -> str:
              f"ppd {', '.join(f'{p:g}' for p in sc['ppds'])}, seeds {list(sc['seeds'])} "
              f"(ladder seeds {list(sc['ladder_seeds'])}), runs capped at {sc['run_max_spp']} spp, "
              f"variant {data['variant']}, Mitsuba {data['mitsuba']}, "
-             f"{data['seconds'] / 60:.1f} min.", ""]
+             f"{data['seconds'] / 60:.1f} min"
+             f"{'' if data.get('complete', True) else ' so far (PARTIAL: the run is not finished)'}.",
+             ""]
     lines += ["Presets as run (threshold in the stop's unit; the JOD target each is judged "
               "against):", "", "| preset | threshold | schedule | min / max spp | model | "
               "target JOD |", "|---|---|---|---|---|---|"]
@@ -386,8 +412,8 @@ def markdown(data: dict) -> str:
               "meeting the target on every scene of the group (goal ≥ 60%); *wall*: seconds "
               "summed over the scenes (mean over seeds), controller included, beside the "
               "fixed baseline's render time.", "",
-              "| group | ppd | preset | target | runs | met | JOD min / median | spp | oracle spp | "
-              "÷ oracle | baseline spp | saved | wall s (baseline) | max-spp stops |",
+              "| group | ppd | preset | target | scenes / runs | met | JOD min / median | spp | "
+              "oracle spp | ÷ oracle | baseline spp | saved | wall s (baseline) | max-spp stops |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in data["rows"]:
         met = None if r["met"] is None else _mark(r["met"] >= GOAL_MET, f"{r['met']:.0%}")
@@ -399,7 +425,8 @@ def markdown(data: dict) -> str:
         if r["unreached"]:
             oracle = f"not reached on {', '.join(r['unreached'])}"
         lines.append(
-            f"| {r['group']} | {r['ppd']:g} | {r['preset']} | {r['target_jod']:g} | {r['runs']} | "
+            f"| {r['group']} | {r['ppd']:g} | {r['preset']} | {r['target_jod']:g} | "
+            f"{r.get('scenes', '?')} / {r['runs']} | "
             f"{_f(met, '{}')} | {_f(r['jod_min'])} / {_f(r['jod_median'])} | "
             f"{r['total_spp']:.0f} | {oracle} | {_f(ratio, '{}')} | "
             f"{_f(r['baseline_spp'], '{:.0f}')} | {_f(saved, '{}')} | {r['wall_s']:.1f} "
@@ -472,8 +499,9 @@ def main(argv=None) -> int:
             data = json.loads(out_json.read_text())
             data.update(analyse(data))
         else:
-            data = run(scale, names=args.scenes, log=lambda m: print(m, file=sys.stderr,
-                                                                      flush=True))
+            data = run(scale, names=args.scenes,
+                       log=lambda m: print(m, file=sys.stderr, flush=True),
+                       on_progress=lambda partial: write(partial, args.out, scale))
     except (realscenes.RealSceneError, OSError) as exc:
         print(f"presets_bench: {exc}", file=sys.stderr)
         return 2
@@ -484,15 +512,22 @@ def main(argv=None) -> int:
             print(f"presets_bench: {exc}", file=sys.stderr)
             return 2
         raise
-    args.out.mkdir(parents=True, exist_ok=True)
-    text = markdown(data)
-    tmp = out_json.with_name(out_json.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    tmp.replace(out_json)
-    (args.out / f"presets_bench_{scale.name}.md").write_text(text)
+    text = write(data, args.out, scale)
     plots(data, args.out)
     print(text)
     return 0
+
+
+def write(data: dict, folder: Path, scale: Scale) -> str:
+    """The JSON and the markdown tables, each written atomically; returns the markdown."""
+    folder.mkdir(parents=True, exist_ok=True)
+    text = markdown(data)
+    for name, content in ((f"presets_bench_{scale.name}.json", json.dumps(data, indent=1)),
+                          (f"presets_bench_{scale.name}.md", text)):
+        tmp = folder / (name + ".tmp")
+        tmp.write_text(content)
+        tmp.replace(folder / name)
+    return text
 
 
 if __name__ == "__main__":
