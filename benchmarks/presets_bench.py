@@ -397,15 +397,18 @@ def markdown(data: dict) -> str:
         lines += ["", f"**Judge columns left out**: {data['judge']['missing']}", ""]
     lines += ["", "### References", "", "Each is two halves of equal spp (own seeds); *half vs "
               "half* is ColorVideoVDP's JOD of one half against the other (each a second, "
-              "independent reference of the other at half the spp), which must be ≥ 9.9.", "",
-              "| scene | group | size | spp | seconds | half vs half JOD |",
+              "independent reference of the other at half the spp), which must be ≥ 9.9; the "
+              f"references grow (up to {sc['reference_max_spp']} spp) until it is at "
+              f"{', '.join(f'{p:g}' for p in sc['reference_ppds'])} ppd and are checked, not "
+              "grown, at the others.", "",
+              "| scene | group | size | spp | seconds | half vs half JOD @ ppd |",
               "|---|---|---|---|---|---|"]
     for s in data["scenes"]:
         r = data["references"][s["name"]]
-        hj = ", ".join(f"{q:.3f} @ {float(p):g} ppd" for p, q in r["half_jod"].items()) or "–"
-        ok = "" if r["clearly_better"] is None else (" ✓" if r["clearly_better"] else " ✗")
+        hj = ", ".join(_mark(q >= judged_references.REFERENCE_JOD, f"{q:.3f}") + f" @ {float(p):g}"
+                       for p, q in r["half_jod"].items()) or "–"
         lines.append(f"| {s['name']} | {s['group']} | {s['size'][0]}×{s['size'][1]} | "
-                     f"{r['spp']} | {r['seconds']:.0f} | {hj}{ok} |")
+                     f"{r['spp']} | {r['seconds']:.0f} | {hj} |")
     lines += ["", "### Per preset", "",
               "*met*: runs whose JOD meets the target (goal ≥ 95%); *÷ oracle*: total spp over "
               "the JOD oracle's (goal ≤ 1.25); *saved*: against the smallest single fixed spp "
@@ -478,6 +481,30 @@ def plots(data: dict, folder: Path) -> list[Path]:
         fig.suptitle(f"{ppd:g} pixels per degree")
         fig.tight_layout()
         path = folder / f"presets_jod_vs_spp_{data['scale']['name']}_{ppd:g}ppd.png"
+        fig.savefig(path, dpi=80)
+        plt.close(fig)
+        written.append(path)
+
+        # Samples per scene: the runs (mean over seeds) against the oracle, per preset.
+        per = [p for p in data["per_scene"] if p["ppd"] == ppd]
+        if not per:
+            continue
+        fig, axes = plt.subplots(1, len(PRESETS), figsize=(5 * len(PRESETS), 3.6), sharey=True)
+        for ax, preset in zip(axes, PRESETS):
+            mine = [p for p in per if p["preset"] == preset]
+            x = np.arange(len(mine))
+            ax.bar(x - 0.2, [p["oracle_spp"] or 0 for p in mine], 0.4, label="JOD oracle")
+            ax.bar(x + 0.2, [p["spp_mean"] for p in mine], 0.4,
+                   color=["C2" if p["met"] == 1 else "C3" for p in mine],
+                   label="preset (green: every seed met the target)")
+            ax.set_xticks(x, [p["scene"] for p in mine], rotation=70, fontsize=7)
+            ax.set_yscale("log", base=2)
+            ax.set_title(f"{preset} (≥ {data['targets'][preset]:g} JOD)", fontsize=9)
+        axes[0].set_ylabel("samples per pixel")
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"{ppd:g} pixels per degree")
+        fig.tight_layout()
+        path = folder / f"presets_spp_per_scene_{data['scale']['name']}_{ppd:g}ppd.png"
         fig.savefig(path, dpi=80)
         plt.close(fig)
         written.append(path)
