@@ -96,12 +96,12 @@ SMALL = Scale("small", 48, (60.0, 30.0), (0,), (0,), 64, 64, 256, 256, (60.0,),
 # --- the two hooks into the package's internals, in one place -----------------------------------
 
 def _mitsuba():
-    """(adapter module, chunked-pass function): the renderer and the reference passes."""
-    from progressive import controller
-    from progressive import mitsuba_adapter as adapter
+    """(Mitsuba backend module, chunked-pass function): the renderer and the reference passes."""
+    from progressive import loop
+    from progressive import mitsuba as backend
 
-    adapter.select_variant("auto")
-    return adapter, controller.render_pass_chunked
+    backend.select_variant("auto")
+    return backend, loop.render_pass_chunked
 
 
 # --- scenes -------------------------------------------------------------------------------------
@@ -267,13 +267,18 @@ def analyse(data: dict) -> dict:
                     row.update(met=float(np.mean([q >= target for q in jods])),
                                jod_min=float(min(jods)), jod_median=float(np.median(jods)),
                                unreached=unreached)
-                    if not unreached:
-                        baseline = max(oracle.values())
-                        row.update(oracle_total=sum(oracle.values()),
-                                   oracle_ratio=total / sum(oracle.values()),
+                    # Where the ladder never met the target on some scenes, the oracle and the
+                    # baseline exist only over the others: the ratios are over those (flagged).
+                    reached = [s for s in names if oracle[s] is not None]
+                    if reached:
+                        baseline = max(oracle[s] for s in reached)
+                        sub_total = sum(mean_spp[s] for s in reached)
+                        oracle_total = sum(oracle[s] for s in reached)
+                        row.update(oracle_total=oracle_total,
+                                   oracle_ratio=sub_total / oracle_total,
                                    baseline_spp=baseline,
-                                   saved=1 - total / (baseline * len(names)))
-                        sps = [data["ladders"][s]["seconds_per_spp"] for s in names]
+                                   saved=1 - sub_total / (baseline * len(reached)))
+                        sps = [data["ladders"][s]["seconds_per_spp"] for s in reached]
                         if all(sps):
                             row["baseline_wall_s"] = baseline * sum(sps)
                     for s in names:
@@ -414,7 +419,9 @@ def markdown(data: dict) -> str:
               "the JOD oracle's (goal ≤ 1.25); *saved*: against the smallest single fixed spp "
               "meeting the target on every scene of the group (goal ≥ 60%); *wall*: seconds "
               "summed over the scenes (mean over seeds), controller included, beside the "
-              "fixed baseline's render time.", "",
+              "fixed baseline's render time. †: the target was not reached on the ladder "
+              f"(up to {sc['ladder_max_spp']} spp) on the scenes named, so oracle, ratio, "
+              "baseline and saving are over the other scenes of the group (and their runs).", "",
               "| group | ppd | preset | target | scenes / runs | met | JOD min / median | spp | "
               "oracle spp | ÷ oracle | baseline spp | saved | wall s (baseline) | max-spp stops |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -426,7 +433,8 @@ def markdown(data: dict) -> str:
                                                        f"{r['saved']:.0%}")
         oracle = _f(r["oracle_total"], "{:.0f}")
         if r["unreached"]:
-            oracle = f"not reached on {', '.join(r['unreached'])}"
+            # The oracle, ratio, baseline and saving are then over the other scenes only.
+            oracle = f"{oracle}† (not reached on {', '.join(r['unreached'])})"
         lines.append(
             f"| {r['group']} | {r['ppd']:g} | {r['preset']} | {r['target_jod']:g} | "
             f"{r.get('scenes', '?')} / {r['runs']} | "

@@ -71,11 +71,15 @@ def test_analyse_says_where_the_ladder_never_met_the_target():
     ladders = {"a": [(1, 7.0), (4, 9.9)], "b": [(1, 6.0), (4, 9.2)]}
     out = pb.analyse(_data({"a": 4, "b": 4}, {"a": 9.9, "b": 9.2}, ladders))
     final = next(r for r in out["rows"] if r["preset"] == "final")
-    assert final["unreached"] == ["b"] and final["saved"] is None
-    assert "not reached on b" in pb.markdown({
+    # The oracle and the saving then stand over scene a alone, and say so.
+    assert final["unreached"] == ["b"] and final["baseline_spp"] == pytest.approx(
+        pb.oracle_spp(ladders["a"], 9.5))
+    assert final["saved"] == pytest.approx(1 - 4 / final["baseline_spp"])
+    assert "† (not reached on b)" in pb.markdown({
         **_data({"a": 4, "b": 4}, {"a": 9.9, "b": 9.2}, ladders), **out,
         "scale": {"name": "t", "width": 8, "ppds": [60.0], "seeds": [0], "ladder_seeds": [0],
-                  "run_max_spp": 64}, "variant": "v", "mitsuba": "m", "seconds": 1.0,
+                  "run_max_spp": 64, "ladder_max_spp": 4, "reference_max_spp": 8,
+                  "reference_ppds": [60.0]}, "variant": "v", "mitsuba": "m", "seconds": 1.0,
         "presets": {p: {"threshold": 0.1, "schedule": "doubling", "min_spp": 4, "max_spp": 64,
                         "model": "model3"} for p in pb.PRESETS},
         "references": {s: {"spp": 8, "seconds": 1.0, "half_jod": {"60.0": 9.95},
