@@ -390,14 +390,15 @@ def markdown(data: dict) -> str:
              f"{data['seconds'] / 60:.1f} min"
              f"{'' if data.get('complete', True) else ' so far (PARTIAL: the run is not finished)'}.",
              ""]
-    lines += ["Presets as run (threshold in the stop's unit; the JOD target each is judged "
-              "against):", "", "| preset | threshold | schedule | min / max spp | model | "
-              "target JOD |", "|---|---|---|---|---|---|"]
+    lines += ["Presets as run (each at `viewing = \"display\"` with the run's ppd; the "
+              "threshold is in the stop's unit; the target is the JOD each is judged against):",
+              "", "| preset | unit | quality (JOD) | threshold | schedule | min / max spp | "
+              "target JOD |", "|---|---|---|---|---|---|---|"]
     for p in PRESETS:
         s = data["presets"][p]
-        lines.append(f"| {p} | {s['threshold']:g} | {s['schedule']} | {s['min_spp']} / "
-                     f"{min(s['max_spp'], sc['run_max_spp'])} | {s['model']} | "
-                     f"{data['targets'][p]:g} |")
+        lines.append(f"| {p} | {s.get('unit', 'relative')} | {_f(s.get('quality'), '{:g}')} | "
+                     f"{s['threshold']:.4g} | {s['schedule']} | {s['min_spp']} / "
+                     f"{min(s['max_spp'], sc['run_max_spp'])} | {data['targets'][p]:g} |")
     if not data["judge"]["available"]:
         lines += ["", f"**Judge columns left out**: {data['judge']['missing']}", ""]
     lines += ["", "### References", "", "Each is two halves of equal spp (own seeds); *half vs "
