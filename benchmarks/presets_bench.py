@@ -232,6 +232,13 @@ def oracle_spp(curve, target: float) -> float | None:
     return None
 
 
+def _seconds_per_spp(data: dict, scene: str) -> float:
+    """Render seconds per spp of ``scene``: the ladder's large rungs, else its reference's."""
+    lad = data["ladders"][scene]["seconds_per_spp"]
+    ref = data["references"][scene]
+    return lad if lad else ref["seconds"] / ref["spp"]
+
+
 def analyse(data: dict) -> dict:
     """The tables, from the raw data of a run (``data["runs"]``, ``["ladders"]``, ...)."""
     rows, per_scene = [], []
@@ -278,9 +285,8 @@ def analyse(data: dict) -> dict:
                                    oracle_ratio=sub_total / oracle_total,
                                    baseline_spp=baseline,
                                    saved=1 - sub_total / (baseline * len(reached)))
-                        sps = [data["ladders"][s]["seconds_per_spp"] for s in reached]
-                        if all(sps):
-                            row["baseline_wall_s"] = baseline * sum(sps)
+                        row["baseline_wall_s"] = baseline * sum(_seconds_per_spp(data, s)
+                                                                for s in reached)
                     for s in names:
                         mine = [r for r in runs if r["scene"] == s]
                         per_scene.append({

@@ -42,6 +42,8 @@ def _data(runs_spp, runs_jod, ladders):
              "spp": runs_spp[s], "jod": runs_jod[s], "stop_reason": "converged", "wall_s": 1.0}
             for s in ladders for p in pb.PRESETS]
     return {"scenes": scenes, "runs": runs, "scale": {"ppds": [60.0]},
+            "references": {s: {"spp": 8, "seconds": 1.0, "half_jod": {"60.0": 9.95},
+                               "clearly_better": True} for s in ladders},
             "judge": {"available": True}, "targets": dict(pb.JOD_TARGETS),
             "ladders": {s: {"seeds": {"0": [{"spp": n, "jod": {"60.0": j}} for n, j in c]},
                             "seconds_per_spp": 0.01} for s, c in ladders.items()}}
@@ -82,8 +84,7 @@ def test_analyse_says_where_the_ladder_never_met_the_target():
                   "reference_ppds": [60.0]}, "variant": "v", "mitsuba": "m", "seconds": 1.0,
         "presets": {p: {"threshold": 0.1, "schedule": "doubling", "min_spp": 4, "max_spp": 64,
                         "model": "model3"} for p in pb.PRESETS},
-        "references": {s: {"spp": 8, "seconds": 1.0, "half_jod": {"60.0": 9.95},
-                           "clearly_better": True} for s in ladders}})
+    })
 
 
 # --- the held-out scenes: the manifest, and materialising from a real git repository ------------
