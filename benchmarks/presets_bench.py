@@ -306,11 +306,14 @@ def _run_line(r: dict) -> str:
 
 # --- the run ------------------------------------------------------------------------------------
 
-def run(scale: Scale, *, names=None, log=print, on_progress=None) -> dict:
+def run(scale: Scale, *, names=None, run_ppds=None, log=print, on_progress=None) -> dict:
     """The whole benchmark; ``on_progress(data)`` after each scene and display (partial data).
 
     Displays in the order of ``scale.ppds`` (60 first): all scenes at the default display
     before any at the next, so that a run cut short still has the default complete.
+    ``run_ppds`` runs the presets at these displays only (references and ladders are still
+    judged at every ppd of the scale, so that runs split over processes share the caches; see
+    :func:`merge`).
     """
     judge_by_ppd, missing = judges(scale, required=scale.name != "small")
     adapter, render_pass = _mitsuba()
@@ -346,7 +349,7 @@ def run(scale: Scale, *, names=None, log=print, on_progress=None) -> dict:
             data["ladders"][src.name] = ladder(src, renderer, ref, judge_by_ppd, scale, log)
         return renderer, ref
 
-    for ppd in scale.ppds:
+    for ppd in (p for p in scale.ppds if not run_ppds or p in run_ppds):
         for src in srcs:
             if src.name not in prepared:
                 prepared[src.name] = prepare(src)
@@ -533,15 +536,25 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
     parser.add_argument("--reanalyse", action="store_true",
                         help="redo the tables from the last run's JSON, no rendering")
+    parser.add_argument("--ppd", type=float, nargs="*",
+                        help="run the presets at these displays only (default: all of the scale)")
+    parser.add_argument("--merge", type=Path, nargs="*", default=[],
+                        help="with --reanalyse: add the scenes and runs of these JSON files "
+                        "(runs of the same scale split over processes)")
     args = parser.parse_args(argv)
     scale = SMALL if args.small else FULL
     out_json = args.out / f"presets_bench_{scale.name}.json"
     try:
         if args.reanalyse:
-            data = json.loads(out_json.read_text())
+            try:
+                data = merge(json.loads(out_json.read_text()),
+                             [json.loads(p.read_text()) for p in args.merge])
+            except ValueError as exc:
+                print(f"presets_bench: --merge: {exc}", file=sys.stderr)
+                return 2
             data.update(analyse(data))
         else:
-            data = run(scale, names=args.scenes,
+            data = run(scale, names=args.scenes, run_ppds=args.ppd,
                        log=lambda m: print(m, file=sys.stderr, flush=True),
                        on_progress=lambda partial: write(partial, args.out, scale))
     except (realscenes.RealSceneError, OSError) as exc:
@@ -558,6 +571,33 @@ def main(argv=None) -> int:
     plots(data, args.out)
     print(text)
     return 0
+
+
+def merge(data: dict, others: list) -> dict:
+    """``data`` with the scenes, references, ladders and runs of ``others`` added.
+
+    Runs of one (scene, display, preset, seed) that appear twice are refused: a merge adds, it
+    never picks between two measurements.
+    """
+    out = json.loads(json.dumps(data))
+    for other in others:
+        if other["scale"] != data["scale"] or other["presets"] != data["presets"]:
+            raise ValueError("cannot merge runs of another scale or other presets")
+        names = {s["name"] for s in out["scenes"]}
+        out["scenes"] += [s for s in other["scenes"] if s["name"] not in names]
+        for key in ("references", "ladders"):
+            out[key] = {**other[key], **out[key]}
+        seen = {(r["scene"], r["ppd"], r["preset"], r["seed"]) for r in out["runs"]}
+        for r in other["runs"]:
+            if (r["scene"], r["ppd"], r["preset"], r["seed"]) in seen:
+                raise ValueError(f"run {r['scene']} {r['ppd']:g} ppd {r['preset']} seed "
+                                 f"{r['seed']} is in two of the files")
+            out["runs"].append(r)
+        out["seconds"] = out["seconds"] + other["seconds"]
+        out["complete"] = out.get("complete", True) and other.get("complete", True)
+    order = {n: i for i, n in enumerate([*data["scale"]["suite"], *data["scale"]["held_out"]])}
+    out["scenes"].sort(key=lambda s: order.get(s["name"], len(order)))
+    return out
 
 
 def write(data: dict, folder: Path, scale: Scale) -> str:
