@@ -217,3 +217,22 @@ def test_judged_reference_grows_until_half_against_half_is_clearly_better(tmp_pa
         render_pass=lambda *a: pytest.fail("cached: nothing to render"),
         mitsuba_version="none", cache_dir=tmp_path)
     assert again.spp == ref.spp and np.array_equal(again.image, ref.image)
+
+
+def test_merge_adds_the_runs_of_split_processes_and_refuses_a_run_measured_twice():
+    ladders = {"a": [(1, 7.0), (4, 9.9)], "b": [(1, 6.0), (4, 9.6)]}
+    whole = _data({"a": 4, "b": 4}, {"a": 9.9, "b": 9.6}, ladders)
+    base = {"scale": {"ppds": [60.0], "suite": ["a", "b"], "held_out": []}, "presets": {},
+            "seconds": 1.0}
+    one = {**whole, **base, "scenes": whole["scenes"][1:],
+           "runs": [r for r in whole["runs"] if r["scene"] == "b"]}
+    two = {**whole, **base, "scenes": whole["scenes"][:1],
+           "runs": [r for r in whole["runs"] if r["scene"] == "a"]}
+    merged = pb.merge(one, [two])
+    assert [s["name"] for s in merged["scenes"]] == ["a", "b"]   # the scale's order
+    assert len(merged["runs"]) == len(whole["runs"]) and merged["seconds"] == 2.0
+    assert pb.analyse(merged)["rows"] == pb.analyse({**whole, **base})["rows"]
+    with pytest.raises(ValueError, match="is in two of the files"):
+        pb.merge(one, [one])
+    with pytest.raises(ValueError, match="another scale"):
+        pb.merge(one, [{**two, "scale": {"ppds": [30.0]}}])
