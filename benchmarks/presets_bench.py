@@ -397,6 +397,7 @@ def markdown(data: dict) -> str:
              f"(ladder seeds {list(sc['ladder_seeds'])}), runs capped at {sc['run_max_spp']} spp, "
              f"variant {data['variant']}, Mitsuba {data['mitsuba']}, "
              f"{data['seconds'] / 60:.1f} min"
+             f"{'' if data.get('processes', 1) == 1 else ' summed over %d processes' % data['processes']}"
              f"{'' if data.get('complete', True) else ' so far (PARTIAL: the run is not finished)'}.",
              ""]
     lines += ["Presets as run (each at `viewing = \"display\"` with the run's ppd; the "
@@ -594,7 +595,14 @@ def merge(data: dict, others: list) -> dict:
                                  f"{r['seed']} is in two of the files")
             out["runs"].append(r)
         out["seconds"] = out["seconds"] + other["seconds"]
-        out["complete"] = out.get("complete", True) and other.get("complete", True)
+        out["processes"] = out.get("processes", 1) + other.get("processes", 1)
+    if others:
+        # Complete when every (scene, display, preset, seed) of the scale has its run.
+        sc = out["scale"]
+        want = {(s, p, q, seed) for s in [*sc["suite"], *sc["held_out"]] for p in sc["ppds"]
+                for q in PRESETS for seed in sc["seeds"]}
+        out["complete"] = want <= {(r["scene"], r["ppd"], r["preset"], r["seed"])
+                                   for r in out["runs"]}
     order = {n: i for i, n in enumerate([*data["scale"]["suite"], *data["scale"]["held_out"]])}
     out["scenes"].sort(key=lambda s: order.get(s["name"], len(order)))
     return out

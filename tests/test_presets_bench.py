@@ -222,7 +222,8 @@ def test_judged_reference_grows_until_half_against_half_is_clearly_better(tmp_pa
 def test_merge_adds_the_runs_of_split_processes_and_refuses_a_run_measured_twice():
     ladders = {"a": [(1, 7.0), (4, 9.9)], "b": [(1, 6.0), (4, 9.6)]}
     whole = _data({"a": 4, "b": 4}, {"a": 9.9, "b": 9.6}, ladders)
-    base = {"scale": {"ppds": [60.0], "suite": ["a", "b"], "held_out": []}, "presets": {},
+    base = {"scale": {"ppds": [60.0], "suite": ["a", "b"], "held_out": [], "seeds": [0]},
+            "presets": {},
             "seconds": 1.0}
     one = {**whole, **base, "scenes": whole["scenes"][1:],
            "runs": [r for r in whole["runs"] if r["scene"] == "b"]}
@@ -231,6 +232,8 @@ def test_merge_adds_the_runs_of_split_processes_and_refuses_a_run_measured_twice
     merged = pb.merge(one, [two])
     assert [s["name"] for s in merged["scenes"]] == ["a", "b"]   # the scale's order
     assert len(merged["runs"]) == len(whole["runs"]) and merged["seconds"] == 2.0
+    assert merged["processes"] == 2 and merged["complete"]
+    assert not pb.merge(one, [{**two, "runs": two["runs"][1:]}])["complete"]
     assert pb.analyse(merged)["rows"] == pb.analyse({**whole, **base})["rows"]
     with pytest.raises(ValueError, match="is in two of the files"):
         pb.merge(one, [one])
