@@ -22,8 +22,9 @@ import numpy as np
 
 import metric_core
 
-from . import settings as settings_mod
+from . import interrupts, settings as settings_mod
 from .loop.run import render_renderer
+from .loop.schedule import as_int_seed
 from .mitsuba import MitsubaRenderer, load_scene, select_variant
 from .quality import calibration
 from .result import RenderResult
@@ -44,7 +45,7 @@ def scene_key(scene, defines=None) -> str:
     return h.hexdigest()[:16]
 
 
-def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, model=None, seed=0,
+def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET, threshold=None, model=None, seed=0,
            min_spp=None, max_spp=None, time_limit=None, luminance_scale=None, progress=True,
            config=None, variant: str = "auto", defines=None, checkpoint=None,
            resume: bool = False, stop_event: threading.Event | None = None,
@@ -85,23 +86,33 @@ def render(scene, *, sensor=0, preset: str | None = "preview", threshold=None, m
     checkpoint : path
         Write a checkpoint there after every pass; with ``resume=True`` continue from it.
     **settings_overrides
-        Any other :class:`Settings` field (``schedule``, ``viewing``, ``ppd``, ...).
+        Any other :class:`Settings` field (``schedule``, ``viewing``, ``ppd``, ...), e.g.
+        ``denoise="oidn"``: the stop judges the OIDN-denoised frame and ``image`` is that frame
+        (``noisy_image``, ``albedo``, ``normal`` and ``denoise`` hold the rest).
 
     Returns
     -------
     RenderResult
-        The image is H x W x C float32. A Ctrl-C during the render returns what has been
-        rendered so far, with ``stop_reason == "interrupted"``.
+        The image is H x W x C float32. A Ctrl-C anywhere in the call returns what has been
+        rendered so far, with ``stop_reason == "interrupted"`` (the first one lets the running
+        pass finish, a second abandons it; see :mod:`progressive.interrupts`).
     """
+    as_int_seed(seed)  # misuse fails here, before Mitsuba loads
+    if not (isinstance(progress, bool) or progress is None or callable(progress)):
+        raise TypeError(f"progress must be True, False or a callable taking a ProgressEvent, "
+                        f"got {progress!r}")
     overrides = settings_mod.from_aliases(dict(
         threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
         time_limit=time_limit, luminance_scale=luminance_scale, **settings_overrides))
-    chosen, _warning = select_variant(variant)
-    loaded = load_scene(scene, defines=defines)
-    renderer = MitsubaRenderer(loaded, sensor=sensor)
-    return render_renderer(renderer, preset=preset, config=config, seed=seed, overrides=overrides,
-                           progress=progress, stop_event=stop_event, checkpoint=checkpoint,
-                           resume=resume, scene_id=scene_key(scene, defines), variant=chosen)
+    # A Ctrl-C while Mitsuba loads is held until the loop, which then returns at once.
+    with interrupts.guard(stop_event) as g:
+        chosen, _warning = select_variant(variant)
+        loaded = load_scene(scene, defines=defines)
+        renderer = MitsubaRenderer(loaded, sensor=sensor)
+        return render_renderer(renderer, preset=preset, config=config, seed=seed,
+                               overrides=overrides, progress=progress,
+                               stop_event=stop_event or g.stop_event, checkpoint=checkpoint,
+                               resume=resume, scene_id=scene_key(scene, defines), variant=chosen)
 
 
 def measure_error(image, reference, *, settings: Settings) -> float:
@@ -115,6 +126,9 @@ def measure_error(image, reference, *, settings: Settings) -> float:
     "complex"``) or the paper's magnitude distance (``"magnitude"``); ``E`` the reference's
     perceptual energy.
     """
+    if not isinstance(settings, Settings):
+        raise TypeError(f"settings must be a progressive.Settings (a result's .settings), got "
+                        f"{type(settings).__name__}")
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
                          "of view used, or set fov_deg")

@@ -1,32 +1,132 @@
 """The files a render leaves behind, shared by ``progressive render`` and ``progressive batch``.
 
-``OUT.exr`` (the image), ``OUT.json`` (the result without the image), and on request
-``OUT.png`` (the convergence plot), ``OUT.error.png`` and ``OUT.spp.png`` (per-region maps). Every
-file is written to a temporary name in the target folder and renamed over the target.
+``OUT.exr`` (the image), ``OUT.json`` (the result without the image), with denoising
+``OUT.noisy.exr`` (the raw accumulation), and on request ``OUT.albedo.exr`` and ``OUT.normal.exr``
+(the feature buffers), ``OUT.png`` (the convergence plot), ``OUT.error.png`` and ``OUT.spp.png``
+(per-region maps). Every file is written to a temporary name in the target folder and renamed
+over the target.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
 from pathlib import Path
+
+import numpy as np
 
 from metric_core.io import atomic_write, write_exr
 
-__all__ = ["write_exr", "write_json", "write_maps", "write_plot", "write_render"]
+__all__ = ["check_output", "output_paths", "remove_temporaries", "strict_json", "write_exr",
+           "write_json", "write_maps", "write_plot", "write_render"]
+
+
+def strict_json(value):
+    """``value`` with every NaN or infinite number replaced by None (JSON ``null``).
+
+    Strict JSON has no ``NaN`` or ``Infinity``: an estimate that is missing (fewer than two
+    passes) or infinite (a frame of pure noise) is written as ``null``. NumPy scalars and arrays
+    become plain numbers and lists.
+    """
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
 
 
 def write_json(path, data: dict) -> Path:
-    """``data`` as indented JSON, atomically."""
-    text = json.dumps(data, indent=2, default=float) + "\n"
+    """``data`` as indented, strict JSON (see :func:`strict_json`), atomically."""
+    text = json.dumps(strict_json(data), indent=2, allow_nan=False, default=float) + "\n"
     return atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
-def write_render(out, result, sidecar: dict) -> tuple[Path, Path]:
-    """``OUT.exr`` and ``OUT.json`` (the result's JSON with ``sidecar`` added); both paths."""
+#: The extra images of a denoised render: the raw accumulation and the feature buffers.
+AUX_KINDS = ("noisy", "albedo", "normal")
+
+
+def output_paths(out) -> list[Path]:
+    """Every file a render to ``OUT.exr`` may write: the EXR, JSON, checkpoint, plot and maps."""
+    out = Path(out)
+    return [out, out.with_suffix(".json"), out.with_suffix(".ckpt.npz"), out.with_suffix(".png"),
+            out.with_suffix(".error.png"), out.with_suffix(".spp.png"),
+            *(out.with_suffix(f".{kind}.exr") for kind in AUX_KINDS)]
+
+
+def check_output(out, *, create: bool = True) -> Path:
+    """Check before any rendering that ``OUT.exr`` and its sidecars can be written there.
+
+    The folder is created when ``create`` (else its nearest existing parent must be writable);
+    an output that is a folder, or a folder that is a file or not writable, is an error.
+    """
+    out = Path(out)
+    if out.suffix.lower() != ".exr":
+        raise ValueError(f"output {out} must end in .exr")
+    for path in output_paths(out):
+        if path.is_dir():
+            raise IsADirectoryError(f"output {path} is a folder: give a file name")
+    folder = out.parent if str(out.parent) else Path(".")
+    if create:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise PermissionError(f"cannot create output folder {folder}: "
+                                  f"{exc.strerror or exc}") from None
+    else:
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+    if not folder.is_dir():
+        raise NotADirectoryError(f"output folder {folder} is a file")
+    if not os.access(folder, os.W_OK):
+        raise PermissionError(f"output folder is not writable: {folder}")
+    return out
+
+
+def remove_temporaries(out) -> list[Path]:
+    """Remove what a killed writer left of ``OUT``'s files; the paths removed.
+
+    :func:`metric_core.io.atomic_write` writes ``.STEM.XXXXXXXX.tmp.SUFFIX`` beside the target
+    (``mkstemp``'s eight random characters) and renames it; a SIGKILL mid-write leaves it behind.
+    """
+    removed = []
+    for path in output_paths(out):
+        for tmp in path.parent.glob(f".{path.stem}.{'?' * 8}.tmp{path.suffix}"):
+            try:
+                tmp.unlink()
+                removed.append(tmp)
+            except OSError:  # gone already, or not ours to remove: harmless either way
+                pass
+    return removed
+
+
+def write_render(out, result, sidecar: dict, *, aux: bool = False) -> tuple[Path, ...]:
+    """``OUT.exr``, ``OUT.noisy.exr`` (denoised renders), with ``aux`` ``OUT.albedo.exr`` and
+    ``OUT.normal.exr``, then ``OUT.json`` (the result's JSON with ``sidecar`` and the extra
+    files' paths added); the paths written."""
     out = Path(out)
     write_exr(out, result.image)
-    json_path = write_json(out.with_suffix(".json"), {**result.to_json_dict(), **sidecar})
-    return out, json_path
+    written = [out]
+    extras = {"noisy": result.noisy_image}
+    if aux:
+        extras.update(albedo=result.albedo, normal=result.normal)
+    files = {}
+    for kind, image in extras.items():
+        if image is not None:
+            path = out.with_suffix(f".{kind}.exr")
+            write_exr(path, image)
+            written.append(path)
+            files[kind] = str(path)
+    data = {**result.to_json_dict(), **sidecar, **({"files": files} if files else {})}
+    return (*written, write_json(out.with_suffix(".json"), data))
 
 
 def write_plot(path: Path, result) -> Path:
@@ -39,7 +139,14 @@ def write_plot(path: Path, result) -> Path:
     pts = [(p.spp_total, p.estimated_error) for p in result.passes if p.estimated_error]
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     if pts:
-        ax.loglog(*zip(*pts), "o-", label="estimated error")
+        ax.loglog(*zip(*pts), "o-", label="estimated error (the stop's)")
+    judged = (result.denoise or {}).get("passes", [])
+    if judged:
+        ax.loglog([r["spp_total"] for r in judged], [r["estimated_error"] for r in judged], "s",
+                  mfc="none", label=f"denoised frame ({result.denoise['denoiser']}, SURE)")
+        raw = [(r["spp_total"], r["raw_error"]) for r in judged if r["raw_error"]]
+        if raw:
+            ax.loglog(*zip(*raw), "x", color="gray", label="raw frame")
     ax.axhline(result.settings.threshold, color="k", ls="--",
                label=f"threshold {result.settings.threshold:g}")
     ax.set_xlabel("samples per pixel")

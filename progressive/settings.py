@@ -15,6 +15,7 @@ import dataclasses
 import hashlib
 import importlib.resources
 import json
+import math
 import os
 import tomllib
 from dataclasses import dataclass
@@ -24,9 +25,13 @@ from metric_core import MODELS
 from metric_core._validation import closest_name
 
 from . import quality as quality_mod
+from .denoise import DENOISERS
 
 #: Folder of the shipped presets, inside the package (a Traversable; a Path when installed).
 PRESET_DIR = importlib.resources.files("progressive") / "presets"
+
+#: The preset used when none is named (``progressive.render``, the CLI, the plugin).
+DEFAULT_PRESET = "preview"
 
 SCHEDULES = ("doubling", "fixed", "predictive")
 VIEWINGS = ("life-size", "display")
@@ -37,6 +42,8 @@ UNITS = ("visibility", "relative")
 #: The quality the built-in defaults stop at (the ``preview`` preset's), JOD.
 DEFAULT_QUALITY_JOD = 9.0
 ESTIMATORS = ("complex", "magnitude")
+#: ``denoise`` values: no denoising, or a registered denoiser.
+DENOISE_CHOICES = ("none", *DENOISERS)
 #: Models that can drive the stop: those with a linear CSF-filtered spectrum (the registry's
 #: ``spectral`` flag), so a frame difference is an error estimate.
 CONTROLLER_MODELS = tuple(name for name, m in MODELS.items() if m.spectral)
@@ -109,6 +116,10 @@ class Settings:
     region_min_spp : int
         Samples per pixel of the whole-frame start, before regions may stop: every region gets
         at least this many.
+    denoise : str
+        ``none``, or ``oidn`` (Intel Open Image Denoise, with albedo and normal feature buffers):
+        the stop then judges the *denoised* frame, and the result's image is the denoised one
+        (:mod:`progressive.loop.denoised`). Whole-frame loop only (not with ``adaptive``).
     """
 
     unit: str = "visibility"
@@ -132,6 +143,7 @@ class Settings:
     adaptive: bool = False
     tile_px: int = 16
     region_min_spp: int = 16
+    denoise: str = "none"
     preset: str = ""
 
     def __post_init__(self):
@@ -202,7 +214,7 @@ _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 _TYPES = {"unit": str, "quality": float, "model": str, "threshold": float, "min_spp": int, "max_spp": int, "initial_spp": int,
           "schedule": str, "increment_spp": int, "time_limit_s": float, "luminance_scale": float,
           "viewing": str, "ppd": float, "fov_deg": float, "estimator": str, "calibration": float,
-          "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "preset": str}
+          "csf": str, "decay_guard": bool, "adaptive": bool, "tile_px": int, "region_min_spp": int, "denoise": str, "preset": str}
 
 
 def _check_keys(values: dict, *, source: str) -> None:
@@ -237,6 +249,10 @@ def validate(s: Settings) -> None:
     """Range checks; each message names the key and the valid range."""
     for key, kind in _TYPES.items():
         _coerce(key, getattr(s, key), "settings")
+        if kind is float and not math.isfinite(getattr(s, key)):
+            # inf and NaN would pass the range checks below (or fail none of them): a NaN time
+            # limit would mean no limit, an infinite threshold an instant "converged".
+            raise ValueError(f"{key} must be a finite number, got {getattr(s, key)}")
     lowered = s.model.lower()
     if lowered != s.model:
         object.__setattr__(s, "model", lowered)
@@ -267,6 +283,13 @@ def validate(s: Settings) -> None:
     _choice("schedule", s.schedule, SCHEDULES)
     _choice("viewing", s.viewing, VIEWINGS)
     _choice("estimator", s.estimator, ESTIMATORS)
+    lowered = s.denoise.lower()
+    if lowered != s.denoise:
+        object.__setattr__(s, "denoise", lowered)
+    _choice("denoise", s.denoise, list(DENOISE_CHOICES))
+    if s.adaptive and s.denoise != "none":
+        raise ValueError(f"adaptive = true cannot be combined with denoise = \"{s.denoise}\": the "
+                         "denoised stop judges the whole frame; turn one of them off")
     if s.time_limit_s < 0:
         raise ValueError(f"time_limit_s must be 0 (none) or positive seconds, got {s.time_limit_s}")
     for key in ("luminance_scale", "ppd", "calibration"):
@@ -297,6 +320,8 @@ def read_toml(path, *, kind: str = "config file") -> dict:
     """A TOML file as a dict; a missing or malformed file is a one-line error naming ``kind``."""
     if isinstance(path, (str, os.PathLike)):
         path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{kind} {path} is a folder: give a TOML file")
     if not path.is_file():
         raise FileNotFoundError(f"{kind} not found: {path}")
     try:
@@ -343,7 +368,7 @@ def from_aliases(values: dict) -> dict:
     return out
 
 
-def resolve(*, preset: str | None = "preview", config=None, **overrides) -> Settings:
+def resolve(*, preset: str | None = DEFAULT_PRESET, config=None, **overrides) -> Settings:
     """Defaults, then the preset or the config file, then the overrides (``None`` = not given)."""
     if preset is not None and config is not None:
         values = {**load_preset(preset), **load_file(config)}

@@ -292,9 +292,10 @@ def test_local_cluster_two_workers_broken_scene_and_rerun(tmp_path):
     assert [j.status for j in good] == ["done"] * 4
     assert len({j.worker for j in good}) == 2  # both worker processes rendered
     broken = by_name["out/broken-0"]
-    assert broken.status == "failed" and broken.attempts == 2
+    # A broken scene is bad input: another attempt would fail the same way, so none is made.
+    assert broken.status == "failed" and broken.attempts == 1
     assert broken.error.startswith("could not load scene ") and "\n" not in broken.error
-    assert "no_such_plugin" in broken.error and len(broken.errors) == 2
+    assert "no_such_plugin" in broken.error and len(broken.errors) == 1
     assert not first.ok and first.failed == (broken,)
     jobs = batch.load_jobs(path)
     for job in jobs[:4]:
@@ -444,7 +445,10 @@ def test_scheduler_address_with_dask_cli_processes(tmp_path, dask_cluster):
     for job in jobs[:2]:
         assert_valid_outputs(job)
     rows = proc.stdout.splitlines()
-    assert rows[2].split()[:3] == ["out/small-0", "done", "16"]
+    # The table shows each job's spp (at the default 60-ppd display the small scene converges
+    # before the 16-spp cap, so the number is the job's own, not the cap).
+    assert rows[2].split()[:3] == ["out/small-0", "done", str(summary["jobs"][0]["spp"])]
+    assert 0 < summary["jobs"][0]["spp"] <= 16
     assert rows[-1].startswith("failed: out/broken-0: could not load scene")
 
     # The same cluster runs any picklable callable (the benchmarks' way in); workers are set up.

@@ -19,7 +19,7 @@ PROMISES = {"draft": 8.0, "preview": 9.0, "final": 9.5}
 
 def test_calibration_table_is_monotone_and_names_its_unit():
     cal = quality.calibration()
-    assert cal.unit == "visibility" and cal.statistic == "p10"
+    assert cal.unit == "visibility" and cal.statistic == "min"
     assert list(cal.jod) == sorted(cal.jod) and len(cal.jod) >= 5
     assert all(a > b for a, b in zip(cal.threshold, cal.threshold[1:]))  # higher JOD: stricter
     lo, hi = cal.jod_range
@@ -37,10 +37,15 @@ def test_threshold_for_interpolates_in_log_and_round_trips():
     assert cal.quality_for(1e9) is None
 
 
-@pytest.mark.parametrize("bad", [10.0, 3.0, float("nan")])
+@pytest.mark.parametrize("bad", [10.0, 3.0])
 def test_quality_outside_the_calibration_is_refused(bad):
     with pytest.raises(ValueError, match="quality must be a JOD between"):
         resolve(quality=bad)
+
+
+def test_quality_nan_is_refused():
+    with pytest.raises(ValueError, match="quality must be a finite number, got nan"):
+        resolve(quality=float("nan"))
 
 
 @pytest.mark.parametrize("name, jod", PROMISES.items())
@@ -77,7 +82,9 @@ def test_a_threshold_without_unit_keeps_its_old_meaning():
     assert (s.unit, s.quality, s.threshold) == ("relative", 0.0, 0.05)
     v = resolve(threshold=5.0, unit="visibility")
     assert (v.unit, v.quality, v.threshold) == ("visibility", 0.0, 5.0)
-    assert v.target()["quality_jod"] is None or v.target()["quality_jod"] > 9.5
+    # The sidecar still gives the JOD this threshold stands for, read back from the table.
+    assert v.target()["quality_jod"] == pytest.approx(quality.calibration().quality_for(5.0))
+    assert v.target()["quality_given"] is False
 
 
 def test_quality_and_threshold_together_are_refused():

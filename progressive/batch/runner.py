@@ -3,17 +3,23 @@
 from __future__ import annotations
 
 import os
+import sys
+from pathlib import Path
 import threading
 import time
 import uuid
 from typing import Callable
 
-from ..errors import one_line
+from ..errors import USER_ERRORS, one_line
 from .engine import _check_engine_options, _Engine
 from .jobs import Job, _check_unique, load_job_file
 from .results import DEFAULT_RETRIES, BatchResult, JobResult, _summary_path, _write_summary
 from .worker import (_forget_batch, _job_task, _record, _stop_batch, finished_record,
                      run_job)
+
+#: Seconds between plain progress lines when stderr is not a terminal.
+PLAIN_LINE_INTERVAL_S = 5.0
+
 
 class _Tracker:
     """Job counts for the progress bar, fed by the workers' start events (from any thread)."""
@@ -27,7 +33,13 @@ class _Tracker:
         self.counts = {"done": 0, "skipped": 0, "failed": 0, "interrupted": 0, "cancelled": 0}
         self.log = log
         self.bar = None
-        if progress:
+        self.total = total
+        # Not a terminal (a log file, a pipe): plain lines now and then, not bar redraws.
+        self.plain = progress and not sys.stderr.isatty()
+        self._last_line: float | None = None
+        if self.plain:
+            self.counts["skipped"] = initial
+        elif progress:
             from tqdm.auto import tqdm
 
             # Jobs skipped before the start count as done at once, not in the rate (ETA).
@@ -73,13 +85,24 @@ class _Tracker:
         if self.bar is not None:
             self._postfix()
             self.bar.update(1)
+        elif self.plain:
+            self._plain_line(final=False)
 
-    def _postfix(self) -> None:
+    def _counts_text(self) -> str:
         with self.lock:
             c = self.counts
-            post = (f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
+            return (f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
                     f"failed {c['failed']}")
-        self.bar.set_postfix_str(post, refresh=False)
+
+    def _plain_line(self, *, final: bool) -> None:
+        now = time.monotonic()
+        if final or self._last_line is None or now - self._last_line >= PLAIN_LINE_INTERVAL_S:
+            self._last_line = now
+            ended = sum(self.counts.values())
+            self.message(f"{ended}/{self.total} jobs: {self._counts_text()}")
+
+    def _postfix(self) -> None:
+        self.bar.set_postfix_str(self._counts_text(), refresh=False)
 
     def refresh(self) -> None:
         if self.bar is not None:
@@ -88,13 +111,13 @@ class _Tracker:
 
     def close(self) -> None:
         if self.bar is not None:
-            self.refresh()
-            self.bar.close()
+            self._postfix()
+            self.bar.close()  # draws the final state once
+        elif self.plain:
+            self._plain_line(final=True)
 
 
 def _stderr_log(text: str) -> None:
-    import sys
-
     print(text, file=sys.stderr, flush=True)
 
 
@@ -111,7 +134,8 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
               log: Callable[[str], None] | None = None,
               on_start: Callable[[dict], None] | None = None,
               on_event: Callable[[dict], None] | None = None,
-              stop_event: threading.Event | None = None) -> BatchResult:
+              stop_event: threading.Event | None = None,
+              abandon_event: threading.Event | None = None) -> BatchResult:
     """Render every job on Dask, skipping finished ones; returns how each ended.
 
     Parameters
@@ -145,7 +169,9 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
         a worker (again if its worker died and it runs elsewhere) and ``{"op": "finished",
         "job", "status"}`` when it ends; from Dask's event thread, so it must not block.
     stop_event : threading.Event, optional
-        Setting it stops the batch as a Ctrl-C does (the CLI's signal handler sets it).
+        Setting it stops the batch as a Ctrl-C does (the CLI's signal guard sets it).
+    abandon_event : threading.Event, optional
+        Setting it while stopping abandons the running passes, as a second Ctrl-C does.
 
     Returns
     -------
@@ -181,9 +207,24 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
                             else options.get("summary"))
     if log is None and progress:
         log = _stderr_log
+    # Bad input fails here, before any engine starts or any job renders: settings, seeds,
+    # output locations, the summary's location and the variant.
+    from ..loop.schedule import as_int_seed
+    from ..outputs import check_output
+
     for job in jobs:
-        job.settings()  # bad settings fail here, before any engine starts
+        job.settings()
+        as_int_seed(job.seed)
+        check_output(job.output, create=False)
+    if summary is not None:
+        _check_summary_path(summary)
+    if named := {j.variant for j in jobs} - {"auto"}:
+        from ..mitsuba import check_variant_name
+
+        for name in sorted(named):
+            check_variant_name(name)
     stop_event = stop_event if stop_event is not None else threading.Event()
+    abandon_event = abandon_event if abandon_event is not None else threading.Event()
     t_start = time.perf_counter()
     started_at = time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
@@ -233,7 +274,7 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
                 on_start({**meta, "dashboard_has_bokeh": engine.dashboard_has_bokeh,
                           "worker_pids": engine.worker_pids()})
             interrupted = _run_on_dask(engine, todo, records, attempts, retries, tracker,
-                                       stop_event, errors)
+                                       stop_event, errors, abandon_event)
     finally:
         tracker.close()
         if engine is not None:
@@ -258,6 +299,22 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     return result
 
 
+def _check_summary_path(path: Path) -> None:
+    if path.is_dir():
+        raise IsADirectoryError(f"summary {path} is a folder: give a .json file name")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK):
+        raise PermissionError(f"the summary cannot be written: {folder} is not a writable "
+                              "folder (--summary)")
+
+
+def _deterministic(exc: BaseException) -> bool:
+    """A job error that another attempt would repeat: bad input (a broken scene, ...)."""
+    return isinstance(exc, USER_ERRORS)
+
+
 def _run_in_process(todo, records, attempts, retries, tracker, stop_event, errors) -> bool:
     """The plain loop: the same jobs one after the other in this process, without Dask."""
     for job in todo:
@@ -275,7 +332,7 @@ def _run_in_process(todo, records, attempts, retries, tracker, stop_event, error
                 return True
             except Exception as exc:
                 errors.setdefault(job.name, []).append(one_line(exc))
-                if attempts[job.name] <= retries:
+                if attempts[job.name] <= retries and not _deterministic(exc):
                     continue
                 records[job.name] = _record(job, "failed", error=one_line(exc), worker="local",
                                             attempt=attempts[job.name])
@@ -295,7 +352,7 @@ def _run_in_process(todo, records, attempts, retries, tracker, stop_event, error
 
 
 def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, stop_event,
-                 errors) -> bool:
+                 errors, abandon_event: threading.Event) -> bool:
     from distributed import KilledWorker
 
     client = engine.client
@@ -315,6 +372,7 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
     def collect(fut) -> None:
         job = pending.pop(fut)
         rec = None
+        again = True
         if fut.status == "finished":
             rec = fut.result()
             if rec["status"] != "error":
@@ -322,6 +380,7 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
                 tracker.finished(job.name, rec["status"])
                 return
             message = rec["error"]
+            again = not rec.get("deterministic")  # bad input: another attempt would repeat it
         elif fut.status == "cancelled":
             records[job.name] = _record(job, "cancelled")
             tracker.finished(job.name, "cancelled")
@@ -336,7 +395,7 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
             else:
                 message = one_line(exc)
         errors.setdefault(job.name, []).append(message)
-        if attempts[job.name] <= retries and not stopping:
+        if again and attempts[job.name] <= retries and not stopping:
             with tracker.lock:
                 tracker.running.discard(job.name)
             submit(job)
@@ -351,6 +410,8 @@ def _run_on_dask(engine: _Engine, todo, records, attempts, retries, tracker, sto
         while pending:
             if stop_event.is_set() and not stopping:
                 return
+            if stopping and abandon_event.is_set():
+                raise KeyboardInterrupt  # the second Ctrl-C, recorded by the CLI's guard
             ready = [f for f in list(pending) if f.done()]
             for fut in ready:
                 collect(fut)

@@ -12,10 +12,12 @@ from typing import Callable
 
 import numpy as np
 
+from .. import interrupts
 from ..checkpoint import Checkpoint
 from ..renderer import PassSums, Renderer
 from ..result import PassRecord, ProgressEvent, RenderResult
 from ..settings import Settings
+from .denoised import DenoisedStop, make_judge
 from .estimate import ErrorEstimator, effective_settings, session
 
 
@@ -25,7 +27,7 @@ class Session:
     def __init__(self, renderer: Renderer, settings: Settings, *, seed: int, scene_key: str,
                  variant: str, progress: Callable[[ProgressEvent], None] | None,
                  stop_event: threading.Event | None, checkpoint_path, resume: bool, clock,
-                 on_pass, start: float):
+                 on_pass, start: float, guard: interrupts.InterruptGuard | None = None):
         self.renderer = renderer
         self.settings = effective_settings(settings, renderer)
         self.estimator: ErrorEstimator
@@ -35,6 +37,7 @@ class Session:
         self.variant = variant
         self.progress = progress
         self.stop_event = stop_event or threading.Event()
+        self.guard = guard
         self.checkpoint_path = checkpoint_path
         self.resume = resume
         self.clock = clock
@@ -42,6 +45,12 @@ class Session:
         self.start = start
         limit_s = self.settings.time_limit_s
         self.deadline = start + limit_s if limit_s > 0 else None
+        #: The denoised side of the stop (``denoise`` set), made before any pass.
+        self.denoised: DenoisedStop | None = None
+        if self.settings.denoise != "none":
+            self.denoised = DenoisedStop(make_judge(renderer, self.settings, seed=self.seed,
+                                                    clock=clock),
+                                         self.settings)
         self.passes: list[PassRecord] = []
         self.render_s = 0.0
         self.observer_s = 0.0
@@ -57,15 +66,25 @@ class Session:
         self.resumed_from = ckpt.spp
         return ckpt
 
+    def stop_requested(self) -> bool:
+        """Whether the caller's ``stop_event`` or a signal asks the loop to stop."""
+        return self.stop_event.is_set() or (self.guard is not None
+                                            and self.guard.stop_event.is_set())
+
     def remaining_s(self) -> float | None:
         """Seconds left before the time limit, or None without one."""
         return None if self.deadline is None else self.deadline - self.clock()
 
-    def render(self, call: Callable[[], PassSums]) -> tuple[PassSums, float] | None:
-        """Run one pass; its sums and seconds, or None if a ``KeyboardInterrupt`` abandoned it."""
+    def render(self, call: Callable[[], tuple]) -> tuple[tuple, float] | None:
+        """Run one pass; what ``call`` returns and its seconds, or None if abandoned.
+
+        A ``KeyboardInterrupt`` (a second Ctrl-C, see :mod:`progressive.interrupts`) abandons
+        the pass: the loop then stops with the passes before it.
+        """
         t0 = self.clock()
         try:
-            new = call()
+            with interrupts.rendering():
+                new = call()
         except KeyboardInterrupt:
             return None
         dt = self.clock() - t0
@@ -95,7 +114,7 @@ class Session:
 
     def finish(self, *, image: np.ndarray | None, spp: int, index: int, reason: str,
                estimate: float | None, spp_map=None, tile_errors=None,
-               final_share: float = 1.0) -> RenderResult:
+               final_share: float = 1.0, denoised: dict | None = None) -> RenderResult:
         """The result (a black image if no pass finished), and the final progress event."""
         r = self.renderer
         if image is None:
@@ -105,7 +124,7 @@ class Session:
                               ppd=self.ppd, wall_s=self.clock() - self.start - self.observer_s,
                               render_s=self.render_s, variant=self.variant,
                               resumed_from_spp=self.resumed_from, spp_map=spp_map,
-                              tile_errors=tile_errors)
+                              tile_errors=tile_errors, **(denoised or {}))
         if self.progress is not None:
             s = self.settings
             self.progress(ProgressEvent(spp, index, estimate, s.threshold, s.max_spp, spp,

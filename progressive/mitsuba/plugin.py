@@ -19,7 +19,7 @@ from progressive.loop.run import render_renderer
 from progressive.loop.schedule import as_int_seed
 from progressive.mitsuba.backend import _mi, _mitsuba_imported, on_variant_set
 from progressive.mitsuba.renderer import MitsubaRenderer
-from progressive.settings import from_aliases
+from progressive.settings import DEFAULT_PRESET, from_aliases
 
 
 _REGISTERED_VARIANTS: set[str] = set()
@@ -27,7 +27,7 @@ _PLUGIN_CLASSES: dict[str, type] = {}
 
 _PLUGIN_FLOAT_PARAMS = ("threshold", "quality", "time_limit", "luminance_scale", "ppd")
 _PLUGIN_INT_PARAMS = ("min_spp", "max_spp", "tile_px")
-_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule", "unit")
+_PLUGIN_STRING_PARAMS = ("preset", "model", "schedule", "unit", "denoise")
 _PLUGIN_BOOL_PARAMS = ("adaptive",)
 _PLUGIN_PARAMS = (_PLUGIN_FLOAT_PARAMS + _PLUGIN_INT_PARAMS + _PLUGIN_STRING_PARAMS
                   + _PLUGIN_BOOL_PARAMS)
@@ -90,6 +90,10 @@ _PLUGIN_DOC = """Progressive rendering that stops when the perceptual error is l
      * - tile_px
        - |int|
        - Region size for ``adaptive``, pixels. (Default: 16)
+     * - denoise
+       - |string|
+       - ``oidn``: stop when the *denoised* frame (Intel Open Image Denoise, with albedo and
+         normal) looks converged, and return it. (Default: none)
      * - ppd
        - |float|
        - Viewing resolution in pixels per degree (> 0); implies ``viewing = "display"``. By
@@ -205,8 +209,13 @@ def _make_plugin_class(mi):
             return self.nested.aov_names()
 
         def to_string(self):
+            # The preset the run uses: the last run's, else the one given, else the default.
+            if self.last_result is not None:
+                preset = self.last_result.settings.preset
+            else:
+                preset = self.preset if self.preset is not None else DEFAULT_PRESET
             given = "".join(f", {k}={v!r}" for k, v in self.overrides.items())
-            return f"PerceptualIntegrator[preset={self.preset!r}{given}, nested={self.nested}]"
+            return f"PerceptualIntegrator[preset={preset!r}{given}, nested={self.nested}]"
 
     return PerceptualIntegrator
 

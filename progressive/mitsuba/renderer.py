@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from typing import Any, Mapping
 
 import numpy as np
@@ -10,6 +11,7 @@ import numpy as np
 from progressive.mitsuba.backend import _dr, _mi
 from progressive.mitsuba.scene import load_scene
 
+from progressive.errors import FeaturesUnavailable
 from progressive.renderer import PassSums
 
 # Samples per kernel launch in render_pixels: bounds the host-side index arrays (8 bytes a
@@ -64,6 +66,37 @@ def _aligned(array: np.ndarray, alignment: int = 64) -> np.ndarray:
     out = raw[skip:skip + array.size]
     out[...] = array
     return out
+
+
+#: Largest film a pass can hold: Dr.Jit sizes a wavefront with 32 bits, and a pass of one
+#: sample per pixel is W x H lanes of several channels.
+MAX_FILM_PIXELS = 1 << 26
+
+#: Bytes per pixel the loop keeps (float64 sums, developed frames, prepared transforms).
+_BYTES_PER_PIXEL = 200
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):  # not POSIX
+        return None
+
+
+def check_film_size(width: int, height: int) -> None:
+    """Refuse a film no pass can render (empty, too many pixels, or more than memory holds)."""
+    if width < 1 or height < 1:
+        raise ValueError(f"the film is {width} x {height} pixels: width and height must be at "
+                         "least 1 (check the scene's film and its -D values)")
+    pixels = width * height
+    if pixels > MAX_FILM_PIXELS:
+        raise ValueError(f"the film is {width} x {height} = {pixels:,} pixels, more than the "
+                         f"{MAX_FILM_PIXELS:,} a pass can hold: lower width or height")
+    memory = _physical_memory_bytes()
+    if memory is not None and pixels * _BYTES_PER_PIXEL > memory // 2:
+        raise ValueError(f"the film is {width} x {height} pixels: its sums and frames need about "
+                         f"{pixels * _BYTES_PER_PIXEL / 2**30:.0f} GiB, more than half this "
+                         f"machine's {memory / 2**30:.0f} GiB: lower width or height")
 
 
 def _is_perceptual(integrator) -> bool:
@@ -146,12 +179,14 @@ class MitsubaRenderer:
         self._film = film
         crop = film.crop_size()
         self.width, self.height = int(crop[0]), int(crop[1])
+        check_film_size(self.width, self.height)
         self.filter_is_box: bool = bool(film.rfilter().is_box_filter())
         self.treat_filter_as_box = bool(treat_filter_as_box)
         self.fov_x_deg: float | None = self._fov_x_deg()
         self._sample_count = int(self.sensor.sampler().sample_count())
         self._exact_counts = self.sensor.sampler().class_name() == "IndependentSampler"
         self._pixel_sampler = None
+        self._feature_integrator = None
 
     # -- geometry ------------------------------------------------------------------------
 
@@ -196,7 +231,39 @@ class MitsubaRenderer:
                              f"pixel_format rgb or rgba") from None
         weighted = data[..., rgb].astype(np.float64)
         weight = data[..., w].astype(np.float64)
-        return PassSums(weighted, weight)
+        features = None
+        if self._feature_integrator is not None:
+            # The aov integrator's channels, weighted by the same filter weights as R, G, B.
+            idx = [names.index(f"albedo.{c}") for c in "RGB"] + \
+                [names.index(f"nn.{c}") for c in "XYZ"]
+            features = data[..., idx].astype(np.float64)
+        return PassSums(weighted, weight, features)
+
+    def enable_features(self) -> None:
+        """Make every later :meth:`render_pass` return albedo and shading normal too.
+
+        Mitsuba's ``aov`` integrator wraps the pass integrator, so the feature buffers come from
+        the very camera samples of the colour, with the same per-pixel counts and filter weights
+        (``PassSums.features``). Costs ~35% more per pass (measured on the Cornell box).
+
+        Raises
+        ------
+        FeaturesUnavailable
+            For a scene without shapes (no surface to take albedo and normal from), or an
+            integrator the ``aov`` integrator cannot wrap (Python AD integrators).
+        """
+        mi = _mi()
+        if not len(self.scene.shapes()):
+            raise FeaturesUnavailable(
+                "denoising needs the albedo and normal of visible surfaces, but the scene has no "
+                "shapes: add geometry, or set denoise = \"none\"")
+        if self._is_ad:
+            raise FeaturesUnavailable(
+                f"denoising needs feature buffers, which the {type(self.integrator).__name__} "
+                "integrator cannot give: use a C++ integrator (path, volpath, direct), or set "
+                "denoise = \"none\"")
+        self._feature_integrator = mi.load_dict({
+            "type": "aov", "aovs": "albedo:albedo,nn:sh_normal", "integrator": self.integrator})
 
     def render_pass(self, spp: int, seed: int) -> PassSums:
         """Render ``spp`` samples in every pixel with the given seed; return the raw sums.
@@ -236,8 +303,13 @@ class MitsubaRenderer:
                 self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
                                        develop=True, evaluate=True)
             else:
-                self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
-                                       develop=False, evaluate=True)
+                integ = self._feature_integrator or self.integrator
+                integ.render(self.scene, self.sensor, seed=seed_arg, spp=spp, develop=False,
+                             evaluate=True)
+            if self.variant.startswith("scalar") and self.integrator.should_stop():
+                # Mitsuba's own SIGINT handler cut the scalar render short (JIT kernels run to
+                # their end): the film holds part of the pass, so the pass is abandoned.
+                raise KeyboardInterrupt("the render was interrupted; the pass is incomplete")
             sums = self._raw_sums()
         finally:
             # The spp override sticks to the sensor's sampler; put the scene's count back so a
