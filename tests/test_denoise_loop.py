@@ -140,8 +140,10 @@ def test_denoising_time_counts_against_the_time_limit(monkeypatch):
                  settings(threshold=1e-4, time_limit_s=30.0), clock=clock)
     assert r.stop_reason == "time_limit"
     assert r.denoise["seconds"] >= 6.0  # three calls of 2 s at least
-    # A pass is shrunk to leave room for the next judgement; the last one may run over by one.
-    assert r.wall_s <= 30.0 + 3 * 2.0
+    # A pass is shrunk to leave room for the next judgement; the last one may run over by one
+    # (its calls: f(y), SURE's probes and, with the floor, the two denoised halves).
+    per_judgement = max(p["calls"] for p in r.denoise["passes"])
+    assert r.wall_s <= 30.0 + per_judgement * 2.0
     assert r.render_s < r.wall_s - r.denoise["seconds"] + 1e-9
 
 

@@ -62,6 +62,7 @@ on Rendering), 82-91. https://doi.org/10.1007/978-3-7091-9430-0_9 (the unit's me
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -161,12 +162,32 @@ class VisibilityUnit:
 
     def __init__(self, **visibility_kwargs):
         self.visibility_kwargs = dict(visibility_kwargs)
+        self._anchor = None
 
     def prepare(self, image):
         return metric_core.prepare_visibility(np.maximum(image, 0.0), **self.visibility_kwargs)
 
+    def anchored(self, frame) -> "VisibilityUnit":
+        """This unit with every difference taken at ``frame``'s adaptation (and mask).
+
+        :func:`metric_core.visible_contrast` divides by its first frame's adaptation. Left to
+        each pair, the estimators' terms would sit at different adaptations: ``Q(y - d)`` at
+        the noisy ``y``'s, ``Q(a - b)`` at a half's (noisier still; its local adaptation is a
+        6-pixel blur at 60 ppd), the probes' at ``y + b``'s, while the true error is taken at
+        the reference's. Noise in a dark region inflates or deflates contrast through its own
+        adaptation, so the energies no longer cancel as Stein's identity needs. One adaptation
+        for all of them, the denoised frame's (the closest to the reference the run has),
+        keeps every term linear in the same difference.
+        """
+        unit = VisibilityUnit(**self.visibility_kwargs)
+        unit._anchor = frame
+        return unit
+
     def difference_image(self, a, b) -> np.ndarray:
-        """The visible difference ``v`` in threshold units, H x W (float64)."""
+        """The visible difference ``v`` in threshold units, H x W (float64), at ``a``'s
+        adaptation, or at the anchor's (:meth:`anchored`)."""
+        if self._anchor is not None:
+            a = dataclasses.replace(self._anchor, displayed_cd_m2=a.displayed_cd_m2)
         return metric_core.visible_contrast(a, b).astype(np.float64)
 
     def difference(self, a, b) -> np.ndarray:
@@ -244,9 +265,13 @@ class _Halves:
         self.noise_factor = n_a * n_b / n**2
         self.y = ((n_a * self.a.astype(np.float64) + n_b * self.b) / n).astype(np.float32)
         self.d = check_rgb(denoised, name="denoised", like=self.a)
-        self.unit = unit
+        self.p_d = unit.prepare(self.d)
+        # A unit whose differences depend on a frame's adaptation takes them all at the
+        # denoised frame's (VisibilityUnit.anchored); the others are used as they are.
+        anchored = getattr(unit, "anchored", None)
+        self.unit = unit = anchored(self.p_d) if anchored is not None else unit
         self.p_a, self.p_b = unit.prepare(self.a), unit.prepare(self.b)
-        self.p_y, self.p_d = unit.prepare(self.y), unit.prepare(self.d)
+        self.p_y = unit.prepare(self.y)
         self.q_noise = self.noise_factor * _energy(unit.difference(self.p_a, self.p_b))
         self.q_removed = _energy(unit.difference(self.p_y, self.p_d))
 
@@ -304,6 +329,7 @@ def half_buffer_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, de
         denoised_a = check_rgb(denoised_a, name="denoised_a", like=h.a)
     denoised_b = denoiser.denoise(h.b, albedo=albedo, normal=normal)
     seconds = time.perf_counter() - t0
+    unit = h.unit
     q_var = h.noise_factor * _energy(unit.difference(unit.prepare(denoised_a),
                                                      unit.prepare(denoised_b)))
     q_bias = h.bias_energy() if with_bias else 0.0
@@ -333,6 +359,7 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: ErrorUnit, denoised,
     if not (isinstance(epsilon, (int, float)) and 0 < epsilon <= 1):
         raise ValueError(f"epsilon must be in (0, 1] (a fraction of the noise), got {epsilon!r}")
     h = _Halves(half_a, half_b, denoised, unit=unit, spp_a=spp_a, spp_b=spp_b)
+    unit = h.unit
     rng = np.random.default_rng(seed)
     spread = (h.a - h.b) * np.float32(math.sqrt(h.noise_factor))
     t_denoise, divergence = 0.0, 0.0

@@ -19,13 +19,14 @@ https://doi.org/10.1111/cgf.14454
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import NamedTuple
 
 import numpy as np
 
 from ._denoiser import Denoiser
-from ._estimators import DenoisedError, ErrorUnit, sure_error
+from ._estimators import DenoisedError, ErrorUnit, half_buffer_error, sure_error
 
 #: Denoise only when the raw estimate is within this factor of the threshold: OIDN lowered the
 #: true error by at most 9.1x on the suite (indirect_fluorescent; 1.8-2.5x on the others;
@@ -40,6 +41,8 @@ STOP_MIN_SPP = 32
 #: SURE's probes and their scale (fraction of the noise); chosen in the benchmark.
 SURE_PROBES = 2
 SURE_EPSILON = 0.5
+#: Floor SURE by the denoised half-buffers' variance (two more denoiser calls per judged pass).
+HALF_BUFFER_FLOOR = True
 
 
 class DenoiseRecord(NamedTuple):
@@ -66,6 +69,8 @@ class DenoisedJudge:
         The stop's threshold in that unit.
     seed : int
         Seed of SURE's random probes (each pass derives its own).
+    floor : bool
+        Floor SURE by the denoised half-buffers' variance (:data:`HALF_BUFFER_FLOOR`).
     clock : callable
         Seconds, for the time spent denoising (the loop's own clock, so that it counts against
         the time limit in the same currency).
@@ -73,7 +78,7 @@ class DenoisedJudge:
 
     def __init__(self, denoiser: Denoiser, unit: ErrorUnit, *, threshold: float, seed: int = 0,
                  probes: int = SURE_PROBES, epsilon: float = SURE_EPSILON,
-                 clock=time.perf_counter):
+                 floor: bool = HALF_BUFFER_FLOOR, clock=time.perf_counter):
         self.clock = clock
         self.denoiser = denoiser
         self.unit = unit
@@ -81,6 +86,7 @@ class DenoisedJudge:
         self.seed = int(seed)
         self.probes = probes
         self.epsilon = epsilon
+        self.floor = bool(floor)
         self.records: list[DenoiseRecord] = []
         self.seconds = 0.0
         self.calls = 0
@@ -109,6 +115,20 @@ class DenoisedJudge:
             self.denoiser, half_a, half_b, unit=self.unit, denoised=denoised, albedo=albedo,
             normal=normal, spp_a=spp_a, spp_b=spp_b, probes=self.probes, epsilon=self.epsilon,
             seed=[self.seed & 0xFFFFFFFF, int(pass_index)], tile_px=tile_px)
+        if self.floor:
+            # SURE subtracts the raw noise energy from what the denoiser removed; where the raw
+            # noise is many times the denoised error the difference drowns in their scatter
+            # and reads 0 (indirect_fluorescent at 64-256 spp in the visibility unit: raw
+            # 18-37, denoised 4.6-6.1, SURE 0.0-0.9; benchmarks/RESULTS.md). The noise the
+            # denoiser lets through, from the denoised halves, is a lower bound of the error
+            # that does not cancel: the estimate is floored by it.
+            half = half_buffer_error(self.denoiser, half_a, half_b, unit=self.unit,
+                                     denoised=denoised, albedo=albedo, normal=normal,
+                                     spp_a=spp_a, spp_b=spp_b, with_bias=False)
+            est = dataclasses.replace(
+                est, error=max(est.error, half.variance), variance=half.variance,
+                denoise_calls=est.denoise_calls + half.denoise_calls,
+                denoise_s=est.denoise_s + half.denoise_s)
         seconds = self.clock() - t0
         self.seconds += seconds
         self.calls += est.denoise_calls + 1

@@ -137,6 +137,7 @@ class DenoisedStop:
         den, judge = self.judge.denoiser, self.judge
         return {"denoiser": den.name, "version": den.version, "settings": den.settings(),
                 "estimator": {"method": "sure", "probes": judge.probes,
-                              "epsilon": judge.epsilon},
+                              "epsilon": judge.epsilon,
+                              "floor": "half_buffer" if judge.floor else None},
                 "output": output, "seconds": judge.seconds, "calls": judge.calls,
                 "passes": [r._asdict() for r in judge.records if r.calls]}
