@@ -1,24 +1,25 @@
-"""The denoised stop against the plain stop, fixed spp + OIDN and the oracle (issue 12, part 5).
+"""The denoised stop against the plain stop, fixed spp + OIDN and the oracle (issue 12, part 5),
+under the presets of issue 11: each preset's JOD target, the visibility unit, a 60 ppd display.
 
-    python -m benchmarks.denoise_stop               # the full run (RESULTS.md)
-    python -m benchmarks.denoise_stop --small       # a quick look
-    python -m benchmarks.denoise_stop --figure      # the failure-case picture, from a full run
-    python -m benchmarks.denoise_stop --judge       # add the judge's JOD to a full run's rows
+    nice -n 10 python -m benchmarks.denoise_stop           # the full run (RESULTS.md)
+    python -m benchmarks.denoise_stop --small              # a quick look
+    python -m benchmarks.denoise_stop --figure             # the failure-case picture, from a full run
 
-Per preset threshold and scene and seed, side by side in one run, at a 60 ppd display:
+Per preset (``draft``, ``preview``, ``final``: >= 8.0 / 9.0 / 9.5 JOD at 60 ppd, their thresholds
+read from ``progressive/presets/quality.json``) and scene and seed, side by side in one run:
 
 * **plain stop**: ``progressive.render_renderer`` with the preset (``denoise = "none"``);
 * **denoised stop**: the same with ``denoise = "oidn"``: the stop judges the denoised frame;
 * **fixed spp + OIDN**: the smallest single power-of-two spp whose denoised frame meets the
-  threshold on every scene (median over seeds of the true error);
-* **oracle spp + OIDN**: per scene, the smallest such spp (interpolated in log-log between
-  powers of two, as the uniform oracle of issue 11).
+  preset's JOD target on every scene (median JOD over seeds);
+* **oracle spp + OIDN**: per scene, the smallest such spp, interpolated in log2(spp) between
+  powers of two on the median JOD (as the uniform oracle of issue 11).
 
-The denoised error against spp comes from the same renders as
-``benchmarks/denoise_estimators.py`` (its JSON, which must exist: run that first). True error is
-``progressive.measure_error`` against the high-spp reference, in the stop's unit, the reference's
-own residual removed in quadrature; the judge's JOD (ColorVideoVDP, ``benchmarks/judge.py``) is
-added where the ``[judge]`` extra is installed.
+The presets are used as they ship except ``max_spp`` (capped at :data:`MAX_SPP` to keep the run
+short: where the plain stop hits it, its spp is a lower bound). Every output is judged by
+ColorVideoVDP (``benchmarks/judge.py``, the ``[judge]`` extra, required) against the high-spp
+reference; "true" is ``progressive.measure_error`` in the stop's unit (visibility) against it,
+the reference's own residual removed in quadrature.
 """
 
 from __future__ import annotations
@@ -34,125 +35,187 @@ import numpy as np
 
 import metric_core
 import progressive
+from progressive import loop as controller
 from progressive import mitsuba as adapter
+from progressive.settings import Settings
 
 from . import references
-from .denoise_estimators import RESULTS_DIR, UNIT_SETTINGS, _spp_at
+from .denoise_estimators import FULL, RESULTS_DIR, SMALL, render_features
 
-THRESHOLDS = {"draft": 0.30, "preview": 0.15, "final": 0.07}
+PRESETS = ("draft", "preview", "final")
+#: Cap on the stops' spp (the presets allow 16384), and the top of the fixed/oracle ladder.
+MAX_SPP = 1024
+LADDER = tuple(2 ** k for k in range(2, 11))  # 4 .. 1024
 IMAGE_DIR = references.CACHE_DIR / "denoise_stop"
-OVERRIDES = dict(viewing="display", ppd=UNIT_SETTINGS.ppd, model=UNIT_SETTINGS.model,
-                 luminance_scale=UNIT_SETTINGS.luminance_scale, max_spp=1024, min_spp=4)
+#: The display every run is judged at (the presets' own: 60 ppd, 100 cd/m^2 per unit).
+UNIT_SETTINGS = Settings(viewing="display", ppd=60.0, luminance_scale=100.0, unit="visibility")
 
 
 def _judge():
-    try:
-        from . import judge
-    except ImportError:
-        return None
-    return judge if judge.available() else None
+    from . import judge
+
+    judge.require()
+    return judge.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
+                       with_flip=False)
+
+
+def ladder_jod(renderer, ref_image, judge, *, seeds: int, ladder=LADDER, log) -> dict:
+    """Median JOD over seeds of the denoised frame at each spp of ``ladder`` (independent
+    renders per spp, albedo and normal at the same spp, OIDN as the stop uses it)."""
+    from progressive.denoise import get_denoiser
+
+    den = get_denoiser("oidn")
+    jods = {n: [] for n in ladder}
+    for seed in range(seeds):
+        for n in ladder:
+            s = 50_000 + 1000 * seed + n
+            y = controller.render_pass_chunked(renderer, n, s).develop()
+            albedo, normal = render_features(renderer, n, s + 7)
+            jods[n].append(judge.jod(den.denoise(y, albedo=albedo, normal=normal), ref_image))
+    out = {n: float(np.median(v)) for n, v in jods.items()}
+    log("ladder " + " ".join(f"{n}:{j:.2f}" for n, j in out.items()))
+    return out
+
+
+def oracle_spp(ladder: dict, target: float) -> float | None:
+    """The spp at which the ladder's JOD first reaches ``target``, interpolated in log2 spp."""
+    points = sorted((int(n), j) for n, j in ladder.items())
+    if points[0][1] >= target:
+        return float(points[0][0])
+    for (n0, j0), (n1, j1) in zip(points, points[1:]):
+        if j1 >= target:
+            t = (target - j0) / (j1 - j0) if j1 > j0 else 1.0
+            return float(2 ** (math.log2(n0) + t * (math.log2(n1) - math.log2(n0))))
+    return None
 
 
 def run(cfg, *, log) -> dict:
     from benchmarks.scenes import scene_dict
 
-    est = json.loads((RESULTS_DIR / f"denoise_estimators_{cfg['curves']}.json").read_text())
-    curves = est["summary"]["per_scene"]
     judge = _judge()
-    rows = []
+    rows, ladders, targets = [], {}, {}
     for name in cfg["scenes"]:
-        ref = references.reference(name, spp=est["config"]["reference_spp"])
+        ref = references.reference(name, spp=cfg["reference_spp"])
         residual = ref.residual_error(UNIT_SETTINGS)
         renderer = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name)))
-        for preset, threshold in cfg["thresholds"].items():
+        ladders[name] = ladder_jod(renderer, ref.image, judge, seeds=cfg["seeds"], log=log)
+        for preset in cfg["presets"]:
             for seed in range(cfg["seeds"]):
                 for mode in ("none", "oidn"):
                     res = progressive.render_renderer(
                         renderer, preset=preset, seed=1000 + seed,
-                        overrides=dict(OVERRIDES, threshold=threshold, denoise=mode))
-                    m = progressive.measure_error(res.image, ref.image, settings=res.settings)
+                        overrides=dict(max_spp=cfg["max_spp"], denoise=mode))
+                    st = res.settings
+                    targets[preset] = {"quality_jod": st.quality, "threshold": st.threshold,
+                                       "unit": st.unit, "ppd": st.ppd}
+                    m = progressive.measure_error(res.image, ref.image, settings=st)
                     true = math.sqrt(max(m * m - residual * residual, 0.0))
                     info = res.denoise or {}
-                    row = dict(scene=name, preset=preset, threshold=threshold, seed=seed,
-                               mode=mode, spp=res.spp, stop_reason=res.stop_reason,
-                               estimate=res.estimated_error, true=true, wall_s=res.wall_s,
-                               render_s=res.render_s, denoise_s=info.get("seconds", 0.0),
+                    row = dict(scene=name, preset=preset, target_jod=st.quality,
+                               threshold=st.threshold, seed=seed, mode=mode, spp=res.spp,
+                               stop_reason=res.stop_reason, estimate=res.estimated_error,
+                               true=true, jod=judge.jod(res.image, ref.image),
+                               wall_s=res.wall_s, render_s=res.render_s,
+                               denoise_s=info.get("seconds", 0.0),
                                denoised_output=info.get("output") == "denoised")
-                    # Kept (git-ignored) so that the judge can score them later, too.
+                    # Kept (git-ignored) for the failure-case figure.
                     img_path = IMAGE_DIR / f"{name}-{preset}-seed{seed}-{mode}.exr"
                     IMAGE_DIR.mkdir(parents=True, exist_ok=True)
                     metric_core.write_exr(img_path, res.image)
                     row["image"] = str(img_path.relative_to(Path(__file__).parent))
-                    if judge is not None:
-                        row["jod"] = judge.Judge(ppd=UNIT_SETTINGS.ppd,
-                                                 luminance_scale=UNIT_SETTINGS.luminance_scale
-                                                 ).judge(res.image, ref.image).jod
                     rows.append(row)
                     log(f"{name} {preset} seed {seed} {mode}: spp {res.spp} est "
-                        f"{res.estimated_error} true {true:.4f} wall {res.wall_s:.1f}s")
-    return {"rows": rows, "curves": curves, "judge": judge is not None}
+                        f"{res.estimated_error} true {true:.3f} JOD {row['jod']:.2f} "
+                        f"wall {res.wall_s:.1f}s")
+    return {"rows": rows, "ladders": ladders, "targets": targets,
+            "judge_protocol": judge.protocol.as_dict()}
 
 
 def summarise(report, cfg) -> dict:
-    rows, curves = report["rows"], report["curves"]
+    rows, ladders = report["rows"], report["ladders"]
     out = {}
-    for preset, threshold in cfg["thresholds"].items():
+    for preset in cfg["presets"]:
+        target = report["targets"][preset]
+        jod_t = target["quality_jod"]
         mine = [r for r in rows if r["preset"] == preset]
         by = {m: [r for r in mine if r["mode"] == m] for m in ("none", "oidn")}
-        oracle = {s: _spp_at(c["spp"], c["true_denoised"], threshold)
-                  for s, c in curves.items() if s in cfg["scenes"]}
-        fixed = None
-        ladder = curves[cfg["scenes"][0]]["spp"]
-        for n in ladder:
-            if all(curves[s]["true_denoised"][curves[s]["spp"].index(n)] <= threshold
-                   for s in cfg["scenes"]):
-                fixed = n
-                break
+        oracle = {s: oracle_spp(ladders[s], jod_t) for s in cfg["scenes"]}
+        fixed = next((n for n in LADDER
+                      if all(ladders[s][n] >= jod_t for s in cfg["scenes"])), None)
         n_seeds = cfg["seeds"]
-        ratios = [r["estimate"] / r["true"] for r in by["oidn"] if r["true"] > 0
-                  and r["estimate"] is not None]
+        ratios = [r["estimate"] / r["true"] for r in by["oidn"]
+                  if r["true"] > 0 and r["estimate"] is not None and r["denoised_output"]]
         out[preset] = {
-            "threshold": threshold,
-            "met_share": {m: float(np.mean([r["true"] <= threshold for r in v]))
-                          for m, v in by.items()},
+            "target": target,
+            "met_jod_share": {m: float(np.mean([r["jod"] >= jod_t for r in v]))
+                              for m, v in by.items()},
+            "met_true_share": {m: float(np.mean([r["true"] <= r["threshold"] for r in v]))
+                               for m, v in by.items()},
+            "jod_median": {m: float(np.median([r["jod"] for r in v])) for m, v in by.items()},
+            "jod_min": {m: float(min(r["jod"] for r in v)) for m, v in by.items()},
             "total_spp": {m: float(sum(r["spp"] for r in v)) / n_seeds for m, v in by.items()},
+            "capped": {m: int(sum(r["spp"] >= cfg["max_spp"] for r in v)) for m, v in by.items()},
             "fixed_oidn_spp_per_scene": fixed,
             "fixed_oidn_total": None if fixed is None else fixed * len(cfg["scenes"]),
             "oracle_oidn_total": (None if any(v is None for v in oracle.values())
                                   else float(sum(oracle.values()))),
             "oracle_oidn": oracle,
-            "estimate_over_true": {"median": float(np.median(ratios)) if ratios else None,
-                                   "p10": float(np.percentile(ratios, 10)) if ratios else None,
-                                   "p90": float(np.percentile(ratios, 90)) if ratios else None},
+            "estimate_over_true": {
+                "median": float(np.median(ratios)) if ratios else None,
+                "p10": float(np.percentile(ratios, 10)) if ratios else None,
+                "p90": float(np.percentile(ratios, 90)) if ratios else None,
+                "n": len(ratios)},
             "wall_s": {m: float(sum(r["wall_s"] for r in v)) / n_seeds for m, v in by.items()},
             "denoise_share": float(sum(r["denoise_s"] for r in by["oidn"])
                                    / max(sum(r["wall_s"] for r in by["oidn"]), 1e-9)),
             "raw_output_share": float(np.mean([not r["denoised_output"] for r in by["oidn"]])),
         }
-        if report["judge"]:
-            out[preset]["jod_median"] = {m: float(np.median([r["jod"] for r in v]))
-                                         for m, v in by.items()}
     return out
 
 
-def markdown(summary, cfg, seconds) -> str:
-    lines = ["| preset (T) | met: plain / denoised | total spp: plain / denoised (ratio) | "
-             "fixed spp + OIDN total | oracle + OIDN total | estimate/true median (p10–p90) | "
-             "wall s: plain / denoised (denoiser share) | raw output chosen |",
-             "|---|---|---|---|---|---|---|---|"]
+def markdown(summary, report, cfg, seconds) -> str:
+    f = lambda x: "–" if x is None else f"{x:.0f}"  # noqa: E731
+    lines = ["| preset (JOD target; threshold) | JOD ≥ target: plain / denoised | JOD median "
+             "(min): plain / denoised | true ≤ threshold: plain / denoised | total spp: plain / "
+             "denoised (ratio) | fixed spp + OIDN total (per scene) | oracle spp + OIDN total | "
+             "estimate/true at the stop, median (p10–p90) | wall s: plain / denoised "
+             "(denoiser share) | raw output returned |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for preset, s in summary.items():
+        t = s["target"]
         tp, td = s["total_spp"]["none"], s["total_spp"]["oidn"]
         e = s["estimate_over_true"]
-        f = lambda x: "–" if x is None else f"{x:.0f}"  # noqa: E731
+        cap = lambda m: f" ({s['capped'][m]} at cap)" if s["capped"][m] else ""  # noqa: E731
         lines.append(
-            f"| {preset} ({s['threshold']}) | {s['met_share']['none']:.0%} / "
-            f"{s['met_share']['oidn']:.0%} | {tp:.0f} / {td:.0f} ({tp / td:.2f}×) | "
-            f"{f(s['fixed_oidn_total'])} | {f(s['oracle_oidn_total'])} | "
+            f"| {preset} (≥ {t['quality_jod']:g}; {t['threshold']:.2f}) | "
+            f"{s['met_jod_share']['none']:.0%} / {s['met_jod_share']['oidn']:.0%} | "
+            f"{s['jod_median']['none']:.2f} ({s['jod_min']['none']:.2f}) / "
+            f"{s['jod_median']['oidn']:.2f} ({s['jod_min']['oidn']:.2f}) | "
+            f"{s['met_true_share']['none']:.0%} / {s['met_true_share']['oidn']:.0%} | "
+            f"{tp:.0f}{cap('none')} / {td:.0f}{cap('oidn')} ({tp / td:.2f}×) | "
+            f"{f(s['fixed_oidn_total'])} ({f(s['fixed_oidn_spp_per_scene'])}) | "
+            f"{f(s['oracle_oidn_total'])} | "
             + (f"{e['median']:.2f} ({e['p10']:.2f}–{e['p90']:.2f})" if e["median"] else "–")
             + f" | {s['wall_s']['none']:.1f} / {s['wall_s']['oidn']:.1f} "
             f"({s['denoise_share']:.0%}) | {s['raw_output_share']:.0%} |")
-    lines += ["", f"Scenes {', '.join(cfg['scenes'])}; {cfg['seeds']} seeds; 60 ppd display; "
-              f"{seconds / 60:.1f} min."]
+    lines += ["", "Per scene, spp at the stop and JOD (seeds joined by /): plain → denoised; "
+              "oracle spp + OIDN", "",
+              "| scene | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
+    for name in cfg["scenes"]:
+        cells = []
+        for preset in summary:
+            rr = {m: [r for r in report["rows"] if r["scene"] == name and r["preset"] == preset
+                      and r["mode"] == m] for m in ("none", "oidn")}
+            part = lambda v: ("/".join(str(r["spp"]) for r in v) + " spp "  # noqa: E731
+                              + "/".join(f"{r['jod']:.2f}" for r in v))
+            cells.append(f"{part(rr['none'])} → {part(rr['oidn'])}; "
+                         f"{f(summary[preset]['oracle_oidn'][name])}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "Denoised-frame JOD by spp (median over seeds): "
+              + "; ".join(f"{n}: " + " ".join(f"{k}:{v:.2f}" for k, v in lad.items())
+                          for n, lad in report["ladders"].items()),
+              "", f"Scenes {', '.join(cfg['scenes'])}; {cfg['seeds']} seeds; 60 ppd display; "
+              f"max_spp {cfg['max_spp']}; {seconds / 60:.1f} min."]
     return "\n".join(lines)
 
 
@@ -168,13 +231,13 @@ def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    est = json.loads((RESULTS_DIR / "denoise_estimators_full.json").read_text())
     rows = {(r["scene"], r["mode"]): r for r in report["rows"]
             if r["preset"] == preset and r["seed"] == seed}
-    kw = UNIT_SETTINGS.metric_kwargs()
+    kw = Settings(viewing="display", ppd=60.0, model="model3",
+                  luminance_scale=100.0).metric_kwargs()
     fig, axes = plt.subplots(len(FIGURE_SCENES), 5, figsize=(15, 2.6 * len(FIGURE_SCENES)))
     for i, name in enumerate(FIGURE_SCENES):
-        ref = references.reference(name, spp=est["config"]["reference_spp"]).image
+        ref = references.reference(name, spp=report["config"]["reference_spp"]).image
         exposure = 0.5 / max(float(np.percentile(ref.mean(-1), 95)), 1e-6)
         images = {m: metric_core.read_image(Path(__file__).parent / rows[(name, m)]["image"])
                   for m in ("none", "oidn")}
@@ -182,7 +245,7 @@ def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> 
         vmax = max(float(np.percentile(v, 99.5)) for v in maps.values())
         panels = [(metric_core.tonemap_srgb(ref, exposure=exposure), f"{name}: reference"),
                   *((metric_core.tonemap_srgb(images[m], exposure=exposure),
-                     f"{label}: {rows[(name, m)]['spp']} spp, true {rows[(name, m)]['true']:.3f}")
+                     f"{label}: {rows[(name, m)]['spp']} spp, {rows[(name, m)]['jod']:.2f} JOD")
                     for m, label in (("none", "plain stop"), ("oidn", "denoised stop"))),
                   *((maps[m], f"visible error, {label}") for m, label in
                     (("none", "plain"), ("oidn", "denoised")))]
@@ -191,7 +254,8 @@ def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> 
             ax.imshow(img, **({} if j < 3 else {"cmap": "inferno", "vmin": 0, "vmax": vmax}))
             ax.set_title(title, fontsize=8)
             ax.axis("off")
-    fig.suptitle(f"{preset} (threshold {THRESHOLDS[preset]}), 60 ppd, seed {seed}: where the "
+    fig.suptitle(f"{preset} (>= {rows[(FIGURE_SCENES[0], 'oidn')]['target_jod']:g} JOD), "
+                 f"60 ppd, seed {seed}: where the "
                  "denoised stop goes wrong", fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
@@ -199,70 +263,42 @@ def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> 
     return out
 
 
-def add_jod(report: dict, cfg: dict) -> dict:
-    """Score every saved output with the judge (ColorVideoVDP) and summarise the JOD per preset
-    and mode: median, and the share at or above 9.5 / 9.0 / 8.0."""
-    from . import judge as judge_mod
-
-    est = json.loads((RESULTS_DIR / "denoise_estimators_full.json").read_text())
-    j = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
-                        with_flip=False)
-    refs = {}
-    for row in report["rows"]:
-        if row["scene"] not in refs:
-            refs[row["scene"]] = references.reference(
-                row["scene"], spp=est["config"]["reference_spp"]).image
-        image = metric_core.read_image(Path(__file__).parent / row["image"])
-        row["jod"] = j.jod(image, refs[row["scene"]])
-    out = {}
-    for preset in cfg["thresholds"]:
-        for mode in ("none", "oidn"):
-            v = np.array([r["jod"] for r in report["rows"]
-                          if r["preset"] == preset and r["mode"] == mode])
-            out[f"{preset}/{mode}"] = {"median": float(np.median(v)), "min": float(v.min()),
-                                       **{f">={t}": float(np.mean(v >= t))
-                                          for t in (8.0, 9.0, 9.5)}}
-    report["jod_protocol"] = dict(vars(j.protocol)) if hasattr(j.protocol, "__dict__") else \
-        str(j.protocol)
-    report["jod_summary"] = out
-    return report
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Denoised stop vs plain stop (issue 12).")
     parser.add_argument("--small", action="store_true")
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
-    parser.add_argument("--judge", action="store_true",
-                        help="add the judge's JOD to the last full run (needs the [judge] extra)")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="seeds per scene and preset (default 2; 1 with --small)")
     parser.add_argument("--figure", action="store_true",
                         help="only draw the failure cases from the last full run's JSON")
     args = parser.parse_args(argv)
-    if args.judge:
-        adapter.select_variant("auto")
-        path = args.out / "denoise_stop_full.json"
-        report = add_jod(json.loads(path.read_text()), json.loads(path.read_text())["config"])
-        path.write_text(json.dumps(report, indent=1, default=str))
-        print(json.dumps(report["jod_summary"], indent=1))
-        return 0
+    from . import judge
+
+    try:
+        judge.require()
+    except judge.JudgeMissing as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    adapter.select_variant("auto")
     if args.figure:
-        adapter.select_variant("auto")
         report = json.loads((args.out / "denoise_stop_full.json").read_text())
         print(figure(report, args.out / "denoise_failures.png"))
         return 0
-    from .denoise_estimators import FULL, SMALL
-
     base = SMALL if args.small else FULL
-    cfg = dict(scenes=base["scenes"], seeds=1 if args.small else 2, thresholds=THRESHOLDS,
-               curves="small" if args.small else "full")
-    adapter.select_variant("auto")
+    cfg = dict(scenes=base["scenes"],
+               seeds=args.seeds or (1 if args.small else 2),
+               presets=("draft", "final") if args.small else PRESETS, max_spp=MAX_SPP,
+               reference_spp=base["reference_spp"])
     start = time.perf_counter()
     report = run(cfg, log=lambda m: print(m, file=sys.stderr, flush=True))
     seconds = time.perf_counter() - start
     summary = summarise(report, cfg)
     tag = "small" if args.small else "full"
+    args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"denoise_stop_{tag}.json").write_text(json.dumps(
-        {"config": cfg, "seconds": seconds, "summary": summary, **report}, indent=1))
-    text = markdown(summary, cfg, seconds)
+        {"config": cfg, "seconds": seconds, "summary": summary, **report}, indent=1,
+        default=str))
+    text = markdown(summary, report, cfg, seconds)
     (args.out / f"denoise_stop_{tag}.md").write_text(text + "\n")
     print(text)
     return 0
