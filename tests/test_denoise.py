@@ -272,3 +272,39 @@ def test_missing_pyoidn_is_a_typed_error_naming_the_fix(monkeypatch):
     monkeypatch.setitem(sys.modules, "pyoidn", None)  # import pyoidn now raises ImportError
     with pytest.raises(dn.DenoiserUnavailable, match="pip install pyoidn"):
         dn.OIDNDenoiser()
+
+
+def test_visibility_unit_anchored_takes_every_difference_at_one_adaptation(rng):
+    """Anchored, the difference of two frames is taken at the anchor's adaptation, not the
+    first frame's: the same contrast whichever noisy frame comes first."""
+    import metric_core
+
+    unit = dn.VisibilityUnit(**VIS_KW)
+    clean = clean_rgb()
+    a, b = halves(rng, clean, 0.3)
+    p_clean, p_a, p_b = unit.prepare(clean), unit.prepare(a), unit.prepare(b)
+    anchored = unit.anchored(p_clean)
+    # b - a at the clean frame's adaptation is exactly the difference of the two against it.
+    want = (metric_core.visible_contrast(p_clean, p_b).astype(np.float64)
+            - metric_core.visible_contrast(p_clean, p_a))
+    np.testing.assert_allclose(anchored.difference_image(p_a, p_b), want, atol=1e-4)
+    # Unanchored, the noisy first frame's own adaptation changes the answer.
+    assert not np.allclose(unit.difference_image(p_a, p_b), want, atol=1e-3)
+    assert unit._anchor is None  # anchoring makes a new unit
+
+
+def test_judge_floors_sure_by_the_denoised_halves(rng):
+    """With the floor, the judged estimate is never below the denoised halves' variance; without
+    it, it is SURE's own (two denoiser calls fewer)."""
+    unit = dn.VisibilityUnit(**VIS_KW)
+    clean = clean_rgb()
+    a, b = halves(rng, clean, 0.2)
+    judged = {}
+    for floor in (True, False):
+        j = dn.DenoisedJudge(BlurDenoiser(1.5), unit, threshold=1.0, seed=5, floor=floor)
+        _, est = j.judge(a, b, spp_a=1, spp_b=1)
+        judged[floor] = (est, j.calls)
+    (with_floor, calls_f), (plain, calls_p) = judged[True], judged[False]
+    assert with_floor.error >= with_floor.variance > 0
+    assert with_floor.error == pytest.approx(max(plain.error, with_floor.variance))
+    assert calls_f == calls_p + 2
