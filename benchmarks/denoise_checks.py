@@ -1,0 +1,123 @@
+"""Two one-off checks of the denoised stop in the visibility unit (issue 12 follow-up).
+
+    python -m benchmarks.denoise_checks sure [SCENES]     # SURE against the true error
+    python -m benchmarks.denoise_checks min-spp           # STOP_MIN_SPP 8 against 32
+
+``sure``: per scene, two independent halves of ``spp`` samples each (two seeds), OIDN with
+albedo and normal, Monte Carlo SURE (Stein 1981; Ramani, Blu & Unser 2008) with 2 probes at
+epsilon 0.5 in the visibility unit, against the true error of the denoised frame (the 8192-spp
+reference); each estimate both with every term at the denoised frame's adaptation
+(``VisibilityUnit.anchored``) and at each pair's first frame's, as before. SURE alone, without
+the judgement's half-buffer floor.
+
+``min-spp``: the denoised stop on the three easy scenes with the shipped presets, one seed,
+``STOP_MIN_SPP`` (the spp from which the denoised estimate may stop a render) at 8 and at 32,
+judged by ColorVideoVDP (``benchmarks/judge.py``).
+
+References
+----------
+Stein, C. M. (1981). Estimation of the mean of a multivariate normal distribution. The Annals of
+Statistics 9(6), 1135-1151. https://doi.org/10.1214/aos/1176345632
+
+Ramani, S., Blu, T., & Unser, M. (2008). Monte-Carlo SURE: a black-box optimization of
+regularization parameters for general denoising algorithms. IEEE Transactions on Image
+Processing 17(9), 1540-1554. https://doi.org/10.1109/TIP.2008.2001404
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+import progressive
+from progressive import denoise as dn
+from progressive import loop as controller
+from progressive import mitsuba as adapter
+
+from . import references
+from .denoise_estimators import render_features
+from .denoise_stop import UNIT_SETTINGS
+
+REFERENCE_SPP = 8192
+
+
+class _PerPairUnit(dn.VisibilityUnit):
+    """The visibility unit as before the fix: each difference at its first frame's adaptation."""
+
+    anchored = None
+
+
+def check_sure(scenes) -> None:
+    from benchmarks.scenes import scene_dict
+
+    kw = UNIT_SETTINGS.visibility_kwargs()
+    unit, old = dn.VisibilityUnit(**kw), _PerPairUnit(**kw)
+    den = dn.get_denoiser("oidn")
+    for name in scenes:
+        ref = references.reference(name, spp=REFERENCE_SPP)
+        r = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name)))
+        albedo, normal = render_features(r, 16, 7)
+        for spp in (8, 32, 128):
+            for seed in (0, 1):
+                a = controller.render_pass_chunked(r, spp, 100 + 2 * seed).develop()
+                b = controller.render_pass_chunked(r, spp, 101 + 2 * seed).develop()
+                y = (0.5 * (a + b)).astype(np.float32)
+                d = den.denoise(y, albedo=albedo, normal=normal)
+                true = progressive.measure_error(d, ref.image, settings=UNIT_SETTINGS)
+                raw = progressive.measure_error(y, ref.image, settings=UNIT_SETTINGS)
+                est = {u: dn.sure_error(den, a, b, unit=v, denoised=d, albedo=albedo,
+                                        normal=normal, spp_a=spp, spp_b=spp, probes=2,
+                                        epsilon=0.5, seed=seed).error
+                       for u, v in (("anchored", unit), ("per-pair", old))}
+                print(f"{name} {2 * spp} spp seed {seed}: raw true {raw:.3f} | denoised true "
+                      f"{true:.3f}, SURE/true anchored {est['anchored'] / true:.2f}, per-pair "
+                      f"{est['per-pair'] / true:.2f}", flush=True)
+
+
+def check_min_spp() -> None:
+    import progressive.denoise._judge as judge_module
+    import progressive.loop.denoised as stop_module
+    from benchmarks.scenes import scene_dict
+
+    from . import judge as judge_mod
+
+    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
+                         with_flip=False)
+    saved = judge_module.STOP_MIN_SPP
+    try:
+        for name in ("cornell_box", "textured", "glossy_metal"):
+            ref = references.reference(name, spp=REFERENCE_SPP)
+            residual = ref.residual_error(UNIT_SETTINGS)
+            r = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name)))
+            for min_spp in (8, 32):
+                # The constant is read by both modules at call time; a study, not a setting.
+                judge_module.STOP_MIN_SPP = stop_module.STOP_MIN_SPP = min_spp
+                for preset in ("draft", "preview", "final"):
+                    res = progressive.render_renderer(
+                        r, preset=preset, seed=1000, overrides=dict(max_spp=1024, denoise="oidn"))
+                    m = progressive.measure_error(res.image, ref.image, settings=res.settings)
+                    true = math.sqrt(max(m * m - residual * residual, 0.0))
+                    print(f"{name} STOP_MIN_SPP {min_spp} {preset}: spp {res.spp} est "
+                          f"{res.estimated_error:.2f} true {true:.2f} JOD "
+                          f"{jd.jod(res.image, ref.image):.2f}", flush=True)
+    finally:
+        judge_module.STOP_MIN_SPP = stop_module.STOP_MIN_SPP = saved
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="Checks of the denoised stop (issue 12).")
+    parser.add_argument("check", choices=("sure", "min-spp"))
+    parser.add_argument("scenes", nargs="?", default="cornell_box,textured,indirect_fluorescent")
+    args = parser.parse_args(argv)
+    adapter.select_variant("auto")
+    if args.check == "sure":
+        check_sure(args.scenes.split(","))
+    else:
+        check_min_spp()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
