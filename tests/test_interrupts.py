@@ -139,10 +139,26 @@ def test_a_ctrl_c_at_any_moment_exits_130_without_a_traceback(tmp_path, delay_s)
     assert "interrupted" in lines[-1] or "interrupted" in stderr, stderr
 
 
-def _double_ctrl_c_once(proc, folder: Path, pattern: str) -> None:
-    """Two SIGINTs 0.2 s apart, once a first checkpoint shows that passes are running."""
+def _checkpoint_spp(path: Path) -> float:
+    try:
+        with np.load(path) as ckpt:
+            return float(ckpt["weight"].mean())  # box filter: the samples per pixel so far
+    except (OSError, KeyError, ValueError):
+        return 0.0  # renamed over, or not yet whole: read the next one
+
+
+def _double_ctrl_c_once(proc, folder: Path, pattern: str, *, min_spp: float = 0.0) -> None:
+    """Two SIGINTs 0.2 s apart, once a checkpoint shows that passes are running.
+
+    With ``min_spp``, once a checkpoint holds that many samples per pixel: the pass that has
+    just begun is then as large (doubling), long enough on any machine, busy or idle, for the
+    second SIGINT to find it running.
+    """
     deadline = time.time() + 120
-    while not list(folder.glob(pattern)) and time.time() < deadline and proc.poll() is None:
+    while time.time() < deadline and proc.poll() is None:
+        found = list(folder.glob(pattern))
+        if found and max(_checkpoint_spp(p) for p in found) >= min_spp:
+            break
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     time.sleep(0.2)
@@ -214,7 +230,7 @@ def test_batch_on_a_local_cluster_double_ctrl_c_writes_the_summary(tmp_path):
         args += ["--seed", str(seed)]
     proc = _start(args)
     try:
-        _double_ctrl_c_once(proc, tmp_path / "out", "*.ckpt.npz")
+        _double_ctrl_c_once(proc, tmp_path / "out", "*.ckpt.npz", min_spp=1024)
         _, stderr = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
