@@ -134,6 +134,11 @@ def write_render(out, result, sidecar: dict, *, aux: bool = False) -> tuple[Path
     return (*written, write_json(out.with_suffix(".json"), data))
 
 
+#: The y axis of the convergence plot, per stop unit.
+_UNIT_LABELS = {"visibility": "visible error (multiples of the detection threshold)",
+                "relative": "relative perceptual RMS error"}
+
+
 def write_plot(path: Path, result) -> Path:
     """The convergence curve: estimated error vs spp, log-log, with the threshold line."""
     import matplotlib
@@ -152,11 +157,13 @@ def write_plot(path: Path, result) -> Path:
         raw = [(r["spp_total"], r["raw_error"]) for r in judged if r["raw_error"]]
         if raw:
             ax.loglog(*zip(*raw), "x", color="gray", label="raw frame")
-    ax.axhline(result.settings.threshold, color="k", ls="--",
-               label=f"threshold {result.settings.threshold:g}")
+    s = result.settings
+    goal = f" ({s.quality:g} JOD)" if s.quality > 0 else ""
+    ax.axhline(s.threshold, color="k", ls="--", label=f"threshold {s.threshold:.4g}{goal}")
     ax.set_xlabel("samples per pixel")
-    ax.set_ylabel("relative perceptual RMS error")
-    ax.set_title(f"{result.settings.model}: {result.spp} spp, {result.stop_reason}")
+    ax.set_ylabel(_UNIT_LABELS.get(s.unit, s.unit))
+    metric = "visibility (Daly CSF on contrast)" if s.unit == "visibility" else s.model
+    ax.set_title(f"{metric}: {result.spp} spp, {result.stop_reason}")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
