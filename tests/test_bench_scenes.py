@@ -25,9 +25,18 @@ def _variant():
 
 
 def render(name: str, *, spp: int = 2, seed: int = 7, width: int = W, height: int = H,
-           **variant) -> np.ndarray:
-    renderer = adapter.MitsubaRenderer(scene_dict(name, width=width, height=height, **variant))
-    return renderer.render_pass(spp, seed).develop()
+           serial: bool = False, **variant) -> np.ndarray:
+    """One pass of a suite scene. ``serial`` loads it on one thread with no object merging.
+
+    With the default loader ``test_light_scale_is_linear`` failed in about 1 of 4 full-suite
+    runs (entirely different noise from the same seed, only for indirect_fluorescent).
+    Suspected, not proven: the parallel loader merges or orders the room's identical luminaire
+    meshes differently from load to load, and the same random numbers then pick other triangles.
+    """
+    scene = scene_dict(name, width=width, height=height, **variant)
+    if serial:
+        scene = adapter.mitsuba_module().load_dict(scene, parallel=False, optimize=False)
+    return adapter.MitsubaRenderer(scene).render_pass(spp, seed).develop()
 
 
 def albedo(name: str, *, seed: int = 3, width: int = 32, height: int = 23, **variant):
@@ -199,28 +208,15 @@ def test_neutral_model_error_is_the_unperturbed_room(name):
     assert repr(neutral) == repr(scene_dict(name, view="left"))
 
 
-def render_serial(name: str, *, spp: int, seed: int = 7, **variant) -> np.ndarray:
-    """As :func:`render`, the scene loaded on one thread with no object merging.
-
-    With the default loader this test failed in about 1 of 4 full-suite runs (entirely different
-    noise from the same seed, only for indirect_fluorescent). Suspected, not proven: the parallel
-    loader merges or orders the room's identical luminaire meshes differently from load to load,
-    and the same random numbers then pick other triangles."""
-    mi = adapter.mitsuba_module()
-    scene = mi.load_dict(scene_dict(name, width=W, height=H, **variant), parallel=False,
-                         optimize=False)
-    return adapter.MitsubaRenderer(scene).render_pass(spp, seed).develop()
-
-
 @pytest.mark.parametrize("name", ROOM_SCENES)
 def test_light_scale_is_linear(name):
     # Light transport is linear in the emitters: every luminaire twice as bright, same seed,
     # gives the same image twice as bright.
     n = room.LUMINAIRES[name]
-    base = render_serial(name, spp=4)
-    double = render_serial(name, spp=4, light_scale=[2.0] * n)
+    base = render(name, spp=4, serial=True)
+    double = render(name, spp=4, serial=True, light_scale=[2.0] * n)
     np.testing.assert_allclose(double, 2.0 * base, rtol=1e-4, atol=1e-6)
-    one = render_serial(name, spp=4, light_scale=[2.0] + [1.0] * (n - 1))
+    one = render(name, spp=4, serial=True, light_scale=[2.0] + [1.0] * (n - 1))
     assert mean_abs(one, base) > 0 and mean_abs(one, double) > 0
 
 
