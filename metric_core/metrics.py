@@ -40,7 +40,6 @@ from typing import Callable
 
 import numpy as np
 import scipy.fft
-import scipy.signal
 
 from ._validation import (
     as_float_image,
@@ -245,6 +244,10 @@ TUKEY_ALPHA = 0.25
 @lru_cache(maxsize=8)
 def _tukey_grid(shape: tuple) -> np.ndarray:
     """The separable Tukey window of :func:`tukey_window`, RMS 1, float32, read-only."""
+    # Imported here, not at the top: scipy.signal takes ~0.5 s to import (most of the CLI's
+    # start-up, which a CLI time limit counts), and only boundary="window" needs it.
+    import scipy.signal.windows
+
     window = np.outer(scipy.signal.windows.tukey(shape[0], TUKEY_ALPHA),
                       scipy.signal.windows.tukey(shape[1], TUKEY_ALPHA))
     window = (window / np.sqrt(np.mean(np.square(window)))).astype(np.float32)
