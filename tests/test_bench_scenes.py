@@ -25,17 +25,9 @@ def _variant():
 
 
 def render(name: str, *, spp: int = 2, seed: int = 7, width: int = W, height: int = H,
-           serial: bool = False, **variant) -> np.ndarray:
-    """One pass of a suite scene. ``serial`` loads it on one thread with no object merging.
-
-    With the default loader ``test_light_scale_is_linear`` failed in about 1 of 4 full-suite
-    runs (entirely different noise from the same seed, only for indirect_fluorescent).
-    Suspected, not proven: the parallel loader merges or orders the room's identical luminaire
-    meshes differently from load to load, and the same random numbers then pick other triangles.
-    """
-    scene = scene_dict(name, width=width, height=height, **variant)
-    if serial:
-        scene = adapter.mitsuba_module().load_dict(scene, parallel=False, optimize=False)
+           **variant) -> np.ndarray:
+    """One pass of a suite scene, loaded as ``progressive`` loads scenes."""
+    scene = adapter.load_scene(scene_dict(name, width=width, height=height, **variant))
     return adapter.MitsubaRenderer(scene).render_pass(spp, seed).develop()
 
 
@@ -213,11 +205,23 @@ def test_light_scale_is_linear(name):
     # Light transport is linear in the emitters: every luminaire twice as bright, same seed,
     # gives the same image twice as bright.
     n = room.LUMINAIRES[name]
-    base = render(name, spp=4, serial=True)
-    double = render(name, spp=4, serial=True, light_scale=[2.0] * n)
+    base = render(name, spp=4)
+    double = render(name, spp=4, light_scale=[2.0] * n)
     np.testing.assert_allclose(double, 2.0 * base, rtol=1e-4, atol=1e-6)
-    one = render(name, spp=4, serial=True, light_scale=[2.0] + [1.0] * (n - 1))
+    one = render(name, spp=4, light_scale=[2.0] + [1.0] * (n - 1))
     assert mean_abs(one, base) > 0 and mean_abs(one, double) > 0
+
+
+def test_emitters_keep_their_order_on_every_load():
+    # Mitsuba's shape merging ordered the room's two tube lights by object address: they
+    # swapped in about 1 load in 8, and the same seed then sampled the other tube (this test's
+    # neighbour above failed about once in four suite runs). load_scene does not merge.
+    shapes = room.LUMINAIRES["indirect_fluorescent"]
+    orders = set()
+    for _ in range(16):
+        scene = adapter.load_scene(scene_dict("indirect_fluorescent", width=W, height=H))
+        orders.add(tuple(e.get_shape().id() for e in scene.emitters()))
+    assert orders == {tuple(f"tube_{i}" for i in range(shapes))}
 
 
 def test_aim_and_albedo_change_the_image():

@@ -249,6 +249,8 @@ def test_load_scene_errors(variant, tmp_path, scene_xml):
         ma.load_scene(unknown)
     with pytest.raises(ValueError, match=r"-D sppp.*no such parameter.*uses: spp"):
         ma.load_scene(scene_xml, defines={"sppp": "3"})
+    with pytest.raises(ValueError, match=r"^-D optimize: Mitsuba's loader takes this name"):
+        ma.load_scene(scene_xml, defines={"optimize": "true"})
     with pytest.raises(ValueError, match="could not load scene dict"):
         ma.load_scene({"type": "scene", "s": {"type": "sphere", "radius": "x"}})
     with pytest.raises(ValueError, match="not a scene"):

@@ -47,6 +47,16 @@ def parse_defines(items: Iterable[str] | None) -> dict[str, str]:
     return out
 
 
+#: How :func:`load_scene` calls Mitsuba's loader. Shape merging (``optimize=True``, Mitsuba's
+#: default) groups meshes in a hash table keyed by object addresses, so the order of the merged
+#: shapes, and with it the order of the scene's emitters, changes from load to load (measured:
+#: the two tube lights of the ``indirect_fluorescent`` room swapped in 12% of loads). Emitters
+#: are sampled by index, so the same seed then gives another image. Not merging keeps the
+#: file's order on every load; on the benchmark rooms (15 merged shapes against 30) a pass
+#: took the same time either way (ratio 0.99-1.00, 64 spp at 128 x 90).
+LOAD_OPTIONS = {"optimize": False}
+
+
 def _xml_parameters(path: Path) -> list[str]:
     """The ``$name`` parameters an XML scene uses (for error messages)."""
     try:
@@ -72,6 +82,9 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
     Returns
     -------
     mitsuba.Scene
+        Files and dicts are loaded without Mitsuba's shape merging (:data:`LOAD_OPTIONS`), so
+        that one seed gives one image on every load; a loaded scene is used as it is (load it
+        with ``optimize=False`` for the same guarantee).
 
     Raises
     ------
@@ -95,7 +108,7 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
         if defines:
             raise ValueError("defines only apply to XML scene files; put the values in the dict")
         try:
-            loaded = mi.load_dict(dict(scene))
+            loaded = mi.load_dict(dict(scene), **LOAD_OPTIONS)
         except Exception as exc:  # Mitsuba reports every parse problem as RuntimeError
             raise ValueError(f"could not load scene dict: {_short_message(exc)}") from exc
         if not isinstance(loaded, mi.Scene):
@@ -109,8 +122,13 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
         if not path.is_file():
             raise ValueError(f"scene path is not a file: {path}")
         kwargs = {str(k): str(v) for k, v in (defines or {}).items()}
+        taken = sorted(set(kwargs) & {"parallel", "optimize"})
+        if taken:
+            raise ValueError(f"-D {', '.join(taken)}: Mitsuba's loader takes this name for its "
+                             f"own option, so a scene parameter of that name cannot be set; "
+                             f"rename ${taken[0]} in {path}")
         try:
-            loaded = mi.load_file(str(path), **kwargs)
+            loaded = mi.load_file(str(path), **LOAD_OPTIONS, **kwargs)
         except Exception as exc:
             text = str(exc)
             if "unused parameters" in text.lower():
