@@ -37,6 +37,7 @@ def run(*args, timeout=120):
     (["--seed", str(1 << 32)], "seed must be in [0, 2**32)"),
     (["-D", "width=0"], "the film is 0 x 32 pixels"),
     (["-D", "width=60000", "-D", "height=60000"], "a pass can hold"),
+    (["-D", "optimize=false"], "-D optimize: Mitsuba's loader takes this name"),
 ])
 def test_render_refuses_before_rendering(tmp_path, flags, message):
     out = tmp_path / "o.exr"
