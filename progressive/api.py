@@ -45,7 +45,8 @@ def scene_key(scene, defines=None) -> str:
     return h.hexdigest()[:16]
 
 
-def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET, threshold=None, model=None, seed=0,
+def render(scene, *, sensor=0, preset: str | None = settings_mod.PRESET_NOT_GIVEN, threshold=None,
+           model=None, seed=0,
            min_spp=None, max_spp=None, time_limit=None, luminance_scale=None, progress=True,
            config=None, variant: str = "auto", defines=None, checkpoint=None,
            resume: bool = False, stop_event: threading.Event | None = None,
@@ -62,7 +63,9 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET,
         Index of the sensor to render.
     preset : str or None
         A shipped preset (``draft``, ``preview``, ``final``, ``paper``; see
-        :func:`progressive.preset_names`).
+        :func:`progressive.preset_names`). Left out: the preset of the scene's own
+        ``perceptual`` integrator if it names one, else ``preview`` (none with ``config``).
+        ``None``: no preset, the built-in defaults of :class:`Settings`.
     threshold : float
         Relative perceptual RMS error at which to stop (unitless; 0.05 = 5%).
     model : str
@@ -90,6 +93,13 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET,
         ``denoise="oidn"``: the stop judges the OIDN-denoised frame and ``image`` is that frame
         (``noisy_image``, ``albedo``, ``normal`` and ``denoise`` hold the rest).
 
+    A scene whose integrator is ``perceptual`` brings its own settings (``preset``,
+    ``threshold``, ``max_spp``, ...), as for ``progressive render``: the keyword arguments
+    given here win over them, and they over the preset's (or ``config``'s) values; a
+    ``threshold`` or ``quality`` given here replaces the scene's target, whichever it is. A
+    bad value in the scene is a ``ValueError`` when it loads, before any rendering.
+    ``result.settings`` holds what was used.
+
     Returns
     -------
     RenderResult
@@ -109,6 +119,9 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.DEFAULT_PRESET,
         chosen, _warning = select_variant(variant)
         loaded = load_scene(scene, defines=defines)
         renderer = MitsubaRenderer(loaded, sensor=sensor)
+        # The scene's own <integrator type="perceptual"> settings, under the arguments.
+        preset, overrides = settings_mod.with_scene_settings(
+            preset=preset, config=config, overrides=overrides, scene=renderer.perceptual)
         return render_renderer(renderer, preset=preset, config=config, seed=seed,
                                overrides=overrides, progress=progress,
                                stop_event=stop_event or g.stop_event, checkpoint=checkpoint,

@@ -366,6 +366,46 @@ def from_aliases(values: dict) -> dict:
     return out
 
 
+class _PresetNotGiven:
+    """The type of :data:`PRESET_NOT_GIVEN` (one instance; its repr is what a signature shows)."""
+
+    def __repr__(self) -> str:
+        return f"<the scene's preset, else {DEFAULT_PRESET!r}>"
+
+
+#: ``preset`` left out by the caller, told apart from an explicit ``None`` (no preset: the
+#: built-in defaults): the scene's own ``perceptual`` preset is then used, else
+#: :data:`DEFAULT_PRESET`.
+PRESET_NOT_GIVEN = _PresetNotGiven()
+
+#: Keys of which a caller's one replaces a lower layer's other: a target is one number.
+_TARGET_KEYS = ("threshold", "quality")
+
+
+def with_scene_settings(*, preset=PRESET_NOT_GIVEN, config=None, overrides: dict | None = None,
+                        scene=None) -> tuple[str | None, dict]:
+    """The ``preset`` and ``overrides`` of a render whose scene carries settings of its own.
+
+    ``scene`` is the scene's ``perceptual`` integrator (anything with ``preset``, a name or
+    None, and ``overrides``, a dict of :class:`Settings` fields), or None. Precedence, lowest
+    first: the built-in defaults; the caller's ``preset`` (else, without a ``config``, the
+    scene's, else :data:`DEFAULT_PRESET`) or ``config`` file; the scene's overrides; the
+    caller's ``overrides`` (``None`` values count as not given). A target the caller gives
+    (``threshold`` or ``quality``) replaces the scene's, whichever of the two it is. The
+    result goes to :func:`resolve` (or ``render_renderer``) unchanged; what the
+    ``progressive.render`` API and ``progressive render`` command share.
+    """
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    scene_preset = getattr(scene, "preset", None)
+    scene_overrides = dict(getattr(scene, "overrides", None) or {})
+    if preset is PRESET_NOT_GIVEN:
+        preset = None if config is not None else scene_preset or DEFAULT_PRESET
+    if any(k in given for k in _TARGET_KEYS):
+        for key in _TARGET_KEYS:
+            scene_overrides.pop(key, None)
+    return preset, {**scene_overrides, **given}
+
+
 def resolve(*, preset: str | None = DEFAULT_PRESET, config=None, **overrides) -> Settings:
     """Defaults, then the preset or the config file, then the overrides (``None`` = not given)."""
     if preset is not None and config is not None:

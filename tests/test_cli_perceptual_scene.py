@@ -78,3 +78,14 @@ def test_bad_settings_in_the_scene_are_one_line_errors(tmp_path, params, message
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert message in lines[0] and "perceptual" in lines[0], lines[0]
     assert not out.exists()
+
+
+def test_a_threshold_flag_replaces_the_scenes_quality(tmp_path):
+    # The scene's target is a quality, the flag's a threshold: the flag's is the one target.
+    scene = wrapped(tmp_path, """        <float name="quality" value="8.5"/>
+        <integer name="max_spp" value="8"/>""")
+    out = tmp_path / "d.exr"
+    proc = run(scene, "-o", out, "-q", "--threshold", "0.3")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(out.with_suffix(".json").read_text())["settings"]
+    assert (s["threshold"], s["quality"], s["max_spp"]) == (0.3, 0.0, 8)

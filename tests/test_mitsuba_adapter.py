@@ -19,6 +19,7 @@ import pytest
 
 import progressive.mitsuba as ma
 from progressive.renderer import PassSums, Renderer
+from progressive.settings import DEFAULT_PRESET
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -540,7 +541,8 @@ def test_plugin_from_xml_file(mi, fake_api, tmp_path):
     image = mi.render(scene)
     assert image.shape == (16, 24, 3)
     call = fake_api[-1]
-    assert "preset" not in call or call["preset"] is None
+    # No preset in the scene: the default one, named (what render_renderer would take).
+    assert call["preset"] == DEFAULT_PRESET
     assert call["overrides"] == {"threshold": 0.1, "max_spp": 4, "time_limit_s": 2.5,
                                  "model": "model1"}
     assert type(scene.integrator().nested).__name__ != "PerceptualIntegrator"

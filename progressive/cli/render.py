@@ -123,13 +123,11 @@ def cmd_render(args) -> int:
         renderer = adapter.MitsubaRenderer(scene, sensor=args.sensor)
     for note in renderer.notes:
         print(f"progressive render: warning: {note}", file=sys.stderr)
-    wrapper = renderer.perceptual
-    if wrapper is not None:
+    if renderer.perceptual is not None:
         # The scene's own <integrator type="perceptual"> settings, under the flags.
-        if args.preset is None and args.config is None and wrapper.preset is not None:
-            preset = wrapper.preset
-        overrides = {**wrapper.overrides,
-                     **{k: v for k, v in overrides.items() if v is not None}}
+        preset, overrides = settings_mod.with_scene_settings(
+            preset=settings_mod.PRESET_NOT_GIVEN if args.preset is None else args.preset,
+            config=args.config, overrides=overrides, scene=renderer.perceptual)
         settings_mod.resolve(preset=preset, config=args.config, **overrides)
     checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
     if checkpoint is not None:

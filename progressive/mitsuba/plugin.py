@@ -19,7 +19,7 @@ from progressive.loop.run import render_renderer
 from progressive.loop.schedule import as_int_seed
 from progressive.mitsuba.backend import _mi, _mitsuba_imported, check_llvm_variant, on_variant_set
 from progressive.mitsuba.renderer import MitsubaRenderer
-from progressive.settings import DEFAULT_PRESET, from_aliases, resolve
+from progressive.settings import DEFAULT_PRESET, from_aliases, resolve, with_scene_settings
 
 
 _REGISTERED_VARIANTS: set[str] = set()
@@ -195,13 +195,11 @@ def _make_plugin_class(mi):
                                  "call render with develop=True")
             check_llvm_variant(mi.variant())
             renderer = MitsubaRenderer(scene, sensor=sensor, integrator=self.nested)
-            overrides = dict(self.overrides)
-            if int(spp) > 0:
-                overrides["max_spp"] = int(spp)
-            kwargs: dict[str, Any] = {"seed": as_int_seed(seed), "overrides": overrides}
-            if self.preset is not None:
-                kwargs["preset"] = self.preset
-            result = render_renderer(renderer, **kwargs)
+            # Its own parameters, under mi.render's spp (the precedence of progressive.render).
+            preset, overrides = with_scene_settings(
+                overrides={"max_spp": int(spp)} if int(spp) > 0 else None, scene=self)
+            result = render_renderer(renderer, preset=preset, seed=as_int_seed(seed),
+                                     overrides=overrides)
             self.last_result = result
             # Every channel of the film's bitmap (what the `mitsuba` command writes): Y for a
             # luminance film, else RGB; then alpha and the AOVs of an aov/moment integrator.
