@@ -82,7 +82,9 @@ class ProgressBar:
         # The bar appears with the first event, so that an error found while the loop sets up
         # (a missing denoiser, a scene it cannot use) stays a single line on stderr.
         if self._bar is None:
-            from tqdm.auto import tqdm
+            # tqdm's own class, not tqdm.auto: this bar only draws on a terminal (a notebook's
+            # stderr is no tty and gets plain lines), and tqdm.auto also loads asyncio.
+            from tqdm import tqdm
 
             self._bar = tqdm(total=1, desc=self.desc, unit="spp", dynamic_ncols=True,
                              file=self.stream,

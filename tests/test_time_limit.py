@@ -11,6 +11,7 @@ import pytest
 
 from fake_renderer import FakeClock, FakeRenderer
 from progressive import loop
+from progressive.loop import schedule
 from progressive.settings import Settings
 
 
@@ -70,3 +71,40 @@ def test_start_s_counts_the_time_before_the_loop():
     result = loop.run(fake, _settings(time_limit_s=1.0), clock=clock, start_s=0.0)
     assert result.stop_reason == "time_limit" and clock.now <= 1.0 + 0.2
     assert result.wall_s == pytest.approx(clock.now)
+
+
+def test_a_pass_with_no_measured_speed_starts_with_one_small_call():
+    # 1024 spp at 10 ms per spp is 10 s: without a speed, only the first call is unsized, and
+    # the deadline (0.5 s away) is checked right after it.
+    clock = FakeClock()
+    fake = LoadedRenderer(clock, seconds_per_spp=1e-2, slowdown=1.0, at_call=0)
+    sums, done, measured = schedule.render_pass_timed(fake, 1024, 7, seconds_per_spp=None,
+                                                      deadline=0.5, clock=clock)
+    assert fake.calls[0][0] == schedule.FIRST_CALL_SPP
+    assert 0 < done < 1024 and done == sum(n for n, _ in fake.calls)
+    assert clock.now <= 0.5 + 0.2 and measured == pytest.approx(1e-2)
+    assert len({s for _, s in fake.calls}) == len(fake.calls)  # every call its own seed
+    # A first pass no larger than that is one call with the pass's own seed, as before.
+    small = LoadedRenderer(FakeClock(), seconds_per_spp=1e-2, slowdown=1.0, at_call=0)
+    schedule.render_pass_timed(small, 2, 7, seconds_per_spp=None, deadline=0.5,
+                               clock=small.fake_clock)
+    assert small.calls == [(2, 7)]
+
+
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_the_first_pass_after_a_resume_keeps_the_time_limit(tmp_path, adaptive):
+    # Resumed at 512 spp, the next pass doubles to 512 spp (5 s here), and no speed has been
+    # measured in this process: it must still stop near the 1 s limit.
+    ckpt = tmp_path / "run.ckpt.npz"
+    extra = dict(adaptive=True, region_min_spp=1024) if adaptive else {}
+    first = loop.run(LoadedRenderer(FakeClock(), seconds_per_spp=1e-2, slowdown=1.0, at_call=0),
+                     _settings(max_spp=512, schedule="doubling", **extra),
+                     checkpoint_path=ckpt, clock=FakeClock())
+    assert first.spp == 512
+    clock = FakeClock()
+    fake = LoadedRenderer(clock, seconds_per_spp=1e-2, slowdown=1.0, at_call=0)
+    result = loop.run(fake, _settings(time_limit_s=1.0, schedule="doubling", **extra),
+                      checkpoint_path=ckpt, resume=True, clock=clock)
+    assert result.resumed_from_spp == 512 and result.stop_reason == "time_limit"
+    assert clock.now <= 1.0 + 0.2, (clock.now, fake.calls)
+    assert fake.calls[0][0] <= schedule.FIRST_CALL_SPP

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..outputs import strict_json
-
 
 def add_compare(sub) -> None:
     p = sub.add_parser("compare", help="perceptual distance between two images",
@@ -44,9 +42,12 @@ def add_compare(sub) -> None:
 
 
 def cmd_compare(args) -> int:
+    # Here, not at the top: building the parser (every command) stays free of NumPy and SciPy.
     import numpy as np
 
     import metric_core as mc
+
+    from ..outputs import strict_json
 
     if args.list_models:
         for m in mc.MODELS.values():
@@ -111,6 +112,7 @@ def _compare_like(args) -> int:
     import metric_core as mc
 
     from .. import api
+    from ..outputs import strict_json
     from ..settings import Settings
 
     like = Path(args.like)

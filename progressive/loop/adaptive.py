@@ -154,12 +154,12 @@ def run_adaptive(run: Session) -> RenderResult:
         seed = pass_seed(run.seed, index)
         if active.all() and (k == k.flat[0]).all():
             k_all = int(k.flat[0])
-            if run.deadline is None or seconds_per_sample is None:
+            if run.deadline is None:
                 done = run.render(lambda: (render_pass_chunked(renderer, k_all, seed), k_all))
             else:  # in short calls, with the deadline checked between them
                 done = run.render(lambda: render_pass_timed(
-                    renderer, k_all, seed, seconds_per_spp=seconds_per_sample * h * w,
-                    deadline=run.deadline, clock=run.clock)[:2])
+                    renderer, k_all, seed, seconds_per_spp=None if seconds_per_sample is None
+                    else seconds_per_sample * h * w, deadline=run.deadline, clock=run.clock)[:2])
         else:
             # Per-pixel passes are sized to fit the time left (above), in one call.
             chosen = active.ravel()[tile_of_pixel.ravel()]

@@ -75,6 +75,16 @@ def render_pass_chunked(renderer: Renderer, spp: int, seed: int) -> PassSums:
 #: at most about one call, even when the machine slows down mid-pass.
 TIME_SLICE_SHARE = 0.02
 MIN_SLICE_S = 0.1
+#: Under a time limit, the spp of a pass's first call when no speed has been measured yet (the
+#: first pass, or the first after a resume, whose doubling may be thousands of spp): that call
+#: also compiles the kernel, so nothing can size it; the presets' ``initial_spp``.
+FIRST_CALL_SPP = 2
+
+
+def _slice_spp(seconds_per_spp: float, deadline: float, clock, by_samples: int) -> int:
+    """The spp of one call that fits in a time slice, from the measured speed."""
+    slice_s = max(MIN_SLICE_S, TIME_SLICE_SHARE * max(deadline - clock(), 0.0))
+    return min(by_samples, max(1, math.floor(slice_s / seconds_per_spp)))
 
 
 def render_pass_timed(renderer: Renderer, spp: int, seed: int, *, seconds_per_spp: float | None,
@@ -82,20 +92,23 @@ def render_pass_timed(renderer: Renderer, spp: int, seed: int, *, seconds_per_sp
     """Up to ``spp`` samples, in calls short enough to stop near ``deadline``.
 
     Returns the sums, the spp actually rendered (fewer when the deadline came first; always at
-    least one call's worth) and the latest measured seconds per spp. The calls take a power of
-    two spp each, so their kernels are compiled once and reused by later passes; call ``j`` of
-    a split pass has seed ``pass_seed(seed, j)``, as in :func:`render_pass_chunked`.
+    least one call's worth) and the latest measured seconds per spp. Without a measured speed
+    (``seconds_per_spp`` None) the first call takes at most :data:`FIRST_CALL_SPP`, and the
+    rest of the pass is sized from its speed, the deadline checked right after it. The calls
+    take a power of two spp each, so their kernels are compiled once and reused by later
+    passes; call ``j`` of a split pass has seed ``pass_seed(seed, j)``, as in
+    :func:`render_pass_chunked`.
     """
     by_samples = max(1, CHUNK_SAMPLES // (renderer.width * renderer.height))
-    if seconds_per_spp is None or seconds_per_spp <= 0:
-        return render_pass_chunked(renderer, spp, seed), spp, seconds_per_spp
-    limit_s = max(deadline - clock(), 0.0)
-    slice_s = max(MIN_SLICE_S, TIME_SLICE_SHARE * limit_s)
-    chunk = min(by_samples, max(1, math.floor(slice_s / seconds_per_spp)))
+    unmeasured = seconds_per_spp is None or seconds_per_spp <= 0
+    if unmeasured:
+        chunk = min(by_samples, FIRST_CALL_SPP)
+    else:
+        chunk = _slice_spp(seconds_per_spp, deadline, clock, by_samples)
     if spp <= chunk:
         t0 = clock()
         sums = renderer.render_pass(spp, seed)
-        return sums, spp, (clock() - t0) / spp
+        return sums, spp, max((clock() - t0) / spp, 1e-12)
     chunk = 1 << (chunk.bit_length() - 1)
     sums, done, j = None, 0, 0
     while done < spp:
@@ -106,6 +119,9 @@ def render_pass_timed(renderer: Renderer, spp: int, seed: int, *, seconds_per_sp
         part = renderer.render_pass(k, pass_seed(seed, j))
         # The latest call's speed: a machine that gets busier is seen within the pass.
         seconds_per_spp = max((clock() - t0) / k, 1e-12)
+        if unmeasured:  # the first call of an unsized pass: size the others from it
+            chunk = 1 << (_slice_spp(seconds_per_spp, deadline, clock, by_samples).bit_length() - 1)
+            unmeasured = False
         sums = part if sums is None else sums + part
         done += k
         j += 1
