@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import os
 import platform
 import subprocess
 import sys
@@ -82,6 +83,7 @@ def main(argv=None) -> int:
     scene = adapter.load_scene(adapter.default_scene_dict(resolution=RESOLUTION))
     progressive.render(scene, max_spp=64, progress=False)  # compile outside the measurement
     rows = []
+    load_avg = {}  # the machine is shared: what else ran shows here
     with tempfile.TemporaryDirectory() as tmp:
         for load in (0, args.load):
             spinners = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(load)]
@@ -89,6 +91,7 @@ def main(argv=None) -> int:
                 p.start()
             try:
                 time.sleep(0.5 if load else 0.0)
+                load_avg[load] = os.getloadavg()
                 for rep in range(args.reps):
                     for limit_s in args.limits:
                         for mode in ("split", "unsplit"):
@@ -123,10 +126,13 @@ def main(argv=None) -> int:
         print(f"| {load} | {limit_s:g} | {via} | {mode} | {worst['wall_s']:.2f} | "
               f"{worst['over_s']:+.2f} | {'yes' if ok else 'no'} ({len(sel)} runs) | "
               f"{empty if via == 'cli' else '-'} |")
+    print("load average when each set began: " + "; ".join(
+        f"load {k}: " + ", ".join(f"{v:.2f}" for v in avg) for k, avg in load_avg.items()))
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "time_limit.json"
     out.write_text(json.dumps({"variant": variant, "resolution": RESOLUTION,
                                "machine": platform.platform(), "load": args.load,
+                               "load_average_at_start": load_avg,
                                "rows": rows, "summary": summary}, indent=2) + "\n")
     print(f"wrote {out}")
     return 0
