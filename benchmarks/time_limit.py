@@ -9,7 +9,12 @@ most 2% of the limit, the deadline checked between them); ``unsplit`` makes that
 huge, which is the loop before issue 9 (a pass sized from the previous pass's speed, in one
 call). Both run side by side in one process, so their ratio is fair on a noisy machine.
 
-    python -m benchmarks.time_limit [--limits 1 2 4] [--cli-limits 4 8] [--load 2] [--reps 2]
+    python -m benchmarks.time_limit [--limits 1 2 4] [--cli-limits 4 8] [--resume-limits 1 2]
+        [--load 2] [--reps 2]
+
+``--resume-limits`` adds ``api resume`` rows: ``progressive.render`` continued from a 512-spp
+checkpoint, whose first pass has no measured speed (an empty ``--limits`` or ``--cli-limits``
+leaves those rows out).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import json
 import multiprocessing
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -31,6 +37,9 @@ from progressive.loop import schedule
 
 RESULTS = Path(__file__).parent / "results"
 RESOLUTION = 256
+#: The checkpoint the ``resume`` rows continue from: its next pass is as large again, seconds
+#: of work that no speed measured in this process can size.
+RESUME_FROM_SPP = 512
 
 
 def _spin() -> None:
@@ -57,6 +66,18 @@ def _api_run(scene, limit_s: float, split: bool) -> float:
     return wall
 
 
+def _resume_run(scene, limit_s: float, saved: Path, folder: Path) -> float:
+    # A copy each time: the run writes its own passes into the checkpoint it resumes.
+    ckpt = folder / "resume.ckpt.npz"
+    shutil.copyfile(saved, ckpt)
+    t0 = time.perf_counter()
+    r = progressive.render(scene, threshold=1e-6, max_spp=1 << 22, time_limit=limit_s,
+                           progress=False, seed=1, checkpoint=ckpt, resume=True)
+    wall = time.perf_counter() - t0
+    assert r.stop_reason == "time_limit" and r.resumed_from_spp == RESUME_FROM_SPP, r
+    return wall
+
+
 def _cli_run(limit_s: float, folder: Path) -> tuple[float, int]:
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "progressive.cli", "render", "-o",
@@ -71,10 +92,13 @@ def _cli_run(limit_s: float, folder: Path) -> tuple[float, int]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--limits", type=float, nargs="+", default=[1.0, 2.0, 4.0],
+    parser.add_argument("--limits", type=float, nargs="*", default=[1.0, 2.0, 4.0],
                         help="time limits of the progressive.render runs, seconds")
-    parser.add_argument("--cli-limits", type=float, nargs="+", default=[4.0, 8.0],
+    parser.add_argument("--cli-limits", type=float, nargs="*", default=[4.0, 8.0],
                         help="time limits of the command's runs (it counts from its start)")
+    parser.add_argument("--resume-limits", type=float, nargs="*", default=[],
+                        help=f"time limits of progressive.render runs resumed from a "
+                        f"{RESUME_FROM_SPP}-spp checkpoint (default none)")
     parser.add_argument("--load", type=int, default=2, help="busy processes for the loaded runs")
     parser.add_argument("--reps", type=int, default=2)
     args = parser.parse_args(argv)
@@ -85,6 +109,10 @@ def main(argv=None) -> int:
     rows = []
     load_avg = {}  # the machine is shared: what else ran shows here
     with tempfile.TemporaryDirectory() as tmp:
+        saved = Path(tmp) / "saved.ckpt.npz"
+        if args.resume_limits:
+            progressive.render(scene, threshold=1e-6, max_spp=RESUME_FROM_SPP, progress=False,
+                               seed=1, checkpoint=saved)
         for load in (0, args.load):
             spinners = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(load)]
             for p in spinners:
@@ -97,6 +125,9 @@ def main(argv=None) -> int:
                         for mode in ("split", "unsplit"):
                             rows.append(dict(load=load, limit_s=limit_s, mode=mode, via="api",
                                              wall_s=_api_run(scene, limit_s, mode == "split")))
+                    for limit_s in args.resume_limits:
+                        rows.append(dict(load=load, limit_s=limit_s, mode="split", via="api resume",
+                                         wall_s=_resume_run(scene, limit_s, saved, Path(tmp))))
                     for limit_s in args.cli_limits:
                         wall, rc = _cli_run(limit_s, Path(tmp))
                         rows.append(dict(load=load, limit_s=limit_s, mode="split", via="cli",
