@@ -378,7 +378,8 @@ class _PresetNotGiven:
 #: :data:`DEFAULT_PRESET`.
 PRESET_NOT_GIVEN = _PresetNotGiven()
 
-#: Keys of which a caller's one replaces a lower layer's other: a target is one number.
+#: The stop's target, given as either key: the caller's replaces the scene's, whichever key
+#: each used (one target, never both).
 _TARGET_KEYS = ("threshold", "quality")
 
 
@@ -392,8 +393,8 @@ def with_scene_settings(*, preset=PRESET_NOT_GIVEN, config=None, overrides: dict
     scene's, else :data:`DEFAULT_PRESET`) or ``config`` file; the scene's overrides; the
     caller's ``overrides`` (``None`` values count as not given). A target the caller gives
     (``threshold`` or ``quality``) replaces the scene's, whichever of the two it is. The
-    result goes to :func:`resolve` (or ``render_renderer``) unchanged; what the
-    ``progressive.render`` API and ``progressive render`` command share.
+    result goes to :func:`resolve` (or ``render_renderer``) unchanged. The one rule of
+    ``progressive.render``, ``progressive render`` and the plugin's ``mi.render``.
     """
     given = {k: v for k, v in (overrides or {}).items() if v is not None}
     scene_preset = getattr(scene, "preset", None)

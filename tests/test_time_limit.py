@@ -108,3 +108,40 @@ def test_the_first_pass_after_a_resume_keeps_the_time_limit(tmp_path, adaptive):
     assert result.resumed_from_spp == 512 and result.stop_reason == "time_limit"
     assert clock.now <= 1.0 + 0.2, (clock.now, fake.calls)
     assert fake.calls[0][0] <= schedule.FIRST_CALL_SPP
+
+
+class LoadedPixelRenderer(LoadedRenderer):
+    """Also per-pixel calls cost time: ``seconds_per_spp`` per frame's worth of samples."""
+
+    def render_pixels(self, pixel_index, spp, seed):
+        self.fake_clock.advance(np.sum(spp) / (self.width * self.height) * self.base_s)
+        return super().render_pixels(pixel_index, spp, seed)
+
+
+def test_the_first_per_pixel_pass_after_a_resume_keeps_the_time_limit(tmp_path):
+    # The left half is noiseless, so its regions stop and the resumed run's first pass is a
+    # per-pixel one over the right half: 512 spp more there is 2.56 s, with no speed measured.
+    sigma = np.zeros((64, 64))
+    sigma[:, 32:] = 0.5
+
+    def renderer(clock):
+        r = LoadedPixelRenderer(clock, seconds_per_spp=1e-2, slowdown=1.0, at_call=0)
+        r.clean = np.full((64, 64, 3), 0.5)
+        r.height, r.width = 64, 64
+        r.sigma = np.broadcast_to(sigma[..., None], r.clean.shape)
+        return r
+
+    ckpt = tmp_path / "run.ckpt.npz"
+    extra = dict(adaptive=True, region_min_spp=16, tile_px=16, threshold=1e-3, unit="relative",
+                 schedule="doubling")
+    first = loop.run(renderer(FakeClock()), _settings(max_spp=512, **extra),
+                     checkpoint_path=ckpt, clock=FakeClock())
+    assert first.spp < 512  # the left regions stopped early
+    clock = FakeClock()
+    fake = renderer(clock)
+    result = loop.run(fake, _settings(time_limit_s=1.0, **extra), checkpoint_path=ckpt,
+                      resume=True, clock=clock)
+    assert result.stop_reason == "time_limit" and fake.pixel_calls, (result.stop_reason,
+                                                                     fake.calls)
+    assert clock.now <= 1.0 + 0.2, (clock.now, [c[1].max() for c in fake.pixel_calls])
+    assert fake.pixel_calls[0][1].max() <= schedule.FIRST_CALL_SPP

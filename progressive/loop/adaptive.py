@@ -47,7 +47,8 @@ import numpy as np
 
 from ..result import PassRecord, RenderResult
 from .estimate import decay_guard, tile_errors
-from .schedule import pass_seed, predicted_pass_spp, render_pass_chunked, render_pass_timed
+from .schedule import (FIRST_CALL_SPP, pass_seed, predicted_pass_spp, render_pass_chunked,
+                       render_pass_timed)
 from .bookkeeping import Session
 
 
@@ -161,7 +162,12 @@ def run_adaptive(run: Session) -> RenderResult:
                     renderer, k_all, seed, seconds_per_spp=None if seconds_per_sample is None
                     else seconds_per_sample * h * w, deadline=run.deadline, clock=run.clock)[:2])
         else:
-            # Per-pixel passes are sized to fit the time left (above), in one call.
+            # Per-pixel passes are sized to fit the time left (above), in one call. With no
+            # speed measured yet (the first pass after a resume), nothing can size it: each
+            # region takes at most FIRST_CALL_SPP, as the first call of a whole-frame pass.
+            if run.deadline is not None and seconds_per_sample is None:
+                k = np.where(active, np.minimum(k, FIRST_CALL_SPP), 0)
+                samples = int((k.ravel() * pixels_per_tile).sum())
             chosen = active.ravel()[tile_of_pixel.ravel()]
             pixel_index = np.flatnonzero(chosen)
             per_pixel = k.ravel()[tile_of_pixel.ravel()[pixel_index]]
