@@ -89,3 +89,15 @@ def test_a_threshold_flag_replaces_the_scenes_quality(tmp_path):
     assert proc.returncode == 0, proc.stderr
     s = json.loads(out.with_suffix(".json").read_text())["settings"]
     assert (s["threshold"], s["quality"], s["max_spp"]) == (0.3, 0.0, 8)
+
+
+def test_a_flag_that_clashes_with_the_scene_is_a_one_line_error(tmp_path):
+    # Each valid alone: the scene caps at 8 spp, the flag asks for 64 before the stop.
+    scene = wrapped(tmp_path, '        <integer name="max_spp" value="8"/>')
+    out = tmp_path / "e.exr"
+    proc = run(scene, "-o", out, "-q", "--min-spp", "64")
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "min_spp (64) is larger than max_spp (8)" in lines[0], lines[0]
+    assert not out.exists() and not out.with_suffix(".json").exists()
