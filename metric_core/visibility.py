@@ -75,7 +75,6 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.fft
-import scipy.ndimage
 
 from ._validation import as_float_image, check_positive, check_same_shape
 from .csf import daly
@@ -271,6 +270,10 @@ def prepare_visibility(image, *, ppd=None, fov_deg=None, luminance_scale: float 
     display = Display() if display is None else display
     sigma_deg = check_positive(adaptation_sigma_deg, name="adaptation_sigma_deg")
     mask_sigma = check_positive(masking_sigma_px, name="masking_sigma_px")
+    # Imported here, not at the top: only this unit filters in space, and scipy.ndimage's
+    # import (0.05 s idle, 0.13 s loaded) counts against a CLI time limit in the other unit too.
+    import scipy.ndimage
+
     shown = display.show(lum)
     if adaptation == "frame":
         adapt = np.full_like(shown, np.float32(shown.mean(dtype=np.float64)))

@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 SMALL = Path(__file__).parent / "data" / "small.xml"
 
@@ -34,10 +36,14 @@ def loaded(modules: set[str], names) -> list[str]:
     return sorted(n for n in names if n in modules)
 
 
-def test_a_plain_render_imports_only_what_it_needs(tmp_path):
+@pytest.mark.parametrize("flags, unit_modules", [
+    ([], ["scipy.ndimage"]),  # the presets' visibility unit filters in space
+    (["--threshold", "0.5"], []),  # a bare threshold: the relative unit, which does not
+])
+def test_a_plain_render_imports_only_what_it_needs(tmp_path, flags, unit_modules):
     out = tmp_path / "small.exr"
     # Not -q: the progress goes to a pipe (plain lines), as in a log.
-    argv = ["render", str(SMALL), "-o", str(out), "--max-spp", "4", "--time-limit", "60"]
+    argv = ["render", str(SMALL), "-o", str(out), "--max-spp", "4", "--time-limit", "60", *flags]
     modules = modules_after(
         "import json, sys\n"
         "from progressive.cli import main\n"
@@ -49,6 +55,7 @@ def test_a_plain_render_imports_only_what_it_needs(tmp_path):
     assert loaded(modules, ("mitsuba", "drjit", "metric_core", "scipy.fft", "OpenImageIO")) == [
         "OpenImageIO", "drjit", "metric_core", "mitsuba", "scipy.fft"]
     assert loaded(modules, NOT_FOR_A_PLAIN_RENDER) == []
+    assert loaded(modules, ["scipy.ndimage"]) == unit_modules
 
 
 def test_parsing_the_command_line_loads_no_numerics():
