@@ -47,7 +47,8 @@ import numpy as np
 
 from ..result import PassRecord, RenderResult
 from .estimate import decay_guard, tile_errors
-from .schedule import pass_seed, predicted_pass_spp, render_pass_chunked, render_pass_timed
+from .schedule import (FIRST_CALL_SPP, pass_seed, predicted_pass_spp, render_pass_chunked,
+                       render_pass_timed)
 from .bookkeeping import Session
 
 
@@ -154,14 +155,19 @@ def run_adaptive(run: Session) -> RenderResult:
         seed = pass_seed(run.seed, index)
         if active.all() and (k == k.flat[0]).all():
             k_all = int(k.flat[0])
-            if run.deadline is None or seconds_per_sample is None:
+            if run.deadline is None:
                 done = run.render(lambda: (render_pass_chunked(renderer, k_all, seed), k_all))
             else:  # in short calls, with the deadline checked between them
                 done = run.render(lambda: render_pass_timed(
-                    renderer, k_all, seed, seconds_per_spp=seconds_per_sample * h * w,
-                    deadline=run.deadline, clock=run.clock)[:2])
+                    renderer, k_all, seed, seconds_per_spp=None if seconds_per_sample is None
+                    else seconds_per_sample * h * w, deadline=run.deadline, clock=run.clock)[:2])
         else:
-            # Per-pixel passes are sized to fit the time left (above), in one call.
+            # Per-pixel passes are sized to fit the time left (above), in one call. With no
+            # speed measured yet (the first pass after a resume), nothing can size it: each
+            # region takes at most FIRST_CALL_SPP, as the first call of a whole-frame pass.
+            if run.deadline is not None and seconds_per_sample is None:
+                k = np.where(active, np.minimum(k, FIRST_CALL_SPP), 0)
+                samples = int((k.ravel() * pixels_per_tile).sum())
             chosen = active.ravel()[tile_of_pixel.ravel()]
             pixel_index = np.flatnonzero(chosen)
             per_pixel = k.ravel()[tile_of_pixel.ravel()[pixel_index]]
