@@ -48,7 +48,7 @@ from typing import Callable
 from . import others, room
 from ._common import DEFAULT_MAX_DEPTH, VIEWS
 
-__all__ = ["BenchScene", "DEFAULT_MAX_DEPTH", "ROOM_SCENES", "SCENES", "VIEWS", "scene_dict"]
+__all__ = ["BenchScene", "CASES", "DEFAULT_MAX_DEPTH", "ROOM_SCENES", "SCENES", "VIEWS", "scene_dict"]
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,14 @@ SCENES: dict[str, BenchScene] = {s.name: s for s in [
                "also seen in a mirror", "hard", 128, 90, others.build_caustic),
 ]}
 
+#: Scenes beyond the suite that show one failure case each (not in :data:`SCENES`, so the
+#: suite's benchmarks do not run them); :func:`scene_dict` builds them too.
+CASES: dict[str, BenchScene] = {s.name: s for s in [
+    BenchScene("thin_wires", "A fence of sub-pixel dark wires before a light wall, their shadows "
+               "cast by a small bright light (the denoiser's thin-geometry case)", "hard", 128,
+               90, others.build_thin_wires),
+]}
+
 
 def scene_dict(name: str, *, width: int | None = None, height: int | None = None,
                **variant) -> dict:
@@ -113,7 +121,7 @@ def scene_dict(name: str, *, width: int | None = None, height: int | None = None
     Parameters
     ----------
     name : str
-        A key of :data:`SCENES`.
+        A key of :data:`SCENES` or :data:`CASES`.
     width, height : int, optional
         Film size in pixels; default the scene's suite size. Give one and the other follows the
         scene's aspect ratio.
@@ -127,9 +135,10 @@ def scene_dict(name: str, *, width: int | None = None, height: int | None = None
     ValueError, TypeError
         For a bad size or variant.
     """
-    if name not in SCENES:
-        raise KeyError(f"unknown scene {name!r}; valid: {', '.join(SCENES)}")
-    s = SCENES[name]
+    known = {**SCENES, **CASES}
+    if name not in known:
+        raise KeyError(f"unknown scene {name!r}; valid: {', '.join(known)}")
+    s = known[name]
     if width is None and height is None:
         width, height = s.width, s.height
     elif height is None:

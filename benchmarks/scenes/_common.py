@@ -20,7 +20,7 @@ VIEWS = ("left", "middle", "right")
 #: 12 under 1%, at no measurable cost: Russian roulette from depth 5 ends most paths earlier).
 DEFAULT_MAX_DEPTH = {
     "downlights": 12, "wall_washers": 12, "indirect_fluorescent": 12, "cornell_box": 8,
-    "textured": 8, "glossy_metal": 8, "dim": 12, "caustic": 12,
+    "textured": 8, "glossy_metal": 8, "dim": 12, "caustic": 12, "thin_wires": 8,
 }
 
 #: Samples per pixel written into the sampler (renderers pass their own).

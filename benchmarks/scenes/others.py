@@ -247,3 +247,54 @@ def build_caustic(width: int, height: int, *, view: str = "middle",
         "sky": {"type": "constant", "radiance": c.rgb(0.08)},
     })
     return scene
+
+
+# --------------------------------------------------------------------------------------------
+# Cases beyond the suite: scenes that show where a denoiser goes wrong (issue 12, part 5).
+
+#: Wires of the fence in :func:`build_thin_wires`: count, spacing and radius, metres.
+WIRE_COUNT = 15
+WIRE_SPACING_M = 0.06
+WIRE_RADIUS_M = 0.004
+
+
+def build_thin_wires(width: int, height: int, *, view: str = "middle",
+                     camera_shift_frac: float = 0.0, max_depth=None) -> dict:
+    """Thin geometry: a fence of dark wires before a wall, half of it seen through a window.
+
+    Fifteen vertical wires (radius 4 mm, 6 cm apart, under a pixel wide at the suite size) and
+    one diagonal wire stand 0.45 m in front of a light wall, on a floor; a small spherical
+    light (radius 1.5 cm) up and to the left casts each wire's shadow onto the wall as a line
+    about a pixel wide, and a dim constant environment fills in. A clear pane of glass
+    (``thindielectric``) covers the right half of the view, 1.55 m in front of the fence and
+    out of the light's way.
+
+    Why: the denoiser's hard case for thin geometry. On the left the wires are in the albedo
+    and normal buffers that guide the denoiser (their shadows are not: those are only in the
+    noisy colour); on the right the first hit is the glass, so the buffers hold a flat pane and
+    the wires behind it are in the noisy colour alone, as a fence behind a window, a screen or
+    any detail seen in a reflection is. Not part of the suite: a failure case.
+    """
+    scene = _scene("thin_wires", width, height, view=view, camera_shift_frac=camera_shift_frac,
+                   max_depth=max_depth, origin=(0.0, 0.75, 2.4), target=(0.0, 0.55, -0.6),
+                   fov_x_deg=38.0)
+    scene.update({
+        # The floor ends where the view's lowest ray meets it (z = 0): nearer the glass, the
+        # light reflected in the pane reaches it, a caustic (light -> glass -> floor -> wall)
+        # that a path tracer leaves as fireflies on the wall for ever.
+        "floor": c.rectangle((0, 0, -2.5), (0, 1, 0), 2.5, 2.5, c.diffuse(0.5)),
+        "wall": c.rectangle((0, 1.25, -1.0), (0, 0, 1), 2.5, 1.25, c.diffuse(0.75)),
+        "light": c.sphere((-1.1, 1.9, 0.6), 0.015, emitter=c.area(3000.0)),
+        "sky": {"type": "constant", "radiance": c.rgb(0.05)},
+        "window": c.rectangle((0.55, 0.8, 1.0), (0, 0, 1), 0.55, 0.8,
+                              {"type": "thindielectric", "int_ior": 1.5, "ext_ior": 1.0}),
+    })
+    wire = c.diffuse(0.08)
+    z = -0.55
+    for i in range(WIRE_COUNT):
+        x = (i - (WIRE_COUNT - 1) / 2) * WIRE_SPACING_M
+        scene[f"wire_{i:02d}"] = {"type": "cylinder", "p0": [x, 0.0, z], "p1": [x, 1.1, z],
+                                  "radius": WIRE_RADIUS_M, "bsdf": wire}
+    scene["wire_diagonal"] = {"type": "cylinder", "p0": [-0.5, 0.1, z], "p1": [0.5, 1.05, z],
+                              "radius": WIRE_RADIUS_M, "bsdf": wire}
+    return scene
