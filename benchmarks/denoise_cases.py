@@ -1,7 +1,7 @@
 """Where the denoiser makes things worse (issue 12, part 5): thin geometry, fine texture, a caustic.
 
     nice -n 10 python -m benchmarks.denoise_cases            # the run, its table and figure
-    python -m benchmarks.denoise_cases --figure              # only the figure, from the JSON
+    python -m benchmarks.denoise_cases --figure              # table and figure from the JSON
 
 For each case scene (``thin_wires`` from :data:`benchmarks.scenes.CASES`, and the suite's
 ``textured`` and ``caustic``), two measurements, judged by ColorVideoVDP (``benchmarks/judge.py``,
@@ -98,7 +98,8 @@ def run(scenes, *, seed: int, log) -> dict:
                        jod_denoised=judge.jod(d, ref.image),
                        true_raw=_true_error(y, ref, residual),
                        true_denoised=_true_error(d, ref, residual))
-            row["denoiser_worse"] = row["jod_denoised"] < row["jod_raw"]
+            # Worse where the table shows it: JOD to two decimals (finer is the judge's noise).
+            row["denoiser_worse"] = round(row["jod_denoised"], 2) < round(row["jod_raw"], 2)
             if name in REGIONS:
                 part = _region(ref.image, name)
                 row["region"] = REGIONS[name][0]
@@ -207,7 +208,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=RESULTS_DIR)
     parser.add_argument("--figure", action="store_true",
-                        help="only draw the figure from the last run's JSON")
+                        help="only the table and the figure, from the last run's JSON")
     args = parser.parse_args(argv)
     scenes = [s for s in args.scenes.split(",") if s]
     unknown = sorted(set(scenes) - set(REFERENCE_SPP))
@@ -231,9 +232,9 @@ def main(argv=None) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         text = json.dumps(report, indent=1, default=str)
         metric_core.io.atomic_write(json_path, lambda tmp: Path(tmp).write_text(text))
-        print(markdown(report))
-        print(f"\n{report['seconds'] / 60:.1f} min")
     report = json.loads(json_path.read_text())
+    print(markdown(report))
+    print(f"\n{report['seconds'] / 60:.1f} min")
     print(figure(report, args.out / "denoise_cases.png"))
     return 0
 
