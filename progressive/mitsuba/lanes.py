@@ -19,8 +19,8 @@ import os
 
 import numpy as np
 
-__all__ = ["MAX_FILM_PIXELS", "STREAM_PIXELS", "STREAM_REPLACED", "STREAM_SUBPASS", "aligned",
-           "as_float", "check_film_size", "powers_of_two", "seed_u32"]
+__all__ = ["MAX_FILM_PIXELS", "MIN_LANES", "STREAM_PIXELS", "STREAM_REPLACED", "STREAM_SPLAT",
+           "STREAM_SUBPASS", "aligned", "as_float", "check_film_size", "powers_of_two", "seed_u32"]
 
 # Stream tags that keep the random numbers of render_pixels apart from those of render_pass:
 # with equal seeds and layouts they would otherwise draw identical samples.
@@ -29,6 +29,14 @@ STREAM_PIXELS = 0x5EED_0001
 # a native pass after the first.
 STREAM_REPLACED = 0x5EED_0002
 STREAM_SUBPASS = 0x5EED_0003
+# Full-frame passes of the scene's own sampler through a non-box filter
+# (:mod:`progressive.mitsuba.splat`). Far from the tags above: sub-passes add their index to
+# STREAM_SUBPASS.
+STREAM_SPLAT = 0x5EED_5000
+
+#: Fewest lanes of a kernel launch: Dr.Jit compiles different kernels for wavefronts of 1 and 2
+#: lanes (measured on 3.9.1), so smaller launches are padded with masked-off lanes.
+MIN_LANES = 4
 
 
 def seed_u32(seed: int, stream: int = 0) -> int:

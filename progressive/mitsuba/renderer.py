@@ -9,20 +9,21 @@ from typing import Any, Mapping
 import numpy as np
 
 from progressive.mitsuba.backend import _dr, _mi, check_llvm_variant
-from progressive.mitsuba.lanes import (STREAM_PIXELS as _STREAM_PIXELS,
+from progressive.mitsuba.lanes import (MIN_LANES as _MIN_LANES, STREAM_PIXELS as _STREAM_PIXELS,
                                        STREAM_REPLACED as _STREAM_REPLACED,
+                                       STREAM_SPLAT as _STREAM_SPLAT,
                                        STREAM_SUBPASS as _STREAM_SUBPASS, aligned as _aligned,
                                        as_float as _as_float, powers_of_two as _powers_of_two,
                                        seed_u32 as _seed_u32, check_film_size)
 from progressive.errors import FeaturesUnavailable
 from progressive.mitsuba.scene import load_scene
+from progressive.mitsuba.splat import splat_pass
 from progressive.renderer import PassSums
 
 # Samples per kernel launch in render_pixels: bounds the host-side arrays (index, spp and the
 # per-sample RGB read back for the deterministic sum: about 30 bytes a sample) while staying far
 # above the width that keeps all cores busy.
 _MAX_SAMPLES_PER_LAUNCH = 1 << 22
-_MIN_LANES = 4
 
 # --------------------------------------------------------------------------------------------
 # The renderer
@@ -303,7 +304,11 @@ class MitsubaRenderer:
             Samples per pixel, >= 1. Exactly this many are taken, whatever earlier passes asked.
         seed : int
             Any Python int; distinct seeds (below 2**32) give statistically independent passes,
-            the same seed the same pass.
+            the same seed the same pass, bit for bit, with any reconstruction filter (on the
+            LLVM variants). With a box filter and the scene's independent sampler a pass of a
+            power-of-two spp is ``integrator.render(seed=seed)``'s; with any other filter
+            (:mod:`progressive.mitsuba.splat`) it is the same estimator with its own random
+            numbers.
 
         Returns
         -------
@@ -313,14 +318,19 @@ class MitsubaRenderer:
             with a wider filter).
         """
         spp = self._check_spp(spp)
+        if not self.filter_is_box and not self.variant.startswith("scalar"):
+            # A wider filter: Mitsuba's splats of neighbouring pixels race (float32 atomics from
+            # different threads), so the pass is traced, then splatted in classes of pixels
+            # whose footprints never meet (progressive.mitsuba.splat): bit-reproducible, with
+            # an independent sampler and its own seeds (the same estimator as render()).
+            stream = _STREAM_REPLACED if self.sampler_replaced else _STREAM_SPLAT
+            return splat_pass(self, spp, _seed_u32(seed, stream))
         if self.sampler_replaced:
-            seed_u32 = _seed_u32(seed, _STREAM_REPLACED)
-            if self.filter_is_box:
-                # Box filter: per-pixel sampling of every pixel is the same estimator, and its
-                # sum is deterministic.
-                n_pix = self.width * self.height
-                return self._render_pixels_u32(np.arange(n_pix), np.full(n_pix, spp), seed_u32)
-            return self._splat_pass(spp, seed_u32)
+            # Box filter: per-pixel sampling of every pixel is the same estimator, and its sum
+            # is deterministic.
+            n_pix = self.width * self.height
+            return self._render_pixels_u32(np.arange(n_pix), np.full(n_pix, spp),
+                                           _seed_u32(seed, _STREAM_REPLACED))
         # A pass of 2^a + 2^b + ... samples is rendered as one native call per power of two.
         # Mitsuba accumulates samples with float32 atomic adds; with a power-of-two spp all
         # samples of a pixel fall in one of Dr.Jit's (power-of-two) work blocks, so one thread
@@ -361,41 +371,6 @@ class MitsubaRenderer:
             if int(sampler.sample_count()) != self._sample_count:
                 sampler.set_sample_count(self._sample_count)
         return sums
-
-    def _splat_pass(self, spp: int, seed_u32: int) -> PassSums:
-        """A full-frame pass of independent samples splatted with the film's (non-box) filter.
-
-        What Mitsuba's own ``render`` does, with an independent sampler in place of the
-        scene's: one uniform position per sample in its pixel, the integrator's ``sample()``,
-        and the film's image block spreading it over the filter's footprint.
-        """
-        mi = _mi()
-        dr = _dr()
-        film = self._film
-        film.prepare(self._sampling_integrator().aov_names())
-        n_pix = self.width * self.height
-        # Cut into launches of whole spp slices, each with its own seed, to bound the wavefront.
-        per_launch = max(1, _MAX_SAMPLES_PER_LAUNCH // n_pix)
-        done, launch = 0, 0
-        offset = mi.ScalarVector2f(film.crop_offset())
-        while done < spp:
-            part = min(per_launch, spp - done)
-            n = n_pix * part
-            sampler = self._sampler()
-            part_seed = seed_u32 if launch == 0 else _seed_u32(seed_u32, launch)
-            sampler.seed(dr.opaque(mi.UInt32, part_seed), n)
-            with dr.suspend_grad():
-                pixel = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, part)
-                rgb, pos, aovs, alpha = self._trace(sampler, pixel, mi.Float(spp), True)
-                block = film.create_block()
-                values = [rgb.x, rgb.y, rgb.z]
-                if mi.has_flag(film.flags(), mi.FilmFlags.Alpha):
-                    values.append(alpha)
-                block.put(pos + offset, values + [mi.Float(1.0)] + list(aovs))
-                film.put_block(block)
-            sampler.seed(0, 1)
-            done, launch = done + part, launch + 1
-        return self._raw_sums()
 
     # -- per-pixel sampling --------------------------------------------------------------
 
@@ -489,18 +464,23 @@ class MitsubaRenderer:
             self._pixel_sampler = _mi().load_dict({"type": "independent"})
         return self._pixel_sampler
 
-    def _trace(self, sampler, pixel, spp_f, active):
+    def _trace(self, sampler, pixel, spp_f, active, border: int = 0):
         """One camera sample per lane (``render_sample`` of Mitsuba).
 
-        Returns the radiance as RGB (times the ray weight), the sample's film position in pixels
-        relative to the crop window, the integrator's AOV values, and alpha (1 where the ray hit
+        ``pixel`` is a flat index into the frame, or, with ``border`` > 0, into the frame grown
+        by ``border`` pixels on every side (an hdrfilm's ``sample_border``). Returns the
+        radiance as RGB (times the ray weight), the sample's film position in pixels relative
+        to the crop window, the integrator's AOV values, and alpha (1 where the ray hit
         something the integrator counts as valid, as in Mitsuba's film).
         """
         mi = _mi()
         dr = _dr()
         sensor = self.sensor
         width, height = self.width, self.height
-        pos = mi.Vector2f(mi.Float(pixel % width), mi.Float(pixel // width))
+        grid_w = width + 2 * border
+        pos = mi.Vector2f(mi.Float(pixel % grid_w), mi.Float(pixel // grid_w))
+        if border:
+            pos = pos - border
         pos = pos + sampler.next_2d(active)
         aperture = mi.Point2f(0.5)
         if sensor.needs_aperture_sample():

@@ -1,0 +1,217 @@
+"""Bit-reproducible full-frame passes through a non-box reconstruction filter.
+
+Mitsuba's image block spreads each sample over the pixels its filter reaches with float32
+atomic adds. Dr.Jit's LLVM backend runs a kernel in work blocks on a thread pool, and the
+samples of neighbouring pixels sit in different blocks, so the order of the adds into a pixel
+followed thread timing: two runs with the same seed agreed only to about 1e-6. Here a pass is
+rendered in two steps:
+
+1. **Trace**: one kernel per chunk of samples computes every sample's film position and values
+   (colour, alpha, AOVs) and stores them; it writes nothing shared.
+2. **Splat**: the frame's pixels are split into ``K x K`` classes by ``(x mod K, y mod K)``,
+   with ``K`` wider than the span of pixels one pixel's samples can reach
+   (:func:`footprint_px`), so no two pixels of a class reach a common pixel. Per class, one
+   kernel gathers that class's samples and puts them into one image block with Mitsuba's own
+   ``ImageBlock.put`` (the film's filter weights), and is evaluated before the next class. A
+   pixel's samples take a slot of consecutive lanes whose size is a power of two, and slots are
+   laid out so that no Dr.Jit work block boundary cuts one (:func:`slot_lanes`): every pixel of
+   the frame then receives its adds from one thread, in lane order, in one kernel at a time.
+
+The estimator is Mitsuba's ``render()`` (a uniform position in each pixel, the integrator's
+``sample()``, the film's filter), with an independent sampler and its own per-pass seeds: the
+same image in expectation, not the same random numbers as ``mi.render(seed=...)``.
+
+Only :mod:`progressive.mitsuba.backend` imports Mitsuba; this module reaches it through
+``_mi()``/``_dr()``. The renderer passed in supplies the scene, film and tracing
+(:class:`~progressive.mitsuba.renderer.MitsubaRenderer`); this module does not import it.
+
+References
+----------
+.. [1] Jakob, W., Speierer, S., Roussel, N., Nimier-David, M., Vicini, D., Zeltner, T.,
+    Nicolet, B., Crespo, M., Leroy, V. & Zhang, Z. (2022). Mitsuba 3 renderer, version 3.
+    https://mitsuba-renderer.org (``ImageBlock::put``, ``SamplingIntegrator::render``).
+.. [2] Jakob, W., Speierer, S., Roussel, N. & Vicini, D. (2022). Dr.Jit: a just-in-time
+    compiler for differentiable rendering. *ACM Trans. Graph.* 41(4), 124.
+    https://doi.org/10.1145/3528223.3530099 (the LLVM backend's work blocks).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from progressive.mitsuba.backend import _dr, _mi
+from progressive.mitsuba.lanes import MIN_LANES, aligned, seed_u32
+
+__all__ = ["MAX_SLOT_LANES", "class_pixels", "footprint_px", "splat_pass", "slot_lanes"]
+
+#: Most samples of one pixel in one splat kernel (a power of two). Dr.Jit's LLVM work blocks
+#: hold 16384 lanes by default, and a slot must never be larger than a block.
+MAX_SLOT_LANES = 1 << 10
+
+# Samples traced per kernel: bounds the stored per-sample values (8 to 14 floats each).
+_MAX_SAMPLES_PER_CHUNK = 1 << 22
+
+
+def footprint_px(radius_px: float) -> int:
+    """Width in pixels of the span that the samples of one pixel can reach through the filter.
+
+    A sample of pixel ``p`` lies at ``p + u`` with ``u`` in ``[0, 1]`` (closed: ``p + u`` is
+    rounded to float32, and ``u`` just below 1 can round to ``p + 1``). Mitsuba's coalesced
+    ``ImageBlock.put`` (its LLVM default) visits ``floor(pos) + [-n, n]`` with
+    ``n = ceil(radius - 1/2)``, so pixels ``p - n`` to ``p + 1 + n``; the general one visits the
+    pixels whose centre lies within the radius, ``ceil(pos - 1/2 - radius)`` to
+    ``floor(pos - 1/2 + radius)``. The wider of the two spans, so either method is covered.
+
+    Parameters
+    ----------
+    radius_px : float
+        The filter's radius in pixels (``rfilter.radius()``; 2 for Mitsuba's gaussian).
+    """
+    n = math.ceil(radius_px - 0.5)
+    coalesced = 2 * n + 2
+    general = math.floor(1.0 - 0.5 + radius_px) - math.ceil(-0.5 - radius_px) + 1
+    return max(coalesced, general, 1)
+
+
+def class_pixels(width: int, height: int, period: int) -> list[np.ndarray]:
+    """Flat indices (``y * width + x``) of each class ``(x mod period, y mod period)``.
+
+    Two pixels of one class are at least ``period`` pixels apart along x or y, so with
+    ``period >= footprint_px(radius)`` their footprints never overlap. Empty classes (a frame
+    narrower than the period) are left out; each class lists its pixels in raster order.
+    """
+    flat = np.arange(width * height, dtype=np.int64)
+    y, x = np.divmod(flat, width)
+    key = (y % period) * period + (x % period)
+    order = np.argsort(key, kind="stable")
+    counts = np.bincount(key, minlength=period * period)
+    return [part for part in np.split(order, np.cumsum(counts)[:-1]) if part.size]
+
+
+def slot_lanes(pixels: np.ndarray, samples: int, workers: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gather indices and a validity mask for one class's splat kernel.
+
+    Sample ``k`` of the ``i``-th listed pixel is stored at ``pixels[i] * samples + k`` (the trace
+    kernel's layout). Each pixel gets a slot of ``slot`` lanes, ``slot`` the power of two at or
+    above ``samples``; the lanes past ``samples`` are masked off. The number of slots is padded
+    to a multiple of ``2 * workers`` (``workers``: Dr.Jit's thread count), which keeps every
+    slot inside one work block: Dr.Jit's LLVM launch (drjit-core ``LLVMThreadState::launch``)
+    cuts a kernel of ``size`` lanes into one block per SIMD packet (few packets), or
+    ``B = 2 * workers`` blocks of ``ceil(packets / B)`` packets (up to 2 x 16384 lanes per
+    worker; older releases used ``B = workers``), or blocks of 16384 lanes. Packets and 16384
+    are powers of two; with ``slots = m * 2 * workers`` and ``slot`` a power of two, each of
+    those block sizes is a multiple of ``slot``, or a power of two that ``slot`` is a multiple
+    of (a slot larger than a packet never meets the one-packet regime: it has more packets than
+    blocks). Measured: padding to ``workers`` only left 97 x 61 pixels at 64 spp unequal.
+
+    Returns
+    -------
+    (array of uint32, array of bool)
+        Gather index and validity per lane, ``slots * slot`` lanes (at least ``MIN_LANES``).
+    """
+    if samples < 1 or samples > MAX_SLOT_LANES:
+        raise ValueError(f"samples per slot must be in [1, {MAX_SLOT_LANES}], got {samples}")
+    slot = 1 << (samples - 1).bit_length()
+    step = 2 * max(1, int(workers))
+    slots = -(-len(pixels) // step) * step
+    while slots * slot < MIN_LANES:
+        slots += step
+    lane = np.arange(slot, dtype=np.int64)
+    index = np.zeros((slots, slot), np.int64)
+    valid = np.zeros((slots, slot), bool)
+    index[:len(pixels)] = np.asarray(pixels, np.int64)[:, None] * samples + lane
+    valid[:len(pixels)] = lane < samples
+    index[~valid] = 0
+    return index.astype(np.uint32).ravel(), valid.ravel()
+
+
+def _chunks(spp: int, n_pixels: int) -> list[int]:
+    """Samples per pixel of each trace kernel: at most one slot, and a bounded lane count."""
+    room = max(1, min(MAX_SLOT_LANES, _MAX_SAMPLES_PER_CHUNK // n_pixels))
+    cap = 1 << (room.bit_length() - 1)
+    full, rest = divmod(spp, cap)
+    return [cap] * full + ([rest] if rest else [])
+
+
+def splat_pass(renderer, spp: int, seed: int):
+    """``spp`` samples in every pixel splatted through the film's filter, bit-reproducibly.
+
+    Parameters
+    ----------
+    renderer : MitsubaRenderer
+        Supplies the film, the sampling integrator (with the feature AOVs once enabled), the
+        independent sampler and the per-sample tracing (``_trace``).
+    spp : int
+        Samples per pixel, >= 1 (any count).
+    seed : int
+        32-bit base seed of the pass; each trace kernel after the first derives its own.
+
+    Returns
+    -------
+    PassSums
+        The film's raw sums, as :meth:`MitsubaRenderer.render_pass` returns them.
+    """
+    mi, dr = _mi(), _dr()
+    film = renderer._film
+    film.prepare(renderer._sampling_integrator().aov_names())
+    rfilter = film.rfilter()
+    # With sample_border, Mitsuba also samples a ring of border_size pixels around the frame,
+    # whose splats reach into it.
+    border = int(rfilter.border_size()) if film.sample_border() else 0
+    grid_w, grid_h = renderer.width + 2 * border, renderer.height + 2 * border
+    n_grid = grid_w * grid_h
+    classes = class_pixels(grid_w, grid_h, footprint_px(float(rfilter.radius())))
+    alpha = bool(mi.has_flag(film.flags(), mi.FilmFlags.Alpha))
+    offset = mi.ScalarVector2f(film.crop_offset())
+    sampler = renderer._sampler()
+    with dr.suspend_grad():
+        for i, samples in enumerate(_chunks(spp, n_grid)):
+            chunk_seed = seed if i == 0 else seed_u32(seed, i)
+            stored = _trace_chunk(renderer, sampler, n_grid, samples, spp, chunk_seed, border,
+                                  alpha)
+            n_colour = 3 + alpha
+            for pixels in classes:
+                index, valid = slot_lanes(pixels, samples, dr.thread_count())
+                lanes = mi.UInt32(aligned(index))
+                active = mi.Bool(aligned(valid))
+                got = [dr.gather(mi.Float, ch, lanes, active) for ch in stored]
+                pos = mi.Point2f(got[0], got[1]) + offset
+                values = got[2:2 + n_colour] + [mi.Float(1.0)] + got[2 + n_colour:]
+                # A fresh block per class: on a small target Dr.Jit's LLVM scatter-add keeps one
+                # copy of it per thread (ReduceMode.Expand) and sums the copies afterwards, so
+                # adds into a block that already holds values would start from the old value
+                # or from 0 depending on which thread ran them. From 0 in every copy, and one
+                # thread per pixel, the copies sum exactly.
+                block = film.create_block()
+                block.put(pos, values, active)
+                # One kernel per class: inside one kernel, two classes' adds would race again.
+                dr.eval(block.tensor())
+                film.put_block(block)  # an elementwise add, in class order
+            del stored
+    return renderer._raw_sums()
+
+
+def _trace_chunk(renderer, sampler, n_grid, samples, spp, seed, border, alpha) -> list:
+    """Trace ``samples`` samples of every pixel of the sample grid; return their stored values.
+
+    Lane ``pixel * samples + k`` holds sample ``k`` of grid pixel ``pixel``: x, y (film position
+    relative to the crop window), R, G, B, [A], then the integrator's AOVs.
+    """
+    mi, dr = _mi(), _dr()
+    n = n_grid * samples
+    n_lanes = max(n, MIN_LANES)
+    # Opaque seed, counts and spp: one compiled kernel for every pass and chunk.
+    sampler.seed(dr.opaque(mi.UInt32, seed), n_lanes)
+    lane = dr.arange(mi.UInt32, n_lanes)
+    active = lane < dr.opaque(mi.UInt32, n)
+    pixel = lane // dr.opaque(mi.UInt32, samples)
+    rgb, pos, aovs, valid_alpha = renderer._trace(sampler, pixel, dr.opaque(mi.Float, spp),
+                                                  active, border=border)
+    stored = [pos.x, pos.y, rgb.x, rgb.y, rgb.z] + ([valid_alpha] if alpha else []) + list(aovs)
+    stored = [mi.Float(v) for v in stored]
+    dr.eval(stored)
+    # Drop the sampler's references to this chunk's graph.
+    sampler.seed(0, 1)
+    return stored
