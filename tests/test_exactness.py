@@ -1,11 +1,14 @@
-"""Bit-exactness: same seed, same image, for every schedule; resume equals the straight run.
+"""Bit-exactness: same seed, same image, for every schedule and filter; resume equals the straight run.
 
-The passes are real Mitsuba renders of a small box-filtered scene. Where the bits came from
-when they differed (6e-8 in the predictive and adaptive schedules): Mitsuba and Dr.Jit add
-samples into pixels with float32 atomics, whose order changes with thread timing wherever a
-pixel's samples are split between two of Dr.Jit's work blocks. Passes are now rendered as
-power-of-two native calls (one block per pixel) and per-pixel passes are summed by numpy in a
-fixed order; the tests below fail if either regresses.
+The passes are real Mitsuba renders of small scenes. Where the bits came from when they
+differed (6e-8 in the predictive and adaptive schedules): Mitsuba and Dr.Jit add samples into
+pixels with float32 atomics, whose order changes with thread timing wherever a pixel's samples
+are split between two of Dr.Jit's work blocks. Passes are now rendered as power-of-two native
+calls (one block per pixel) and per-pixel passes are summed by numpy in a fixed order; the
+tests below fail if either regresses. With a non-box filter, neighbouring pixels' splats raced
+too (1e-6); such passes are now traced, then splatted class by class
+(:mod:`progressive.mitsuba.splat`). The non-box tests failed before that change (same seed,
+different sums in 3 of 3 runs).
 """
 
 from __future__ import annotations
@@ -42,6 +45,81 @@ def wide_renderer():
 
     select_variant("auto")
     return MitsubaRenderer(str(SMALL), defines={"width": "128", "height": "96"})
+
+
+def _cornell(rfilter: str, width: int = 48, height: int = 32) -> dict:
+    from progressive.mitsuba import default_scene_dict
+
+    d = default_scene_dict(resolution=width)
+    d["sensor"]["film"]["height"] = height
+    d["sensor"]["film"]["rfilter"] = {"type": rfilter}
+    return d
+
+
+@pytest.fixture(scope="module", params=["gaussian", "tent"])
+def filtered_renderer(request):
+    # Mitsuba's built-in Cornell box at 48 x 32 with a non-box reconstruction filter.
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    return MitsubaRenderer(_cornell(request.param))
+
+
+def _assert_same_sums(a, b):
+    np.testing.assert_array_equal(a.weighted, b.weighted)
+    np.testing.assert_array_equal(a.weight, b.weight)
+
+
+@pytest.mark.parametrize("spp", [8, 13])
+def test_a_non_box_pass_is_bit_reproducible(filtered_renderer, spp):
+    runs = [filtered_renderer.render_pass(spp, 11) for _ in range(3)]
+    for other in runs[1:]:
+        _assert_same_sums(other, runs[0])
+    # The filter spreads weight over neighbours: not a sample count, so this is a real splat.
+    assert not np.allclose(runs[0].weight, np.round(runs[0].weight))
+    other_seed = filtered_renderer.render_pass(spp, 12)
+    assert not np.array_equal(other_seed.weighted, runs[0].weighted)
+
+
+def test_a_non_box_pass_with_an_odd_frame_and_many_samples_is_bit_reproducible():
+    # 97 x 61 pixels at 64 spp: classes of odd pixel counts, 64-lane slots, several Dr.Jit
+    # work blocks per kernel (a slot layout padded to the thread count only failed here).
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    r = MitsubaRenderer(_cornell("gaussian", 97, 61))
+    a, b = r.render_pass(64, 3), r.render_pass(64, 3)
+    _assert_same_sums(a, b)
+
+
+_PASS_SCRIPT = """
+import sys
+import numpy as np
+from progressive.mitsuba import MitsubaRenderer, default_scene_dict, select_variant
+select_variant("auto")
+d = default_scene_dict(resolution=48)
+d["sensor"]["film"]["height"] = 32
+d["sensor"]["film"]["rfilter"] = {"type": "gaussian"}
+s = MitsubaRenderer(d).render_pass(13, 11)
+np.savez(sys.argv[1], weighted=s.weighted, weight=s.weight)
+"""
+
+
+def test_a_non_box_pass_is_the_same_in_another_process(tmp_path):
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    outs = [tmp_path / f"pass{i}.npz" for i in range(2)]
+    for out in outs:
+        proc = subprocess.run([sys.executable, "-c", _PASS_SCRIPT, str(out)],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+    a, b = (np.load(out) for out in outs)
+    np.testing.assert_array_equal(a["weighted"], b["weighted"])
+    np.testing.assert_array_equal(a["weight"], b["weight"])
+    select_variant("auto")
+    here = MitsubaRenderer(_cornell("gaussian")).render_pass(13, 11)
+    np.testing.assert_array_equal(here.weighted, a["weighted"])
+    np.testing.assert_array_equal(here.weight, a["weight"])
 
 
 @pytest.mark.parametrize("spp", [1, 5, 37])
@@ -92,6 +170,46 @@ def test_every_schedule_is_bit_reproducible(renderer, overrides):
     np.testing.assert_array_equal(a.image, b.image)
     assert [p.estimated_error for p in a.passes] == [p.estimated_error for p in b.passes]
     assert (a.spp, a.stop_reason) == (b.spp, b.stop_reason)
+
+
+@pytest.mark.parametrize("overrides", [
+    {"schedule": "doubling"}, {"schedule": "fixed", "increment_spp": 12},
+    {"schedule": "predictive"},
+], ids=["doubling", "fixed", "predictive"])
+def test_every_schedule_is_bit_reproducible_with_a_gaussian_filter(overrides):
+    from progressive.loop.run import render_renderer
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    renderer = MitsubaRenderer(_cornell("gaussian"))
+
+    def once():
+        return render_renderer(renderer, seed=5,
+                               overrides={"threshold": 1e-4, "max_spp": 96, **overrides})
+
+    a, b = once(), once()
+    assert len(a.passes) >= 3
+    np.testing.assert_array_equal(a.image, b.image)
+    assert [p.estimated_error for p in a.passes] == [p.estimated_error for p in b.passes]
+    assert (a.spp, a.stop_reason) == (b.spp, b.stop_reason)
+
+
+def test_a_denoised_gaussian_render_is_bit_reproducible():
+    # Features (albedo, normal) come from the same splat path as the colour.
+    import progressive
+
+    pytest.importorskip("pyoidn")
+
+    def once():
+        return progressive.render(_cornell("gaussian"), seed=3, denoise="oidn", max_spp=32,
+                                  threshold=1e-4, schedule="predictive", progress=False)
+
+    a, b = once(), once()
+    assert a.denoise is not None and a.albedo is not None
+    np.testing.assert_array_equal(a.image, b.image)
+    np.testing.assert_array_equal(a.albedo, b.albedo)
+    np.testing.assert_array_equal(a.normal, b.normal)
+    assert [p.estimated_error for p in a.passes] == [p.estimated_error for p in b.passes]
 
 
 @pytest.mark.parametrize("stop_after", [2, 4])

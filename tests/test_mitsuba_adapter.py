@@ -332,10 +332,13 @@ def test_render_pass_gives_exactly_the_spp_asked(box_renderer):
             box_renderer.render_pass(bad, 0)
 
 
-def test_render_pass_matches_mi_render_with_gaussian(gauss_renderer, mi):
+def test_render_pass_with_gaussian_spreads_weight(gauss_renderer, mi):
+    # Not mi.render(seed=3)'s random numbers (a non-box pass is traced, then splatted class by
+    # class, for bit-reproducibility): the same estimator, tested in test_splat.py.
     ref = np.array(mi.render(gauss_renderer.scene, spp=8, seed=3))
     sums = gauss_renderer.render_pass(8, seed=3)
-    np.testing.assert_allclose(sums.develop(), ref, rtol=1e-4, atol=1e-5)
+    assert sums.develop().shape == ref.shape
+    assert abs(sums.develop().mean() / ref.mean() - 1) < 0.05
     # The gaussian spreads each sample's unit weight over neighbours: not an integer count.
     assert not np.allclose(sums.weight, np.round(sums.weight))
     # Mitsuba's gaussian is not normalised, but total weight still grows with the sample count.
@@ -351,8 +354,15 @@ def test_render_pass_sums_of_two_passes_equal_one_longer_pass(gauss_renderer):
     two = np.stack([(r.render_pass(8, 2 * i) + r.render_pass(8, 2 * i + 1)).develop()
                     for i in range(k)]).astype(np.float64)
     one = np.stack([r.render_pass(16, 1000 + i).develop() for i in range(k)]).astype(np.float64)
-    assert_unbiased(two, reference)
-    assert_unbiased(one, reference)
+    # Means: the filter correlates neighbouring pixels, so a per-pixel z (assert_unbiased)
+    # understates the spread of a frame average. Each image is one independent draw: compare
+    # the two sets' frame means over the unlit pixels with Welch's t, whose spread is measured.
+    unlit = reference.mean(-1) < 1.0
+    m_two, m_one = two[:, unlit].mean((1, 2)), one[:, unlit].mean((1, 2))
+    t = (m_two.mean() - m_one.mean()) / math.sqrt(m_two.var(ddof=1) / k + m_one.var(ddof=1) / k)
+    assert abs(t) < 4, t
+    for images in (two, one):
+        assert abs(images[:, unlit].mean() / reference[unlit].mean() - 1) < 0.02
     # Variance: per-pixel variances agree (median of the ratio of two F(11, 11) samples is 1).
     var_two, var_one = two.var(0, ddof=1), one.var(0, ddof=1)
     ok = (var_one > 0) & (var_two > 0)

@@ -1,0 +1,176 @@
+"""Passes through non-box filters (progressive.mitsuba.splat): layout, footprint, estimator.
+
+The layout helpers are plain numpy and tested by hand calculation. The footprint bound is
+checked against Mitsuba's own image block, and the estimator against Mitsuba's own render of
+the same scene and filter. Bit-reproducibility itself is in ``test_exactness.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from progressive.mitsuba.splat import (MAX_SLOT_LANES, _chunks, class_pixels, footprint_px,
+                                       slot_lanes)
+
+# -- layout (no Mitsuba) -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("radius, expected", [
+    # Coalesced put: floor(pos) + [-n, n], n = ceil(r - 1/2), floor(pos) in {p, p + 1}: 2n + 2.
+    (2.0, 6),   # gaussian (4 stddev of 0.5), mitchell, catmullrom: n = 2
+    (1.0, 4),   # tent: n = 1
+    (3.0, 8),   # lanczos with 3 lobes: n = 3
+    # General put: ceil(p - 1/2 - r) .. floor(p + 1/2 + r) is 2 floor(r + 1/2) + 1 = 5 here,
+    # the coalesced span 2 ceil(1) + 2 = 4: the wider one wins.
+    (1.5, 5),
+])
+def test_footprint_by_hand(radius, expected):
+    assert footprint_px(radius) == expected
+
+
+def test_classes_partition_the_frame_and_keep_their_pixels_apart():
+    width, height, period = 23, 14, 6
+    classes = class_pixels(width, height, period)
+    assert len(classes) == period * period
+    every = np.sort(np.concatenate(classes))
+    np.testing.assert_array_equal(every, np.arange(width * height))
+    for pixels in classes:
+        y, x = np.divmod(pixels, width)
+        dx = np.abs(x[:, None] - x[None, :])
+        dy = np.abs(y[:, None] - y[None, :])
+        apart = (dx >= period) | (dy >= period) | np.eye(len(pixels), dtype=bool)
+        assert apart.all()
+    # A frame smaller than the period has fewer, non-empty classes.
+    assert [c.tolist() for c in class_pixels(2, 1, 6)] == [[0], [1]]
+
+
+def test_slot_lanes_layout():
+    pixels = np.array([5, 9, 2])
+    index, valid = slot_lanes(pixels, 3, workers=2)
+    # 3 samples take a 4-lane slot; 3 slots pad to 4 (a multiple of 2 x 2 workers).
+    assert index.dtype == np.uint32 and index.shape == valid.shape == (16,)
+    np.testing.assert_array_equal(index.reshape(4, 4), [[15, 16, 17, 0], [27, 28, 29, 0],
+                                                        [6, 7, 8, 0], [0, 0, 0, 0]])
+    np.testing.assert_array_equal(valid.reshape(4, 4).sum(1), [3, 3, 3, 0])
+    # One sample of one pixel on one worker still launches MIN_LANES lanes.
+    index, valid = slot_lanes(np.array([7]), 1, workers=1)
+    assert index.size == 4 and valid.tolist() == [True, False, False, False]
+    with pytest.raises(ValueError, match="samples per slot"):
+        slot_lanes(pixels, MAX_SLOT_LANES + 1, workers=2)
+
+
+@pytest.mark.parametrize("workers", [1, 2, 3, 16])
+def test_slots_never_straddle_a_work_block(workers):
+    # Dr.Jit's LLVM launch heuristic (drjit-core LLVMThreadState::launch), with 2 x workers
+    # blocks in its middle regime (and `workers` blocks in older releases).
+    def blocks(size, packet, cores, n_blocks_mid):
+        packets = -(-size // packet)
+        if cores <= 1:
+            return size
+        if packets <= cores:
+            return packet
+        if size <= 16384 * cores * 2:
+            return -(-packets // n_blocks_mid) * packet
+        return 16384
+
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        n_pix = int(rng.integers(1, 3000))
+        samples = int(rng.integers(1, MAX_SLOT_LANES + 1))
+        slot = 1 << (samples - 1).bit_length()
+        index, _valid = slot_lanes(np.arange(n_pix), samples, workers)
+        for packet in (4, 8, 16):
+            for mid in (workers, 2 * workers):
+                block = blocks(index.size, packet, workers, mid)
+                # Every block boundary is a slot boundary, or every slot fills whole blocks.
+                assert block % slot == 0 or slot % block == 0, (n_pix, samples, packet, mid)
+
+
+def test_chunks_cover_the_pass():
+    assert _chunks(13, 1536) == [13]
+    assert _chunks(3000, 1536) == [1024, 1024, 952]
+    big = _chunks(5, 1 << 21)  # 4M samples per chunk: two samples a pixel
+    assert big == [2, 2, 1] and sum(big) == 5
+
+
+# -- Mitsuba -----------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def mi():
+    from progressive.mitsuba import mitsuba_module, select_variant
+
+    select_variant("auto")
+    return mitsuba_module()
+
+
+@pytest.mark.parametrize("rfilter", ["gaussian", "tent", "mitchell", "lanczos"])
+def test_footprint_bounds_mitsubas_own_image_block(mi, rfilter):
+    """Samples at a pixel's extreme positions, splatted by Mitsuba, stay within footprint_px."""
+    film = mi.load_dict({"type": "hdrfilm", "width": 64, "height": 8,
+                         "rfilter": {"type": rfilter}})
+    film.prepare([])
+    radius = float(film.rfilter().radius())
+    span = footprint_px(radius)
+    p = 37  # a pixel whose float32 neighbourhood rounds u -> 1 - 2^-24 up to p + 1
+    ulp_below_one = np.float32(1.0) - np.float32(2.0**-24)
+    offsets = [0.0, 0.25, 0.5, 0.75, 0.999, float(ulp_below_one), 1.0]
+    reached = set()
+    for coalesce in (True, False):
+        block = mi.ImageBlock(film.crop_size(), [0, 0], 4, rfilter=film.rfilter(),
+                              coalesce=coalesce)
+        xs = mi.Float([p + u for u in offsets])
+        block.put(mi.Point2f(xs, mi.Float(4.5)), [mi.Float(1.0)] * 4)
+        weight = np.array(block.tensor())[..., 3]
+        columns = np.nonzero(np.abs(weight).sum(0))[0]
+        assert columns.size, rfilter
+        reached.update(columns.tolist())
+    assert max(reached) - min(reached) + 1 <= span, (rfilter, sorted(reached), span)
+    # ... and the bound is not loose by more than the float32 rounding case allows.
+    assert max(reached) - min(reached) + 1 >= span - 2
+
+
+def _welch_t(a: np.ndarray, b: np.ndarray) -> float:
+    """Welch's two-sample t statistic of per-pass scalars (independent passes)."""
+    se = math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
+    return float((a.mean() - b.mean()) / se)
+
+
+@pytest.mark.parametrize("rfilter", ["gaussian", "tent"])
+def test_same_estimator_as_mitsubas_render(mi, rfilter):
+    """Passes match Mitsuba's own render() of the same filter, inside the frame and at its rim.
+
+    Each pass is reduced to a few region sums (raw weighted RGB and filter weight, over the
+    interior and over the 2-pixel rim where the footprint is cut by the frame). Passes are
+    independent, so each region sum is compared with a two-sample t test over the passes: its
+    spread is measured, neighbouring pixels' correlation included. 8 statistics; |t| < 4.5
+    for all of them holds with probability ~0.9996 under the null. It can fail: a box filter in
+    place of the gaussian, rescaled to the same total weight, moves the rim's weight by about
+    100 standard errors (measured with these seeds).
+    """
+    from progressive.mitsuba import MitsubaRenderer, default_scene_dict
+
+    d = default_scene_dict(resolution=48)
+    d["sensor"]["film"]["height"] = 32
+    d["sensor"]["film"]["rfilter"] = {"type": rfilter}
+    r = MitsubaRenderer(d)
+    k, spp = 24, 8
+    rim = np.zeros((32, 48), bool)
+    rim[:2], rim[-2:], rim[:, :2], rim[:, -2:] = True, True, True, True
+
+    def stats(sums):
+        out = []
+        for region in (rim, ~rim):
+            out += list(sums.weighted[region].sum(0)) + [sums.weight[region].sum()]
+        return out
+
+    ours = np.array([stats(r.render_pass(spp, 100 + i)) for i in range(k)])
+    # Mitsuba's own render call (integrator.render, develop=False: the film's raw block).
+    theirs = np.array([stats(r._native_pass(spp, 500 + i)) for i in range(k)])
+    t = [_welch_t(ours[:, j], theirs[:, j]) for j in range(ours.shape[1])]
+    assert max(abs(v) for v in t) < 4.5, t
+    # The rim really is cut: the outermost pixels get less filter weight than interior ones.
+    last = r.render_pass(spp, 99).weight
+    assert last[0, 4:-4].mean() < 0.9 * last[4:-4, 4:-4].mean()
