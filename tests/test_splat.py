@@ -138,8 +138,10 @@ def _welch_t(a: np.ndarray, b: np.ndarray) -> float:
     return float((a.mean() - b.mean()) / se)
 
 
-@pytest.mark.parametrize("rfilter", ["gaussian", "tent"])
-def test_same_estimator_as_mitsubas_render(mi, rfilter):
+@pytest.mark.parametrize("rfilter, sample_border", [
+    ("gaussian", False), ("tent", False), ("gaussian", True),
+], ids=["gaussian", "tent", "gaussian-sample_border"])
+def test_same_estimator_as_mitsubas_render(mi, rfilter, sample_border):
     """Passes match Mitsuba's own render() of the same filter, inside the frame and at its rim.
 
     Each pass is reduced to a few region sums (raw weighted RGB and filter weight, over the
@@ -148,13 +150,15 @@ def test_same_estimator_as_mitsubas_render(mi, rfilter):
     spread is measured, neighbouring pixels' correlation included. 8 statistics; |t| < 4.5
     for all of them holds with probability ~0.9996 under the null. It can fail: a box filter in
     place of the gaussian, rescaled to the same total weight, moves the rim's weight by about
-    100 standard errors (measured with these seeds).
+    100 standard errors (measured with these seeds). With ``sample_border`` Mitsuba also
+    samples a ring of pixels outside the frame, whose splats reach into the rim.
     """
     from progressive.mitsuba import MitsubaRenderer, default_scene_dict
 
     d = default_scene_dict(resolution=48)
     d["sensor"]["film"]["height"] = 32
     d["sensor"]["film"]["rfilter"] = {"type": rfilter}
+    d["sensor"]["film"]["sample_border"] = sample_border
     r = MitsubaRenderer(d)
     k, spp = 24, 8
     rim = np.zeros((32, 48), bool)
@@ -171,6 +175,46 @@ def test_same_estimator_as_mitsubas_render(mi, rfilter):
     theirs = np.array([stats(r._native_pass(spp, 500 + i)) for i in range(k)])
     t = [_welch_t(ours[:, j], theirs[:, j]) for j in range(ours.shape[1])]
     assert max(abs(v) for v in t) < 4.5, t
-    # The rim really is cut: the outermost pixels get less filter weight than interior ones.
+    # Without sample_border the rim really is cut: its outermost pixels get less filter weight
+    # than interior ones; with it, about as much.
     last = r.render_pass(spp, 99).weight
-    assert last[0, 4:-4].mean() < 0.9 * last[4:-4, 4:-4].mean()
+    edge = last[0, 4:-4].mean() / last[4:-4, 4:-4].mean()
+    assert (0.95 < edge < 1.05) if sample_border else (edge < 0.9), edge
+
+
+_SCALAR_SCRIPT = """
+import warnings
+import numpy as np
+from progressive.mitsuba import MitsubaRenderer, default_scene_dict, select_variant
+select_variant("scalar_rgb")
+d = default_scene_dict(resolution=12)
+d["sensor"]["film"]["height"] = 8
+d["sensor"]["film"]["rfilter"] = {"type": "gaussian"}
+d["sensor"]["sampler"] = {"type": "stratified", "sample_count": 4}
+warnings.simplefilter("ignore", RuntimeWarning)
+r = MitsubaRenderer(d)
+a, b, c = r.render_pass(4, 1), r.render_pass(4, 1), r.render_pass(4, 2)
+assert np.array_equal(a.weighted, b.weighted) and np.array_equal(a.weight, b.weight)
+assert not np.array_equal(a.weighted, c.weighted)
+assert not np.allclose(a.weight, np.round(a.weight))
+d["sensor"]["sampler"] = {"type": "independent", "sample_count": 4}
+native = MitsubaRenderer(d)  # Mitsuba's own scalar render of the same film and filter
+ours = np.mean([r.render_pass(4, 10 + i).weight.sum() for i in range(10)])
+theirs = np.mean([native.render_pass(4, 10 + i).weight.sum() for i in range(10)])
+print("ok", ours / theirs)
+"""
+
+
+def test_a_replaced_sampler_with_a_gaussian_filter_on_a_scalar_variant():
+    # The scalar variants splat one sample at a time, in a fixed order (a separate process:
+    # the tests' own variant is an LLVM one).
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _SCALAR_SCRIPT], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    # The filter weight per sample (Mitsuba's gaussian is not normalised, and on a film this
+    # small much of it falls past the edges) is Mitsuba's own scalar render's. Measured: 1.005.
+    ratio = float(proc.stdout.split()[-1])
+    assert abs(ratio - 1) < 0.03, ratio

@@ -175,11 +175,6 @@ class MitsubaRenderer:
         So every pass draws independent uniform samples over each pixel, with the scene's
         filter, instead: the same estimator of the same image, with per-pass seeds.
         """
-        if self._film.sample_border():
-            raise ValueError(
-                f"the scene's {self.sampler_name} must be replaced by an independent sampler "
-                f"for progressive passes, which does not support an hdrfilm with sample_border: "
-                f"use <sampler type=\"independent\"> or drop sample_border")
         note = (f"the scene's {self.sampler_name} is replaced by independent uniform samples "
                 f"(same image in expectation, per-pass seeds): its strata cannot be split "
                 f"into progressive passes, and the stop rule assumes independent samples; use "
@@ -318,11 +313,13 @@ class MitsubaRenderer:
             with a wider filter).
         """
         spp = self._check_spp(spp)
-        if not self.filter_is_box and not self.variant.startswith("scalar"):
+        if not self.filter_is_box and (self.sampler_replaced
+                                       or not self.variant.startswith("scalar")):
             # A wider filter: Mitsuba's splats of neighbouring pixels race (float32 atomics from
             # different threads), so the pass is traced, then splatted in classes of pixels
             # whose footprints never meet (progressive.mitsuba.splat): bit-reproducible, with
-            # an independent sampler and its own seeds (the same estimator as render()).
+            # an independent sampler and its own seeds (the same estimator as render()). The
+            # scalar variants keep Mitsuba's own multi-threaded render for the scene's sampler.
             stream = _STREAM_REPLACED if self.sampler_replaced else _STREAM_SPLAT
             return splat_pass(self, spp, _seed_u32(seed, stream))
         if self.sampler_replaced:

@@ -166,6 +166,9 @@ def splat_pass(renderer, spp: int, seed: int):
     alpha = bool(mi.has_flag(film.flags(), mi.FilmFlags.Alpha))
     offset = mi.ScalarVector2f(film.crop_offset())
     sampler = renderer._sampler()
+    if renderer.variant.startswith("scalar"):
+        _splat_scalar(renderer, sampler, n_grid, spp, seed, border, alpha, offset)
+        return renderer._raw_sums()
     with dr.suspend_grad():
         for i, samples in enumerate(_chunks(spp, n_grid)):
             chunk_seed = seed if i == 0 else seed_u32(seed, i)
@@ -215,3 +218,18 @@ def _trace_chunk(renderer, sampler, n_grid, samples, spp, seed, border, alpha) -
     # Drop the sampler's references to this chunk's graph.
     sampler.seed(0, 1)
     return stored
+
+
+def _splat_scalar(renderer, sampler, n_grid, spp, seed, border, alpha, offset) -> None:
+    """Scalar variants: one sample at a time from one random stream, in a fixed order."""
+    mi = _mi()
+    film = renderer._film
+    block = film.create_block()
+    sampler.seed(seed, 1)
+    for pixel in range(n_grid):
+        for _ in range(spp):
+            rgb, pos, aovs, valid_alpha = renderer._trace(sampler, pixel, float(spp), True,
+                                                          border=border)
+            values = [rgb[0], rgb[1], rgb[2]] + ([valid_alpha] if alpha else [])
+            block.put(pos + offset, values + [1.0] + [float(v) for v in aovs])
+    film.put_block(block)
