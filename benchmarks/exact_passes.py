@@ -11,7 +11,16 @@ process, seconds per million samples of:
 - ``render_pixels`` with 64 samples in every pixel: the per-pixel path (adaptive passes,
   replaced samplers), with its read-back and numpy sum;
 
-interleaved over ``--repeats`` rounds (the minimum of each is kept), as ratios to the baseline.
+and, on the same scene with Mitsuba's gaussian filter (radius 2 px):
+
+- ``gaussian native(64)`` / ``gaussian native(63)``: one ``integrator.render`` call, Mitsuba's
+  own splat, whose float32 atomics race between threads (the baseline of these rows);
+- ``gaussian render_pass(64)`` / ``(63)``: the bit-reproducible pass of
+  :mod:`progressive.mitsuba.splat` (one trace kernel, then one splat kernel per class of
+  pixels whose footprints never meet: 6 x 6 classes for this filter);
+
+interleaved over ``--repeats`` rounds (the minimum of each is kept), as ratios to the baseline
+of their filter.
 
     python -m benchmarks.exact_passes [--resolution 256] [--repeats 5]
 """
@@ -39,27 +48,41 @@ def main(argv=None) -> int:
 
     variant, _warning = adapter.select_variant("auto")
     renderer = adapter.MitsubaRenderer(adapter.default_scene_dict(resolution=args.resolution))
+    scene = adapter.default_scene_dict(resolution=args.resolution)
+    scene["sensor"]["film"]["rfilter"] = {"type": "gaussian"}
+    gaussian = adapter.MitsubaRenderer(scene)
     n_pix = renderer.width * renderer.height
     pixels, counts = np.arange(n_pix), np.full(n_pix, 64)
+    # name: (call, spp, baseline of its ratio)
     cases = {
-        "render_pass(64)": (lambda seed: renderer.render_pass(64, seed), 64),
-        "render_pass(63)": (lambda seed: renderer.render_pass(63, seed), 63),
-        "render_pixels(64 each)": (lambda seed: renderer.render_pixels(pixels, counts, seed), 64),
+        "render_pass(64)": (lambda seed: renderer.render_pass(64, seed), 64, "render_pass(64)"),
+        "render_pass(63)": (lambda seed: renderer.render_pass(63, seed), 63, "render_pass(64)"),
+        "render_pixels(64 each)": (lambda seed: renderer.render_pixels(pixels, counts, seed), 64,
+                                   "render_pass(64)"),
+        # Mitsuba's own racing splat: what a non-box pass was before it was made exact.
+        "gaussian native(64)": (lambda seed: gaussian._native_pass(64, seed), 64,
+                                "gaussian native(64)"),
+        "gaussian render_pass(64)": (lambda seed: gaussian.render_pass(64, seed), 64,
+                                     "gaussian native(64)"),
+        "gaussian native(63)": (lambda seed: gaussian._native_pass(63, seed), 63,
+                                "gaussian native(64)"),
+        "gaussian render_pass(63)": (lambda seed: gaussian.render_pass(63, seed), 63,
+                                     "gaussian native(64)"),
     }
-    for call, _ in cases.values():  # compile every kernel outside the measurement
+    for call, _, _ in cases.values():  # compile every kernel outside the measurement
         call(0)
     best = {name: float("inf") for name in cases}
     for r in range(args.repeats):
-        for name, (call, spp) in cases.items():
+        for name, (call, spp, _) in cases.items():
             t0 = time.perf_counter()
             call(1 + r)
             best[name] = min(best[name], (time.perf_counter() - t0) / (n_pix * spp) * 1e6)
-    base = best["render_pass(64)"]
-    rows = [{"case": name, "s_per_million_samples": round(s, 4), "ratio": round(s / base, 3)}
+    rows = [{"case": name, "s_per_million_samples": round(s, 4),
+             "ratio": round(s / best[cases[name][2]], 3), "ratio_to": cases[name][2]}
             for name, s in best.items()]
     for row in rows:
-        print(f"{row['case']:<24} {row['s_per_million_samples']:.4f} s/Msample   "
-              f"x{row['ratio']:.3f}")
+        print(f"{row['case']:<26} {row['s_per_million_samples']:.4f} s/Msample   "
+              f"x{row['ratio']:.3f} (to {row['ratio_to']})")
     RESULTS.mkdir(exist_ok=True)
     out = RESULTS / "exact_passes.json"
     out.write_text(json.dumps({"variant": variant, "resolution": args.resolution,

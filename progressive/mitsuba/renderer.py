@@ -300,7 +300,7 @@ class MitsubaRenderer:
         seed : int
             Any Python int; distinct seeds (below 2**32) give statistically independent passes,
             the same seed the same pass, bit for bit, with any reconstruction filter (on the
-            LLVM variants). With a box filter and the scene's independent sampler a pass of a
+            LLVM variants; with a box filter on every variant). With a box filter and the scene's independent sampler a pass of a
             power-of-two spp is ``integrator.render(seed=seed)``'s; with any other filter
             (:mod:`progressive.mitsuba.splat`) it is the same estimator with its own random
             numbers.
@@ -313,13 +313,13 @@ class MitsubaRenderer:
             with a wider filter).
         """
         spp = self._check_spp(spp)
-        if not self.filter_is_box and (self.sampler_replaced
-                                       or not self.variant.startswith("scalar")):
+        if not self.filter_is_box and (self.sampler_replaced or self.variant.startswith("llvm")):
             # A wider filter: Mitsuba's splats of neighbouring pixels race (float32 atomics from
             # different threads), so the pass is traced, then splatted in classes of pixels
-            # whose footprints never meet (progressive.mitsuba.splat): bit-reproducible, with
-            # an independent sampler and its own seeds (the same estimator as render()). The
-            # scalar variants keep Mitsuba's own multi-threaded render for the scene's sampler.
+            # whose footprints never meet (progressive.mitsuba.splat): bit-reproducible on the
+            # LLVM backend, whose work blocks it is laid out for, with an independent sampler
+            # and its own seeds (the same estimator as render()). Scalar and CUDA variants keep
+            # Mitsuba's own render for the scene's independent sampler.
             stream = _STREAM_REPLACED if self.sampler_replaced else _STREAM_SPLAT
             return splat_pass(self, spp, _seed_u32(seed, stream))
         if self.sampler_replaced:

@@ -17,6 +17,9 @@ rendered in two steps:
    laid out so that no Dr.Jit work block boundary cuts one (:func:`slot_lanes`): every pixel of
    the frame then receives its adds from one thread, in lane order, in one kernel at a time.
 
+Step 2 is laid out for the LLVM backend's work blocks and thread-local copies; on scalar
+variants (a replaced sampler only) samples are put one at a time, in a fixed order, instead.
+
 The estimator is Mitsuba's ``render()`` (a uniform position in each pixel, the integrator's
 ``sample()``, the film's filter), with an independent sampler and its own per-pass seeds: the
 same image in expectation, not the same random numbers as ``mi.render(seed=...)``.
