@@ -107,29 +107,41 @@ def mi():
 
 
 @pytest.mark.parametrize("rfilter", ["gaussian", "tent", "mitchell", "lanczos"])
-def test_footprint_bounds_mitsubas_own_image_block(mi, rfilter):
-    """Samples at a pixel's extreme positions, splatted by Mitsuba, stay within footprint_px."""
-    film = mi.load_dict({"type": "hdrfilm", "width": 64, "height": 8,
+@pytest.mark.parametrize("p", [-2, 0, 37, 63], ids=["ring", "first", "inner", "last"])
+def test_footprint_bounds_mitsubas_own_image_block(mi, rfilter, p):
+    """Samples at a pixel's extreme positions, splatted by Mitsuba, stay within footprint_px.
+
+    Pixel 37 is inside a 64-pixel-wide block, far enough from 0 that ``p + u`` with u just
+    below 1 rounds to ``p + 1`` in float32; 0 and 63 are the frame's first and last columns (a
+    footprint cut there must not wrap into another row), -2 is in the ring that an hdrfilm with
+    ``sample_border`` also samples.
+    """
+    width, height, row = 64, 9, 4
+    film = mi.load_dict({"type": "hdrfilm", "width": width, "height": height,
                          "rfilter": {"type": rfilter}})
     film.prepare([])
-    radius = float(film.rfilter().radius())
-    span = footprint_px(radius)
-    p = 37  # a pixel whose float32 neighbourhood rounds u -> 1 - 2^-24 up to p + 1
-    ulp_below_one = np.float32(1.0) - np.float32(2.0**-24)
-    offsets = [0.0, 0.25, 0.5, 0.75, 0.999, float(ulp_below_one), 1.0]
-    reached = set()
+    span = footprint_px(float(film.rfilter().radius()))
+    below_one = float(np.float32(1.0) - np.float32(2.0**-24))
+    offsets = [0.0, 0.25, 0.5, 0.75, 0.999, below_one, 1.0]
+    xs = mi.Float(np.float32([p + u for u in offsets for _ in offsets]))
+    ys = mi.Float(np.float32([row + v for _ in offsets for v in offsets]))
+    cols, rows = set(), set()
     for coalesce in (True, False):
         block = mi.ImageBlock(film.crop_size(), [0, 0], 4, rfilter=film.rfilter(),
                               coalesce=coalesce)
-        xs = mi.Float([p + u for u in offsets])
-        block.put(mi.Point2f(xs, mi.Float(4.5)), [mi.Float(1.0)] * 4)
+        block.put(mi.Point2f(xs, ys), [mi.Float(1.0)] * 4)
         weight = np.array(block.tensor())[..., 3]
-        columns = np.nonzero(np.abs(weight).sum(0))[0]
-        assert columns.size, rfilter
-        reached.update(columns.tolist())
-    assert max(reached) - min(reached) + 1 <= span, (rfilter, sorted(reached), span)
-    # ... and the bound is not loose by more than the float32 rounding case allows.
-    assert max(reached) - min(reached) + 1 >= span - 2
+        r, c = np.nonzero(weight)
+        cols.update(c.tolist())
+        rows.update(r.tolist())
+    if not cols:  # a ring pixel beyond this filter's reach (tent: radius 1 px)
+        assert p < 0 and p + 1 + float(film.rfilter().radius()) <= 0.5
+        return
+    assert max(cols) - min(cols) + 1 <= span and max(rows) - min(rows) + 1 <= span
+    assert p - span < min(cols) and max(cols) < p + span, sorted(cols)  # no wrap-around
+    assert row - span < min(rows) and max(rows) < row + span, sorted(rows)
+    if p == 37:  # ... and the bound is tight up to the float32 rounding case
+        assert max(cols) - min(cols) + 1 >= span - 1
 
 
 def _welch_t(a: np.ndarray, b: np.ndarray) -> float:
