@@ -92,6 +92,18 @@ def test_a_non_box_pass_with_an_odd_frame_and_many_samples_is_bit_reproducible()
     _assert_same_sums(a, b)
 
 
+@pytest.mark.slow
+def test_a_non_box_pass_on_a_large_frame_is_bit_reproducible():
+    # 520 x 512 pixels x 4 channels is past Dr.Jit's 2^20-entry threshold for per-thread copies
+    # of a scatter target (ReduceMode.Expand): here the adds go straight into the block.
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    r = MitsubaRenderer(_cornell("gaussian", 520, 512))
+    a, b = r.render_pass(1, 2), r.render_pass(1, 2)
+    _assert_same_sums(a, b)
+
+
 _PASS_SCRIPT = """
 import sys
 import numpy as np
