@@ -206,6 +206,44 @@ def test_every_schedule_is_bit_reproducible_with_a_gaussian_filter(overrides):
     assert (a.spp, a.stop_reason) == (b.spp, b.stop_reason)
 
 
+def test_extra_channels_of_a_non_box_pass_are_bit_reproducible():
+    # Alpha and an aov integrator's channels go through the same class-by-class splat.
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    d = _cornell("mitchell")
+    d["sensor"]["film"]["pixel_format"] = "rgba"
+    d["integrator"] = {"type": "aov", "aovs": "dd:depth", "integrator": {"type": "path"}}
+    r = MitsubaRenderer(d)
+    a, b = r.render_pass(13, 7), r.render_pass(13, 7)
+    _assert_same_sums(a, b)
+    np.testing.assert_array_equal(a.extra, b.extra)
+    assert r.extra_channels[0] == "A" and "dd.T" in r.extra_channels
+    # Alpha is splatted like the colour: its share of the filter weight is that of Mitsuba's
+    # own render (about 0.63 in both: the camera also sees the void around the open box).
+    native = r._native_pass(16, 7)
+    ours_share = a.extra[..., 0].sum() / a.weight.sum()
+    assert ours_share == pytest.approx(native.extra[..., 0].sum() / native.weight.sum(), rel=0.01)
+
+
+@pytest.mark.slow
+def test_the_cli_writes_the_same_gaussian_image_twice(tmp_path):
+    xml = tmp_path / "small_gaussian.xml"
+    xml.write_text(SMALL.read_text().replace('<rfilter type="box"/>',
+                                             '<rfilter type="gaussian"/>'))
+    outs = [tmp_path / f"run{i}.exr" for i in range(2)]
+    for out in outs:
+        proc = subprocess.run([*CLI, str(xml), "--threshold", "1e-4", "--max-spp", "48",
+                               "--seed", "9", "-q", "-o", str(out)],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+    a, b = (read_image(out) for out in outs)
+    assert a.shape == (32, 48, 3) and np.isfinite(a).all()
+    np.testing.assert_array_equal(a, b)
+    metas = [json.loads(out.with_suffix(".json").read_text()) for out in outs]
+    assert metas[0]["spp"] == metas[1]["spp"] == 48
+
+
 def test_a_denoised_gaussian_render_is_bit_reproducible():
     # Features (albedo, normal) come from the same splat path as the colour.
     import progressive
