@@ -16,8 +16,8 @@ and, on the same scene with Mitsuba's gaussian filter (radius 2 px):
 - ``gaussian native(64)`` / ``gaussian native(63)``: one ``integrator.render`` call, Mitsuba's
   own splat, whose float32 atomics race between threads (the baseline of these rows);
 - ``gaussian render_pass(64)`` / ``(63)``: the bit-reproducible pass of
-  :mod:`progressive.mitsuba.splat` (one trace kernel, then one splat kernel per class of
-  pixels whose footprints never meet: 6 x 6 classes for this filter);
+  :mod:`progressive.mitsuba.splat` (one trace kernel, then one splat kernel for each of
+  four classes of 8 x 8-pixel tiles whose reach never meets);
 
 interleaved over ``--repeats`` rounds (the minimum of each is kept), as ratios to the baseline
 of their filter.

@@ -6,7 +6,7 @@ pixels with float32 atomics, whose order changes with thread timing wherever a p
 are split between two of Dr.Jit's work blocks. Passes are now rendered as power-of-two native
 calls (one block per pixel) and per-pixel passes are summed by numpy in a fixed order; the
 tests below fail if either regresses. With a non-box filter, neighbouring pixels' splats raced
-too (1e-6); such passes are now traced, then splatted class by class
+too (1e-6); such passes are now traced, then splatted one class of tiles at a time
 (:mod:`progressive.mitsuba.splat`). The non-box tests failed before that change (same seed,
 different sums in 3 of 3 runs).
 """
@@ -82,8 +82,8 @@ def test_a_non_box_pass_is_bit_reproducible(filtered_renderer, spp):
 
 
 def test_a_non_box_pass_with_an_odd_frame_and_many_samples_is_bit_reproducible():
-    # 97 x 61 pixels at 64 spp: classes of odd pixel counts, 64-lane slots, several Dr.Jit
-    # work blocks per kernel (a slot layout padded to the thread count only failed here).
+    # 97 x 61 pixels at 64 spp: partial tiles at the edges, 64-lane slots, several Dr.Jit work
+    # blocks per kernel (a layout padded to the thread count, not twice it, failed here).
     from progressive.mitsuba import MitsubaRenderer, select_variant
 
     select_variant("auto")

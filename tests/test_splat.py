@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from progressive.mitsuba.splat import (MAX_SLOT_LANES, _chunks, class_pixels, footprint_px,
-                                       slot_lanes)
+from progressive.mitsuba.splat import (MAX_SLOT_LANES, MAX_TILE_LANES, _chunks, footprint_px,
+                                       tile_classes, tile_lanes, tile_px)
 
 # -- layout (no Mitsuba) -----------------------------------------------------------------------
 
@@ -31,42 +31,54 @@ def test_footprint_by_hand(radius, expected):
     assert footprint_px(radius) == expected
 
 
-def test_classes_partition_the_frame_and_keep_their_pixels_apart():
-    width, height, period = 23, 14, 6
-    classes = class_pixels(width, height, period)
-    assert len(classes) == period * period
-    every = np.sort(np.concatenate(classes))
-    np.testing.assert_array_equal(every, np.arange(width * height))
-    for pixels in classes:
-        y, x = np.divmod(pixels, width)
-        dx = np.abs(x[:, None] - x[None, :])
-        dy = np.abs(y[:, None] - y[None, :])
-        apart = (dx >= period) | (dy >= period) | np.eye(len(pixels), dtype=bool)
-        assert apart.all()
-    # A frame smaller than the period has fewer, non-empty classes.
-    assert [c.tolist() for c in class_pixels(2, 1, 6)] == [[0], [1]]
+def test_tile_side_is_a_power_of_two_covering_the_footprint():
+    assert [tile_px(r) for r in (1.0, 1.5, 2.0, 3.0, 4.0)] == [4, 8, 8, 8, 16]
 
 
-def test_slot_lanes_layout():
-    pixels = np.array([5, 9, 2])
-    index, valid = slot_lanes(pixels, 3, workers=2)
-    # 3 samples take a 4-lane slot; 3 slots pad to 4 (a multiple of 2 x 2 workers).
+def test_tile_classes_partition_the_frame_and_keep_their_reach_apart():
+    width, height, tile = 23, 14, 8
+    span = footprint_px(2.0)  # 6 <= 8
+    classes = tile_classes(width, height, tile)
+    assert len(classes) == 4 and all(c.shape[1] == tile * tile for c in classes)
+    every = np.concatenate([c.ravel() for c in classes])
+    every = np.sort(every[every >= 0])
+    np.testing.assert_array_equal(every, np.arange(width * height))  # each pixel once
+    for tiles in classes:
+        # The pixels each tile's samples can reach (its footprint-wide dilation) are disjoint.
+        reach = np.zeros((height + 2 * span, width + 2 * span), int)
+        for pixels in tiles:
+            y, x = np.divmod(pixels[pixels >= 0], width)
+            box = np.zeros_like(reach, bool)
+            box[y.min():y.max() + span, x.min():x.max() + span] = True
+            reach += box
+        assert reach.max() == 1
+    # A frame of one tile has one class; edge tiles are padded with -1.
+    (only,) = tile_classes(3, 2, 4)
+    assert only.tolist() == [[0, 1, 2, -1, 3, 4, 5, -1] + [-1] * 8]
+
+
+def test_tile_lanes_layout():
+    tiles = np.array([[5, -1], [9, 2]])  # two 2-pixel "tiles" (the layout does not care)
+    index, valid = tile_lanes(tiles, 3, workers=1)
+    # 3 samples take a 4-lane slot; 2 tiles is a multiple of 2 x 1 worker.
     assert index.dtype == np.uint32 and index.shape == valid.shape == (16,)
-    np.testing.assert_array_equal(index.reshape(4, 4), [[15, 16, 17, 0], [27, 28, 29, 0],
-                                                        [6, 7, 8, 0], [0, 0, 0, 0]])
-    np.testing.assert_array_equal(valid.reshape(4, 4).sum(1), [3, 3, 3, 0])
-    # One sample of one pixel on one worker still launches MIN_LANES lanes.
-    index, valid = slot_lanes(np.array([7]), 1, workers=1)
+    np.testing.assert_array_equal(index.reshape(4, 4), [[15, 16, 17, 0], [0, 0, 0, 0],
+                                                        [27, 28, 29, 0], [6, 7, 8, 0]])
+    np.testing.assert_array_equal(valid.reshape(4, 4).sum(1), [3, 0, 3, 3])
+    # One sample of one 1-pixel tile on one worker still launches MIN_LANES lanes.
+    index, valid = tile_lanes(np.array([[7]]), 1, workers=1)
     assert index.size == 4 and valid.tolist() == [True, False, False, False]
-    with pytest.raises(ValueError, match="samples per slot"):
-        slot_lanes(pixels, MAX_SLOT_LANES + 1, workers=2)
+    with pytest.raises(ValueError, match="do not fit a splat kernel"):
+        tile_lanes(tiles, MAX_SLOT_LANES + 1, workers=2)
+    with pytest.raises(ValueError, match="do not fit a splat kernel"):
+        tile_lanes(np.zeros((1, 64), int), 512, workers=2)  # 64 x 512 lanes > 16384
 
 
 @pytest.mark.parametrize("workers", [1, 2, 3, 16])
-def test_slots_never_straddle_a_work_block(workers):
+def test_tiles_never_straddle_a_work_block(workers):
     # Dr.Jit's LLVM launch heuristic (drjit-core LLVMThreadState::launch), with 2 x workers
     # blocks in its middle regime (and `workers` blocks in older releases).
-    def blocks(size, packet, cores, n_blocks_mid):
+    def block_size(size, packet, cores, n_blocks_mid):
         packets = -(-size // packet)
         if cores <= 1:
             return size
@@ -78,21 +90,24 @@ def test_slots_never_straddle_a_work_block(workers):
 
     rng = np.random.default_rng(1)
     for _ in range(200):
-        n_pix = int(rng.integers(1, 3000))
-        samples = int(rng.integers(1, MAX_SLOT_LANES + 1))
-        slot = 1 << (samples - 1).bit_length()
-        index, _valid = slot_lanes(np.arange(n_pix), samples, workers)
+        tile = int(rng.choice([4, 8, 16]))
+        n_tiles = int(rng.integers(1, 400))
+        samples = int(rng.integers(1, MAX_TILE_LANES // tile**2 + 1))
+        unit = tile * tile * (1 << (samples - 1).bit_length())
+        index, _valid = tile_lanes(np.zeros((n_tiles, tile * tile), int), samples, workers)
+        assert index.size % unit == 0
         for packet in (4, 8, 16):
             for mid in (workers, 2 * workers):
-                block = blocks(index.size, packet, workers, mid)
-                # Every block boundary is a slot boundary, or every slot fills whole blocks.
-                assert block % slot == 0 or slot % block == 0, (n_pix, samples, packet, mid)
+                block = block_size(index.size, packet, workers, mid)
+                # Every block boundary is a tile boundary, or every tile fills whole blocks.
+                assert block % unit == 0 or unit % block == 0, (n_tiles, samples, packet, mid)
 
 
 def test_chunks_cover_the_pass():
-    assert _chunks(13, 1536) == [13]
-    assert _chunks(3000, 1536) == [1024, 1024, 952]
-    big = _chunks(5, 1 << 21)  # 4M samples per chunk: two samples a pixel
+    assert _chunks(13, 1536, 8) == [13]
+    assert _chunks(600, 1536, 8) == [256, 256, 88]  # 64-pixel tiles: 256 samples a pixel
+    assert _chunks(1500, 1536, 4) == [1024, 476]  # 16-pixel tiles: the 1024 cap a pixel
+    big = _chunks(5, 1 << 21, 8)  # 4M samples per chunk: two samples a pixel
     assert big == [2, 2, 1] and sum(big) == 5
 
 

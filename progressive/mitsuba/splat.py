@@ -8,14 +8,16 @@ rendered in two steps:
 
 1. **Trace**: one kernel per chunk of samples computes every sample's film position and values
    (colour, alpha, AOVs) and stores them; it writes nothing shared.
-2. **Splat**: the frame's pixels are split into ``K x K`` classes by ``(x mod K, y mod K)``,
-   with ``K`` wider than the span of pixels one pixel's samples can reach
-   (:func:`footprint_px`), so no two pixels of a class reach a common pixel. Per class, one
-   kernel gathers that class's samples and puts them into one image block with Mitsuba's own
-   ``ImageBlock.put`` (the film's filter weights), and is evaluated before the next class. A
-   pixel's samples take a slot of consecutive lanes whose size is a power of two, and slots are
-   laid out so that no Dr.Jit work block boundary cuts one (:func:`slot_lanes`): every pixel of
-   the frame then receives its adds from one thread, in lane order, in one kernel at a time.
+2. **Splat**: the frame is cut into square tiles of ``T`` pixels, ``T`` a power of two at
+   least as wide as the span of pixels that one pixel's samples can reach
+   (:func:`footprint_px`; ``T = 8`` for the gaussian), and the tiles into four classes by
+   (tile column mod 2, tile row mod 2): two tiles of one class are a whole tile apart, so no
+   pixel is reached from both. Per class, one kernel gathers that class's samples and puts them
+   into a fresh image block with Mitsuba's own ``ImageBlock.put`` (the film's filter weights),
+   evaluated before the next class. A tile's samples take consecutive lanes (pixel by pixel,
+   each pixel's samples in a power-of-two slot), laid out so that no Dr.Jit work block boundary
+   cuts a tile (:func:`tile_lanes`): every pixel of the frame then receives its adds from one
+   thread, in lane order, in one kernel at a time.
 
 Step 2 is laid out for the LLVM backend's work blocks and thread-local copies; on scalar
 variants (a replaced sampler only) samples are put one at a time, in a fixed order, instead.
@@ -47,11 +49,14 @@ import numpy as np
 from progressive.mitsuba.backend import _dr, _mi
 from progressive.mitsuba.lanes import MIN_LANES, aligned, seed_u32
 
-__all__ = ["MAX_SLOT_LANES", "class_pixels", "footprint_px", "splat_pass", "slot_lanes"]
+__all__ = ["MAX_SLOT_LANES", "MAX_TILE_LANES", "footprint_px", "splat_pass", "tile_classes",
+           "tile_lanes", "tile_px"]
 
-#: Most samples of one pixel in one splat kernel (a power of two). Dr.Jit's LLVM work blocks
-#: hold 16384 lanes by default, and a slot must never be larger than a block.
+#: Most samples of one pixel in one splat kernel (a power of two).
 MAX_SLOT_LANES = 1 << 10
+#: Most lanes of one tile: a tile must fit in one of Dr.Jit's LLVM work blocks, 16384 lanes by
+#: default (``jit_llvm_block_size``; a smaller one set by hand would break the layout).
+MAX_TILE_LANES = 1 << 14
 
 # Samples traced per kernel: bounds the stored per-sample values (8 to 14 floats each).
 _MAX_SAMPLES_PER_CHUNK = 1 << 22
@@ -78,61 +83,80 @@ def footprint_px(radius_px: float) -> int:
     return max(coalesced, general, 1)
 
 
-def class_pixels(width: int, height: int, period: int) -> list[np.ndarray]:
-    """Flat indices (``y * width + x``) of each class ``(x mod period, y mod period)``.
+def tile_px(radius_px: float) -> int:
+    """Side in pixels of the splat's tiles: the power of two at or above :func:`footprint_px`."""
+    return 1 << (footprint_px(radius_px) - 1).bit_length()
 
-    Two pixels of one class are at least ``period`` pixels apart along x or y, so with
-    ``period >= footprint_px(radius)`` their footprints never overlap. Empty classes (a frame
-    narrower than the period) are left out; each class lists its pixels in raster order.
+
+def tile_classes(width: int, height: int, tile: int) -> list[np.ndarray]:
+    """The frame's ``tile x tile`` tiles in four classes, (tile column mod 2, tile row mod 2).
+
+    Each class is an integer array of shape (tiles, tile * tile): the flat indices
+    (``y * width + x``) of each tile's pixels, row by row, and -1 where a tile at the right or
+    bottom edge has no pixel. Tiles of one class are a tile apart, so with
+    ``tile >= footprint_px(radius)`` no pixel is reached from two of them. Empty classes (a
+    frame of one tile) are left out.
     """
-    flat = np.arange(width * height, dtype=np.int64)
-    y, x = np.divmod(flat, width)
-    key = (y % period) * period + (x % period)
-    order = np.argsort(key, kind="stable")
-    counts = np.bincount(key, minlength=period * period)
-    return [part for part in np.split(order, np.cumsum(counts)[:-1]) if part.size]
+    local = np.arange(tile * tile)
+    ly, lx = np.divmod(local, tile)
+    ty, tx = np.meshgrid(np.arange(-(-height // tile)), np.arange(-(-width // tile)),
+                         indexing="ij")
+    classes = []
+    for cy in (0, 1):
+        for cx in (0, 1):
+            x = tx[cy::2, cx::2].reshape(-1, 1) * tile + lx
+            y = ty[cy::2, cx::2].reshape(-1, 1) * tile + ly
+            if x.size:
+                classes.append(np.where((x < width) & (y < height), y * width + x, -1))
+    return classes
 
 
-def slot_lanes(pixels: np.ndarray, samples: int, workers: int) -> tuple[np.ndarray, np.ndarray]:
+def tile_lanes(tiles: np.ndarray, samples: int, workers: int) -> tuple[np.ndarray, np.ndarray]:
     """Gather indices and a validity mask for one class's splat kernel.
 
-    Sample ``k`` of the ``i``-th listed pixel is stored at ``pixels[i] * samples + k`` (the trace
-    kernel's layout). Each pixel gets a slot of ``slot`` lanes, ``slot`` the power of two at or
-    above ``samples``; the lanes past ``samples`` are masked off. The number of slots is padded
-    to a multiple of ``2 * workers`` (``workers``: Dr.Jit's thread count), which keeps every
-    slot inside one work block: Dr.Jit's LLVM launch (drjit-core ``LLVMThreadState::launch``)
-    cuts a kernel of ``size`` lanes into one block per SIMD packet (few packets), or
-    ``B = 2 * workers`` blocks of ``ceil(packets / B)`` packets (up to 2 x 16384 lanes per
-    worker; older releases used ``B = workers``), or blocks of 16384 lanes. Packets and 16384
-    are powers of two; with ``slots = m * 2 * workers`` and ``slot`` a power of two, each of
-    those block sizes is a multiple of ``slot``, or a power of two that ``slot`` is a multiple
-    of (a slot larger than a packet never meets the one-packet regime: it has more packets than
-    blocks). Measured: padding to ``workers`` only left 97 x 61 pixels at 64 spp unequal.
+    Sample ``k`` of pixel ``p`` is stored at ``p * samples + k`` (the trace kernel's layout).
+    A tile takes ``tile * tile * slot`` consecutive lanes, pixel by pixel, ``slot`` the power
+    of two at or above ``samples``; lanes past ``samples``, and those of pixels outside the frame
+    (-1 in ``tiles``), are masked off. The number of tiles is padded to a multiple of
+    ``2 * workers`` (``workers``: Dr.Jit's thread count), which keeps every tile inside one work
+    block: Dr.Jit's LLVM launch (drjit-core ``LLVMThreadState::launch``) cuts a kernel into one
+    block per SIMD packet (few packets), or ``B = 2 * workers`` blocks of ``ceil(packets / B)``
+    packets (up to 2 x 16384 lanes per worker; older releases used ``B = workers``), or blocks
+    of 16384 lanes. Packets and 16384 are powers of two, and so is a tile's lane count ``U``
+    (at most :data:`MAX_TILE_LANES`); with ``m * 2 * workers`` tiles each of those block sizes is
+    a multiple of ``U``, or a power of two that ``U`` is a multiple of (a tile larger than a
+    packet never meets the one-packet regime: it has more packets than blocks). Measured: with
+    one pixel per unit, padding to ``workers`` only left 97 x 61 pixels at 64 spp unequal.
 
     Returns
     -------
     (array of uint32, array of bool)
-        Gather index and validity per lane, ``slots * slot`` lanes (at least ``MIN_LANES``).
+        Gather index and validity per lane (at least ``MIN_LANES`` lanes).
     """
-    if samples < 1 or samples > MAX_SLOT_LANES:
-        raise ValueError(f"samples per slot must be in [1, {MAX_SLOT_LANES}], got {samples}")
-    slot = 1 << (samples - 1).bit_length()
+    tiles = np.asarray(tiles, np.int64)
+    slot = 1 << (max(1, samples) - 1).bit_length()
+    if samples < 1 or samples > MAX_SLOT_LANES or tiles.shape[1] * slot > MAX_TILE_LANES:
+        raise ValueError(f"{samples} samples of {tiles.shape[1]}-pixel tiles do not fit a "
+                         f"splat kernel: at most {MAX_SLOT_LANES} a pixel and "
+                         f"{MAX_TILE_LANES} lanes a tile")
     step = 2 * max(1, int(workers))
-    slots = -(-len(pixels) // step) * step
-    while slots * slot < MIN_LANES:
-        slots += step
+    units = -(-len(tiles) // step) * step
+    while units * tiles.shape[1] * slot < MIN_LANES:
+        units += step
+    pixel = np.full((units, tiles.shape[1]), -1, np.int64)
+    pixel[:len(tiles)] = tiles
     lane = np.arange(slot, dtype=np.int64)
-    index = np.zeros((slots, slot), np.int64)
-    valid = np.zeros((slots, slot), bool)
-    index[:len(pixels)] = np.asarray(pixels, np.int64)[:, None] * samples + lane
-    valid[:len(pixels)] = lane < samples
+    index = pixel[:, :, None] * samples + lane
+    valid = (pixel[:, :, None] >= 0) & (lane < samples)
     index[~valid] = 0
     return index.astype(np.uint32).ravel(), valid.ravel()
 
 
-def _chunks(spp: int, n_pixels: int) -> list[int]:
-    """Samples per pixel of each trace kernel: at most one slot, and a bounded lane count."""
-    room = max(1, min(MAX_SLOT_LANES, _MAX_SAMPLES_PER_CHUNK // n_pixels))
+def _chunks(spp: int, n_pixels: int, tile: int) -> list[int]:
+    """Samples per pixel of each trace kernel: a tile's slots fit a work block, and a bounded
+    lane count."""
+    room = max(1, min(MAX_SLOT_LANES, MAX_TILE_LANES // (tile * tile),
+                      _MAX_SAMPLES_PER_CHUNK // n_pixels))
     cap = 1 << (room.bit_length() - 1)
     full, rest = divmod(spp, cap)
     return [cap] * full + ([rest] if rest else [])
@@ -165,7 +189,8 @@ def splat_pass(renderer, spp: int, seed: int):
     border = int(rfilter.border_size()) if film.sample_border() else 0
     grid_w, grid_h = renderer.width + 2 * border, renderer.height + 2 * border
     n_grid = grid_w * grid_h
-    classes = class_pixels(grid_w, grid_h, footprint_px(float(rfilter.radius())))
+    tile = tile_px(float(rfilter.radius()))
+    classes = tile_classes(grid_w, grid_h, tile)
     alpha = bool(mi.has_flag(film.flags(), mi.FilmFlags.Alpha))
     offset = mi.ScalarVector2f(film.crop_offset())
     sampler = renderer._sampler()
@@ -173,13 +198,13 @@ def splat_pass(renderer, spp: int, seed: int):
         _splat_scalar(renderer, sampler, n_grid, spp, seed, border, alpha, offset)
         return renderer._raw_sums()
     with dr.suspend_grad():
-        for i, samples in enumerate(_chunks(spp, n_grid)):
+        for i, samples in enumerate(_chunks(spp, n_grid, tile)):
             chunk_seed = seed if i == 0 else seed_u32(seed, i)
             stored = _trace_chunk(renderer, sampler, n_grid, samples, spp, chunk_seed, border,
                                   alpha)
             n_colour = 3 + alpha
-            for pixels in classes:
-                index, valid = slot_lanes(pixels, samples, dr.thread_count())
+            for tiles in classes:
+                index, valid = tile_lanes(tiles, samples, dr.thread_count())
                 lanes = mi.UInt32(aligned(index))
                 active = mi.Bool(aligned(valid))
                 got = [dr.gather(mi.Float, ch, lanes, active) for ch in stored]
@@ -192,7 +217,7 @@ def splat_pass(renderer, spp: int, seed: int):
                 # thread per pixel, the copies sum exactly.
                 block = film.create_block()
                 block.put(pos, values, active)
-                # One kernel per class: inside one kernel, two classes' adds would race again.
+                # One kernel per class: inside one kernel, neighbouring tiles' adds would race.
                 dr.eval(block.tensor())
                 film.put_block(block)  # an elementwise add, in class order
             del stored
