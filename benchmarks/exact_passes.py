@@ -18,9 +18,11 @@ and, on the same scene with Mitsuba's gaussian filter (radius 2 px):
 - ``gaussian render_pass(64)`` / ``(63)``: the bit-reproducible pass of
   :mod:`progressive.mitsuba.splat` (one trace kernel, then one splat kernel for each of
   four classes of 8 x 8-pixel tiles whose reach never meets);
+- ``gaussian native(4)`` / ``gaussian render_pass(4)``: both at 4 spp, where the splat's
+  per-pass launches weigh most (the baseline of these two is ``gaussian native(4)``);
 
 interleaved over ``--repeats`` rounds (the minimum of each is kept), as ratios to the baseline
-of their filter.
+of their filter (and spp).
 
     python -m benchmarks.exact_passes [--resolution 256] [--repeats 5]
 """
@@ -68,6 +70,11 @@ def main(argv=None) -> int:
                                 "gaussian native(64)"),
         "gaussian render_pass(63)": (lambda seed: gaussian.render_pass(63, seed), 63,
                                      "gaussian native(64)"),
+        # A short pass (early passes, time-limited calls): the splat's fixed cost shows most.
+        "gaussian native(4)": (lambda seed: gaussian._native_pass(4, seed), 4,
+                               "gaussian native(4)"),
+        "gaussian render_pass(4)": (lambda seed: gaussian.render_pass(4, seed), 4,
+                                    "gaussian native(4)"),
     }
     for call, _, _ in cases.values():  # compile every kernel outside the measurement
         call(0)

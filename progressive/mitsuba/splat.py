@@ -58,7 +58,8 @@ MAX_SLOT_LANES = 1 << 10
 #: default (``jit_llvm_block_size``; a smaller one set by hand would break the layout).
 MAX_TILE_LANES = 1 << 14
 
-# Samples traced per kernel: bounds the stored per-sample values (8 to 14 floats each).
+# Samples traced per kernel: bounds the stored per-sample values (5 floats each, more with
+# alpha and AOVs: up to about 200 MB).
 _MAX_SAMPLES_PER_CHUNK = 1 << 22
 
 
