@@ -289,6 +289,31 @@ def test_adaptive_resume_equals_the_straight_run(renderer, tmp_path, stop_after)
         [p.estimated_error for p in straight.passes]
 
 
+def test_a_resumed_gaussian_render_equals_the_straight_run(tmp_path):
+    from progressive.loop.run import render_renderer
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    renderer = MitsubaRenderer(_cornell("gaussian"))
+    overrides = {"threshold": 1e-4, "max_spp": 96, "schedule": "predictive"}
+    straight = render_renderer(renderer, seed=6, overrides=overrides)
+    ckpt = tmp_path / "g.ckpt.npz"
+    stop = threading.Event()
+
+    def progress(event):
+        if event.pass_index >= 2 and not event.done:
+            stop.set()
+
+    first = render_renderer(renderer, seed=6, overrides=overrides, checkpoint=ckpt,
+                            stop_event=stop, progress=progress)
+    assert first.stop_reason == "interrupted" and len(first.passes) == 2
+    resumed = render_renderer(renderer, seed=6, overrides=overrides, checkpoint=ckpt,
+                              resume=True)
+    assert resumed.resumed_from_spp == first.spp
+    np.testing.assert_array_equal(resumed.image, straight.image)
+    assert resumed.spp == straight.spp
+
+
 def _wait_for(path: Path, proc, timeout=120.0):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
