@@ -8,7 +8,7 @@ calls (one block per pixel) and per-pixel passes are summed by numpy in a fixed 
 tests below fail if either regresses. With a non-box filter, neighbouring pixels' splats raced
 too (1e-6); such passes are now traced, then splatted one class of tiles at a time
 (:mod:`progressive.mitsuba.splat`). The non-box tests failed before that change (same seed,
-different sums in 3 of 3 runs).
+sums differing by up to 7e-5; the race is intermittent, so a single pair can agree).
 """
 
 from __future__ import annotations
@@ -72,7 +72,9 @@ def _assert_same_sums(a, b):
 
 @pytest.mark.parametrize("spp", [8, 13])
 def test_a_non_box_pass_is_bit_reproducible(filtered_renderer, spp):
-    runs = [filtered_renderer.render_pass(spp, 11) for _ in range(3)]
+    # Eight runs: before the splat the race showed in most pairs, not in every one (with 3
+    # runs, 2 of these 4 cases passed once on the old code; with 8, 0 of 12 did).
+    runs = [filtered_renderer.render_pass(spp, 11) for _ in range(8)]
     for other in runs[1:]:
         _assert_same_sums(other, runs[0])
     # The filter spreads weight over neighbours: not a sample count, so this is a real splat.
