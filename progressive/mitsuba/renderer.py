@@ -300,8 +300,9 @@ class MitsubaRenderer:
         seed : int
             Any Python int; distinct seeds (below 2**32) give statistically independent passes,
             the same seed the same pass, bit for bit, with any reconstruction filter (on the
-            LLVM variants; with a box filter on every variant). With a box filter and the scene's independent sampler a pass of a
-            power-of-two spp is ``integrator.render(seed=seed)``'s; with any other filter
+            LLVM variants; with a box filter on every variant). With a box filter and the
+            scene's independent sampler a pass of a power-of-two spp is
+            ``integrator.render(seed=seed)``'s; with any other filter
             (:mod:`progressive.mitsuba.splat`) it is the same estimator with its own random
             numbers.
 
@@ -315,8 +316,8 @@ class MitsubaRenderer:
         spp = self._check_spp(spp)
         if not self.filter_is_box and (self.sampler_replaced or self.variant.startswith("llvm")):
             # A wider filter: Mitsuba's splats of neighbouring pixels race (float32 atomics from
-            # different threads), so the pass is traced, then splatted in classes of pixels
-            # whose footprints never meet (progressive.mitsuba.splat): bit-reproducible on the
+            # different threads), so the pass is traced, then splatted in classes of tiles
+            # whose reach never meets (progressive.mitsuba.splat): bit-reproducible on the
             # LLVM backend, whose work blocks it is laid out for, with an independent sampler
             # and its own seeds (the same estimator as render()). Scalar and CUDA variants keep
             # Mitsuba's own render for the scene's independent sampler.
