@@ -1,4 +1,4 @@
-"""Bit-exactness: same seed, same image, for every schedule and filter; resume equals the straight run.
+"""Bit-exactness: same seed, same image, every schedule and filter; resume equals the straight run.
 
 The passes are real Mitsuba renders of small scenes. Where the bits came from when they
 differed (6e-8 in the predictive and adaptive schedules): Mitsuba and Dr.Jit add samples into
