@@ -114,8 +114,10 @@ select_variant("auto")
 d = default_scene_dict(resolution=48)
 d["sensor"]["film"]["height"] = 32
 d["sensor"]["film"]["rfilter"] = {"type": "gaussian"}
-s = MitsubaRenderer(d).render_pass(13, 11)
-np.savez(sys.argv[1], weighted=s.weighted, weight=s.weight)
+r = MitsubaRenderer(d)
+a, b = r.render_pass(8, 11), r.render_pass(13, 11)
+np.savez(sys.argv[1], weighted8=a.weighted, weight8=a.weight, weighted=b.weighted,
+         weight=b.weight)
 """
 
 
@@ -128,12 +130,15 @@ def test_a_non_box_pass_is_the_same_in_another_process(tmp_path):
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr
     a, b = (np.load(out) for out in outs)
-    np.testing.assert_array_equal(a["weighted"], b["weighted"])
-    np.testing.assert_array_equal(a["weight"], b["weight"])
+    for key in ("weighted8", "weight8", "weighted", "weight"):  # 8 and 13 spp
+        np.testing.assert_array_equal(a[key], b[key])
     select_variant("auto")
-    here = MitsubaRenderer(_cornell("gaussian")).render_pass(13, 11)
-    np.testing.assert_array_equal(here.weighted, a["weighted"])
-    np.testing.assert_array_equal(here.weight, a["weight"])
+    here = MitsubaRenderer(_cornell("gaussian"))
+    eight, thirteen = here.render_pass(8, 11), here.render_pass(13, 11)
+    np.testing.assert_array_equal(eight.weighted, a["weighted8"])
+    np.testing.assert_array_equal(eight.weight, a["weight8"])
+    np.testing.assert_array_equal(thirteen.weighted, a["weighted"])
+    np.testing.assert_array_equal(thirteen.weight, a["weight"])
 
 
 @pytest.mark.parametrize("spp", [1, 5, 37])
