@@ -150,6 +150,21 @@ def test_a_pass_is_bit_reproducible_for_any_spp(wide_renderer, spp):
     np.testing.assert_array_equal(runs[0].weight, spp)
 
 
+@pytest.mark.parametrize("size", [(33, 33), (45, 29)])
+def test_a_box_pass_of_an_odd_frame_is_bit_reproducible(size):
+    # Pixel counts that Dr.Jit's work blocks do not divide: a native 32-spp call split some
+    # pixels' samples between two blocks (its sums differed between runs, by up to 2e-7);
+    # such a part is now rendered per pixel.
+    from progressive.mitsuba import MitsubaRenderer, select_variant
+
+    select_variant("auto")
+    r = MitsubaRenderer(_cornell("box", *size))
+    runs = [r.render_pass(32, 3) for _ in range(8)]
+    for other in runs[1:]:
+        _assert_same_sums(other, runs[0])
+    np.testing.assert_array_equal(runs[0].weight, 32)
+
+
 def test_per_pixel_passes_are_bit_reproducible(wide_renderer):
     n = wide_renderer.width * wide_renderer.height
     rng = np.random.default_rng(3)

@@ -103,6 +103,38 @@ def test_tiles_never_straddle_a_work_block(workers):
                 assert block % unit == 0 or unit % block == 0, (n_tiles, samples, packet, mid)
 
 
+@pytest.mark.parametrize("workers", [1, 2, 3, 16])
+def test_native_calls_flagged_safe_keep_each_pixel_in_one_block(workers):
+    # The same launch heuristic, applied to Mitsuba's own layout (pixel p: lanes p*spp ...).
+    from progressive.mitsuba.lanes import native_blocks_keep_pixels
+
+    def blocks_keep_pixels(n_pixels, spp, packet, n_blocks_mid):
+        size = n_pixels * spp
+        packets = -(-size // packet)
+        if workers <= 1:
+            return True
+        if packets <= workers:
+            block = packet
+        elif size <= 16384 * workers * 2:
+            block = -(-packets // n_blocks_mid) * packet
+        else:
+            block = 16384
+        return block % spp == 0 or block >= size
+
+    rng = np.random.default_rng(2)
+    flagged = 0
+    for _ in range(500):
+        n_pixels, spp = int(rng.integers(1, 5000)), 1 << int(rng.integers(0, 11))
+        if native_blocks_keep_pixels(n_pixels, spp, workers):
+            flagged += 1
+            for packet in (4, 8, 16):
+                for mid in (workers, 2 * workers):
+                    assert blocks_keep_pixels(n_pixels, spp, packet, mid), (n_pixels, spp)
+    assert flagged > 250  # most layouts stay native
+    # The measured failure: 33 x 33 pixels at 32 spp on 2 workers is not safe.
+    assert not native_blocks_keep_pixels(33 * 33, 32, 2) and native_blocks_keep_pixels(48 * 32, 32, 2)
+
+
 def test_chunks_cover_the_pass():
     assert _chunks(13, 1536, 8) == [13]
     assert _chunks(600, 1536, 8) == [256, 256, 88]  # 64-pixel tiles: 256 samples a pixel

@@ -20,7 +20,8 @@ import os
 import numpy as np
 
 __all__ = ["MAX_FILM_PIXELS", "MIN_LANES", "STREAM_PIXELS", "STREAM_REPLACED", "STREAM_SPLAT",
-           "STREAM_SUBPASS", "aligned", "as_float", "check_film_size", "powers_of_two", "seed_u32"]
+           "STREAM_SUBPASS", "STREAM_UNALIGNED", "aligned", "as_float", "check_film_size",
+           "native_blocks_keep_pixels", "powers_of_two", "seed_u32"]
 
 # Stream tags that keep the random numbers of render_pixels apart from those of render_pass:
 # with equal seeds and layouts they would otherwise draw identical samples.
@@ -33,6 +34,10 @@ STREAM_SUBPASS = 0x5EED_0003
 # (:mod:`progressive.mitsuba.splat`). Far from the tags above: sub-passes add their index to
 # STREAM_SUBPASS.
 STREAM_SPLAT = 0x5EED_5000
+
+# Per-pixel passes standing in for a native box-filter call whose work blocks would cut a
+# pixel's samples (native_blocks_keep_pixels).
+STREAM_UNALIGNED = 0x5EED_6000
 
 #: Fewest lanes of a kernel launch: Dr.Jit compiles different kernels for wavefronts of 1 and 2
 #: lanes (measured on 3.9.1), so smaller launches are padded with masked-off lanes.
@@ -60,6 +65,26 @@ def seed_u32(seed: int, stream: int = 0) -> int:
 def powers_of_two(n: int) -> list[int]:
     """The powers of two that sum to ``n`` (its binary digits), largest first: 37 -> [32, 4, 1]."""
     return [1 << b for b in range(n.bit_length() - 1, -1, -1) if n >> b & 1]
+
+
+def native_blocks_keep_pixels(n_pixels: int, spp: int, workers: int) -> bool:
+    """Whether a native Mitsuba call of ``spp`` (a power of two) keeps each pixel in one block.
+
+    Mitsuba's render gives pixel ``p`` the lanes ``[p * spp, (p + 1) * spp)``. Dr.Jit's LLVM
+    launch (drjit-core ``LLVMThreadState::launch``) cuts ``size`` lanes into one block per SIMD
+    packet (4 to 16 lanes) when there are no more packets than ``workers``; into ``2 * workers``
+    (older releases: ``workers``) blocks of ``ceil(packets / blocks)`` packets up to
+    ``2 * 16384 * workers`` lanes; else into blocks of 16384 lanes. A block that is not a
+    multiple of ``spp`` splits some pixel's samples between two blocks, and with them the order
+    of its float32 adds (measured: a 33 x 33 frame at 32 spp differs between runs). Safe: up to
+    4 samples (a multiple of every packet), the 16384-lane regime, or a pixel count that is a
+    multiple of ``2 * workers`` (then every block size above is a multiple of ``spp``).
+    """
+    if spp <= 4 or workers <= 1:
+        return True
+    if n_pixels * spp > 2 * 16384 * workers:
+        return spp <= 16384
+    return n_pixels % (2 * workers) == 0
 
 
 def as_float(value) -> float:

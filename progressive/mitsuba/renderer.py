@@ -12,9 +12,11 @@ from progressive.mitsuba.backend import _dr, _mi, check_llvm_variant
 from progressive.mitsuba.lanes import (MIN_LANES as _MIN_LANES, STREAM_PIXELS as _STREAM_PIXELS,
                                        STREAM_REPLACED as _STREAM_REPLACED,
                                        STREAM_SPLAT as _STREAM_SPLAT,
-                                       STREAM_SUBPASS as _STREAM_SUBPASS, aligned as _aligned,
+                                       STREAM_SUBPASS as _STREAM_SUBPASS,
+                                       STREAM_UNALIGNED as _STREAM_UNALIGNED, aligned as _aligned,
                                        as_float as _as_float, powers_of_two as _powers_of_two,
-                                       seed_u32 as _seed_u32, check_film_size)
+                                       native_blocks_keep_pixels, seed_u32 as _seed_u32,
+                                       check_film_size)
 from progressive.errors import FeaturesUnavailable
 from progressive.mitsuba.scene import load_scene
 from progressive.mitsuba.splat import splat_pass
@@ -336,9 +338,17 @@ class MitsubaRenderer:
         # other spp lets two threads race on the pixels that straddle a block boundary, and the
         # last bits of the sum (6e-8 relative) change from run to run.
         total = None
+        n_pix = self.width * self.height
         for i, part in enumerate(_powers_of_two(spp)):
             part_seed = seed if i == 0 else _seed_u32(seed, _STREAM_SUBPASS + i)
-            sums = self._native_pass(part, part_seed)
+            if self.filter_is_box and self.variant.startswith("llvm") and \
+                    not native_blocks_keep_pixels(n_pix, part, _dr().thread_count()):
+                # A small frame whose pixel count Dr.Jit's blocks do not divide: per-pixel
+                # sampling (the same estimator), summed in a fixed order, instead.
+                sums = self._render_pixels_u32(np.arange(n_pix), np.full(n_pix, part),
+                                               _seed_u32(part_seed, _STREAM_UNALIGNED))
+            else:
+                sums = self._native_pass(part, part_seed)
             total = sums if total is None else total + sums
         return total
 
