@@ -1,7 +1,8 @@
-"""Two one-off checks of the denoised stop in the visibility unit (issue 12 follow-up).
+"""One-off checks of the denoised stop in the visibility unit (issue 12 follow-up).
 
-    python -m benchmarks.denoise_checks sure [SCENES]     # SURE against the true error
-    python -m benchmarks.denoise_checks min-spp           # STOP_MIN_SPP 8 against 32
+    python -m benchmarks.denoise_checks sure [SCENES]       # SURE against the true error
+    python -m benchmarks.denoise_checks min-spp             # STOP_MIN_SPP 8 against 32
+    python -m benchmarks.denoise_checks reference [SCENES]  # 8192- against 32768-spp references
 
 ``sure``: per scene, two independent halves of ``spp`` samples each (two seeds), OIDN with
 albedo and normal, Monte Carlo SURE (Stein 1981; Ramani, Blu & Unser 2008) with 2 probes at
@@ -13,6 +14,13 @@ the judgement's half-buffer floor.
 ``min-spp``: the denoised stop on the three easy scenes with the shipped presets, one seed,
 ``STOP_MIN_SPP`` (the spp from which the denoised estimate may stop a render) at 8 and at 32,
 judged by ColorVideoVDP (``benchmarks/judge.py``).
+
+``reference``: whether a judged miss is the reference's or the stop's. Per scene, the reference
+at 8192 and at 32768 spp (timed; cached for the benchmark), each with its residual (half against
+half, in the visibility unit and as ColorVideoVDP's JOD of one half against the other), the 8192
+reference judged against the 32768 one, and a few denoised ladder frames (one seed, OIDN with
+albedo and normal at the same spp) judged against both: a frame whose JOD rises with the cleaner
+reference was marked down for the reference's noise, not its own.
 
 References
 ----------
@@ -106,14 +114,55 @@ def check_min_spp() -> None:
         judge_module.STOP_MIN_SPP = stop_module.STOP_MIN_SPP = saved
 
 
+#: The reference spps compared by ``reference``, and the ladder frames judged against each.
+REFERENCE_CHECK_SPP = (8192, 32768)
+REFERENCE_CHECK_LADDER = (32, 128, 512, 1024)
+
+
+def check_reference(scenes) -> None:
+    from benchmarks.scenes import scene_dict
+
+    from . import judge as judge_mod
+
+    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
+                         with_flip=False)
+    den = dn.get_denoiser("oidn")
+    for name in scenes:
+        refs = {}
+        for spp in REFERENCE_CHECK_SPP:
+            ref = refs[spp] = references.reference(name, spp=spp)
+            print(f"{name} reference {spp} spp: {ref.seconds:.0f} s to render (0 = cached), "
+                  f"residual {ref.residual_error(UNIT_SETTINGS):.2f} in the unit, half against "
+                  f"half {jd.jod(ref.half_a, ref.half_b):.2f} JOD", flush=True)
+        lo, hi = (refs[n] for n in REFERENCE_CHECK_SPP)
+        print(f"{name} {lo.spp}-spp reference against the {hi.spp}-spp one: "
+              f"{jd.jod(lo.image, hi.image):.2f} JOD", flush=True)
+        r = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name)))
+        for n in REFERENCE_CHECK_LADDER:
+            # The seeds of the benchmark's ladder (denoise_stop.ladder_jod, seed 0).
+            y = controller.render_pass_chunked(r, n, 50_000 + n).develop()
+            albedo, normal = render_features(r, n, 50_000 + n + 7)
+            d = den.denoise(y, albedo=albedo, normal=normal)
+            cells = []
+            for spp, ref in refs.items():
+                m = progressive.measure_error(d, ref.image, settings=UNIT_SETTINGS)
+                res = ref.residual_error(UNIT_SETTINGS)
+                true = math.sqrt(max(m * m - res * res, 0.0))
+                cells.append(f"against {spp}: JOD {jd.jod(d, ref.image):.2f}, measured "
+                             f"{m:.2f}, true {true:.2f}")
+            print(f"{name} {n} spp + OIDN: " + "; ".join(cells), flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Checks of the denoised stop (issue 12).")
-    parser.add_argument("check", choices=("sure", "min-spp"))
+    parser.add_argument("check", choices=("sure", "min-spp", "reference"))
     parser.add_argument("scenes", nargs="?", default="cornell_box,textured,indirect_fluorescent")
     args = parser.parse_args(argv)
     adapter.select_variant("auto")
     if args.check == "sure":
         check_sure(args.scenes.split(","))
+    elif args.check == "reference":
+        check_reference(args.scenes.split(","))
     else:
         check_min_spp()
     return 0

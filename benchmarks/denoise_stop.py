@@ -4,6 +4,8 @@ under the presets of issue 11: each preset's JOD target, the visibility unit, a 
     nice -n 10 python -m benchmarks.denoise_stop           # the full run (RESULTS.md)
     python -m benchmarks.denoise_stop --small              # a quick look
     python -m benchmarks.denoise_stop --figure             # the failure-case picture, from a full run
+    python -m benchmarks.denoise_stop --max-spp 1024 --reference-spp 8192 --seeds 1
+                                                           # the first run's protocol
 
 Per preset (``draft``, ``preview``, ``final``: >= 8.0 / 9.0 / 9.5 JOD at 60 ppd, their thresholds
 read from ``progressive/presets/quality.json``) and scene and seed, side by side in one run:
@@ -15,11 +17,20 @@ read from ``progressive/presets/quality.json``) and scene and seed, side by side
 * **oracle spp + OIDN**: per scene, the smallest such spp, interpolated in log2(spp) between
   powers of two on the median JOD (as the uniform oracle of issue 11).
 
-The presets are used as they ship except ``max_spp`` (capped at :data:`MAX_SPP` to keep the run
-short: where the plain stop hits it, its spp is a lower bound). Every output is judged by
-ColorVideoVDP (``benchmarks/judge.py``, the ``[judge]`` extra, required) against the high-spp
-reference; "true" is ``progressive.measure_error`` in the stop's unit (visibility) against it,
-the reference's own residual removed in quadrature.
+The presets are used as they ship (``max_spp`` 1024 / 4096 / 16384), unless ``--max-spp`` caps
+them all (the first run capped at 1024: where a stop hits the cap, its spp is a lower bound).
+The ladder runs from 4 spp to the largest cap of the run; a scene's ladder ends early once its
+denoised frame meets the highest target at :data:`LADDER_DONE_RUNGS` successive rungs (it is
+then counted as meeting every target at the rungs above, and the JSON says where it ended).
+
+Every output is judged by ColorVideoVDP (``benchmarks/judge.py``, the ``[judge]`` extra,
+required) against the scene's high-spp reference (``benchmarks/references.py``), whose spp is
+set per scene (:data:`REFERENCE_SPP`, ``--reference-spp``): ColorVideoVDP compares against the
+reference as it is, so a noisy reference caps every JOD below 10 and biases the judge towards
+"missed" on exactly the scenes whose references are noisy. Each reference's residual is recorded
+in the unit (half against half) and as the JOD of one half against the other. "True" is
+``progressive.measure_error`` in the stop's unit (visibility) against the reference, the
+reference's own residual removed in quadrature.
 """
 
 from __future__ import annotations
@@ -37,15 +48,22 @@ import metric_core
 import progressive
 from progressive import loop as controller
 from progressive import mitsuba as adapter
-from progressive.settings import Settings
+from progressive.outputs import write_json
+from progressive.settings import Settings, resolve
 
 from . import references
 from .denoise_estimators import FULL, RESULTS_DIR, SMALL, render_features
 
 PRESETS = ("draft", "preview", "final")
-#: Cap on the stops' spp (the presets allow 16384), and the top of the fixed/oracle ladder.
-MAX_SPP = 1024
-LADDER = tuple(2 ** k for k in range(2, 11))  # 4 .. 1024
+#: The ladder's first rung; it doubles up to the largest cap of the run.
+LADDER_START_SPP = 4
+#: A scene's ladder ends once the denoised frame meets the highest target at this many
+#: successive rungs (the JOD only climbs from there; what the rungs above would cost is saved).
+LADDER_DONE_RUNGS = 2
+#: Reference spp per scene, both halves together. Chosen from a measurement (RESULTS.md, "Clean
+#: references"): the two scenes whose 8192-spp references are noisy get 4x more.
+DEFAULT_REFERENCE_SPP = 8192
+REFERENCE_SPP = {"indirect_fluorescent": 32768, "caustic": 32768}
 IMAGE_DIR = references.CACHE_DIR / "denoise_stop"
 #: The display every run is judged at (the presets' own: 60 ppd, 100 cd/m^2 per unit).
 UNIT_SETTINGS = Settings(viewing="display", ppd=60.0, luminance_scale=100.0, unit="visibility")
@@ -59,22 +77,85 @@ def _judge():
                        with_flip=False)
 
 
-def ladder_jod(renderer, ref_image, judge, *, seeds: int, ladder=LADDER, log) -> dict:
+def ladder_rungs(top_spp: int) -> tuple[int, ...]:
+    """Powers of two from :data:`LADDER_START_SPP` up to ``top_spp``."""
+    rungs, n = [], LADDER_START_SPP
+    while n <= top_spp:
+        rungs.append(n)
+        n *= 2
+    return tuple(rungs)
+
+
+def ladder_jod(renderer, ref_image, judge, *, seeds: int, ladder, done_jod=None,
+               log) -> dict:
     """Median JOD over seeds of the denoised frame at each spp of ``ladder`` (independent
-    renders per spp, albedo and normal at the same spp, OIDN as the stop uses it)."""
+    renders per spp, albedo and normal at the same spp, OIDN as the stop uses it).
+
+    Stops early once the median meets ``done_jod`` at :data:`LADDER_DONE_RUNGS` successive
+    rungs; the rungs above are then missing from the result."""
     from progressive.denoise import get_denoiser
 
     den = get_denoiser("oidn")
-    jods = {n: [] for n in ladder}
-    for seed in range(seeds):
-        for n in ladder:
+    out, met_in_row = {}, 0
+    for n in ladder:
+        jods = []
+        for seed in range(seeds):
             s = 50_000 + 1000 * seed + n
             y = controller.render_pass_chunked(renderer, n, s).develop()
             albedo, normal = render_features(renderer, n, s + 7)
-            jods[n].append(judge.jod(den.denoise(y, albedo=albedo, normal=normal), ref_image))
-    out = {n: float(np.median(v)) for n, v in jods.items()}
+            jods.append(judge.jod(den.denoise(y, albedo=albedo, normal=normal), ref_image))
+        out[n] = float(np.median(jods))
+        met_in_row = met_in_row + 1 if done_jod is not None and out[n] >= done_jod else 0
+        if met_in_row >= LADDER_DONE_RUNGS:
+            break
     log("ladder " + " ".join(f"{n}:{j:.2f}" for n, j in out.items()))
     return out
+
+
+def ladder_meets(ladder: dict, n: int, target: float, *, done_jod: float) -> bool:
+    """Whether the ladder's denoised frame meets ``target`` at ``n`` spp; above a ladder that
+    ended early (its last :data:`LADDER_DONE_RUNGS` rungs met ``done_jod`` >= ``target``) it
+    counts as met."""
+    points = {int(k): v for k, v in ladder.items()}
+    if n in points:
+        return points[n] >= target
+    top = sorted(points)[-LADDER_DONE_RUNGS:]
+    ended_early = (n > max(points) and len(top) == LADDER_DONE_RUNGS
+                   and all(points[k] >= done_jod for k in top) and done_jod >= target)
+    return ended_early
+
+
+def fixed_spp(ladders: dict, rungs, target: float, *, done_jod: float) -> int | None:
+    """The smallest rung whose denoised frame meets ``target`` on every scene."""
+    return next((n for n in rungs
+                 if all(ladder_meets(lad, n, target, done_jod=done_jod)
+                        for lad in ladders.values())), None)
+
+
+def parse_reference_spp(values) -> dict:
+    """``--reference-spp`` values (``SPP`` for every scene, ``SCENE=SPP`` for one) -> a dict
+    with the key ``"*"`` for the default; :class:`ValueError` with the fix on bad input."""
+    out = {}
+    for value in values or ():
+        name, sep, spp = str(value).rpartition("=")
+        try:
+            n = int(spp)
+        except ValueError:
+            n = 0
+        if n < 2 or n & (n - 1):
+            raise ValueError(f"--reference-spp {value!r}: the spp must be a power of two >= 2, "
+                             "e.g. --reference-spp 8192 or --reference-spp caustic=32768")
+        out[name if sep else "*"] = n
+    return out
+
+
+def reference_spp_for(name: str, given: dict) -> int:
+    """A scene's reference spp: ``--reference-spp`` for it, else its own default."""
+    if name in given:
+        return given[name]
+    if "*" in given:
+        return given["*"]
+    return REFERENCE_SPP.get(name, DEFAULT_REFERENCE_SPP)
 
 
 def oracle_spp(ladder: dict, target: float) -> float | None:
@@ -89,22 +170,36 @@ def oracle_spp(ladder: dict, target: float) -> float | None:
     return None
 
 
-def run(cfg, *, log) -> dict:
+def run(cfg, *, log, on_scene=None) -> dict:
+    """Every scene of ``cfg``: reference, ladder, and the plain and denoised stops per preset
+    and seed. ``on_scene(report)`` is called after each scene (for a partial record)."""
     from benchmarks.scenes import scene_dict
 
     judge = _judge()
-    rows, ladders, targets = [], {}, {}
+    rows, ladders, targets, refs = [], {}, {}, {}
+    report = {"rows": rows, "ladders": ladders, "targets": targets, "references": refs,
+              "judge_protocol": judge.protocol.as_dict()}
+    done_jod = max(cfg["quality_jod"].values())
     for name in cfg["scenes"]:
-        ref = references.reference(name, spp=cfg["reference_spp"])
+        ref = references.reference(name, spp=cfg["reference_spp"][name])
         residual = ref.residual_error(UNIT_SETTINGS)
+        refs[name] = {"spp": ref.spp, "seconds": ref.seconds, "residual": residual,
+                      "half_jod": judge.jod(ref.half_a, ref.half_b), "key": ref.key}
+        log(f"{name}: reference {ref.spp} spp ({ref.seconds:.0f} s, 0 = cached), residual "
+            f"{residual:.2f}, half against half {refs[name]['half_jod']:.2f} JOD")
         renderer = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name)))
-        ladders[name] = ladder_jod(renderer, ref.image, judge, seeds=cfg["seeds"], log=log)
+        t0 = time.perf_counter()
+        ladders[name] = ladder_jod(renderer, ref.image, judge, seeds=cfg["seeds"],
+                                   ladder=cfg["ladder"], done_jod=done_jod, log=log)
+        refs[name]["ladder_s"] = time.perf_counter() - t0
         for preset in cfg["presets"]:
             for seed in range(cfg["seeds"]):
                 for mode in ("none", "oidn"):
+                    overrides = dict(denoise=mode)
+                    if cfg["max_spp"]:
+                        overrides["max_spp"] = cfg["max_spp"]
                     res = progressive.render_renderer(
-                        renderer, preset=preset, seed=1000 + seed,
-                        overrides=dict(max_spp=cfg["max_spp"], denoise=mode))
+                        renderer, preset=preset, seed=1000 + seed, overrides=overrides)
                     st = res.settings
                     targets[preset] = {"quality_jod": st.quality, "threshold": st.threshold,
                                        "unit": st.unit, "ppd": st.ppd}
@@ -113,6 +208,7 @@ def run(cfg, *, log) -> dict:
                     info = res.denoise or {}
                     row = dict(scene=name, preset=preset, target_jod=st.quality,
                                threshold=st.threshold, seed=seed, mode=mode, spp=res.spp,
+                               max_spp=st.max_spp,
                                stop_reason=res.stop_reason, estimate=res.estimated_error,
                                true=true, jod=judge.jod(res.image, ref.image),
                                wall_s=res.wall_s, render_s=res.render_s,
@@ -127,8 +223,9 @@ def run(cfg, *, log) -> dict:
                     log(f"{name} {preset} seed {seed} {mode}: spp {res.spp} est "
                         f"{res.estimated_error} true {true:.3f} JOD {row['jod']:.2f} "
                         f"wall {res.wall_s:.1f}s")
-    return {"rows": rows, "ladders": ladders, "targets": targets,
-            "judge_protocol": judge.protocol.as_dict()}
+        if on_scene:
+            on_scene(report)
+    return report
 
 
 def summarise(report, cfg) -> dict:
@@ -140,8 +237,8 @@ def summarise(report, cfg) -> dict:
         mine = [r for r in rows if r["preset"] == preset]
         by = {m: [r for r in mine if r["mode"] == m] for m in ("none", "oidn")}
         oracle = {s: oracle_spp(ladders[s], jod_t) for s in cfg["scenes"]}
-        fixed = next((n for n in LADDER
-                      if all(ladders[s][n] >= jod_t for s in cfg["scenes"])), None)
+        fixed = fixed_spp({s: ladders[s] for s in cfg["scenes"]}, cfg["ladder"], jod_t,
+                          done_jod=max(cfg["quality_jod"].values()))
         n_seeds = cfg["seeds"]
         ratios = [r["estimate"] / r["true"] for r in by["oidn"]
                   if r["true"] > 0 and r["estimate"] is not None and r["denoised_output"]]
@@ -154,7 +251,8 @@ def summarise(report, cfg) -> dict:
             "jod_median": {m: float(np.median([r["jod"] for r in v])) for m, v in by.items()},
             "jod_min": {m: float(min(r["jod"] for r in v)) for m, v in by.items()},
             "total_spp": {m: float(sum(r["spp"] for r in v)) / n_seeds for m, v in by.items()},
-            "capped": {m: int(sum(r["spp"] >= cfg["max_spp"] for r in v)) for m, v in by.items()},
+            "capped": {m: int(sum(r["spp"] >= r["max_spp"] for r in v)) for m, v in by.items()},
+            "max_spp": sorted({r["max_spp"] for r in mine}),
             "fixed_oidn_spp_per_scene": fixed,
             "fixed_oidn_total": None if fixed is None else fixed * len(cfg["scenes"]),
             "oracle_oidn_total": (None if any(v is None for v in oracle.values())
@@ -175,7 +273,12 @@ def summarise(report, cfg) -> dict:
 
 def markdown(summary, report, cfg, seconds) -> str:
     f = lambda x: "–" if x is None else f"{x:.0f}"  # noqa: E731
-    lines = ["| preset (JOD target; threshold) | JOD ≥ target: plain / denoised | JOD median "
+    lines = ["| scene | reference spp | its residual in the unit (half vs half / 2) | one half "
+             "against the other, JOD | render s (0 = cached) |", "|---|---|---|---|---|"]
+    for name, r in report["references"].items():
+        lines.append(f"| {name} | {r['spp']} | {r['residual']:.2f} | {r['half_jod']:.2f} | "
+                     f"{r['seconds']:.0f} |")
+    lines += ["", "| preset (JOD target; threshold; max_spp) | JOD ≥ target: plain / denoised | JOD median "
              "(min): plain / denoised | true ≤ threshold: plain / denoised | total spp: plain / "
              "denoised (ratio) | fixed spp + OIDN total (per scene) | oracle spp + OIDN total | "
              "estimate/true at the stop, median (p10–p90) | wall s: plain / denoised "
@@ -187,7 +290,8 @@ def markdown(summary, report, cfg, seconds) -> str:
         e = s["estimate_over_true"]
         cap = lambda m: f" ({s['capped'][m]} at cap)" if s["capped"][m] else ""  # noqa: E731
         lines.append(
-            f"| {preset} (≥ {t['quality_jod']:g}; {t['threshold']:.2f}) | "
+            f"| {preset} (≥ {t['quality_jod']:g}; {t['threshold']:.2f}; "
+            f"{'/'.join(str(n) for n in s['max_spp'])}) | "
             f"{s['met_jod_share']['none']:.0%} / {s['met_jod_share']['oidn']:.0%} | "
             f"{s['jod_median']['none']:.2f} ({s['jod_min']['none']:.2f}) / "
             f"{s['jod_median']['oidn']:.2f} ({s['jod_min']['oidn']:.2f}) | "
@@ -215,7 +319,8 @@ def markdown(summary, report, cfg, seconds) -> str:
               + "; ".join(f"{n}: " + " ".join(f"{k}:{v:.2f}" for k, v in lad.items())
                           for n, lad in report["ladders"].items()),
               "", f"Scenes {', '.join(cfg['scenes'])}; {cfg['seeds']} seeds; 60 ppd display; "
-              f"max_spp {cfg['max_spp']}; {seconds / 60:.1f} min."]
+              f"max_spp {cfg['max_spp'] or 'as the presets ship'}; ladder "
+              f"{cfg['ladder'][0]}-{cfg['ladder'][-1]} spp; {seconds / 60:.1f} min."]
     return "\n".join(lines)
 
 
@@ -237,7 +342,8 @@ def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> 
                   luminance_scale=100.0).metric_kwargs()
     fig, axes = plt.subplots(len(FIGURE_SCENES), 5, figsize=(15, 2.6 * len(FIGURE_SCENES)))
     for i, name in enumerate(FIGURE_SCENES):
-        ref = references.reference(name, spp=report["config"]["reference_spp"]).image
+        spp = report["config"]["reference_spp"]
+        ref = references.reference(name, spp=spp[name] if isinstance(spp, dict) else spp).image
         exposure = 0.5 / max(float(np.percentile(ref.mean(-1), 95)), 1e-6)
         images = {m: metric_core.read_image(Path(__file__).parent / rows[(name, m)]["image"])
                   for m in ("none", "oidn")}
@@ -271,7 +377,34 @@ def main(argv=None) -> int:
                         help="seeds per scene and preset (default 2; 1 with --small)")
     parser.add_argument("--figure", action="store_true",
                         help="only draw the failure cases from the last full run's JSON")
+    parser.add_argument("--scenes", help="comma-separated suite scenes (default: the run's five)")
+    parser.add_argument("--max-spp", type=int, default=None,
+                        help="cap every stop at this spp (default: the presets' own caps, "
+                        "1024/4096/16384; 1024 reproduces the first run)")
+    parser.add_argument("--reference-spp", action="append", metavar="[SCENE=]SPP",
+                        help="reference spp for every scene, or SCENE=SPP for one (repeatable; "
+                        f"default {DEFAULT_REFERENCE_SPP}, "
+                        + ", ".join(f"{k} {v}" for k, v in REFERENCE_SPP.items()) + ")")
+    parser.add_argument("--ladder-max-spp", type=int, default=None,
+                        help="top of the fixed/oracle ladder (default: the largest cap of the run)")
+    parser.add_argument("--tag", default=None, help="results file tag (default full / small)")
     args = parser.parse_args(argv)
+    try:
+        given_ref = parse_reference_spp(args.reference_spp)
+        for key, value in (("--max-spp", args.max_spp), ("--ladder-max-spp",
+                                                           args.ladder_max_spp)):
+            if value is not None and value < LADDER_START_SPP:
+                raise ValueError(f"{key} {value}: give a spp >= {LADDER_START_SPP}")
+        from benchmarks.scenes import SCENES
+
+        base = SMALL if args.small else FULL
+        scenes = tuple(args.scenes.split(",")) if args.scenes else base["scenes"]
+        unknown = [n for n in (*scenes, *given_ref) if n != "*" and n not in SCENES]
+        if unknown:
+            raise ValueError(f"unknown scene {unknown[0]!r} (valid: {', '.join(SCENES)})")
+    except ValueError as exc:
+        print(f"benchmarks.denoise_stop: {exc}", file=sys.stderr)
+        return 2
     from . import judge
 
     try:
@@ -284,20 +417,26 @@ def main(argv=None) -> int:
         report = json.loads((args.out / "denoise_stop_full.json").read_text())
         print(figure(report, args.out / "denoise_failures.png"))
         return 0
-    base = SMALL if args.small else FULL
-    cfg = dict(scenes=base["scenes"],
-               seeds=args.seeds or (1 if args.small else 2),
-               presets=("draft", "final") if args.small else PRESETS, max_spp=MAX_SPP,
-               reference_spp=base["reference_spp"])
+    presets = ("draft", "final") if args.small else PRESETS
+    settings = {p: resolve(preset=p) for p in presets}
+    top = args.ladder_max_spp or args.max_spp or max(s.max_spp for s in settings.values())
+    if args.small:
+        given_ref = {"*": base["reference_spp"], **given_ref}
+    cfg = dict(scenes=scenes, seeds=args.seeds or (1 if args.small else 2), presets=presets,
+               max_spp=args.max_spp, ladder=ladder_rungs(top),
+               quality_jod={p: s.quality for p, s in settings.items()},
+               reference_spp={n: reference_spp_for(n, given_ref) for n in scenes})
+    tag = args.tag or ("small" if args.small else "full")
+    args.out.mkdir(parents=True, exist_ok=True)
+    partial = args.out / f"denoise_stop_{tag}.partial.json"
     start = time.perf_counter()
-    report = run(cfg, log=lambda m: print(m, file=sys.stderr, flush=True))
+    report = run(cfg, log=lambda m: print(m, file=sys.stderr, flush=True),
+                 on_scene=lambda rep: write_json(
+                     partial, {"config": cfg, "seconds": time.perf_counter() - start, **rep}))
     seconds = time.perf_counter() - start
     summary = summarise(report, cfg)
-    tag = "small" if args.small else "full"
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / f"denoise_stop_{tag}.json").write_text(json.dumps(
-        {"config": cfg, "seconds": seconds, "summary": summary, **report}, indent=1,
-        default=str))
+    write_json(args.out / f"denoise_stop_{tag}.json",
+               {"config": cfg, "seconds": seconds, "summary": summary, **report})
     text = markdown(summary, report, cfg, seconds)
     (args.out / f"denoise_stop_{tag}.md").write_text(text + "\n")
     print(text)
