@@ -369,6 +369,18 @@ def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> 
     return out
 
 
+def _tables_from_json(path: Path) -> int:
+    data = json.loads(path.read_text())
+    cfg = dict(data["config"])
+    # A partial record holds the scenes it finished (each written after its last run).
+    cfg["scenes"] = [n for n in cfg["scenes"] if n in data["references"]]
+    summary = summarise(data, cfg)
+    text = markdown(summary, data, cfg, data["seconds"])
+    path.with_suffix(".md").write_text(text + "\n")
+    print(text)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Denoised stop vs plain stop (issue 12).")
     parser.add_argument("--small", action="store_true")
@@ -388,6 +400,9 @@ def main(argv=None) -> int:
     parser.add_argument("--ladder-max-spp", type=int, default=None,
                         help="top of the fixed/oracle ladder (default: the largest cap of the run)")
     parser.add_argument("--tag", default=None, help="results file tag (default full / small)")
+    parser.add_argument("--from-json", type=Path, default=None,
+                        help="only re-make the tables from a run's JSON (a partial one too: the "
+                        "scenes it finished), beside it as .md; renders nothing")
     args = parser.parse_args(argv)
     try:
         given_ref = parse_reference_spp(args.reference_spp)
@@ -417,6 +432,8 @@ def main(argv=None) -> int:
         report = json.loads((args.out / "denoise_stop_full.json").read_text())
         print(figure(report, args.out / "denoise_failures.png"))
         return 0
+    if args.from_json:
+        return _tables_from_json(args.from_json)
     presets = ("draft", "final") if args.small else PRESETS
     settings = {p: resolve(preset=p) for p in presets}
     top = args.ladder_max_spp or args.max_spp or max(s.max_spp for s in settings.values())
