@@ -324,9 +324,11 @@ def markdown(summary, report, cfg, seconds) -> str:
     return "\n".join(lines)
 
 
-#: The failure cases pictured: fine texture (OIDN blurs it, SURE under-reads) and a caustic
-#: (rare paths: both halves miss the same light, and the denoiser smooths what little there is).
-FIGURE_SCENES = ("textured", "caustic", "cornell_box")
+#: The failure cases pictured: the scene where the judge disagrees with the unit at the stop
+#: (indirect_fluorescent: dim, lit off the ceiling; the stop's unit reads it as converged before
+#: the judge does), a caustic (rare paths: the denoiser cannot help, the raw frame is returned)
+#: and fine texture (OIDN blurs it, SURE under-reads).
+FIGURE_SCENES = ("indirect_fluorescent", "caustic", "textured")
 
 
 def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> Path:
