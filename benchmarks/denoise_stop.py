@@ -170,9 +170,10 @@ def oracle_spp(ladder: dict, target: float) -> float | None:
     return None
 
 
-def run(cfg, *, log, on_scene=None) -> dict:
+def run(cfg, *, log, on_scene=None, image_dir: Path = IMAGE_DIR) -> dict:
     """Every scene of ``cfg``: reference, ladder, and the plain and denoised stops per preset
-    and seed. ``on_scene(report)`` is called after each scene (for a partial record)."""
+    and seed, each output kept in ``image_dir``. ``on_scene(report)`` is called after each
+    scene (for a partial record)."""
     from benchmarks.scenes import scene_dict
 
     judge = _judge()
@@ -215,8 +216,8 @@ def run(cfg, *, log, on_scene=None) -> dict:
                                denoise_s=info.get("seconds", 0.0),
                                denoised_output=info.get("output") == "denoised")
                     # Kept (git-ignored) for the failure-case figure.
-                    img_path = IMAGE_DIR / f"{name}-{preset}-seed{seed}-{mode}.exr"
-                    IMAGE_DIR.mkdir(parents=True, exist_ok=True)
+                    img_path = image_dir / f"{name}-{preset}-seed{seed}-{mode}.exr"
+                    image_dir.mkdir(parents=True, exist_ok=True)
                     metric_core.write_exr(img_path, res.image)
                     row["image"] = str(img_path.relative_to(Path(__file__).parent))
                     rows.append(row)
@@ -451,7 +452,9 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     report = run(cfg, log=lambda m: print(m, file=sys.stderr, flush=True),
                  on_scene=lambda rep: write_json(
-                     partial, {"config": cfg, "seconds": time.perf_counter() - start, **rep}))
+                     partial, {"config": cfg, "seconds": time.perf_counter() - start, **rep}),
+                 # The full run's images stay where its JSON (and --figure) finds them.
+                 image_dir=IMAGE_DIR if tag == "full" else IMAGE_DIR / tag)
     seconds = time.perf_counter() - start
     summary = summarise(report, cfg)
     write_json(args.out / f"denoise_stop_{tag}.json",
