@@ -21,7 +21,7 @@ The presets are used as they ship (``max_spp`` 1024 / 4096 / 16384), unless ``--
 them all (the first run capped at 1024: where a stop hits the cap, its spp is a lower bound).
 The ladder runs from 4 spp to the largest cap of the run; a scene's ladder ends early once its
 denoised frame meets the highest target at :data:`LADDER_DONE_RUNGS` successive rungs (it is
-then counted as meeting every target at the rungs above, and the JSON says where it ended).
+then counted as meeting every target at the rungs above; its ladder in the JSON ends there).
 
 Every output is judged by ColorVideoVDP (``benchmarks/judge.py``, the ``[judge]`` extra,
 required) against the scene's high-spp reference (``benchmarks/references.py``), whose spp is
