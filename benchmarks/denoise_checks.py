@@ -3,6 +3,7 @@
     python -m benchmarks.denoise_checks sure [SCENES]       # SURE against the true error
     python -m benchmarks.denoise_checks min-spp             # STOP_MIN_SPP 8 against 32
     python -m benchmarks.denoise_checks reference [SCENES]  # 8192- against 32768-spp references
+    python -m benchmarks.denoise_checks rejudge [SCENES]    # the full run's stops, 2x references
 
 ``sure``: per scene, two independent halves of ``spp`` samples each (two seeds), OIDN with
 albedo and normal, Monte Carlo SURE (Stein 1981; Ramani, Blu & Unser 2008) with 2 probes at
@@ -21,6 +22,10 @@ half, in the visibility unit and as ColorVideoVDP's JOD of one half against the 
 reference judged against the 32768 one, and a few denoised ladder frames (one seed, OIDN with
 albedo and normal at the same spp) judged against both: a frame whose JOD rises with the cleaner
 reference was marked down for the reference's noise, not its own.
+
+``rejudge``: the stops of the last full ``denoise_stop`` run (its JSON and kept images) on the
+given scenes, judged again against a reference 2x the run's (65536 spp for the hard scenes):
+whether a judged miss at the stop moves with a cleaner reference still.
 
 References
 ----------
@@ -153,9 +158,35 @@ def check_reference(scenes) -> None:
             print(f"{name} {n} spp + OIDN: " + "; ".join(cells), flush=True)
 
 
+def check_rejudge(scenes) -> None:
+    import json
+
+    import metric_core
+
+    from . import judge as judge_mod
+    from .denoise_estimators import RESULTS_DIR
+
+    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
+                         with_flip=False)
+    report = json.loads((RESULTS_DIR / "denoise_stop_full.json").read_text())
+    root = RESULTS_DIR.parent
+    for name in scenes:
+        spp = 2 * int(report["references"][name]["spp"])
+        ref = references.reference(name, spp=spp)
+        print(f"{name} reference {spp} spp: {ref.seconds:.0f} s (0 = cached), residual "
+              f"{ref.residual_error(UNIT_SETTINGS):.2f} in the unit, half against half "
+              f"{jd.jod(ref.half_a, ref.half_b):.2f} JOD", flush=True)
+        for row in (r for r in report["rows"] if r["scene"] == name):
+            image = metric_core.read_image(root / row["image"])
+            print(f"{name} {row['preset']} seed {row['seed']} {row['mode']} {row['spp']} spp: "
+                  f"JOD {row['jod']:.2f} against the run's {spp // 2}-spp reference, "
+                  f"{jd.jod(image, ref.image):.2f} against {spp} (target {row['target_jod']:g})",
+                  flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Checks of the denoised stop (issue 12).")
-    parser.add_argument("check", choices=("sure", "min-spp", "reference"))
+    parser.add_argument("check", choices=("sure", "min-spp", "reference", "rejudge"))
     parser.add_argument("scenes", nargs="?", default="cornell_box,textured,indirect_fluorescent")
     args = parser.parse_args(argv)
     adapter.select_variant("auto")
@@ -163,6 +194,8 @@ def main(argv=None) -> int:
         check_sure(args.scenes.split(","))
     elif args.check == "reference":
         check_reference(args.scenes.split(","))
+    elif args.check == "rejudge":
+        check_rejudge(args.scenes.split(","))
     else:
         check_min_spp()
     return 0
