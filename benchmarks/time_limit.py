@@ -101,6 +101,8 @@ def main(argv=None) -> int:
                         f"{RESUME_FROM_SPP}-spp checkpoint (default none)")
     parser.add_argument("--load", type=int, default=2, help="busy processes for the loaded runs")
     parser.add_argument("--reps", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=RESULTS / "time_limit.json",
+                        help="where the JSON goes (default benchmarks/results/time_limit.json)")
     args = parser.parse_args(argv)
 
     variant, _ = adapter.select_variant("auto")
@@ -159,8 +161,8 @@ def main(argv=None) -> int:
               f"{empty if via == 'cli' else '-'} |")
     print("load average when each set began: " + "; ".join(
         f"load {k}: " + ", ".join(f"{v:.2f}" for v in avg) for k, avg in load_avg.items()))
-    RESULTS.mkdir(exist_ok=True)
-    out = RESULTS / "time_limit.json"
+    out = args.out
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"variant": variant, "resolution": RESOLUTION,
                                "machine": platform.platform(), "load": args.load,
                                "load_average_at_start": load_avg,

@@ -112,6 +112,15 @@ def main(argv=None) -> int:
                 signal.signal(s, signal.SIG_IGN)
 
 
+_OWNS_PROCESS = False
+
+
+def owns_process() -> bool:
+    """Whether this process is the ``progressive`` command (then it may end the process early:
+    ``cmd_render``'s start-up deadline), not a caller that runs :func:`main` in its own."""
+    return _OWNS_PROCESS
+
+
 def console_main() -> None:
     """The ``progressive`` command: :func:`main`, then a quick exit.
 
@@ -119,6 +128,8 @@ def console_main() -> None:
     (``os._exit``) instead of tearing Mitsuba's JIT down, which takes seconds on a loaded
     machine and would run past a time limit.
     """
+    global _OWNS_PROCESS
+    _OWNS_PROCESS = True
     code = main()
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -140,4 +151,4 @@ def _silence_stdout() -> None:
 
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "STARTED_AT", "build_parser",
-           "command_guard", "console_main", "fail", "main"]
+           "command_guard", "console_main", "fail", "main", "owns_process"]

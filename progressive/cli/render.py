@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import time
 import warnings
 from pathlib import Path
 
-from . import EXIT_INTERRUPTED, STARTED_AT, command_guard
+from . import EXIT_INTERRUPTED, STARTED_AT, command_guard, owns_process
 
 
 def add_render(sub) -> None:
@@ -82,10 +84,76 @@ def _output_path(args) -> Path:
 EXIT_NOTHING_RENDERED = 1
 
 
+def _nothing_rendered_message(limit_s: float) -> str:
+    return (f"progressive render: the time limit ({limit_s:g} s, counted from the command's "
+            "start) ran out before the first pass; nothing written")
+
+
+class _StartupDeadline:
+    """Ends the command when its time limit passes before the first pass has finished.
+
+    The loop checks its deadline between renderer calls, but until the first call returns the
+    command is importing Mitsuba, starting Dr.Jit's LLVM backend, loading the scene and tracing
+    the kernel, none of which can be cut short from inside; under load that took longer than a
+    2 s limit (3.3 s, benchmarks/RESULTS.md, "Time limit under load"). A timer thread then
+    prints the loop's own "nothing written" line and exits at once (nothing is written before
+    a pass exists, so nothing is lost). The first finished pass (its progress event) disarms it;
+    from there the loop's own deadline holds. It fires at the limit itself: the thread needs
+    Python's lock, which a long C call (loading libLLVM, starting the backend) can hold for
+    0.1-0.2 s, and that is the slack the target allows (10% of the limit, at least 0.2 s).
+    """
+
+    def __init__(self, started_at: float, *, enabled: bool) -> None:
+        import threading
+
+        self.started_at = started_at
+        self.enabled = enabled
+        self.limit_s = 0.0
+        self._done = threading.Event()
+        self._timer = None
+
+    def arm(self, limit_s: float) -> None:
+        """(Re)start the timer for ``limit_s`` (0: no limit, nothing armed)."""
+        import threading
+
+        self.cancel()
+        self.limit_s = limit_s
+        if not self.enabled or limit_s <= 0:
+            return
+        self._done.clear()
+        self._timer = threading.Timer(max(0.0, self.started_at + limit_s - time.perf_counter()),
+                                      self._fire)
+        self._timer.daemon = True
+        self._timer.start()
+
+    def _fire(self) -> None:
+        if self._done.is_set():
+            return
+        try:
+            sys.stderr.write(_nothing_rendered_message(self.limit_s) + "\n")
+            sys.stderr.flush()
+        finally:
+            os._exit(EXIT_NOTHING_RENDERED)
+
+    def hook(self, progress):
+        """A progress callable that disarms the deadline at the first pass, then forwards."""
+        def forward(event):
+            if event.spp > 0:
+                self.cancel()
+            if progress is not None:
+                progress(event)
+        return forward
+
+    def cancel(self) -> None:
+        self._done.set()
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+
+
 def cmd_render(args) -> int:
-    from .. import api, interrupts, settings as settings_mod
+    from .. import settings as settings_mod
     from ..loop.schedule import as_int_seed
-    from ..outputs import remove_temporaries, write_maps, write_plot, write_render
 
     g = command_guard()
     out = _output_path(args)
@@ -101,6 +169,21 @@ def cmd_render(args) -> int:
         preset = settings_mod.DEFAULT_PRESET
     resolved = settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
     as_int_seed(args.seed)
+    # Armed before Mitsuba loads: its import and start are what can outlast a short limit. Only
+    # where this process is the command (never inside a caller's process), and not on a
+    # resume, which has the checkpoint's samples to write whatever happens.
+    deadline = _StartupDeadline(STARTED_AT, enabled=owns_process() and not args.resume)
+    deadline.arm(resolved.time_limit_s)
+    try:
+        return _render(args, g, out, preset, overrides, resolved, deadline)
+    finally:
+        deadline.cancel()
+
+
+def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
+    from .. import api, interrupts, settings as settings_mod
+    from ..outputs import remove_temporaries, write_maps, write_plot, write_render
+
     if resolved.denoise != "none":
         from ..denoise import get_denoiser
 
@@ -128,7 +211,9 @@ def cmd_render(args) -> int:
         preset, overrides = settings_mod.with_scene_settings(
             preset=settings_mod.PRESET_NOT_GIVEN if args.preset is None else args.preset,
             config=args.config, overrides=overrides, scene=renderer.perceptual)
-        settings_mod.resolve(preset=preset, config=args.config, **overrides)
+        final = settings_mod.resolve(preset=preset, config=args.config, **overrides)
+        if final.time_limit_s != deadline.limit_s:
+            deadline.arm(final.time_limit_s)  # the scene's own limit replaces the flags' one
     checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
     if checkpoint is not None:
         remove_temporaries(out)  # what a killed earlier run left mid-write
@@ -136,17 +221,23 @@ def cmd_render(args) -> int:
     g.on_first = lambda: print(
         "\nprogressive render: stopping after this pass and saving (press Ctrl-C again to "
         "abandon the pass)", file=sys.stderr)
-    result = api.render_renderer(
-        renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
-        progress=not args.quiet, stop_event=g.stop_event, checkpoint=checkpoint,
-        resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant,
-        start_s=STARTED_AT)
+    progress = not args.quiet
+    if deadline.limit_s > 0:
+        from ..progress import ProgressBar
+
+        progress = deadline.hook(ProgressBar() if progress else None)
+    try:
+        result = api.render_renderer(
+            renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
+            progress=progress, stop_event=g.stop_event, checkpoint=checkpoint,
+            resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant,
+            start_s=STARTED_AT)
+    finally:
+        deadline.cancel()
 
     if result.spp == 0:
         if result.stop_reason == "time_limit":
-            print(f"progressive render: the time limit ({result.settings.time_limit_s:g} s, "
-                  "counted from the command's start) ran out before the first pass; nothing "
-                  "written", file=sys.stderr)
+            print(_nothing_rendered_message(result.settings.time_limit_s), file=sys.stderr)
             return EXIT_NOTHING_RENDERED
         print("progressive render: interrupted before the first pass finished; nothing written",
               file=sys.stderr)
