@@ -4,6 +4,7 @@
     python -m benchmarks.denoise_checks min-spp             # STOP_MIN_SPP 8 against 32
     python -m benchmarks.denoise_checks reference [SCENES]  # 8192- against 32768-spp references
     python -m benchmarks.denoise_checks rejudge [SCENES]    # the full run's stops, 2x references
+    python -m benchmarks.denoise_checks size [SCENES]       # JOD against the unit, 128 and 256 px
 
 ``sure``: per scene, two independent halves of ``spp`` samples each (two seeds), OIDN with
 albedo and normal, Monte Carlo SURE (Stein 1981; Ramani, Blu & Unser 2008) with 2 probes at
@@ -26,6 +27,12 @@ reference was marked down for the reference's noise, not its own.
 ``rejudge``: the stops of the last full ``denoise_stop`` run (its JSON and kept images) on the
 given scenes, judged again against a reference 2x the run's (65536 spp for the hard scenes):
 whether a judged miss at the stop moves with a cleaner reference still.
+
+``size``: whether the image's size moves the judge's JOD at a given error in the unit (the
+presets' mapping, ``progressive/presets/quality.json``, was fitted on 256-px-wide renders; the
+denoised-stop benchmark runs at 128). Per scene and width (128 and 256 px, the same view, 60 ppd),
+a 16384-spp reference, and raw and OIDN frames at 16, 64 and 256 spp, each with its true error in
+the unit (the reference's residual removed in quadrature) and its JOD.
 
 References
 ----------
@@ -184,9 +191,41 @@ def check_rejudge(scenes) -> None:
                   flush=True)
 
 
+SIZE_WIDTHS = (128, 256)
+SIZE_LADDER = (16, 64, 256)
+SIZE_REFERENCE_SPP = 1 << 14
+
+
+def check_size(scenes) -> None:
+    from benchmarks.scenes import scene_dict
+
+    from . import judge as judge_mod
+
+    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
+                         with_flip=False)
+    den = dn.get_denoiser("oidn")
+    for name in scenes:
+        for width in SIZE_WIDTHS:
+            ref = references.reference(name, width=width, spp=SIZE_REFERENCE_SPP)
+            res = ref.residual_error(UNIT_SETTINGS)
+            print(f"{name} {width} px: reference {ref.spp} spp, {ref.seconds:.0f} s (0 = cached), "
+                  f"residual {res:.2f}, half against half {jd.jod(ref.half_a, ref.half_b):.2f} "
+                  "JOD", flush=True)
+            r = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name, width=width)))
+            for n in SIZE_LADDER:
+                y = controller.render_pass_chunked(r, n, 90_000 + n).develop()
+                albedo, normal = render_features(r, n, 91_000 + n)
+                d = den.denoise(y, albedo=albedo, normal=normal)
+                for kind, img in (("raw", y), ("oidn", d)):
+                    m = progressive.measure_error(img, ref.image, settings=UNIT_SETTINGS)
+                    true = math.sqrt(max(m * m - res * res, 0.0))
+                    print(f"  {width} px {n} spp {kind}: true {true:.2f} -> "
+                          f"{jd.jod(img, ref.image):.2f} JOD", flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Checks of the denoised stop (issue 12).")
-    parser.add_argument("check", choices=("sure", "min-spp", "reference", "rejudge"))
+    parser.add_argument("check", choices=("sure", "min-spp", "reference", "rejudge", "size"))
     parser.add_argument("scenes", nargs="?", default="cornell_box,textured,indirect_fluorescent")
     args = parser.parse_args(argv)
     adapter.select_variant("auto")
@@ -196,6 +235,8 @@ def main(argv=None) -> int:
         check_reference(args.scenes.split(","))
     elif args.check == "rejudge":
         check_rejudge(args.scenes.split(","))
+    elif args.check == "size":
+        check_size(args.scenes.split(","))
     else:
         check_min_spp()
     return 0
