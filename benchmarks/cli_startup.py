@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import os
 import platform
 import statistics
@@ -27,6 +26,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from .time_limit import busy_processes
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -99,11 +100,6 @@ STAGES = (("command imported", "command_imported", 0),
           ("main returns", "main_returned", 0))
 
 
-def _spin() -> None:
-    while True:
-        pass
-
-
 def one_run(limit_s: float, folder: Path) -> dict:
     events_path = folder / "events.json"
     env = dict(os.environ, CLI_STARTUP_EVENTS=str(events_path))
@@ -138,18 +134,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         one_run(args.time_limit, Path(tmp))  # the kernel cache and the page cache, warmed
         for load in (0, args.load):
-            spinners = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(load)]
-            for p in spinners:
-                p.start()
-            try:
-                time.sleep(0.5 if load else 0.0)
-                load_avg[load] = os.getloadavg()
+            with busy_processes(load) as load_avg[load]:
                 for _ in range(args.reps):
                     rows.append({"load": load, **one_run(args.time_limit, Path(tmp))})
-            finally:
-                for p in spinners:
-                    p.terminate()
-                    p.join()
 
     columns = [c for c, _, _ in STAGES] + ["process exits"]
     print(f"Seconds since the process started; --time-limit {args.time_limit:g}; median "

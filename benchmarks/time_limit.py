@@ -20,6 +20,7 @@ leaves those rows out).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import multiprocessing
 import os
@@ -45,6 +46,22 @@ RESUME_FROM_SPP = 512
 def _spin() -> None:
     while True:
         pass
+
+
+@contextlib.contextmanager
+def busy_processes(count: int):
+    """``count`` processes spinning on the CPU for the duration of the block (the artificial
+    load of the time-limit benchmarks); yields the load average once they have started."""
+    spinners = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(count)]
+    for p in spinners:
+        p.start()
+    try:
+        time.sleep(0.5 if count else 0.0)
+        yield os.getloadavg()
+    finally:
+        for p in spinners:
+            p.terminate()
+            p.join()
 
 
 def _target_s(limit_s: float) -> float:
@@ -116,12 +133,7 @@ def main(argv=None) -> int:
             progressive.render(scene, threshold=1e-6, max_spp=RESUME_FROM_SPP, progress=False,
                                seed=1, checkpoint=saved)
         for load in (0, args.load):
-            spinners = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(load)]
-            for p in spinners:
-                p.start()
-            try:
-                time.sleep(0.5 if load else 0.0)
-                load_avg[load] = os.getloadavg()
+            with busy_processes(load) as load_avg[load]:
                 for rep in range(args.reps):
                     for limit_s in args.limits:
                         for mode in ("split", "unsplit"):
@@ -134,10 +146,6 @@ def main(argv=None) -> int:
                         wall, rc = _cli_run(limit_s, Path(tmp))
                         rows.append(dict(load=load, limit_s=limit_s, mode="split", via="cli",
                                          wall_s=wall, exit_code=rc))
-            finally:
-                for p in spinners:
-                    p.terminate()
-                    p.join()
     for row in rows:
         row["over_s"] = row["wall_s"] - row["limit_s"]
         row["within_target"] = row["wall_s"] <= _target_s(row["limit_s"])
