@@ -187,11 +187,7 @@ def test_a_power_of_two_pass_is_one_native_render(renderer):
     np.testing.assert_allclose(renderer.render_pass(16, 7).develop(), ref, rtol=1e-6, atol=1e-7)
 
 
-@pytest.mark.parametrize("overrides", [
-    {"schedule": "doubling"}, {"schedule": "fixed", "increment_spp": 12},
-    {"schedule": "predictive"}, {"adaptive": True, "tile_px": 16},
-], ids=["doubling", "fixed", "predictive", "adaptive"])
-def test_every_schedule_is_bit_reproducible(renderer, overrides):
+def _assert_two_runs_identical(renderer, overrides) -> None:
     from progressive.loop.run import render_renderer
 
     def once():
@@ -208,24 +204,21 @@ def test_every_schedule_is_bit_reproducible(renderer, overrides):
 
 @pytest.mark.parametrize("overrides", [
     {"schedule": "doubling"}, {"schedule": "fixed", "increment_spp": 12},
+    {"schedule": "predictive"}, {"adaptive": True, "tile_px": 16},
+], ids=["doubling", "fixed", "predictive", "adaptive"])
+def test_every_schedule_is_bit_reproducible(renderer, overrides):
+    _assert_two_runs_identical(renderer, overrides)
+
+
+@pytest.mark.parametrize("overrides", [
+    {"schedule": "doubling"}, {"schedule": "fixed", "increment_spp": 12},
     {"schedule": "predictive"},
 ], ids=["doubling", "fixed", "predictive"])
 def test_every_schedule_is_bit_reproducible_with_a_gaussian_filter(overrides):
-    from progressive.loop.run import render_renderer
     from progressive.mitsuba import MitsubaRenderer, select_variant
 
     select_variant("auto")
-    renderer = MitsubaRenderer(_cornell("gaussian"))
-
-    def once():
-        return render_renderer(renderer, seed=5,
-                               overrides={"threshold": 1e-4, "max_spp": 96, **overrides})
-
-    a, b = once(), once()
-    assert len(a.passes) >= 3
-    np.testing.assert_array_equal(a.image, b.image)
-    assert [p.estimated_error for p in a.passes] == [p.estimated_error for p in b.passes]
-    assert (a.spp, a.stop_reason) == (b.spp, b.stop_reason)
+    _assert_two_runs_identical(MitsubaRenderer(_cornell("gaussian")), overrides)
 
 
 def test_extra_channels_of_a_non_box_pass_are_bit_reproducible():
