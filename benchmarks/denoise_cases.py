@@ -32,16 +32,14 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 import metric_core
 import progressive
 from progressive import loop as controller
 from progressive import mitsuba as adapter
-from progressive.settings import Settings
 
 from . import references
 from .denoise_estimators import RESULTS_DIR, render_features
+from .denoise_stop import UNIT_SETTINGS, _judge, comparison_figure
 
 CASE_SCENES = ("thin_wires", "textured", "caustic")
 LADDER = (4, 16, 64, 256, 1024)
@@ -52,16 +50,7 @@ REFERENCE_SPP = {"thin_wires": 1 << 14, "textured": 1 << 14, "caustic": 1 << 15}
 REGIONS = {"thin_wires": ("through the window", 0.5, 1.0)}
 #: The spp of the figure's equal-sample panels.
 FIGURE_SPP = 64
-UNIT_SETTINGS = Settings(viewing="display", ppd=60.0, luminance_scale=100.0, unit="visibility")
 IMAGE_DIR = references.CACHE_DIR / "denoise_cases"
-
-
-def _judge():
-    from . import judge
-
-    judge.require()
-    return judge.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
-                       with_flip=False)
 
 
 def _true_error(image, ref, residual: float) -> float:
@@ -164,40 +153,19 @@ def markdown(report: dict) -> str:
 
 def figure(report: dict, out: Path) -> Path:
     """Per scene: reference, raw and denoised frame at FIGURE_SPP, their visible-error maps."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    kw = Settings(viewing="display", ppd=UNIT_SETTINGS.ppd, model="model3",
-                  luminance_scale=UNIT_SETTINGS.luminance_scale).metric_kwargs()
-    scenes = list(report["references"])
-    fig, axes = plt.subplots(len(scenes), 5, figsize=(15, 2.6 * len(scenes)), squeeze=False)
-    for i, name in enumerate(scenes):
+    panels = []
+    for name in report["references"]:
         ref = references.reference(name, spp=report["references"][name]["spp"]).image
         row = next(r for r in report["ladder"] if r["scene"] == name and r["spp"] == FIGURE_SPP)
-        images = {t: metric_core.read_image(Path(__file__).parent / row[f"image_{t}"])
-                  for t in ("raw", "denoised")}
-        maps = {t: metric_core.error_map(ref, img, **kw) for t, img in images.items()}
-        vmax = max(float(np.percentile(v, 99.5)) for v in maps.values())
-        exposure = 0.5 / max(float(np.percentile(ref.mean(-1), 95)), 1e-6)
-        panels = [(metric_core.tonemap_srgb(ref, exposure=exposure), f"{name}: reference"),
-                  (metric_core.tonemap_srgb(images["raw"], exposure=exposure),
-                   f"raw, {FIGURE_SPP} spp: {row['jod_raw']:.2f} JOD"),
-                  (metric_core.tonemap_srgb(images["denoised"], exposure=exposure),
-                   f"OIDN, same samples: {row['jod_denoised']:.2f} JOD"),
-                  (maps["raw"], "visible error, raw"), (maps["denoised"], "visible error, OIDN")]
-        for j, (img, title) in enumerate(panels):
-            ax = axes[i, j]
-            ax.imshow(img, **({} if j < 3 else {"cmap": "inferno", "vmin": 0, "vmax": vmax}))
-            ax.set_title(title, fontsize=8)
-            ax.axis("off")
-    fig.suptitle(f"Raw against denoised at equal samples ({FIGURE_SPP} spp), 60 ppd: where "
-                 "the denoiser loses detail", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+        raw, den = (metric_core.read_image(Path(__file__).parent / row[f"image_{t}"])
+                    for t in ("raw", "denoised"))
+        panels.append((ref, f"{name}: reference",
+                       (raw, f"raw, {FIGURE_SPP} spp: {row['jod_raw']:.2f} JOD",
+                        "visible error, raw"),
+                       (den, f"OIDN, same samples: {row['jod_denoised']:.2f} JOD",
+                        "visible error, OIDN")))
+    return comparison_figure(panels, out, f"Raw against denoised at equal samples ({FIGURE_SPP} "
+                             "spp), 60 ppd: where the denoiser loses detail")
 
 
 def main(argv=None) -> int:

@@ -344,44 +344,58 @@ def markdown(summary, report, cfg, seconds) -> str:
 FIGURE_SCENES = ("indirect_fluorescent", "caustic", "textured")
 
 
-def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> Path:
-    """Reference, plain stop and denoised stop per scene, each with its visible-error map."""
+def comparison_figure(rows, out: Path, suptitle: str) -> Path:
+    """One row per scene: the reference, two frames and the visible-error map of each.
+
+    ``rows`` holds ``(reference, reference_title, (frame, title, map_title), (frame, title,
+    map_title))``; the maps are ``metric_core.error_map`` (Model 3 at the presets' display), on
+    one colour scale per row, the frames tone-mapped at the reference's exposure.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = {(r["scene"], r["mode"]): r for r in report["rows"]
-            if r["preset"] == preset and r["seed"] == seed}
-    kw = Settings(viewing="display", ppd=60.0, model="model3",
-                  luminance_scale=100.0).metric_kwargs()
-    fig, axes = plt.subplots(len(FIGURE_SCENES), 5, figsize=(15, 2.6 * len(FIGURE_SCENES)))
-    for i, name in enumerate(FIGURE_SCENES):
-        spp = report["config"]["reference_spp"]
-        ref = references.reference(name, spp=spp[name] if isinstance(spp, dict) else spp).image
+    kw = Settings(viewing="display", ppd=UNIT_SETTINGS.ppd, model="model3",
+                  luminance_scale=UNIT_SETTINGS.luminance_scale).metric_kwargs()
+    fig, axes = plt.subplots(len(rows), 5, figsize=(15, 2.6 * len(rows)), squeeze=False)
+    for i, (ref, ref_title, *frames) in enumerate(rows):
         exposure = 0.5 / max(float(np.percentile(ref.mean(-1), 95)), 1e-6)
-        images = {m: metric_core.read_image(Path(__file__).parent / rows[(name, m)]["image"])
-                  for m in ("none", "oidn")}
-        maps = {m: metric_core.error_map(ref, img, **kw) for m, img in images.items()}
-        vmax = max(float(np.percentile(v, 99.5)) for v in maps.values())
-        panels = [(metric_core.tonemap_srgb(ref, exposure=exposure), f"{name}: reference"),
-                  *((metric_core.tonemap_srgb(images[m], exposure=exposure),
-                     f"{label}: {rows[(name, m)]['spp']} spp, {rows[(name, m)]['jod']:.2f} JOD")
-                    for m, label in (("none", "plain stop"), ("oidn", "denoised stop"))),
-                  *((maps[m], f"visible error, {label}") for m, label in
-                    (("none", "plain"), ("oidn", "denoised")))]
+        maps = [metric_core.error_map(ref, img, **kw) for img, _, _ in frames]
+        vmax = max(float(np.percentile(v, 99.5)) for v in maps)
+        panels = [(metric_core.tonemap_srgb(ref, exposure=exposure), ref_title),
+                  *((metric_core.tonemap_srgb(img, exposure=exposure), title)
+                    for img, title, _ in frames),
+                  *((m, map_title) for m, (_, _, map_title) in zip(maps, frames))]
         for j, (img, title) in enumerate(panels):
             ax = axes[i, j]
             ax.imshow(img, **({} if j < 3 else {"cmap": "inferno", "vmin": 0, "vmax": vmax}))
             ax.set_title(title, fontsize=8)
             ax.axis("off")
-    fig.suptitle(f"{preset} (>= {rows[(FIGURE_SCENES[0], 'oidn')]['target_jod']:g} JOD), "
-                 f"60 ppd, seed {seed}: where the "
-                 "denoised stop goes wrong", fontsize=10)
+    fig.suptitle(suptitle, fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def figure(report: dict, out: Path, *, preset: str = "final", seed: int = 0) -> Path:
+    """Reference, plain stop and denoised stop per scene, each with its visible-error map."""
+    rows = {(r["scene"], r["mode"]): r for r in report["rows"]
+            if r["preset"] == preset and r["seed"] == seed}
+    panels = []
+    for name in FIGURE_SCENES:
+        spp = report["config"]["reference_spp"]
+        ref = references.reference(name, spp=spp[name] if isinstance(spp, dict) else spp).image
+        frames = [(metric_core.read_image(Path(__file__).parent / rows[(name, m)]["image"]),
+                   f"{label}: {rows[(name, m)]['spp']} spp, {rows[(name, m)]['jod']:.2f} JOD",
+                   f"visible error, {short}")
+                  for m, label, short in (("none", "plain stop", "plain"),
+                                          ("oidn", "denoised stop", "denoised"))]
+        panels.append((ref, f"{name}: reference", *frames))
+    return comparison_figure(
+        panels, out, f"{preset} (>= {rows[(FIGURE_SCENES[0], 'oidn')]['target_jod']:g} JOD), "
+        f"60 ppd, seed {seed}: where the denoised stop goes wrong")
 
 
 def _tables_from_json(path: Path) -> int:
