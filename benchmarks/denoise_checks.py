@@ -58,7 +58,7 @@ from progressive import mitsuba as adapter
 
 from . import references
 from .denoise_estimators import render_features
-from .denoise_stop import UNIT_SETTINGS
+from .denoise_stop import UNIT_SETTINGS, _judge
 
 REFERENCE_SPP = 8192
 
@@ -101,10 +101,7 @@ def check_min_spp() -> None:
     import progressive.loop.denoised as stop_module
     from benchmarks.scenes import scene_dict
 
-    from . import judge as judge_mod
-
-    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
-                         with_flip=False)
+    jd = _judge()
     saved = judge_module.STOP_MIN_SPP
     try:
         for name in ("cornell_box", "textured", "glossy_metal"):
@@ -134,10 +131,7 @@ REFERENCE_CHECK_LADDER = (32, 128, 512, 1024)
 def check_reference(scenes) -> None:
     from benchmarks.scenes import scene_dict
 
-    from . import judge as judge_mod
-
-    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
-                         with_flip=False)
+    jd = _judge()
     den = dn.get_denoiser("oidn")
     for name in scenes:
         refs = {}
@@ -170,11 +164,9 @@ def check_rejudge(scenes) -> None:
 
     import metric_core
 
-    from . import judge as judge_mod
     from .denoise_estimators import RESULTS_DIR
 
-    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
-                         with_flip=False)
+    jd = _judge()
     report = json.loads((RESULTS_DIR / "denoise_stop_full.json").read_text())
     root = RESULTS_DIR.parent
     for name in scenes:
@@ -199,10 +191,7 @@ SIZE_REFERENCE_SPP = 1 << 14
 def check_size(scenes) -> None:
     from benchmarks.scenes import scene_dict
 
-    from . import judge as judge_mod
-
-    jd = judge_mod.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
-                         with_flip=False)
+    jd = _judge()
     den = dn.get_denoiser("oidn")
     for name in scenes:
         for width in SIZE_WIDTHS:
