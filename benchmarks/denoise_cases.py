@@ -186,10 +186,8 @@ def main(argv=None) -> int:
         return 2
     from . import judge
 
-    try:
-        judge.require()
-    except judge.JudgeMissing as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    if (problem := judge.missing("benchmarks.denoise_cases")) is not None:
+        print(problem, file=sys.stderr)
         return 2
     adapter.select_variant("auto")
     json_path = args.out / "denoise_cases.json"

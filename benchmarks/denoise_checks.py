@@ -5,6 +5,7 @@
     python -m benchmarks.denoise_checks reference [SCENES]  # 8192- against 32768-spp references
     python -m benchmarks.denoise_checks rejudge [SCENES]    # the full run's stops, 2x references
     python -m benchmarks.denoise_checks size [SCENES]       # JOD against the unit, 128 and 256 px
+    python -m benchmarks.denoise_checks held-out [SCENES]   # both stops on the held-out real scenes
 
 ``sure``: per scene, two independent halves of ``spp`` samples each (two seeds), OIDN with
 albedo and normal, Monte Carlo SURE (Stein 1981; Ramani, Blu & Unser 2008) with 2 probes at
@@ -33,6 +34,13 @@ presets' mapping, ``progressive/presets/quality.json``, was fitted on 256-px-wid
 denoised-stop benchmark runs at 128). Per scene and width (128 and 256 px, the same view, 60 ppd),
 a 16384-spp reference, and raw and OIDN frames at 16, 64 and 256 spp, each with its true error in
 the unit (the reference's residual removed in quadrature) and its JOD.
+
+``held-out``: the plain and the denoised stop on issue 11's held-out real scenes
+(``benchmarks/realscenes.toml``, 128 px wide, as its benchmark ran them), three presets, two
+seeds, judged at 60 ppd against the scene's judged reference (grown until one half scores 9.9
+JOD against the other, ``benchmarks/judged_references.py``, the cache ``presets_bench`` uses):
+the denoised table (``quality.json``) was fitted on suite scenes only, so these are out of
+sample for it.
 
 References
 ----------
@@ -212,10 +220,63 @@ def check_size(scenes) -> None:
                           f"{jd.jod(img, ref.image):.2f} JOD", flush=True)
 
 
+HELD_OUT_WIDTH_PX = 128
+DEFAULT_SCENES = "cornell_box,textured,indirect_fluorescent"
+
+
+def check_held_out(names) -> None:
+    import json
+
+    from . import judged_references, realscenes
+
+    jd = _judge()
+    manifest = realscenes.load_manifest()
+    names = [n for n in names if n] or list(manifest)
+    totals = {}
+    for name in names:
+        s, w = manifest[name], HELD_OUT_WIDTH_PX
+        xml = realscenes.materialise(s, width=w)
+        # The identity presets_bench gives it, so the two share one cached reference.
+        identity = json.dumps({"repo": s.repo, "commit": s.commit, "scene": s.scene,
+                               "defines": s.defines_for(w), "edits": s.edits_for(w)},
+                              sort_keys=True)
+        r = adapter.MitsubaRenderer(adapter.load_scene(str(xml), defines=s.defines_for(w)))
+        ref = judged_references.judged_reference(
+            f"{name}-w{w}", identity, r, [jd], start_spp=4096, max_spp=16384,
+            render_pass=controller.render_pass_chunked, mitsuba_version=adapter.mitsuba_version(),
+            log=lambda m: print(m, flush=True))
+        ref_image = (ref.half_a + ref.half_b).develop()
+        for preset in ("draft", "preview", "final"):
+            for seed in (0, 1):
+                for mode in ("none", "oidn"):
+                    res = progressive.render_renderer(r, preset=preset, seed=1000 + seed,
+                                                      overrides={"denoise": mode})
+                    jod = jd.jod(res.image, ref_image)
+                    out = (res.denoise or {}).get("output", "raw")
+                    t = totals.setdefault((preset, mode), {"runs": 0, "met": 0, "spp": 0,
+                                                           "raw": 0})
+                    t["runs"] += 1
+                    t["met"] += jod >= res.settings.quality
+                    t["spp"] += res.spp
+                    t["raw"] += out == "raw"
+                    print(f"{name} {preset} seed {seed} {mode}: {res.spp} spp, {out}, "
+                          f"JOD {jod:.2f} (target {res.settings.quality:g}), "
+                          f"wall {res.wall_s:.1f} s", flush=True)
+    print("| preset | JOD met: plain / denoised | total spp per seed: plain / denoised (ratio) "
+          "| denoised stop returned the raw frame |")
+    print("|---|---|---|---|")
+    for preset in ("draft", "preview", "final"):
+        a, b = totals[(preset, "none")], totals[(preset, "oidn")]
+        print(f"| {preset} | {a['met'] / a['runs']:.0%} / {b['met'] / b['runs']:.0%} | "
+              f"{a['spp'] / 2:g} / {b['spp'] / 2:g} ({a['spp'] / b['spp']:.2f}×) | "
+              f"{b['raw'] / b['runs']:.0%} |")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Checks of the denoised stop (issue 12).")
-    parser.add_argument("check", choices=("sure", "min-spp", "reference", "rejudge", "size"))
-    parser.add_argument("scenes", nargs="?", default="cornell_box,textured,indirect_fluorescent")
+    parser.add_argument("check", choices=("sure", "min-spp", "reference", "rejudge", "size",
+                                          "held-out"))
+    parser.add_argument("scenes", nargs="?", default=DEFAULT_SCENES)
     args = parser.parse_args(argv)
     adapter.select_variant("auto")
     if args.check == "sure":
@@ -226,6 +287,8 @@ def main(argv=None) -> int:
         check_rejudge(args.scenes.split(","))
     elif args.check == "size":
         check_size(args.scenes.split(","))
+    elif args.check == "held-out":
+        check_held_out([] if args.scenes == DEFAULT_SCENES else args.scenes.split(","))
     else:
         check_min_spp()
     return 0

@@ -159,6 +159,16 @@ def require():
     return pycvvdp
 
 
+def missing(prog: str) -> str | None:
+    """The one line a benchmark's ``main`` prints (then exits 2) when the judge is missing, or
+    None when it can run. ``prog`` names the command in that line."""
+    try:
+        require()
+    except JudgeMissing as exc:
+        return f"{prog}: {exc}"
+    return None
+
+
 def available() -> bool:
     """Whether the judge can run (ColorVideoVDP installed)."""
     try:

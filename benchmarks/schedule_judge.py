@@ -95,17 +95,15 @@ def run(scenes, *, preset: str, seeds, log=print) -> dict:
 
 
 def main(argv=None) -> int:
-    from benchmarks.judge import JudgeMissing, require
+    from benchmarks.judge import missing
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="preview")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("names", nargs="*")
     args = parser.parse_args(argv)
-    try:
-        require()
-    except JudgeMissing as exc:
-        print(f"benchmarks.schedule_judge: {exc}", file=sys.stderr)
+    if (problem := missing("benchmarks.schedule_judge")) is not None:
+        print(problem, file=sys.stderr)
         return 2
     out = run(args.names or DEFAULT_SCENES, preset=args.preset, seeds=args.seeds,
               log=lambda s: print(s, file=sys.stderr, flush=True))

@@ -497,13 +497,11 @@ def main(argv=None) -> int:
     if args.from_json:
         data = json.loads(raw_path.read_text())["data"]
     else:
-        from benchmarks.judge import JudgeMissing, require
+        from benchmarks.judge import missing
 
         if not args.render_only:
-            try:
-                require()
-            except JudgeMissing as exc:
-                print(f"benchmarks.unit_study: {exc}", file=sys.stderr)
+            if (problem := missing("benchmarks.unit_study")) is not None:
+                print(problem, file=sys.stderr)
                 return 2
         names = args.names or list(SCENES)
         ladders = []

@@ -160,6 +160,11 @@ def write_plot(path: Path, result) -> Path:
     s = result.settings
     goal = f" ({s.quality:g} JOD)" if s.quality > 0 else ""
     ax.axhline(s.threshold, color="k", ls="--", label=f"threshold {s.threshold:.4g}{goal}")
+    margin = (result.denoise or {}).get("margin", 1.0)
+    if judged and margin > 1.0:
+        # The denoised frame is held to the calibration's denoised table (its own threshold).
+        ax.axhline(s.threshold / margin, color="k", ls=":",
+                   label=f"denoised frame's threshold {s.threshold / margin:.4g}")
     ax.set_xlabel("samples per pixel")
     ax.set_ylabel(_UNIT_LABELS.get(s.unit, s.unit))
     metric = "visibility (Daly CSF on contrast)" if s.unit == "visibility" else s.model

@@ -13,6 +13,12 @@ chosen; the crossings vary by a factor 1.8-2.2, see ``benchmarks/RESULTS.md``), 
 covers that spread. The 10th percentile was tried first and left the glossy scene 0.03-0.07 JOD
 short under the predictive schedule.
 
+It also holds a *denoised table* (``python -m benchmarks.denoise_units --write-calibration``):
+the thresholds at which the suite's OIDN-denoised frames, judged the same way, reach each JOD.
+What a denoiser leaves (blotches, blurred edges) weighs more with the judge than raw noise of
+the same size in the unit, so the denoised stop holds its denoised estimate to this stricter
+table (:meth:`QualityCalibration.denoised_margin`).
+
 The same file names the unit and its options (:mod:`metric_core.visibility`: adaptation and
 pooling), so the loop measures exactly the unit that was calibrated.
 
@@ -51,7 +57,7 @@ class QualityCalibration:
         ``(unit, jod, threshold)`` per unit: increasing JOD values and the threshold for each
         (decreasing). The relative unit's table serves a ``quality`` asked for with ``unit =
         "relative"``; its crossings spread 5-6x, so its thresholds are far stricter than most
-        scenes need.
+        scenes need. The denoised table of a unit is named ``"<unit>+denoised"``.
     statistic : str
         Which statistic of the per-curve crossings the tables hold (``"min"``).
     source : str
@@ -87,6 +93,17 @@ class QualityCalibration:
                              f"range; 10 = no visible difference), got {quality_jod!r}")
         return float(10 ** np.interp(q, jod, np.log10(threshold)))
 
+    def denoised_margin(self, quality_jod: float | None, unit: str | None = None) -> float:
+        """How much stricter than ``unit``'s threshold the denoised estimate must be at
+        ``quality_jod``: the raw table's threshold over the denoised table's (>= 1), clamped to
+        the calibrated range; 1 without a JOD or without a denoised table for the unit."""
+        unit = self.unit if unit is None else unit
+        if quality_jod is None or not any(t[0] == f"{unit}+denoised" for t in self.tables):
+            return 1.0
+        lo, hi = self.jod_range(unit)
+        q = min(max(float(quality_jod), lo), hi)
+        return max(1.0, self.threshold_for(q, unit) / self.threshold_for(q, f"{unit}+denoised"))
+
     def quality_for(self, threshold: float, unit: str | None = None) -> float | None:
         """The JOD a threshold of ``unit`` stands for (None outside the table)."""
         jod, table = self._table(unit)
@@ -109,6 +126,8 @@ def calibration() -> QualityCalibration:
     tables = [(data["unit"], *_rows(data["table"]))]
     if "relative_table" in data and data["unit"] != "relative":
         tables.append(("relative", *_rows(data["relative_table"])))
+    if "denoised_table" in data:
+        tables.append((f"{data['unit']}+denoised", *_rows(data["denoised_table"])))
     return QualityCalibration(unit=data["unit"],
                               unit_options=tuple(sorted(data["unit_options"].items())),
                               tables=tuple(tables), statistic=data["statistic"],

@@ -193,6 +193,14 @@ class Settings:
         return {"quality_jod": jod, "threshold": self.threshold, "unit": self.unit,
                 "quality_given": self.quality > 0}
 
+    def denoised_margin(self) -> float:
+        """How much lower than :attr:`threshold` the *denoised* estimate must be for the stop to
+        take the denoised frame (>= 1): the calibration's denoised table at this target's JOD
+        (:meth:`progressive.quality.QualityCalibration.denoised_margin`); 1 where the target has
+        no JOD (a threshold outside the table) or the unit no denoised table."""
+        return quality_mod.calibration().denoised_margin(self.target()["quality_jod"],
+                                                         unit=self.unit)
+
     def display(self) -> dict:
         """The viewing the stop assumed, for the sidecar."""
         return {"viewing": self.viewing, "ppd": self.ppd if self.viewing == "display" else None,

@@ -201,3 +201,24 @@ def test_the_denoised_stop_works_in_the_visibility_unit(blur):
     noisy = metric_core.visible_difference(clean_rgb().astype(np.float32), den.noisy_image, **vis)
     assert truth < 0.8 * noisy
     assert truth <= 2.0 * 1.25
+
+
+def test_the_denoised_estimate_is_held_to_the_denoised_table(blur, monkeypatch):
+    """With a JOD target the denoised frame must meet the calibration's denoised table, a
+    stricter threshold than the raw frame's (``Settings.denoised_margin``)."""
+    kw = dict(unit="visibility", quality=9.0, threshold=0.0)
+    s = settings(**kw)
+    margin = s.denoised_margin()
+    assert margin > 1.2
+    den = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), s, seed=1)
+    rec = den.denoise
+    assert rec["margin"] == pytest.approx(margin)
+    assert rec["threshold"] == pytest.approx(s.threshold / margin)
+    assert den.stop_reason == "converged" and rec["output"] == "denoised"
+    # The result's estimate is the image's own, in the unit: under the denoised threshold.
+    assert den.estimated_error <= s.threshold / margin
+    # Without the margin the same run stops on a looser estimate, never later.
+    monkeypatch.setattr(Settings, "denoised_margin", lambda self: 1.0)
+    loose = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(**kw), seed=1)
+    assert loose.denoise["margin"] == 1.0 and loose.spp <= den.spp
+    assert loose.estimated_error > s.threshold / margin or loose.spp == den.spp

@@ -43,6 +43,30 @@ def test_refuses_without_the_extra(monkeypatch):
     assert not judge.available()
 
 
+@pytest.mark.parametrize("module", ["denoise_stop", "denoise_cases", "denoise_units",
+                                    "schedule_judge", "unit_study"])
+def test_benchmark_mains_refuse_in_one_line_without_the_extra(module):
+    """Every judged benchmark refuses the same way (``judge.missing``): its own name, the fix,
+    exit 2, before it renders anything."""
+    code = textwrap.dedent(f"""
+        import sys
+        sys.modules["pycvvdp"] = None
+        from benchmarks.{module} import main
+        raise SystemExit(main([]))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"benchmarks.{module}: "), lines
+    assert "[judge]" in lines[0] and out.stdout == ""
+
+
+def test_missing_names_the_command(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pycvvdp", None)
+    assert judge.missing("bench").startswith("bench: the judge needs ColorVideoVDP")
+
+
 def test_cli_refusal_is_one_line_and_exit_2(tmp_path):
     code = textwrap.dedent("""
         import sys

@@ -23,7 +23,7 @@ def test_calibration_table_is_monotone_and_names_its_unit():
     for unit, jod, threshold in cal.tables:
         assert list(jod) == sorted(jod) and len(jod) >= 5, unit
         assert all(a > b for a, b in zip(threshold, threshold[1:])), unit  # higher JOD: stricter
-    assert {t[0] for t in cal.tables} == {"visibility", "relative"}
+    assert {t[0] for t in cal.tables} == {"visibility", "relative", "visibility+denoised"}
     lo, hi = cal.jod_range()
     assert lo <= 8.0 and hi >= 9.5  # every preset's promise is inside the calibrated range
 
@@ -192,3 +192,30 @@ def test_measure_error_is_the_visibility_unit():
     expected = mc.visible_difference(clean, noisy, ppd=30.0, luminance_scale=100.0,
                                      **dict(quality.calibration().unit_options))
     assert progressive.measure_error(noisy, clean, settings=s) == pytest.approx(expected)
+
+
+def test_the_denoised_table_is_stricter_and_gives_the_margin():
+    cal = quality.calibration()
+    for jod in (8.0, 9.0, 9.5):
+        raw = cal.threshold_for(jod)
+        den = cal.threshold_for(jod, unit="visibility+denoised")
+        assert den <= raw
+        assert cal.denoised_margin(jod) == pytest.approx(raw / den)
+    assert cal.denoised_margin(None) == 1.0
+    assert cal.denoised_margin(9.0, unit="relative") == 1.0  # no denoised table for it
+    # Outside the range: clamped to the table's ends, never below 1.
+    assert cal.denoised_margin(20.0) == pytest.approx(cal.denoised_margin(9.75))
+    assert cal.denoised_margin(1.0) >= 1.0
+
+
+def test_settings_give_the_margin_of_their_target():
+    from progressive.settings import Settings
+
+    assert Settings(unit="visibility", quality=9.5).denoised_margin() == pytest.approx(
+        quality.calibration().denoised_margin(9.5))
+    # A bare threshold inside the table stands for its JOD; one outside has none: no margin.
+    t = quality.calibration().threshold_for(9.0)
+    assert Settings(unit="visibility", threshold=t).denoised_margin() == pytest.approx(
+        quality.calibration().denoised_margin(9.0))
+    assert Settings(unit="visibility", threshold=0.5).denoised_margin() == 1.0
+    assert Settings(unit="relative", threshold=0.05).denoised_margin() == 1.0

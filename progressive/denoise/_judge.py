@@ -66,7 +66,8 @@ class DenoisedJudge:
     unit : ErrorUnit
         The stop's unit.
     threshold : float
-        The stop's threshold in that unit.
+        The denoised frame's threshold in that unit: the stop's, divided by the calibration's
+        denoised margin (``Settings.denoised_margin``).
     seed : int
         Seed of SURE's random probes (each pass derives its own).
     floor : bool

@@ -9,6 +9,13 @@ stop's estimate is the lower of the raw and the denoised estimate, and the outpu
 it belongs to: at high spp a denoiser can make an image worse (its bias stays while the noise
 goes), and then the raw frame is returned and the result says so.
 
+The denoised estimate is held to a stricter threshold than the raw one,
+``threshold / settings.denoised_margin()`` (the calibration's denoised table: what OIDN leaves
+weighs more with the judge than raw noise of the same size in the unit). To the loop, which
+compares one number with ``threshold``, the denoised side reports it times the margin. The
+margin only decides when to stop; the frame returned is still the one whose own estimate is
+lower, and the result's estimate is that image's own, in the unit.
+
 The raw estimate keeps its own chain (its decay guard floors it by the previous *raw*
 estimate); the denoised estimate has one too, applied only between consecutive judged passes.
 Both chains travel in the checkpoint, so a resumed render stops where an uninterrupted one does.
@@ -43,11 +50,11 @@ def make_judge(renderer: Renderer, settings: Settings, *, seed: int, clock) -> D
             f"denoise = \"{settings.denoise}\" needs albedo and normal feature buffers, which "
             f"{type(renderer).__name__} cannot render; set denoise = \"none\"")
     enable()
-    # The denoised frame is judged in the stop's own unit, so one threshold serves both.
+    # The denoised frame is judged in the stop's own unit, against the denoised threshold.
     unit = (VisibilityUnit(**settings.visibility_kwargs()) if settings.unit == "visibility"
             else SpectralUnit(**settings.metric_kwargs()))
-    return DenoisedJudge(denoiser, unit,
-                         threshold=settings.threshold, seed=seed, clock=clock)
+    return DenoisedJudge(denoiser, unit, threshold=settings.threshold / settings.denoised_margin(),
+                         seed=seed, clock=clock)
 
 
 _STATE_KEYS = ("raw", "denoised", "denoised_spp")
@@ -64,6 +71,7 @@ class DenoisedStop:
         self.denoised_spp: int | None = None
         self.frame: np.ndarray | None = None  # that pass's denoised frame
         self.tile_errors = None
+        self.margin = settings.denoised_margin()
 
     # -- checkpoint state ----------------------------------------------------------------
 
@@ -103,7 +111,9 @@ class DenoisedStop:
         self.tile_errors = est.tile_errors
         if spp < STOP_MIN_SPP:
             return raw
-        return e if raw is None else min(e, raw)
+        # On the raw threshold's scale, for the loop's one comparison (module docstring).
+        stop_e = e * self.margin
+        return stop_e if raw is None else min(stop_e, raw)
 
     def reserve_s(self) -> float:
         """Seconds to keep free before the time limit: one more judgement and the output."""
@@ -128,6 +138,10 @@ class DenoisedStop:
             features = sums.develop_features()
             albedo, normal = features if features is not None else (None, None)
             return self.judge.denoise(frame, albedo, normal), None, self.info("denoised")
+        # The margin decides when to stop, not which frame to return: at a stop the raw
+        # estimate made, the denoised frame is still the better one where its own estimate is
+        # lower (on issue 11's held-out scenes the judge preferred it every time; holding it to
+        # the margin here returned the raw frame on all of them).
         if self.raw is not None and self.raw < self.denoised:
             return frame, self.raw, self.info("raw")
         return self.frame, self.denoised, self.info("denoised")
@@ -139,5 +153,6 @@ class DenoisedStop:
                 "estimator": {"method": "sure", "probes": judge.probes,
                               "epsilon": judge.epsilon,
                               "floor": "half_buffer" if judge.floor else None},
+                "threshold": judge.threshold, "margin": self.margin,
                 "output": output, "seconds": judge.seconds, "calls": judge.calls,
                 "passes": [r._asdict() for r in judge.records if r.calls]}
