@@ -77,15 +77,21 @@ LADDER_DONE_RUNGS = 2
 DEFAULT_REFERENCE_SPP = 8192
 REFERENCE_SPP = {"indirect_fluorescent": 32768, "caustic": 32768}
 IMAGE_DIR = references.CACHE_DIR / "denoise_stop"
-#: The display every run is judged at (the presets' own: 60 ppd, 100 cd/m^2 per unit).
+#: The display every run is judged at by default (the presets' own: 60 ppd, 100 cd/m^2 per
+#: unit); ``--ppd`` sets another (issue 11's second display is 30 ppd).
 UNIT_SETTINGS = Settings(viewing="display", ppd=60.0, luminance_scale=100.0, unit="visibility")
 
 
-def _judge():
+def unit_settings(ppd: float = UNIT_SETTINGS.ppd) -> Settings:
+    """:data:`UNIT_SETTINGS` at ``ppd``."""
+    return UNIT_SETTINGS.replace(ppd=float(ppd))
+
+
+def _judge(ppd: float = UNIT_SETTINGS.ppd):
     from . import judge
 
     judge.require()
-    return judge.Judge(ppd=UNIT_SETTINGS.ppd, luminance_scale=UNIT_SETTINGS.luminance_scale,
+    return judge.Judge(ppd=float(ppd), luminance_scale=UNIT_SETTINGS.luminance_scale,
                        with_flip=False)
 
 
@@ -188,14 +194,15 @@ def run(cfg, *, log, on_scene=None, image_dir: Path = IMAGE_DIR) -> dict:
     scene (for a partial record)."""
     from benchmarks.scenes import scene_dict
 
-    judge = _judge()
+    ppd = cfg.get("ppd", UNIT_SETTINGS.ppd)
+    judge, unit = _judge(ppd), unit_settings(ppd)
     rows, ladders, targets, refs = [], {}, {}, {}
     report = {"rows": rows, "ladders": ladders, "targets": targets, "references": refs,
               "judge_protocol": judge.protocol.as_dict()}
     done_jod = max(cfg["quality_jod"].values())
     for name in cfg["scenes"]:
         ref = references.reference(name, spp=cfg["reference_spp"][name])
-        residual = ref.residual_error(UNIT_SETTINGS)
+        residual = ref.residual_error(unit)
         refs[name] = {"spp": ref.spp, "seconds": ref.seconds, "residual": residual,
                       "half_jod": judge.jod(ref.half_a, ref.half_b), "key": ref.key}
         log(f"{name}: reference {ref.spp} spp ({ref.seconds:.0f} s, 0 = cached), residual "
@@ -208,7 +215,8 @@ def run(cfg, *, log, on_scene=None, image_dir: Path = IMAGE_DIR) -> dict:
         for preset in cfg["presets"]:
             for seed in range(cfg["seeds"]):
                 for mode in ("none", "oidn"):
-                    overrides = dict(denoise=mode)
+                    # The stop sees the display the judge does.
+                    overrides = dict(denoise=mode, viewing="display", ppd=ppd)
                     if cfg["max_spp"]:
                         overrides["max_spp"] = cfg["max_spp"]
                     res = progressive.render_renderer(
@@ -331,7 +339,7 @@ def markdown(summary, report, cfg, seconds) -> str:
     lines += ["", "Denoised-frame JOD by spp (median over seeds): "
               + "; ".join(f"{n}: " + " ".join(f"{k}:{v:.2f}" for k, v in lad.items())
                           for n, lad in report["ladders"].items()),
-              "", f"Scenes {', '.join(cfg['scenes'])}; {cfg['seeds']} seeds; 60 ppd display; "
+              "", f"Scenes {', '.join(cfg['scenes'])}; {cfg['seeds']} seeds; {cfg.get('ppd', UNIT_SETTINGS.ppd):g} ppd display; "
               f"max_spp {cfg['max_spp'] or 'as the presets ship'}; ladder "
               f"{cfg['ladder'][0]}-{cfg['ladder'][-1]} spp; {seconds / 60:.1f} min."]
     return "\n".join(lines)
@@ -429,6 +437,9 @@ def main(argv=None) -> int:
     parser.add_argument("--ladder-max-spp", type=int, default=None,
                         help="top of the fixed/oracle ladder (default: the largest cap of the run)")
     parser.add_argument("--tag", default=None, help="results file tag (default full / small)")
+    parser.add_argument("--ppd", type=float, default=UNIT_SETTINGS.ppd,
+                        help="the display, pixels per degree, for the stops and the judge "
+                        f"(default {UNIT_SETTINGS.ppd:g}; issue 11's second display is 30)")
     parser.add_argument("--from-json", type=Path, default=None,
                         help="only re-make the tables from a run's JSON (a partial one too: the "
                         "scenes it finished), beside it as .md; renders nothing")
@@ -439,6 +450,8 @@ def main(argv=None) -> int:
                                                            args.ladder_max_spp)):
             if value is not None and value < LADDER_START_SPP:
                 raise ValueError(f"{key} {value}: give a spp >= {LADDER_START_SPP}")
+        if not (math.isfinite(args.ppd) and args.ppd > 0):
+            raise ValueError(f"--ppd {args.ppd:g}: give the display's pixels per degree, e.g. 30")
         from benchmarks.scenes import SCENES
 
         base = SMALL if args.small else FULL
@@ -467,6 +480,7 @@ def main(argv=None) -> int:
     if args.small:
         given_ref = {"*": base["reference_spp"], **given_ref}
     cfg = dict(scenes=scenes, seeds=args.seeds or (1 if args.small else 2), presets=presets,
+               ppd=args.ppd,
                max_spp=args.max_spp, ladder=ladder_rungs(top),
                quality_jod={p: s.quality for p, s in settings.items()},
                reference_spp={n: reference_spp_for(n, given_ref) for n in scenes})

@@ -108,6 +108,8 @@ def test_summary_counts_totals_caps_and_the_fixed_and_oracle_spp():
     (["--scenes", "cornel_box"], "unknown scene 'cornel_box'"),
     (["--reference-spp", "nope=1024"], "unknown scene 'nope'"),
     (["--max-spp", "2"], "--max-spp 2"),
+    (["--ppd", "0"], "--ppd 0"),
+    (["--ppd", "nan"], "--ppd nan"),
 ])
 def test_bad_options_are_refused_in_one_line_before_anything_runs(argv, words, capsys,
                                                                   monkeypatch):
@@ -130,3 +132,10 @@ def test_tables_from_a_partial_json_keep_the_finished_scenes_only(tmp_path, caps
     assert ds._tables_from_json(path) == 0
     assert path.with_suffix(".md").read_text().strip() == whole.strip()
     assert "glossy_metal" not in capsys.readouterr().out
+
+
+def test_unit_settings_follow_the_display():
+    assert ds.unit_settings().ppd == 60.0
+    s30 = ds.unit_settings(30)
+    assert s30.ppd == 30.0 and s30.unit == ds.UNIT_SETTINGS.unit
+    assert s30.luminance_scale == ds.UNIT_SETTINGS.luminance_scale
