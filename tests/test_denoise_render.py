@@ -83,6 +83,12 @@ def test_cli_denoise_writes_denoised_noisy_and_aux(tmp_path):
     if meta["denoise"]["output"] == "denoised":
         assert not np.array_equal(image, noisy)
     assert out.with_suffix(".png").stat().st_size > 1000
+    # The preset's JOD target holds the denoised frame to the stricter denoised table, and the
+    # summary line says so.
+    den = meta["denoise"]
+    assert den["margin"] > 1.0
+    assert den["threshold"] == pytest.approx(meta["settings"]["threshold"] / den["margin"])
+    assert f"the denoised frame {den['threshold']:.4g}" in proc.stderr
 
 
 def test_cli_refuses_adaptive_with_denoise(tmp_path):

@@ -252,8 +252,11 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
     err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4g}"
     s = result.settings
     goal = f"{s.quality:g} JOD = " if s.quality > 0 else ""
+    margin = (result.denoise or {}).get("margin", 1.0)
+    # The denoised frame is held to the calibration's stricter denoised table.
+    den = f", the denoised frame {s.threshold / margin:.4g}" if margin > 1.0 else ""
     print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
-          f"target {goal}{s.threshold:.4g} {s.unit} at {result.ppd:.3g} ppd) in "
+          f"target {goal}{s.threshold:.4g} {s.unit}{den} at {result.ppd:.3g} ppd) in "
           f"{result.wall_s:.1f} s; wrote "
           f"{', '.join(written)}", file=sys.stderr)
     # An acknowledged Ctrl-C exits 130 even when its pass was the last one anyway.
