@@ -221,28 +221,23 @@ def check_size(scenes) -> None:
 
 
 HELD_OUT_WIDTH_PX = 128
+#: The scenes of the checks on suite scenes when none are given (held-out: all of them).
 DEFAULT_SCENES = "cornell_box,textured,indirect_fluorescent"
 
 
 def check_held_out(names) -> None:
-    import json
-
     from . import judged_references, realscenes
+    from .presets_bench import held_out_source
 
     jd = _judge()
     manifest = realscenes.load_manifest()
-    names = [n for n in names if n] or list(manifest)
     totals = {}
-    for name in names:
-        s, w = manifest[name], HELD_OUT_WIDTH_PX
-        xml = realscenes.materialise(s, width=w)
-        # The identity presets_bench gives it, so the two share one cached reference.
-        identity = json.dumps({"repo": s.repo, "commit": s.commit, "scene": s.scene,
-                               "defines": s.defines_for(w), "edits": s.edits_for(w)},
-                              sort_keys=True)
-        r = adapter.MitsubaRenderer(adapter.load_scene(str(xml), defines=s.defines_for(w)))
+    for name in names or manifest:
+        # presets_bench's source, so the two share one cached reference.
+        src, w = held_out_source(manifest[name], HELD_OUT_WIDTH_PX), HELD_OUT_WIDTH_PX
+        r = src.renderer()
         ref = judged_references.judged_reference(
-            f"{name}-w{w}", identity, r, [jd], start_spp=4096, max_spp=16384,
+            f"{name}-w{w}", src.identity, r, [jd], start_spp=4096, max_spp=16384,
             render_pass=controller.render_pass_chunked, mitsuba_version=adapter.mitsuba_version(),
             log=lambda m: print(m, flush=True))
         ref_image = (ref.half_a + ref.half_b).develop()
@@ -276,19 +271,22 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="Checks of the denoised stop (issue 12).")
     parser.add_argument("check", choices=("sure", "min-spp", "reference", "rejudge", "size",
                                           "held-out"))
-    parser.add_argument("scenes", nargs="?", default=DEFAULT_SCENES)
+    parser.add_argument("scenes", nargs="?", default=None,
+                        help=f"comma-separated (default {DEFAULT_SCENES}; held-out: all five)")
     args = parser.parse_args(argv)
     adapter.select_variant("auto")
-    if args.check == "sure":
-        check_sure(args.scenes.split(","))
+    given = args.scenes.split(",") if args.scenes else None
+    scenes = given or DEFAULT_SCENES.split(",")
+    if args.check == "held-out":
+        check_held_out(given or [])
+    elif args.check == "sure":
+        check_sure(scenes)
     elif args.check == "reference":
-        check_reference(args.scenes.split(","))
+        check_reference(scenes)
     elif args.check == "rejudge":
-        check_rejudge(args.scenes.split(","))
+        check_rejudge(scenes)
     elif args.check == "size":
-        check_size(args.scenes.split(","))
-    elif args.check == "held-out":
-        check_held_out([] if args.scenes == DEFAULT_SCENES else args.scenes.split(","))
+        check_size(scenes)
     else:
         check_min_spp()
     return 0

@@ -339,7 +339,8 @@ def markdown(summary, report, cfg, seconds) -> str:
     lines += ["", "Denoised-frame JOD by spp (median over seeds): "
               + "; ".join(f"{n}: " + " ".join(f"{k}:{v:.2f}" for k, v in lad.items())
                           for n, lad in report["ladders"].items()),
-              "", f"Scenes {', '.join(cfg['scenes'])}; {cfg['seeds']} seeds; {cfg.get('ppd', UNIT_SETTINGS.ppd):g} ppd display; "
+              "", f"Scenes {', '.join(cfg['scenes'])}; {cfg['seeds']} seeds; "
+              f"{cfg.get('ppd', UNIT_SETTINGS.ppd):g} ppd display; "
               f"max_spp {cfg['max_spp'] or 'as the presets ship'}; ladder "
               f"{cfg['ladder'][0]}-{cfg['ladder'][-1]} spp; {seconds / 60:.1f} min."]
     return "\n".join(lines)

@@ -130,14 +130,18 @@ def sources(scale: Scale) -> list[Source]:
         d = scene_dict(name, width=scale.width)
         out.append(Source(name, "suite", d, None, f"suite|{d!r}"))
     manifest = realscenes.load_manifest()
-    for name in scale.held_out:
-        s = manifest[name]
-        xml = realscenes.materialise(s, width=scale.width)
-        identity = json.dumps({"repo": s.repo, "commit": s.commit, "scene": s.scene,
-                               "defines": s.defines_for(scale.width),
-                               "edits": s.edits_for(scale.width)}, sort_keys=True)
-        out.append(Source(name, "held-out", str(xml), s.defines_for(scale.width), identity))
+    out += [held_out_source(manifest[name], scale.width) for name in scale.held_out]
     return out
+
+
+def held_out_source(scene: realscenes.RealScene, width: int) -> Source:
+    """A held-out real scene at ``width``, materialised from its mirror; its identity (the
+    cache key of its judged reference) is its repository, commit, file and edits."""
+    xml = realscenes.materialise(scene, width=width)
+    identity = json.dumps({"repo": scene.repo, "commit": scene.commit, "scene": scene.scene,
+                           "defines": scene.defines_for(width),
+                           "edits": scene.edits_for(width)}, sort_keys=True)
+    return Source(scene.name, "held-out", str(xml), scene.defines_for(width), identity)
 
 
 # --- the judge ----------------------------------------------------------------------------------

@@ -160,11 +160,10 @@ def write_plot(path: Path, result) -> Path:
     s = result.settings
     goal = f" ({s.quality:g} JOD)" if s.quality > 0 else ""
     ax.axhline(s.threshold, color="k", ls="--", label=f"threshold {s.threshold:.4g}{goal}")
-    margin = (result.denoise or {}).get("margin", 1.0)
-    if judged and margin > 1.0:
+    den_t = (result.denoise or {}).get("threshold", s.threshold)
+    if judged and den_t < s.threshold:
         # The denoised frame is held to the calibration's denoised table (its own threshold).
-        ax.axhline(s.threshold / margin, color="k", ls=":",
-                   label=f"denoised frame's threshold {s.threshold / margin:.4g}")
+        ax.axhline(den_t, color="k", ls=":", label=f"denoised frame's threshold {den_t:.4g}")
     ax.set_xlabel("samples per pixel")
     ax.set_ylabel(_UNIT_LABELS.get(s.unit, s.unit))
     metric = "visibility (Daly CSF on contrast)" if s.unit == "visibility" else s.model

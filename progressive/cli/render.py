@@ -252,9 +252,9 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
     err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4g}"
     s = result.settings
     goal = f"{s.quality:g} JOD = " if s.quality > 0 else ""
-    margin = (result.denoise or {}).get("margin", 1.0)
+    den_t = (result.denoise or {}).get("threshold", s.threshold)
     # The denoised frame is held to the calibration's stricter denoised table.
-    den = f", the denoised frame {s.threshold / margin:.4g}" if margin > 1.0 else ""
+    den = f", the denoised frame {den_t:.4g}" if den_t < s.threshold else ""
     print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
           f"target {goal}{s.threshold:.4g} {s.unit}{den} at {result.ppd:.3g} ppd) in "
           f"{result.wall_s:.1f} s; wrote "
