@@ -1,0 +1,268 @@
+"""Which no-reference estimate of a frame's JOD matches the judge's, on the suite and held out?
+
+    python -m benchmarks.jod_estimator data  [--scenes ...]   # references + pass ladders (cached)
+    python -m benchmarks.jod_estimator study [--scenes ...]   # every estimator on every rung
+    python -m benchmarks.jod_estimator report                 # the tables, from the study's JSON
+
+Issue 20, part 1. After a pass the loop has two independent renders of the same pixels: the frame
+before the pass (``A``, ``N_a`` spp) and the pass alone (``B``, ``N_b``); the frame is their
+spp-weighted mean ``F``. ``d = (A - B) sqrt(N_a N_b) / N`` has, pixel by pixel, the variance of
+``F``'s own Monte Carlo error (``sigma^2 / N``) and is uncorrelated with it, for any split.
+The estimators below all judge a pair built from ``F`` and ``d`` with a JOD model (ColorVideoVDP
+here, through one callable: :func:`cvvdp_jod`, swapped for ``metric_core``'s model by changing
+:data:`JOD_FUNCTIONS`' default), and are compared with the judge's JOD of ``F`` against a
+reference that scores >= 9.9 half against half (:mod:`benchmarks.judged_references`).
+
+Data: per scene and seed, passes of 1, 1, 2, 4, ... spp, each pass of 2 or more rendered as two
+halves with seeds of their own (``benchmarks/cache/jod_ladders/``), so that every rung has an
+equal split (the frame before against the last pass, doubling) and a 3:1 split (the predictive
+schedule's top-ups are a quarter to all of what the frame has).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from progressive import PassSums, pass_seed
+
+from . import judged_references
+from .presets_bench import FULL, LUMINANCE_SCALE, Source, _mitsuba, sources
+
+CACHE = Path(__file__).parent / "cache" / "jod_ladders"
+RESULTS = Path(__file__).parent / "results"
+LADDER_SEED = 0x70D
+PPDS = (60.0, 30.0)
+#: Ladder length per scene (spp per seed): enough to pass 9.5 JOD at 30 ppd where the reference
+#: allows it (the oracles of issue 11's run, ``presets_bench_full.json``), no more.
+LADDER_SPP = {"downlights": 4096, "wall_washers": 4096, "indirect_fluorescent": 8192,
+              "caustic": 8192, "cornell_box": 512, "textured": 512, "glossy_metal": 1024,
+              "dim": 256, "tut_cbox": 2048, "tut_teapot": 128, "matpreview": 512,
+              "veach_mis": 1024, "lego": 128}
+SEEDS = (0, 1)
+
+
+# --- JOD functions: (test, reference) -> JOD; the one place to swap the model -------------------
+
+def cvvdp_jod(ppd: float):
+    """ColorVideoVDP under the judge's protocol, one thread (12x faster on a loaded machine)."""
+    import torch
+
+    from .judge import Judge
+
+    torch.set_num_threads(1)
+    judge = Judge(ppd=ppd, luminance_scale=LUMINANCE_SCALE, with_flip=False)
+    return judge.jod
+
+
+JOD_FUNCTIONS = {"cvvdp": cvvdp_jod}
+
+
+# --- data ---------------------------------------------------------------------------------------
+
+@dataclass
+class Ladder:
+    """One seed's passes as raw sums: ``passes[j]`` is a list of one or two parts."""
+
+    passes: list
+
+    def prefix(self, j: int) -> PassSums:
+        """The sum of passes 0..j (``2**j`` spp)."""
+        out = None
+        for parts in self.passes[:j + 1]:
+            for p in parts:
+                out = p if out is None else out + p
+        return out
+
+
+def _ladder_path(src: Source, seed: int) -> Path:
+    key = judged_references.cache_key(f"{src.identity}|ladder {LADDER_SEED}+{seed}",
+                                      _mitsuba()[0].mitsuba_version())
+    return CACHE / f"{src.name}-w{FULL.width}-s{seed}.{key}.npz"
+
+
+def load_ladder(src: Source, seed: int) -> Ladder | None:
+    path = _ladder_path(src, seed)
+    if not path.exists():
+        return None
+    with np.load(path) as z:
+        n = int(z["n"])
+        passes = []
+        for j in range(n):
+            parts = []
+            for h in range(int(z[f"p{j}_parts"])):
+                parts.append(PassSums(z[f"p{j}_{h}_w"], z[f"p{j}_{h}_n"]))
+            passes.append(parts)
+    return Ladder(passes)
+
+
+def render_ladder(src: Source, renderer, seed: int, max_spp: int, log) -> Ladder:
+    have = load_ladder(src, seed)
+    passes = [] if have is None else have.passes
+    _, render_pass = _mitsuba()
+    spp = 2 ** (len(passes) - 1) if passes else 0
+    base = LADDER_SEED + 1000 * seed
+    t0 = time.perf_counter()
+    while spp < max_spp:
+        j = len(passes)
+        size = 1 if j == 0 else 2 ** (j - 1)
+        if size == 1:
+            parts = [render_pass(renderer, 1, pass_seed(base, 2 * j))]
+        else:
+            parts = [render_pass(renderer, size // 2, pass_seed(base, 2 * j + h)) for h in (0, 1)]
+        passes.append(parts)
+        spp += size
+        _save_ladder(_ladder_path(src, seed), passes)
+    log(f"ladder {src.name} seed {seed}: {spp} spp ({time.perf_counter() - t0:.0f} s)")
+    return Ladder(passes)
+
+
+def _save_ladder(path: Path, passes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {"n": len(passes)}
+    for j, parts in enumerate(passes):
+        arrays[f"p{j}_parts"] = len(parts)
+        for h, p in enumerate(parts):
+            arrays[f"p{j}_{h}_w"] = p.weighted.astype(np.float32)
+            arrays[f"p{j}_{h}_n"] = p.weight.astype(np.float32)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
+def reference_of(src: Source, renderer, log, *, max_spp: int = 32768):
+    """The scene's judged reference (shared with presets_bench's cache), grown for 60 ppd."""
+    import torch
+
+    from .judge import Judge
+
+    torch.set_num_threads(1)
+    adapter, render_pass = _mitsuba()
+    judges = {p: Judge(ppd=p, luminance_scale=LUMINANCE_SCALE, with_flip=False) for p in PPDS}
+    return judged_references.judged_reference(
+        f"{src.name}-w{FULL.width}", src.identity, renderer, [judges[60.0]], also=[judges[30.0]],
+        start_spp=FULL.reference_start_spp, max_spp=max_spp, render_pass=render_pass,
+        mitsuba_version=adapter.mitsuba_version(), log=log)
+
+
+# --- the estimators ---------------------------------------------------------------------------
+
+def split(a: PassSums, b: PassSums):
+    """(frame F, half-difference d with F's error variance, N_a, N_b) of two independent parts."""
+    na, nb = float(a.weight.mean()), float(b.weight.mean())
+    fa, fb = a.develop(), b.develop()
+    n = na + nb
+    frame = (na * fa + nb * fb) / n
+    d = (fa - fb) * math.sqrt(na * nb) / n
+    return frame.astype(np.float32), d.astype(np.float32), na, nb
+
+
+def estimates(frame, d, jod, rng) -> dict:
+    """Every candidate estimate of ``frame``'s JOD against the converged image."""
+    out = {}
+    plus = jod(np.maximum(frame + d, 0), frame)
+    minus = jod(np.maximum(frame - d, 0), frame)
+    out["pair"] = plus
+    out["pair_sym"] = 0.5 * (plus + minus)
+    # The masker F carries noise of F's own variance v, so it masks more than the converged image
+    # would: judge the same pair on a masker with 2v (independent noise: d with random signs),
+    # and extrapolate linearly in the masker's noise variance to 0.
+    sign = rng.choice(np.array([-1.0, 1.0], np.float32), size=d.shape[:2])[..., None]
+    masker = np.maximum(frame + sign * d, 0)
+    twice = jod(np.maximum(masker + d, 0), masker)
+    out["masker_2v"] = twice
+    out["extrap"] = 2 * plus - twice
+    # Noise at twice the variance on the same masker: the slope of JOD in noise energy.
+    out["double"] = jod(np.maximum(frame + math.sqrt(2) * d, 0), frame)
+    return out
+
+
+def study(names, jod_name: str, log) -> dict:
+    rng = np.random.default_rng(20)
+    rows = []
+    jods = {p: JOD_FUNCTIONS[jod_name](p) for p in PPDS}
+    truth = {p: cvvdp_jod(p) for p in PPDS}
+    for src in sources(FULL):
+        if names and src.name not in names:
+            continue
+        renderer = src.renderer()
+        ref = reference_of(src, renderer, log)
+        reference = ref.image
+        for seed in SEEDS:
+            lad = load_ladder(src, seed)
+            if lad is None:
+                log(f"{src.name} seed {seed}: no ladder, skipped")
+                continue
+            t0 = time.perf_counter()
+            for j in range(1, len(lad.passes)):
+                a = lad.prefix(j - 1)
+                cases = [("1:1", a, _sum(lad.passes[j]))]
+                if len(lad.passes[j]) == 2:
+                    cases.append(("3:1", a + lad.passes[j][0], lad.passes[j][1]))
+                for kind, pa, pb in cases:
+                    frame, d, na, nb = split(pa, pb)
+                    for ppd in PPDS:
+                        row = {"scene": src.name, "group": src.group, "seed": seed,
+                               "split": kind, "spp": na + nb, "ppd": ppd,
+                               "true": truth[ppd](frame, reference),
+                               "ref_half_jod": ref.half_jod.get(ppd)}
+                        row.update(estimates(frame, d, jods[ppd], rng))
+                        rows.append(row)
+            log(f"{src.name} seed {seed}: {len(lad.passes) - 1} rungs "
+                f"({time.perf_counter() - t0:.0f} s)")
+    return {"jod_function": jod_name, "rows": rows}
+
+
+def _sum(parts):
+    out = parts[0]
+    for p in parts[1:]:
+        out = out + p
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("step", choices=("data", "study", "report"))
+    parser.add_argument("--scenes", nargs="*")
+    parser.add_argument("--jod", default="cvvdp", choices=sorted(JOD_FUNCTIONS))
+    parser.add_argument("--out", type=Path, default=RESULTS / "jod_estimator_study.json")
+    args = parser.parse_args(argv)
+
+    def log(m):
+        print(m, file=sys.stderr, flush=True)
+
+    if args.step == "data":
+        by_name = {s.name: s for s in sources(FULL)}
+        for src in [by_name[n] for n in args.scenes or by_name]:
+            renderer = src.renderer()
+            for seed in SEEDS:
+                render_ladder(src, renderer, seed, LADDER_SPP[src.name], log)
+            reference_of(src, renderer, log)
+        return 0
+    if args.step == "study":
+        data = study(args.scenes, args.jod, log)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        old = json.loads(args.out.read_text()) if args.out.exists() else {"rows": []}
+        done = {r["scene"] for r in data["rows"]}
+        data["rows"] = [r for r in old["rows"] if r["scene"] not in done] + data["rows"]
+        tmp = args.out.with_name(args.out.name + ".tmp")
+        tmp.write_text(json.dumps(data, indent=0))
+        tmp.replace(args.out)
+        return 0
+    from .jod_estimator_report import corrections_report, report
+
+    data = json.loads(args.out.read_text())
+    print(report(data))
+    print(corrections_report(data))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
