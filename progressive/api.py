@@ -16,19 +16,16 @@ from __future__ import annotations
 
 import hashlib
 import threading
+import warnings
 from pathlib import Path
-
-import numpy as np
-
-import metric_core
 
 from . import interrupts, settings as settings_mod
 from .loop.run import render_renderer
 from .loop.schedule import as_int_seed
 from .mitsuba import MitsubaRenderer, load_scene, select_variant
-from .quality import calibration
 from .result import RenderResult
 from .settings import Settings
+from .units import get_unit
 
 
 def scene_key(scene, defines=None) -> str:
@@ -100,6 +97,9 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.PRESET_NOT_GIVE
     bad value in the scene is a ``ValueError`` when it loads, before any rendering.
     ``result.settings`` holds what was used.
 
+    A fallback to the slow ``scalar_rgb`` variant (``variant="auto"`` without a usable libLLVM
+    or GPU) is a ``RuntimeWarning`` and the first of ``result.notes``.
+
     Returns
     -------
     RenderResult
@@ -116,9 +116,15 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.PRESET_NOT_GIVE
         time_limit=time_limit, luminance_scale=luminance_scale, **settings_overrides))
     # A Ctrl-C while Mitsuba loads is held until the loop, which then returns at once.
     with interrupts.guard(stop_event) as g:
-        chosen, _warning = select_variant(variant)
+        chosen, fallback = select_variant(variant)
+        if fallback:
+            # The CLI prints it; a caller of the library gets it as a warning, and in the
+            # result's notes with what else was done differently from what was asked.
+            warnings.warn(fallback, RuntimeWarning, stacklevel=2)
         loaded = load_scene(scene, defines=defines)
         renderer = MitsubaRenderer(loaded, sensor=sensor)
+        if fallback:
+            renderer.notes.insert(0, fallback)
         # The scene's own <integrator type="perceptual"> settings, under the arguments.
         preset, overrides = settings_mod.with_scene_settings(
             preset=preset, config=config, overrides=overrides, scene=renderer.perceptual)
@@ -132,12 +138,12 @@ def measure_error(image, reference, *, settings: Settings) -> float:
     """The true error of ``image`` against ``reference``, in the unit of the threshold.
 
     Under ``settings`` (a result's ``.settings``), the quantity that ``estimated_error``
-    estimates. With ``unit = "visibility"``: :func:`metric_core.visible_error` with the
-    reference's adaptation, in multiples of the detection threshold. With ``unit =
-    "relative"``: ``sqrt(D(image, reference) / E(reference))``, the visible error over the
-    visible signal; ``D`` is the energy of the CSF-filtered difference (``estimator =
-    "complex"``) or the paper's magnitude distance (``"magnitude"``); ``E`` the reference's
-    perceptual energy.
+    estimates, as the unit defines it (:meth:`progressive.units.Unit.measure`). With ``unit =
+    "visibility"``: :func:`metric_core.visible_error` with the reference's adaptation, in
+    multiples of the detection threshold. With ``unit = "relative"``: ``sqrt(D(image,
+    reference) / E(reference))``, the visible error over the visible signal; ``D`` is the energy
+    of the CSF-filtered difference (``estimator = "complex"``) or the paper's magnitude distance
+    (``"magnitude"``); ``E`` the reference's perceptual energy.
     """
     if not isinstance(settings, Settings):
         raise TypeError(f"settings must be a progressive.Settings (a result's .settings), got "
@@ -145,24 +151,4 @@ def measure_error(image, reference, *, settings: Settings) -> float:
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
                          "of view used, or set fov_deg")
-    if settings.unit == "visibility":
-        kwargs = settings.visibility_kwargs()
-        ref = metric_core.prepare_visibility(np.maximum(reference, 0), name="reference", **kwargs)
-        current = metric_core.prepare_visibility(np.maximum(image, 0), name="image", **kwargs)
-        if current.shape != ref.shape:
-            raise ValueError(f"image {current.shape} and reference {ref.shape} differ in size")
-        pooling = dict(calibration().unit_options).get("pooling", "rms")
-        return metric_core.visible_error(ref, current, pooling=pooling, tile_px=settings.tile_px)
-    kwargs = settings.metric_kwargs()
-    current = metric_core.prepare(image, name="image", **kwargs)
-    ref = metric_core.prepare(reference, name="reference", **kwargs)
-    if current.shape != ref.shape:
-        raise ValueError(f"image {current.shape} and reference {ref.shape} differ in size")
-    if settings.estimator == "magnitude":
-        d = metric_core.compare(current, ref)
-    else:
-        d = metric_core.difference_energy(current, ref)
-    if not ref.energy > 0:
-        raise ValueError("the reference has no perceptual energy (it is black under this "
-                         "model); check its exposure or luminance_scale")
-    return float(np.sqrt(d / ref.energy))
+    return get_unit(settings.unit).measure(image, reference, settings=settings)

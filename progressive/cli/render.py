@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -11,9 +12,77 @@ from pathlib import Path
 from . import EXIT_INTERRUPTED, STARTED_AT, command_guard, owns_process
 
 
+#: The settings the command line sets: flag, setting, metavar, type, and the group of flags of
+#: which one may be given. A bool setting is a switch. Their help (and valid values) comes from
+#: the Settings declaration when help is shown, and their values are checked by the settings,
+#: with the same messages as every other entry point; the table itself cannot import the
+#: declaration (parsing the command line loads no numerics), so tests/test_settings_declared.py
+#: checks its types against it.
+SETTING_FLAGS = (
+    ("--quality", "quality", "JOD", float, "target"),
+    ("--threshold", "threshold", "T", float, "target"),
+    ("--unit", "unit", "UNIT", str, None),
+    ("--model", "model", "MODEL", str, None),
+    ("--min-spp", "min_spp", "N", int, None),
+    ("--max-spp", "max_spp", "N", int, None),
+    ("--time-limit", "time_limit_s", "S", float, None),
+    ("--schedule", "schedule", "NAME", str, None),
+    ("--ppd", "ppd", "N", float, None),
+    ("--luminance-scale", "luminance_scale", "S", float, None),
+    ("--adaptive", "adaptive", None, bool, None),
+    ("--tile", "tile_px", "PX", int, None),
+    ("--denoise", "denoise", "NAME", str, None),
+)
+#: What the command adds to a setting's own help.
+_CLI_HELP = {"denoise": "; writes it as OUT.exr and the raw one as OUT.noisy.exr"}
+
+
+def setting_help(setting: str) -> str:
+    """A setting flag's help: the declaration's line, its valid values, the command's note."""
+    from ..settings import choices, field_doc
+    from ..units import UNITS
+
+    text = field_doc(setting)
+    if setting == "unit":
+        text += ": " + "; ".join(f"{name}: {u.description}" for name, u in UNITS.items())
+    else:
+        try:
+            text += " (one of: " + ", ".join(choices(setting)) + ")"
+        except KeyError:  # a setting without a fixed set of values
+            pass
+    return text + _CLI_HELP.get(setting, "")
+
+
+class _Help(argparse.HelpFormatter):
+    """Settings flags' help from the Settings declaration, looked up only when help is shown."""
+
+    def _get_help_string(self, action):
+        if getattr(action, "setting", None):
+            return setting_help(action.setting).replace("%", "%%")
+        return super()._get_help_string(action)
+
+
+def _add_setting_flags(p) -> None:
+    groups = {}
+    for flag, setting, metavar, kind, group in SETTING_FLAGS:
+        target = p
+        if group is not None:
+            if group not in groups:
+                groups[group] = p.add_mutually_exclusive_group()
+            target = groups[group]
+        if kind is bool:
+            action = target.add_argument(flag, dest=setting, action="store_true", default=None,
+                                         help="(from the settings)")
+        else:
+            action = target.add_argument(flag, dest=setting, type=kind, metavar=metavar,
+                                         help="(from the settings)")
+        action.setting = setting
+
+
 def add_render(sub) -> None:
     p = sub.add_parser(
-        "render", help="render a scene until the visible error is below a threshold",
+        "render", formatter_class=_Help,
+        help="render a scene until the visible error is below a threshold",
         description="Render a Mitsuba scene in passes and stop when the estimated visible "
         "(CSF-filtered) error is below the threshold. With no scene, renders the built-in "
         "Cornell box. Writes OUT.exr and OUT.json (and OUT.png with --plot).")
@@ -23,32 +92,7 @@ def add_render(sub) -> None:
     source = p.add_mutually_exclusive_group()
     source.add_argument("--preset", default=None, help="a shipped preset (default preview)")
     source.add_argument("--config", metavar="FILE", help="your own TOML settings file")
-    target = p.add_mutually_exclusive_group()
-    target.add_argument("--quality", type=float, metavar="JOD",
-                        help="stop when the image should score this JOD on the display "
-                        "(ColorVideoVDP; 10 = no visible difference; draft 8, preview 9, final 9.5)")
-    target.add_argument("--threshold", type=float,
-                        help="stop at this error instead, in --unit (default: the relative "
-                        "perceptual RMS error, e.g. 0.05)")
-    p.add_argument("--unit", choices=("visibility", "relative"),
-                   help="the stop's error unit (default: the preset's, visibility)")
-    p.add_argument("--model", help="metric driving the stop: model3 | model1 | fft")
-    p.add_argument("--min-spp", type=int, metavar="N")
-    p.add_argument("--max-spp", type=int, metavar="N")
-    p.add_argument("--time-limit", type=float, metavar="S", help="wall-clock cap, seconds")
-    p.add_argument("--schedule", choices=("doubling", "fixed", "predictive"))
-    p.add_argument("--ppd", type=float, metavar="N",
-                   help="judge as seen on a display with N pixels per degree (default: life-size)")
-    p.add_argument("--luminance-scale", type=float, metavar="S", help="cd/m^2 per render unit")
-    p.add_argument("--adaptive", action="store_true", default=None,
-                   help="region-adaptive: after a whole-frame start, sample only the regions "
-                   "whose own visible error is above the threshold (needs a box filter)")
-    p.add_argument("--tile", type=int, metavar="PX", dest="tile_px",
-                   help="region size for --adaptive, pixels (default 16)")
-    p.add_argument("--denoise", choices=("none", "oidn"), default=None,
-                   help="stop when the denoised frame (Intel Open Image Denoise, with albedo and "
-                   "normal) looks converged; writes it as OUT.exr and the raw one as "
-                   "OUT.noisy.exr")
+    _add_setting_flags(p)
     p.add_argument("--aux", action="store_true",
                    help="with --denoise, also write OUT.albedo.exr and OUT.normal.exr")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="base seed (default 0)")
@@ -157,13 +201,8 @@ def cmd_render(args) -> int:
 
     g = command_guard()
     out = _output_path(args)
-    overrides = dict(threshold=args.threshold, quality=args.quality, unit=args.unit,
-                     model=args.model, min_spp=args.min_spp,
-                     max_spp=args.max_spp, time_limit_s=args.time_limit, schedule=args.schedule,
-                     luminance_scale=args.luminance_scale, adaptive=args.adaptive,
-                     tile_px=args.tile_px, denoise=args.denoise)
-    if args.ppd is not None:
-        overrides.update(viewing="display", ppd=args.ppd)
+    # The flags' settings; the rules between them (a ppd means a display, ...) are the settings'.
+    overrides = {setting: getattr(args, setting) for _, setting, *_ in SETTING_FLAGS}
     preset = args.preset if args.config is None or args.preset else None
     if args.config is None and preset is None:
         preset = settings_mod.DEFAULT_PRESET
@@ -206,6 +245,8 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
         renderer = adapter.MitsubaRenderer(scene, sensor=args.sensor)
     for note in renderer.notes:
         print(f"progressive render: warning: {note}", file=sys.stderr)
+    if warning:
+        renderer.notes.insert(0, warning)  # printed above; in OUT.json's notes, as the API's
     if renderer.perceptual is not None:
         # The scene's own <integrator type="perceptual"> settings, under the flags.
         preset, overrides = settings_mod.with_scene_settings(
@@ -249,14 +290,17 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
         if args.plot:
             written.append(str(write_plot(out.with_suffix(".png"), result)))
             written += [str(p) for p in write_maps(out, result)]
-    err = "n/a" if result.estimated_error is None else f"{result.estimated_error:.4g}"
+    from ..units import get_unit
+
     s = result.settings
+    unit = get_unit(s.unit)
+    err = "n/a" if result.estimated_error is None else unit.format(result.estimated_error)
     goal = f"{s.quality:g} JOD = " if s.quality > 0 else ""
     den_t = (result.denoise or {}).get("threshold", s.threshold)
     # The denoised frame is held to the calibration's stricter denoised table.
-    den = f", the denoised frame {den_t:.4g}" if den_t < s.threshold else ""
+    den = f", the denoised frame {unit.format(den_t)}" if unit.better(den_t, s.threshold) else ""
     print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
-          f"target {goal}{s.threshold:.4g} {s.unit}{den} at {result.ppd:.3g} ppd) in "
+          f"target {goal}{unit.format(s.threshold)} {s.unit}{den} at {result.ppd:.3g} ppd) in "
           f"{result.wall_s:.1f} s; wrote "
           f"{', '.join(written)}", file=sys.stderr)
     # An acknowledged Ctrl-C exits 130 even when its pass was the last one anyway.
