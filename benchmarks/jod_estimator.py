@@ -62,7 +62,46 @@ def cvvdp_jod(ppd: float):
     return judge.jod
 
 
-JOD_FUNCTIONS = {"cvvdp": cvvdp_jod}
+class ModelJod:
+    """metric_core's JOD model (ColorVideoVDP's image path in NumPy) as the JOD function, with
+    the deflated-masker pair beside it (:meth:`deflated`)."""
+
+    def __init__(self, ppd: float):
+        from metric_core.cvvdp import JodModel
+
+        self.model = JodModel(ppd=ppd, luminance_scale=LUMINANCE_SCALE)
+
+    def __call__(self, test, reference) -> float:
+        return self.model.judge(np.maximum(test, 0), np.maximum(reference, 0)).jod
+
+    def deflated(self, frame, d, *, sigma_px: float = 2.0) -> float:
+        """JOD of (frame + d, frame) with the masker's noise energy removed: the reference's
+        CSF-weighted contrast magnitude becomes sqrt(max(R^2 - <(T - R)^2>, 0)), <.> a local
+        Gaussian mean of ``sigma_px`` samples of each band (the noise's expected energy there)."""
+        import dataclasses
+
+        import scipy.ndimage
+
+        from metric_core.cvvdp import masking
+
+        m = self.model
+        prep = m.prepare(np.maximum(frame, 0))
+        bands, _ = m._contrast(np.maximum(frame + d, 0), "test")
+        deflated = []
+        for k, r_w in enumerate(prep.weighted):
+            t_w = masking.weighted_contrast(bands[k], prep.sensitivity[k])
+            noise = np.stack([scipy.ndimage.gaussian_filter(c, sigma_px, mode="mirror")
+                              for c in (t_w - r_w) ** 2])
+            deflated.append(np.sqrt(np.maximum(r_w ** 2 - noise, 0)).astype(np.float32))
+        prep = dataclasses.replace(prep, weighted_abs=tuple(deflated))
+        return m.score(prep, np.maximum(frame + d, 0)).jod
+
+
+def model_jod(ppd: float):
+    return ModelJod(ppd)
+
+
+JOD_FUNCTIONS = {"cvvdp": cvvdp_jod, "model": model_jod}
 
 
 # --- data ---------------------------------------------------------------------------------------
@@ -181,6 +220,9 @@ def estimates(frame, d, jod, rng) -> dict:
     out["extrap"] = 2 * plus - twice
     # Noise at twice the variance on the same masker: the slope of JOD in noise energy.
     out["double"] = jod(np.maximum(frame + math.sqrt(2) * d, 0), frame)
+    if hasattr(jod, "deflated"):
+        for sigma in (1.0, 2.0, 4.0):
+            out[f"deflated_{sigma:g}"] = jod.deflated(frame, d, sigma_px=sigma)
     return out
 
 
@@ -188,6 +230,7 @@ def study(names, jod_name: str, log) -> dict:
     rng = np.random.default_rng(20)
     rows = []
     jods = {p: JOD_FUNCTIONS[jod_name](p) for p in PPDS}
+    # The judge is ColorVideoVDP itself (pycvvdp), whatever the estimators' JOD function.
     truth = {p: cvvdp_jod(p) for p in PPDS}
     for src in sources(FULL):
         if names and src.name not in names:
@@ -231,7 +274,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("step", choices=("data", "study", "report"))
     parser.add_argument("--scenes", nargs="*")
-    parser.add_argument("--jod", default="cvvdp", choices=sorted(JOD_FUNCTIONS))
+    parser.add_argument("--jod", default="model", choices=sorted(JOD_FUNCTIONS))
     parser.add_argument("--out", type=Path, default=RESULTS / "jod_estimator_study.json")
     args = parser.parse_args(argv)
 

@@ -37,8 +37,8 @@ def report(data: dict, estimators=None) -> str:
     rows = [r for r in clean(data["rows"])]
     if not rows:
         return "no rows with certified references"
-    names = estimators or [k for k in ("pair", "pair_sym", "extrap", "masker_2v", "double")
-                           if k in rows[0]]
+    names = estimators or [k for k in ("pair", "pair_sym", "extrap", "masker_2v", "double",
+                                       "deflated_1", "deflated_2", "deflated_4") if k in rows[0]]
     lines = [f"JOD function: {data.get('jod_function')}; rows with certified references: "
              f"{len(rows)} of {len(data['rows'])}", ""]
     for group in ("suite", "held-out"):
