@@ -17,7 +17,7 @@ References
 from . import csf, cvvdp
 from ._validation import closest_name, lookup
 from .csf import CSFS
-from .cvvdp import JodModel, JodResult, jod, jod_map
+from .cvvdp import JodModel, JodResult, jod, jod_map, prepare_noisy
 from .errormap import error_map, error_map_prepared, pool_tiles, relative_tile_error
 from .geometry import ViewingGeometry
 from .io import read_image, tonemap_srgb, write_exr, write_map_png, write_png
@@ -61,7 +61,7 @@ __all__ = [
     "Display", "VisibilityFrame", "pool_regions", "prepare_visibility", "visible_contrast",
     "visible_difference", "visible_error", "visible_error_map", "visible_region_error",
     # ColorVideoVDP's image path, our own (issue 19)
-    "JodModel", "JodResult", "cvvdp", "jod", "jod_map",
+    "JodModel", "JodResult", "cvvdp", "jod", "jod_map", "prepare_noisy",
 ]
 
 __version__ = "0.1.0"

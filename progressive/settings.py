@@ -24,7 +24,6 @@ from pathlib import Path
 
 from metric_core import MODELS, closest_name
 
-from . import quality as quality_mod
 from .denoise import DENOISERS, STOP_MIN_SPP
 from .units import get_unit, unit_names
 from .units.visibility import visibility_kwargs as _visibility_kwargs
@@ -97,27 +96,29 @@ class Settings:
     """
 
     unit: str = setting(
-        "visibility", "the stop's unit, one of the registry's (progressive.units)",
+        "jod", "the stop's unit, one of the registry's (progressive.units)",
         choices=unit_names,
-        details="``visibility``: RMS visible difference in multiples of the detection threshold "
-        "(:mod:`metric_core.visibility`, with the quality calibration's options); ``relative``: "
-        "Models 1/3's relative perceptual RMS error (0.05 = 5%).")
+        details="``jod``: the JOD a person would give the frame against the converged image, "
+        "estimated without a reference (:mod:`progressive.units.jod`); its target is the "
+        "quality itself. ``visibility``: RMS visible difference in multiples of the detection "
+        "threshold (:mod:`metric_core.visibility`, with the quality calibration's options); "
+        "``relative``: Models 1/3's relative perceptual RMS error (0.05 = 5%).")
     quality: float = setting(
         0.0, "target in JOD (ColorVideoVDP; 10 = no visible difference; draft 8, preview 9, "
-        "final 9.5), mapped to the threshold; 0 = none", sampling=False,
-        details="Mapped to ``threshold`` through :mod:`progressive.quality` (then it wins over a "
-        "``threshold`` given beside it). Each unit has its own table; the visibility unit's is "
-        "the one to trust (its crossings spread about 2x, the relative unit's 5-6x). The "
-        "built-in default threshold is that of 9.0 JOD.")
+        "final 9.5), the stop's threshold in its unit; 0 = none", sampling=False,
+        details="In the ``jod`` unit the threshold is the quality itself; the error units map it "
+        "through their tables in :mod:`progressive.quality` (the visibility unit's crossings "
+        "spread about 2x, the relative unit's 5-6x). It wins over a ``threshold`` given beside "
+        "it. The built-in default target is 9.0 JOD.")
     model: str = setting(
         "model3", "metric of the relative unit: model3 (Daly, absolute luminance), model1 "
         "(Mannos-Sakrison) or fft", choices=lambda: CONTROLLER_MODELS,
         details="See ``progressive compare --list-models``.")
     threshold: float = setting(
-        quality_mod.calibration().threshold_for(DEFAULT_QUALITY_JOD),
-        "stop when the estimated error is at or below this, in unit (a threshold given without "
-        "unit or quality: the relative unit, e.g. 0.05)", sampling=False,
-        details="Set from ``quality`` when that is given.")
+        DEFAULT_QUALITY_JOD,
+        "the stop's target in unit: an error unit stops at or below it, the jod unit at or "
+        "above (a threshold given without unit or quality: the relative unit, e.g. 0.05)",
+        sampling=False, details="Set from ``quality`` when that is given.")
     min_spp: int = setting(4, "samples per pixel before the stop may trigger", sampling=False)
     max_spp: int = setting(4096, "the hard cap, samples per pixel", sampling=False)
     initial_spp: int = setting(2, "samples per pixel of the first pass")
@@ -204,7 +205,8 @@ class Settings:
         - a ``threshold`` without ``quality`` drops the base's quality target, and without
           ``unit`` it is in the relative unit (a bare threshold's meaning since before the JOD
           targets);
-        - a ``quality`` without ``unit`` is in the calibrated unit;
+        - a ``quality`` without ``unit`` is in the ``jod`` unit (:data:`QUALITY_UNIT`: the unit
+          whose target is the quality itself);
         - a ``ppd`` without ``viewing`` means ``viewing = "display"`` (a display is what has
           pixels per degree);
         - ``threshold`` and ``quality`` together are an error.
@@ -217,7 +219,7 @@ class Settings:
             if "unit" not in user:
                 values["unit"] = BARE_THRESHOLD_UNIT
         elif user.get("quality", 0) > 0 and "unit" not in user:
-            values["unit"] = quality_mod.calibration().unit
+            values["unit"] = QUALITY_UNIT
         if "ppd" in user and "viewing" not in user:
             values["viewing"] = "display"
         return cls(**values)
@@ -285,6 +287,8 @@ class Settings:
 
 #: The unit of a ``threshold`` given without ``unit`` (and without ``quality``).
 BARE_THRESHOLD_UNIT = "relative"
+#: The unit of a ``quality`` given without ``unit``: the one that stops at the JOD itself.
+QUALITY_UNIT = "jod"
 
 _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 #: Each field's Python type, from its annotation.
@@ -336,7 +340,7 @@ def settings_table() -> str:
     for name, f in _FIELDS.items():
         default = f.default
         if name == "threshold":
-            shown = f"that of {DEFAULT_QUALITY_JOD:g} JOD"
+            shown = f"`{DEFAULT_QUALITY_JOD:g}` (JOD, the jod unit)"
         elif isinstance(default, str):
             shown = f'`"{default}"`'
         elif isinstance(default, bool):

@@ -13,6 +13,7 @@ from fake_renderer import FakeClock, FakeRenderer
 from metric_core.metrics import _csf_grid
 from progressive import loop as controller
 from progressive.loop import schedule
+from progressive.units import get_unit
 from progressive.settings import Settings
 
 SIZE = 64
@@ -256,8 +257,9 @@ def test_predictive_schedule_tops_up_instead_of_doubling():
 
 
 def test_predicted_pass_spp_rule():
-    # need = N * 1.1 * (e/T)^2 - N, clipped to [N/4, N]
-    assert controller.predicted_pass_spp(16, 0.4, 0.1) == 16
-    assert controller.predicted_pass_spp(16, 0.12, 0.1) == 10
-    assert controller.predicted_pass_spp(16, 0.05, 0.1) == 4
-    assert controller.predicted_pass_spp(64, math.inf, 0.1) == 64
+    # need = N * 1.1 * (e/T)^2 - N, clipped to [N/4, N] (an error unit's power law)
+    vis = get_unit("visibility")
+    assert controller.predicted_pass_spp(16, 0.4, 0.1, unit=vis) == 16
+    assert controller.predicted_pass_spp(16, 0.12, 0.1, unit=vis) == 10
+    assert controller.predicted_pass_spp(16, 0.05, 0.1, unit=vis) == 4
+    assert controller.predicted_pass_spp(64, math.inf, 0.1, unit=vis) == 64

@@ -40,10 +40,12 @@ def test_threshold_for_interpolates_in_log_and_round_trips():
     assert cal.quality_for(1e9) is None
 
 
-@pytest.mark.parametrize("bad", [10.0, 3.0])
-def test_quality_outside_the_calibration_is_refused(bad):
+@pytest.mark.parametrize("bad, unit", [(10.0, "jod"), (11.0, "jod"), (-1.0, "jod"),
+                                       (3.0, "visibility"), (10.0, "visibility")])
+def test_quality_outside_the_calibration_is_refused(bad, unit):
+    # The jod unit takes any JOD below 10; an error unit only its table's range.
     with pytest.raises(ValueError, match="quality must be a JOD between"):
-        resolve(quality=bad)
+        resolve(quality=bad, unit=unit)
 
 
 def test_quality_nan_is_refused():
@@ -54,8 +56,8 @@ def test_quality_nan_is_refused():
 @pytest.mark.parametrize("name, jod", PROMISES.items())
 def test_presets_promise_their_jod_at_the_default_display(name, jod):
     s = resolve(preset=name)
-    assert (s.unit, s.quality, s.viewing, s.ppd) == ("visibility", jod, "display", 60.0)
-    assert s.threshold == pytest.approx(quality.calibration().threshold_for(jod))
+    assert (s.unit, s.quality, s.viewing, s.ppd) == ("jod", jod, "display", 60.0)
+    assert s.threshold == jod  # the jod unit stops at the quality itself: no table between
     # Each preset file says so in words.
     head = (PRESET_DIR / f"{name}.toml").read_text().split("\n\n")[0]
     assert f"at least {jod:.1f} JOD" in head and "60 pixels per degree" in head
@@ -68,15 +70,24 @@ def test_paper_preset_keeps_the_papers_unit_and_viewing():
 
 
 def test_quality_maps_through_the_calibration():
-    s = resolve(quality=9.5)
-    assert s.unit == "visibility"
+    s = resolve(quality=9.5, unit="visibility")
     assert s.threshold == pytest.approx(quality.calibration().threshold_for(9.5))
-    assert resolve(quality=9.5).threshold < resolve(quality=8.0).threshold
+    assert s.threshold < resolve(quality=8.0, unit="visibility").threshold
     target = s.target()
     assert target == {"quality_jod": 9.5, "threshold": s.threshold, "unit": "visibility",
                       "quality_given": True}
-    # From the paper preset (relative unit), asking for a JOD switches to the calibrated unit.
-    assert resolve(preset="paper", quality=9.0).unit == "visibility"
+
+
+def test_a_quality_without_unit_is_the_jod_units_target():
+    s = resolve(quality=9.2)
+    assert (s.unit, s.threshold) == ("jod", 9.2)
+    assert s.target() == {"quality_jod": 9.2, "threshold": 9.2, "unit": "jod",
+                          "quality_given": True}
+    # From the paper preset (relative unit), asking for a JOD switches to the jod unit.
+    assert resolve(preset="paper", quality=9.0).unit == "jod"
+    # A preset's quality in another unit goes through that unit's table.
+    v = resolve(preset="final", unit="visibility")
+    assert v.threshold == pytest.approx(quality.calibration().threshold_for(9.5))
 
 
 def test_a_threshold_without_unit_keeps_its_old_meaning():
@@ -106,7 +117,7 @@ def test_relative_unit_maps_quality_through_its_own_table():
 def test_denoise_judges_in_the_presets_unit():
     """The denoised stop judges in the stop's own unit: a preset's quality keeps its threshold."""
     s = resolve(denoise="oidn")
-    assert (s.unit, s.quality) == ("visibility", 9.0)
+    assert (s.unit, s.quality, s.threshold) == ("jod", 9.0, 9.0)
     assert s.threshold == pytest.approx(resolve().threshold)
     r = resolve(denoise="oidn", unit="relative")
     assert r.unit == "relative"
@@ -114,14 +125,14 @@ def test_denoise_judges_in_the_presets_unit():
 
 
 def test_replace_threshold_drops_the_quality():
-    s = resolve(preset="final").replace(threshold=3.0)
-    assert (s.quality, s.threshold, s.unit) == (0.0, 3.0, "visibility")
+    s = resolve(preset="final").replace(threshold=9.7)
+    assert (s.quality, s.threshold, s.unit) == (0.0, 9.7, "jod")
 
 
 def test_settings_defaults_are_the_preview_display():
     s = Settings()
-    assert (s.unit, s.viewing, s.ppd, s.schedule) == ("visibility", "display", 60.0, "predictive")
-    assert s.threshold == pytest.approx(quality.calibration().threshold_for(9.0))
+    assert (s.unit, s.viewing, s.ppd, s.schedule) == ("jod", "display", 60.0, "predictive")
+    assert s.threshold == 9.0  # preview's JOD
 
 
 def _visibility_settings(**kw):

@@ -31,8 +31,9 @@ def test_paper_preset_is_the_papers_viewing():
 
 
 def test_presets_get_stricter():
+    # The presets' unit is a JOD, higher is better: a stricter preset asks for more.
     t = [S.resolve(preset=n).threshold for n in ("draft", "preview", "final")]
-    assert t[0] > t[1] > t[2]
+    assert t[0] < t[1] < t[2]
 
 
 def test_preset_name_is_case_insensitive():

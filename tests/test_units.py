@@ -26,7 +26,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "progressive"
 
 
 def test_the_shipped_units_in_registration_order():
-    assert unit_names()[:2] == ("visibility", "relative")
+    assert unit_names()[:3] == ("visibility", "relative", "jod")
     for name in unit_names():
         unit = get_unit(name)
         assert unit.name == name
@@ -41,7 +41,7 @@ def test_look_up_ignores_case():
 
 def test_an_unknown_unit_lists_the_valid_ones():
     with pytest.raises(ValueError, match=r"unknown unit 'visibilty'; did you mean 'visibility'\? "
-                                         r"\(valid: visibility, relative"):
+                                         r"\(valid: visibility, relative, jod"):
         get_unit("visibilty")
     with pytest.raises(TypeError, match="unit must be a name"):
         get_unit(3)
@@ -68,7 +68,7 @@ def test_registration_checks_the_entry():
 def test_settings_take_their_units_from_the_registry():
     assert settings_mod.UNITS == unit_names()
     assert settings_mod.choices("unit") == unit_names()
-    with pytest.raises(ValueError, match=r"unknown unit 'joules' \(valid: visibility, relative"):
+    with pytest.raises(ValueError, match=r"unknown unit 'joules' \(valid: visibility, relative, jod"):
         Settings(unit="joules")
     # Case-insensitive as the registry; the settings hold the registered name.
     assert Settings(unit="Relative", threshold=0.1).unit == "relative"

@@ -6,8 +6,10 @@ mapping from it, the loop its frame estimator, direction and prediction, :func:`
 measure_error` the true value, the denoised stop the energy form, the outputs the label and the
 plot's axis:
 
-- ``visibility`` (:mod:`progressive.units.visibility`, the presets'): RMS visible difference in
-  multiples of the detection threshold;
+- ``jod`` (:mod:`progressive.units.jod`, the presets'): the JOD a person would give the frame,
+  estimated without a reference; its target is the quality itself;
+- ``visibility`` (:mod:`progressive.units.visibility`): RMS visible difference in multiples of
+  the detection threshold;
 - ``relative`` (:mod:`progressive.units.relative`, the paper's): the relative perceptual RMS
   error of Models 1/3.
 
@@ -18,7 +20,7 @@ Look-ups are case-insensitive (:func:`get_unit`); an unknown name lists the vali
 from ._base import (DECAY_GUARD_SLACK, UNITS, EnergyUnit, FrameEstimator, Unit, decay_guard,
                     get_unit, register_unit, unit_names)
 # Each unit registers itself when its module is imported; the order is the registry's.
-from . import visibility, relative  # noqa: E402,F401  (isort: skip)
+from . import visibility, relative, jod  # noqa: E402,F401  (isort: skip)
 
 __all__ = ["DECAY_GUARD_SLACK", "UNITS", "EnergyUnit", "FrameEstimator", "Unit", "decay_guard",
            "get_unit", "register_unit", "unit_names"]

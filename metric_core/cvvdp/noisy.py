@@ -1,0 +1,83 @@
+"""A reference known only up to noise: the masker without the noise's own energy.
+
+ColorVideoVDP masks a band's difference by the contrast the *reference* has there (mutual
+masking, ``min(|T|, |R|)``; Mantiuk et al. 2024, Sect. 3, Eqs. 10-12). A progressive renderer
+has no converged image to judge its frame against, only the frame itself, whose Monte Carlo
+noise is contrast too: in a band where noise dominates, the frame "masks" that noise by its own
+noise, so a pair (frame + noise sample, frame) scores too well (optimistic by 0.1-0.3 JOD at 8-9
+JOD on the benchmark suite, ``benchmarks/RESULTS.md``, "The stop reads JOD").
+
+:func:`prepare_noisy` prepares such a frame as the reference with its masking contrast deflated
+by the noise's expected local energy: per band and channel,
+``|R| <- sqrt(max(R^2 - G_sigma[(N_w)^2], 0))``, where ``N_w`` is the CSF-weighted contrast of a
+noise sample with the frame's own noise statistics and ``G_sigma`` a Gaussian mean over
+``sigma_px`` samples of the band (the expectation of the noise's energy there, as in a
+spectral-subtraction denoiser, Boll 1979). Everything else of the prepared reference (its
+CSF sensitivity, its contrast for the difference) is the frame's own.
+
+References
+----------
+.. [1] Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y., & Chapiro, A. (2024). ColorVideoVDP: A
+   visual difference predictor for image, video and display distortions. ACM Transactions on
+   Graphics 43(4), 129. https://doi.org/10.1145/3658144
+.. [2] Boll, S. F. (1979). Suppression of acoustic noise in speech using spectral subtraction.
+   IEEE Transactions on Acoustics, Speech, and Signal Processing 27(2), 113-120.
+   https://doi.org/10.1109/TASSP.1979.1163209
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.ndimage
+
+from . import masking
+from .model import JodModel, PreparedReference
+
+#: Width of the local mean of the noise's energy, in samples of each band (chosen by
+#: measurement: 1, 2 and 4 give the same bias within 0.01 JOD on the suite).
+NOISE_SIGMA_PX = 2.0
+
+
+def prepare_noisy(model: JodModel, frame, noisy, *,
+                  sigma_px: float = NOISE_SIGMA_PX) -> PreparedReference:
+    """``frame`` prepared as a reference whose masker leaves out the noise of ``noisy``.
+
+    Parameters
+    ----------
+    model : JodModel
+    frame : array_like
+        The noisy reference (H x W x 3 linear, non-negative), e.g. a render's current frame.
+    noisy : array_like
+        ``frame`` plus an independent noise sample with the statistics of ``frame``'s own noise
+        (same shape, non-negative): ``noisy - frame`` is taken as that noise.
+    sigma_px : float
+        Width of the Gaussian mean of the noise's energy, samples of each band.
+
+    Returns
+    -------
+    PreparedReference
+        For ``model.score(prepared, test)``.
+    """
+    if not sigma_px > 0:
+        raise ValueError(f"sigma_px must be a positive number of samples, got {sigma_px!r}")
+    prepared = model.prepare(frame)
+    bands, _ = model._contrast(noisy, "noisy")
+    if bands[0].shape[1:] != (prepared.height_px, prepared.width_px):
+        raise ValueError(f"frame and noisy differ in size: {prepared.height_px}x"
+                         f"{prepared.width_px} against {bands[0].shape[1]}x{bands[0].shape[2]}")
+    deflated = []
+    for k, r_w in enumerate(prepared.weighted):
+        noise_w = masking.weighted_contrast(bands[k], prepared.sensitivity[k])
+        noise_w -= r_w
+        np.square(noise_w, out=noise_w)
+        for c in range(noise_w.shape[0]):
+            scipy.ndimage.gaussian_filter(noise_w[c], sigma_px, mode="mirror", output=noise_w[c])
+        energy = np.square(r_w)
+        energy -= noise_w
+        np.maximum(energy, 0, out=energy)
+        np.sqrt(energy, out=energy)
+        energy.setflags(write=False)
+        deflated.append(energy)
+    return dataclasses.replace(prepared, weighted_abs=tuple(deflated))
