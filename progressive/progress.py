@@ -24,6 +24,14 @@ def _format(event: ProgressEvent, value: float, spec: str) -> str:
     return get_unit(event.unit).format(value, spec)
 
 
+def _higher_is_better(event: ProgressEvent) -> bool:
+    if not event.unit:
+        return False
+    from .units import get_unit
+
+    return get_unit(event.unit).higher_is_better
+
+
 def _error_text(event: ProgressEvent) -> str:
     e = event.estimated_error
     if e is None:
@@ -101,8 +109,12 @@ class ProgressBar:
         return self._bar
 
     def _postfix(self, event: ProgressEvent) -> str:
-        post = (f"pass {event.pass_index}, err {_error_text(event)}/"
-                f"{_format(event, event.threshold, 'g')}")
+        if _higher_is_better(event):  # a quality (JOD): "9.52 JOD estimated, target 9.5 JOD"
+            post = (f"pass {event.pass_index}, {_error_text(event)} estimated, target "
+                    f"{_format(event, event.threshold, 'g')}")
+        else:
+            post = (f"pass {event.pass_index}, err {_error_text(event)}/"
+                    f"{_format(event, event.threshold, 'g')}")
         if event.active_share < 1 and not event.done:
             post += f", active {event.active_share:.0%}"
         if event.done:

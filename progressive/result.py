@@ -51,8 +51,13 @@ class RenderResult:
     stop_reason : str
         One of ``converged``, ``max_spp``, ``time_limit``, ``interrupted``.
     estimated_error : float or None
-        The calibrated estimate of the remaining visible error of ``image``, in the unit of
-        ``settings.threshold`` (``settings.unit``); None when fewer than two passes ran.
+        The estimate of ``image`` in the unit of ``settings.threshold`` (``settings.unit``): the
+        remaining visible error in an error unit, the estimated JOD in the ``jod`` unit; None
+        when fewer than two passes ran (or, in the ``jod`` unit, while not yet known).
+    estimated_jod : float or None
+        The JOD a person would give ``image`` against the converged render at the settings'
+        display, estimated without a reference (ColorVideoVDP's scale: 10 = no visible
+        difference); the ``jod`` unit's estimate, None in the error units.
     passes : tuple of PassRecord
     settings : Settings
         The effective settings, with the field of view actually used filled in.
@@ -93,6 +98,9 @@ class RenderResult:
         What the renderer did differently from the scene, decided before the first pass (a
         replaced sampler, a colour format written as RGB), one sentence each; the renderer's
         ``notes`` attribute.
+    estimator : dict or None
+        What the unit's estimator records of the run (the ``jod`` unit: its JOD model's
+        evaluations and their seconds, and its constants); None where it records nothing.
     """
 
     image: np.ndarray = field(repr=False)
@@ -117,6 +125,8 @@ class RenderResult:
     extra_channels: tuple = ()
     film_format: str = "rgb"
     notes: tuple = ()
+    estimated_jod: float | None = None
+    estimator: dict | None = None
 
     def film_image(self) -> tuple[np.ndarray, tuple[str, ...]]:
         """The image as the film would store it, and its channel names (what OUT.exr holds).

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -37,8 +38,10 @@ def test_render_writes_exr_json_and_plot(tmp_path):
     # The sidecar records the display and the target in both units (issue 11).
     assert meta["display"]["viewing"] == "display" and meta["display"]["ppd"] == 60.0
     assert meta["display"]["ppd_used"] == pytest.approx(60.0)
-    assert meta["target"]["quality_jod"] == 8.0 and meta["target"]["unit"] == "visibility"
-    assert meta["target"]["threshold"] == meta["settings"]["threshold"] > 0
+    # The presets' unit is the JOD itself: the target is the quality, no table between.
+    assert meta["target"] == {"quality_jod": 8.0, "threshold": 8.0, "unit": "jod",
+                              "quality_given": True}
+    assert meta["target"]["threshold"] == meta["settings"]["threshold"]
     assert len(meta["passes"]) >= 2 and "image" not in meta
     assert out.with_suffix(".png").stat().st_size > 1000
     assert "spp" in proc.stderr  # the progress bar and the summary go to stderr
@@ -195,6 +198,15 @@ def test_quality_flag_sets_the_target_in_both_units(tmp_path):
     proc = run(SCENE, "-o", out, "--quality", "9.5", "--ppd", "90", "--max-spp", "16", "-q")
     assert proc.returncode == 0, proc.stderr
     meta = json.loads(out.with_suffix(".json").read_text())
-    assert meta["target"]["quality_jod"] == 9.5 and meta["target"]["unit"] == "visibility"
+    assert meta["target"]["quality_jod"] == 9.5 and meta["target"]["unit"] == "jod"
     assert meta["display"]["ppd"] == 90.0 and meta["settings"]["viewing"] == "display"
-    assert "9.5 JOD" in proc.stderr
+    # The summary speaks JOD: "16 spp, 9.61 JOD estimated, target 9.5 JOD at 90 ppd, ...".
+    assert re.search(r"\d+ spp, \d\.\d\d JOD estimated, target 9\.5 JOD at 90 ppd",
+                     proc.stderr), proc.stderr
+    # The JSON's estimate is the estimated JOD, and each pass's estimate is one (or null while
+    # not yet known).
+    assert meta["estimated_jod"] == meta["estimated_error"]
+    assert 0 < meta["estimated_jod"] <= 10
+    assert [p["estimated_error"] is None for p in meta["passes"]][:2] == [True, True]
+    assert all(0 < p["estimated_error"] <= 10 for p in meta["passes"][2:])
+    assert meta["estimator"]["model_evaluations"] >= 1

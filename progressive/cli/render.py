@@ -299,9 +299,13 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
     den_t = (result.denoise or {}).get("threshold", s.threshold)
     # The denoised frame is held to the calibration's stricter denoised table.
     den = f", the denoised frame {unit.format(den_t)}" if unit.better(den_t, s.threshold) else ""
-    print(f"progressive render: {result.spp} spp, {result.stop_reason} (estimated error {err}, "
-          f"target {goal}{unit.format(s.threshold)} {s.unit}{den} at {result.ppd:.3g} ppd) in "
-          f"{result.wall_s:.1f} s; wrote "
+    if unit.higher_is_better:  # the estimate is the quality itself: "9.52 JOD estimated"
+        summary = (f"{err} estimated, target {unit.format(s.threshold, 'g')} at "
+                   f"{result.ppd:.3g} ppd, {result.stop_reason}")
+    else:
+        summary = (f"{result.stop_reason} (estimated error {err}, target {goal}"
+                   f"{unit.format(s.threshold)} {s.unit}{den} at {result.ppd:.3g} ppd)")
+    print(f"progressive render: {result.spp} spp, {summary} in {result.wall_s:.1f} s; wrote "
           f"{', '.join(written)}", file=sys.stderr)
     # An acknowledged Ctrl-C exits 130 even when its pass was the last one anyway.
     return EXIT_INTERRUPTED if g.interrupted else 0

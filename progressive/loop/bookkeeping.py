@@ -140,7 +140,10 @@ class Session:
                               extra_image=None if self.sums is None else self.sums.develop_extra(),
                               extra_channels=tuple(getattr(r, "extra_channels", ())),
                               film_format=getattr(r, "film_format", "rgb"),
-                              notes=tuple(str(n) for n in getattr(r, "notes", ())))
+                              notes=tuple(str(n) for n in getattr(r, "notes", ())),
+                              estimated_jod=None if estimate is None
+                              else self.unit.jod_of(estimate),
+                              estimator=self.estimator.record())
         if self.progress is not None:
             s = self.settings
             self.progress(ProgressEvent(spp, index, estimate, s.threshold, s.max_spp, spp,

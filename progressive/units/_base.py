@@ -133,6 +133,11 @@ class FrameEstimator:
         numpy arrays (names unique to the unit; empty for a stateless estimator)."""
         return {}
 
+    def record(self) -> dict | None:
+        """What the result's JSON says of this run's estimator (``RenderResult.estimator``);
+        None for an estimator with nothing to add."""
+        return None
+
     def restore(self, state: dict) -> None:
         """Take back :meth:`state`'s arrays from a checkpoint (``state`` may hold other keys)."""
 
@@ -205,6 +210,11 @@ class Unit:
         """Whether estimate ``a`` is strictly better than ``b`` (the denoised stop keeps the
         better of the raw and the denoised frame)."""
         return a < b
+
+    def jod_of(self, estimate: float) -> float | None:
+        """The JOD an estimate in this unit is (``RenderResult.estimated_jod``); None for an
+        error unit, whose JOD varies from scene to scene at the same value."""
+        return None
 
     # -- the target ----------------------------------------------------------------------
 

@@ -206,7 +206,11 @@ class Jod(Unit):
     supports_regions = False
 
     def format(self, value: float, spec: str = ".2f") -> str:
-        return super().format(value, spec)
+        # JODs read to two decimals ("9.52 JOD"); a target given as "g" stays as given ("9.5").
+        return super().format(value, spec if spec.endswith("g") else ".2f")
+
+    def jod_of(self, estimate: float) -> float:
+        return float(estimate)
 
     def title(self, settings) -> str:
         return "JOD (ColorVideoVDP, no reference)"
