@@ -1,0 +1,246 @@
+"""The stop in JOD (issue 20): the no-reference JOD estimate, the stop at the target JOD on a fake
+renderer, rare paths, checkpoints and bad input. No judge (pycvvdp) needed: the JOD model is
+metric_core's; CI-sized."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import metric_core
+import progressive
+from cli_errors import one_line_error
+from fake_renderer import FakeRenderer
+from progressive.renderer import PassSums
+from progressive.settings import Settings
+from progressive.units import get_unit, jod
+
+
+def _clean(h=64, w=96):
+    """A smooth coloured pattern (the masker is neither flat nor busy)."""
+    y, x = np.mgrid[0:h, 0:w]
+    value = 0.3 + 0.15 * np.sin(x / 5.0) * np.cos(y / 7.0)
+    return np.repeat(value[..., None], 3, axis=2) * np.array([1.0, 0.9, 0.8])
+
+
+def _settings(**kw):
+    base = dict(unit="jod", threshold=9.0, viewing="display", ppd=60.0, min_spp=4,
+                max_spp=4096, schedule="predictive")
+    base.update(kw)
+    return Settings(**base)
+
+
+def _halves(clean, sigma, na, nb, seed):
+    rng = np.random.default_rng(seed)
+    a = clean + sigma / math.sqrt(na) * rng.standard_normal(clean.shape)
+    b = clean + sigma / math.sqrt(nb) * rng.standard_normal(clean.shape)
+    return a, b, (na * a + nb * b) / (na + nb)
+
+
+# --- the estimate --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("sigma, na, nb", [(0.3, 8, 8), (0.15, 8, 8), (0.3, 12, 4)])
+def test_estimate_reads_synthetic_noise_of_known_variance(sigma, na, nb):
+    # Known Gaussian noise per sample; two independent halves of na and nb spp. The estimate of
+    # the frame's JOD, from the frame and the scaled change of the last pass alone, against the
+    # JOD model's own score of the frame against the clean image (values by hand: 8.3 and 9.4).
+    clean = _clean()
+    a, b, frame = _halves(clean, sigma, na, nb, seed=0)
+    est = get_unit("jod").estimator(_settings())
+    d = ((a - frame) * math.sqrt(na / nb)).astype(np.float32)
+    estimate = est.judge(est.prepare(frame).image, d)
+    model = metric_core.JodModel(ppd=60.0)
+    true = model.judge(np.maximum(frame, 0), clean).jod
+    assert 8.0 < true < 9.6
+    assert estimate == pytest.approx(true, abs=0.1)
+
+
+def test_the_noisy_masker_is_what_the_estimate_corrects():
+    # The same pair judged with the frame's own contrast as the masker (no noise removed) reads
+    # too well: the noisy frame masks its own noise. The deflated masker takes most of that away.
+    clean = _clean()
+    a, b, frame = _halves(clean, 0.3, 8, 8, seed=1)
+    d = (a - frame).astype(np.float32)
+    model = metric_core.JodModel(ppd=60.0)
+    noisy = np.maximum(frame + d, 0)
+    true = model.judge(np.maximum(frame, 0), clean).jod
+    plain = model.judge(noisy, np.maximum(frame, 0)).jod
+    deflated = model.score(metric_core.prepare_noisy(model, np.maximum(frame, 0), noisy),
+                           noisy).jod
+    assert plain - true > 0.15
+    assert abs(deflated - true) < 0.5 * (plain - true)
+
+
+def test_prepare_noisy_checks_its_input():
+    model = metric_core.JodModel(ppd=60.0)
+    frame = _clean().astype(np.float32)
+    with pytest.raises(ValueError, match="sigma_px must be a positive"):
+        metric_core.prepare_noisy(model, frame, frame, sigma_px=0)
+    with pytest.raises(ValueError, match="differ in size"):
+        metric_core.prepare_noisy(model, frame, frame[:32])
+    # No noise: the masker is the frame's own, and the pair scores 10.
+    same = metric_core.prepare_noisy(model, frame, frame)
+    assert model.score(same, frame).jod == pytest.approx(10.0)
+
+
+# --- the stop on a fake renderer -----------------------------------------------------------------
+
+@pytest.mark.parametrize("target", [8.0, 9.0, 9.5])
+def test_stops_at_the_first_pass_whose_estimate_reaches_the_target(target):
+    clean = _clean()
+    r = FakeRenderer(clean, sigma=0.3, fov_x_deg=None)
+    res = progressive.render_renderer(r, preset=None, overrides=dict(
+        unit="jod", threshold=target, viewing="display", ppd=60.0, max_spp=8192))
+    assert res.stop_reason == "converged"
+    estimates = [p.estimated_error for p in res.passes]
+    # The first estimate (two passes) is "not yet known": nothing before it to check it by.
+    assert estimates[:2] == [None, None]
+    assert all(e is None or e < target for e in estimates[:-1])
+    assert estimates[-1] >= target and res.estimated_jod == estimates[-1]
+    # Every pass that could stop was judged by the model; what is returned is its JOD.
+    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    assert true == pytest.approx(res.estimated_jod, abs=0.2)
+    assert res.estimator["model_evaluations"] >= 1
+
+
+def test_more_quality_costs_more_samples():
+    clean = _clean()
+    spp = [progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+                                       preset=None, overrides=dict(
+                                           unit="jod", threshold=t, ppd=60.0,
+                                           max_spp=8192)).spp for t in (8.0, 9.0, 9.5)]
+    assert spp[0] < spp[1] < spp[2]
+
+
+class RarePathRenderer(FakeRenderer):
+    """A fake whose small bright region (a caustic) is reached by no sample of the first
+    ``hidden_passes`` passes and by some of every later pass: its mean is ``clean`` there
+    only on average over many samples, as a rare light path's."""
+
+    def __init__(self, clean, *, sigma, hidden_passes, spot, boost=30.0):
+        super().__init__(clean, sigma=sigma, fov_x_deg=None)
+        self.hidden_passes, self.spot, self.boost = hidden_passes, spot, boost
+
+    def render_pass(self, spp, seed):
+        sums = super().render_pass(spp, seed)
+        weighted = sums.weighted.copy()
+        ys, xs = self.spot
+        if len(self.calls) <= self.hidden_passes:
+            weighted[ys, xs] -= spp * self.clean[ys, xs]  # no sample found the light
+        else:
+            rng = np.random.default_rng(seed + 7)
+            hits = rng.binomial(spp, 1.0 / self.boost, size=weighted[ys, xs].shape[:-1])
+            weighted[ys, xs] += (hits[..., None] * self.boost - spp) * self.clean[ys, xs]
+        return PassSums(weighted, sums.weight)
+
+
+def test_never_stops_on_halves_that_both_miss_a_rare_path():
+    # The first two passes (2 + 2 spp) both miss a bright spot and agree; the background is
+    # nearly noiseless, so a stop trusting that first pair would return a frame without it.
+    # (A light that no pass at all has found yet is invisible to any estimate: min_spp is the
+    # floor for scenes where that can happen; docs/jod-stop.md.)
+    clean = _clean()
+    spot = (slice(28, 36), slice(44, 52))
+    clean[spot] = 3.0
+    r = RarePathRenderer(clean, sigma=0.02, hidden_passes=2, spot=spot)
+    res = progressive.render_renderer(r, preset=None, overrides=dict(
+        unit="jod", threshold=9.0, ppd=60.0, min_spp=1, max_spp=8192))
+    assert res.passes[1].spp_total == 4 and res.passes[1].estimated_error is None
+    assert res.spp > 4
+    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    assert true >= 8.7  # the spot is in the image returned, near the target
+
+
+def test_a_pass_that_finds_new_light_is_not_yet_known():
+    # e sqrt(N) jumps when the spot first shows (pass 3): that pass's estimate is unknown.
+    clean = _clean()
+    spot = (slice(28, 36), slice(44, 52))
+    clean[spot] = 3.0
+    r = RarePathRenderer(clean, sigma=0.3, hidden_passes=3, spot=spot)
+    res = progressive.render_renderer(r, preset=None, overrides=dict(
+        unit="jod", threshold=9.0, ppd=60.0, min_spp=1, max_spp=8192, schedule="doubling"))
+    est = [p.estimated_error for p in res.passes]
+    assert est[2] is not None and est[2] < 9.0  # 8 spp: only the background's noise, judged
+    assert est[3] is None      # 16 spp: the spot appeared, not yet known
+    assert est[4] < est[2]     # 32 spp: judged again, with the spot's noise in it
+    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    assert res.stop_reason == "converged" and true >= 8.7
+
+
+def test_decay_guard_floors_the_noise_amplitude():
+    # A pass that changed the frame far less than Monte Carlo allows is judged at the floor
+    # 0.7 e_prev sqrt(N_prev / N): the same pair with the guard off reads much better.
+    clean = _clean()
+    a, b, frame = _halves(clean, 0.3, 8, 8, seed=2)
+    readings = {}
+    for guard in (True, False):
+        est = get_unit("jod").estimator(_settings(decay_guard=guard))
+        est.e_prev, est.spp_prev = 50.0, 8  # as if the previous pass had been very noisy
+        est.anchor = None
+        frames = est.prepare(frame), est.prepare(a)
+        readings[guard] = est.estimate(*frames, spp_before=8, pass_spp=8)
+    assert readings[True] < readings[False] - 0.5
+
+
+def test_a_resumed_run_stops_where_an_uninterrupted_one_does(tmp_path):
+    clean = _clean()
+    overrides = dict(unit="jod", threshold=9.3, ppd=60.0, max_spp=8192)
+    whole = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+                                        preset=None, overrides=overrides, seed=5)
+    ckpt = tmp_path / "run.ckpt.npz"
+    first = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+                                        preset=None, overrides={**overrides, "max_spp": 32},
+                                        seed=5, checkpoint=ckpt)
+    assert first.stop_reason == "max_spp"
+    resumed = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+                                          preset=None, overrides=overrides, seed=5,
+                                          checkpoint=ckpt, resume=True)
+    assert (resumed.spp, resumed.estimated_jod) == (whole.spp, whole.estimated_jod)
+
+
+# --- the unit's entry ------------------------------------------------------------------------
+
+def test_the_unit_is_a_quality_higher_is_better():
+    unit = get_unit("JOD")
+    assert unit.name == "jod" and unit.higher_is_better and not unit.supports_regions
+    assert unit.meets(9.52, 9.5) and not unit.meets(9.49, 9.5)
+    assert unit.format(9.5234) == "9.52 JOD" and unit.format(9.5, "g") == "9.5 JOD"
+    assert unit.target_for(9.5) == 9.5 and unit.quality_for(8.0) == 8.0
+    # The schedule's need: the deficit falls like N^-ALPHA.
+    need = unit.spp_needed(100, 9.0, 9.5)
+    assert need == pytest.approx(100 * 2 ** (1 / jod.ALPHA))
+    assert unit.spp_needed(100, 9.6, 9.5) < 100
+
+
+def test_adaptive_needs_regions_the_jod_unit_does_not_have():
+    with pytest.raises(ValueError, match="adaptive = true needs per-region estimates"):
+        _settings(adaptive=True)
+
+
+@pytest.mark.parametrize("value", [10.0, 12.0, 0.0, -3.0, math.inf, math.nan])
+def test_a_jod_target_out_of_range_is_refused(value):
+    with pytest.raises(ValueError, match="must be a"):
+        _settings(threshold=value)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--quality", "11"], "quality must be a JOD between 0 and 10"),
+    (["--quality", "10"], "quality must be a JOD between 0 and 10"),
+    (["--quality", "nan"], "quality must be a finite number"),
+    (["--quality", "inf"], "quality must be a finite number"),
+    (["--unit", "jod", "--threshold", "inf"], "threshold must be a finite number"),
+    (["--quality", "9", "--ppd", "0"], "ppd must be positive"),
+])
+def test_bad_jod_targets_on_the_command_line(tmp_path, flags, message):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    scene = Path(__file__).parent / "data" / "small.xml"
+    proc = subprocess.run([sys.executable, "-m", "progressive.cli", "render", str(scene), "-o",
+                           str(tmp_path / "x.exr"), *flags], capture_output=True, text=True,
+                          timeout=120)
+    one_line_error(proc, message)
+    assert not (tmp_path / "x.exr").exists()
