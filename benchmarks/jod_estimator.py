@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+import metric_core
 from progressive import PassSums, pass_seed
 
 from . import judged_references
@@ -263,6 +264,89 @@ def study(names, jod_name: str, log) -> dict:
     return {"jod_function": jod_name, "rows": rows}
 
 
+#: Rungs of the denoised study (spp of the frame; the denoised stop may stop from 32 on).
+DENOISED_SPP = (8, 32, 128, 512, 2048)
+
+
+def _energy_error(unit, image, reference) -> float:
+    """``image``'s error against ``reference`` in a denoise energy unit (both prepared)."""
+    pr = unit.prepare(reference)
+    v = unit.difference(unit.prepare(image), pr)
+    return unit.error(float(np.vdot(v, v).real), pr)
+
+
+def denoised_estimates(half_a, half_b, na, nb, albedo, normal, jod, settings, seed) -> dict:
+    """Candidate no-reference JODs of the denoised frame (SURE from progressive.denoise)."""
+    from progressive import denoise
+
+    den = denoise.get_denoiser("oidn")
+    frame = ((na * half_a + nb * half_b) / (na + nb)).astype(np.float32)
+    y = den.denoise(frame, albedo=albedo, normal=normal)
+    unit = denoise.VisibilityUnit(**settings.visibility_kwargs()).anchored(
+        denoise.VisibilityUnit(**settings.visibility_kwargs()).prepare(y))
+    sure = denoise.sure_error(den, half_a, half_b, unit=unit, denoised=y, albedo=albedo,
+                              normal=normal, spp_a=na, spp_b=nb, seed=seed).error
+    d = ((half_a - frame) * math.sqrt(na / nb)).astype(np.float32)
+    e_raw = _energy_error(unit, frame + d, frame)
+    da = den.denoise(half_a, albedo=albedo, normal=normal)
+    db = den.denoise(half_b, albedo=albedo, normal=normal)
+    r = ((da - db) * (math.sqrt(na * nb) / (na + nb))).astype(np.float32)
+    e_r = _energy_error(unit, y + r, y)
+    floor = max(sure, e_r)
+
+    def pair(noise):
+        noisy = np.maximum(y + noise, 0)
+        return jod.model.score(metric_core.prepare_noisy(jod.model, y, noisy), noisy).jod
+
+    out = {"sure_vis": sure, "raw_vis": e_raw, "halves_vis": e_r,
+           "den_halves": pair(r),
+           "den_halves_sure": pair(r * np.float32(floor / e_r)) if e_r > 0 else 10.0,
+           "den_raw_sure": pair(d * np.float32(floor / e_raw)) if e_raw > 0 else 10.0,
+           }
+    return y, out
+
+
+def denoised_study(names, log) -> dict:
+    import metric_core as _mc  # noqa: F401  (the model's prepare_noisy, through ModelJod)
+
+    from progressive.settings import Settings
+
+    from .denoise_estimators import render_features
+
+    rows = []
+    truth = {p: cvvdp_jod(p) for p in PPDS}
+    jods = {p: ModelJod(p) for p in PPDS}
+    for src in sources(FULL):
+        if names and src.name not in names:
+            continue
+        renderer = src.renderer()
+        ref = reference_of(src, renderer, log)
+        albedo, normal = render_features(renderer, 16, pass_seed(LADDER_SEED, 77))
+        for seed in SEEDS:
+            lad = load_ladder(src, seed)
+            if lad is None:
+                continue
+            t0 = time.perf_counter()
+            for j in range(1, len(lad.passes)):
+                n = 2 ** j
+                if n not in DENOISED_SPP:
+                    continue
+                a, b = lad.prefix(j - 1), _sum(lad.passes[j])
+                na, nb = float(a.weight.mean()), float(b.weight.mean())
+                for ppd in PPDS:
+                    settings = Settings(unit="visibility", quality=0.0, threshold=1.0,
+                                        viewing="display", ppd=ppd)
+                    y, est = denoised_estimates(a.develop(), b.develop(), na, nb, albedo,
+                                                normal, jods[ppd], settings,
+                                                seed=[seed, j])
+                    rows.append({"scene": src.name, "group": src.group, "seed": seed,
+                                 "spp": na + nb, "ppd": ppd, "true": truth[ppd](y, ref.image),
+                                 "true_raw": truth[ppd]((a + b).develop(), ref.image),
+                                 "ref_half_jod": ref.half_jod.get(ppd), **est})
+            log(f"denoised {src.name} seed {seed} ({time.perf_counter() - t0:.0f} s)")
+    return {"rows": rows}
+
+
 def _sum(parts):
     out = parts[0]
     for p in parts[1:]:
@@ -272,7 +356,7 @@ def _sum(parts):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("step", choices=("data", "study", "report"))
+    parser.add_argument("step", choices=("data", "study", "denoised", "report"))
     parser.add_argument("--scenes", nargs="*")
     parser.add_argument("--jod", default="model", choices=sorted(JOD_FUNCTIONS))
     parser.add_argument("--out", type=Path, default=RESULTS / "jod_estimator_study.json")
@@ -298,6 +382,17 @@ def main(argv=None) -> int:
         tmp = args.out.with_name(args.out.name + ".tmp")
         tmp.write_text(json.dumps(data, indent=0))
         tmp.replace(args.out)
+        return 0
+    if args.step == "denoised":
+        data = denoised_study(args.scenes, log)
+        out = args.out.with_name("jod_estimator_denoised.json")
+        old = json.loads(out.read_text()) if out.exists() else {"rows": []}
+        done = {r["scene"] for r in data["rows"]}
+        data["rows"] = [r for r in old["rows"] if r["scene"] not in done] + data["rows"]
+        out.write_text(json.dumps(data, indent=0))
+        from .jod_estimator_report import denoised_report
+
+        print(denoised_report(data))
         return 0
     from .jod_estimator_report import corrections_report, report
 

@@ -129,3 +129,21 @@ def corrections_report(data: dict, lo: float = 7.5, hi: float = 9.9) -> str:
         coef = "–" if fitted is None else ", ".join(f"{c:.3f}" for c in fitted[1])
         lines.append(f"| {name} | {coef} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def denoised_report(data: dict) -> str:
+    """Estimate - judged JOD of the denoised frame, per candidate and group."""
+    rows = clean(data["rows"])
+    names = ("den_halves", "den_halves_sure", "den_raw_sure")
+    lines = ["| group | ppd | estimator | " + " | ".join(f"true {lo}–{hi}" for lo, hi in BANDS)
+             + " |", "|---|---|---|" + "---|" * len(BANDS)]
+    for group in ("suite", "held-out"):
+        for ppd in (60.0, 30.0):
+            p = [r for r in rows if r["group"] == group and r["ppd"] == ppd]
+            if not p:
+                continue
+            for name in names:
+                cells = [_stats([r[name] - r["true"] for r in p if lo <= r["true"] < hi])
+                         for lo, hi in BANDS]
+                lines.append(f"| {group} | {ppd:g} | {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
