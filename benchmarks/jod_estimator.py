@@ -1,8 +1,9 @@
 """Which no-reference estimate of a frame's JOD matches the judge's, on the suite and held out?
 
-    python -m benchmarks.jod_estimator data  [--scenes ...]   # references + pass ladders (cached)
-    python -m benchmarks.jod_estimator study [--scenes ...]   # every estimator on every rung
-    python -m benchmarks.jod_estimator report                 # the tables, from the study's JSON
+    nice -n 10 python -m benchmarks.jod_estimator data  [--scenes ...]  # references + ladders (cached)
+    nice -n 10 python -m benchmarks.jod_estimator study [--scenes ...]  # every estimator, every rung
+    nice -n 10 python -m benchmarks.jod_estimator denoised [--scenes ...]  # the same, denoised frames
+    python -m benchmarks.jod_estimator report  # the tables, from the JSON files
 
 Issue 20, part 1. After a pass the loop has two independent renders of the same pixels: the frame
 before the pass (``A``, ``N_a`` spp) and the pass alone (``B``, ``N_b``); the frame is their
@@ -21,10 +22,7 @@ schedule's top-ups are a quarter to all of what the frame has).
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +33,17 @@ import metric_core
 from progressive import PassSums, pass_seed
 
 from . import judged_references
-from .presets_bench import FULL, LUMINANCE_SCALE, Source, _mitsuba, sources
+from . import toolkit as tk
+from .presets_bench import FULL, LUMINANCE_SCALE, Source, sources
+
+
+def _mitsuba():
+    """(Mitsuba backend module, chunked-pass function), the variant selected."""
+    from progressive import loop
+    from progressive import mitsuba as backend
+
+    backend.select_variant("auto")
+    return backend, loop.render_pass_chunked
 
 CACHE = Path(__file__).parent / "cache" / "jod_ladders"
 RESULTS = Path(__file__).parent / "results"
@@ -43,7 +51,7 @@ LADDER_SEED = 0x70D
 PPDS = (60.0, 30.0)
 #: Ladder length per scene (spp per seed): enough to pass 9.5 JOD at 30 ppd where the reference
 #: allows it (the oracles of issue 11's run, ``presets_bench_full.json``), no more.
-LADDER_SPP = {"downlights": 4096, "wall_washers": 4096, "indirect_fluorescent": 8192,
+LADDER_SPP = {"downlights": 4096, "wall_washers": 4096, "indirect_fluorescent": 4096,
               "caustic": 8192, "cornell_box": 512, "textured": 512, "glossy_metal": 1024,
               "dim": 256, "tut_cbox": 2048, "tut_teapot": 128, "matpreview": 512,
               "veach_mis": 1024, "lego": 128}
@@ -53,14 +61,8 @@ SEEDS = (0, 1)
 # --- JOD functions: (test, reference) -> JOD; the one place to swap the model -------------------
 
 def cvvdp_jod(ppd: float):
-    """ColorVideoVDP under the judge's protocol, one thread (12x faster on a loaded machine)."""
-    import torch
-
-    from .judge import Judge
-
-    torch.set_num_threads(1)
-    judge = Judge(ppd=ppd, luminance_scale=LUMINANCE_SCALE, with_flip=False)
-    return judge.jod
+    """ColorVideoVDP under the judge's protocol (the toolkit's: one PyTorch thread)."""
+    return tk.judge(ppd=ppd, luminance_scale=LUMINANCE_SCALE).jod
 
 
 class ModelJod:
@@ -76,26 +78,13 @@ class ModelJod:
         return self.model.judge(np.maximum(test, 0), np.maximum(reference, 0)).jod
 
     def deflated(self, frame, d, *, sigma_px: float = 2.0) -> float:
-        """JOD of (frame + d, frame) with the masker's noise energy removed: the reference's
-        CSF-weighted contrast magnitude becomes sqrt(max(R^2 - <(T - R)^2>, 0)), <.> a local
-        Gaussian mean of ``sigma_px`` samples of each band (the noise's expected energy there)."""
-        import dataclasses
-
-        import scipy.ndimage
-
-        from metric_core.cvvdp import masking
-
-        m = self.model
-        prep = m.prepare(np.maximum(frame, 0))
-        bands, _ = m._contrast(np.maximum(frame + d, 0), "test")
-        deflated = []
-        for k, r_w in enumerate(prep.weighted):
-            t_w = masking.weighted_contrast(bands[k], prep.sensitivity[k])
-            noise = np.stack([scipy.ndimage.gaussian_filter(c, sigma_px, mode="mirror")
-                              for c in (t_w - r_w) ** 2])
-            deflated.append(np.sqrt(np.maximum(r_w ** 2 - noise, 0)).astype(np.float32))
-        prep = dataclasses.replace(prep, weighted_abs=tuple(deflated))
-        return m.score(prep, np.maximum(frame + d, 0)).jod
+        """JOD of (frame + d, frame) with the masker's noise energy removed
+        (:func:`metric_core.prepare_noisy`: ``sqrt(max(R^2 - <(T - R)^2>, 0))``, ``<.>`` a local
+        Gaussian mean of ``sigma_px`` samples of each band)."""
+        noisy = np.maximum(frame + d, 0)
+        prepared = metric_core.prepare_noisy(self.model, np.maximum(frame, 0), noisy,
+                                             sigma_px=sigma_px)
+        return self.model.score(prepared, noisy).jod
 
 
 def model_jod(ppd: float):
@@ -179,13 +168,8 @@ def _save_ladder(path: Path, passes) -> None:
 
 def reference_of(src: Source, renderer, log, *, max_spp: int = 32768):
     """The scene's judged reference (shared with presets_bench's cache), grown for 60 ppd."""
-    import torch
-
-    from .judge import Judge
-
-    torch.set_num_threads(1)
     adapter, render_pass = _mitsuba()
-    judges = {p: Judge(ppd=p, luminance_scale=LUMINANCE_SCALE, with_flip=False) for p in PPDS}
+    judges = {p: tk.judge(ppd=p, luminance_scale=LUMINANCE_SCALE) for p in PPDS}
     return judged_references.judged_reference(
         f"{src.name}-w{FULL.width}", src.identity, renderer, [judges[60.0]], also=[judges[30.0]],
         start_spp=FULL.reference_start_spp, max_spp=max_spp, render_pass=render_pass,
@@ -354,52 +338,50 @@ def _sum(parts):
     return out
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("step", choices=("data", "study", "denoised", "report"))
-    parser.add_argument("--scenes", nargs="*")
-    parser.add_argument("--jod", default="model", choices=sorted(JOD_FUNCTIONS))
-    parser.add_argument("--out", type=Path, default=RESULTS / "jod_estimator_study.json")
-    args = parser.parse_args(argv)
+def _scene_names() -> tuple:
+    return tuple(LADDER_SPP)
 
-    def log(m):
-        print(m, file=sys.stderr, flush=True)
 
+CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(valid=_scene_names), out=True, judge=True)
+CLI.add_argument("step", choices=("data", "study", "denoised", "report"),
+                 help="data: render references and ladders; study / denoised: every estimator "
+                 "on every rung (raw / denoised frames); report: the tables from the JSON")
+CLI.add_argument("--jod", default="model", choices=sorted(JOD_FUNCTIONS),
+                 help="the estimators' JOD function (default: metric_core's model)")
+
+
+def run(args) -> int:
+    log = tk.log
+    study_json = args.out / "jod_estimator_study.json"
+    denoised_json = args.out / "jod_estimator_denoised.json"
     if args.step == "data":
         by_name = {s.name: s for s in sources(FULL)}
-        for src in [by_name[n] for n in args.scenes or by_name]:
+        for src in [by_name[n] for n in args.scenes]:
             renderer = src.renderer()
             for seed in SEEDS:
                 render_ladder(src, renderer, seed, LADDER_SPP[src.name], log)
             reference_of(src, renderer, log)
         return 0
-    if args.step == "study":
-        data = study(args.scenes, args.jod, log)
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        old = json.loads(args.out.read_text()) if args.out.exists() else {"rows": []}
+    from .jod_estimator_report import corrections_report, denoised_report, report
+
+    if args.step in ("study", "denoised"):
+        out = study_json if args.step == "study" else denoised_json
+        data = (study(args.scenes, args.jod, log) if args.step == "study"
+                else denoised_study(args.scenes, log))
+        old = tk.read_json(out) if out.exists() else {"rows": []}
         done = {r["scene"] for r in data["rows"]}
         data["rows"] = [r for r in old["rows"] if r["scene"] not in done] + data["rows"]
-        tmp = args.out.with_name(args.out.name + ".tmp")
-        tmp.write_text(json.dumps(data, indent=0))
-        tmp.replace(args.out)
-        return 0
-    if args.step == "denoised":
-        data = denoised_study(args.scenes, log)
-        out = args.out.with_name("jod_estimator_denoised.json")
-        old = json.loads(out.read_text()) if out.exists() else {"rows": []}
-        done = {r["scene"] for r in data["rows"]}
-        data["rows"] = [r for r in old["rows"] if r["scene"] not in done] + data["rows"]
-        out.write_text(json.dumps(data, indent=0))
-        from .jod_estimator_report import denoised_report
-
-        print(denoised_report(data))
-        return 0
-    from .jod_estimator_report import corrections_report, report
-
-    data = json.loads(args.out.read_text())
+        data["command"] = args.command
+        tk.write_json(out, data, indent=0)
+    data = tk.read_json(study_json)
     print(report(data))
     print(corrections_report(data))
+    if denoised_json.exists():
+        print(denoised_report(tk.read_json(denoised_json)))
     return 0
+
+
+main = CLI.entry(run)
 
 
 if __name__ == "__main__":

@@ -48,6 +48,10 @@ REFERENCES: dict[str, Reference] = {r.key: r for r in (
               "Andersson, P., Nilsson, J., Shirley, P. & Akenine-Möller, T. (2021). Visualizing "
               "errors in rendered high dynamic range images. *Eurographics 2021 Short Papers*.",
               doi="10.2312/egs.20211015"),
+    Reference("Boll1979",
+              "Boll, S. F. (1979). Suppression of acoustic noise in speech using spectral "
+              "subtraction. *IEEE Transactions on Acoustics, Speech, and Signal Processing* "
+              "27(2), 113-120.", doi="10.1109/TASSP.1979.1163209"),
     Reference("Campbell1966",
               "Campbell, F. W., Kulikowski, J. J. & Levinson, J. (1966). The effect of "
               "orientation on the visual resolution of gratings. *Journal of Physiology* 187, "

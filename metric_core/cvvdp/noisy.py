@@ -1,7 +1,7 @@
 """A reference known only up to noise: the masker without the noise's own energy.
 
 ColorVideoVDP masks a band's difference by the contrast the *reference* has there (mutual
-masking, ``min(|T|, |R|)``; Mantiuk et al. 2024, Sect. 3, Eqs. 10-12). A progressive renderer
+masking, ``min(|T|, |R|)``; [Mantiuk2024, Sect. 3]). A progressive renderer
 has no converged image to judge its frame against, only the frame itself, whose Monte Carlo
 noise is contrast too: in a band where noise dominates, the frame "masks" that noise by its own
 noise, so a pair (frame + noise sample, frame) scores too well (optimistic by 0.1-0.3 JOD at 8-9
@@ -12,17 +12,12 @@ by the noise's expected local energy: per band and channel,
 ``|R| <- sqrt(max(R^2 - G_sigma[(N_w)^2], 0))``, where ``N_w`` is the CSF-weighted contrast of a
 noise sample with the frame's own noise statistics and ``G_sigma`` a Gaussian mean over
 ``sigma_px`` samples of the band (the expectation of the noise's energy there, as in a
-spectral-subtraction denoiser, Boll 1979). Everything else of the prepared reference (its
+spectral-subtraction denoiser, [Boll1979]). Everything else of the prepared reference (its
 CSF sensitivity, its contrast for the difference) is the frame's own.
 
 References
 ----------
-.. [1] Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y., & Chapiro, A. (2024). ColorVideoVDP: A
-   visual difference predictor for image, video and display distortions. ACM Transactions on
-   Graphics 43(4), 129. https://doi.org/10.1145/3658144
-.. [2] Boll, S. F. (1979). Suppression of acoustic noise in speech using spectral subtraction.
-   IEEE Transactions on Acoustics, Speech, and Signal Processing 27(2), 113-120.
-   https://doi.org/10.1109/TASSP.1979.1163209
+[Mantiuk2024], [Boll1979] (entries in :mod:`metric_core.references`)
 """
 
 from __future__ import annotations

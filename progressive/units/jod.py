@@ -5,7 +5,7 @@ After a pass the loop has the frame ``F`` (``N`` spp) and the frame before the p
 pass alone has ``k = N - N_a``. ``d = (F_before - F) sqrt(N_a / k)`` has, pixel by pixel, the
 variance of ``F``'s own Monte Carlo error and is uncorrelated with it (the change of a pass times
 ``sqrt(N / k)``, as in :mod:`progressive.loop.estimate`). The estimate is ColorVideoVDP's JOD
-(:class:`metric_core.JodModel`, Mantiuk et al. 2024 [1]_) of ``F + d`` against ``F``: a second
+(:class:`metric_core.JodModel`, [Mantiuk2024]) of ``F + d`` against ``F``: a second
 image whose difference from ``F`` is distributed as ``F``'s from the converged image. ``F`` is a
 noisy reference, though, and ColorVideoVDP masks a difference by the reference's contrast, so
 ``F`` would mask its own noise; the reference is therefore prepared with the noise's energy
@@ -28,17 +28,12 @@ noise allows (``e sqrt(N)`` grows by more than :data:`RISE_FACTOR`: light paths 
 had found, e.g. a caustic both earlier halves missed, just appeared). The decay guard acts on the
 noise amplitude before the model sees it: ``e`` is floored at ``0.7 e_prev sqrt(N_prev / N)``
 (Monte Carlo error cannot fall faster than ``1/sqrt(N)``; a faster fall means both halves
-missed a rare path) and ``d`` is scaled up to the floor, so the JOD judged is that of noise at
+missed a rare path [Dammertz2010]) and ``d`` is scaled up to the floor, so the JOD judged is that of noise at
 least as large as the previous pass allows.
 
 References
 ----------
-.. [1] Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y., & Chapiro, A. (2024). ColorVideoVDP: A
-   visual difference predictor for image, video and display distortions. ACM Transactions on
-   Graphics 43(4), 129. https://doi.org/10.1145/3658144
-.. [2] Dammertz, H., Hanika, J., Keller, A. & Lensch, H. P. A. (2010). A hierarchical automatic
-    stopping condition for Monte Carlo global illumination. In *Proc. WSCG 2010 (Full Papers)*,
-    pp. 159-164.
+[Mantiuk2024], [Dammertz2010] (entries in :mod:`metric_core.references`)
 """
 
 from __future__ import annotations
