@@ -13,6 +13,7 @@ import metric_core as mc
 from fake_renderer import FakeRenderer
 from progressive import loop as controller
 from progressive.loop import adaptive, schedule
+from progressive.units import get_unit
 from progressive.settings import Settings
 
 SIZE, TILE = 128, 16  # 8 x 8 regions of 256 pixels
@@ -74,8 +75,8 @@ def test_allocation_follows_known_per_region_noise():
 def test_region_pass_size_rule():
     n = np.array([16, 16, 16, 64, 64])
     e = np.array([4.0, 1.2, 0.5, 1.1, np.inf]) * 0.1
-    k = schedule.predicted_pass_spp(n, e, 0.1)
-    # need = N * 1.1 * (e/T)^2 - N, clipped to [N/4, N]
+    k = schedule.predicted_pass_spp(n, e, 0.1, unit=get_unit("visibility"))
+    # need = N * 1.1 * (e/T)^2 - N, clipped to [N/4, N] (an error unit's power law)
     assert k.tolist() == [16, 10, 4, 22, 64]
 
 

@@ -204,7 +204,7 @@ def test_a_resumed_run_stops_where_an_uninterrupted_one_does(tmp_path):
 
 def test_the_unit_is_a_quality_higher_is_better():
     unit = get_unit("JOD")
-    assert unit.name == "jod" and unit.higher_is_better and not unit.supports_regions
+    assert unit.name == "jod" and unit.higher_is_better and unit.supports_regions
     assert unit.meets(9.52, 9.5) and not unit.meets(9.49, 9.5)
     assert unit.format(9.5234) == "9.52 JOD" and unit.format(9.5, "g") == "9.5 JOD"
     assert unit.target_for(9.5) == 9.5 and unit.quality_for(8.0) == 8.0
@@ -212,11 +212,6 @@ def test_the_unit_is_a_quality_higher_is_better():
     need = unit.spp_needed(100, 9.0, 9.5)
     assert need == pytest.approx(100 * 2 ** (1 / jod.ALPHA))
     assert unit.spp_needed(100, 9.6, 9.5) < 100
-
-
-def test_adaptive_needs_regions_the_jod_unit_does_not_have():
-    with pytest.raises(ValueError, match="adaptive = true needs per-region estimates"):
-        _settings(adaptive=True)
 
 
 @pytest.mark.parametrize("value", [10.0, 12.0, 0.0, -3.0, math.inf, math.nan])
@@ -244,3 +239,39 @@ def test_bad_jod_targets_on_the_command_line(tmp_path, flags, message):
                           timeout=120)
     one_line_error(proc, message)
     assert not (tmp_path / "x.exr").exists()
+
+
+# --- region-adaptive in JOD ------------------------------------------------------------------
+
+def test_adaptive_presets_stop_each_region_at_its_own_jod():
+    # The presets' `adaptive = true` keeps working in the jod unit: each 16-px region is judged
+    # by its own JOD (the model's pooling over that region's coefficients), the noisier half
+    # gets the samples, and the frame's pooled JOD is what the judge-free model says of it.
+    clean = _clean(96, 128)
+    x = np.arange(128)[None, :].repeat(96, axis=0)
+    sigma = np.where(x < 64, 0.1, 0.4)
+    r = FakeRenderer(clean, sigma=sigma, fov_x_deg=None)
+    res = progressive.render_renderer(r, preset="final", overrides=dict(adaptive=True,
+                                                                         max_spp=4096))
+    assert res.settings.unit == "jod" and res.stop_reason == "converged"
+    assert res.spp_map[:, 64:].mean() > 4 * res.spp_map[:, :64].mean()
+    assert res.tile_errors.shape == (6, 8) and (res.tile_errors >= 9.5).all()
+    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    assert true >= 9.5 and res.estimated_jod == pytest.approx(true, abs=0.15)
+
+
+def test_region_jods_pool_to_the_frames_jod():
+    clean = _clean(96, 128).astype(np.float32)
+    x = np.arange(128)[None, :].repeat(96, axis=0)
+    rng = np.random.default_rng(4)
+    test = np.maximum(clean + np.where(x < 64, 0.02, 0.08)[..., None]
+                      * rng.standard_normal(clean.shape), 0).astype(np.float32)
+    model = metric_core.JodModel(ppd=60.0)
+    whole = model.score(model.prepare(clean), test, tile_px=16)
+    assert whole.tile_jod.shape == (6, 8)
+    # The noisier half reads worse region by region; one region as large as the frame is the
+    # frame's own JOD; the unit's pooling of the regions is within 0.02 of it.
+    assert whole.tile_jod[:, 4:].max() < whole.tile_jod[:, :4].min()
+    one = model.score(model.prepare(clean), test, tile_px=1000).tile_jod
+    assert one.shape == (1, 1) and one[0, 0] == pytest.approx(whole.jod, abs=1e-9)
+    assert get_unit("jod").pool_regions(whole.tile_jod) == pytest.approx(whole.jod, abs=0.02)

@@ -194,7 +194,8 @@ def test_the_progress_bar_writes_values_in_the_unit(rising):
     bar = ProgressBar(stream=out)
     bar(ProgressEvent(8, 3, 8.5, 9.0, 64, 16, 1.0, None, done=True, stop_reason="converged",
                       unit="rising"))
-    assert "err 8.5000 pts/9 pts" in out.getvalue()
+    # A quality (higher is better) reads as an estimate against its target, in its unit.
+    assert "8.5000 pts estimated, target 9 pts" in out.getvalue()
 
 
 def test_a_unit_without_an_energy_form_needs_its_own_denoised_judge(rising, monkeypatch):

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import colour, csf, masking, pooling, pyramid
+from . import colour, csf, masking, pooling, pyramid, tiles
 from .display import Display, check_ppd, check_scale, displayed_rgb, image_rgb
 from .parameters import Parameters, default_parameters
 
@@ -59,6 +59,9 @@ class JodResult:
         The calibrated model (``cvvdp_mult_mutual`` of cvvdp 0.5.7 by default).
     difference_map : ndarray or None
         H x W float32 JOD deficit per pixel (0 = no visible difference there), when asked for.
+    tile_jod : ndarray or None
+        rows x cols float64: the JOD of each ``tile_px`` square region, pooled over its own
+        coefficients (:mod:`metric_core.cvvdp.tiles`), when asked for.
     """
 
     jod: float
@@ -72,6 +75,7 @@ class JodResult:
     display: Display
     parameters: Parameters = field(repr=False)
     difference_map: np.ndarray | None = field(default=None, repr=False)
+    tile_jod: np.ndarray | None = field(default=None, repr=False)
 
     def as_dict(self) -> dict:
         """JSON-ready: the scores, the per-band table and every parameter (not the map)."""
@@ -189,11 +193,12 @@ class JodModel:
                                  weighted_abs=tuple(weighted_abs), baseband=_frozen(bands[-1]))
 
     def score(self, prepared: PreparedReference, test, *,
-              difference_map: bool = False) -> JodResult:
+              difference_map: bool = False, tile_px: int | None = None) -> JodResult:
         """The JOD of ``test`` against a reference prepared by this model's :meth:`prepare`.
 
         ``difference_map=True`` also returns the per-pixel JOD deficit map (costs one more
-        pyramid reconstruction).
+        pyramid reconstruction); ``tile_px`` also the JOD of each square region of that many
+        pixels (:mod:`metric_core.cvvdp.tiles`).
         """
         if not isinstance(prepared, PreparedReference):
             raise TypeError("score takes the PreparedReference that prepare(reference) returned, "
@@ -209,7 +214,7 @@ class JodModel:
         p = self.parameters
         n = len(bands)
         q = np.empty((3, n))
-        maps = [] if difference_map else None
+        maps = [] if difference_map or tile_px is not None else None
         for k in range(n - 1):
             t_w = masking.weighted_contrast(bands[k], prepared.sensitivity[k])
             d = masking.masked_difference(t_w, prepared.weighted[k], prepared.weighted_abs[k], p)
@@ -219,16 +224,20 @@ class JodModel:
         d = masking.baseband_difference(bands[-1], prepared.baseband, prepared.sensitivity[-1])
         q[:, -1] = pooling.pixel_pool(d, p.beta)
         q_pooled = pooling.pool(q, p)
-        dmap = None
+        dmap = tiles_jod = None
         if maps is not None:
             maps.append(d)
-            dmap = _frozen(pooling.difference_map(maps, p))
+            if difference_map:
+                dmap = _frozen(pooling.difference_map(maps, p))
+            if tile_px is not None:
+                tiles_jod = _frozen(tiles.tile_jods(maps, p, height_px=prepared.height_px,
+                                                    width_px=prepared.width_px, tile_px=tile_px))
         q.setflags(write=False)
         return JodResult(jod=float(pooling.jod_from_q(q_pooled, p)), q=q_pooled, q_per_band=q,
                          band_frequencies_cpd=prepared.band_frequencies_cpd,
                          height_px=prepared.height_px, width_px=prepared.width_px, ppd=self.ppd,
                          luminance_scale=self.luminance_scale, display=self.display,
-                         parameters=p, difference_map=dmap)
+                         parameters=p, difference_map=dmap, tile_jod=tiles_jod)
 
     def judge(self, test, reference, *, difference_map: bool = False) -> JodResult:
         """Prepare ``reference`` and score ``test`` against it (one pair)."""

@@ -14,8 +14,9 @@ and a composite "previous" frame, in which each tile holds its own state before 
 pass, is transformed, CSF-filtered and brought back to image space
 (:func:`metric_core.relative_tile_error`, mirror boundary), then pooled per tile in the unit of
 the threshold. A tile's estimate therefore uses only its own samples: tiles that did not take part
-in a pass keep their difference, and so their estimate. The pooled map is the whole-frame
-estimate: the RMS over tiles of the tile errors.
+in a pass keep their difference, and so their estimate. The unit pools the map into the
+whole-frame estimate (:meth:`progressive.units.Unit.pool_regions`: the RMS over tiles of an error
+unit's, the JOD of the pooled tiles in the ``jod`` unit).
 
 Allocation rule: a tile is active while its estimate is above the threshold; the active mask is
 dilated by one tile (8-neighbourhood), so a feature on a region border is sampled from both sides;
@@ -194,7 +195,7 @@ def run_adaptive(run: Session) -> RenderResult:
                                       spp_before=np.maximum(last_before, 1),
                                       spp_after=np.maximum(tile_spp, 1))
             errors = np.where(active, guarded, errors)
-        estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
+        estimate = None if errors is None else run.unit.pool_regions(errors, pixels_per_tile)
         record = PassRecord(round(mean_spp(tile_spp), 3), round(samples / (h * w), 3), dt, estimate)
         spp_now = int(round(record.spp_total))
         state = {"tile_spp": tile_spp, "last_before": last_before, "last_k": last_k,
@@ -207,7 +208,7 @@ def run_adaptive(run: Session) -> RenderResult:
                    active_share=share)
 
     spp_map = tile_spp.ravel()[tile_of_pixel].astype(np.int32)
-    estimate = None if errors is None else float(np.sqrt(np.mean(errors**2)))
+    estimate = None if errors is None else run.unit.pool_regions(errors, pixels_per_tile)
     return run.finish(image=frame, spp=int(round(float(spp_map.mean()))), index=index,
                       reason=reason, estimate=estimate, spp_map=spp_map, tile_errors=errors,
                       final_share=0.0)

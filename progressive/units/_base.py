@@ -211,6 +211,12 @@ class Unit:
         better of the raw and the denoised frame)."""
         return a < b
 
+    def pool_regions(self, estimates: np.ndarray, pixels: np.ndarray | None = None) -> float:
+        """The whole frame's estimate from its regions' (the region-adaptive loop's record):
+        the RMS over regions for an error (an energy per region; ``pixels``, each region's
+        pixel count, is not used, as the loop has always pooled)."""
+        return float(np.sqrt(np.mean(np.square(estimates))))
+
     def jod_of(self, estimate: float) -> float | None:
         """The JOD an estimate in this unit is (``RenderResult.estimated_jod``); None for an
         error unit, whose JOD varies from scene to scene at the same value."""

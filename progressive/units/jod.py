@@ -45,6 +45,7 @@ from typing import NamedTuple
 import numpy as np
 
 import metric_core
+from metric_core.cvvdp import default_parameters, jod_from_q, q_from_jod
 
 from ._base import DECAY_GUARD_SLACK, FrameEstimator, Unit, register_unit
 from .visibility import pooling as visibility_pooling
@@ -91,6 +92,7 @@ class JodEstimator(FrameEstimator):
         self.anchor: tuple | None = None    # (e, JOD) of the last evaluation
         self.evaluations = 0
         self.model_s = 0.0
+        self._tiles = None  # (prepared frame, its regions' JODs) of the last evaluation
 
     # -- frames --------------------------------------------------------------------------
 
@@ -134,19 +136,19 @@ class JodEstimator(FrameEstimator):
         if predicted is not None and (JOD_MAX - predicted) > EVALUATE_WITHIN * self.deficit_target():
             return predicted
         d = (previous.image - current.image) * np.float32(scale * gain)
-        value = self.judge(current.image, d)
+        value = self.judge(current.image, d, current=current)
         self.anchor = (e_guarded, value)
         return value
 
-    def judge(self, frame: np.ndarray, d: np.ndarray) -> float:
-        """The JOD of ``frame + d`` against ``frame``, the masker without ``d``'s energy."""
+    def judge(self, frame: np.ndarray, d: np.ndarray, *, current=None) -> float:
+        """The JOD of ``frame + d`` against ``frame``, the masker without ``d``'s energy; with
+        ``current`` (the prepared frame) its regions' JODs are kept for :meth:`tile_estimates`."""
         start = time.perf_counter()
-        noisy = np.maximum(frame + d, 0.0)
-        prepared = metric_core.prepare_noisy(self.model, frame, noisy)
-        value = self.model.score(prepared, noisy).jod
+        value, tiles = self._evaluate(frame, d, tiles=current is not None)
+        self._tiles = None if current is None else (current, tiles)
         self.model_s += time.perf_counter() - start
         self.evaluations += 1
-        return float(value)
+        return value
 
     def predicted(self, e: float) -> float | None:
         """The JOD at noise amplitude ``e`` from the last evaluation (None before one)."""
@@ -161,10 +163,45 @@ class JodEstimator(FrameEstimator):
         return max(JOD_MAX - self.target, 1e-3)
 
     def guard(self, estimate, previous, *, spp_before, spp_after):
-        return estimate
+        """The decay guard in JOD: the deficit ``10 - JOD`` cannot fall faster than Monte Carlo
+        noise allows, ``D >= 0.7^(2 ALPHA) D_prev (N_before / N_after)^ALPHA`` (the error
+        units' floor ``0.7 e_prev sqrt(N_before / N_after)`` through ``D ~ e^(2 ALPHA)``).
+        Scalars or per-region arrays. The whole-frame estimate is guarded on its noise
+        amplitude already (:meth:`estimate`); this floor only bites on a fall of more than
+        half the deficit per doubling."""
+        if estimate is None or previous is None:
+            return estimate
+        previous = np.asarray(previous, dtype=np.float64)
+        ratio = np.asarray(spp_before, dtype=np.float64) / np.asarray(spp_after, np.float64)
+        floor = DECAY_GUARD_SLACK ** (2 * ALPHA) * (JOD_MAX - previous) * ratio ** ALPHA
+        out = np.minimum(estimate, JOD_MAX - floor)
+        return float(out) if np.ndim(out) == 0 else out
 
     def tile_estimates(self, current, previous, *, correction=1.0):
-        return None
+        """Each region's estimated JOD (``settings.tile_px`` squares): the same pair as
+        :meth:`estimate`, with each region's own ``sqrt(N / k)`` (``correction``, a scalar or
+        one per region), pooled region by region (:mod:`metric_core.cvvdp.tiles`). Changes
+        nothing of the estimator's state."""
+        if current is None or previous is None:
+            return None
+        t = self.settings.tile_px
+        if self._tiles is not None and self._tiles[0] is current and np.ndim(correction) == 0:
+            return self._tiles[1]  # the last estimate's own evaluation of this very frame
+        scale = np.asarray(correction, dtype=np.float64) * self.settings.calibration
+        if scale.ndim == 2:  # one per region -> one per pixel
+            h, w = current.image.shape[:2]
+            scale = np.repeat(np.repeat(scale, t, axis=0), t, axis=1)[:h, :w, None]
+        d = (previous.image - current.image) * scale.astype(np.float32)
+        return self._evaluate(current.image, d.astype(np.float32), tiles=True)[1]
+
+    def _evaluate(self, frame: np.ndarray, d: np.ndarray, *, tiles: bool):
+        """(JOD, per-region JODs or None) of ``frame + d`` against ``frame``, the masker without
+        ``d``'s energy."""
+        noisy = np.maximum(frame + d, 0.0)
+        prepared = metric_core.prepare_noisy(self.model, frame, noisy)
+        result = self.model.score(prepared, noisy,
+                                  tile_px=self.settings.tile_px if tiles else None)
+        return float(result.jod), result.tile_jod
 
     # -- checkpoints ---------------------------------------------------------------------
 
@@ -198,7 +235,7 @@ class Jod(Unit):
     symbol = "JOD"
     higher_is_better = True
     log_axis = False
-    supports_regions = False
+    supports_regions = True
 
     def format(self, value: float, spec: str = ".2f") -> str:
         # JODs read to two decimals ("9.52 JOD"); a target given as "g" stays as given ("9.5").
@@ -206,6 +243,18 @@ class Jod(Unit):
 
     def jod_of(self, estimate: float) -> float:
         return float(estimate)
+
+    def pool_regions(self, estimates, pixels=None) -> float:
+        """The frame's JOD from its regions': each region's JOD back to ColorVideoVDP's pooled
+        ``Q``, pooled over the pixels as the model pools them (a mean of ``Q^beta``,
+        ``beta`` = 2), and to JOD again. Within 0.01 JOD of the whole frame's own score on
+        the test pattern of ``tests/test_jod_stop.py``."""
+        params = default_parameters()
+        j = np.asarray(estimates, dtype=np.float64)
+        q = np.vectorize(lambda v: q_from_jod(min(v, JOD_MAX), params))(j)
+        w = np.ones_like(q) if pixels is None else np.asarray(pixels, np.float64).reshape(q.shape)
+        pooled = (np.sum(w * q ** params.beta) / np.sum(w)) ** (1.0 / params.beta)
+        return float(jod_from_q(pooled, params))
 
     def title(self, settings) -> str:
         return "JOD (ColorVideoVDP, no reference)"
