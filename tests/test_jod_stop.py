@@ -164,24 +164,22 @@ def test_a_pass_that_finds_new_light_is_not_yet_known():
     est = [p.estimated_error for p in res.passes]
     assert est[2] is not None and est[2] < 9.0  # 8 spp: only the background's noise, judged
     assert est[3] is None      # 16 spp: the spot appeared, not yet known
-    assert est[4] < est[2]     # 32 spp: judged again, with the spot's noise in it
+    assert est[4] is not None  # 32 spp: judged again (the model, afresh), the spot's noise in it
     true = progressive.measure_error(res.image, clean, settings=res.settings)
     assert res.stop_reason == "converged" and true >= 8.7
 
 
-def test_decay_guard_floors_the_noise_amplitude():
-    # A pass that changed the frame far less than Monte Carlo allows is judged at the floor
-    # 0.7 e_prev sqrt(N_prev / N): the same pair with the guard off reads much better.
-    clean = _clean()
-    a, b, frame = _halves(clean, 0.3, 8, 8, seed=2)
-    readings = {}
-    for guard in (True, False):
-        est = get_unit("jod").estimator(_settings(decay_guard=guard))
-        est.e_prev, est.spp_prev = 50.0, 8  # as if the previous pass had been very noisy
-        est.anchor = None
-        frames = est.prepare(frame), est.prepare(a)
-        readings[guard] = est.estimate(*frames, spp_before=8, pass_spp=8)
-    assert readings[True] < readings[False] - 0.5
+def test_decay_guard_floors_the_jod_deficit():
+    # The deficit 10 - JOD cannot fall faster than Monte Carlo allows: from 2.0 at 8 spp, at
+    # most to 0.7^(2 alpha) 2.0 (8 / 16)^alpha at 16 (0.86 with alpha 0.6); a regular fall
+    # (a third per doubling) passes untouched; per-region arrays alike.
+    est = get_unit("jod").estimator(_settings())
+    floor = 0.7 ** (2 * jod.ALPHA) * 2.0 * 0.5 ** jod.ALPHA
+    assert est.guard(9.9, 8.0, spp_before=8, spp_after=16) == pytest.approx(10 - floor)
+    assert est.guard(8.6, 8.0, spp_before=8, spp_after=16) == 8.6
+    guarded = est.guard(np.array([9.9, 8.6]), np.array([8.0, 8.0]), spp_before=8, spp_after=16)
+    assert guarded.tolist() == pytest.approx([10 - floor, 8.6])
+    assert est.guard(None, 8.0, spp_before=8, spp_after=16) is None
 
 
 def test_a_resumed_run_stops_where_an_uninterrupted_one_does(tmp_path):

@@ -14,22 +14,24 @@ checked on held-out real scenes (``benchmarks/RESULTS.md``, "The stop reads JOD"
 the judge's JOD within a few hundredths at 8.5-9.8 JOD without a fitted correction, where the
 plain pair was optimistic by 0.1-0.3.
 
-The costly JOD model runs only where the stop or the schedule needs it. Every pass measures the
-cheap visibility unit of the same change (:mod:`progressive.units.visibility`: a noise amplitude
-``e``); the model is evaluated when no JOD is known yet, and whenever the JOD predicted from the
-last evaluation, ``10 - (10 - J_a) (e / e_a)^(2 ALPHA)`` (the deficit falls like ``N^-ALPHA``,
-``e`` like ``N^-1/2``), could be within :data:`EVALUATE_WITHIN` of the target's deficit. A
-prediction is returned only when it is clearly short of the target, so every stop is on an
-evaluated JOD.
+The costly JOD model runs only where the stop or the schedule needs it. Every pass measures a
+cheap noise amplitude of the same change, ``e``: the RMS over the pixels of ``d``'s luminance as
+Weber contrast against the local background before the pass (8-pixel block means, floored at 1%
+of the mean), one pass over the pixels (the visibility unit's CSF filtering costs as much as the
+JOD model at 1080p); it serves the decay guard and "not yet known" below. The model is
+evaluated when no JOD is known yet, and whenever the JOD predicted from the last evaluation,
+``10 - (10 - J_a) (N / N_a)^-ALPHA`` (the deficit falls like ``N^-ALPHA``), could be within
+:data:`EVALUATE_WITHIN` of the target's deficit, or is :data:`ANCHOR_REACH` times the samples
+away. A prediction is returned only when it is clearly short of the target, so every stop is
+on an evaluated JOD.
 
 "Not yet known" (an estimate of None, which never stops a render): the first estimate of a run
-(nothing to check it against), and a pass whose visible change jumps above what Monte Carlo
-noise allows (``e sqrt(N)`` grows by more than :data:`RISE_FACTOR`: light paths no earlier pass
-had found, e.g. a caustic both earlier halves missed, just appeared). The decay guard acts on the
-noise amplitude before the model sees it: ``e`` is floored at ``0.7 e_prev sqrt(N_prev / N)``
-(Monte Carlo error cannot fall faster than ``1/sqrt(N)``; a faster fall means both halves
-missed a rare path [Dammertz2010]) and ``d`` is scaled up to the floor, so the JOD judged is that of noise at
-least as large as the previous pass allows.
+(nothing to check it against), a pass whose change jumps above what Monte Carlo noise allows
+(``e sqrt(N)`` grows by more than :data:`RISE_FACTOR`: light paths no earlier pass had found,
+e.g. a caustic both earlier halves missed, just appeared), and a pass that changed nothing after
+one that did. The decay guard (:meth:`JodEstimator.guard`) floors the JOD deficit at the fall
+Monte Carlo allows, ``0.7^(2 ALPHA) D_prev (N_prev / N)^ALPHA`` (an error cannot fall faster
+than ``1/sqrt(N)``; a faster fall means both halves missed a rare path [Dammertz2010]).
 
 References
 ----------
@@ -48,8 +50,6 @@ import metric_core
 from metric_core.cvvdp import default_parameters, jod_from_q, q_from_jod
 
 from ._base import DECAY_GUARD_SLACK, FrameEstimator, Unit, register_unit
-from .visibility import pooling as visibility_pooling
-from .visibility import visibility_kwargs
 
 #: The JOD of an image identical to the converged one.
 JOD_MAX = 10.0
@@ -59,35 +59,66 @@ JOD_MAX = 10.0
 ALPHA = 0.6
 #: The model is evaluated when the predicted deficit is at most this many times the target's.
 EVALUATE_WITHIN = 1.5
+#: A prediction reaches this many times the samples of the evaluation it starts from; beyond,
+#: the model is evaluated again (the deficit's slope ALPHA is the suite's median, not the
+#: scene's: 0.5-0.73 per scene, so four times the samples keep a prediction within ~15%).
+ANCHOR_REACH = 4.0
 #: A pass whose noise amplitude ``e sqrt(N)`` grows by more than this over the previous pass's
 #: found light paths the earlier passes had not: its estimate is "not yet known". Between two
 #: passes of the same light ``e sqrt(N)`` fluctuates by a few percent (thousands of pixels).
 RISE_FACTOR = 1.5
 
 
+#: Luminance weights of linear Rec. 709 (ITU-R BT.709 [ITU2015]), for the noise amplitude.
+LUMINANCE_WEIGHTS = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+#: The noise amplitude's contrast is taken against the frame's luminance floored at this share
+#: of its mean: black pixels would make any change infinite contrast.
+CONTRAST_FLOOR = 0.01
+#: Side of the blocks whose mean luminance is the background of the noise amplitude's contrast
+#: (8 pixels: about the eye's adaptation pool at 60 ppd, a 0.13 degree neighbourhood).
+BACKGROUND_PX = 8
+
+
 class JodFrame(NamedTuple):
-    """A prepared frame: the image (H x W x 3 float32, non-negative) and its visibility frame
-    (the cheap noise tracker's)."""
+    """A prepared frame: the image (H x W x 3 float32, non-negative), its luminance and the
+    luminance the noise amplitude's contrast is taken against (floored)."""
 
     image: np.ndarray
-    visibility: object
+    luminance: np.ndarray
+    background: np.ndarray
+
+
+def local_background(y: np.ndarray, floor: float) -> np.ndarray:
+    """``y``'s mean over :data:`BACKGROUND_PX`-pixel blocks, at every pixel, floored: what the
+    eye adapts to around a pixel, at the cost of one pass over the pixels."""
+    b = BACKGROUND_PX
+    h, w = y.shape
+    padded = np.pad(y, ((0, -h % b), (0, -w % b)), mode="edge")
+    blocks = padded.reshape(padded.shape[0] // b, b, padded.shape[1] // b, b).mean(axis=(1, 3))
+    full = np.repeat(np.repeat(blocks, b, axis=0), b, axis=1)[:h, :w]
+    return np.maximum(full, np.float32(floor)).astype(np.float32)
+
+
+def noise_amplitude(current: JodFrame, previous: JodFrame) -> float:
+    """RMS Weber contrast of the luminance change from ``previous`` to ``current``, against
+    ``previous``'s local background: the cheap tracker of the noise between passes. Against
+    what was around before, light that a pass found where the frame was dark reads as the
+    large change it is."""
+    c = (previous.luminance - current.luminance) / previous.background
+    return float(np.sqrt(np.mean(np.square(c, dtype=np.float64))))
 
 
 class JodEstimator(FrameEstimator):
     """One run's JOD estimates (see the module docstring), with its state across passes."""
 
-    # The JOD unit guards inside :meth:`estimate` (on the noise amplitude); the loop's guard
-    # call passes the estimate through.
     noise_ceiling = math.inf
     divides_by_mean = True
 
     def __init__(self, settings):
         super().__init__(settings)
         self.target = float(settings.threshold)
-        self.visibility_kwargs = visibility_kwargs(settings)
-        self.pooling = visibility_pooling()
         self.model: metric_core.JodModel | None = None  # made at the first frame (its ppd)
-        self.e_prev: float | None = None    # the last pass's (guarded) noise amplitude
+        self.e_prev: float | None = None    # the last pass's noise amplitude
         self.spp_prev: int | None = None    # and the spp it was measured at
         self.anchor: tuple | None = None    # (e, JOD) of the last evaluation
         self.evaluations = 0
@@ -103,7 +134,8 @@ class JodEstimator(FrameEstimator):
             self.model = metric_core.JodModel(ppd=ppd,
                                               luminance_scale=self.settings.luminance_scale)
         rgb = np.ascontiguousarray(np.asarray(image, dtype=np.float32)[..., :3])
-        return JodFrame(rgb, metric_core.prepare_visibility(rgb, **self.visibility_kwargs))
+        y = rgb @ LUMINANCE_WEIGHTS
+        return JodFrame(rgb, y, local_background(y, CONTRAST_FLOOR * float(y.mean(dtype=np.float64))))
 
     # -- the estimate --------------------------------------------------------------------
 
@@ -112,37 +144,32 @@ class JodEstimator(FrameEstimator):
             return None
         spp = spp_before + pass_spp
         scale = self.settings.calibration * math.sqrt(spp_before / pass_spp)
-        e = scale * metric_core.visible_error(current.visibility, previous.visibility,
-                                              pooling=self.pooling,
-                                              tile_px=self.settings.tile_px)
+        e = scale * noise_amplitude(current, previous)
         first = self.e_prev is None or self.spp_prev != spp_before
-        gain = 1.0
-        if not first and self.settings.decay_guard:
-            floor = DECAY_GUARD_SLACK * self.e_prev * math.sqrt(spp_before / spp)
-            if e < floor:
-                gain = floor / e if e > 0 else math.inf
         risen = not first and e * math.sqrt(spp) > RISE_FACTOR * self.e_prev * math.sqrt(
             spp_before)
-        if not math.isfinite(gain):
-            # Nothing changed although the previous pass saw noise: both frames missed the
-            # same light; the noise cannot be known from this pair.
-            self.e_prev, self.spp_prev = self.e_prev * math.sqrt(spp_before / spp), spp
+        vanished = not first and e == 0 < self.e_prev
+        self.e_prev, self.spp_prev = e, spp
+        if first or risen or vanished:
+            # A first pair has nothing to check it by; new light changes how the noise reads;
+            # a pass that changed nothing after one that did missed what the other saw. The
+            # next known estimate is evaluated afresh.
+            self.anchor = None
             return None
-        e_guarded = e * gain
-        self.e_prev, self.spp_prev = e_guarded, spp
-        if first or risen:
-            return None
-        predicted = self.predicted(e_guarded)
+        predicted = self.predicted(spp)
         if predicted is not None and (JOD_MAX - predicted) > EVALUATE_WITHIN * self.deficit_target():
             return predicted
-        d = (previous.image - current.image) * np.float32(scale * gain)
-        value = self.judge(current.image, d, current=current)
-        self.anchor = (e_guarded, value)
+        d = (previous.image - current.image) * np.float32(scale)
+        # Where a stop is likely, the same evaluation also pools the regions (the result's map).
+        likely = predicted is None or predicted >= self.target - 0.5 * self.deficit_target()
+        value = self.judge(current.image, d, current=current if likely else None)
+        self.anchor = (e, value, spp)
         return value
 
     def judge(self, frame: np.ndarray, d: np.ndarray, *, current=None) -> float:
         """The JOD of ``frame + d`` against ``frame``, the masker without ``d``'s energy; with
-        ``current`` (the prepared frame) its regions' JODs are kept for :meth:`tile_estimates`."""
+        ``current`` (the prepared frame) its regions' JODs too, kept for
+        :meth:`tile_estimates`."""
         start = time.perf_counter()
         value, tiles = self._evaluate(frame, d, tiles=current is not None)
         self._tiles = None if current is None else (current, tiles)
@@ -150,14 +177,14 @@ class JodEstimator(FrameEstimator):
         self.evaluations += 1
         return value
 
-    def predicted(self, e: float) -> float | None:
-        """The JOD at noise amplitude ``e`` from the last evaluation (None before one)."""
-        if self.anchor is None:
+    def predicted(self, spp: int) -> float | None:
+        """The JOD at ``spp`` from the last evaluation, ``10 - (10 - J_a) (N / N_a)^-ALPHA``
+        (None before one, or when that was more than :data:`ANCHOR_REACH` times fewer samples
+        ago). From the samples, not the noise amplitude: that jumps with every firefly."""
+        if self.anchor is None or spp > ANCHOR_REACH * self.anchor[2]:
             return None
-        e_a, j_a = self.anchor
-        if not e_a > 0:
-            return JOD_MAX if e == 0 else None
-        return JOD_MAX - (JOD_MAX - j_a) * (e / e_a) ** (2 * ALPHA)
+        _, j_a, spp_a = self.anchor
+        return JOD_MAX - (JOD_MAX - j_a) * (spp / spp_a) ** (-ALPHA)
 
     def deficit_target(self) -> float:
         return max(JOD_MAX - self.target, 1e-3)
@@ -166,9 +193,8 @@ class JodEstimator(FrameEstimator):
         """The decay guard in JOD: the deficit ``10 - JOD`` cannot fall faster than Monte Carlo
         noise allows, ``D >= 0.7^(2 ALPHA) D_prev (N_before / N_after)^ALPHA`` (the error
         units' floor ``0.7 e_prev sqrt(N_before / N_after)`` through ``D ~ e^(2 ALPHA)``).
-        Scalars or per-region arrays. The whole-frame estimate is guarded on its noise
-        amplitude already (:meth:`estimate`); this floor only bites on a fall of more than
-        half the deficit per doubling."""
+        Scalars or per-region arrays. It bites only on a fall of more than half the deficit per
+        doubling (the regular fall is a third)."""
         if estimate is None or previous is None:
             return estimate
         previous = np.asarray(previous, dtype=np.float64)
@@ -206,7 +232,7 @@ class JodEstimator(FrameEstimator):
     # -- checkpoints ---------------------------------------------------------------------
 
     def state(self) -> dict:
-        anchor = (np.nan, np.nan) if self.anchor is None else self.anchor
+        anchor = (np.nan, np.nan, np.nan) if self.anchor is None else self.anchor
         values = [np.nan if self.e_prev is None else self.e_prev,
                   np.nan if self.spp_prev is None else self.spp_prev, *anchor]
         return {"jod_state": np.array(values, dtype=np.float64)}
@@ -214,15 +240,16 @@ class JodEstimator(FrameEstimator):
     def restore(self, state: dict) -> None:
         if not state or "jod_state" not in state:
             return
-        e_prev, spp_prev, e_a, j_a = (float(x) for x in state["jod_state"])
+        e_prev, spp_prev, e_a, j_a, spp_a = (float(x) for x in state["jod_state"])
         self.e_prev = None if math.isnan(e_prev) else e_prev
         self.spp_prev = None if math.isnan(spp_prev) else int(spp_prev)
-        self.anchor = None if math.isnan(e_a) else (e_a, j_a)
+        self.anchor = None if math.isnan(e_a) else (e_a, j_a, spp_a)
 
     def record(self) -> dict:
         """What the result's JSON says of the estimator: model evaluations and their time."""
         return {"model_evaluations": self.evaluations, "model_s": self.model_s,
-                "alpha": ALPHA, "evaluate_within": EVALUATE_WITHIN, "rise_factor": RISE_FACTOR}
+                "alpha": ALPHA, "evaluate_within": EVALUATE_WITHIN,
+                "anchor_reach": ANCHOR_REACH, "rise_factor": RISE_FACTOR}
 
 
 class Jod(Unit):
