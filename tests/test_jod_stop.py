@@ -273,3 +273,37 @@ def test_region_jods_pool_to_the_frames_jod():
     one = model.score(model.prepare(clean), test, tile_px=1000).tile_jod
     assert one.shape == (1, 1) and one[0, 0] == pytest.approx(whole.jod, abs=1e-9)
     assert get_unit("jod").pool_regions(whole.tile_jod) == pytest.approx(whole.jod, abs=0.02)
+
+
+# --- the denoised stop in JOD -----------------------------------------------------------------
+
+def test_the_denoised_stop_reads_jod_and_returns_the_better_frame():
+    # Real OIDN on a fake renderer's frames: from denoise_min_spp on, the denoised frame's own
+    # estimated JOD can stop the render; the frame returned is the one whose estimated JOD is
+    # higher, and its estimate is the judge-free model's reading of it against the clean image.
+    pytest.importorskip("pyoidn")
+    clean = _clean(96, 128)
+    plain = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+                                        preset="final", overrides=dict(max_spp=4096))
+    den = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+                                      preset="final", overrides=dict(max_spp=4096,
+                                                                     denoise="oidn"))
+    assert den.stop_reason == "converged" and den.spp < plain.spp
+    assert den.denoise["output"] == "denoised" and den.estimated_jod >= 9.5
+    judged = [p for p in den.denoise["passes"]]
+    assert judged and all(0 < p["estimated_error"] <= 10 for p in judged)
+    true = progressive.measure_error(den.image, clean, settings=den.settings)
+    assert true >= 9.5 and den.estimated_jod == pytest.approx(true, abs=0.15)
+    assert den.estimated_jod > judged[-1]["raw_error"]  # the better of the two frames
+
+
+def test_a_unit_without_a_registered_denoised_judge_says_so():
+    from progressive.units import DENOISED_JUDGES, Unit
+
+    assert "jod" in DENOISED_JUDGES  # registered by progressive.denoise, which imports units
+
+    class Quality(Unit):  # a unit without an energy form, and no judge registered for it
+        name = "quality-without-judge"
+
+    with pytest.raises(ValueError, match="has no denoised estimator"):
+        Quality().denoised_judge(None, None, threshold=9.0, seed=0, clock=None)

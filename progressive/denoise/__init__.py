@@ -21,6 +21,8 @@ from ._denoiser import (
     get_denoiser,
 )
 from ._judge import PLAUSIBLE_GAIN, STOP_MIN_SPP, DenoisedJudge, DenoiseRecord
+# The jod unit's denoised judge registers itself with the unit registry on import.
+from ._jod import PLAUSIBLE_GAIN_JOD, JodDenoisedJudge  # noqa: E402  (isort: skip)
 from ._estimators import (
     ESTIMATORS,
     DenoisedError,
@@ -35,7 +37,8 @@ from ..units.relative import RelativeEnergy as SpectralUnit
 from ..units.visibility import VisibilityEnergy as VisibilityUnit
 
 __all__ = [
-    "DENOISERS", "ESTIMATORS", "OIDN_QUALITIES", "PLAUSIBLE_GAIN", "STOP_MIN_SPP", "DenoiseRecord", "DenoisedError",
+    "DENOISERS", "ESTIMATORS", "JodDenoisedJudge", "OIDN_QUALITIES", "PLAUSIBLE_GAIN",
+    "PLAUSIBLE_GAIN_JOD", "STOP_MIN_SPP", "DenoiseRecord", "DenoisedError",
     "DenoisedJudge", "Denoiser", "DenoiserError",
     "DenoiserUnavailable", "ErrorUnit", "OIDNDenoiser", "SpectralUnit", "VisibilityUnit", "bias_error",
     "get_denoiser", "half_buffer_error", "noise_error", "sure_error",

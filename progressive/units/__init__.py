@@ -17,10 +17,10 @@ Look-ups are case-insensitive (:func:`get_unit`); an unknown name lists the vali
 ``docs/stop-rule.md`` describes the units and how to add one.
 """
 
-from ._base import (DECAY_GUARD_SLACK, UNITS, EnergyUnit, FrameEstimator, Unit, decay_guard,
-                    get_unit, register_unit, unit_names)
+from ._base import (DECAY_GUARD_SLACK, DENOISED_JUDGES, UNITS, EnergyUnit, FrameEstimator, Unit,
+                    decay_guard, get_unit, register_denoised_judge, register_unit, unit_names)
 # Each unit registers itself when its module is imported; the order is the registry's.
 from . import visibility, relative, jod  # noqa: E402,F401  (isort: skip)
 
-__all__ = ["DECAY_GUARD_SLACK", "UNITS", "EnergyUnit", "FrameEstimator", "Unit", "decay_guard",
-           "get_unit", "register_unit", "unit_names"]
+__all__ = ["DECAY_GUARD_SLACK", "DENOISED_JUDGES", "UNITS", "EnergyUnit", "FrameEstimator", "Unit",
+           "decay_guard", "get_unit", "register_denoised_judge", "register_unit", "unit_names"]

@@ -286,14 +286,30 @@ class Unit:
 
     def denoised_judge(self, denoiser, settings, *, threshold: float, seed: int, clock):
         """The denoised stop's judge for a unit without an energy form: an object with
-        :class:`progressive.denoise.DenoisedJudge`'s interface. Only called when
-        :meth:`energy` is None."""
-        raise ValueError(f"unit '{self.name}' has no denoised estimator: set denoise = "
-                         "\"none\", or use another unit")
+        :class:`progressive.denoise.DenoisedJudge`'s interface, made by the factory registered
+        for this unit (:func:`register_denoised_judge`; the denoise package registers its
+        own, as it imports the registry). Only called when :meth:`energy` is None."""
+        factory = DENOISED_JUDGES.get(self.name)
+        if factory is None:
+            raise ValueError(f"unit '{self.name}' has no denoised estimator: set denoise = "
+                             "\"none\", or use another unit")
+        return factory(denoiser, settings, threshold=threshold, seed=seed, clock=clock)
 
 
 #: The registered units by name, in registration order.
 UNITS: dict[str, Unit] = {}
+
+
+#: Denoised judges of the units without an energy form, by unit name: ``factory(denoiser,
+#: settings, *, threshold, seed, clock)``. Registered where the judge is defined
+#: (:mod:`progressive.denoise`), which imports this registry, not the other way round.
+DENOISED_JUDGES: dict = {}
+
+
+def register_denoised_judge(unit_name: str, factory):
+    """Register the denoised stop's judge of unit ``unit_name`` (one call beside its class)."""
+    DENOISED_JUDGES[unit_name] = factory
+    return factory
 
 
 def register_unit(unit: Unit) -> Unit:
