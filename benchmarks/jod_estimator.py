@@ -3,6 +3,7 @@
     nice -n 10 python -m benchmarks.jod_estimator data  [--scenes ...]  # references + ladders (cached)
     nice -n 10 python -m benchmarks.jod_estimator study [--scenes ...]  # every estimator, every rung
     nice -n 10 python -m benchmarks.jod_estimator denoised [--scenes ...]  # the same, denoised frames
+    nice -n 10 python -m benchmarks.jod_estimator replay [--scenes ...]  # the presets' stop on them
     python -m benchmarks.jod_estimator report  # the tables, from the JSON files
 
 Issue 20, part 1. After a pass the loop has two independent renders of the same pixels: the frame
@@ -295,8 +296,6 @@ def denoised_study(names, log) -> dict:
 
     from progressive.settings import Settings
 
-    from .denoise_estimators import render_features
-
     rows = []
     truth = {p: cvvdp_jod(p) for p in PPDS}
     jods = {p: ModelJod(p) for p in PPDS}
@@ -305,7 +304,7 @@ def denoised_study(names, log) -> dict:
             continue
         renderer = src.renderer()
         ref = reference_of(src, renderer, log)
-        albedo, normal = render_features(renderer, 16, pass_seed(LADDER_SEED, 77))
+        albedo, normal = tk.render_features(renderer, 16, pass_seed(LADDER_SEED, 77))
         for seed in SEEDS:
             lad = load_ladder(src, seed)
             if lad is None:
@@ -331,6 +330,69 @@ def denoised_study(names, log) -> dict:
     return {"rows": rows}
 
 
+class LadderReplay:
+    """A renderer that serves a cached ladder's passes in order (the doubling schedule's: 1, 1,
+    2, 4, ... spp with ``initial_spp = 1``), so the real controller runs on rendered passes
+    without rendering. A pass it cannot serve exactly is an error, never an approximation."""
+
+    channels = 3
+    fov_x_deg = None
+    filter_is_box = False
+
+    def __init__(self, ladder: Ladder, width: int, height: int):
+        self.parts = [p for parts in ladder.passes for p in parts]
+        self.sizes = [(1 if j == 0 else 2 ** (j - 1)) // len(parts)
+                      for j, parts in enumerate(ladder.passes) for _ in parts]
+        self.width, self.height, self.i = width, height, 0
+        self.capacity = sum(self.sizes)
+
+    def render_pass(self, spp: int, seed: int) -> PassSums:
+        out, n = None, 0
+        while n < spp and self.i < len(self.parts):
+            out = self.parts[self.i] if out is None else out + self.parts[self.i]
+            n += self.sizes[self.i]
+            self.i += 1
+        if n != spp:
+            raise RuntimeError(f"the ladder cannot serve a pass of {spp} spp here ({n})")
+        return out
+
+
+def replay_study(names, log) -> dict:
+    """The real controller (each preset, doubling schedule) on every cached ladder, judged."""
+    import progressive
+    from progressive.loop import schedule
+
+    schedule.CHUNK_SAMPLES = 1 << 40  # one call per pass: the replay serves whole passes
+    rows = []
+    truth = {p: cvvdp_jod(p) for p in PPDS}
+    for src in sources(FULL):
+        if names and src.name not in names:
+            continue
+        renderer = src.renderer()
+        ref = reference_of(src, renderer, log)
+        for seed in SEEDS:
+            lad = load_ladder(src, seed)
+            if lad is None:
+                continue
+            for ppd in PPDS:
+                for preset in ("draft", "preview", "final"):
+                    rep = LadderReplay(lad, renderer.width, renderer.height)
+                    own = progressive.resolve_settings(preset=preset).min_spp
+                    res = progressive.render_renderer(rep, preset=preset, overrides=dict(
+                        schedule="doubling", initial_spp=1, viewing="display", ppd=ppd,
+                        max_spp=rep.capacity, min_spp=min(own, rep.capacity)))
+                    rows.append({"scene": src.name, "group": src.group, "seed": seed,
+                                 "ppd": ppd, "preset": preset, "spp": res.spp,
+                                 "stop_reason": res.stop_reason,
+                                 "estimated_jod": res.estimated_jod,
+                                 "true": truth[ppd](res.image, ref.image),
+                                 "target": res.settings.threshold,
+                                 "evaluations": res.estimator["model_evaluations"],
+                                 "ref_half_jod": ref.half_jod.get(ppd)})
+            log(f"replay {src.name} seed {seed}")
+    return {"rows": rows}
+
+
 def _sum(parts):
     out = parts[0]
     for p in parts[1:]:
@@ -343,9 +405,10 @@ def _scene_names() -> tuple:
 
 
 CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(valid=_scene_names), out=True, judge=True)
-CLI.add_argument("step", choices=("data", "study", "denoised", "report"),
+CLI.add_argument("step", choices=("data", "study", "denoised", "replay", "report"),
                  help="data: render references and ladders; study / denoised: every estimator "
-                 "on every rung (raw / denoised frames); report: the tables from the JSON")
+                 "on every rung (raw / denoised frames); replay: the presets' stop on the cached "
+                 "passes (doubling); report: the tables from the JSON files")
 CLI.add_argument("--jod", default="model", choices=sorted(JOD_FUNCTIONS),
                  help="the estimators' JOD function (default: metric_core's model)")
 
@@ -362,12 +425,16 @@ def run(args) -> int:
                 render_ladder(src, renderer, seed, LADDER_SPP[src.name], log)
             reference_of(src, renderer, log)
         return 0
-    from .jod_estimator_report import corrections_report, denoised_report, report
+    from .jod_estimator_report import (corrections_report, denoised_report, replay_report,
+                                       report)
 
-    if args.step in ("study", "denoised"):
-        out = study_json if args.step == "study" else denoised_json
-        data = (study(args.scenes, args.jod, log) if args.step == "study"
-                else denoised_study(args.scenes, log))
+    replay_json = args.out / "jod_estimator_replay.json"
+    if args.step in ("study", "denoised", "replay"):
+        out = {"study": study_json, "denoised": denoised_json, "replay": replay_json}[args.step]
+        make = {"study": lambda: study(args.scenes, args.jod, log),
+                "denoised": lambda: denoised_study(args.scenes, log),
+                "replay": lambda: replay_study(args.scenes, log)}[args.step]
+        data = make()
         old = tk.read_json(out) if out.exists() else {"rows": []}
         done = {r["scene"] for r in data["rows"]}
         data["rows"] = [r for r in old["rows"] if r["scene"] not in done] + data["rows"]
@@ -378,6 +445,8 @@ def run(args) -> int:
     print(corrections_report(data))
     if denoised_json.exists():
         print(denoised_report(tk.read_json(denoised_json)))
+    if replay_json.exists():
+        print(replay_report(tk.read_json(replay_json)))
     return 0
 
 

@@ -147,3 +147,23 @@ def denoised_report(data: dict) -> str:
                          for lo, hi in BANDS]
                 lines.append(f"| {group} | {ppd:g} | {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def replay_report(data: dict) -> str:
+    """The presets' stop on the cached passes: met, and estimate - judged at the stop."""
+    lines = ["| group | ppd | preset | runs | met | estimate − judged at the stop: median "
+             "(p10…p90), |e| median / p90 | JOD model evaluations per run (median) |",
+             "|---|---|---|---|---|---|---|"]
+    rows = clean(data["rows"])
+    for group in ("suite", "held-out"):
+        for ppd in (60.0, 30.0):
+            for preset in ("draft", "preview", "final"):
+                p = [r for r in rows if r["group"] == group and r["ppd"] == ppd
+                     and r["preset"] == preset and r["stop_reason"] == "converged"]
+                if not p:
+                    continue
+                met = np.mean([r["true"] >= r["target"] for r in p])
+                err = [r["estimated_jod"] - r["true"] for r in p]
+                lines.append(f"| {group} | {ppd:g} | {preset} | {len(p)} | {met:.0%} | "
+                             f"{_stats(err)} | {np.median([r['evaluations'] for r in p]):.0f} |")
+    return "\n".join(lines) + "\n"

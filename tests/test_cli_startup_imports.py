@@ -37,7 +37,7 @@ def loaded(modules: set[str], names) -> list[str]:
 
 
 @pytest.mark.parametrize("flags, unit_modules", [
-    ([], ["scipy.ndimage"]),  # the presets' visibility unit filters in space
+    ([], ["scipy.ndimage"]),  # the presets' jod unit: the JOD model filters in space
     (["--threshold", "0.5"], []),  # a bare threshold: the relative unit, which does not
 ])
 def test_a_plain_render_imports_only_what_it_needs(tmp_path, flags, unit_modules):

@@ -35,7 +35,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import scipy.ndimage
 
 from .parameters import CHANNEL_GAIN, POWER_EPSILON, Parameters
 
@@ -68,6 +67,8 @@ def phase_uncertainty(m: np.ndarray, params: Parameters) -> np.ndarray:
     sigma = params.pu_dilate_px
     pad = int(sigma * 2)
     if sigma > 0 and m.shape[1] > pad and m.shape[2] > pad:
+        import scipy.ndimage  # here: a render in another unit does not load it at start-up
+
         k = gaussian_kernel(sigma)
         for c in range(m.shape[0]):
             # "mirror": d c b | a b c d | c b a, the reflection that does not repeat the edge.

@@ -117,6 +117,23 @@ class PreparedReference:
     baseband: np.ndarray = field(repr=False)
 
 
+@dataclass(frozen=True, eq=False)
+class ContrastPyramid:
+    """A test image's Weber-contrast bands (:meth:`JodModel.contrast`), for scoring it without
+    computing them again (:meth:`JodModel.score` takes it in place of the image).
+
+    Attributes
+    ----------
+    model : JodModel
+        The model that computed it.
+    bands : tuple of ndarray
+        3 x h x w per band, finest first, the base band last (read-only).
+    """
+
+    model: "JodModel"
+    bands: tuple = field(repr=False)
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
@@ -192,13 +209,20 @@ class JodModel:
                                  sensitivity=tuple(sens), weighted=tuple(weighted),
                                  weighted_abs=tuple(weighted_abs), baseband=_frozen(bands[-1]))
 
+    def contrast(self, image) -> ContrastPyramid:
+        """``image``'s contrast bands as :meth:`score` computes them for a test image (to score
+        the same image more than once, or to use its bands elsewhere first)."""
+        bands, _ = self._contrast(image, "test")
+        return ContrastPyramid(self, tuple(_frozen(b) for b in bands))
+
     def score(self, prepared: PreparedReference, test, *,
               difference_map: bool = False, tile_px: int | None = None) -> JodResult:
         """The JOD of ``test`` against a reference prepared by this model's :meth:`prepare`.
 
-        ``difference_map=True`` also returns the per-pixel JOD deficit map (costs one more
-        pyramid reconstruction); ``tile_px`` also the JOD of each square region of that many
-        pixels (:mod:`metric_core.cvvdp.tiles`).
+        ``test`` is an image, or its :meth:`contrast` from this model. ``difference_map=True``
+        also returns the per-pixel JOD deficit map (costs one more pyramid reconstruction);
+        ``tile_px`` also the JOD of each square region of that many pixels
+        (:mod:`metric_core.cvvdp.tiles`).
         """
         if not isinstance(prepared, PreparedReference):
             raise TypeError("score takes the PreparedReference that prepare(reference) returned, "
@@ -206,7 +230,13 @@ class JodModel:
         if prepared.model != self:
             raise ValueError("this reference was prepared by another JodModel (other ppd, "
                              "luminance scale, display or parameters): prepare it with this one")
-        bands, _ = self._contrast(test, "test")
+        if isinstance(test, ContrastPyramid):
+            if test.model != self:
+                raise ValueError("this contrast was computed by another JodModel: compute it "
+                                 "with this one")
+            bands = test.bands
+        else:
+            bands, _ = self._contrast(test, "test")
         if bands[0].shape[1:] != (prepared.height_px, prepared.width_px):
             raise ValueError(f"images differ in size: reference {prepared.height_px}x"
                              f"{prepared.width_px}, test {bands[0].shape[1]}x{bands[0].shape[2]}"

@@ -25,10 +25,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.ndimage
 
 from . import masking
-from .model import JodModel, PreparedReference
+from .model import ContrastPyramid, JodModel, PreparedReference
 
 #: Width of the local mean of the noise's energy, in samples of each band (chosen by
 #: measurement: 1, 2 and 4 give the same bias within 0.01 JOD on the suite).
@@ -44,9 +43,11 @@ def prepare_noisy(model: JodModel, frame, noisy, *,
     model : JodModel
     frame : array_like
         The noisy reference (H x W x 3 linear, non-negative), e.g. a render's current frame.
-    noisy : array_like
+    noisy : array_like or ContrastPyramid
         ``frame`` plus an independent noise sample with the statistics of ``frame``'s own noise
-        (same shape, non-negative): ``noisy - frame`` is taken as that noise.
+        (same shape, non-negative): ``noisy - frame`` is taken as that noise. Its
+        ``model.contrast(noisy)`` is taken too, so that the caller who scores ``noisy`` next
+        computes it once.
     sigma_px : float
         Width of the Gaussian mean of the noise's energy, samples of each band.
 
@@ -57,8 +58,12 @@ def prepare_noisy(model: JodModel, frame, noisy, *,
     """
     if not sigma_px > 0:
         raise ValueError(f"sigma_px must be a positive number of samples, got {sigma_px!r}")
+    import scipy.ndimage  # here: a render in another unit does not load it at start-up
+
     prepared = model.prepare(frame)
-    bands, _ = model._contrast(noisy, "noisy")
+    if not isinstance(noisy, ContrastPyramid):
+        noisy = model.contrast(noisy)
+    bands = noisy.bands
     if bands[0].shape[1:] != (prepared.height_px, prepared.width_px):
         raise ValueError(f"frame and noisy differ in size: {prepared.height_px}x"
                          f"{prepared.width_px} against {bands[0].shape[1]}x{bands[0].shape[2]}")

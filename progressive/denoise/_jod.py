@@ -102,7 +102,7 @@ class JodDenoisedJudge(DenoisedJudge):
         if halves > 0:
             r *= np.float32(size / halves)
         model = self.model(denoised.shape[1])
-        noisy = np.maximum(denoised + r, 0).astype(np.float32)
+        noisy = model.contrast(np.maximum(denoised + r, 0).astype(np.float32))
         clean = np.maximum(denoised, 0).astype(np.float32)
         result = model.score(metric_core.prepare_noisy(model, clean, noisy), noisy,
                              tile_px=tile_px)

@@ -16,7 +16,7 @@ plain pair was optimistic by 0.1-0.3.
 
 The costly JOD model runs only where the stop or the schedule needs it. Every pass measures a
 cheap noise amplitude of the same change, ``e``: the RMS over the pixels of ``d``'s luminance as
-Weber contrast against the local background before the pass (8-pixel block means, floored at 1%
+Weber contrast against the background before the pass (8-pixel block means, floored at 1%
 of the mean), one pass over the pixels (the visibility unit's CSF filtering costs as much as the
 JOD model at 1080p); it serves the decay guard and "not yet known" below. The model is
 evaluated when no JOD is known yet, and whenever the JOD predicted from the last evaluation,
@@ -81,31 +81,39 @@ BACKGROUND_PX = 8
 
 class JodFrame(NamedTuple):
     """A prepared frame: the image (H x W x 3 float32, non-negative), its luminance and the
-    luminance the noise amplitude's contrast is taken against (floored)."""
+    mean luminance of each :data:`BACKGROUND_PX` block (floored), against which the noise
+    amplitude's contrast is taken."""
 
     image: np.ndarray
     luminance: np.ndarray
     background: np.ndarray
 
 
-def local_background(y: np.ndarray, floor: float) -> np.ndarray:
-    """``y``'s mean over :data:`BACKGROUND_PX`-pixel blocks, at every pixel, floored: what the
-    eye adapts to around a pixel, at the cost of one pass over the pixels."""
+def block_background(y: np.ndarray, floor: float) -> np.ndarray:
+    """``y``'s mean over :data:`BACKGROUND_PX`-pixel blocks (the last ones cut at the edge),
+    floored: what the eye adapts to around a pixel, at the cost of one pass over the pixels."""
     b = BACKGROUND_PX
     h, w = y.shape
-    padded = np.pad(y, ((0, -h % b), (0, -w % b)), mode="edge")
-    blocks = padded.reshape(padded.shape[0] // b, b, padded.shape[1] // b, b).mean(axis=(1, 3))
-    full = np.repeat(np.repeat(blocks, b, axis=0), b, axis=1)[:h, :w]
-    return np.maximum(full, np.float32(floor)).astype(np.float32)
+    rows = np.add.reduceat(y, np.arange(0, h, b), axis=0, dtype=np.float64)
+    sums = np.add.reduceat(rows, np.arange(0, w, b), axis=1)
+    counts = np.outer(np.diff(np.append(np.arange(0, h, b), h)),
+                      np.diff(np.append(np.arange(0, w, b), w)))
+    return np.maximum(sums / counts, floor).astype(np.float32)
 
 
 def noise_amplitude(current: JodFrame, previous: JodFrame) -> float:
     """RMS Weber contrast of the luminance change from ``previous`` to ``current``, against
-    ``previous``'s local background: the cheap tracker of the noise between passes. Against
+    ``previous``'s block background: the cheap tracker of the noise between passes. Against
     what was around before, light that a pass found where the frame was dark reads as the
     large change it is."""
-    c = (previous.luminance - current.luminance) / previous.background
-    return float(np.sqrt(np.mean(np.square(c, dtype=np.float64))))
+    b = BACKGROUND_PX
+    diff = previous.luminance - current.luminance
+    h, w = diff.shape
+    padded = np.zeros((-(-h // b) * b, -(-w // b) * b), np.float32)
+    padded[:h, :w] = diff
+    blocks = padded.reshape(padded.shape[0] // b, b, padded.shape[1] // b, b)
+    energy = np.square(blocks).sum(axis=(1, 3), dtype=np.float64)
+    return float(np.sqrt((energy / np.square(previous.background)).sum() / (h * w)))
 
 
 class JodEstimator(FrameEstimator):
@@ -133,9 +141,11 @@ class JodEstimator(FrameEstimator):
                 width_px=image.shape[1], **self.settings.view_kwargs()).ppd
             self.model = metric_core.JodModel(ppd=ppd,
                                               luminance_scale=self.settings.luminance_scale)
-        rgb = np.ascontiguousarray(np.asarray(image, dtype=np.float32)[..., :3])
+        rgb = np.asarray(image, dtype=np.float32)
+        rgb = rgb if rgb.shape[-1] == 3 else np.ascontiguousarray(rgb[..., :3])
         y = rgb @ LUMINANCE_WEIGHTS
-        return JodFrame(rgb, y, local_background(y, CONTRAST_FLOOR * float(y.mean(dtype=np.float64))))
+        floor = CONTRAST_FLOOR * float(y.mean(dtype=np.float64))
+        return JodFrame(rgb, y, block_background(y, floor))
 
     # -- the estimate --------------------------------------------------------------------
 
@@ -223,7 +233,7 @@ class JodEstimator(FrameEstimator):
     def _evaluate(self, frame: np.ndarray, d: np.ndarray, *, tiles: bool):
         """(JOD, per-region JODs or None) of ``frame + d`` against ``frame``, the masker without
         ``d``'s energy."""
-        noisy = np.maximum(frame + d, 0.0)
+        noisy = self.model.contrast(np.maximum(frame + d, 0.0))  # once, for both uses
         prepared = metric_core.prepare_noisy(self.model, frame, noisy)
         result = self.model.score(prepared, noisy,
                                   tile_px=self.settings.tile_px if tiles else None)
