@@ -52,7 +52,7 @@ LADDER_SEED = 0x70D
 PPDS = (60.0, 30.0)
 #: Ladder length per scene (spp per seed): enough to pass 9.5 JOD at 30 ppd where the reference
 #: allows it (the oracles of issue 11's run, ``presets_bench_full.json``), no more.
-LADDER_SPP = {"downlights": 4096, "wall_washers": 4096, "indirect_fluorescent": 4096,
+LADDER_SPP = {"downlights": 4096, "wall_washers": 4096, "indirect_fluorescent": 8192,
               "caustic": 8192, "cornell_box": 512, "textured": 512, "glossy_metal": 1024,
               "dim": 256, "tut_cbox": 2048, "tut_teapot": 128, "matpreview": 512,
               "veach_mis": 1024, "lego": 128}
