@@ -71,7 +71,7 @@ def test_render_with_denoise_returns_the_denoised_frame(mi_renderer):
 def test_cli_denoise_writes_denoised_noisy_and_aux(tmp_path):
     out = tmp_path / "d.exr"
     proc = run_cli(SCENE, "-o", out, "--denoise", "oidn", "--aux", "--max-spp", 16,
-                   "--ppd", 30, "--plot", "-q")
+                   "--ppd", 30, "--plot", "-q", "--unit", "visibility")
     assert proc.returncode == 0, proc.stderr
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["denoise"]["denoiser"] == "oidn" and meta["settings"]["denoise"] == "oidn"
@@ -83,8 +83,9 @@ def test_cli_denoise_writes_denoised_noisy_and_aux(tmp_path):
     if meta["denoise"]["output"] == "denoised":
         assert not np.array_equal(image, noisy)
     assert out.with_suffix(".png").stat().st_size > 1000
-    # The preset's JOD target holds the denoised frame to the stricter denoised table, and the
-    # summary line says so.
+    # In the visibility unit, the preset's JOD target holds the denoised frame to the stricter
+    # denoised table, and the summary line says so (the jod unit judges the denoised frame's
+    # JOD itself: tests/test_jod_stop.py).
     den = meta["denoise"]
     assert den["margin"] > 1.0
     assert den["threshold"] == pytest.approx(meta["settings"]["threshold"] / den["margin"])

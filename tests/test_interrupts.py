@@ -28,7 +28,8 @@ CLI = [sys.executable, "-m", "progressive.cli"]
 
 
 def _settings(**kw):
-    base = dict(model="fft", threshold=1e-9, min_spp=1, max_spp=4096, initial_spp=2,
+    base = dict(unit="relative", model="fft", threshold=1e-9, min_spp=1, max_spp=4096,
+                initial_spp=2,
                 luminance_scale=1.0, fov_deg=40.0)
     base.update(kw)
     return Settings(**base)

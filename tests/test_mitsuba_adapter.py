@@ -597,16 +597,14 @@ def test_plugin_with_the_real_api(mi):
 
 
 def test_plugin_quality_and_unit_reach_the_settings(mi):
-    """``quality`` (JOD) maps through the calibration; a ``threshold`` with ``unit`` keeps it."""
-    from progressive import quality
-
+    """``quality`` (JOD) is the jod unit's target; a ``threshold`` with ``unit`` keeps it."""
     d = cornell(16)
     d["integrator"] = {"type": "perceptual", "quality": 9.5, "max_spp": 4, "min_spp": 2}
     scene = ma.load_scene(d)
     mi.render(scene, seed=1)
     s = scene.integrator().last_result.settings
-    assert (s.unit, s.quality, s.viewing, s.ppd) == ("visibility", 9.5, "display", 60.0)
-    assert s.threshold == pytest.approx(quality.calibration().threshold_for(9.5))
+    assert (s.unit, s.quality, s.viewing, s.ppd) == ("jod", 9.5, "display", 60.0)
+    assert s.threshold == 9.5
     d["integrator"] = {"type": "perceptual", "threshold": 3.0, "unit": "visibility",
                        "max_spp": 4, "min_spp": 2}
     scene = ma.load_scene(d)

@@ -16,8 +16,8 @@ from progressive.settings import Settings
 
 
 def _settings(**kw):
-    base = dict(model="fft", threshold=1e-9, min_spp=1, max_spp=1 << 20, initial_spp=2,
-                luminance_scale=1.0, fov_deg=40.0)
+    base = dict(unit="relative", model="fft", threshold=1e-9, min_spp=1, max_spp=1 << 20,
+                initial_spp=2, luminance_scale=1.0, fov_deg=40.0)
     base.update(kw)
     return Settings(**base)
 
