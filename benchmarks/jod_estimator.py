@@ -425,8 +425,8 @@ def run(args) -> int:
                 render_ladder(src, renderer, seed, LADDER_SPP[src.name], log)
             reference_of(src, renderer, log)
         return 0
-    from .jod_estimator_report import (corrections_report, denoised_report, replay_report,
-                                       report)
+    from .jod_estimator_report import (corrections_report, denoised_report, replay_figure,
+                                       replay_report, report)
 
     replay_json = args.out / "jod_estimator_replay.json"
     if args.step in ("study", "denoised", "replay"):
@@ -446,7 +446,9 @@ def run(args) -> int:
     if denoised_json.exists():
         print(denoised_report(tk.read_json(denoised_json)))
     if replay_json.exists():
-        print(replay_report(tk.read_json(replay_json)))
+        replay = tk.read_json(replay_json)
+        print(replay_report(replay))
+        replay_figure(replay, args.out / "jod_estimator_replay.png")
     return 0
 
 

@@ -167,3 +167,28 @@ def replay_report(data: dict) -> str:
                 lines.append(f"| {group} | {ppd:g} | {preset} | {len(p)} | {met:.0%} | "
                              f"{_stats(err)} | {np.median([r['evaluations'] for r in p]):.0f} |")
     return "\n".join(lines) + "\n"
+
+
+def replay_figure(data: dict, path) -> None:
+    """Estimated against judged JOD at each replayed stop (suite and held-out, both displays)."""
+    from . import toolkit as tk
+
+    plt = tk.pyplot()
+    rows = clean(data["rows"])
+    fig, ax = plt.subplots(figsize=(5.2, 5.0))
+    for group, colour in (("suite", "C0"), ("held-out", "C1")):
+        for ppd, marker in ((60.0, "o"), (30.0, "s")):
+            p = [r for r in rows if r["group"] == group and r["ppd"] == ppd
+                 and r["estimated_jod"] is not None]
+            ax.scatter([r["true"] for r in p], [r["estimated_jod"] for r in p], s=14,
+                       marker=marker, color=colour, alpha=0.7, label=f"{group}, {ppd:g} ppd")
+    lo = min(7.0, min(r["true"] for r in rows))
+    ax.plot([lo, 10], [lo, 10], "k-", lw=0.8)
+    for target in (8.0, 9.0, 9.5):
+        ax.axhline(target, color="grey", ls=":", lw=0.7)
+        ax.axvline(target, color="grey", ls=":", lw=0.7)
+    ax.set_xlabel("judged JOD (ColorVideoVDP against the reference)")
+    ax.set_ylabel("estimated JOD at the stop (no reference)")
+    ax.set_title("The presets' JOD stop on cached passes (doubling)", fontsize=9)
+    ax.legend(fontsize=7)
+    tk.save_figure(fig, path)
