@@ -134,7 +134,8 @@ def run_scene(name: str, cfg: dict, *, high, fast, unit, log) -> list[dict]:
 
             def true(img):
                 return tk.debias(progressive.measure_error(img, ref.image,
-                                                           settings=UNIT_SETTINGS), residual)
+                                                           settings=UNIT_SETTINGS,
+                                                           clip_negative=True), residual)
 
             row = dict(scene=name, seed=seed, spp=n, true=true(d), true_raw=true(y),
                        true_fast=None, noise_estimate=noise_est, denoise_s=base_s,

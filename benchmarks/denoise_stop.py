@@ -203,7 +203,8 @@ def run(cfg, *, log, on_scene=None, image_dir: Path = IMAGE_DIR) -> dict:
                     targets[preset] = {"quality_jod": st.quality, "threshold": st.threshold,
                                        "unit": st.unit, "ppd": st.ppd}
                     true = tk.debias(progressive.measure_error(res.image, ref.image,
-                                                               settings=st), residual)
+                                                               settings=st, clip_negative=True),
+                                     residual)
                     info = res.denoise or {}
                     row = dict(scene=name, preset=preset, target_jod=st.quality,
                                threshold=st.threshold, seed=seed, mode=mode, spp=res.spp,

@@ -1,4 +1,4 @@
-"""What share of a 1080p render to `final` does the JOD stop's controller take, beside the visibility stop's?
+"""What share of a 1080p render to `final` does the JOD stop's controller take, beside the visibility's?
 
     nice -n 10 python -m benchmarks.jod_cost                          # 1920 x 1080, cornell_box
     nice -n 10 python -m benchmarks.jod_cost --scenes downlights      # a scene that needs ~700 spp

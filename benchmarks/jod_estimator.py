@@ -1,9 +1,9 @@
 """Which no-reference estimate of a frame's JOD matches the judge's, on the suite and held out?
 
-    nice -n 10 python -m benchmarks.jod_estimator data  [--scenes ...]  # references + ladders (cached)
-    nice -n 10 python -m benchmarks.jod_estimator study [--scenes ...]  # every estimator, every rung
-    nice -n 10 python -m benchmarks.jod_estimator denoised [--scenes ...]  # the same, denoised frames
-    nice -n 10 python -m benchmarks.jod_estimator replay [--scenes ...]  # the presets' stop on them
+    nice -n 10 python -m benchmarks.jod_estimator data      # references + ladders (cached)
+    nice -n 10 python -m benchmarks.jod_estimator study     # every estimator on every rung
+    nice -n 10 python -m benchmarks.jod_estimator denoised  # the same on denoised frames
+    nice -n 10 python -m benchmarks.jod_estimator replay    # the presets' stop on the passes
     python -m benchmarks.jod_estimator report  # the tables, from the JSON files
 
 Issue 20, part 1. After a pass the loop has two independent renders of the same pixels: the frame

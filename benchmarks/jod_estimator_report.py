@@ -114,7 +114,8 @@ def corrections_report(data: dict, lo: float = 7.5, hi: float = 9.9) -> str:
     lines = [f"Corrections fitted on the suite ({len(suite)} rows, judged {lo}–{hi} JOD, both "
              f"displays), checked on the held-out scenes ({len(held)} rows): estimate − judged, "
              "median (p10…p90), |e| median/p90", "",
-             "| correction | coefficients | suite | held-out | held-out 60 ppd | held-out 30 ppd |",
+             "| correction | coefficients | suite | held-out | held-out 60 ppd "
+             "| held-out 30 ppd |",
              "|---|---|---|---|---|---|"]
     for name, spec in CORRECTIONS.items():
         fitted = None if spec is None else fit(suite, spec)

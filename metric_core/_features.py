@@ -160,8 +160,19 @@ class Metric:
         return float(self.distance(a, b))
 
 
+def check_prepared(a, b, *, names=("a", "b")) -> None:
+    """Both are :class:`Prepared` (made by ``prepare``); else a TypeError naming the argument
+    (``names``) and the fix."""
+    for name, value in zip(names, (a, b)):
+        if not isinstance(value, Prepared):
+            raise TypeError(f"{name} is a {type(value).__name__}, not a prepared image: pass "
+                            f"metric_core.prepare(image, ...) results, or compare arrays with "
+                            f"metric_core.distance(reference, test, ...)")
+
+
 def check_compatible(metric: Metric, a: Prepared, b: Prepared) -> None:
     """Refuse two prepared images that ``metric`` cannot compare, saying how to prepare them."""
+    check_prepared(a, b)
     if a.model != metric.name or b.model != metric.name:
         raise ValueError(
             f"prepared images come from models '{a.model}' and '{b.model}', not "

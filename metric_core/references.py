@@ -48,10 +48,21 @@ REFERENCES: dict[str, Reference] = {r.key: r for r in (
               "Andersson, P., Nilsson, J., Shirley, P. & Akenine-Möller, T. (2021). Visualizing "
               "errors in rendered high dynamic range images. *Eurographics 2021 Short Papers*.",
               doi="10.2312/egs.20211015"),
+    Reference("Ashraf2024",
+              "Ashraf, M., Mantiuk, R. K., Chapiro, A. & Wuerger, S. (2024). castleCSF: a "
+              "contrast sensitivity function of color, area, spatiotemporal frequency, luminance "
+              "and eccentricity. *Journal of Vision* 24(4), 5.", doi="10.1167/jov.24.4.5"),
     Reference("Boll1979",
               "Boll, S. F. (1979). Suppression of acoustic noise in speech using spectral "
               "subtraction. *IEEE Transactions on Acoustics, Speech, and Signal Processing* "
               "27(2), 113-120.", doi="10.1109/TASSP.1979.1163209"),
+    Reference("BurtAdelson1983",
+              "Burt, P. J. & Adelson, E. H. (1983). The Laplacian pyramid as a compact image "
+              "code. *IEEE Transactions on Communications* 31(4), 532-540.",
+              doi="10.1109/TCOM.1983.1095851"),
+    Reference("CIE2006",
+              "CIE 170-1:2006. Fundamental chromaticity diagram with physiological axes, part 1. "
+              "Commission Internationale de l'Eclairage, Vienna."),
     Reference("Campbell1966",
               "Campbell, F. W., Kulikowski, J. J. & Levinson, J. (1966). The effect of "
               "orientation on the visual resolution of gratings. *Journal of Physiology* 187, "
@@ -68,6 +79,10 @@ REFERENCES: dict[str, Reference] = {r.key: r for r in (
               "Dammertz, H., Hanika, J., Keller, A. & Lensch, H. P. A. (2010). A hierarchical "
               "automatic stopping condition for Monte Carlo global illumination. In *Proc. WSCG "
               "2010 (Full Papers)*, pp. 159-164."),
+    Reference("Derrington1984",
+              "Derrington, A. M., Krauskopf, J. & Lennie, P. (1984). Chromatic mechanisms in "
+              "lateral geniculate nucleus of macaque. *Journal of Physiology* 357, 241-265.",
+              doi="10.1113/jphysiol.1984.sp015499"),
     Reference("Firmino2022",
               "Firmino, A., Frisvad, J. R. & Jensen, H. W. (2022). Progressive denoising of Monte "
               "Carlo rendered images. *Computer Graphics Forum* 41(2) (Eurographics 2022), 1-11.",
@@ -96,6 +111,9 @@ REFERENCES: dict[str, Reference] = {r.key: r for r in (
               "Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y. & Chapiro, A. (2024). "
               "ColorVideoVDP: a visual difference predictor for image, video and display "
               "distortions. *ACM Transactions on Graphics* 43(4), 129.", doi="10.1145/3658144"),
+    Reference("Muller2017",
+              "Müller, T. (2017). tev: the EDR viewer (its IPC protocol: src/Ipc.cpp and "
+              "include/tev/Ipc.h).", url="https://github.com/Tom94/tev"),
     Reference("Ramani2008",
               "Ramani, S., Blu, T. & Unser, M. (2008). Monte-Carlo SURE: a black-box "
               "optimization of regularization parameters for general denoising algorithms. "

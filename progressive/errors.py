@@ -38,6 +38,16 @@ class FeaturesUnavailable(ValueError):
     """The renderer or scene cannot give the feature buffers (albedo, normal) a denoiser needs."""
 
 
+class AdjustedSetting(RuntimeWarning):
+    """A setting was adapted to the scene (a region larger than the film is clamped to it); the
+    same sentence is in the result's ``notes``. The CLI prints the notes itself."""
+
+
+class ClusterStartFailed(RuntimeError):
+    """The local Dask cluster of a batch did not start, after a second try (a worker process
+    died while it started, the machine is out of processes or memory, ...)."""
+
+
 #: Exceptions that mean "the input is wrong": the CLI reports them in one line, exit code 2,
 #: and a batch reports them without the exception's type.
 USER_ERRORS = (ValueError, TypeError, FileNotFoundError, PermissionError, IsADirectoryError,
@@ -59,3 +69,7 @@ def one_line(exc: BaseException, *, with_type: bool | None = None) -> str:
     if with_type or not text:
         text = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
     return text
+
+
+class LiveViewWarning(UserWarning):
+    """The live view (tev) could not be reached or went away; the render went on without it."""

@@ -12,14 +12,18 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from metric_core.io import atomic_write, write_exr
 
-__all__ = ["check_output", "output_paths", "remove_temporaries", "strict_json", "write_exr",
-           "write_json", "write_maps", "write_plot", "write_render"]
+from . import provenance
+from .figures import convergence_figure
+
+__all__ = ["check_output", "convergence_figure", "output_paths", "remove_temporaries",
+           "strict_json", "write_exr", "write_json", "write_maps", "write_plot", "write_render"]
 
 
 def strict_json(value):
@@ -62,11 +66,34 @@ def output_paths(out) -> list[Path]:
             *(out.with_suffix(f".{kind}.exr") for kind in AUX_KINDS)]
 
 
+def check_writable_folder(folder, *, what: str) -> Path:
+    """The nearest existing folder at or above ``folder``, after proving a file can be made there.
+
+    ``os.access`` answers yes to root for folders where no file can be created (``/proc``, a
+    read-only mount), so a temporary file is created and removed instead: the one check that
+    says what the later write will meet. ``what`` names the file in the message.
+    """
+    folder = Path(folder) if str(folder) else Path(".")
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise NotADirectoryError(f"{what}: {folder} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".progressive-probe.", dir=folder)
+    except OSError as exc:
+        raise PermissionError(f"{what}: cannot create files in {folder} "
+                              f"({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(probe)
+    return folder
+
+
 def check_output(out, *, create: bool = True) -> Path:
     """Check before any rendering that ``OUT.exr`` and its sidecars can be written there.
 
-    The folder is created when ``create`` (else its nearest existing parent must be writable);
-    an output that is a folder, or a folder that is a file or not writable, is an error.
+    The folder is created when ``create`` (else its nearest existing parent must take new
+    files); an output that is a folder, or a folder that is a file or takes no files, is an
+    error.
     """
     out = Path(out)
     if out.suffix.lower() != ".exr":
@@ -78,16 +105,12 @@ def check_output(out, *, create: bool = True) -> Path:
     if create:
         try:
             folder.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise NotADirectoryError(f"output folder {folder} is a file") from None
         except OSError as exc:
             raise PermissionError(f"cannot create output folder {folder}: "
                                   f"{exc.strerror or exc}") from None
-    else:
-        while not folder.exists() and folder != folder.parent:
-            folder = folder.parent
-    if not folder.is_dir():
-        raise NotADirectoryError(f"output folder {folder} is a file")
-    if not os.access(folder, os.W_OK):
-        raise PermissionError(f"output folder is not writable: {folder}")
+    check_writable_folder(folder, what=f"output {out} cannot be written")
     return out
 
 
@@ -114,11 +137,19 @@ def write_render(out, result, sidecar: dict, *, aux: bool = False) -> tuple[Path
     files' paths added); the paths written.
 
     ``OUT.exr`` holds what the film would: RGB (or Y for a luminance film), then the film's
-    other channels under their names (``A``, an ``aov`` integrator's ``albedo.R``, ...).
+    other channels under their names (``A``, an ``aov`` integrator's ``albedo.R``, ...), and
+    in its header what the render was (:mod:`progressive.provenance`; ``sidecar["scene"]`` names
+    the scene there).
     """
     out = Path(out)
     image, names = result.film_image()
-    write_exr(out, image, channel_names=names)
+    mitsuba = ""
+    if result.variant:  # a Mitsuba render: the version that made it
+        from .mitsuba import mitsuba_version
+
+        mitsuba = mitsuba_version()
+    header = provenance.attributes(result, scene=sidecar.get("scene") or "", mitsuba=mitsuba)
+    write_exr(out, image, channel_names=names, attributes=header)
     written = [out]
     extras = {"noisy": result.noisy_image}
     if aux:
@@ -135,48 +166,9 @@ def write_render(out, result, sidecar: dict, *, aux: bool = False) -> tuple[Path
 
 
 def write_plot(path: Path, result) -> Path:
-    """The convergence curve: estimated error vs spp, log-log, with the threshold line.
-
-    The unit (:mod:`progressive.units`) gives the y axis's label and scale and the title's
-    metric."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .units import get_unit
-
-    s = result.settings
-    unit = get_unit(s.unit)
-    pts = [(p.spp_total, p.estimated_error) for p in result.passes if p.estimated_error]
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    if pts:
-        ax.loglog(*zip(*pts), "o-", label="estimated error (the stop's)")
-    judged = (result.denoise or {}).get("passes", [])
-    if judged:
-        ax.loglog([r["spp_total"] for r in judged], [r["estimated_error"] for r in judged], "s",
-                  mfc="none", label=f"denoised frame ({result.denoise['denoiser']}, SURE)")
-        raw = [(r["spp_total"], r["raw_error"]) for r in judged if r["raw_error"]]
-        if raw:
-            ax.loglog(*zip(*raw), "x", color="gray", label="raw frame")
-    if not unit.log_axis:
-        ax.set_yscale("linear")
-    goal = f" ({s.quality:g} JOD)" if s.quality > 0 else ""
-    ax.axhline(s.threshold, color="k", ls="--", label=f"threshold {s.threshold:.4g}{goal}")
-    den_t = (result.denoise or {}).get("threshold", s.threshold)
-    if judged and unit.better(den_t, s.threshold):
-        # The denoised frame is held to the calibration's denoised table (its own threshold).
-        ax.axhline(den_t, color="k", ls=":", label=f"denoised frame's threshold {den_t:.4g}")
-    ax.set_xlabel("samples per pixel")
-    ax.set_ylabel(unit.label)
-    ax.set_title(f"{unit.title(s)}: {result.spp} spp, {result.stop_reason}")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp))
-    finally:
-        plt.close(fig)
+    """OUT.png: the convergence curve (:func:`convergence_figure`)."""
+    fig = convergence_figure(result)
+    return atomic_write(path, lambda tmp: fig.savefig(tmp))
 
 
 def write_maps(out: Path, result) -> list[Path]:
@@ -187,7 +179,8 @@ def write_maps(out: Path, result) -> list[Path]:
 
     written = []
     t = result.settings.tile_px
-    if result.tile_errors is not None:
+    # A frame of pure noise has no finite region estimate: there is no map to draw.
+    if result.tile_errors is not None and np.isfinite(result.tile_errors).any():
         written.append(write_map_png(out.with_suffix(".error.png"), result.tile_errors,
                                      vmin=0.0, scale_px=t))
     if result.spp_map is not None:

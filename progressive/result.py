@@ -101,6 +101,9 @@ class RenderResult:
     estimator : dict or None
         What the unit's estimator records of the run (the ``jod`` unit: its JOD model's
         evaluations and their seconds, and its constants); None where it records nothing.
+    scene_key : str
+        A short hash of the scene argument and its defines (what a checkpoint is bound to;
+        :func:`progressive.api.scene_key`), "" when the caller gave none.
     """
 
     image: np.ndarray = field(repr=False)
@@ -127,6 +130,7 @@ class RenderResult:
     notes: tuple = ()
     estimated_jod: float | None = None
     estimator: dict | None = None
+    scene_key: str = ""
 
     def film_image(self) -> tuple[np.ndarray, tuple[str, ...]]:
         """The image as the film would store it, and its channel names (what OUT.exr holds).
@@ -146,6 +150,12 @@ class RenderResult:
             return colour, names
         return (np.concatenate([colour, self.extra_image.astype(np.float32)], axis=-1),
                 names + tuple(self.extra_channels))
+
+    def _repr_html_(self) -> str:
+        """What a notebook shows: the image (downscaled), spp, estimate against target, curve."""
+        from .notebook import result_html
+
+        return result_html(self)
 
     @property
     def overhead_s(self) -> float:

@@ -25,6 +25,7 @@ from pathlib import Path
 from metric_core import MODELS, closest_name
 
 from .denoise import DENOISERS, STOP_MIN_SPP
+from .live import parse_address
 from .units import get_unit, unit_names
 from .units.visibility import visibility_kwargs as _visibility_kwargs
 
@@ -55,26 +56,13 @@ def setting(default, doc: str, *, details: str = "", choices=None, sampling: boo
             output: bool = True, hash_default: bool = True):
     """One field of :class:`Settings`: its default and everything the entry points derive.
 
-    Parameters
-    ----------
-    default
-        The built-in default (its type is the field's annotation).
-    doc : str
-        One line: the CLI's help, the plugin's parameter table, ``docs/settings.md``.
-    details : str
-        More, for the class docstring (``help(Settings)``).
-    choices : callable, optional
-        Returns the valid values, where they are a fixed set (read when needed: a registry may
-        grow).
-    sampling : bool
-        Part of :meth:`Settings.sampling_hash` (it decides which samples are drawn or how they
-        are judged); a checkpoint resumes only under the same hash.
-    output : bool
-        Part of :meth:`Settings.output_items` (it may change the finished image or its record);
-        a batch skips a finished job only under the same values.
-    hash_default : bool
-        False for a setting added after checkpoints and batch outputs existed: left out of both
-        hashes while at its default, so that they stay valid.
+    ``doc`` is one line (the CLI's help, the plugin's table, ``docs/settings.md``), ``details``
+    more for ``help(Settings)``; ``choices`` a callable giving the valid values where they are a
+    fixed set (read when needed: a registry may grow). ``sampling``: part of
+    :meth:`Settings.sampling_hash` (a checkpoint resumes only under the same); ``output``: part of
+    :meth:`Settings.output_items` (a batch skips a finished job only under the same);
+    ``hash_default=False``: a setting added later, left out of both while at its default so that
+    earlier checkpoints and outputs stay valid.
     """
     return dataclasses.field(default=default, metadata={
         "doc": doc, "details": details, "choices": choices, "sampling": sampling,
@@ -175,6 +163,11 @@ class Settings:
         "stop a render", hash_default=False,
         details="Below 32 SURE scatters too much to stop on (``benchmarks/RESULTS.md``); earlier "
         "stops are the raw estimate's.")
+    tev: str = setting(
+        "", "HOST:PORT of a running tev viewer that is sent every pass's frame and its "
+        "estimated error per region; \"\" = none", sampling=False, output=False,
+        details="(:mod:`progressive.live`). It never changes the image: checkpoints and batch "
+        "results made without it stay valid.")
     preset: str = setting(
         "", "the preset (or config file) these settings started from; \"\" = none",
         sampling=False)
@@ -294,6 +287,11 @@ _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 #: Each field's Python type, from its annotation.
 _TYPES = {name: {"str": str, "float": float, "int": int, "bool": bool}[str(f.type)]
           for name, f in _FIELDS.items()}
+#: Fields that change only what is shown while a render runs, never its image (declared with
+#: ``sampling=False, output=False``): left out of every hash that decides whether a checkpoint or
+#: a finished batch job is still valid.
+VIEW_ONLY = tuple(name for name, f in _FIELDS.items()
+                  if not f.metadata["sampling"] and not f.metadata["output"])
 
 
 def _docstring() -> str:
@@ -387,6 +385,43 @@ def _choice(name, value, valid):
                          f"(valid: {', '.join(valid)})")
 
 
+#: Most samples per pixel any spp setting may ask for: Mitsuba counts a pixel's samples (a
+#: sampler's ``sample_count``) in 32 bits.
+SPP_LIMIT = 2**32 - 1
+_SPP_KEYS = ("min_spp", "max_spp", "initial_spp", "increment_spp", "region_min_spp",
+             "denoise_min_spp")
+_POSITIVE_KEYS = ("luminance_scale", "ppd", "calibration")
+
+
+def check_value(key: str, value) -> None:
+    """The rules of one setting on its own, each message naming the key and its valid range.
+
+    :func:`validate` applies them to every field and then the rules between settings; a config
+    file's values are checked with them on their own too, so a bad value there is refused even
+    where a flag replaces it.
+    """
+    if _TYPES[key] is float and not math.isfinite(value):
+        # inf and NaN would pass the range checks below (or fail none of them): a NaN time
+        # limit would mean no limit, an infinite threshold an instant "converged".
+        raise ValueError(f"{key} must be a finite number, got {value}")
+    if key in _SPP_KEYS and not 1 <= value <= SPP_LIMIT:
+        raise ValueError(f"{key} must be a whole number of samples per pixel from 1 to "
+                         f"{SPP_LIMIT:,} (Mitsuba counts samples in 32 bits), got {value}")
+    if key in _POSITIVE_KEYS and not value > 0:
+        raise ValueError(f"{key} must be positive, got {value}")
+    choices = {"schedule": SCHEDULES, "viewing": VIEWINGS, "estimator": ESTIMATORS}.get(key)
+    if choices is not None:
+        _choice(key, value, choices)
+    if key == "time_limit_s" and value < 0:
+        raise ValueError(f"time_limit_s must be 0 (none) or positive seconds, got {value}")
+    if key == "fov_deg" and not 0 <= value < 360:
+        raise ValueError(f"fov_deg must be 0 (from the sensor) or in (0, 360) degrees, got {value}")
+    if key == "tile_px" and value < 4:
+        raise ValueError(f"tile_px must be at least 4 pixels, got {value}")
+    if key == "tev" and value:
+        parse_address(value)  # the syntax only: nothing is looked up
+
+
 def _threshold(s: Settings, unit) -> float:
     """The stop's threshold: the quality's, when one is given (the unit's table)."""
     return unit.target_for(s.quality) if s.quality > 0 else s.threshold
@@ -402,13 +437,10 @@ def _derived(s: Settings) -> dict:
 
 
 def validate(s: Settings) -> None:
-    """Check ``s`` (it changes nothing); each message names the key and the valid range."""
-    for key, kind in _TYPES.items():
-        coerce(key, getattr(s, key), "settings")
-        if kind is float and not math.isfinite(getattr(s, key)):
-            # inf and NaN would pass the range checks below (or fail none of them): a NaN time
-            # limit would mean no limit, an infinite threshold an instant "converged".
-            raise ValueError(f"{key} must be a finite number, got {getattr(s, key)}")
+    """Check ``s`` (it changes nothing): each setting's own rules (:func:`check_value`), then
+    the rules between them; each message names the key and the valid range."""
+    for key in _TYPES:
+        check_value(key, coerce(key, getattr(s, key), "settings"))
     model = s.model.lower()
     if model not in CONTROLLER_MODELS:
         if model in MODELS:
@@ -421,14 +453,9 @@ def validate(s: Settings) -> None:
         raise ValueError(f"quality must be a JOD between {lo:g} and {hi:g} (e.g. 9.5), or 0 for "
                          f"none, got {s.quality}")
     unit.check_target(_threshold(s, unit))
-    if s.min_spp < 1 or s.max_spp < 1 or s.initial_spp < 1 or s.increment_spp < 1:
-        raise ValueError("min_spp, max_spp, initial_spp and increment_spp must be at least 1")
     if s.min_spp > s.max_spp:
         raise ValueError(f"min_spp ({s.min_spp}) is larger than max_spp ({s.max_spp}): "
                          "lower min_spp or raise max_spp")
-    _choice("schedule", s.schedule, SCHEDULES)
-    _choice("viewing", s.viewing, VIEWINGS)
-    _choice("estimator", s.estimator, ESTIMATORS)
     denoise = s.denoise.lower()
     _choice("denoise", denoise, list(DENOISE_CHOICES))
     if s.adaptive and not unit.supports_regions:
@@ -437,18 +464,6 @@ def validate(s: Settings) -> None:
     if s.adaptive and denoise != "none":
         raise ValueError(f"adaptive = true cannot be combined with denoise = \"{denoise}\": the "
                          "denoised stop judges the whole frame; turn one of them off")
-    if s.time_limit_s < 0:
-        raise ValueError(f"time_limit_s must be 0 (none) or positive seconds, got {s.time_limit_s}")
-    for key in ("luminance_scale", "ppd", "calibration"):
-        if not getattr(s, key) > 0:
-            raise ValueError(f"{key} must be positive, got {getattr(s, key)}")
-    if s.fov_deg < 0 or s.fov_deg >= 360:
-        raise ValueError(f"fov_deg must be 0 (from the sensor) or in (0, 360) degrees, got {s.fov_deg}")
-    if s.tile_px < 4:
-        raise ValueError(f"tile_px must be at least 4 pixels, got {s.tile_px}")
-    for key in ("region_min_spp", "denoise_min_spp"):
-        if getattr(s, key) < 1:
-            raise ValueError(f"{key} must be at least 1, got {getattr(s, key)}")
     if s.csf:
         from metric_core.csf import get_csf
 
@@ -479,11 +494,18 @@ def read_toml(path, *, kind: str = "config file") -> dict:
 
 
 def load_file(path, *, source: str | None = None) -> dict:
-    """Read and check the keys of one TOML settings file; values are checked on use."""
+    """Read one TOML settings file: its keys, types and each value's own range (the rules
+    between settings are checked on use, with the other values)."""
     values = read_toml(path)
     source = source or str(path)
     _check_keys(values, source=source)
-    return {k: coerce(k, v, source) for k, v in values.items()}
+    values = {k: coerce(k, v, source) for k, v in values.items()}
+    for key, value in values.items():
+        try:
+            check_value(key, value)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
+    return values
 
 
 def load_preset(name: str) -> dict:
@@ -498,7 +520,7 @@ def load_preset(name: str) -> dict:
 
 
 #: Public spellings outside :class:`Settings`, each for one field: ``progressive.render``'s
-#: ``time_limit=`` keyword and the plugin's ``time_limit`` parameter (documented in the README).
+#: ``time_limit=`` keyword and the plugin's ``time_limit`` parameter (docs/python-api.md and docs/plugin.md).
 ALIASES = {"time_limit": "time_limit_s"}
 
 

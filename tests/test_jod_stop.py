@@ -100,7 +100,7 @@ def test_stops_at_the_first_pass_whose_estimate_reaches_the_target(target):
     assert all(e is None or e < target for e in estimates[:-1])
     assert estimates[-1] >= target and res.estimated_jod == estimates[-1]
     # Every pass that could stop was judged by the model; what is returned is its JOD.
-    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    true = progressive.measure_error(res.image, clean, settings=res.settings, clip_negative=True)
     assert true == pytest.approx(res.estimated_jod, abs=0.2)
     assert res.estimator["model_evaluations"] >= 1
 
@@ -149,7 +149,7 @@ def test_never_stops_on_halves_that_both_miss_a_rare_path():
         unit="jod", threshold=9.0, ppd=60.0, min_spp=1, max_spp=8192))
     assert res.passes[1].spp_total == 4 and res.passes[1].estimated_error is None
     assert res.spp > 4
-    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    true = progressive.measure_error(res.image, clean, settings=res.settings, clip_negative=True)
     assert true >= 8.7  # the spot is in the image returned, near the target
 
 
@@ -165,7 +165,7 @@ def test_a_pass_that_finds_new_light_is_not_yet_known():
     assert est[2] is not None and est[2] < 9.0  # 8 spp: only the background's noise, judged
     assert est[3] is None      # 16 spp: the spot appeared, not yet known
     assert est[4] is not None  # 32 spp: judged again (the model, afresh), the spot's noise in it
-    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    true = progressive.measure_error(res.image, clean, settings=res.settings, clip_negative=True)
     assert res.stop_reason == "converged" and true >= 8.7
 
 
@@ -254,7 +254,7 @@ def test_adaptive_presets_stop_each_region_at_its_own_jod():
     assert res.settings.unit == "jod" and res.stop_reason == "converged"
     assert res.spp_map[:, 64:].mean() > 4 * res.spp_map[:, :64].mean()
     assert res.tile_errors.shape == (6, 8) and (res.tile_errors >= 9.5).all()
-    true = progressive.measure_error(res.image, clean, settings=res.settings)
+    true = progressive.measure_error(res.image, clean, settings=res.settings, clip_negative=True)
     assert true >= 9.5 and res.estimated_jod == pytest.approx(true, abs=0.15)
 
 
@@ -292,7 +292,7 @@ def test_the_denoised_stop_reads_jod_and_returns_the_better_frame():
     assert den.denoise["output"] == "denoised" and den.estimated_jod >= 9.5
     judged = [p for p in den.denoise["passes"]]
     assert judged and all(0 < p["estimated_error"] <= 10 for p in judged)
-    true = progressive.measure_error(den.image, clean, settings=den.settings)
+    true = progressive.measure_error(den.image, clean, settings=den.settings, clip_negative=True)
     assert true >= 9.5 and den.estimated_jod == pytest.approx(true, abs=0.15)
     assert den.estimated_jod > judged[-1]["raw_error"]  # the better of the two frames
 

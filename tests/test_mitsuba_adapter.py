@@ -507,9 +507,9 @@ def fake_api(monkeypatch):
     """Stand-in for the loop entry the plugin calls: one pass of max_spp (default 4) samples."""
     calls = []
 
-    def render_renderer(renderer, *, preset=None, seed=0, overrides=None):
+    def render_renderer(renderer, *, preset=None, seed=0, overrides=None, live_name=""):
         calls.append({"renderer": renderer, "preset": preset, "seed": seed,
-                      "overrides": dict(overrides or {})})
+                      "overrides": dict(overrides or {}), "live_name": live_name})
         spp = (overrides or {}).get("max_spp", 4)
         return FakeResult(renderer.render_pass(spp, seed).develop())
 
@@ -529,6 +529,7 @@ def test_plugin_from_dict_with_mi_render(mi, fake_api):
     assert isinstance(image, mi.TensorXf) and image.shape == (16, 16, 3)
     call = fake_api[-1]
     assert call["preset"] == "draft" and call["seed"] == 3
+    assert call["live_name"] == "mi.render"  # its image's name in the live view
     # The plugin hands its parameters on as they are; the rule "a ppd means a display" is the
     # settings' (Settings.from_layers), for every entry point.
     assert call["overrides"] == {"threshold": 0.05, "min_spp": 2, "max_spp": 8, "ppd": 30.0,
@@ -641,3 +642,19 @@ def test_the_apis_scalar_fallback_reaches_the_caller():
     assert out["notes"][0].startswith("Mitsuba is using the slow 'scalar_rgb' variant")
     assert out["warnings"] == [out["notes"][0]]
     assert out["where"] == ["<string>"]  # the caller's line, not the library's
+
+
+def test_a_define_is_checked_in_every_file_the_scene_reads(variant, tmp_path):
+    # Found through Mitsuba's parser (the files it reads), not its message: a parameter used
+    # only in an included file is one the scene has.
+    (tmp_path / "part.xml").write_text(
+        '<scene version="3.0.0"><shape type="sphere"><float name="radius" value="$r"/>'
+        '</shape></scene>')
+    main = tmp_path / "main.xml"
+    main.write_text(SCENE_XML.replace("</scene>", '<default name="r" value="0.5"/>'
+                                      '<include filename="part.xml"/></scene>'))
+    scene = ma.load_scene(main, defines={"r": "0.25"})
+    assert len(scene.shapes()) >= 2
+    with pytest.raises(ValueError, match=r"^-D bogus, rr: scene .*main.xml has no such "
+                                         r"parameter"):
+        ma.load_scene(main, defines={"r": "0.25", "rr": "1", "bogus": "2"})

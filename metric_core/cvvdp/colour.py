@@ -1,12 +1,15 @@
 """The colour channels of the JOD model: displayed linear RGB to DKL opponent channels.
 
 ColorVideoVDP compares images in three channels of the Derrington-Krauskopf-Lennie (DKL) space
-with a D65 white (Mantiuk et al. 2024, Sect. 3, colour channels): an achromatic channel (L + M
-cone responses, in cd/m^2 for the D65 white), a red-green channel (L - 2.31 M) and a
-yellow-violet channel (S - (L + M), S scaled by 50.98). The cone responses are the CIE 2006 LMS
-fundamentals (Stockman & Sharpe 2000; CIE 170-1:2006) computed from CIE 1931 XYZ.
+[Derrington1984] with a D65 white ([Mantiuk2024], Sect. 3, colour channels): an achromatic
+channel (L + M cone responses, in cd/m^2 for the D65 white), a red-green channel (L - 2.31 M)
+and a yellow-violet channel (S - (L + M), S scaled by 50.98). The cone responses are the CIE 2006 LMS
+fundamentals [CIE2006] computed from CIE 1931 XYZ.
 
     ``DKL = M_DKL M_LMS M_RGB->XYZ RGB``
+
+(the chain of cvvdp 0.5.7 ``vvdp_display_photometry.linear_2_target_colorspace``, target
+``DKLd65``).
 
 The three matrices are data (their values as published in cvvdp 0.5.7, ``display_model.py``
 and ``vvdp_data/color_spaces.json``, MIT licence): ``M_RGB->XYZ`` is the Rec. 709 / sRGB matrix
@@ -15,14 +18,7 @@ the DKL axes for D65.
 
 References
 ----------
-.. [1] Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y., & Chapiro, A. (2024). ColorVideoVDP: A
-   visual difference predictor for image, video and display distortions. ACM Transactions on
-   Graphics 43(4), 129. https://doi.org/10.1145/3658144
-.. [2] Derrington, A. M., Krauskopf, J., & Lennie, P. (1984). Chromatic mechanisms in lateral
-   geniculate nucleus of macaque. The Journal of Physiology 357(1), 241-265.
-   https://doi.org/10.1113/jphysiol.1984.sp015499
-.. [3] CIE 170-1:2006. Fundamental chromaticity diagram with physiological axes -- Part 1.
-   Commission Internationale de l'Eclairage, Vienna.
+[Mantiuk2024], [Derrington1984], [CIE2006] (entries in :mod:`metric_core.references`)
 """
 
 from __future__ import annotations
@@ -50,11 +46,17 @@ CHANNELS = ("achromatic", "red-green", "yellow-violet")
 
 def rgb_to_dkl(rgb_cd_m2: np.ndarray) -> np.ndarray:
     """DKL channels (3 x H x W float32) of displayed linear RGB (3 x H x W, cd/m^2)."""
+    from ._parallel import run_all
+
     m = RGB709_TO_DKL
     out = np.empty_like(rgb_cd_m2, dtype=np.float32)
-    for c in range(3):
-        # Three scaled adds per channel: no H x W x 3 temporaries, no transposes.
+
+    def channel(c: int) -> None:
+        # DKL = M RGB (module docstring). Three scaled adds per channel: no H x W x 3
+        # temporaries, no transposes.
         np.multiply(rgb_cd_m2[0], m[c, 0], out=out[c])
         out[c] += m[c, 1] * rgb_cd_m2[1]
         out[c] += m[c, 2] * rgb_cd_m2[2]
+
+    run_all(channel, range(3))
     return out

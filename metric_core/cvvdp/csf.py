@@ -1,6 +1,6 @@
 """castleCSF as ColorVideoVDP reads it: interpolation in a table of log sensitivity.
 
-castleCSF (Ashraf et al. 2024) gives the contrast sensitivity ``S`` (1 / threshold contrast) of
+castleCSF [Ashraf2024] gives the contrast sensitivity ``S`` (1 / threshold contrast) of
 each colour channel as a function of spatial frequency, temporal frequency, background
 luminance and stimulus area. ColorVideoVDP does not evaluate the model per pixel; it reads a
 table made from it, ``csf_lut_weber_fixed_size.json`` (shipped in ``data/``, cvvdp 0.5.7, MIT):
@@ -9,23 +9,21 @@ and 32 spatial frequencies ``rho`` (0.1-64 cycles/deg, evenly spaced in ``log10 
 fixed stimulus size, per channel (achromatic, red-green, yellow-violet; sustained, 0 Hz, which
 is all a still image has).
 
-The reading (Mantiuk et al. 2024, Sect. 3, contrast sensitivity):
+The reading ([Mantiuk2024], Sect. 3, contrast sensitivity; cvvdp 0.5.7
+``castleCSF.sensitivity``). The table and its interpolation are cvvdp 0.5.7 code: no formula of
+castleCSF [Ashraf2024] is evaluated here, only the values it put in the table.
 
 1. along frequency, for each table luminance: linear in ``log10 rho``, from the two nearest
    table frequencies, *extrapolated* linearly beyond the table's ends (a band above 64
-   cycles/deg, ppd > 128, continues the last slope);
+   cycles/deg, ppd > 128, continues the last slope; cvvdp 0.5.7 ``interp.batch_interp1d``);
 2. along luminance, at each pixel's ``log10 L_bkg``: linear between the two nearest table
-   luminances, *clamped* to the table's ends;
-3. ``S = 10^(log10 S) * 10^(sensitivity_correction / 20)`` (the calibrated gain in dB).
+   luminances, *clamped* to the table's ends (cvvdp 0.5.7 ``interp.interp1q``);
+3. ``S = 10^(log10 S) * 10^(sensitivity_correction / 20)`` (the calibrated gain in dB; cvvdp
+   0.5.7 ``process_block_of_frames``).
 
 References
 ----------
-.. [1] Ashraf, M., Mantiuk, R. K., Chapiro, A., & Wuerger, S. (2024). castleCSF -- A contrast
-   sensitivity function of color, area, spatio-temporal frequency, luminance and eccentricity.
-   Journal of Vision 24(4), 5. https://doi.org/10.1167/jov.24.4.5
-.. [2] Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y., & Chapiro, A. (2024). ColorVideoVDP: A
-   visual difference predictor for image, video and display distortions. ACM Transactions on
-   Graphics 43(4), 129. https://doi.org/10.1145/3658144
+[Ashraf2024], [Mantiuk2024] (entries in :mod:`metric_core.references`)
 """
 
 from __future__ import annotations
@@ -61,7 +59,11 @@ class CSFTable:
     log_sensitivity: np.ndarray
 
     def at_frequency(self, rho_cpd: float) -> np.ndarray:
-        """Step 1: 3 x 32 log10 sensitivity at ``rho_cpd`` for every table luminance."""
+        """Step 1: 3 x 32 log10 sensitivity at ``rho_cpd`` for every table luminance.
+
+        Linear in ``log10 rho`` from the two nearest columns, extrapolated past the ends (cvvdp
+        0.5.7 ``interp.batch_interp1d``).
+        """
         x = np.log10(np.float64(rho_cpd))
         xp = self.log_frequency
         i = int(np.clip(np.searchsorted(xp, x) - 1, 0, xp.size - 2))
@@ -70,7 +72,11 @@ class CSFTable:
         return s[:, :, i] + (s[:, :, i + 1] - s[:, :, i]) * t
 
     def luminance_index(self, log_bkg: np.ndarray) -> tuple:
-        """Step 2's position: lower row, upper row and weight of each ``log10 L_bkg``."""
+        """Step 2's position: lower row, upper row and weight of each ``log10 L_bkg``.
+
+        The table's rows are evenly spaced in ``log10 L``; the position is clamped to them (cvvdp
+        0.5.7 ``interp.get_interpolants_quick``).
+        """
         x0, x1 = self.log_luminance[0], self.log_luminance[-1]
         n = self.log_luminance.size
         pos = np.asarray((log_bkg - np.float32(x0)) * np.float32((n - 1) / (x1 - x0)))
@@ -116,13 +122,18 @@ def sensitivity(rho_cpd: float, log_bkg: np.ndarray, *, correction_db: float) ->
     by_lum = lut.at_frequency(rho_cpd).astype(np.float32)  # 3 x 32
     log_bkg = np.asarray(log_bkg, dtype=np.float32)
     lo, hi, frac = lut.luminance_index(log_bkg)
+    from ._parallel import run_all
+
     gain = np.float32(10.0 ** (correction_db / 20.0))
     out = np.empty((3,) + log_bkg.shape, dtype=np.float32)
-    for c in range(3):
+
+    def channel(c: int) -> None:
+        # Steps 2-3 (module docstring).
         v_lo = by_lum[c][lo]
-        v = by_lum[c][hi]
-        v -= v_lo
+        v = np.asarray(by_lum[c][hi] - v_lo)
         v *= frac
         v += v_lo
         out[c] = np.power(np.float32(10.0), v) * gain
+
+    run_all(channel, range(3))
     return out

@@ -1,14 +1,16 @@
 """The display of the JOD model: what light a linear HDR image becomes, and how large a pixel looks.
 
 Photometry. ColorVideoVDP judges the light a display emits and reflects, not pixel values
-(Mantiuk et al. 2024, Sect. 3, display model). For linear input (``EOTF = linear``, colour space
+([Mantiuk2024], Sect. 3, display model). For linear input (``EOTF = linear``, colour space
 ``BT.709-linear``) each RGB channel ``V`` becomes
 
     ``L = clip(V * luminance_scale, max(0.005, L_black), L_peak) + L_refl``  cd/m^2,
 
 with ``L_black = L_peak / contrast`` and the reflected ambient light
 ``L_refl = E_ambient / pi * k_refl`` (a matte screen of reflectivity ``k_refl`` in a room of
-``E_ambient`` lux). The 0.005 cd/m^2 floor is the lowest luminance of ColorVideoVDP's CSF table.
+``E_ambient`` lux): cvvdp 0.5.7 ``vvdp_display_photo_eotf.forward`` (its ``linear`` EOTF) and
+``get_black_level``. The 0.005 cd/m^2 floor is the lowest luminance of ColorVideoVDP's CSF table
+(cvvdp 0.5.7 code).
 The display's parameters are those of :class:`metric_core.Display`; its defaults are the
 benchmarks' judge (``benchmarks/judge.py``): ``vvdp_display_photo_eotf(Y_peak=1000,
 contrast=1e5, source_colorspace="BT.709-linear", E_ambient=10)``, ``k_refl = 0.005``, the family
@@ -19,9 +21,7 @@ pixels per visual degree (60 is a desktop monitor at arm's length; 30 a laptop s
 
 References
 ----------
-.. [1] Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y., & Chapiro, A. (2024). ColorVideoVDP: A
-   visual difference predictor for image, video and display distortions. ACM Transactions on
-   Graphics 43(4), 129. https://doi.org/10.1145/3658144
+[Mantiuk2024] (entries in :mod:`metric_core.references`)
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ def image_rgb(image, *, name: str) -> np.ndarray:
     """A checked H x W x 3 float32 linear-RGB view of ``image``.
 
     ``image`` is H x W (grey: R = G = B), H x W x 1, H x W x 3 or H x W x 4 (alpha ignored);
-    NaN, infinite and negative values are refused (see :func:`metric_core._validation.as_float_image`).
+    NaN, infinite and negative values are refused
+    (:func:`metric_core._validation.as_float_image`).
     """
     array = as_float_image(image, name=name)
     if array.ndim == 2:
@@ -82,6 +83,7 @@ def displayed_rgb(rgb: np.ndarray, *, luminance_scale: float, display: Display) 
 
     ``rgb`` is H x W x 3 linear Rec. 709 in image units; ``luminance_scale`` cd/m^2 per unit.
     """
+    # The photometry of the module docstring (cvvdp 0.5.7 vvdp_display_photo_eotf.forward).
     low = np.float32(max(LINEAR_FLOOR_CD_M2, display.black_cd_m2))
     out = np.empty((3,) + rgb.shape[:2], dtype=np.float32)
     scale = np.float32(luminance_scale)

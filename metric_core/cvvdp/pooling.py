@@ -1,26 +1,28 @@
 """Pooling and the JOD regression of the JOD model.
 
-Pooling (Mantiuk et al. 2024, Sect. 3, pooling), with ``N_p(x) = (sum P(x, p))^(1/p)`` built on
+Pooling ([Mantiuk2024], Sect. 3, pooling), with ``N_p(x) = (sum P(x, p))^(1/p)`` built on
 the model's differentiable power ``P(x, p) = (x + eps)^p - eps^p`` (``eps = 1e-5``; the root is
-``P(., 1/p)`` too, so ``N_p(0) = 0``):
+``P(., 1/p)`` too, so ``N_p(0) = 0``; cvvdp 0.5.7 code, ``lp_norm`` with a tensor exponent):
 
 1. over the pixels of band ``b`` of channel ``c``, normalised by their number ``n``:
-   ``Q[c, b] = P(sum P(D, beta) / n, 1 / beta)``, ``beta = 2``;
+   ``Q[c, b] = P(sum P(D, beta) / n, 1 / beta)``, ``beta = 2`` (cvvdp 0.5.7
+   ``process_block_of_frames``);
 2. over bands, the base band weighted by ``baseband_weight[c]``, the chromatic channels by
    ``ch_chrom_w``: ``Q_c = N_4(w_c w_b Q[c, :])``;
 3. over channels: ``Q = image_int N_4(Q_c)``; ``image_int`` corrects for a still image's
-   integration (a single frame).
+   integration (a single frame). Steps 2-3: cvvdp 0.5.7 ``do_pooling_and_jods``.
 
 The JOD regression maps the pooled ``Q`` to the just-objectionable-difference scale:
-``JOD = 10 - a Q^e`` (``a = jod_a``, ``e = jod_exp``); below ``Q = 0.1`` it is the tangent line
-``10 - a 0.1^(e-1) Q``, so that it has a finite slope at 0. 10 JOD is no visible difference;
+``JOD = 10 - a Q^e`` (``a = jod_a``, ``e = jod_exp``; cvvdp 0.5.7 ``met2jod``). Below ``Q = 0.1``
+it is the chord ``10 - a 0.1^(e-1) Q`` from 10 at ``Q = 0`` to the power law at ``Q = 0.1``
+(cvvdp 0.5.7 code), so that its slope at 0 is finite; the chord is continuous with the power law
+but not its tangent (its slope is ``1/e``, 1.08 times the power law's at 0.1). 10 JOD is no
+visible difference;
 each JOD below it is a step that 75% of observers would choose against.
 
 References
 ----------
-.. [1] Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y., & Chapiro, A. (2024). ColorVideoVDP: A
-   visual difference predictor for image, video and display distortions. ACM Transactions on
-   Graphics 43(4), 129. https://doi.org/10.1145/3658144
+[Mantiuk2024] (entries in :mod:`metric_core.references`)
 """
 
 from __future__ import annotations
@@ -34,18 +36,28 @@ from .masking import safe_power
 from .parameters import JOD_LINEAR_BELOW_Q, Parameters, default_parameters
 
 
+def power_sums(d: np.ndarray, beta: float) -> np.ndarray:
+    """Per channel, ``sum P(D, beta)`` over the pixels of a C x h x w array (float64 (C,)).
+
+    Step 1's sum, which strips of a band add up; ``P`` in float32 as the model computes it.
+    """
+    flat = d.reshape(d.shape[0], -1)
+    return np.array([safe_power(flat[c], beta).sum(dtype=np.float64)
+                     for c in range(flat.shape[0])])
+
+
+def pixel_pool_from_sums(sums: np.ndarray, n_pixels: int, beta: float) -> np.ndarray:
+    """Step 1 from :func:`power_sums` over ``n_pixels``: ``Q[c] = P(sum / n, 1 / beta)``."""
+    return np.array([safe_power_scalar(v / n_pixels, 1.0 / beta) for v in sums])
+
+
 def pixel_pool(d: np.ndarray, beta: float) -> np.ndarray:
     """Step 1 for a C x h x w band: ``Q[c]`` per channel, float64 (C,)."""
-    flat = d.reshape(d.shape[0], -1)
-    out = np.empty(d.shape[0], dtype=np.float64)
-    for c in range(d.shape[0]):
-        # float32 powers as the model computes them, summed in float64.
-        mean = safe_power(flat[c], beta).sum(dtype=np.float64) / flat.shape[1]
-        out[c] = _safe_power_scalar(mean, 1.0 / beta)
-    return out
+    return pixel_pool_from_sums(power_sums(d, beta), d.shape[1] * d.shape[2], beta)
 
 
-def _safe_power_scalar(x: float, p: float) -> float:
+def safe_power_scalar(x: float, p: float) -> float:
+    """``P(x, p) = (x + eps)^p - eps^p`` of one number, float64 (eps the float32 1e-5)."""
     eps = float(np.float32(1e-5))
     return (x + eps) ** p - eps ** p
 
@@ -67,6 +79,7 @@ def band_weights(n_channels: int, n_bands: int, params: Parameters) -> np.ndarra
 
 def pool(q_per_band: np.ndarray, params: Parameters) -> float:
     """Steps 2-3: the pooled ``Q`` of a C x B table of per-band values."""
+    # Steps 2-3 (module docstring; cvvdp 0.5.7 do_pooling_and_jods).
     w = band_weights(*q_per_band.shape, params)
     q_channel = norm(q_per_band * w, params.beta_sch, axis=1)
     return float(norm(q_channel, params.beta_tch, axis=0)) * params.image_int
@@ -76,9 +89,11 @@ def jod_from_q(q, params: Parameters | None = None):
     """The JOD of a pooled ``Q`` (scalar or array, float64); default: the shipped parameters."""
     params = params or default_parameters()
     q = np.asarray(q, dtype=np.float64)
+    # The regression and its chord below JOD_LINEAR_BELOW_Q (module docstring; cvvdp 0.5.7 met2jod).
     qt = JOD_LINEAR_BELOW_Q
     slope = params.jod_a * qt ** (params.jod_exp - 1.0)
-    out = np.where(q <= qt, 10.0 - slope * q, 10.0 - params.jod_a * np.maximum(q, qt) ** params.jod_exp)
+    above = 10.0 - params.jod_a * np.maximum(q, qt) ** params.jod_exp
+    out = np.where(q <= qt, 10.0 - slope * q, above)
     return float(out) if out.ndim == 0 else out
 
 
@@ -101,7 +116,8 @@ def difference_map(d_bands: list, params: Parameters) -> np.ndarray:
     ColorVideoVDP's difference map: each band's ``D`` is pooled across channels at each pixel
     with the weights of steps 2-3 (``N_4``), the bands are recombined as a Laplacian pyramid
     (undoing the doubling of the middle bands), and the result goes through the JOD regression:
-    the map is ``10 - JOD`` per pixel, H x W float32.
+    the map is ``10 - JOD`` per pixel, H x W float32 (cvvdp 0.5.7 ``process_block_of_frames``
+    with ``heatmap="raw"``, which stores ``(10 - JOD) / 10``).
     """
     n = len(d_bands)
     w = band_weights(d_bands[0].shape[0], n, params) * params.image_int

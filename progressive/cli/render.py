@@ -9,7 +9,10 @@ import time
 import warnings
 from pathlib import Path
 
-from . import EXIT_INTERRUPTED, STARTED_AT, command_guard, owns_process
+from ._common import EXIT_INTERRUPTED, STARTED_AT, command_guard, owns_process
+
+#: tev's own default address (kept here as text: the CLI's help must not import the package).
+TEV_DEFAULT = "127.0.0.1:14158"
 
 
 #: The settings the command line sets: flag, setting, metavar, type, and the group of flags of
@@ -108,6 +111,9 @@ def add_render(sub) -> None:
     p.add_argument("--plot", action="store_true",
                    help="also write OUT.png (the convergence curve), OUT.error.png (the final "
                    "error per region) and, with --adaptive, OUT.spp.png (samples per pixel)")
+    p.add_argument("--tev", nargs="?", const=TEV_DEFAULT, metavar="HOST:PORT",
+                   help="send every pass to a running tev viewer, as the image OUT.exr with "
+                   f"its estimated error per region (default address {TEV_DEFAULT}, tev's own)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
 
@@ -115,7 +121,10 @@ def add_render(sub) -> None:
 def _output_path(args) -> Path:
     from ..outputs import check_output
 
-    if args.output:
+    if args.output is not None:
+        if not args.output.strip():
+            raise ValueError("-o/--output is empty: give a file name such as out.exr, or leave "
+                             "it out for the scene's name")
         out = Path(args.output)
     elif args.scene:
         out = Path(Path(args.scene).stem + ".exr")
@@ -195,14 +204,48 @@ class _StartupDeadline:
             self._timer = None
 
 
+def _scene_after_tev(args) -> None:
+    # `--tev scene.xml` (the address left out) reads the scene as the address: a value that is
+    # a scene file is the scene, and the address tev's default.
+    value = args.tev
+    if value and args.scene is None and (value.lower().endswith(".xml") or Path(value).is_file()):
+        args.scene, args.tev = value, TEV_DEFAULT
+
+
+def _print_live_warning(original):
+    """A ``warnings.showwarning`` that prints a live-view warning as one line (over the bar)."""
+    from ..errors import LiveViewWarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if not issubclass(category, LiveViewWarning):
+            return original(message, category, filename, lineno, file, line)
+        from tqdm import tqdm
+
+        tqdm.write(f"progressive render: warning: {message}", file=sys.stderr)
+    return show
+
+
+def _check_flags_apply(args, settings) -> None:
+    """Refuse a flag that the render's settings would ignore (after the scene's own settings,
+    before any pass): it would otherwise be dropped without a word."""
+    if args.aux and settings.denoise == "none":
+        raise ValueError("--aux writes the denoiser's albedo and normal buffers: add --denoise "
+                         "oidn (or denoise in the settings), or drop --aux")
+    if args.tile_px is not None and not settings.adaptive:
+        raise ValueError(f"--tile {args.tile_px} sets the region size of the adaptive render: "
+                         f"add --adaptive (or adaptive = true in the settings), or drop --tile")
+
+
 def cmd_render(args) -> int:
     from .. import settings as settings_mod
     from ..loop.schedule import as_int_seed
 
     g = command_guard()
+    _scene_after_tev(args)
     out = _output_path(args)
     # The flags' settings; the rules between them (a ppd means a display, ...) are the settings'.
     overrides = {setting: getattr(args, setting) for _, setting, *_ in SETTING_FLAGS}
+    overrides["tev"] = args.tev  # its flag takes an optional value: added by hand (add_render)
     preset = args.preset if args.config is None or args.preset else None
     if args.config is None and preset is None:
         preset = settings_mod.DEFAULT_PRESET
@@ -221,6 +264,7 @@ def cmd_render(args) -> int:
 
 def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
     from .. import api, interrupts, settings as settings_mod
+    from ..errors import AdjustedSetting
     from ..outputs import remove_temporaries, write_maps, write_plot, write_render
 
     if resolved.denoise != "none":
@@ -252,9 +296,10 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
         preset, overrides = settings_mod.with_scene_settings(
             preset=settings_mod.PRESET_NOT_GIVEN if args.preset is None else args.preset,
             config=args.config, overrides=overrides, scene=renderer.perceptual)
-        final = settings_mod.resolve(preset=preset, config=args.config, **overrides)
-        if final.time_limit_s != deadline.limit_s:
-            deadline.arm(final.time_limit_s)  # the scene's own limit replaces the flags' one
+        resolved = settings_mod.resolve(preset=preset, config=args.config, **overrides)
+        if resolved.time_limit_s != deadline.limit_s:
+            deadline.arm(resolved.time_limit_s)  # the scene's own limit replaces the flags' one
+    _check_flags_apply(args, resolved)
     checkpoint = out.with_suffix(".ckpt.npz") if (args.checkpoint or args.resume) else None
     if checkpoint is not None:
         remove_temporaries(out)  # what a killed earlier run left mid-write
@@ -268,13 +313,21 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
 
         progress = deadline.hook(ProgressBar() if progress else None)
     try:
-        result = api.render_renderer(
-            renderer, preset=preset, config=args.config, seed=args.seed, overrides=overrides,
-            progress=progress, stop_event=g.stop_event, checkpoint=checkpoint,
-            resume=args.resume, scene_id=api.scene_key(scene_arg, defines), variant=variant,
-            start_s=STARTED_AT)
+        with warnings.catch_warnings():  # restores showwarning
+            # AdjustedSetting: printed below from the result's notes, once, as one line each.
+            warnings.simplefilter("ignore", AdjustedSetting)
+            warnings.showwarning = _print_live_warning(warnings.showwarning)
+            result = api.render_renderer(
+                renderer, preset=preset, config=args.config, seed=args.seed,
+                overrides=overrides, progress=progress, stop_event=g.stop_event,
+                checkpoint=checkpoint, resume=args.resume,
+                scene_id=api.scene_key(scene_arg, defines), variant=variant, start_s=STARTED_AT,
+                live_name=str(out))
     finally:
         deadline.cancel()
+    for note in result.notes:
+        if note not in renderer.notes:
+            print(f"progressive render: warning: {note}", file=sys.stderr)
 
     if result.spp == 0:
         if result.stop_reason == "time_limit":

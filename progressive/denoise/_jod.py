@@ -60,7 +60,8 @@ class JodDenoisedJudge(DenoisedJudge):
     ``threshold`` is the JOD target; the settings give the display and luminance scale.
     """
 
-    def __init__(self, denoiser, settings, *, threshold: float, seed: int = 0, clock=time.perf_counter):
+    def __init__(self, denoiser, settings, *, threshold: float, seed: int = 0,
+                 clock=time.perf_counter):
         energy = VisibilityEnergy(**visibility_kwargs(settings))
         super().__init__(denoiser, energy, threshold=threshold, seed=seed, clock=clock,
                          stop_min_spp=settings.denoise_min_spp)

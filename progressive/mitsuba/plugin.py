@@ -134,7 +134,7 @@ def _make_plugin_class(mi):
             preset, overrides = with_scene_settings(
                 overrides={"max_spp": int(spp)} if int(spp) > 0 else None, scene=self)
             result = render_renderer(renderer, preset=preset, seed=as_int_seed(seed),
-                                     overrides=overrides)
+                                     overrides=overrides, live_name="mi.render")
             self.last_result = result
             # Every channel of the film's bitmap (what the `mitsuba` command writes): Y for a
             # luminance film, else RGB; then alpha and the AOVs of an aov/moment integrator.

@@ -57,15 +57,65 @@ def parse_defines(items: Iterable[str] | None) -> dict[str, str]:
 LOAD_OPTIONS = {"optimize": False}
 
 
+#: A scene parameter where Mitsuba substitutes it: ``$name`` in an attribute value.
+_PARAMETER = re.compile(r"\$([A-Za-z_][A-Za-z0-9_]*)")
+
+
 def _xml_parameters(path: Path) -> list[str]:
     """The ``$name`` parameters an XML scene uses (for error messages)."""
     try:
         text = path.read_text(errors="replace")
     except OSError:
         return []
-    names = set(re.findall(r"\$([A-Za-z_][A-Za-z0-9_]*)", text))
+    names = set(_PARAMETER.findall(text))
     names |= set(re.findall(r"<default\s+name\s*=\s*\"([^\"]+)\"", text))
     return sorted(names)
+
+
+def _unused_defines(mi, path: Path, defines: Mapping[str, str]) -> list[str]:
+    """The defines that no file of the scene substitutes, found before loading.
+
+    Mitsuba's parser (``mi.parser``, a parse without loading anything) lists every file the
+    scene reads, includes too; a define none of them names as ``$name`` is unused. Mitsuba's
+    own check raises a RuntimeError whose text is all it says, which this replaces. A file the
+    parser cannot read is left to the loader, whose message says why.
+    """
+    config = mi.parser.ParserConfig(mi.variant())
+    config.unused_parameters = mi.LogLevel.Debug  # reported below, in one line
+    try:
+        state = mi.parser.parse_file(config, str(path), **defines)
+    except RuntimeError:
+        return []
+    used: set[str] = set()
+    for file in state.files:
+        try:
+            used |= set(_PARAMETER.findall(Path(str(file)).read_text(errors="replace")))
+        except OSError:
+            return []
+    return sorted(set(defines) - used)
+
+
+def check_defines(defines) -> dict[str, str]:
+    """``defines`` as a dict of parameter name to string value; a TypeError or ValueError naming
+    the problem for anything else (a list of ``-D`` strings, a non-name key, a nested value).
+
+    Does not import Mitsuba, so callers check before it loads.
+    """
+    if defines is None:
+        return {}
+    if not isinstance(defines, Mapping):
+        hint = (" (for 'name=value' strings, use progressive.mitsuba.parse_defines)"
+                if isinstance(defines, (list, tuple)) else "")
+        raise TypeError(f"defines must be a dict of scene parameter name to value, got "
+                        f"{type(defines).__name__}{hint}")
+    out = {}
+    for key, value in defines.items():
+        if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
+            raise ValueError(f"defines: bad parameter name {key!r} (letters, digits, _)")
+        if isinstance(value, (dict, list, tuple, set)) or value is None:
+            raise TypeError(f"defines: {key} must be a string or a number, got {value!r}")
+        out[key] = str(value).lower() if isinstance(value, bool) else str(value)
+    return out
 
 
 def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
@@ -96,6 +146,7 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
     TypeError
         For any other kind of ``scene``.
     """
+    defines = check_defines(defines)
     mi = _mi()
     # A variant set with mi.set_variant directly has not run the hooks: the scene may name
     # the perceptual integrator.
@@ -121,29 +172,49 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
             raise FileNotFoundError(f"scene file not found: {path}")
         if not path.is_file():
             raise ValueError(f"scene path is not a file: {path}")
-        kwargs = {str(k): str(v) for k, v in (defines or {}).items()}
+        kwargs = dict(defines)
         taken = sorted(set(kwargs) & {"parallel", "optimize"})
         if taken:
             raise ValueError(f"-D {', '.join(taken)}: Mitsuba's loader takes this name for its "
                              f"own option, so a scene parameter of that name cannot be set; "
                              f"rename ${taken[0]} in {path}")
+        unused = _unused_defines(mi, path, kwargs) if kwargs else []
+        if unused:
+            used = _xml_parameters(path)
+            raise ValueError(f"-D {', '.join(unused)}: scene {path} has no such parameter "
+                             f"(it uses: {', '.join(used) if used else 'none'}); drop the "
+                             f"define or check its spelling")
         try:
             loaded = mi.load_file(str(path), **LOAD_OPTIONS, **kwargs)
-        except Exception as exc:
-            text = str(exc)
-            if "unused parameters" in text.lower():
-                used = _xml_parameters(path)
-                unused = re.findall(r"\$([A-Za-z_][A-Za-z0-9_]*)", text)
-                raise ValueError(
-                    f"-D {', '.join(unused) or '?'}: scene {path} has no such parameter "
-                    f"(it uses: {', '.join(used) if used else 'none'}); drop the define or "
-                    f"check its spelling") from exc
+        except Exception as exc:  # Mitsuba reports every load problem as RuntimeError
             raise ValueError(f"could not load scene {path}: {_short_message(exc)}") from exc
         if not isinstance(loaded, mi.Scene):
             raise ValueError(f"{path} describes a {type(loaded).__name__}, not a <scene>")
         return loaded
     raise TypeError(f"scene must be a mitsuba.Scene, an XML path or a scene dict, got "
                     f"{type(scene).__name__}")
+
+
+def check_sensor_finite(sensor) -> None:
+    """Refuse a sensor with a NaN or infinite parameter (field of view, clip planes, transform).
+
+    Mitsuba loads such a sensor and renders an all-zero image from it, which the stop would call
+    converged: found here, before any pass, as one line naming the parameter.
+    """
+    mi = _mi()
+    params = mi.traverse(sensor)
+    for key in params.keys():
+        value = params[key]
+        value = getattr(value, "matrix", value)  # a transform: its matrix
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            continue  # not a number (a bitmap, a string): not ours to judge
+        if not np.isfinite(array).all():
+            shown = array.ravel()[0] if array.size == 1 else "not finite"
+            raise ValueError(f"the sensor's {key} is {shown}: Mitsuba would render a black image "
+                             f"from it; give the sensor finite values (check its fov, clip "
+                             f"planes and transforms, and the scene's -D values)")
 
 
 def default_scene_dict(resolution: int = 256) -> dict:

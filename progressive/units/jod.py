@@ -167,7 +167,8 @@ class JodEstimator(FrameEstimator):
             self.anchor = None
             return None
         predicted = self.predicted(spp)
-        if predicted is not None and (JOD_MAX - predicted) > EVALUATE_WITHIN * self.deficit_target():
+        far = EVALUATE_WITHIN * self.deficit_target()
+        if predicted is not None and JOD_MAX - predicted > far:
             return predicted
         d = (previous.image - current.image) * np.float32(scale)
         # Where a stop is likely, the same evaluation also pools the regions (the result's map).
