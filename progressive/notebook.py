@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from . import provenance
+from .units import get_unit
 
 #: Long side of the image a notebook shows, pixels (a 256 x 256 PNG is at most 192 KiB).
 THUMBNAIL_PX = 256
@@ -76,8 +77,8 @@ def summary(result) -> list[str]:
                                           if result.resumed_from_spp else "")]
     estimate = provenance.format_value(result.estimated_error, s.unit)
     goal = provenance.format_value(target["threshold"], s.unit)
-    if target["quality_jod"] is not None:
-        goal += f" ({float(target['quality_jod']):.3g} JOD)"
+    if target["quality_jod"] is not None and get_unit(s.unit).jod_of(1.0) is None:
+        goal += f" ({float(target['quality_jod']):.3g} JOD)"  # an error unit's JOD target
     lines.append(f"estimate {estimate} against target {goal}: "
                  f"{provenance.unit_label(s.unit)}")
     if s.viewing == "life-size":

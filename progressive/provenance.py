@@ -187,6 +187,9 @@ def describe(facts: dict) -> list[tuple[str, str]]:
         add("estimate", f"{format_value(facts.get('estimated_error'), unit)} {label}")
         target = format_value(facts.get("target"), unit)
         jod = facts.get("target_quality_jod")
+        entry = _unit(unit)
+        if entry is not None and entry.jod_of(1.0) is not None:
+            jod = None  # the target is a JOD already: "9.50 JOD", not "9.50 JOD (quality 9.5 JOD)"
         if jod is not None:
             target += (f" (quality {float(jod):.3g} JOD)" if facts.get("quality_given", 1)
                        else f" (about {float(jod):.3g} JOD by the calibration)")

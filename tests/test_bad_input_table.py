@@ -96,7 +96,8 @@ CLI_CASES = [
     (R + ["--quality", "inf"], "quality must be a finite number"),
     (R + ["--quality", "-1"], "quality must be a JOD between"),
     (R + ["--quality", "11"], "quality must be a JOD between"),
-    (R + ["--quality", "6.5"], "quality must be a JOD between"),
+    (R + ["--quality", "6.5", "--unit", "visibility"], "quality must be a JOD between"),
+    (R + ["--quality", "10"], "quality must be a JOD between 0 and 10"),
     (R + ["--min-spp", "abc"], "argument --min-spp: invalid int value"),
     (R + ["--min-spp", "1.5"], "argument --min-spp: invalid int value: '1.5'"),
     (R + ["--min-spp", "0"], "min_spp must be a whole number of samples per pixel from 1"),
@@ -131,7 +132,7 @@ CLI_CASES = [
     (R + ["--sensor", "-1"], "sensor index -1 out of range"),
     # render: names
     # The settings' own messages, as for the same value in a file, a scene or an argument.
-    (R + ["--unit", "jnd"], "unknown unit 'jnd' (valid: visibility, relative"),
+    (R + ["--unit", "jnd"], "unknown unit 'jnd'; did you mean 'jod'? (valid: visibility, relative"),
     (R + ["--schedule", "linear"], "unknown schedule 'linear' (valid: doubling, fixed, predictive)"),
     (R + ["--denoise", "optix"], "unknown denoise 'optix' (valid: none, oidn)"),
     (R + ["--model", "modle3"], "unknown model 'modle3'; did you mean 'model3'?"),

@@ -44,10 +44,11 @@ def test_like_prints_measure_error_with_the_renders_settings(render_and_referenc
     report = json.loads(proc.stdout)
     assert report["error"] == pytest.approx(expected, rel=1e-5)
     assert report["threshold"] == data["settings"]["threshold"]
-    # The render's own unit (the presets': visibility), named as the registry names it.
-    assert report["unit"] == data["settings"]["unit"] == "visibility"
-    assert report["unit_label"] == progressive.units.get_unit("visibility").label
-    assert report["below_threshold"] == (expected <= data["settings"]["threshold"])
+    # The render's own unit (the presets': jod), named as the registry names it; whether the
+    # image meets the target is the unit's (a JOD at or above it).
+    assert report["unit"] == data["settings"]["unit"] == "jod"
+    assert report["unit_label"] == progressive.units.get_unit("jod").label
+    assert report["below_threshold"] == (expected >= data["settings"]["threshold"])
     assert report["image"] == str(out)
 
 

@@ -32,7 +32,7 @@ from tev_server import TevServer, decode, free_port
 SCENE = Path(__file__).parent / "data" / "small.xml"
 CLI = [sys.executable, "-m", "progressive.cli"]
 RGB = ["R", "G", "B"]
-MAP = "estimate.visibility"
+MAP = "estimate.jod"  # the presets' unit
 
 
 def clean_image(h=40, w=56):
@@ -274,6 +274,16 @@ def test_a_viewer_started_later_picks_the_render_up(monkeypatch):
     monkeypatch.setattr(_view, "RETRY_S", 0.0)
     port = free_port()
     started = {}
+    # The viewer starts only once the view has found it missing (whatever the machine's load:
+    # a render whose first passes are quick would otherwise reach the third pass first).
+    missed = threading.Event()
+    lost = _view.LiveView._lost
+
+    def lost_and_seen(self, exc):
+        lost(self, exc)
+        missed.set()
+
+    monkeypatch.setattr(_view.LiveView, "_lost", lost_and_seen)
 
     class StartsTev(FakeRenderer):
         calls_made = 0
@@ -281,6 +291,7 @@ def test_a_viewer_started_later_picks_the_render_up(monkeypatch):
         def render_pass(self, spp, seed):
             self.calls_made += 1
             if self.calls_made == 3:
+                assert missed.wait(30), "the view never tried to reach the viewer"
                 started["server"] = TevServer(port)
             return super().render_pass(spp, seed)
 

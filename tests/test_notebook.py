@@ -64,9 +64,8 @@ def test_a_result_shows_itself_small_with_what_it_was():
     assert picture.shape[:2] == (192, 256)  # 1024 x 768 over 4, the aspect kept
     s = result.settings
     assert f"{result.spp} spp, {result.stop_reason}, {len(result.passes)} passes" in html
-    assert (f"estimate {result.estimated_error:.4g} against target {s.threshold:.4g} "
-            f"({s.target()['quality_jod']:.3g} JOD): visible error (multiples of the detection "
-            "threshold)") in html
+    assert (f"estimate {result.estimated_error:.2f} JOD against target {s.threshold:.2f} JOD: "
+            "estimated quality (JOD, ColorVideoVDP)") in html
     assert "viewed on a display at 60 ppd" in html
     assert curve.shape[0] > 100 and curve.shape[1] > 200
 

@@ -85,9 +85,9 @@ def test_a_render_writes_its_facts_into_the_exr(tmp_path):
     p = provenance.PREFIX
     assert got[p + "spp"] == result.spp and got[p + "stop_reason"] == result.stop_reason
     assert got[p + "estimated_error"] == pytest.approx(result.estimated_error, rel=1e-6)
-    assert got[p + "unit"] == "visibility"
-    assert got[p + "unit_label"] == "visible error (multiples of the detection threshold)"
-    assert got[p + "target"] == pytest.approx(result.settings.threshold, rel=1e-6)
+    assert got[p + "unit"] == "jod"  # the presets' unit
+    assert got[p + "unit_label"] == "estimated quality (JOD, ColorVideoVDP)"
+    assert got[p + "target"] == pytest.approx(result.settings.threshold, rel=1e-6) == 8.0
     assert got[p + "target_quality_jod"] == pytest.approx(8.0)  # the draft preset's
     assert got[p + "viewing"] == "display" and got[p + "ppd"] == pytest.approx(60.0)
     assert got[p + "luminance_scale_cd_m2"] == pytest.approx(100.0)
@@ -120,7 +120,7 @@ def rendered(tmp_path_factory):
     folder = tmp_path_factory.mktemp("info")
     out = folder / "small.exr"
     proc = subprocess.run([*CLI, "render", str(SCENE), "-o", str(out), "--preset", "draft",
-                           "--quality", "9.75", "--max-spp", "8", "--checkpoint", "-q",
+                           "--quality", "9.95", "--max-spp", "8", "--checkpoint", "-q",
                            "--seed", "3"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -137,8 +137,8 @@ def test_info_prints_what_the_render_was(rendered):
     assert text.splitlines()[0] == str(rendered)
     assert f"{meta['spp']} spp" in text and f"{len(meta['passes'])} passes" in text
     assert f"stopped      {meta['stop_reason']}" in text
-    assert f"estimate     {meta['estimated_error']:.4g} visible error" in text
-    assert f"target       {meta['target']['threshold']:.4g} (quality 9.75 JOD)" in text
+    assert f"estimate     {meta['estimated_error']:.2f} JOD estimated quality" in text
+    assert "target       9.95 JOD\n" in text  # the jod unit's target is the quality itself
     assert "a display at 60 ppd, 100 cd/m^2 per unit" in text
     assert f"Mitsuba {mitsuba_version()} ({meta['variant']})" in text
     assert f"{SCENE} (hash " in text and "preset       draft, seed 3" in text
@@ -199,7 +199,7 @@ def test_a_resumed_render_updates_the_header(rendered, tmp_path):
         shutil.copy(path, tmp_path / path.name)
     before = header(out)[provenance.PREFIX + "spp"]
     proc = subprocess.run([*CLI, "render", str(SCENE), "-o", str(out), "--preset", "draft",
-                           "--quality", "9.75", "--max-spp", "16", "--resume", "-q",
+                           "--quality", "9.95", "--max-spp", "16", "--resume", "-q",
                            "--seed", "3"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr

@@ -276,8 +276,8 @@ class Jod(Unit):
     supports_regions = True
 
     def format(self, value: float, spec: str = ".2f") -> str:
-        # JODs read to two decimals ("9.52 JOD"); a target given as "g" stays as given ("9.5").
-        return super().format(value, spec if spec.endswith("g") else ".2f")
+        # JODs read to two decimals ("9.52 JOD"); a target asked for as "g" as given ("9.5").
+        return super().format(value, "g" if spec == "g" else ".2f")
 
     def jod_of(self, estimate: float) -> float:
         return float(estimate)
