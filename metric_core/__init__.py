@@ -12,8 +12,10 @@ References
 [Rushmeier1995] (entries in :mod:`metric_core.references`)
 """
 
-from . import csf
+from . import csf, cvvdp
+from ._validation import closest_name, lookup
 from .csf import CSFS
+from .cvvdp import JodModel, JodResult, jod, jod_map, prepare_noisy
 from .errormap import error_map, error_map_prepared, pool_tiles, relative_tile_error
 from .geometry import ViewingGeometry
 from .io import read_image, tonemap_srgb, write_exr, write_map_png, write_png
@@ -46,15 +48,18 @@ from .visibility import (
 )
 
 __all__ = [
-    "BOUNDARIES", "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "compare", "csf",
+    "BOUNDARIES", "CSFS", "MODELS", "Metric", "Prepared", "ViewingGeometry", "closest_name",
+    "compare", "csf",
     "daly_amplitude_nonlinearity", "difference_energy", "distance", "error_map",
     "error_map_prepared", "relative_tile_error", "flat_image", "get_boundary", "get_model",
-    "luminance", "pool_tiles", "prepare",
+    "lookup", "luminance", "pool_tiles", "prepare",
     "random_image", "ratios", "read_image", "relative_error", "tonemap_srgb", "write_exr",
     "write_map_png", "write_png",
     # the threshold-scaled unit
     "Display", "VisibilityFrame", "pool_regions", "prepare_visibility", "visible_contrast",
     "visible_difference", "visible_error", "visible_error_map", "visible_region_error",
+    # ColorVideoVDP's image path, our own (issue 19)
+    "JodModel", "JodResult", "cvvdp", "jod", "jod_map", "prepare_noisy",
 ]
 
 __version__ = "0.1.0"

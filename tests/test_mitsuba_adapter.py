@@ -7,6 +7,7 @@ and a wrong weighting (e.g. averaging developed passes with a wide filter) would
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -528,8 +529,10 @@ def test_plugin_from_dict_with_mi_render(mi, fake_api):
     assert isinstance(image, mi.TensorXf) and image.shape == (16, 16, 3)
     call = fake_api[-1]
     assert call["preset"] == "draft" and call["seed"] == 3
+    # The plugin hands its parameters on as they are; the rule "a ppd means a display" is the
+    # settings' (Settings.from_layers), for every entry point.
     assert call["overrides"] == {"threshold": 0.05, "min_spp": 2, "max_spp": 8, "ppd": 30.0,
-                                 "viewing": "display", "schedule": "doubling"}
+                                 "schedule": "doubling"}
     assert call["renderer"].integrator is integrator.nested
     assert integrator.last_result is not None
     # The passes ran with the nested integrator (max_depth 2), not a default path tracer.
@@ -570,9 +573,10 @@ def test_plugin_defaults_and_errors(mi, variant):
     # A renderer built on a scene whose integrator is perceptual uses the wrapped one.
     assert ma.MitsubaRenderer(d).integrator is not None
     for bad, match in [({"threshhold": 0.1}, "did you mean 'threshold'"),
-                       ({"min_spp": 2.5}, "min_spp must be an integer"),
-                       ({"threshold": -1.0}, "threshold must be > 0"),
-                       ({"min_spp": 8, "max_spp": 4}, "exceeds max_spp"),
+                       ({"min_spp": 2.5}, "perceptual: 'min_spp' must be int, got 2.5"),
+                       ({"threshold": -1.0}, "perceptual: threshold must be positive"),
+                       ({"min_spp": 8, "max_spp": 4}, "perceptual: min_spp .8. is larger than "
+                                                      "max_spp .4."),
                        ({"a": {"type": "path"}, "b": {"type": "path"}}, "one nested")]:
         d["integrator"] = {"type": "perceptual", **bad}
         with pytest.raises(ValueError, match=match):
@@ -609,3 +613,33 @@ def test_plugin_quality_and_unit_reach_the_settings(mi):
     mi.render(scene, seed=1)
     s = scene.integrator().last_result.settings
     assert (s.unit, s.quality, s.threshold) == ("visibility", 0.0, 3.0)
+
+
+API_FALLBACK_SCRIPT = r"""
+import json, sys, warnings
+import progressive
+import progressive.mitsuba as ma
+
+ma.backend.find_libllvm = lambda *args, **kwargs: None   # as on a machine without LLVM >= 16
+with warnings.catch_warnings(record=True) as seen:
+    warnings.simplefilter("always")
+    result = progressive.render(sys.argv[1], max_spp=2, min_spp=1, progress=False)
+print(json.dumps({"variant": result.variant, "notes": list(result.notes),
+                  "warnings": [str(w.message) for w in seen if w.category is RuntimeWarning],
+                  "where": [w.filename for w in seen if w.category is RuntimeWarning]}))
+"""
+
+
+def test_the_apis_scalar_fallback_reaches_the_caller():
+    # As the CLI prints it: a warning, and the first of the result's notes (issue 21).
+    env = {k: v for k, v in os.environ.items() if k != "DRJIT_LIBLLVM_PATH"}
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")
+    scene = Path(__file__).parent / "data" / "small.xml"
+    done = subprocess.run([sys.executable, "-c", API_FALLBACK_SCRIPT, str(scene)], cwd=REPO,
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.splitlines()[-1])
+    assert out["variant"] == "scalar_rgb"
+    assert out["notes"][0].startswith("Mitsuba is using the slow 'scalar_rgb' variant")
+    assert out["warnings"] == [out["notes"][0]]
+    assert out["where"] == ["<string>"]  # the caller's line, not the library's

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from _progressive_libllvm import MIN_LLVM_MAJOR, llvm_dir_major, llvm_major
-from metric_core._validation import closest_name
+from metric_core import closest_name
 from progressive.errors import LibLLVMUnusable
 
 
