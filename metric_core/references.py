@@ -92,6 +92,11 @@ REFERENCES: dict[str, Reference] = {r.key: r for r in (
               "Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y. & Chapiro, A. (2024). "
               "ColorVideoVDP: a visual difference predictor for image, video and display "
               "distortions. *ACM Transactions on Graphics* 43(4), 129.", doi="10.1145/3658144"),
+    Reference("Mantiuk2021",
+              "Mantiuk, R. K., Denes, G., Chapiro, A., Kaplanyan, A., Rufo, G., Bachy, R., "
+              "Lian, T. & Patney, A. (2021). FovVideoVDP: a visible difference predictor for wide "
+              "field-of-view video. *ACM Transactions on Graphics* 40(4), 49.",
+              doi="10.1145/3450626.3459831"),
     Reference("Ramani2008",
               "Ramani, S., Blu, T. & Unser, M. (2008). Monte-Carlo SURE: a black-box "
               "optimization of regularization parameters for general denoising algorithms. "

@@ -7,6 +7,8 @@ asv suites: common set-up in one place, a file per question, results machine-rea
   ``--out``, ``--reanalyse``; the one-line refusal with exit code 2);
 - :mod:`~benchmarks.toolkit.store`: the results folder and the cache, atomic writes;
 - :mod:`~benchmarks.toolkit.judging`: ColorVideoVDP under issue 11's protocol (:func:`judge`);
+- :mod:`~benchmarks.toolkit.fovvideovdp`: FovVideoVDP at the same display, the second judge
+  (:func:`fov_judge`);
 - :mod:`~benchmarks.toolkit.measure`: renderers of suite scenes, the denoiser's guides, true
   error without the reference's noise, the JOD oracle's interpolation;
 - :mod:`~benchmarks.toolkit.figures`: matplotlib off-screen, saving, the comparison picture.
@@ -17,6 +19,8 @@ only public names of ``progressive`` and ``metric_core``.
 
 from .cli import Cli, Scenes, log, saved_results
 from .errors import BadInput
+from .fovvideovdp import (FovJudge, FovJudgeMissing, available as fov_judge_available, fov_judge,
+                          fvvdp_version)
 from .figures import DPI, comparison_figure, pyplot, save_figure
 from .judging import (Judge, JudgeMissing, JudgeProtocol, Judgement, available as judge_available,
                     cvvdp_version, flip_mean, judge)
@@ -25,9 +29,10 @@ from .store import (CACHE_DIR, RESULTS_DIR, ROOT, JsonCache, cache_key, cached_a
                     write_json, write_text)
 
 __all__ = [
-    "BadInput", "CACHE_DIR", "Cli", "DPI", "Judge", "JudgeMissing", "JudgeProtocol", "Judgement",
+    "BadInput", "CACHE_DIR", "Cli", "DPI", "FovJudge", "FovJudgeMissing", "Judge", "JudgeMissing", "JudgeProtocol", "Judgement",
     "JsonCache", "RESULTS_DIR", "ROOT", "Scenes", "cache_key", "cached_arrays", "comparison_figure",
-    "crossing_spp", "cvvdp_version", "debias", "doubling", "flip_mean", "fmt", "judge",
+    "crossing_spp", "cvvdp_version", "debias", "doubling", "flip_mean", "fmt", "fov_judge",
+    "fov_judge_available", "fvvdp_version", "judge",
     "judge_available", "log", "pyplot", "read_json", "render_features", "renderer",
     "save_figure", "saved_results", "write_json", "write_text",
 ]

@@ -163,14 +163,19 @@ def available() -> bool:
     return True
 
 
-@lru_cache(maxsize=1)
-def cvvdp_version() -> str:
+def installed_version(package: str) -> str:
+    """The installed release of ``package``; "" where it is not installed."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
-        return version(PACKAGE)
+        return version(package)
     except PackageNotFoundError:
         return ""
+
+
+@lru_cache(maxsize=1)
+def cvvdp_version() -> str:
+    return installed_version(PACKAGE)
 
 
 def _as_rgb(image, name: str) -> np.ndarray:
