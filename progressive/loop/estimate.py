@@ -10,12 +10,13 @@ uncorrected change falls like 1/N, twice as fast as the error, and would stop fa
 This turns the closing section of [Rushmeier1995] ("the metric tells when to stop") into a stopping rule.
 
 The change is measured in the settings' unit, by the unit's own frame estimator
-(:meth:`progressive.units.Unit.estimator`): ``visibility`` (:mod:`progressive.units.visibility`,
-the default: the frame difference as contrast at the newer frame's adaptation, filtered by
-Daly's CSF [Daly1993], in multiples of the detection threshold) or ``relative``
-(:mod:`progressive.units.relative`: the CSF-filtered difference relative to the frame's energy,
-then :func:`signal_relative`). Either is multiplied by ``settings.calibration`` (measured
-against references in the benchmarks).
+(:meth:`progressive.units.Unit.estimator`): ``jod`` (:mod:`progressive.units.jod`, the presets':
+the frame's JOD, estimated from the frame and the scaled change of its last pass), ``visibility``
+(:mod:`progressive.units.visibility`: the frame difference as contrast at the newer frame's
+adaptation, filtered by Daly's CSF [Daly1993], in multiples of the detection threshold) or
+``relative`` (:mod:`progressive.units.relative`: the CSF-filtered difference relative to the
+frame's energy, then :func:`signal_relative`). The error units' estimates are multiplied by
+``settings.calibration`` (measured against references in the benchmarks).
 
 References
 ----------
