@@ -327,6 +327,8 @@ def run_one(src, renderer, arm: Arm, preset: str, ppd: float, seed: int, scale: 
         return {"unavailable": str(exc)}, None
     record = {"key": key, "spp": int(result.spp), "stop_reason": result.stop_reason,
               "estimate": result.estimated_error, "unit": result.settings.unit,
+              "estimated_jod": getattr(result, "estimated_jod", None),
+              "estimator": getattr(result, "estimator", None),
               "target": result.settings.target(), "wall_s": time.perf_counter() - t0,
               "passes": [[int(p.spp_total), p.estimated_error] for p in result.passes],
               "notes": list(result.notes), "denoise": result.denoise and {

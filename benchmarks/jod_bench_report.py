@@ -125,9 +125,16 @@ def _stats(runs, names, oracle, target, min_spp, judged) -> dict:
     return out
 
 
+def estimated_jod(run: dict) -> float | None:
+    """The run's estimated JOD at the stop (None where its unit estimates no JOD)."""
+    if run.get("estimated_jod") is not None:
+        return run["estimated_jod"]
+    return run.get("estimate") if run.get("unit") == "jod" else None
+
+
 def _estimate_errors(runs) -> dict:
-    errs = [r["estimate"] - r["jod"]["cvvdp"] for r in runs
-            if r.get("unit") == "jod" and r.get("estimate") is not None and r.get("jod")]
+    errs = [estimated_jod(r) - r["jod"]["cvvdp"] for r in runs
+            if estimated_jod(r) is not None and r.get("jod")]
     if not errs:
         return {}
     a = np.abs(errs)
@@ -409,8 +416,8 @@ def write(data: dict, folder: Path, name: str) -> str:
 
 def figures(data: dict, folder: Path) -> list[Path]:
     """The estimated JOD at the stop against the judged one, per run (stops in the jod unit)."""
-    runs = [r for r in data["runs"] if r.get("unit") == "jod" and r.get("jod")
-            and r.get("estimate") is not None]
+    runs = [{**r, "estimate": estimated_jod(r)} for r in data["runs"]
+            if r.get("jod") and estimated_jod(r) is not None]
     if not runs:
         return []
     plt = tk.pyplot()

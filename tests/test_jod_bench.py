@@ -195,7 +195,8 @@ def test_second_judge_scores_identity_10_and_noise_lower_at_30_ppd():
     j60, j30 = tk.fov_judge(ppd=60.0), tk.fov_judge(ppd=30.0)
     assert j60.jod(ref, ref) == pytest.approx(10.0, abs=1e-4)
     assert 0 < j30.jod(noisy, ref) < j60.jod(noisy, ref) < 10
-    assert j60.protocol.as_dict()["eotf"] == "linear" and j60.protocol.threads == 1
+    assert j60.protocol.as_dict()["eotf"] == "linear"
+    assert j60.protocol.as_dict()["display"]["torch_threads"] == 1
 
 
 @pytest.mark.slow

@@ -88,13 +88,12 @@ def fov_for_ppd(width_px: int, ppd: float) -> float:
 @dataclass(frozen=True)
 class FovJudgeProtocol:
     """The second judge's set-up, recorded with its results: the first judge's display
-    (``display``, one declaration of it) and what pyfvvdp adds."""
+    (``display``, one declaration of it, with the PyTorch thread count) and what pyfvvdp adds."""
 
     display: JudgeProtocol
     eotf: str = "linear"
     color_space: str = "sRGB"
     foveated: bool = False
-    threads: int = THREADS
     fvvdp_version: str = ""
 
     @property
