@@ -130,7 +130,8 @@ SMALL = Scale("small", 32, {}, (60.0, 30.0), (0,), (0,), {}, 32, 32, 64, {"*": 6
 # --- the stops under test -------------------------------------------------------------------
 
 def parse_arm(words: list[str]) -> Arm:
-    """``NAME KEY=VALUE ...`` (values in TOML: ``min_spp=16``, ``unit="jod"`` or ``unit=jod``)."""
+    """``NAME KEY=VALUE ...`` (values in TOML: ``min_spp=16``, ``unit="jod"`` or ``unit=jod``);
+    ``KEY+=VALUE`` adds to each preset's own value (``quality+=0.05``: a margin on its target)."""
     name, *pairs = words
     overrides = {}
     for pair in pairs:
@@ -144,18 +145,33 @@ def parse_arm(words: list[str]) -> Arm:
     return Arm(name, overrides, "given on the command line")
 
 
+def arm_settings(arm: Arm, preset: str) -> dict:
+    """The arm's settings over ``preset``: its values, and its ``KEY+`` increments added to the
+    preset's own (under the arm's other values)."""
+    absolute = {k: v for k, v in arm.overrides.items() if not k.endswith("+")}
+    own = progressive.resolve_settings(preset=preset, **absolute)
+    for key, step in arm.overrides.items():
+        if key.endswith("+"):
+            name = key[:-1]
+            if not hasattr(own, name) or isinstance(getattr(own, name), (str, bool)):
+                raise ValueError(f"{name}+= needs a numeric setting, and {name!r} is not one")
+            absolute[name] = getattr(own, name) + step
+    return absolute
+
+
 def check_arm(arm: Arm) -> None:
     """Refuse an arm whose settings do not resolve (before anything renders)."""
     for preset in PRESETS:
         try:
-            progressive.resolve_settings(preset=preset, **arm.overrides)
+            progressive.resolve_settings(preset=preset, **arm_settings(arm, preset))
         except (ValueError, TypeError) as exc:
             raise tk.BadInput(f"stop {arm.name}: {exc}") from None
 
 
 def run_overrides(arm: Arm, preset: str, ppd: float, scale: Scale) -> dict:
-    own = progressive.resolve_settings(preset=preset, **arm.overrides)
-    return {"viewing": "display", "ppd": float(ppd), **arm.overrides,
+    mine = arm_settings(arm, preset)
+    own = progressive.resolve_settings(preset=preset, **mine)
+    return {"viewing": "display", "ppd": float(ppd), **mine,
             "max_spp": min(own.max_spp, scale.run_max_spp),
             "min_spp": min(own.min_spp, scale.run_max_spp)}
 

@@ -285,6 +285,7 @@ def markdown(data: dict) -> str:
     lines += _references(data)
     lines += _goal_tables(data, out)
     lines += _method_tables(data, out)
+    lines += _pass_table(data)
     lines += _per_scene(data, out)
     return "\n".join(lines) + "\n"
 
@@ -403,6 +404,63 @@ def _per_scene(data, out) -> list:
                 + ", ".join(f"{r['jod']['cvvdp']:.2f} ({r['jod']['fvvdp']:.2f})" for r in runs)
                 + f" | {', '.join(tk.fmt(r['estimate']) for r in runs)} | "
                 f"{', '.join(sorted({r['stop_reason'] for r in runs}))} |")
+    return lines
+
+
+#: JOD bands of the estimate along the run (by the ladder's judged JOD at the pass's spp).
+PASS_BANDS = ((0.0, 7.0), (7.0, 8.0), (8.0, 9.0), (9.0, 9.5), (9.5, 10.0))
+
+
+def ladder_jod_at(ladder: dict, ppd, spp: float) -> float | None:
+    """The median ladder's judged JOD at ``spp``, linear in log2 spp (None off the ladder)."""
+    curve = median_curve(ladder, ppd)
+    if not curve or not curve[0][0] <= spp <= curve[-1][0]:
+        return None
+    return float(np.interp(math.log2(spp), [math.log2(n) for n, _ in curve],
+                           [j for _, j in curve]))
+
+
+def pass_bias(data: dict) -> list:
+    """Every pass's estimated JOD (stops in the jod unit) against the ladder's judged JOD at
+    the same spp, per band of the latter: where along a run the estimate goes wrong. (The
+    ladder has seeds of its own: its JOD at an spp is the scene's, not the run's frame's, so
+    this adds the seed-to-seed spread, a few hundredths of a JOD.)"""
+    out = []
+    for arm in data["arms"]:
+        diffs = []
+        for r in data["runs"]:
+            if r["arm"] != arm or r.get("unit") != "jod" or not _judged(data):
+                continue
+            for n, e in r["passes"]:
+                truth = None if e is None else ladder_jod_at(data["ladders"][r["scene"]],
+                                                             r["ppd"], n)
+                if truth is not None:
+                    diffs.append((truth, e - truth, r["scene"]))
+        for lo, hi in PASS_BANDS:
+            band = [(d, s) for j, d, s in diffs if lo <= j < hi]
+            if band:
+                worst = max(band)
+                out.append({"arm": arm, "band": [lo, hi], "passes": len(band),
+                            "median": float(np.median([d for d, _ in band])),
+                            "p90": float(np.percentile([d for d, _ in band], 90)),
+                            "max": worst[0], "max_scene": worst[1]})
+    return out
+
+
+def _pass_table(data) -> list:
+    rows = pass_bias(data)
+    if not rows:
+        return []
+    lines = ["", "### The estimate along the run", "",
+             "Every pass's estimated JOD minus the ladder's judged JOD at the same spp "
+             "(median over the ladder's seeds; > 0: optimistic), by the latter's band. A pass "
+             "whose estimate is far above the truth but below the target does not stop the "
+             "run; it feeds the schedule's prediction.", "",
+             "| stop | judged JOD band | passes | median | p90 | max (scene) |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['arm']} | {r['band'][0]:g}–{r['band'][1]:g} | {r['passes']} | "
+                     f"{r['median']:+.2f} | {r['p90']:+.2f} | {r['max']:+.2f} ({r['max_scene']}) |")
     return lines
 
 

@@ -159,6 +159,20 @@ def test_a_stop_of_ones_own_reads_toml_values():
         jb.parse_arm(["mine", "min_spp"])
 
 
+def test_an_increment_adds_to_each_presets_own_value():
+    arm = jb.parse_arm(["margin", "unit=jod", "quality+=0.05", "min_spp+=4"])
+    assert arm.overrides == {"unit": "jod", "quality+": 0.05, "min_spp+": 4}
+    for preset in jb.PRESETS:
+        own = jb.progressive.resolve_settings(preset=preset)
+        mine = jb.arm_settings(arm, preset)
+        assert mine == {"unit": "jod", "quality": pytest.approx(own.quality + 0.05),
+                        "min_spp": own.min_spp + 4}
+        over = jb.run_overrides(arm, preset, 30.0, jb.FULL)
+        assert over["ppd"] == 30.0 and over["min_spp"] == own.min_spp + 4
+    with pytest.raises(tk.BadInput, match="unit\+= needs a numeric setting"):
+        jb.check_arm(jb.parse_arm(["bad", "unit+=1"]))
+
+
 @pytest.mark.parametrize("argv, problem", [
     (["--stops", "nope"], "unknown stop 'nope' (known: jod, visibility"),
     (["--stop", "mine", "min_spp=-3"], "stop mine: "),
