@@ -299,3 +299,14 @@ def test_small_run_report_leaves_the_judge_out_only_where_it_is_missing(small):
     else:
         assert "Judge columns left out" in text and all(r["jod"] is None for r in data["runs"])
     assert json.loads((folder / "out" / "jod_bench_small.json").read_text())["complete"]
+
+
+def test_the_estimate_along_the_run_is_read_against_the_ladder_at_each_pass():
+    run = _run("a", 16, 9.6, preset="final", estimate=9.5)
+    run["passes"] = [[2, None], [4, 8.5], [8, 9.0], [100, 9.9]]   # 100 spp: off the ladder
+    bias = rep.pass_bias(_data(LADDERS, [run]))
+    # The ladder of a is 8.0 at 4 spp and 8.8 at 8 (half way in log2 between 8.0 and 9.6).
+    [band] = [b for b in bias if b["arm"] == "jod"]
+    assert band["band"] == [8.0, 9.0] and band["passes"] == 2
+    assert band["median"] == pytest.approx(((8.5 - 8.0) + (9.0 - 8.8)) / 2)
+    assert band["max"] == pytest.approx(0.5) and band["max_scene"] == "a"
