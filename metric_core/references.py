@@ -107,6 +107,11 @@ REFERENCES: dict[str, Reference] = {r.key: r for r in (
               "Mannos, J. L. & Sakrison, D. J. (1974). The effects of a visual fidelity "
               "criterion on the encoding of images. *IEEE Transactions on Information Theory* "
               "20(4), 525-536."),
+    Reference("Mantiuk2021",
+              "Mantiuk, R. K., Denes, G., Chapiro, A., Kaplanyan, A., Rufo, G., Bachy, R., "
+              "Lian, T. & Patney, A. (2021). FovVideoVDP: a visible difference predictor for wide "
+              "field-of-view video. *ACM Transactions on Graphics* 40(4), 49.",
+              doi="10.1145/3450626.3459831"),
     Reference("Mantiuk2024",
               "Mantiuk, R. K., Hanji, P., Ashraf, M., Asano, Y. & Chapiro, A. (2024). "
               "ColorVideoVDP: a visual difference predictor for image, video and display "
