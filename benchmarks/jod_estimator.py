@@ -151,7 +151,8 @@ def render_ladder(src: Source, renderer, seed: int, max_spp: int, log) -> Ladder
         spp += size
         _save_ladder(_ladder_path(src, seed), passes)
     log(f"ladder {src.name} seed {seed}: {spp} spp ({time.perf_counter() - t0:.0f} s)")
-    return Ladder(passes)
+    # What is on disk (float32 sums), so that a fresh ladder and a cached one are the same data.
+    return load_ladder(src, seed) if passes else Ladder(passes)
 
 
 def _save_ladder(path: Path, passes) -> None:
