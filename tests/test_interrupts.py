@@ -27,6 +27,16 @@ REPO = Path(__file__).resolve().parent.parent
 CLI = [sys.executable, "-m", "progressive.cli"]
 
 
+@pytest.fixture(autouse=True)
+def _sigint_default():
+    """Start from Python's own SIGINT handler. A test run started in the background inherits
+    SIGINT ignored (the shell's convention for background jobs, which the guard respects: an
+    ignored signal stays ignored); these tests send themselves SIGINT, so they set it."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 def _settings(**kw):
     base = dict(unit="relative", model="fft", threshold=1e-9, min_spp=1, max_spp=4096,
                 initial_spp=2,
