@@ -36,13 +36,12 @@ import numpy as np
 
 import metric_core
 import progressive
+from benchmarks import references
+from benchmarks import toolkit as tk
+from progressive import PassSums
 from progressive import loop as controller
 from progressive import mitsuba as adapter
 from progressive import settings as settings_mod
-from progressive import PassSums
-
-from benchmarks import references
-from benchmarks import toolkit as tk
 
 MODEL = "model3"
 WORST_FACTOR = 1.5
@@ -77,12 +76,15 @@ def true_errors(image, ref, settings, residual) -> dict:
 def uniform_curve(renderer, ref, residual, seed, max_spp) -> dict:
     """True whole-frame error of uniform renders at each power of two (a doubling trace)."""
     curve = {}
-    s = controller.effective_settings(_settings(threshold=1e-9, min_spp=1, max_spp=max_spp),
-                                      renderer)
+    s = controller.effective_settings(
+        _settings(threshold=1e-9, min_spp=1, max_spp=max_spp), renderer
+    )
 
     def keep(record, image, elapsed_s):
-        curve[record.spp_total] = (progressive.measure_error(image, ref.image, settings=s),
-                                   elapsed_s)
+        curve[record.spp_total] = (
+            progressive.measure_error(image, ref.image, settings=s),
+            elapsed_s,
+        )
 
     controller.run(renderer, s, seed=seed, on_pass=keep)
     return {n: (tk.debias(e, residual), t) for n, (e, t) in curve.items()}
@@ -109,8 +111,9 @@ def cycles_peer(renderer, *, threshold: float, seed: int, start_spp: int, max_sp
     h, w = renderer.height, renderer.width
     t0 = time.perf_counter()
     first = controller.render_pass_chunked(renderer, start_spp // 2, controller.pass_seed(seed, 0))
-    sums = first + controller.render_pass_chunked(renderer, start_spp // 2,
-                                                  controller.pass_seed(seed, 1))
+    sums = first + controller.render_pass_chunked(
+        renderer, start_spp // 2, controller.pass_seed(seed, 1)
+    )
     prev, spp = first.develop(), np.full((h, w), start_spp, dtype=np.int64)
     index = 2
     while True:
@@ -118,8 +121,9 @@ def cycles_peer(renderer, *, threshold: float, seed: int, start_spp: int, max_sp
         # I - A with A the first half: with doubling, the frame before the pixel's last pass.
         err = np.abs(cur - prev).sum(axis=2) / (1e-4 + np.sqrt(np.maximum(cur.sum(axis=2), 0)))
         padded = np.pad(err, 1, mode="edge")
-        windowed = np.max([padded[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)],
-                          axis=0)
+        windowed = np.max(
+            [padded[dy : dy + h, dx : dx + w] for dy in range(3) for dx in range(3)], axis=0
+        )
         active = (windowed > threshold) & (spp < max_spp)
         if not active.any():
             break
@@ -162,89 +166,154 @@ def run(*, small: bool, scene_names=None, progress=True) -> dict:
             curve = uniform_curve(renderer, ref, residual, seed, max_spp)
             for tname, threshold in targets.items():
                 for mode in ("adaptive", "whole-frame"):
-                    r = progressive.render_renderer(renderer, preset="preview", seed=seed,
-                                                    overrides=dict(model=MODEL, threshold=threshold,
-                                                                   viewing="life-size",
-                                                                   max_spp=max_spp,
-                                                                   adaptive=mode == "adaptive"))
+                    r = progressive.render_renderer(
+                        renderer,
+                        preset="preview",
+                        seed=seed,
+                        overrides=dict(
+                            model=MODEL,
+                            threshold=threshold,
+                            viewing="life-size",
+                            max_spp=max_spp,
+                            adaptive=mode == "adaptive",
+                        ),
+                    )
                     errs = true_errors(r.image, ref, r.settings, residual)
-                    rows.append({"scene": name, "seed": seed, "target": tname,
-                                 "threshold": threshold, "mode": mode,
-                                 "spp": float(r.spp_map.mean()) if r.spp_map is not None else r.spp,
-                                 "wall_s": r.wall_s, "stop_reason": r.stop_reason,
-                                 "equal_error_uniform_spp": equal_error_spp(curve, errs["true"]),
-                                 "flip": tk.flip_mean(ref.image, r.image, ppd), **errs})
+                    rows.append(
+                        {
+                            "scene": name,
+                            "seed": seed,
+                            "target": tname,
+                            "threshold": threshold,
+                            "mode": mode,
+                            "spp": float(r.spp_map.mean()) if r.spp_map is not None else r.spp,
+                            "wall_s": r.wall_s,
+                            "stop_reason": r.stop_reason,
+                            "equal_error_uniform_spp": equal_error_spp(curve, errs["true"]),
+                            "flip": tk.flip_mean(ref.image, r.image, ppd),
+                            **errs,
+                        }
+                    )
             for tau in PEER_THRESHOLDS:
-                image, spp, secs = cycles_peer(renderer, threshold=tau, seed=seed,
-                                               start_spp=16, max_spp=max_spp)
+                image, spp, secs = cycles_peer(
+                    renderer, threshold=tau, seed=seed, start_spp=16, max_spp=max_spp
+                )
                 errs = true_errors(image, ref, base, residual)
-                peer_runs.append({"scene": name, "seed": seed, "tau": tau,
-                                  "spp": float(spp.mean()), "wall_s": secs,
-                                  "equal_error_uniform_spp": equal_error_spp(curve, errs["true"]),
-                                  "flip": tk.flip_mean(ref.image, image, ppd), **errs})
-            rows.append({"scene": name, "seed": seed, "mode": "uniform curve",
-                         "curve": {str(n): e for n, (e, _) in curve.items()}})
+                peer_runs.append(
+                    {
+                        "scene": name,
+                        "seed": seed,
+                        "tau": tau,
+                        "spp": float(spp.mean()),
+                        "wall_s": secs,
+                        "equal_error_uniform_spp": equal_error_spp(curve, errs["true"]),
+                        "flip": tk.flip_mean(ref.image, image, ppd),
+                        **errs,
+                    }
+                )
+            rows.append(
+                {
+                    "scene": name,
+                    "seed": seed,
+                    "mode": "uniform curve",
+                    "curve": {str(n): e for n, (e, _) in curve.items()},
+                }
+            )
             if bar:
                 bar.update(1)
     if bar:
         bar.close()
-    return {"scale": "small" if small else "full", "targets": targets, "seeds": list(seeds),
-            "max_spp": max_spp, "rows": rows, "peer_runs": peer_runs, "scenes": names,
-            "seconds": time.perf_counter() - start, "variant": renderer.variant}
+    return {
+        "scale": "small" if small else "full",
+        "targets": targets,
+        "seeds": list(seeds),
+        "max_spp": max_spp,
+        "rows": rows,
+        "peer_runs": peer_runs,
+        "scenes": names,
+        "seconds": time.perf_counter() - start,
+        "variant": renderer.variant,
+    }
 
 
 def converging_scenes(report: dict) -> list[str]:
     """Scenes whose uniform curve reaches every target within the cap."""
     curves = {r["scene"]: r["curve"] for r in report["rows"] if r["mode"] == "uniform curve"}
-    return [s for s in report["scenes"]
-            if all(min(curves[s].values()) <= t for t in report["targets"].values())]
+    return [
+        s
+        for s in report["scenes"]
+        if all(min(curves[s].values()) <= t for t in report["targets"].values())
+    ]
 
 
 def summarise(report: dict, scenes=None) -> dict:
     out = {"by_mode": [], "peer": []}
     scenes = list(scenes or report["scenes"])
-    report = {**report, "rows": [r for r in report["rows"] if r["scene"] in scenes],
-              "peer_runs": [p for p in report["peer_runs"] if p["scene"] in scenes]}
+    report = {
+        **report,
+        "rows": [r for r in report["rows"] if r["scene"] in scenes],
+        "peer_runs": [p for p in report["peer_runs"] if p["scene"] in scenes],
+    }
     for tname, threshold in report["targets"].items():
         for mode in ("adaptive", "whole-frame"):
             rs = [r for r in report["rows"] if r.get("target") == tname and r["mode"] == mode]
             if not rs:
                 continue
-            out["by_mode"].append({
-                "target": tname, "threshold": threshold, "mode": mode, "runs": len(rs),
-                "total_spp": sum(float(np.mean([r["spp"] for r in rs if r["scene"] == s]))
-                                 for s in scenes),
-                "equal_error_uniform_spp": sum(float(np.mean(
-                    [r["equal_error_uniform_spp"] for r in rs if r["scene"] == s]))
-                    for s in scenes),
-                "wall_s": sum(r["wall_s"] for r in rs) / len(report["seeds"]),
-                "true_mean": float(np.mean([r["true"] for r in rs])),
-                "worst_region_mean": float(np.mean([r["worst_region"] for r in rs])),
-                "worst_within_share": float(np.mean([r["worst_region"] <= WORST_FACTOR * threshold
-                                                     for r in rs])),
-                "seam_ratio_median": float(np.median([r["seam_ratio"] for r in rs])),
-                "flip_mean": float(np.mean([r["flip"] for r in rs])),
-                # 1% slack: the whole-frame stop *is* a uniform render of the curve's seed, so its
-                # equal-error spp equals its own spp up to interpolation round-off.
-                "fewer_than_oracle_share": float(np.mean(
-                    [r["spp"] < 0.99 * r["equal_error_uniform_spp"] for r in rs])),
-            })
+            out["by_mode"].append(
+                {
+                    "target": tname,
+                    "threshold": threshold,
+                    "mode": mode,
+                    "runs": len(rs),
+                    "total_spp": sum(
+                        float(np.mean([r["spp"] for r in rs if r["scene"] == s])) for s in scenes
+                    ),
+                    "equal_error_uniform_spp": sum(
+                        float(
+                            np.mean([r["equal_error_uniform_spp"] for r in rs if r["scene"] == s])
+                        )
+                        for s in scenes
+                    ),
+                    "wall_s": sum(r["wall_s"] for r in rs) / len(report["seeds"]),
+                    "true_mean": float(np.mean([r["true"] for r in rs])),
+                    "worst_region_mean": float(np.mean([r["worst_region"] for r in rs])),
+                    "worst_within_share": float(
+                        np.mean([r["worst_region"] <= WORST_FACTOR * threshold for r in rs])
+                    ),
+                    "seam_ratio_median": float(np.median([r["seam_ratio"] for r in rs])),
+                    "flip_mean": float(np.mean([r["flip"] for r in rs])),
+                    # 1% slack: the whole-frame stop *is* a uniform render of the curve's seed, so its
+                    # equal-error spp equals its own spp up to interpolation round-off.
+                    "fewer_than_oracle_share": float(
+                        np.mean([r["spp"] < 0.99 * r["equal_error_uniform_spp"] for r in rs])
+                    ),
+                }
+            )
         # The peer, tuned: the largest tau whose renders meet the target on every scene.
         for tau in PEER_THRESHOLDS:
             ps = [p for p in report["peer_runs"] if p["tau"] == tau]
-            if all(np.median([p["true"] for p in ps if p["scene"] == s]) <= threshold
-                   for s in scenes):
-                out["peer"].append({
-                    "target": tname, "threshold": threshold, "tau": tau,
-                    "total_spp": sum(float(np.mean([p["spp"] for p in ps if p["scene"] == s]))
-                                     for s in scenes),
-                    "wall_s": sum(p["wall_s"] for p in ps) / len(report["seeds"]),
-                    "true_mean": float(np.mean([p["true"] for p in ps])),
-                    "worst_region_mean": float(np.mean([p["worst_region"] for p in ps])),
-                    "worst_within_share": float(np.mean(
-                        [p["worst_region"] <= WORST_FACTOR * threshold for p in ps])),
-                    "seam_ratio_median": float(np.median([p["seam_ratio"] for p in ps])),
-                    "flip_mean": float(np.mean([p["flip"] for p in ps]))})
+            if all(
+                np.median([p["true"] for p in ps if p["scene"] == s]) <= threshold for s in scenes
+            ):
+                out["peer"].append(
+                    {
+                        "target": tname,
+                        "threshold": threshold,
+                        "tau": tau,
+                        "total_spp": sum(
+                            float(np.mean([p["spp"] for p in ps if p["scene"] == s]))
+                            for s in scenes
+                        ),
+                        "wall_s": sum(p["wall_s"] for p in ps) / len(report["seeds"]),
+                        "true_mean": float(np.mean([p["true"] for p in ps])),
+                        "worst_region_mean": float(np.mean([p["worst_region"] for p in ps])),
+                        "worst_within_share": float(
+                            np.mean([p["worst_region"] <= WORST_FACTOR * threshold for p in ps])
+                        ),
+                        "seam_ratio_median": float(np.median([p["seam_ratio"] for p in ps])),
+                        "flip_mean": float(np.mean([p["flip"] for p in ps])),
+                    }
+                )
                 break
         else:
             out["peer"].append({"target": tname, "threshold": threshold, "tau": None})
@@ -255,55 +324,80 @@ def markdown(report: dict, summary: dict) -> str:
     text = _markdown_one(report, summary)
     sub = summary.get("converging")
     if sub:
-        text += (f"\nOn the scenes whose uniform renders reach every target within "
-                 f"{report['max_spp']} spp ({', '.join(summary['converging_scenes'])}):\n\n")
+        text += (
+            f"\nOn the scenes whose uniform renders reach every target within "
+            f"{report['max_spp']} spp ({', '.join(summary['converging_scenes'])}):\n\n"
+        )
         text += "\n".join(_summary_table(sub)) + "\n"
     return text
 
 
 def _summary_table(summary: dict) -> list[str]:
-    lines = ["| target | method | spp (sum over scenes) | equal-error uniform spp | wall s | "
-             "true error | worst region | worst ≤ 1.5× target | seam ratio | FLIP | "
-             "fewer spp than equal-error uniform |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| target | method | spp (sum over scenes) | equal-error uniform spp | wall s | "
+        "true error | worst region | worst ≤ 1.5× target | seam ratio | FLIP | "
+        "fewer spp than equal-error uniform |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for m in summary["by_mode"]:
         lines.append(
             f"| {m['target']} {m['threshold']:g} | {m['mode']} | {m['total_spp']:.0f} | "
             f"{m['equal_error_uniform_spp']:.0f} | {m['wall_s']:.1f} | {m['true_mean']:.3f} | "
             f"{m['worst_region_mean']:.3f} | {m['worst_within_share']:.0%} | "
             f"{m['seam_ratio_median']:.2f} | {m['flip_mean']:.4f} | "
-            f"{m['fewer_than_oracle_share']:.0%} of runs |")
+            f"{m['fewer_than_oracle_share']:.0%} of runs |"
+        )
     for p in summary["peer"]:
         if p["tau"] is None:
-            lines.append(f"| {p['target']} {p['threshold']:g} | Cycles-style peer | no tested "
-                         "threshold meets the target on every scene | | | | | | | | |")
+            lines.append(
+                f"| {p['target']} {p['threshold']:g} | Cycles-style peer | no tested "
+                "threshold meets the target on every scene | | | | | | | | |"
+            )
             continue
         lines.append(
             f"| {p['target']} {p['threshold']:g} | Cycles-style peer (τ = {p['tau']:g}, tuned) | "
             f"{p['total_spp']:.0f} | | {p['wall_s']:.1f} | {p['true_mean']:.3f} | "
             f"{p['worst_region_mean']:.3f} | {p['worst_within_share']:.0%} | "
-            f"{p['seam_ratio_median']:.2f} | {p['flip_mean']:.4f} | |")
+            f"{p['seam_ratio_median']:.2f} | {p['flip_mean']:.4f} | |"
+        )
     return lines
 
 
 def _markdown_one(report: dict, summary: dict) -> str:
-    lines = [f"Scale **{report['scale']}**: {len(report['scenes'])} scenes, seeds "
-             f"{report['seeds']}, max {report['max_spp']} spp, model3, life-size, "
-             f"{report['variant']}, {report['seconds'] / 60:.1f} min.", ""]
+    lines = [
+        f"Scale **{report['scale']}**: {len(report['scenes'])} scenes, seeds "
+        f"{report['seeds']}, max {report['max_spp']} spp, model3, life-size, "
+        f"{report['variant']}, {report['seconds'] / 60:.1f} min.",
+        "",
+    ]
     lines += _summary_table(summary)
-    lines += ["", "Per scene (adaptive vs whole-frame, spp mean over seeds):", "",
-              "| target | scene | adaptive spp | whole-frame spp | equal-error uniform spp (adaptive) | "
-              "adaptive worst region | whole-frame worst region |", "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "Per scene (adaptive vs whole-frame, spp mean over seeds):",
+        "",
+        "| target | scene | adaptive spp | whole-frame spp | equal-error uniform spp (adaptive) | "
+        "adaptive worst region | whole-frame worst region |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for tname in report["targets"]:
         for s in report["scenes"]:
-            a = [r for r in report["rows"] if r.get("target") == tname and r["scene"] == s
-                 and r["mode"] == "adaptive"]
-            wf = [r for r in report["rows"] if r.get("target") == tname and r["scene"] == s
-                  and r["mode"] == "whole-frame"]
-            lines.append(f"| {tname} | {s} | {np.mean([r['spp'] for r in a]):.0f} | "
-                         f"{np.mean([r['spp'] for r in wf]):.0f} | "
-                         f"{np.mean([r['equal_error_uniform_spp'] for r in a]):.0f} | "
-                         f"{np.mean([r['worst_region'] for r in a]):.3f} | "
-                         f"{np.mean([r['worst_region'] for r in wf]):.3f} |")
+            a = [
+                r
+                for r in report["rows"]
+                if r.get("target") == tname and r["scene"] == s and r["mode"] == "adaptive"
+            ]
+            wf = [
+                r
+                for r in report["rows"]
+                if r.get("target") == tname and r["scene"] == s and r["mode"] == "whole-frame"
+            ]
+            lines.append(
+                f"| {tname} | {s} | {np.mean([r['spp'] for r in a]):.0f} | "
+                f"{np.mean([r['spp'] for r in wf]):.0f} | "
+                f"{np.mean([r['equal_error_uniform_spp'] for r in a]):.0f} | "
+                f"{np.mean([r['worst_region'] for r in a]):.3f} | "
+                f"{np.mean([r['worst_region'] for r in wf]):.3f} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -315,9 +409,20 @@ def plot(report: dict, folder: Path) -> Path:
     fig, axes = plt.subplots(len(targets), 2, figsize=(14, 3.4 * len(targets)), squeeze=False)
     x = np.arange(len(scenes))
     for row, tname in enumerate(targets):
+
         def mean(mode, key):
-            return [float(np.mean([r[key] for r in report["rows"] if r.get("target") == tname
-                                   and r["scene"] == s and r["mode"] == mode])) for s in scenes]
+            return [
+                float(
+                    np.mean(
+                        [
+                            r[key]
+                            for r in report["rows"]
+                            if r.get("target") == tname and r["scene"] == s and r["mode"] == mode
+                        ]
+                    )
+                )
+                for s in scenes
+            ]
 
         eq = [min(v, report["max_spp"] * 2) for v in mean("adaptive", "equal_error_uniform_spp")]
         ax = axes[row, 0]
@@ -332,8 +437,7 @@ def plot(report: dict, folder: Path) -> Path:
         ax = axes[row, 1]
         ax.bar(x - 0.2, mean("adaptive", "worst_region"), 0.4, label="adaptive")
         ax.bar(x + 0.2, mean("whole-frame", "worst_region"), 0.4, label="whole-frame")
-        ax.axhline(1.5 * report["targets"][tname], color="k", ls="--", lw=0.8,
-                   label="1.5 x target")
+        ax.axhline(1.5 * report["targets"][tname], color="k", ls="--", lw=0.8, label="1.5 x target")
         ax.set_yscale("log")
         ax.set_title(f"{tname}: worst region's true error")
         ax.set_xticks(x, scenes, rotation=20, fontsize=8)
@@ -342,8 +446,14 @@ def plot(report: dict, folder: Path) -> Path:
     return tk.save_figure(fig, folder / f"adaptive_{report['scale']}.png", dpi=80)
 
 
-CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(), small=True, out=True,
-             reanalyse="adaptive_<scale>.json in --out")
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    scenes=tk.Scenes(),
+    small=True,
+    out=True,
+    reanalyse="adaptive_<scale>.json in --out",
+)
 
 
 def _main(args) -> int:
@@ -359,8 +469,7 @@ def _main(args) -> int:
     if subset and subset != report["scenes"]:
         summary["converging"] = summarise(report, subset)
     tag = report["scale"]
-    tk.write_json(args.out / f"adaptive_{tag}.json", {**report, "summary": summary},
-                  default=float)
+    tk.write_json(args.out / f"adaptive_{tag}.json", {**report, "summary": summary}, default=float)
     text = markdown(report, summary)
     tk.write_text(args.out / f"adaptive_{tag}.md", text)
     plot(report, args.out)

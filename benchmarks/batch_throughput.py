@@ -35,9 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from progressive import batch
-
 from benchmarks import toolkit as tk
+from progressive import batch
 
 ROOT = tk.ROOT
 SCENE = ROOT / "tests" / "data" / "small.xml"
@@ -71,32 +70,62 @@ print(json.dumps({"startup_s": t1 - t0, "jobs_s": t2 - t1}))
 def make_jobs(folder: Path, width: int, height: int, n: int, max_spp: int) -> list:
     """``n`` jobs of the test scene: seeds 0..n/2-1 at two thresholds (unequal lengths)."""
     seeds = list(range(max(1, n // 2)))
-    spec = {"scenes": [str(SCENE)], "thresholds": [0.3, 0.15], "seeds": seeds,
-            "max_spp": max_spp, "defines": {"width": str(width), "height": str(height)},
-            "output": "{threshold}-seed{seed}.exr"}
+    spec = {
+        "scenes": [str(SCENE)],
+        "thresholds": [0.3, 0.15],
+        "seeds": seeds,
+        "max_spp": max_spp,
+        "defines": {"width": str(width), "height": str(height)},
+        "output": "{threshold}-seed{seed}.exr",
+    }
     return batch.expand_jobs(spec, base_dir=folder)[:n]
 
 
 def plain_loop(jobs) -> dict:
-    payload = json.dumps([{"scene": j.scene, "defines": dict(j.defines), "preset": j.preset,
-                           "seed": j.seed, "overrides": dict(j.overrides), "output": j.output}
-                          for j in jobs])
+    payload = json.dumps(
+        [
+            {
+                "scene": j.scene,
+                "defines": dict(j.defines),
+                "preset": j.preset,
+                "seed": j.seed,
+                "overrides": dict(j.overrides),
+                "output": j.output,
+            }
+            for j in jobs
+        ]
+    )
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", _PLAIN_LOOP, payload], capture_output=True,
-                          text=True, check=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-c", _PLAIN_LOOP, payload],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=ROOT,
+    )
     wall = time.perf_counter() - t0
     inner = json.loads(proc.stdout.strip().splitlines()[-1])
-    return {"wall_s": wall, "startup_s": wall - inner["jobs_s"], "jobs_s": inner["jobs_s"],
-            "n_workers": 1, "sum_job_s": inner["jobs_s"]}
+    return {
+        "wall_s": wall,
+        "startup_s": wall - inner["jobs_s"],
+        "jobs_s": inner["jobs_s"],
+        "n_workers": 1,
+        "sum_job_s": inner["jobs_s"],
+    }
 
 
 def engine_run(jobs, workers: int) -> dict:
     r = batch.run_batch(jobs, workers=workers, progress=False, retries=0)
     if not r.ok:
         raise RuntimeError(f"batch failed: {[(j.name, j.error) for j in r.failed]}")
-    return {"wall_s": r.wall_s, "startup_s": r.startup_s, "jobs_s": r.wall_s - r.startup_s,
-            "n_workers": max(r.n_workers, 1), "spp": [j.spp for j in r.jobs],
-            "sum_job_s": sum(j.job_s for j in r.jobs)}
+    return {
+        "wall_s": r.wall_s,
+        "startup_s": r.startup_s,
+        "jobs_s": r.wall_s - r.startup_s,
+        "n_workers": max(r.n_workers, 1),
+        "spp": [j.spp for j in r.jobs],
+        "sum_job_s": sum(j.job_s for j in r.jobs),
+    }
 
 
 ENGINES = {
@@ -121,15 +150,17 @@ def run(args) -> int:
         for rep in range(args.repeats):
             for wname, (w, h, n, max_spp) in workloads.items():
                 names = list(ENGINES)
-                names = names[rep % len(names):] + names[:rep % len(names)]  # rotate the order
+                names = names[rep % len(names) :] + names[: rep % len(names)]  # rotate the order
                 for ename in names:
                     folder = tmp / f"{wname}-{ename.replace(' ', '_').replace(',', '')}-{rep}"
                     folder.mkdir(parents=True)
                     jobs = make_jobs(folder, w, h, n, max_spp)
                     m = ENGINES[ename](jobs)
                     runs.setdefault((wname, ename), []).append(m)
-                    tk.log(f"{wname:5s} {ename:16s} rep {rep}: jobs {m['jobs_s']:.2f} s, "
-                           f"start-up {m['startup_s']:.2f} s")
+                    tk.log(
+                        f"{wname:5s} {ename:16s} rep {rep}: jobs {m['jobs_s']:.2f} s, "
+                        f"start-up {m['startup_s']:.2f} s"
+                    )
                     shutil.rmtree(folder)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -146,40 +177,67 @@ def run(args) -> int:
             best = min(m["jobs_s"] for m in ms)
             start_s = statistics.median(m["startup_s"] for m in ms)
             # Worker-seconds not spent inside a job (dispatch, waiting, the idle tail), per job.
-            outside = statistics.median((m["jobs_s"] * m["n_workers"] - m["sum_job_s"]) / n
-                                        for m in ms)
-            rows.append({"workload": wname, "size": f"{w}x{h}", "jobs": n, "max_spp": max_spp,
-                         "engine": ename, "jobs_s": jobs_s, "jobs_s_min": best,
-                         "startup_s": start_s, "jobs_per_s": n / jobs_s,
-                         "vs_plain": jobs_s / plain, "vs_plain_min": best / plain_min,
-                         "speedup_vs_1_worker": one / jobs_s,
-                         "speedup_vs_1_worker_min": one_min / best,
-                         "outside_jobs_ms_per_job": 1000 * outside,
-                         "all_jobs_s": [m["jobs_s"] for m in ms],
-                         "all_sum_job_s": [m["sum_job_s"] for m in ms],
-                         "all_startup_s": [m["startup_s"] for m in ms]})
-    meta = {"date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-            "load_before": load_before, "load_after": os.getloadavg(),
-            "python": platform.python_version(), "repeats": args.repeats,
-            "wall_s": time.perf_counter() - t_all, "scale": "small" if args.small else "full",
-            "default_workers": batch.default_workers()}
-    out = tk.write_json(args.out / f"batch_throughput{'_small' if args.small else ''}.json",
-                        {"meta": meta, "rows": rows}, indent=2)
+            outside = statistics.median(
+                (m["jobs_s"] * m["n_workers"] - m["sum_job_s"]) / n for m in ms
+            )
+            rows.append(
+                {
+                    "workload": wname,
+                    "size": f"{w}x{h}",
+                    "jobs": n,
+                    "max_spp": max_spp,
+                    "engine": ename,
+                    "jobs_s": jobs_s,
+                    "jobs_s_min": best,
+                    "startup_s": start_s,
+                    "jobs_per_s": n / jobs_s,
+                    "vs_plain": jobs_s / plain,
+                    "vs_plain_min": best / plain_min,
+                    "speedup_vs_1_worker": one / jobs_s,
+                    "speedup_vs_1_worker_min": one_min / best,
+                    "outside_jobs_ms_per_job": 1000 * outside,
+                    "all_jobs_s": [m["jobs_s"] for m in ms],
+                    "all_sum_job_s": [m["sum_job_s"] for m in ms],
+                    "all_startup_s": [m["startup_s"] for m in ms],
+                }
+            )
+    meta = {
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "cpu": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "load_before": load_before,
+        "load_after": os.getloadavg(),
+        "python": platform.python_version(),
+        "repeats": args.repeats,
+        "wall_s": time.perf_counter() - t_all,
+        "scale": "small" if args.small else "full",
+        "default_workers": batch.default_workers(),
+    }
+    out = tk.write_json(
+        args.out / f"batch_throughput{'_small' if args.small else ''}.json",
+        {"meta": meta, "rows": rows},
+        indent=2,
+    )
 
-    print(f"Date (UTC) {meta['date_utc']}; {meta['cores']} cores; load average before "
-          f"{', '.join(f'{x:.2f}' for x in load_before)}; median of {args.repeats}; "
-          f"{meta['wall_s']:.0f} s wall.\n")
-    print("| workload | engine | jobs | jobs phase s, median (min) | jobs/s | time vs plain "
-          "loop, median (min) | speed-up vs 1 worker, median (min) | worker time outside "
-          "jobs, ms/job | start-up s |")
+    print(
+        f"Date (UTC) {meta['date_utc']}; {meta['cores']} cores; load average before "
+        f"{', '.join(f'{x:.2f}' for x in load_before)}; median of {args.repeats}; "
+        f"{meta['wall_s']:.0f} s wall.\n"
+    )
+    print(
+        "| workload | engine | jobs | jobs phase s, median (min) | jobs/s | time vs plain "
+        "loop, median (min) | speed-up vs 1 worker, median (min) | worker time outside "
+        "jobs, ms/job | start-up s |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['workload']} {r['size']}, max {r['max_spp']} spp | {r['engine']} | "
-              f"{r['jobs']} | {r['jobs_s']:.2f} ({r['jobs_s_min']:.2f}) | {r['jobs_per_s']:.2f} "
-              f"| {r['vs_plain']:.2f} ({r['vs_plain_min']:.2f}) | "
-              f"{r['speedup_vs_1_worker']:.2f} ({r['speedup_vs_1_worker_min']:.2f}) | "
-              f"{r['outside_jobs_ms_per_job']:.0f} | {r['startup_s']:.2f} |")
+        print(
+            f"| {r['workload']} {r['size']}, max {r['max_spp']} spp | {r['engine']} | "
+            f"{r['jobs']} | {r['jobs_s']:.2f} ({r['jobs_s_min']:.2f}) | {r['jobs_per_s']:.2f} "
+            f"| {r['vs_plain']:.2f} ({r['vs_plain_min']:.2f}) | "
+            f"{r['speedup_vs_1_worker']:.2f} ({r['speedup_vs_1_worker_min']:.2f}) | "
+            f"{r['outside_jobs_ms_per_job']:.0f} | {r['startup_s']:.2f} |"
+        )
     print(f"\nRaw: {out}")
     return 0
 

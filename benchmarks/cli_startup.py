@@ -32,7 +32,7 @@ from benchmarks import toolkit as tk
 from benchmarks.time_limit import busy_processes
 
 #: The child: a meta-path hook wraps the command's stages as their modules finish loading.
-_DRIVER = r'''
+_DRIVER = r"""
 import importlib.abc, json, os, sys, time
 import progressive.cli as cli
 
@@ -85,28 +85,47 @@ with open(os.environ["CLI_STARTUP_EVENTS"], "w") as f:
     json.dump({"exit_code": code, "events": events}, f)
 sys.stdout.flush(); sys.stderr.flush()
 os._exit(code)
-'''
+"""
 
 #: (column, event, which occurrence): the timeline's stages, in order.
-STAGES = (("command imported", "command_imported", 0),
-          ("numerics imported", "numerics_imported", 0),
-          ("variant set", "variant_end", 0),
-          ("scene loaded", "scene_end", 0),
-          ("1st call starts", "call_start", 0),
-          ("1st call ends", "call_end", 0),
-          ("2nd call ends", "call_end", 1),
-          ("last call ends", "call_end", -1),
-          ("files written", "write_end", 0),
-          ("main returns", "main_returned", 0))
+STAGES = (
+    ("command imported", "command_imported", 0),
+    ("numerics imported", "numerics_imported", 0),
+    ("variant set", "variant_end", 0),
+    ("scene loaded", "scene_end", 0),
+    ("1st call starts", "call_start", 0),
+    ("1st call ends", "call_end", 0),
+    ("2nd call ends", "call_end", 1),
+    ("last call ends", "call_end", -1),
+    ("files written", "write_end", 0),
+    ("main returns", "main_returned", 0),
+)
 
 
 def one_run(limit_s: float, folder: Path) -> dict:
     events_path = folder / "events.json"
     env = dict(os.environ, CLI_STARTUP_EVENTS=str(events_path))
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", _DRIVER, "render", "-o", str(folder / "c.exr"),
-                           "--threshold", "1e-6", "--max-spp", str(1 << 22), "--time-limit",
-                           str(limit_s), "-q"], env=env, capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _DRIVER,
+            "render",
+            "-o",
+            str(folder / "c.exr"),
+            "--threshold",
+            "1e-6",
+            "--max-spp",
+            str(1 << 22),
+            "--time-limit",
+            str(limit_s),
+            "-q",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     process_s = time.perf_counter() - t0
     if done.returncode not in (0, 1):
         raise RuntimeError(f"the command failed ({done.returncode}): {done.stderr.strip()}")
@@ -114,8 +133,11 @@ def one_run(limit_s: float, folder: Path) -> dict:
     by_name: dict[str, list[float]] = {}
     for name, t in data["events"]:
         by_name.setdefault(name, []).append(t)
-    row = {"exit_code": data["exit_code"], "process_s": process_s,
-           "calls": len(by_name.get("call_end", []))}
+    row = {
+        "exit_code": data["exit_code"],
+        "process_s": process_s,
+        "calls": len(by_name.get("call_end", [])),
+    }
     for column, name, i in STAGES:
         times = by_name.get(name, [])
         row[column] = times[i] if times and (i < len(times) or i == -1) else None
@@ -139,8 +161,10 @@ def run(args) -> int:
                     rows.append({"load": load, **one_run(args.time_limit, Path(tmp))})
 
     columns = [c for c, _, _ in STAGES] + ["process exits"]
-    print(f"Seconds since the process started; --time-limit {args.time_limit:g}; median "
-          f"(worst) of {args.reps} runs.")
+    print(
+        f"Seconds since the process started; --time-limit {args.time_limit:g}; median "
+        f"(worst) of {args.reps} runs."
+    )
     print("| load | " + " | ".join(columns) + " | calls |")
     print("|---|" + "---|" * (len(columns) + 1))
     summary = []
@@ -160,12 +184,24 @@ def run(args) -> int:
         entry["calls_median"] = calls
         summary.append(entry)
         print(f"| {load} | " + " | ".join(cells) + f" | {calls:g} |")
-    print("load average when each set began: " + "; ".join(
-        f"load {k}: " + ", ".join(f"{v:.2f}" for v in avg) for k, avg in load_avg.items()))
-    out = tk.write_json(args.out / "cli_startup.json",
-                        {"time_limit_s": args.time_limit, "load": args.load,
-                         "machine": platform.platform(), "cpus": os.cpu_count(),
-                         "rows": rows, "summary": summary}, indent=2)
+    print(
+        "load average when each set began: "
+        + "; ".join(
+            f"load {k}: " + ", ".join(f"{v:.2f}" for v in avg) for k, avg in load_avg.items()
+        )
+    )
+    out = tk.write_json(
+        args.out / "cli_startup.json",
+        {
+            "time_limit_s": args.time_limit,
+            "load": args.load,
+            "machine": platform.platform(),
+            "cpus": os.cpu_count(),
+            "rows": rows,
+            "summary": summary,
+        },
+        indent=2,
+    )
     print(f"wrote {out}")
     return 0
 

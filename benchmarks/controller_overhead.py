@@ -16,9 +16,8 @@ import platform
 import time
 
 import progressive
-from progressive import mitsuba as adapter
-
 from benchmarks import toolkit as tk
+from progressive import mitsuba as adapter
 
 CLI = tk.Cli(__name__, __doc__, out=True)
 CLI.add_argument("--resolution", type=int, default=512, help="pixels, square (default 512)")
@@ -35,21 +34,41 @@ def run(args) -> int:
         for schedule in ("doubling", "fixed"):
             extra = {"increment_spp": 16, "initial_spp": 16} if schedule == "fixed" else {}
             r = progressive.render_renderer(
-                renderer, preset="preview", overrides=dict(
-                    model=model, schedule=schedule, threshold=1e-6, max_spp=args.max_spp, **extra))
-            rows.append({"model": model, "schedule": schedule, "spp": r.spp,
-                         "passes": len(r.passes), "wall_s": r.wall_s, "render_s": r.render_s,
-                         "overhead_s": r.overhead_s, "overhead_share": r.overhead_s / r.wall_s})
-    print(f"variant {variant}, {args.resolution}x{args.resolution}, {platform.machine()}, "
-          f"{time.strftime('%Y-%m-%d')}")
+                renderer,
+                preset="preview",
+                overrides=dict(
+                    model=model, schedule=schedule, threshold=1e-6, max_spp=args.max_spp, **extra
+                ),
+            )
+            rows.append(
+                {
+                    "model": model,
+                    "schedule": schedule,
+                    "spp": r.spp,
+                    "passes": len(r.passes),
+                    "wall_s": r.wall_s,
+                    "render_s": r.render_s,
+                    "overhead_s": r.overhead_s,
+                    "overhead_share": r.overhead_s / r.wall_s,
+                }
+            )
+    print(
+        f"variant {variant}, {args.resolution}x{args.resolution}, {platform.machine()}, "
+        f"{time.strftime('%Y-%m-%d')}"
+    )
     print("| model | schedule | spp | passes | wall s | in renderer s | controller s | share |")
     print("|---|---|---|---|---|---|---|---|")
     for row in rows:
-        print(f"| {row['model']} | {row['schedule']} | {row['spp']} | {row['passes']} | "
-              f"{row['wall_s']:.2f} | {row['render_s']:.2f} | {row['overhead_s']:.3f} | "
-              f"{row['overhead_share']:.2%} |")
-    tk.write_json(args.out / "controller_overhead.json",
-                  {"variant": variant, "resolution": args.resolution, "rows": rows}, indent=2)
+        print(
+            f"| {row['model']} | {row['schedule']} | {row['spp']} | {row['passes']} | "
+            f"{row['wall_s']:.2f} | {row['render_s']:.2f} | {row['overhead_s']:.3f} | "
+            f"{row['overhead_share']:.2%} |"
+        )
+    tk.write_json(
+        args.out / "controller_overhead.json",
+        {"variant": variant, "resolution": args.resolution, "rows": rows},
+        indent=2,
+    )
     return 0
 
 

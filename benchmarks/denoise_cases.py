@@ -32,12 +32,12 @@ from pathlib import Path
 
 import metric_core
 import progressive
-from progressive import loop as controller
-from progressive import mitsuba as adapter
-
 from benchmarks import references
 from benchmarks import toolkit as tk
-from benchmarks.denoise_stop import BENCHMARKS_DIR, UNIT_SETTINGS, judge as stop_judge
+from benchmarks.denoise_stop import BENCHMARKS_DIR, UNIT_SETTINGS
+from benchmarks.denoise_stop import judge as stop_judge
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 
 CASE_SCENES = ("thin_wires", "textured", "caustic")
 LADDER = (4, 16, 64, 256, 1024)
@@ -52,14 +52,16 @@ IMAGE_DIR = references.CACHE_DIR / "denoise_cases"
 
 
 def _true_error(image, ref, residual: float) -> float:
-    return tk.debias(progressive.measure_error(image, ref.image, settings=UNIT_SETTINGS,
-                                               clip_negative=True), residual)
+    return tk.debias(
+        progressive.measure_error(image, ref.image, settings=UNIT_SETTINGS, clip_negative=True),
+        residual,
+    )
 
 
 def _region(image, name):
     label, lo, hi = REGIONS[name]
     width = image.shape[1]
-    return image[:, round(lo * width):round(hi * width)]
+    return image[:, round(lo * width) : round(hi * width)]
 
 
 def run(scenes, *, seed: int, log) -> dict:
@@ -73,18 +75,25 @@ def run(scenes, *, seed: int, log) -> dict:
     for name in scenes:
         ref = references.reference(name, spp=REFERENCE_SPP[name])
         residual = ref.residual_error(UNIT_SETTINGS)
-        out["references"][name] = {"spp": ref.spp, "residual": residual,
-                                   "half_vs_half_jod": judge.jod(ref.half_a, ref.half_b)}
+        out["references"][name] = {
+            "spp": ref.spp,
+            "residual": residual,
+            "half_vs_half_jod": judge.jod(ref.half_a, ref.half_b),
+        }
         renderer = tk.renderer(name)
         for n in LADDER:
             s = 70_000 + 1000 * seed + n
             y = controller.render_pass_chunked(renderer, n, s).develop()
             albedo, normal = tk.render_features(renderer, n, s + 7)
             d = den.denoise(y, albedo=albedo, normal=normal)
-            row = dict(scene=name, spp=n, jod_raw=judge.jod(y, ref.image),
-                       jod_denoised=judge.jod(d, ref.image),
-                       true_raw=_true_error(y, ref, residual),
-                       true_denoised=_true_error(d, ref, residual))
+            row = dict(
+                scene=name,
+                spp=n,
+                jod_raw=judge.jod(y, ref.image),
+                jod_denoised=judge.jod(d, ref.image),
+                true_raw=_true_error(y, ref, residual),
+                true_denoised=_true_error(d, ref, residual),
+            )
             # Worse where the table shows it: JOD to two decimals (finer is the judge's noise).
             row["denoiser_worse"] = round(row["jod_denoised"], 2) < round(row["jod_raw"], 2)
             if name in REGIONS:
@@ -93,59 +102,96 @@ def run(scenes, *, seed: int, log) -> dict:
                 row["region_jod_raw"] = judge.jod(_region(y, name), part)
                 row["region_jod_denoised"] = judge.jod(_region(d, name), part)
                 row["region_measured_raw"] = progressive.measure_error(
-                    _region(y, name), part, settings=UNIT_SETTINGS)
+                    _region(y, name), part, settings=UNIT_SETTINGS
+                )
                 row["region_measured_denoised"] = progressive.measure_error(
-                    _region(d, name), part, settings=UNIT_SETTINGS, clip_negative=True)
+                    _region(d, name), part, settings=UNIT_SETTINGS, clip_negative=True
+                )
             if n == FIGURE_SPP:
                 for tag, img in (("raw", y), ("denoised", d)):
                     path = IMAGE_DIR / f"{name}-{n}spp-{tag}.exr"
                     metric_core.write_exr(path, img)
                     row[f"image_{tag}"] = str(path.relative_to(BENCHMARKS_DIR))
             out["ladder"].append(row)
-            log(f"{name} {n} spp: raw {row['jod_raw']:.2f} JOD, denoised "
-                f"{row['jod_denoised']:.2f} JOD")
+            log(
+                f"{name} {n} spp: raw {row['jod_raw']:.2f} JOD, denoised "
+                f"{row['jod_denoised']:.2f} JOD"
+            )
         for preset in PRESETS if name in CASES else ():
             for mode in ("none", "oidn"):
-                res = progressive.render_renderer(renderer, preset=preset, seed=1000 + seed,
-                                                  overrides=dict(denoise=mode))
+                res = progressive.render_renderer(
+                    renderer, preset=preset, seed=1000 + seed, overrides=dict(denoise=mode)
+                )
                 info = res.denoise or {}
-                out["stops"].append(dict(
-                    scene=name, preset=preset, mode=mode, target_jod=res.settings.quality,
-                    spp=res.spp, stop_reason=res.stop_reason, estimate=res.estimated_error,
-                    true=_true_error(res.image, ref, residual), jod=judge.jod(res.image, ref.image),
-                    output=info.get("output", "raw"), wall_s=res.wall_s))
+                out["stops"].append(
+                    dict(
+                        scene=name,
+                        preset=preset,
+                        mode=mode,
+                        target_jod=res.settings.quality,
+                        spp=res.spp,
+                        stop_reason=res.stop_reason,
+                        estimate=res.estimated_error,
+                        true=_true_error(res.image, ref, residual),
+                        jod=judge.jod(res.image, ref.image),
+                        output=info.get("output", "raw"),
+                        wall_s=res.wall_s,
+                    )
+                )
                 log(f"{name} {preset} {mode}: {res.spp} spp, JOD {out['stops'][-1]['jod']:.2f}")
     out["judge_protocol"] = judge.protocol.as_dict()
     return out
 
 
 def markdown(report: dict) -> str:
-    lines = ["| scene | reference spp (half vs half JOD) | " + " | ".join(
-        f"{n} spp: raw → OIDN JOD" for n in LADDER) + " |",
-             "|---|---|" + "---|" * len(LADDER)]
+    lines = [
+        "| scene | reference spp (half vs half JOD) | "
+        + " | ".join(f"{n} spp: raw → OIDN JOD" for n in LADDER)
+        + " |",
+        "|---|---|" + "---|" * len(LADDER),
+    ]
     for name, ref in report["references"].items():
         rows = {r["spp"]: r for r in report["ladder"] if r["scene"] == name}
-        cells = [f"{rows[n]['jod_raw']:.2f} → {'**' if rows[n]['denoiser_worse'] else ''}"
-                 f"{rows[n]['jod_denoised']:.2f}{'**' if rows[n]['denoiser_worse'] else ''}"
-                 for n in LADDER]
-        lines.append(f"| {name} | {ref['spp']} ({ref['half_vs_half_jod']:.2f}) | "
-                     + " | ".join(cells) + " |")
+        cells = [
+            f"{rows[n]['jod_raw']:.2f} → {'**' if rows[n]['denoiser_worse'] else ''}"
+            f"{rows[n]['jod_denoised']:.2f}{'**' if rows[n]['denoiser_worse'] else ''}"
+            for n in LADDER
+        ]
+        lines.append(
+            f"| {name} | {ref['spp']} ({ref['half_vs_half_jod']:.2f}) | " + " | ".join(cells) + " |"
+        )
     regional = [r for r in report["ladder"] if "region" in r]
     if regional:
-        lines += ["", "| scene, region | spp | JOD raw → OIDN | visibility error raw → OIDN "
-                  "(reference residual included) |", "|---|---|---|---|"]
-        lines += [f"| {r['scene']}, {r['region']} | {r['spp']} | {r['region_jod_raw']:.2f} → "
-                  f"{r['region_jod_denoised']:.2f} | {r['region_measured_raw']:.2f} → "
-                  f"{r['region_measured_denoised']:.2f} |" for r in regional]
-    lines += ["", "| scene | preset (target) | plain stop: spp, JOD | denoised stop: spp, JOD, "
-              "frame returned |", "|---|---|---|---|"]
+        lines += [
+            "",
+            "| scene, region | spp | JOD raw → OIDN | visibility error raw → OIDN "
+            "(reference residual included) |",
+            "|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r['scene']}, {r['region']} | {r['spp']} | {r['region_jod_raw']:.2f} → "
+            f"{r['region_jod_denoised']:.2f} | {r['region_measured_raw']:.2f} → "
+            f"{r['region_measured_denoised']:.2f} |"
+            for r in regional
+        ]
+    lines += [
+        "",
+        "| scene | preset (target) | plain stop: spp, JOD | denoised stop: spp, JOD, "
+        "frame returned |",
+        "|---|---|---|---|",
+    ]
     for name in sorted({r["scene"] for r in report["stops"]}):
         for preset in PRESETS:
-            by = {r["mode"]: r for r in report["stops"]
-                  if r["scene"] == name and r["preset"] == preset}
+            by = {
+                r["mode"]: r
+                for r in report["stops"]
+                if r["scene"] == name and r["preset"] == preset
+            }
             p, d = by["none"], by["oidn"]
-            lines.append(f"| {name} | {preset} (≥ {p['target_jod']:g}) | {p['spp']}, "
-                         f"{p['jod']:.2f} | {d['spp']}, {d['jod']:.2f}, {d['output']} |")
+            lines.append(
+                f"| {name} | {preset} (≥ {p['target_jod']:g}) | {p['spp']}, "
+                f"{p['jod']:.2f} | {d['spp']}, {d['jod']:.2f}, {d['output']} |"
+            )
     return "\n".join(lines)
 
 
@@ -155,19 +201,33 @@ def figure(report: dict, out: Path) -> Path:
     for name in report["references"]:
         ref = references.reference(name, spp=report["references"][name]["spp"]).image
         row = next(r for r in report["ladder"] if r["scene"] == name and r["spp"] == FIGURE_SPP)
-        raw, den = (metric_core.read_image(BENCHMARKS_DIR / row[f"image_{t}"])
-                    for t in ("raw", "denoised"))
-        panels.append((ref, f"{name}: reference",
-                       (raw, f"raw, {FIGURE_SPP} spp: {row['jod_raw']:.2f} JOD",
-                        "visible error, raw"),
-                       (den, f"OIDN, same samples: {row['jod_denoised']:.2f} JOD",
-                        "visible error, OIDN")))
-    return tk.comparison_figure(panels, out, f"Raw against denoised at equal samples ({FIGURE_SPP} "
-                             "spp), 60 ppd: where the denoiser loses detail")
+        raw, den = (
+            metric_core.read_image(BENCHMARKS_DIR / row[f"image_{t}"]) for t in ("raw", "denoised")
+        )
+        panels.append(
+            (
+                ref,
+                f"{name}: reference",
+                (raw, f"raw, {FIGURE_SPP} spp: {row['jod_raw']:.2f} JOD", "visible error, raw"),
+                (den, f"OIDN, same samples: {row['jod_denoised']:.2f} JOD", "visible error, OIDN"),
+            )
+        )
+    return tk.comparison_figure(
+        panels,
+        out,
+        f"Raw against denoised at equal samples ({FIGURE_SPP} "
+        "spp), 60 ppd: where the denoiser loses detail",
+    )
 
 
-CLI = tk.Cli(__name__, __doc__, out=True, reanalyse="denoise_cases.json in --out",
-             judge=True, scenes=tk.Scenes(valid=tuple(REFERENCE_SPP), default=CASE_SCENES))
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    out=True,
+    reanalyse="denoise_cases.json in --out",
+    judge=True,
+    scenes=tk.Scenes(valid=tuple(REFERENCE_SPP), default=CASE_SCENES),
+)
 CLI.add_argument("--seed", type=int, default=0, help="seed of the renders (default 0)")
 
 

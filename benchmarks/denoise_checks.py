@@ -54,13 +54,13 @@ from __future__ import annotations
 import numpy as np
 
 import progressive
+from benchmarks import references
+from benchmarks import toolkit as tk
+from benchmarks.denoise_stop import BENCHMARKS_DIR, UNIT_SETTINGS
+from benchmarks.denoise_stop import judge as _stop_judge
 from progressive import denoise as dn
 from progressive import loop as controller
 from progressive import mitsuba as adapter
-
-from benchmarks import references
-from benchmarks import toolkit as tk
-from benchmarks.denoise_stop import BENCHMARKS_DIR, UNIT_SETTINGS, judge as _stop_judge
 
 REFERENCE_SPP = 8192
 
@@ -85,16 +85,33 @@ def check_sure(scenes) -> None:
                 b = controller.render_pass_chunked(r, spp, 101 + 2 * seed).develop()
                 y = (0.5 * (a + b)).astype(np.float32)
                 d = den.denoise(y, albedo=albedo, normal=normal)
-                true = progressive.measure_error(d, ref.image, settings=UNIT_SETTINGS,
-                                                 clip_negative=True)
+                true = progressive.measure_error(
+                    d, ref.image, settings=UNIT_SETTINGS, clip_negative=True
+                )
                 raw = progressive.measure_error(y, ref.image, settings=UNIT_SETTINGS)
-                est = {u: dn.sure_error(den, a, b, unit=v, denoised=d, albedo=albedo,
-                                        normal=normal, spp_a=spp, spp_b=spp, probes=2,
-                                        epsilon=0.5, seed=seed).error
-                       for u, v in (("anchored", unit), ("per-pair", old))}
-                print(f"{name} {2 * spp} spp seed {seed}: raw true {raw:.3f} | denoised true "
-                      f"{true:.3f}, SURE/true anchored {est['anchored'] / true:.2f}, per-pair "
-                      f"{est['per-pair'] / true:.2f}", flush=True)
+                est = {
+                    u: dn.sure_error(
+                        den,
+                        a,
+                        b,
+                        unit=v,
+                        denoised=d,
+                        albedo=albedo,
+                        normal=normal,
+                        spp_a=spp,
+                        spp_b=spp,
+                        probes=2,
+                        epsilon=0.5,
+                        seed=seed,
+                    ).error
+                    for u, v in (("anchored", unit), ("per-pair", old))
+                }
+                print(
+                    f"{name} {2 * spp} spp seed {seed}: raw true {raw:.3f} | denoised true "
+                    f"{true:.3f}, SURE/true anchored {est['anchored'] / true:.2f}, per-pair "
+                    f"{est['per-pair'] / true:.2f}",
+                    flush=True,
+                )
 
 
 def check_min_spp() -> None:
@@ -106,14 +123,23 @@ def check_min_spp() -> None:
         for min_spp in (8, 32):
             for preset in ("draft", "preview", "final"):
                 res = progressive.render_renderer(
-                    r, preset=preset, seed=1000,
-                    overrides=dict(max_spp=1024, denoise="oidn", denoise_min_spp=min_spp))
-                true = tk.debias(progressive.measure_error(res.image, ref.image,
-                                                           settings=res.settings,
-                                                           clip_negative=True), residual)
-                print(f"{name} denoise_min_spp {min_spp} {preset}: spp {res.spp} est "
-                      f"{res.estimated_error:.2f} true {true:.2f} JOD "
-                      f"{jd.jod(res.image, ref.image):.2f}", flush=True)
+                    r,
+                    preset=preset,
+                    seed=1000,
+                    overrides=dict(max_spp=1024, denoise="oidn", denoise_min_spp=min_spp),
+                )
+                true = tk.debias(
+                    progressive.measure_error(
+                        res.image, ref.image, settings=res.settings, clip_negative=True
+                    ),
+                    residual,
+                )
+                print(
+                    f"{name} denoise_min_spp {min_spp} {preset}: spp {res.spp} est "
+                    f"{res.estimated_error:.2f} true {true:.2f} JOD "
+                    f"{jd.jod(res.image, ref.image):.2f}",
+                    flush=True,
+                )
 
 
 #: The reference spps compared by ``reference``, and the ladder frames judged against each.
@@ -128,12 +154,18 @@ def check_reference(scenes) -> None:
         refs = {}
         for spp in REFERENCE_CHECK_SPP:
             ref = refs[spp] = references.reference(name, spp=spp)
-            print(f"{name} reference {spp} spp: {ref.seconds:.0f} s to render (0 = cached), "
-                  f"residual {ref.residual_error(UNIT_SETTINGS):.2f} in the unit, half against "
-                  f"half {jd.jod(ref.half_a, ref.half_b):.2f} JOD", flush=True)
+            print(
+                f"{name} reference {spp} spp: {ref.seconds:.0f} s to render (0 = cached), "
+                f"residual {ref.residual_error(UNIT_SETTINGS):.2f} in the unit, half against "
+                f"half {jd.jod(ref.half_a, ref.half_b):.2f} JOD",
+                flush=True,
+            )
         lo, hi = (refs[n] for n in REFERENCE_CHECK_SPP)
-        print(f"{name} {lo.spp}-spp reference against the {hi.spp}-spp one: "
-              f"{jd.jod(lo.image, hi.image):.2f} JOD", flush=True)
+        print(
+            f"{name} {lo.spp}-spp reference against the {hi.spp}-spp one: "
+            f"{jd.jod(lo.image, hi.image):.2f} JOD",
+            flush=True,
+        )
         r = tk.renderer(name)
         for n in REFERENCE_CHECK_LADDER:
             # The seeds of the benchmark's ladder (denoise_stop.ladder_jod, seed 0).
@@ -142,11 +174,14 @@ def check_reference(scenes) -> None:
             d = den.denoise(y, albedo=albedo, normal=normal)
             cells = []
             for spp, ref in refs.items():
-                m = progressive.measure_error(d, ref.image, settings=UNIT_SETTINGS,
-                                              clip_negative=True)
+                m = progressive.measure_error(
+                    d, ref.image, settings=UNIT_SETTINGS, clip_negative=True
+                )
                 true = tk.debias(m, ref.residual_error(UNIT_SETTINGS))
-                cells.append(f"against {spp}: JOD {jd.jod(d, ref.image):.2f}, measured "
-                             f"{m:.2f}, true {true:.2f}")
+                cells.append(
+                    f"against {spp}: JOD {jd.jod(d, ref.image):.2f}, measured "
+                    f"{m:.2f}, true {true:.2f}"
+                )
             print(f"{name} {n} spp + OIDN: " + "; ".join(cells), flush=True)
 
 
@@ -158,15 +193,20 @@ def check_rejudge(scenes, results_dir=tk.RESULTS_DIR) -> None:
     for name in scenes:
         spp = 2 * int(report["references"][name]["spp"])
         ref = references.reference(name, spp=spp)
-        print(f"{name} reference {spp} spp: {ref.seconds:.0f} s (0 = cached), residual "
-              f"{ref.residual_error(UNIT_SETTINGS):.2f} in the unit, half against half "
-              f"{jd.jod(ref.half_a, ref.half_b):.2f} JOD", flush=True)
+        print(
+            f"{name} reference {spp} spp: {ref.seconds:.0f} s (0 = cached), residual "
+            f"{ref.residual_error(UNIT_SETTINGS):.2f} in the unit, half against half "
+            f"{jd.jod(ref.half_a, ref.half_b):.2f} JOD",
+            flush=True,
+        )
         for row in (r for r in report["rows"] if r["scene"] == name):
             image = metric_core.read_image(BENCHMARKS_DIR / row["image"])
-            print(f"{name} {row['preset']} seed {row['seed']} {row['mode']} {row['spp']} spp: "
-                  f"JOD {row['jod']:.2f} against the run's {spp // 2}-spp reference, "
-                  f"{jd.jod(image, ref.image):.2f} against {spp} (target {row['target_jod']:g})",
-                  flush=True)
+            print(
+                f"{name} {row['preset']} seed {row['seed']} {row['mode']} {row['spp']} spp: "
+                f"JOD {row['jod']:.2f} against the run's {spp // 2}-spp reference, "
+                f"{jd.jod(image, ref.image):.2f} against {spp} (target {row['target_jod']:g})",
+                flush=True,
+            )
 
 
 SIZE_WIDTHS = (128, 256)
@@ -181,20 +221,29 @@ def check_size(scenes) -> None:
         for width in SIZE_WIDTHS:
             ref = references.reference(name, width=width, spp=SIZE_REFERENCE_SPP)
             res = ref.residual_error(UNIT_SETTINGS)
-            print(f"{name} {width} px: reference {ref.spp} spp, {ref.seconds:.0f} s (0 = cached), "
-                  f"residual {res:.2f}, half against half {jd.jod(ref.half_a, ref.half_b):.2f} "
-                  "JOD", flush=True)
+            print(
+                f"{name} {width} px: reference {ref.spp} spp, {ref.seconds:.0f} s (0 = cached), "
+                f"residual {res:.2f}, half against half {jd.jod(ref.half_a, ref.half_b):.2f} "
+                "JOD",
+                flush=True,
+            )
             r = tk.renderer(name, width=width)
             for n in SIZE_LADDER:
                 y = controller.render_pass_chunked(r, n, 90_000 + n).develop()
                 albedo, normal = tk.render_features(r, n, 91_000 + n)
                 d = den.denoise(y, albedo=albedo, normal=normal)
                 for kind, img in (("raw", y), ("oidn", d)):
-                    true = tk.debias(progressive.measure_error(img, ref.image,
-                                                               settings=UNIT_SETTINGS,
-                                                               clip_negative=True), res)
-                    print(f"  {width} px {n} spp {kind}: true {true:.2f} -> "
-                          f"{jd.jod(img, ref.image):.2f} JOD", flush=True)
+                    true = tk.debias(
+                        progressive.measure_error(
+                            img, ref.image, settings=UNIT_SETTINGS, clip_negative=True
+                        ),
+                        res,
+                    )
+                    print(
+                        f"  {width} px {n} spp {kind}: true {true:.2f} -> "
+                        f"{jd.jod(img, ref.image):.2f} JOD",
+                        flush=True,
+                    )
 
 
 HELD_OUT_WIDTH_PX = 128
@@ -214,34 +263,48 @@ def check_held_out(names) -> None:
         src, w = held_out_source(manifest[name], HELD_OUT_WIDTH_PX), HELD_OUT_WIDTH_PX
         r = src.renderer()
         ref = judged_references.judged_reference(
-            f"{name}-w{w}", src.identity, r, [jd], start_spp=4096, max_spp=16384,
-            render_pass=controller.render_pass_chunked, mitsuba_version=adapter.mitsuba_version(),
-            log=lambda m: print(m, flush=True))
+            f"{name}-w{w}",
+            src.identity,
+            r,
+            [jd],
+            start_spp=4096,
+            max_spp=16384,
+            render_pass=controller.render_pass_chunked,
+            mitsuba_version=adapter.mitsuba_version(),
+            log=lambda m: print(m, flush=True),
+        )
         ref_image = (ref.half_a + ref.half_b).develop()
         for preset in ("draft", "preview", "final"):
             for seed in (0, 1):
                 for mode in ("none", "oidn"):
-                    res = progressive.render_renderer(r, preset=preset, seed=1000 + seed,
-                                                      overrides={"denoise": mode})
+                    res = progressive.render_renderer(
+                        r, preset=preset, seed=1000 + seed, overrides={"denoise": mode}
+                    )
                     jod = jd.jod(res.image, ref_image)
                     out = (res.denoise or {}).get("output", "raw")
-                    t = totals.setdefault((preset, mode), {"runs": 0, "met": 0, "spp": 0,
-                                                           "raw": 0})
+                    t = totals.setdefault((preset, mode), {"runs": 0, "met": 0, "spp": 0, "raw": 0})
                     t["runs"] += 1
                     t["met"] += jod >= res.settings.quality
                     t["spp"] += res.spp
                     t["raw"] += out == "raw"
-                    print(f"{name} {preset} seed {seed} {mode}: {res.spp} spp, {out}, "
-                          f"JOD {jod:.2f} (target {res.settings.quality:g}), "
-                          f"wall {res.wall_s:.1f} s", flush=True)
-    print("| preset | JOD met: plain / denoised | total spp per seed: plain / denoised (ratio) "
-          "| denoised stop returned the raw frame |")
+                    print(
+                        f"{name} {preset} seed {seed} {mode}: {res.spp} spp, {out}, "
+                        f"JOD {jod:.2f} (target {res.settings.quality:g}), "
+                        f"wall {res.wall_s:.1f} s",
+                        flush=True,
+                    )
+    print(
+        "| preset | JOD met: plain / denoised | total spp per seed: plain / denoised (ratio) "
+        "| denoised stop returned the raw frame |"
+    )
     print("|---|---|---|---|")
     for preset in ("draft", "preview", "final"):
         a, b = totals[(preset, "none")], totals[(preset, "oidn")]
-        print(f"| {preset} | {a['met'] / a['runs']:.0%} / {b['met'] / b['runs']:.0%} | "
-              f"{a['spp'] / 2:g} / {b['spp'] / 2:g} ({a['spp'] / b['spp']:.2f}×) | "
-              f"{b['raw'] / b['runs']:.0%} |")
+        print(
+            f"| {preset} | {a['met'] / a['runs']:.0%} / {b['met'] / b['runs']:.0%} | "
+            f"{a['spp'] / 2:g} / {b['spp'] / 2:g} ({a['spp'] / b['spp']:.2f}×) | "
+            f"{b['raw'] / b['runs']:.0%} |"
+        )
 
 
 def _held_out_names() -> tuple:
@@ -250,14 +313,26 @@ def _held_out_names() -> tuple:
     return tuple(realscenes.load_manifest())
 
 
-CHECKS = {"sure": check_sure, "min-spp": None, "reference": check_reference,
-          "rejudge": check_rejudge, "size": check_size, "held-out": check_held_out}
-CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(
-    valid=lambda: (*tk.Scenes().valid_names(), *_held_out_names()),
-    default=lambda args: _held_out_names() if args.check == "held-out"
-    else tuple(DEFAULT_SCENES.split(",")),
-    help=f"scenes (default {DEFAULT_SCENES}; held-out: all of the manifest)"),
-    judge=lambda args: args.check != "sure")
+CHECKS = {
+    "sure": check_sure,
+    "min-spp": None,
+    "reference": check_reference,
+    "rejudge": check_rejudge,
+    "size": check_size,
+    "held-out": check_held_out,
+}
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    scenes=tk.Scenes(
+        valid=lambda: (*tk.Scenes().valid_names(), *_held_out_names()),
+        default=lambda args: (
+            _held_out_names() if args.check == "held-out" else tuple(DEFAULT_SCENES.split(","))
+        ),
+        help=f"scenes (default {DEFAULT_SCENES}; held-out: all of the manifest)",
+    ),
+    judge=lambda args: args.check != "sure",
+)
 CLI.add_argument("check", choices=tuple(CHECKS), help="which check")
 
 
@@ -266,8 +341,10 @@ def _check(args) -> None:
     wrong = [n for n in args.scenes if (n in held_out) != (args.check == "held-out")]
     if wrong:
         kind = "a suite scene" if args.check == "held-out" else "a held-out scene"
-        raise tk.BadInput(f"{wrong[0]!r} is {kind}: the {args.check} check runs "
-                          + ("held-out scenes" if args.check == "held-out" else "suite scenes"))
+        raise tk.BadInput(
+            f"{wrong[0]!r} is {kind}: the {args.check} check runs "
+            + ("held-out scenes" if args.check == "held-out" else "suite scenes")
+        )
 
 
 def _main(args) -> int:

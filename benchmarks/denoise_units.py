@@ -44,13 +44,12 @@ import math
 import time
 from pathlib import Path
 
-from progressive import loop as controller
-from progressive import mitsuba as adapter
-
 from benchmarks import references
 from benchmarks import toolkit as tk
 from benchmarks.denoise_stop import DEFAULT_REFERENCE_SPP, REFERENCE_SPP
 from benchmarks.unit_study import CALIBRATION_PATH, CANDIDATES, crossings, unit_function
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 
 SCENES = ("indirect_fluorescent", "caustic", "cornell_box", "textured", "glossy_metal", "dim")
 PPDS = (60.0, 30.0)
@@ -61,8 +60,12 @@ DONE_JOD = 9.7
 TARGETS = (8.0, 9.0, 9.5)
 #: The shipped denoised stop masks nothing; this candidate masks by the *test* frame (what a
 #: stop without a reference could do: the denoised frame as its own masker).
-EXTRA = {"abs-local-masked-by-frame": ("visibility", {"adaptation": "local", "masking": True,
-                                                      "pooling": "rms"})}
+EXTRA = {
+    "abs-local-masked-by-frame": (
+        "visibility",
+        {"adaptation": "local", "masking": True, "pooling": "rms"},
+    )
+}
 CACHE_DIR = references.CACHE_DIR / "denoise_units"
 
 
@@ -97,8 +100,7 @@ def scene_frames(name: str, judges: dict, *, log) -> dict:
 
     rows, done_in_row = [], 0
     for n in _rungs():
-        frames = tk.cached_arrays(CACHE_DIR / f"{name}.{ref.key}.spp{n}.npz",
-                                  lambda n=n: render(n))
+        frames = tk.cached_arrays(CACHE_DIR / f"{name}.{ref.key}.spp{n}.npz", lambda n=n: render(n))
         raw, denoised = frames["raw"], frames["denoised"]
         row = {"spp": n, "jod": {}, "units": {}}
         for kind_name, frame in (("raw", raw), ("oidn", denoised)):
@@ -130,9 +132,16 @@ def _points(data: dict, ppd: float, cname: str, kinds=("raw", "oidn")) -> list:
     for sc in data["scenes"]:
         for kind in kinds:
             for r in sc["rungs"]:
-                out.append({"scene": f"{sc['scene']}+{kind}", "ppd": ppd, "luminance": "normal",
-                            "spp": r["spp"], "jod": r["jod"][f"{kind}|{ppd:g}"],
-                            "units": {cname: r["units"][f"{kind}|{ppd:g}|{cname}"]}})
+                out.append(
+                    {
+                        "scene": f"{sc['scene']}+{kind}",
+                        "ppd": ppd,
+                        "luminance": "normal",
+                        "spp": r["spp"],
+                        "jod": r["jod"][f"{kind}|{ppd:g}"],
+                        "units": {cname: r["units"][f"{kind}|{ppd:g}|{cname}"]},
+                    }
+                )
     return out
 
 
@@ -148,6 +157,7 @@ def perfect_stop(data: dict, ppd: float, cname: str, target: float) -> dict:
     threshold = min(c["value"] for c in cross)
     plain, denoised, met_plain, met_den, per_scene = 0, 0, 0, 0, {}
     for sc in data["scenes"]:
+
         def first(kinds):
             for r in sc["rungs"]:
                 for kind in kinds:
@@ -155,6 +165,7 @@ def perfect_stop(data: dict, ppd: float, cname: str, target: float) -> dict:
                         return r["spp"], r["jod"][f"{kind}|{ppd:g}"], kind
             last = sc["rungs"][-1]
             return TOP_SPP, last["jod"][f"raw|{ppd:g}"], "cap"
+
         p, d = first(("raw",)), first(("oidn", "raw"))
         plain += p[0]
         denoised += d[0]
@@ -162,9 +173,15 @@ def perfect_stop(data: dict, ppd: float, cname: str, target: float) -> dict:
         met_den += d[1] >= target
         per_scene[sc["scene"]] = {"plain": p, "denoised": d}
     n = len(data["scenes"])
-    return {"threshold": threshold, "plain_spp": plain, "denoised_spp": denoised,
-            "ratio": plain / denoised, "met_plain": met_plain / n, "met_denoised": met_den / n,
-            "per_scene": per_scene}
+    return {
+        "threshold": threshold,
+        "plain_spp": plain,
+        "denoised_spp": denoised,
+        "ratio": plain / denoised,
+        "met_plain": met_plain / n,
+        "met_denoised": met_den / n,
+        "per_scene": per_scene,
+    }
 
 
 def analyse(data: dict) -> dict:
@@ -174,8 +191,11 @@ def analyse(data: dict) -> dict:
             res = {}
             for target in TARGETS:
                 row = {}
-                for label, kinds in (("raw", ("raw",)), ("oidn", ("oidn",)),
-                                     ("all", ("raw", "oidn"))):
+                for label, kinds in (
+                    ("raw", ("raw",)),
+                    ("oidn", ("oidn",)),
+                    ("all", ("raw", "oidn")),
+                ):
                     cross = crossings(_points(data, ppd, cname, kinds), cname, target)
                     row[label] = {c["curve"][0]: c["value"] for c in cross}
                     row[f"{label}_spread"] = _spread(list(row[label].values()))
@@ -186,9 +206,12 @@ def analyse(data: dict) -> dict:
 
 
 def markdown(data: dict, analysis: dict) -> str:
-    lines = ["| ppd | unit | JOD | crossings spread: raw / denoised / all | denoised-over-raw "
-             "crossing per scene | perfect-estimate stop: total spp plain / denoised (ratio), "
-             "met plain / denoised |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| ppd | unit | JOD | crossings spread: raw / denoised / all | denoised-over-raw "
+        "crossing per scene | perfect-estimate stop: total spp plain / denoised (ratio), "
+        "met plain / denoised |",
+        "|---|---|---|---|---|---|",
+    ]
     for key, res in analysis.items():
         ppd, cname = key.split("|")
         for target, row in res.items():
@@ -199,11 +222,17 @@ def markdown(data: dict, analysis: dict) -> str:
                     ratio.append(f"{sc['scene']} {o / r:.2f}")
             fmt = lambda v: "–" if v is None else f"{v:.1f}×"
             ps = row["perfect_stop"]
-            stop = ("–" if not ps else f"{ps['plain_spp']} / {ps['denoised_spp']} "
-                    f"({ps['ratio']:.2f}×), {ps['met_plain']:.0%} / {ps['met_denoised']:.0%}")
-            lines.append(f"| {ppd} | {cname} | {target} | {fmt(row['raw_spread'])} / "
-                         f"{fmt(row['oidn_spread'])} / {fmt(row['all_spread'])} | "
-                         f"{', '.join(ratio) or '–'} | {stop} |")
+            stop = (
+                "–"
+                if not ps
+                else f"{ps['plain_spp']} / {ps['denoised_spp']} "
+                f"({ps['ratio']:.2f}×), {ps['met_plain']:.0%} / {ps['met_denoised']:.0%}"
+            )
+            lines.append(
+                f"| {ppd} | {cname} | {target} | {fmt(row['raw_spread'])} / "
+                f"{fmt(row['oidn_spread'])} / {fmt(row['all_spread'])} | "
+                f"{', '.join(ratio) or '–'} | {stop} |"
+            )
     return "\n".join(lines)
 
 
@@ -217,15 +246,23 @@ def denoised_table(data: dict, raw_table) -> list:
     raw = sorted(raw_table, key=lambda r: r["jod"])
     margins, counts = [], []
     for r in raw:
-        cross = [c["value"] for ppd in PPDS for c in crossings(
-            _points(data, ppd, CALIBRATED_UNIT, ("oidn",)), CALIBRATED_UNIT, r["jod"])]
+        cross = [
+            c["value"]
+            for ppd in PPDS
+            for c in crossings(
+                _points(data, ppd, CALIBRATED_UNIT, ("oidn",)), CALIBRATED_UNIT, r["jod"]
+            )
+        ]
         margins.append(max(1.0, r["threshold"] / min(cross)) if cross else None)
         counts.append(len(cross))
     first = next((i for i, m in enumerate(margins) if m is not None), None)
     rows, previous = [], math.inf
     for i, r in enumerate(raw):
-        m = margins[i] if margins[i] is not None else (
-            1.0 if first is None or i > first else margins[first])
+        m = (
+            margins[i]
+            if margins[i] is not None
+            else (1.0 if first is None or i > first else margins[first])
+        )
         threshold = min(r["threshold"] / m, previous)
         previous = threshold
         rows.append({"jod": r["jod"], "threshold": threshold, "curves": counts[i]})
@@ -240,23 +277,35 @@ def write_calibration(data: dict, path: Path) -> dict:
     """Add :func:`denoised_table` to the calibration file at ``path`` (atomically)."""
     cal = tk.read_json(path)
     if cal.get("candidate") != CALIBRATED_UNIT:
-        raise ValueError(f"{path} calibrates {cal.get('candidate')!r}, not {CALIBRATED_UNIT!r}: "
-                         "rerun the unit study first")
+        raise ValueError(
+            f"{path} calibrates {cal.get('candidate')!r}, not {CALIBRATED_UNIT!r}: "
+            "rerun the unit study first"
+        )
     cal["denoised_table"] = denoised_table(data, cal["table"])
     cal["denoised_source"] = (
         "python -m benchmarks.denoise_units --write-calibration: the smaller of the table's "
         f"threshold and the denoised (OIDN, albedo and normal) frames' crossings of "
         f"{', '.join(s['scene'] for s in data['scenes'])} at "
         f"the suite's size (128 px wide; the Cornell box 96), ppd {list(PPDS)}, {LUMINANCE_SCALE:g} cd/m^2 per "
-        f"unit, one seed, ColorVideoVDP {data['judge_protocol'].get('cvvdp_version', '')}")
+        f"unit, one seed, ColorVideoVDP {data['judge_protocol'].get('cvvdp_version', '')}"
+    )
     tk.write_json(path, cal)
     return cal
 
 
-CLI = tk.Cli(__name__, __doc__, out=True, reanalyse="denoise_units.json in --out", judge=True,
-             scenes=tk.Scenes(default=SCENES))
-CLI.add_argument("--write-calibration", action="store_true",
-                 help="add the denoised table to progressive/presets/quality.json")
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    out=True,
+    reanalyse="denoise_units.json in --out",
+    judge=True,
+    scenes=tk.Scenes(default=SCENES),
+)
+CLI.add_argument(
+    "--write-calibration",
+    action="store_true",
+    help="add the denoised table to progressive/presets/quality.json",
+)
 
 
 def _main(args) -> int:
@@ -266,17 +315,21 @@ def _main(args) -> int:
         adapter.select_variant("auto")
         judges = {ppd: tk.judge(ppd=ppd, luminance_scale=LUMINANCE_SCALE) for ppd in PPDS}
         t0 = time.perf_counter()
-        data = {"scenes": [scene_frames(n, judges, log=tk.log) for n in args.scenes],
-                "ppd": list(PPDS), "luminance_scale": LUMINANCE_SCALE,
-                "judge_protocol": judges[PPDS[0]].protocol.as_dict()}
+        data = {
+            "scenes": [scene_frames(n, judges, log=tk.log) for n in args.scenes],
+            "ppd": list(PPDS),
+            "luminance_scale": LUMINANCE_SCALE,
+            "judge_protocol": judges[PPDS[0]].protocol.as_dict(),
+        }
         data["seconds"] = time.perf_counter() - t0
     analysis = analyse(data)
     tk.write_json(args.out / "denoise_units.json", {"data": data, "analysis": analysis})
     print(markdown(data, analysis))
     if args.write_calibration:
         for r in write_calibration(data, CALIBRATION_PATH)["denoised_table"]:
-            print(f"denoised table: {r['jod']:g} JOD -> {r['threshold']:.3g} ({r['curves']} "
-                  "curves)")
+            print(
+                f"denoised table: {r['jod']:g} JOD -> {r['threshold']:.3g} ({r['curves']} curves)"
+            )
     return 0
 
 

@@ -36,14 +36,14 @@ import time
 
 import numpy as np
 
-from progressive import mitsuba as adapter
-
 from benchmarks import toolkit as tk
+from progressive import mitsuba as adapter
 
 CLI = tk.Cli(__name__, __doc__, out=True)
 CLI.add_argument("--resolution", type=int, default=256, help="pixels, square (default 256)")
-CLI.add_argument("--repeats", type=int, default=5, help="interleaved rounds, the minimum kept "
-                 "(default 5)")
+CLI.add_argument(
+    "--repeats", type=int, default=5, help="interleaved rounds, the minimum kept (default 5)"
+)
 
 
 def run(args) -> int:
@@ -58,22 +58,39 @@ def run(args) -> int:
     cases = {
         "render_pass(64)": (lambda seed: renderer.render_pass(64, seed), 64, "render_pass(64)"),
         "render_pass(63)": (lambda seed: renderer.render_pass(63, seed), 63, "render_pass(64)"),
-        "render_pixels(64 each)": (lambda seed: renderer.render_pixels(pixels, counts, seed), 64,
-                                   "render_pass(64)"),
+        "render_pixels(64 each)": (
+            lambda seed: renderer.render_pixels(pixels, counts, seed),
+            64,
+            "render_pass(64)",
+        ),
         # Mitsuba's own racing splat: what a non-box pass was before it was made exact.
-        "gaussian native(64)": (lambda seed: gaussian.native_pass(64, seed), 64,
-                                "gaussian native(64)"),
-        "gaussian render_pass(64)": (lambda seed: gaussian.render_pass(64, seed), 64,
-                                     "gaussian native(64)"),
-        "gaussian native(63)": (lambda seed: gaussian.native_pass(63, seed), 63,
-                                "gaussian native(64)"),
-        "gaussian render_pass(63)": (lambda seed: gaussian.render_pass(63, seed), 63,
-                                     "gaussian native(64)"),
+        "gaussian native(64)": (
+            lambda seed: gaussian.native_pass(64, seed),
+            64,
+            "gaussian native(64)",
+        ),
+        "gaussian render_pass(64)": (
+            lambda seed: gaussian.render_pass(64, seed),
+            64,
+            "gaussian native(64)",
+        ),
+        "gaussian native(63)": (
+            lambda seed: gaussian.native_pass(63, seed),
+            63,
+            "gaussian native(64)",
+        ),
+        "gaussian render_pass(63)": (
+            lambda seed: gaussian.render_pass(63, seed),
+            63,
+            "gaussian native(64)",
+        ),
         # A short pass (early passes, time-limited calls): the splat's fixed cost shows most.
-        "gaussian native(4)": (lambda seed: gaussian.native_pass(4, seed), 4,
-                               "gaussian native(4)"),
-        "gaussian render_pass(4)": (lambda seed: gaussian.render_pass(4, seed), 4,
-                                    "gaussian native(4)"),
+        "gaussian native(4)": (lambda seed: gaussian.native_pass(4, seed), 4, "gaussian native(4)"),
+        "gaussian render_pass(4)": (
+            lambda seed: gaussian.render_pass(4, seed),
+            4,
+            "gaussian native(4)",
+        ),
     }
     for call, _, _ in cases.values():  # compile every kernel outside the measurement
         call(0)
@@ -83,16 +100,31 @@ def run(args) -> int:
             t0 = time.perf_counter()
             call(1 + r)
             best[name] = min(best[name], (time.perf_counter() - t0) / (n_pix * spp) * 1e6)
-    rows = [{"case": name, "s_per_million_samples": round(s, 4),
-             "ratio": round(s / best[cases[name][2]], 3), "ratio_to": cases[name][2]}
-            for name, s in best.items()]
+    rows = [
+        {
+            "case": name,
+            "s_per_million_samples": round(s, 4),
+            "ratio": round(s / best[cases[name][2]], 3),
+            "ratio_to": cases[name][2],
+        }
+        for name, s in best.items()
+    ]
     for row in rows:
-        print(f"{row['case']:<26} {row['s_per_million_samples']:.4f} s/Msample   "
-              f"x{row['ratio']:.3f} (to {row['ratio_to']})")
-    out = tk.write_json(args.out / "exact_passes.json",
-                        {"variant": variant, "resolution": args.resolution,
-                         "repeats": args.repeats, "machine": platform.machine(), "rows": rows},
-                        indent=2)
+        print(
+            f"{row['case']:<26} {row['s_per_million_samples']:.4f} s/Msample   "
+            f"x{row['ratio']:.3f} (to {row['ratio_to']})"
+        )
+    out = tk.write_json(
+        args.out / "exact_passes.json",
+        {
+            "variant": variant,
+            "resolution": args.resolution,
+            "repeats": args.repeats,
+            "machine": platform.machine(),
+            "rows": rows,
+        },
+        indent=2,
+    )
     print(f"wrote {out}")
     return 0
 

@@ -12,9 +12,8 @@ import numpy as np
 
 import metric_core
 import progressive
-from progressive import mitsuba as adapter
-
 from benchmarks import toolkit as tk
+from progressive import mitsuba as adapter
 
 CLI = tk.Cli(__name__, __doc__, out=tk.ROOT / "docs")
 
@@ -24,9 +23,15 @@ def run(args) -> int:
     adapter.select_variant("auto")
     # The figure's set-up (made before issue 11): the relative unit at 0.15, life-size viewing,
     # where the adaptive allocation is most visible.
-    r = progressive.render(adapter.default_scene_dict(resolution=256), preset="preview",
-                           threshold=0.15, viewing="life-size", adaptive=True, progress=False,
-                           seed=1)
+    r = progressive.render(
+        adapter.default_scene_dict(resolution=256),
+        preset="preview",
+        threshold=0.15,
+        viewing="life-size",
+        adaptive=True,
+        progress=False,
+        seed=1,
+    )
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     axes[0].imshow(metric_core.tonemap_srgb(r.image))
     axes[0].set_title(f"adaptive render, mean {r.spp_map.mean():.0f} spp")

@@ -92,30 +92,54 @@ def pairs(renders: dict) -> list:
     for name, by_spp in renders.items():
         ref = by_spp[REFERENCE_SPP]
         for spp in TEST_SPPS:
-            out.append(("render", f"{name} {spp} spp", by_spp[spp], ref, PPDS[k % 3],
-                        NORMAL_CD_M2))
+            out.append(("render", f"{name} {spp} spp", by_spp[spp], ref, PPDS[k % 3], NORMAL_CD_M2))
             k += 1
     names = list(renders)
     for i, name in enumerate(names):
         ref = renders[name][REFERENCE_SPP]
         sigma = (0.7, 1.5)[i % 2]
-        out.append(("blur", f"{name} sigma {sigma} px",
-                    scipy.ndimage.gaussian_filter(ref, (sigma, sigma, 0)), ref, PPDS[i % 3],
-                    NORMAL_CD_M2))
+        out.append(
+            (
+                "blur",
+                f"{name} sigma {sigma} px",
+                scipy.ndimage.gaussian_filter(ref, (sigma, sigma, 0)),
+                ref,
+                PPDS[i % 3],
+                NORMAL_CD_M2,
+            )
+        )
         shift = np.float32([1.0 + 0.03 * (1 + i % 3), 1.0, 1.0 - 0.04 * (1 + i % 2)])
         label = "(" + ", ".join(f"{v:.2f}" for v in shift) + ")"
-        out.append(("colour", f"{name} x {label}", ref * shift, ref,
-                    PPDS[(i + 1) % 3], NORMAL_CD_M2))
-        out.append(("dim", f"{name} 8 spp at {DIM_CD_M2:g} cd/m^2", renders[name][8], ref,
-                    PPDS[(i + 2) % 3], DIM_CD_M2))
-        out.append(("bright", f"{name} 8 spp at {BRIGHT_CD_M2:g} cd/m^2", renders[name][8], ref,
-                    PPDS[i % 3], BRIGHT_CD_M2))
+        out.append(
+            ("colour", f"{name} x {label}", ref * shift, ref, PPDS[(i + 1) % 3], NORMAL_CD_M2)
+        )
+        out.append(
+            (
+                "dim",
+                f"{name} 8 spp at {DIM_CD_M2:g} cd/m^2",
+                renders[name][8],
+                ref,
+                PPDS[(i + 2) % 3],
+                DIM_CD_M2,
+            )
+        )
+        out.append(
+            (
+                "bright",
+                f"{name} 8 spp at {BRIGHT_CD_M2:g} cd/m^2",
+                renders[name][8],
+                ref,
+                PPDS[i % 3],
+                BRIGHT_CD_M2,
+            )
+        )
     for i, (h, w) in enumerate([(181, 257), (128, 128), (97, 203), (250, 160)]):
         ref = _texture(rng, h, w)
         for j, amount in enumerate((0.02, 0.08)):
             test = np.maximum(ref + amount * rng.standard_normal(ref.shape).astype(np.float32), 0)
-            out.append(("texture", f"{w}x{h} noise {amount}", test, ref, PPDS[(i + j) % 3],
-                        NORMAL_CD_M2))
+            out.append(
+                ("texture", f"{w}x{h} noise {amount}", test, ref, PPDS[(i + j) % 3], NORMAL_CD_M2)
+            )
     for h, w in [(540, 960), (1080, 1920)]:
         ref = _texture(rng, h, w)
         test = np.maximum(ref + 0.03 * rng.standard_normal(ref.shape).astype(np.float32), 0)
@@ -132,10 +156,21 @@ def judge_all(items: list) -> list:
         start = time.perf_counter()
         ours = mc.jod(test, ref, ppd=ppd, luminance_scale=scale)
         t_ours = time.perf_counter() - start
-        rows.append({"kind": kind, "pair": label, "width_px": int(ref.shape[1]),
-                     "height_px": int(ref.shape[0]), "ppd": ppd, "luminance_scale": scale,
-                     "jod_cvvdp": theirs, "jod_ours": ours, "abs_diff": abs(ours - theirs),
-                     "seconds_cvvdp": t_theirs, "seconds_ours": t_ours})
+        rows.append(
+            {
+                "kind": kind,
+                "pair": label,
+                "width_px": int(ref.shape[1]),
+                "height_px": int(ref.shape[0]),
+                "ppd": ppd,
+                "luminance_scale": scale,
+                "jod_cvvdp": theirs,
+                "jod_ours": ours,
+                "abs_diff": abs(ours - theirs),
+                "seconds_cvvdp": t_theirs,
+                "seconds_ours": t_ours,
+            }
+        )
         tk.log(f"  {kind:8s} {label:44s} {theirs:7.4f} {ours:7.4f} {abs(ours - theirs):.1e}")
     return rows
 
@@ -151,10 +186,13 @@ def ablations(items: list) -> list:
         return (np.asarray(x, dtype=np.float64) ** p).sum(axis=axis) ** (1.0 / p)
 
     variants = {
-        "symmetric_edge": [mock.patch.object(pyramid, "reduce",
-                                             partial(pyramid.reduce, cvvdp_edge=False))],
-        "plain_powers": [mock.patch.object(pooling, "norm", plain_norm),
-                         mock.patch.object(pooling, "safe_power_scalar", lambda x, p: x ** p)],
+        "symmetric_edge": [
+            mock.patch.object(pyramid, "reduce", partial(pyramid.reduce, cvvdp_edge=False))
+        ],
+        "plain_powers": [
+            mock.patch.object(pooling, "norm", plain_norm),
+            mock.patch.object(pooling, "safe_power_scalar", lambda x, p: x**p),
+        ],
     }
     out = []
     for _, _, test, ref, ppd, scale in items:
@@ -173,28 +211,37 @@ def ablations(items: list) -> list:
 
 def markdown(data: dict) -> str:
     rows = data["rows"]
-    lines = ["| kind | pairs | median abs dJOD | max abs dJOD | JOD range (cvvdp) |",
-             "| --- | ---: | ---: | ---: | --- |"]
+    lines = [
+        "| kind | pairs | median abs dJOD | max abs dJOD | JOD range (cvvdp) |",
+        "| --- | ---: | ---: | ---: | --- |",
+    ]
     kinds = list(dict.fromkeys(r["kind"] for r in rows))
     for kind in kinds + ["all"]:
         sel = [r for r in rows if kind in ("all", r["kind"])]
         d = np.array([r["abs_diff"] for r in sel])
         j = [r["jod_cvvdp"] for r in sel]
         name = f"**{kind}**" if kind == "all" else kind
-        lines.append(f"| {name} | {len(sel)} | {np.median(d):.1e} | {d.max():.1e} | "
-                     f"{min(j):.2f} - {max(j):.2f} |")
+        lines.append(
+            f"| {name} | {len(sel)} | {np.median(d):.1e} | {d.max():.1e} | "
+            f"{min(j):.2f} - {max(j):.2f} |"
+        )
     worst = max(rows, key=lambda r: r["abs_diff"])
-    lines += ["", f"Largest difference: {worst['kind']} `{worst['pair']}` ({worst['width_px']} x "
-              f"{worst['height_px']}, {worst['ppd']:g} ppd, {worst['luminance_scale']:g} cd/m^2 "
-              f"per unit): cvvdp {worst['jod_cvvdp']:.6f}, ours {worst['jod_ours']:.6f}.",
-              ]
+    lines += [
+        "",
+        f"Largest difference: {worst['kind']} `{worst['pair']}` ({worst['width_px']} x "
+        f"{worst['height_px']}, {worst['ppd']:g} ppd, {worst['luminance_scale']:g} cd/m^2 "
+        f"per unit): cvvdp {worst['jod_cvvdp']:.6f}, ours {worst['jod_ours']:.6f}.",
+    ]
     if "ablations" in data:
         lines += ["", "| ours with | median abs dJOD from ours | max |", "| --- | ---: | ---: |"]
         for name in data["ablations"][0]:
             d = np.array([abs(a[name] - r["jod_ours"]) for a, r in zip(data["ablations"], rows)])
             lines.append(f"| {name.replace('_', ' ')} | {np.median(d):.1e} | {d.max():.1e} |")
-    lines += ["", f"cvvdp {data['cvvdp_version']}, torch {data['torch_version']}; "
-              f"`uptime` at the start: {data['uptime']}"]
+    lines += [
+        "",
+        f"cvvdp {data['cvvdp_version']}, torch {data['torch_version']}; "
+        f"`uptime` at the start: {data['uptime']}",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -207,12 +254,20 @@ def run(args) -> int:
 
         uptime = os.popen("uptime").read().strip()
         items = pairs(_renders(tk.CACHE_DIR / "jod_agreement"))
-        data = {"rows": judge_all(items), "ablations": ablations(items),
-                "cvvdp_version": tk.cvvdp_version(), "torch_version": torch.__version__,
-                # The display the judge keeps for every pair (ppd and scale are per row).
-                "judge_protocol": {k: v for k, v in tk.judge(ppd=60.0).protocol.as_dict().items()
-                                   if k not in ("ppd", "luminance_scale")}, "uptime": uptime,
-                "command": args.command}
+        data = {
+            "rows": judge_all(items),
+            "ablations": ablations(items),
+            "cvvdp_version": tk.cvvdp_version(),
+            "torch_version": torch.__version__,
+            # The display the judge keeps for every pair (ppd and scale are per row).
+            "judge_protocol": {
+                k: v
+                for k, v in tk.judge(ppd=60.0).protocol.as_dict().items()
+                if k not in ("ppd", "luminance_scale")
+            },
+            "uptime": uptime,
+            "command": args.command,
+        }
         tk.write_json(args.out / RESULTS_JSON, data)
         tk.write_text(args.out / "jod_agreement.md", markdown(data))
     print(markdown(data), end="")

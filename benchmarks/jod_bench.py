@@ -52,12 +52,11 @@ import numpy as np
 
 import metric_core
 import progressive
-from progressive import loop
-from progressive import mitsuba as adapter
-
 from benchmarks import jod_bench_report as report
 from benchmarks import jod_estimator, judged_references, presets_bench, realscenes
 from benchmarks import toolkit as tk
+from progressive import loop
+from progressive import mitsuba as adapter
 
 CACHE = tk.CACHE_DIR / "jod_bench"
 PRESETS = presets_bench.PRESETS
@@ -77,13 +76,23 @@ class Arm:
 
 #: The stops of the issue: the JOD stop (the presets' own since issue 20), today's visibility
 #: stop, and both with the denoiser.
-ARMS = {a.name: a for a in (
-    Arm("jod", {"unit": "jod"}, "the JOD stop (issue 20)"),
-    Arm("visibility", {"unit": "visibility"}, "the visibility stop (issue 11), quality -> threshold"),
-    Arm("jod+oidn", {"unit": "jod", "denoise": "oidn"}, "the JOD stop on the denoised frame"),
-    Arm("visibility+oidn", {"unit": "visibility", "denoise": "oidn"},
-        "the visibility stop on the denoised frame"),
-)}
+ARMS = {
+    a.name: a
+    for a in (
+        Arm("jod", {"unit": "jod"}, "the JOD stop (issue 20)"),
+        Arm(
+            "visibility",
+            {"unit": "visibility"},
+            "the visibility stop (issue 11), quality -> threshold",
+        ),
+        Arm("jod+oidn", {"unit": "jod", "denoise": "oidn"}, "the JOD stop on the denoised frame"),
+        Arm(
+            "visibility+oidn",
+            {"unit": "visibility", "denoise": "oidn"},
+            "the visibility stop on the denoised frame",
+        ),
+    )
+}
 
 
 @dataclass(frozen=True)
@@ -91,16 +100,16 @@ class Scale:
     """The size of one run (full or CI-sized); frozen into the results."""
 
     name: str
-    width: int                       # frame width of every scene not in ``widths``
-    widths: dict                     # scene -> its own frame width
+    width: int  # frame width of every scene not in ``widths``
+    widths: dict  # scene -> its own frame width
     ppds: tuple
-    seeds: tuple                     # the runs'
-    ladder_seeds: tuple              # the uniform ladders' (jod_estimator's seeds)
-    ladder_spp: dict                 # scene -> the ladder's first top (default: ``ladder_max_spp``)
-    ladder_max_spp: int              # it grows to here while the strictest target is unmet
-    run_max_spp: int                 # cap on every run's max_spp (the preset's own when smaller)
+    seeds: tuple  # the runs'
+    ladder_seeds: tuple  # the uniform ladders' (jod_estimator's seeds)
+    ladder_spp: dict  # scene -> the ladder's first top (default: ``ladder_max_spp``)
+    ladder_max_spp: int  # it grows to here while the strictest target is unmet
+    run_max_spp: int  # cap on every run's max_spp (the preset's own when smaller)
     reference_start_spp: int
-    reference_max_spp: dict          # scene -> cap ("*": every other scene)
+    reference_max_spp: dict  # scene -> cap ("*": every other scene)
     suite: tuple
     held_out: tuple
     arms: tuple = ("jod", "visibility", "jod+oidn", "visibility+oidn")
@@ -118,16 +127,48 @@ class Scale:
 #: at 4096-16384 spp, at a quarter of the cost).
 SMALL_FRAME = {"downlights": 64, "wall_washers": 64, "indirect_fluorescent": 64, "caustic": 64}
 
-FULL = Scale("full", 128, SMALL_FRAME, (60.0, 30.0), (0, 1), jod_estimator.SEEDS,
-             {**jod_estimator.LADDER_SPP, "downlights": 8192, "wall_washers": 8192,
-              "indirect_fluorescent": 32768, "caustic": 32768}, 32768, 16384, 4096,
-             {"*": 65536, **{s: 262144 for s in SMALL_FRAME}},
-             presets_bench.FULL.suite, presets_bench.FULL.held_out)
-SMALL = Scale("small", 32, {}, (60.0, 30.0), (0,), (0,), {}, 32, 32, 64, {"*": 64},
-              ("cornell_box", "textured"), (), ("jod", "visibility", "jod+oidn"), False)
+FULL = Scale(
+    "full",
+    128,
+    SMALL_FRAME,
+    (60.0, 30.0),
+    (0, 1),
+    jod_estimator.SEEDS,
+    {
+        **jod_estimator.LADDER_SPP,
+        "downlights": 8192,
+        "wall_washers": 8192,
+        "indirect_fluorescent": 32768,
+        "caustic": 32768,
+    },
+    32768,
+    16384,
+    4096,
+    {"*": 65536, **{s: 262144 for s in SMALL_FRAME}},
+    presets_bench.FULL.suite,
+    presets_bench.FULL.held_out,
+)
+SMALL = Scale(
+    "small",
+    32,
+    {},
+    (60.0, 30.0),
+    (0,),
+    (0,),
+    {},
+    32,
+    32,
+    64,
+    {"*": 64},
+    ("cornell_box", "textured"),
+    (),
+    ("jod", "visibility", "jod+oidn"),
+    False,
+)
 
 
 # --- the stops under test -------------------------------------------------------------------
+
 
 def parse_arm(words: list[str]) -> Arm:
     """``NAME KEY=VALUE ...`` (values in TOML: ``min_spp=16``, ``unit="jod"`` or ``unit=jod``);
@@ -171,12 +212,17 @@ def check_arm(arm: Arm) -> None:
 def run_overrides(arm: Arm, preset: str, ppd: float, scale: Scale) -> dict:
     mine = arm_settings(arm, preset)
     own = progressive.resolve_settings(preset=preset, **mine)
-    return {"viewing": "display", "ppd": float(ppd), **mine,
-            "max_spp": min(own.max_spp, scale.run_max_spp),
-            "min_spp": min(own.min_spp, scale.run_max_spp)}
+    return {
+        "viewing": "display",
+        "ppd": float(ppd),
+        **mine,
+        "max_spp": min(own.max_spp, scale.run_max_spp),
+        "min_spp": min(own.min_spp, scale.run_max_spp),
+    }
 
 
 # --- scenes -----------------------------------------------------------------------------------
+
 
 def sources(scale: Scale, names) -> list[presets_bench.Source]:
     """The scenes of the run, each at its frame width (presets_bench's identities, so the
@@ -211,6 +257,7 @@ def code_version() -> str:
 
 # --- the judges -----------------------------------------------------------------------------
 
+
 class Judges:
     """Both judges at every display of the run, with their cache of JODs (keyed by what was
     judged against which reference)."""
@@ -218,12 +265,15 @@ class Judges:
     def __init__(self, ppds, cache_path: Path):
         self.cvvdp = {p: tk.judge(ppd=p) for p in ppds}
         self.fvvdp = {p: tk.fov_judge(ppd=p) for p in ppds}
-        self.cache = tk.JsonCache(cache_path,
-                                  version=f"cvvdp {tk.cvvdp_version()} fvvdp {tk.fvvdp_version()}")
+        self.cache = tk.JsonCache(
+            cache_path, version=f"cvvdp {tk.cvvdp_version()} fvvdp {tk.fvvdp_version()}"
+        )
 
     def protocols(self) -> dict:
-        return {"cvvdp": {str(p): j.protocol.as_dict() for p, j in self.cvvdp.items()},
-                "fvvdp": {str(p): j.protocol.as_dict() for p, j in self.fvvdp.items()}}
+        return {
+            "cvvdp": {str(p): j.protocol.as_dict() for p, j in self.cvvdp.items()},
+            "fvvdp": {str(p): j.protocol.as_dict() for p, j in self.fvvdp.items()},
+        }
 
     def jods(self, key: str, image, reference, ref_key: str) -> dict:
         """``{"cvvdp": {ppd: JOD}, "fvvdp": {ppd: JOD}}`` of ``image`` (``key`` names it)."""
@@ -240,22 +290,36 @@ class Judges:
 
 # --- references and ladders -----------------------------------------------------------------
 
+
 def reference(src, renderer, judges: Judges | None, scale: Scale, log):
     """The scene's judged reference, grown until ColorVideoVDP certifies it at every display of
     the run (or its cap); FovVideoVDP's half-against-half score is recorded beside."""
     ref = judged_references.judged_reference(
-        f"{src.name}-w{scale.width_of(src.name)}", src.identity, renderer,
-        list(judges.cvvdp.values()) if judges else [], start_spp=scale.reference_start_spp,
-        max_spp=scale.reference_cap(src.name), render_pass=loop.render_pass_chunked,
-        mitsuba_version=adapter.mitsuba_version(), log=log)
-    record = {"spp": ref.spp, "seconds": ref.seconds, "key": f"{ref.key}:{ref.spp}",
-              "half_jod": None, "certified": None}
+        f"{src.name}-w{scale.width_of(src.name)}",
+        src.identity,
+        renderer,
+        list(judges.cvvdp.values()) if judges else [],
+        start_spp=scale.reference_start_spp,
+        max_spp=scale.reference_cap(src.name),
+        render_pass=loop.render_pass_chunked,
+        mitsuba_version=adapter.mitsuba_version(),
+        log=log,
+    )
+    record = {
+        "spp": ref.spp,
+        "seconds": ref.seconds,
+        "key": f"{ref.key}:{ref.spp}",
+        "half_jod": None,
+        "certified": None,
+    }
     if judges:
-        half = judges.jods(f"half {ref.key}:{ref.spp}", ref.half_a.develop(), ref.half_b.develop(),
-                           "halves")
+        half = judges.jods(
+            f"half {ref.key}:{ref.spp}", ref.half_a.develop(), ref.half_b.develop(), "halves"
+        )
         record["half_jod"] = half
-        record["certified"] = {p: q >= judged_references.REFERENCE_JOD
-                               for p, q in half["cvvdp"].items()}
+        record["certified"] = {
+            p: q >= judged_references.REFERENCE_JOD for p, q in half["cvvdp"].items()
+        }
     return ref, record
 
 
@@ -263,8 +327,9 @@ def _ladder_key(src, seed: int) -> str:
     return tk.cache_key(f"{src.identity}|ladder {jod_estimator.LADDER_SEED}+{seed}")
 
 
-def ladder(src, renderer, ref, ref_record, judges: Judges | None, scale: Scale, targets: dict,
-           log) -> dict:
+def ladder(
+    src, renderer, ref, ref_record, judges: Judges | None, scale: Scale, targets: dict, log
+) -> dict:
     """Per ladder seed, every rung: spp, the relative change (the Cycles-style peer's value),
     and (with the judges) both judges' JODs, raw and denoised. Grown (doubling) up to
     ``scale.ladder_max_spp`` while the median JOD at some display is below the top target."""
@@ -279,8 +344,11 @@ def ladder(src, renderer, ref, ref_record, judges: Judges | None, scale: Scale, 
             break
         # Grow only for the displays where the reference is certified: against a noisy one the
         # ladder may never get there, whatever its spp.
-        last = [np.median([s[-1]["jod"]["cvvdp"][str(p)] for s in seeds.values()])
-                for p in scale.ppds if ref_record["certified"][str(p)]]
+        last = [
+            np.median([s[-1]["jod"]["cvvdp"][str(p)] for s in seeds.values()])
+            for p in scale.ppds
+            if ref_record["certified"][str(p)]
+        ]
         if not last or min(last) >= strictest:
             break
         top *= 2
@@ -303,17 +371,23 @@ def _rungs(src, renderer, lad, seed, ref, ref_record, judges, scale) -> list:
         change = None
         if previous is not None:
             # The change of the pass times sqrt(N_before / k): the remaining error's estimate.
-            change = (metric_core.relative_error(prepared, previous[0])
-                      * math.sqrt(previous[1] / (spp - previous[1])))
+            change = metric_core.relative_error(prepared, previous[0]) * math.sqrt(
+                previous[1] / (spp - previous[1])
+            )
         previous = (prepared, spp)
         rung = {"spp": spp, "relative_change": change, "jod": None, "denoised_jod": None}
         if judges is not None:
             rung["jod"] = judges.jods(f"{key}:{j}", image, ref.image, ref_record["key"])
             if denoiser is not None:
                 dkey = f"{key}:{j}|oidn {FEATURE_SEED}"
-                if not all(f"{dkey}|{ref_record['key']}|{n}@{p:g}" in judges.cache
-                           for n in JUDGES for p in scale.ppds):
-                    albedo, normal = tk.render_features(renderer, spp, FEATURE_SEED + 1000 * seed + j)
+                if not all(
+                    f"{dkey}|{ref_record['key']}|{n}@{p:g}" in judges.cache
+                    for n in JUDGES
+                    for p in scale.ppds
+                ):
+                    albedo, normal = tk.render_features(
+                        renderer, spp, FEATURE_SEED + 1000 * seed + j
+                    )
                     image = denoiser.denoise(image, albedo=albedo, normal=normal)
                 rung["denoised_jod"] = judges.jods(dkey, image, ref.image, ref_record["key"])
         rungs.append(rung)
@@ -322,42 +396,61 @@ def _rungs(src, renderer, lad, seed, ref, ref_record, judges, scale) -> list:
 
 # --- the runs -------------------------------------------------------------------------------
 
-def run_one(src, renderer, arm: Arm, preset: str, ppd: float, seed: int, scale: Scale,
-            version: str) -> tuple[dict, np.ndarray | None]:
+
+def run_one(
+    src, renderer, arm: Arm, preset: str, ppd: float, seed: int, scale: Scale, version: str
+) -> tuple[dict, np.ndarray | None]:
     """One run of a stop (cached: the record and the image it returned)."""
     overrides = run_overrides(arm, preset, ppd, scale)
     settings = progressive.resolve_settings(preset=preset, **overrides)
-    key = tk.cache_key(json.dumps({"code": version, "scene": src.identity, "seed": seed,
-                                   "settings": settings.as_dict()}, sort_keys=True, default=str))
+    key = tk.cache_key(
+        json.dumps(
+            {"code": version, "scene": src.identity, "seed": seed, "settings": settings.as_dict()},
+            sort_keys=True,
+            default=str,
+        )
+    )
     path = CACHE / "runs" / f"{src.name}-{key}.npz"
     if path.exists():
         with np.load(path, allow_pickle=False) as z:
             return json.loads(str(z["record"])), z["image"]
     t0 = time.perf_counter()
     try:
-        result = progressive.render_renderer(renderer, preset=preset, seed=seed,
-                                             overrides=overrides)
+        result = progressive.render_renderer(
+            renderer, preset=preset, seed=seed, overrides=overrides
+        )
     except ValueError as exc:
         # A stop the package cannot run yet (e.g. a unit without a denoised estimator): the
         # arm is reported as not available, with the package's own message.
         return {"unavailable": str(exc)}, None
-    record = {"key": key, "spp": int(result.spp), "stop_reason": result.stop_reason,
-              "estimate": result.estimated_error, "unit": result.settings.unit,
-              "estimated_jod": getattr(result, "estimated_jod", None),
-              "estimator": getattr(result, "estimator", None),
-              "target": result.settings.target(), "wall_s": time.perf_counter() - t0,
-              "passes": [[int(p.spp_total), p.estimated_error] for p in result.passes],
-              "notes": list(result.notes), "denoise": result.denoise and {
-                  k: v for k, v in result.denoise.items() if isinstance(v, (str, int, float))}}
+    record = {
+        "key": key,
+        "spp": int(result.spp),
+        "stop_reason": result.stop_reason,
+        "estimate": result.estimated_error,
+        "unit": result.settings.unit,
+        "estimated_jod": getattr(result, "estimated_jod", None),
+        "estimator": getattr(result, "estimator", None),
+        "target": result.settings.target(),
+        "wall_s": time.perf_counter() - t0,
+        "passes": [[int(p.spp_total), p.estimated_error] for p in result.passes],
+        "notes": list(result.notes),
+        "denoise": result.denoise
+        and {k: v for k, v in result.denoise.items() if isinstance(v, (str, int, float))},
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez_compressed(tmp, image=np.asarray(result.image, np.float32),
-                        record=np.array(json.dumps(record, default=str)))
+    np.savez_compressed(
+        tmp,
+        image=np.asarray(result.image, np.float32),
+        record=np.array(json.dumps(record, default=str)),
+    )
     tmp.replace(path)
     return record, result.image
 
 
 # --- the whole benchmark --------------------------------------------------------------------
+
 
 @dataclass
 class Plan:
@@ -381,17 +474,36 @@ def run(plan: Plan, *, on_progress=None) -> dict:
         except tk.JudgeMissing as exc:
             missing = str(exc)
     targets = {p: presets_bench.preset_target(p) for p in PRESETS}
-    data = {"scale": asdict(scale), "variant": adapter.select_variant("auto")[0],
-            "mitsuba": adapter.mitsuba_version(), "code": code_version(), "complete": False,
-            "judges": {"available": judges is not None, "missing": missing,
-                       "protocols": judges.protocols() if judges else None},
-            "targets": targets,
-            "presets": {p: {k: v for k, v in progressive.resolve_settings(preset=p).as_dict()
-                            .items() if k in ("unit", "quality", "min_spp", "max_spp",
-                                              "schedule", "initial_spp")} for p in PRESETS},
-            "arms": {a.name: {"overrides": a.overrides, "about": a.about, "unavailable": None}
-                     for a in plan.arms},
-            "scenes": [], "references": {}, "ladders": {}, "runs": [], "seconds": 0.0}
+    data = {
+        "scale": asdict(scale),
+        "variant": adapter.select_variant("auto")[0],
+        "mitsuba": adapter.mitsuba_version(),
+        "code": code_version(),
+        "complete": False,
+        "judges": {
+            "available": judges is not None,
+            "missing": missing,
+            "protocols": judges.protocols() if judges else None,
+        },
+        "targets": targets,
+        "presets": {
+            p: {
+                k: v
+                for k, v in progressive.resolve_settings(preset=p).as_dict().items()
+                if k in ("unit", "quality", "min_spp", "max_spp", "schedule", "initial_spp")
+            }
+            for p in PRESETS
+        },
+        "arms": {
+            a.name: {"overrides": a.overrides, "about": a.about, "unavailable": None}
+            for a in plan.arms
+        },
+        "scenes": [],
+        "references": {},
+        "ladders": {},
+        "runs": [],
+        "seconds": 0.0,
+    }
     start = time.perf_counter()
     srcs = sources(scale, plan.names)
     prepared = {}
@@ -405,12 +517,18 @@ def run(plan: Plan, *, on_progress=None) -> dict:
         t0 = time.perf_counter()
         renderer = src.renderer()
         ref, ref_record = reference(src, renderer, judges, scale, log)
-        data["scenes"].append({"name": src.name, "group": src.group,
-                               "size": [renderer.width, renderer.height],
-                               "load_s": time.perf_counter() - t0})
+        data["scenes"].append(
+            {
+                "name": src.name,
+                "group": src.group,
+                "size": [renderer.width, renderer.height],
+                "load_s": time.perf_counter() - t0,
+            }
+        )
         data["references"][src.name] = ref_record
-        data["ladders"][src.name] = ladder(src, renderer, ref, ref_record, judges, scale,
-                                           targets, log)
+        data["ladders"][src.name] = ladder(
+            src, renderer, ref, ref_record, judges, scale, targets, log
+        )
         prepared[src.name] = (renderer, ref, ref_record)
         progress()
     if plan.only == "data":
@@ -425,27 +543,44 @@ def run(plan: Plan, *, on_progress=None) -> dict:
                     for seed in scale.seeds:
                         if data["arms"][arm.name]["unavailable"]:
                             continue
-                        rec, image = run_one(src, renderer, arm, preset, ppd, seed, scale,
-                                             version)
+                        rec, image = run_one(src, renderer, arm, preset, ppd, seed, scale, version)
                         if "unavailable" in rec:
                             data["arms"][arm.name]["unavailable"] = rec["unavailable"]
                             log(f"stop {arm.name}: not available ({rec['unavailable']})")
                             continue
-                        jods = (judges.jods(f"run {rec['key']}", image, ref.image,
-                                            ref_record["key"]) if judges else None)
-                        data["runs"].append({
-                            **{k: v for k, v in rec.items() if k != "key"}, "arm": arm.name,
-                            "scene": src.name, "group": src.group, "ppd": ppd,
-                            "preset": preset, "seed": seed,
-                            "jod": None if jods is None else {n: jods[n][str(ppd)]
-                                                              for n in JUDGES}})
+                        jods = (
+                            judges.jods(f"run {rec['key']}", image, ref.image, ref_record["key"])
+                            if judges
+                            else None
+                        )
+                        data["runs"].append(
+                            {
+                                **{k: v for k, v in rec.items() if k != "key"},
+                                "arm": arm.name,
+                                "scene": src.name,
+                                "group": src.group,
+                                "ppd": ppd,
+                                "preset": preset,
+                                "seed": seed,
+                                "jod": None
+                                if jods is None
+                                else {n: jods[n][str(ppd)] for n in JUDGES},
+                            }
+                        )
                 if judges:
                     judges.cache.save()
-                log(f"{arm.name} @ {ppd:g} ppd {src.name}: " + ", ".join(
-                    f"{r['preset']} {r['spp']} spp"
-                    + ("" if r["jod"] is None else f" {r['jod']['cvvdp']:.2f}")
-                    for r in data["runs"] if r["arm"] == arm.name and r["scene"] == src.name
-                    and r["ppd"] == ppd and r["seed"] == scale.seeds[0]))
+                log(
+                    f"{arm.name} @ {ppd:g} ppd {src.name}: "
+                    + ", ".join(
+                        f"{r['preset']} {r['spp']} spp"
+                        + ("" if r["jod"] is None else f" {r['jod']['cvvdp']:.2f}")
+                        for r in data["runs"]
+                        if r["arm"] == arm.name
+                        and r["scene"] == src.name
+                        and r["ppd"] == ppd
+                        and r["seed"] == scale.seeds[0]
+                    )
+                )
                 progress()
     data["complete"] = True
     data["seconds"] = time.perf_counter() - start
@@ -454,34 +589,58 @@ def run(plan: Plan, *, on_progress=None) -> dict:
 
 # --- the command line -----------------------------------------------------------------------
 
+
 def _default_names(args) -> tuple:
     scale = SMALL if args.small else FULL
     return (*scale.suite, *scale.held_out)
 
 
-CLI = tk.Cli(__name__, __doc__, small=True, out=True, reanalyse="jod_bench_<scale>.json in --out",
-             judge=lambda args: not (args.small or args.reanalyse),
-             scenes=tk.Scenes(valid=lambda: (*tk.Scenes().valid_names(),
-                                             *realscenes.load_manifest()),
-                              default=_default_names,
-                              help="suite and held-out scenes (default: all of the scale)"))
-CLI.add_argument("--stops", nargs="+", metavar="NAME",
-                 help=f"the stops to run (default: the scale's; known: {', '.join(ARMS)})")
-CLI.add_argument("--stop", nargs="+", action="append", default=[], metavar="NAME KEY=VALUE",
-                 help="a stop of your own: a name and settings over each preset "
-                 "(e.g. --stop jod-m16 unit=jod min_spp=16); repeatable")
-CLI.add_argument("--only", choices=("data",),
-                 help="data: the references and ladders only (judged), no runs")
-CLI.add_argument("--no-judge", action="store_true",
-                 help="render and count samples only (what CI does without the judge)")
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    small=True,
+    out=True,
+    reanalyse="jod_bench_<scale>.json in --out",
+    judge=lambda args: not (args.small or args.reanalyse),
+    scenes=tk.Scenes(
+        valid=lambda: (*tk.Scenes().valid_names(), *realscenes.load_manifest()),
+        default=_default_names,
+        help="suite and held-out scenes (default: all of the scale)",
+    ),
+)
+CLI.add_argument(
+    "--stops",
+    nargs="+",
+    metavar="NAME",
+    help=f"the stops to run (default: the scale's; known: {', '.join(ARMS)})",
+)
+CLI.add_argument(
+    "--stop",
+    nargs="+",
+    action="append",
+    default=[],
+    metavar="NAME KEY=VALUE",
+    help="a stop of your own: a name and settings over each preset "
+    "(e.g. --stop jod-m16 unit=jod min_spp=16); repeatable",
+)
+CLI.add_argument(
+    "--only", choices=("data",), help="data: the references and ladders only (judged), no runs"
+)
+CLI.add_argument(
+    "--no-judge",
+    action="store_true",
+    help="render and count samples only (what CI does without the judge)",
+)
 
 
 def _arms(args, scale: Scale) -> list[Arm]:
     names = args.stops or list(scale.arms)
     unknown = [n for n in names if n not in ARMS]
     if unknown:
-        raise tk.BadInput(f"unknown stop {unknown[0]!r} (known: {', '.join(ARMS)}; or define "
-                          f"one with --stop NAME KEY=VALUE ...)")
+        raise tk.BadInput(
+            f"unknown stop {unknown[0]!r} (known: {', '.join(ARMS)}; or define "
+            f"one with --stop NAME KEY=VALUE ...)"
+        )
     arms = [ARMS[n] for n in names] + [parse_arm(words) for words in args.stop]
     for arm in arms:
         check_arm(arm)
@@ -499,8 +658,15 @@ def _main(args) -> int:
     if (saved := tk.saved_results(args, name)) is not None:
         data = tk.read_json(saved)
     else:
-        plan = Plan(scale, list(args.scenes), _arms(args, scale), only=args.only,
-                    judged=not args.no_judge, out=args.out, log=tk.log)
+        plan = Plan(
+            scale,
+            list(args.scenes),
+            _arms(args, scale),
+            only=args.only,
+            judged=not args.no_judge,
+            out=args.out,
+            log=tk.log,
+        )
         try:
             data = run(plan, on_progress=lambda partial: report.write(partial, args.out, name))
         except (realscenes.RealSceneError, OSError) as exc:

@@ -38,44 +38,75 @@ def run_scene(name: str, width: int, height: int, *, max_spp: int) -> list[dict]
     for unit in UNITS:
         load_before = _load()
         t0 = time.perf_counter()
-        result = progressive.render_renderer(renderer, preset="final", seed=0, overrides={
-            "unit": unit, "viewing": "display", "ppd": 60.0, "max_spp": max_spp})
+        result = progressive.render_renderer(
+            renderer,
+            preset="final",
+            seed=0,
+            overrides={"unit": unit, "viewing": "display", "ppd": 60.0, "max_spp": max_spp},
+        )
         wall = time.perf_counter() - t0
         est = result.estimator or {}
-        rows.append({"scene": name, "width": width, "height": height, "unit": unit,
-                     "spp": result.spp, "passes": len(result.passes),
-                     "stop_reason": result.stop_reason, "wall_s": result.wall_s,
-                     "call_s": wall, "render_s": result.render_s,
-                     "controller_s": result.overhead_s,
-                     "share": result.overhead_s / result.wall_s,
-                     "model_evaluations": est.get("model_evaluations"),
-                     "model_s": est.get("model_s"), "estimated_jod": result.estimated_jod,
-                     "load_before": load_before, "load_after": _load()})
-        tk.log(f"{name} {width}x{height} {unit}: {result.spp} spp, {result.stop_reason}, "
-               f"controller {result.overhead_s:.1f} of {result.wall_s:.1f} s "
-               f"({rows[-1]['share']:.1%}), load {load_before:.1f}-{rows[-1]['load_after']:.1f}")
+        rows.append(
+            {
+                "scene": name,
+                "width": width,
+                "height": height,
+                "unit": unit,
+                "spp": result.spp,
+                "passes": len(result.passes),
+                "stop_reason": result.stop_reason,
+                "wall_s": result.wall_s,
+                "call_s": wall,
+                "render_s": result.render_s,
+                "controller_s": result.overhead_s,
+                "share": result.overhead_s / result.wall_s,
+                "model_evaluations": est.get("model_evaluations"),
+                "model_s": est.get("model_s"),
+                "estimated_jod": result.estimated_jod,
+                "load_before": load_before,
+                "load_after": _load(),
+            }
+        )
+        tk.log(
+            f"{name} {width}x{height} {unit}: {result.spp} spp, {result.stop_reason}, "
+            f"controller {result.overhead_s:.1f} of {result.wall_s:.1f} s "
+            f"({rows[-1]['share']:.1%}), load {load_before:.1f}-{rows[-1]['load_after']:.1f}"
+        )
     return rows
 
 
 def markdown(data: dict) -> str:
-    lines = [f"{data['machine']}, {data['date']}; `{data['command']}`", "",
-             "| scene | size | unit | spp | passes | wall s | in renderer s | controller s | "
-             "share | JOD model: evaluations, s | load before–after |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"{data['machine']}, {data['date']}; `{data['command']}`",
+        "",
+        "| scene | size | unit | spp | passes | wall s | in renderer s | controller s | "
+        "share | JOD model: evaluations, s | load before–after |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in data["rows"]:
-        model = ("–" if r["model_evaluations"] is None
-                 else f"{r['model_evaluations']}, {r['model_s']:.1f}")
-        lines.append(f"| {r['scene']} | {r['width']}×{r['height']} | {r['unit']} | {r['spp']} | "
-                     f"{r['passes']} | {r['wall_s']:.1f} | {r['render_s']:.1f} | "
-                     f"{r['controller_s']:.2f} | {r['share']:.1%} | {model} | "
-                     f"{r['load_before']:.1f}–{r['load_after']:.1f} |")
+        model = (
+            "–"
+            if r["model_evaluations"] is None
+            else f"{r['model_evaluations']}, {r['model_s']:.1f}"
+        )
+        lines.append(
+            f"| {r['scene']} | {r['width']}×{r['height']} | {r['unit']} | {r['spp']} | "
+            f"{r['passes']} | {r['wall_s']:.1f} | {r['render_s']:.1f} | "
+            f"{r['controller_s']:.2f} | {r['share']:.1%} | {model} | "
+            f"{r['load_before']:.1f}–{r['load_after']:.1f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
-CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(default=("cornell_box",)), small=True,
-             out=True, reanalyse=True)
-CLI.add_argument("--max-spp", type=int, default=4096,
-                 help="cap on every run's spp (default 4096)")
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    scenes=tk.Scenes(default=("cornell_box",)),
+    small=True,
+    out=True,
+    reanalyse=True,
+)
+CLI.add_argument("--max-spp", type=int, default=4096, help="cap on every run's spp (default 4096)")
 
 
 def run(args) -> int:
@@ -87,10 +118,13 @@ def run(args) -> int:
         rows = []
         for name in args.scenes:
             rows += run_scene(name, width, height, max_spp=args.max_spp)
-        data = {"command": args.command, "date": time.strftime("%Y-%m-%d %H:%M"),
-                "machine": f"{platform.machine()}, {os.cpu_count()} CPUs", "rows": rows}
-        tk.write_json(args.out / ("jod_cost_small.json" if args.small else "jod_cost.json"),
-                      data)
+        data = {
+            "command": args.command,
+            "date": time.strftime("%Y-%m-%d %H:%M"),
+            "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
+            "rows": rows,
+        }
+        tk.write_json(args.out / ("jod_cost_small.json" if args.small else "jod_cost.json"), data)
     text = markdown(data)
     print(text)
     return 0

@@ -46,20 +46,33 @@ def _mitsuba():
     backend.select_variant("auto")
     return backend, loop.render_pass_chunked
 
+
 CACHE = Path(__file__).parent / "cache" / "jod_ladders"
 RESULTS = Path(__file__).parent / "results"
 LADDER_SEED = 0x70D
 PPDS = (60.0, 30.0)
 #: Ladder length per scene (spp per seed): enough to pass 9.5 JOD at 30 ppd where the reference
 #: allows it (the oracles of issue 11's run, ``presets_bench_full.json``), no more.
-LADDER_SPP = {"downlights": 4096, "wall_washers": 4096, "indirect_fluorescent": 8192,
-              "caustic": 8192, "cornell_box": 512, "textured": 512, "glossy_metal": 1024,
-              "dim": 256, "tut_cbox": 2048, "tut_teapot": 128, "matpreview": 512,
-              "veach_mis": 1024, "lego": 128}
+LADDER_SPP = {
+    "downlights": 4096,
+    "wall_washers": 4096,
+    "indirect_fluorescent": 8192,
+    "caustic": 8192,
+    "cornell_box": 512,
+    "textured": 512,
+    "glossy_metal": 1024,
+    "dim": 256,
+    "tut_cbox": 2048,
+    "tut_teapot": 128,
+    "matpreview": 512,
+    "veach_mis": 1024,
+    "lego": 128,
+}
 SEEDS = (0, 1)
 
 
 # --- JOD functions: (test, reference) -> JOD; the one place to swap the model -------------------
+
 
 def cvvdp_jod(ppd: float):
     """ColorVideoVDP under the judge's protocol (the toolkit's: one PyTorch thread)."""
@@ -83,8 +96,9 @@ class ModelJod:
         (:func:`metric_core.prepare_noisy`: ``sqrt(max(R^2 - <(T - R)^2>, 0))``, ``<.>`` a local
         Gaussian mean of ``sigma_px`` samples of each band)."""
         noisy = np.maximum(frame + d, 0)
-        prepared = metric_core.prepare_noisy(self.model, np.maximum(frame, 0), noisy,
-                                             sigma_px=sigma_px)
+        prepared = metric_core.prepare_noisy(
+            self.model, np.maximum(frame, 0), noisy, sigma_px=sigma_px
+        )
         return self.model.score(prepared, noisy).jod
 
 
@@ -97,6 +111,7 @@ JOD_FUNCTIONS = {"cvvdp": cvvdp_jod, "model": model_jod}
 
 # --- data ---------------------------------------------------------------------------------------
 
+
 @dataclass
 class Ladder:
     """One seed's passes as raw sums: ``passes[j]`` is a list of one or two parts."""
@@ -106,15 +121,16 @@ class Ladder:
     def prefix(self, j: int) -> PassSums:
         """The sum of passes 0..j (``2**j`` spp)."""
         out = None
-        for parts in self.passes[:j + 1]:
+        for parts in self.passes[: j + 1]:
             for p in parts:
                 out = p if out is None else out + p
         return out
 
 
 def _ladder_path(src: Source, seed: int) -> Path:
-    key = judged_references.cache_key(f"{src.identity}|ladder {LADDER_SEED}+{seed}",
-                                      _mitsuba()[0].mitsuba_version())
+    key = judged_references.cache_key(
+        f"{src.identity}|ladder {LADDER_SEED}+{seed}", _mitsuba()[0].mitsuba_version()
+    )
     return CACHE / f"{src.name}-w{FULL.width}-s{seed}.{key}.npz"
 
 
@@ -173,12 +189,21 @@ def reference_of(src: Source, renderer, log, *, max_spp: int = 32768):
     adapter, render_pass = _mitsuba()
     judges = {p: tk.judge(ppd=p, luminance_scale=LUMINANCE_SCALE) for p in PPDS}
     return judged_references.judged_reference(
-        f"{src.name}-w{FULL.width}", src.identity, renderer, [judges[60.0]], also=[judges[30.0]],
-        start_spp=FULL.reference_start_spp, max_spp=max_spp, render_pass=render_pass,
-        mitsuba_version=adapter.mitsuba_version(), log=log)
+        f"{src.name}-w{FULL.width}",
+        src.identity,
+        renderer,
+        [judges[60.0]],
+        also=[judges[30.0]],
+        start_spp=FULL.reference_start_spp,
+        max_spp=max_spp,
+        render_pass=render_pass,
+        mitsuba_version=adapter.mitsuba_version(),
+        log=log,
+    )
 
 
 # --- the estimators ---------------------------------------------------------------------------
+
 
 def split(a: PassSums, b: PassSums):
     """(frame F, half-difference d with F's error variance, N_a, N_b) of two independent parts."""
@@ -239,14 +264,22 @@ def study(names, jod_name: str, log) -> dict:
                 for kind, pa, pb in cases:
                     frame, d, na, nb = split(pa, pb)
                     for ppd in PPDS:
-                        row = {"scene": src.name, "group": src.group, "seed": seed,
-                               "split": kind, "spp": na + nb, "ppd": ppd,
-                               "true": truth[ppd](frame, reference),
-                               "ref_half_jod": ref.half_jod.get(ppd)}
+                        row = {
+                            "scene": src.name,
+                            "group": src.group,
+                            "seed": seed,
+                            "split": kind,
+                            "spp": na + nb,
+                            "ppd": ppd,
+                            "true": truth[ppd](frame, reference),
+                            "ref_half_jod": ref.half_jod.get(ppd),
+                        }
                         row.update(estimates(frame, d, jods[ppd], rng))
                         rows.append(row)
-            log(f"{src.name} seed {seed}: {len(lad.passes) - 1} rungs "
-                f"({time.perf_counter() - t0:.0f} s)")
+            log(
+                f"{src.name} seed {seed}: {len(lad.passes) - 1} rungs "
+                f"({time.perf_counter() - t0:.0f} s)"
+            )
     return {"jod_function": jod_name, "rows": rows}
 
 
@@ -269,9 +302,20 @@ def denoised_estimates(half_a, half_b, na, nb, albedo, normal, jod, settings, se
     frame = ((na * half_a + nb * half_b) / (na + nb)).astype(np.float32)
     y = den.denoise(frame, albedo=albedo, normal=normal)
     unit = denoise.VisibilityUnit(**settings.visibility_kwargs()).anchored(
-        denoise.VisibilityUnit(**settings.visibility_kwargs()).prepare(y))
-    sure = denoise.sure_error(den, half_a, half_b, unit=unit, denoised=y, albedo=albedo,
-                              normal=normal, spp_a=na, spp_b=nb, seed=seed).error
+        denoise.VisibilityUnit(**settings.visibility_kwargs()).prepare(y)
+    )
+    sure = denoise.sure_error(
+        den,
+        half_a,
+        half_b,
+        unit=unit,
+        denoised=y,
+        albedo=albedo,
+        normal=normal,
+        spp_a=na,
+        spp_b=nb,
+        seed=seed,
+    ).error
     d = ((half_a - frame) * math.sqrt(na / nb)).astype(np.float32)
     e_raw = _energy_error(unit, frame + d, frame)
     da = den.denoise(half_a, albedo=albedo, normal=normal)
@@ -284,17 +328,19 @@ def denoised_estimates(half_a, half_b, na, nb, albedo, normal, jod, settings, se
         noisy = np.maximum(y + noise, 0)
         return jod.model.score(metric_core.prepare_noisy(jod.model, y, noisy), noisy).jod
 
-    out = {"sure_vis": sure, "raw_vis": e_raw, "halves_vis": e_r,
-           "den_halves": pair(r),
-           "den_halves_sure": pair(r * np.float32(floor / e_r)) if e_r > 0 else 10.0,
-           "den_raw_sure": pair(d * np.float32(floor / e_raw)) if e_raw > 0 else 10.0,
-           }
+    out = {
+        "sure_vis": sure,
+        "raw_vis": e_raw,
+        "halves_vis": e_r,
+        "den_halves": pair(r),
+        "den_halves_sure": pair(r * np.float32(floor / e_r)) if e_r > 0 else 10.0,
+        "den_raw_sure": pair(d * np.float32(floor / e_raw)) if e_raw > 0 else 10.0,
+    }
     return y, out
 
 
 def denoised_study(names, log) -> dict:
     import metric_core as _mc  # noqa: F401  (the model's prepare_noisy, through ModelJod)
-
     from progressive.settings import Settings
 
     rows = []
@@ -312,21 +358,39 @@ def denoised_study(names, log) -> dict:
                 continue
             t0 = time.perf_counter()
             for j in range(1, len(lad.passes)):
-                n = 2 ** j
+                n = 2**j
                 if n not in DENOISED_SPP:
                     continue
                 a, b = lad.prefix(j - 1), _sum(lad.passes[j])
                 na, nb = float(a.weight.mean()), float(b.weight.mean())
                 for ppd in PPDS:
-                    settings = Settings(unit="visibility", quality=0.0, threshold=1.0,
-                                        viewing="display", ppd=ppd)
-                    y, est = denoised_estimates(a.develop(), b.develop(), na, nb, albedo,
-                                                normal, jods[ppd], settings,
-                                                seed=[seed, j])
-                    rows.append({"scene": src.name, "group": src.group, "seed": seed,
-                                 "spp": na + nb, "ppd": ppd, "true": truth[ppd](y, ref.image),
-                                 "true_raw": truth[ppd]((a + b).develop(), ref.image),
-                                 "ref_half_jod": ref.half_jod.get(ppd), **est})
+                    settings = Settings(
+                        unit="visibility", quality=0.0, threshold=1.0, viewing="display", ppd=ppd
+                    )
+                    y, est = denoised_estimates(
+                        a.develop(),
+                        b.develop(),
+                        na,
+                        nb,
+                        albedo,
+                        normal,
+                        jods[ppd],
+                        settings,
+                        seed=[seed, j],
+                    )
+                    rows.append(
+                        {
+                            "scene": src.name,
+                            "group": src.group,
+                            "seed": seed,
+                            "spp": na + nb,
+                            "ppd": ppd,
+                            "true": truth[ppd](y, ref.image),
+                            "true_raw": truth[ppd]((a + b).develop(), ref.image),
+                            "ref_half_jod": ref.half_jod.get(ppd),
+                            **est,
+                        }
+                    )
             log(f"denoised {src.name} seed {seed} ({time.perf_counter() - t0:.0f} s)")
     return {"rows": rows}
 
@@ -342,8 +406,11 @@ class LadderReplay:
 
     def __init__(self, ladder: Ladder, width: int, height: int):
         self.parts = [p for parts in ladder.passes for p in parts]
-        self.sizes = [(1 if j == 0 else 2 ** (j - 1)) // len(parts)
-                      for j, parts in enumerate(ladder.passes) for _ in parts]
+        self.sizes = [
+            (1 if j == 0 else 2 ** (j - 1)) // len(parts)
+            for j, parts in enumerate(ladder.passes)
+            for _ in parts
+        ]
         self.width, self.height, self.i = width, height, 0
         self.capacity = sum(self.sizes)
 
@@ -379,17 +446,34 @@ def replay_study(names, log) -> dict:
                 for preset in ("draft", "preview", "final"):
                     rep = LadderReplay(lad, renderer.width, renderer.height)
                     own = progressive.resolve_settings(preset=preset).min_spp
-                    res = progressive.render_renderer(rep, preset=preset, overrides=dict(
-                        schedule="doubling", initial_spp=1, viewing="display", ppd=ppd,
-                        max_spp=rep.capacity, min_spp=min(own, rep.capacity)))
-                    rows.append({"scene": src.name, "group": src.group, "seed": seed,
-                                 "ppd": ppd, "preset": preset, "spp": res.spp,
-                                 "stop_reason": res.stop_reason,
-                                 "estimated_jod": res.estimated_jod,
-                                 "true": truth[ppd](res.image, ref.image),
-                                 "target": res.settings.threshold,
-                                 "evaluations": res.estimator["model_evaluations"],
-                                 "ref_half_jod": ref.half_jod.get(ppd)})
+                    res = progressive.render_renderer(
+                        rep,
+                        preset=preset,
+                        overrides=dict(
+                            schedule="doubling",
+                            initial_spp=1,
+                            viewing="display",
+                            ppd=ppd,
+                            max_spp=rep.capacity,
+                            min_spp=min(own, rep.capacity),
+                        ),
+                    )
+                    rows.append(
+                        {
+                            "scene": src.name,
+                            "group": src.group,
+                            "seed": seed,
+                            "ppd": ppd,
+                            "preset": preset,
+                            "spp": res.spp,
+                            "stop_reason": res.stop_reason,
+                            "estimated_jod": res.estimated_jod,
+                            "true": truth[ppd](res.image, ref.image),
+                            "target": res.settings.threshold,
+                            "evaluations": res.estimator["model_evaluations"],
+                            "ref_half_jod": ref.half_jod.get(ppd),
+                        }
+                    )
             log(f"replay {src.name} seed {seed}")
     return {"rows": rows}
 
@@ -406,12 +490,19 @@ def _scene_names() -> tuple:
 
 
 CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(valid=_scene_names), out=True, judge=True)
-CLI.add_argument("step", choices=("data", "study", "denoised", "replay", "report"),
-                 help="data: render references and ladders; study / denoised: every estimator "
-                 "on every rung (raw / denoised frames); replay: the presets' stop on the cached "
-                 "passes (doubling); report: the tables from the JSON files")
-CLI.add_argument("--jod", default="model", choices=sorted(JOD_FUNCTIONS),
-                 help="the estimators' JOD function (default: metric_core's model)")
+CLI.add_argument(
+    "step",
+    choices=("data", "study", "denoised", "replay", "report"),
+    help="data: render references and ladders; study / denoised: every estimator "
+    "on every rung (raw / denoised frames); replay: the presets' stop on the cached "
+    "passes (doubling); report: the tables from the JSON files",
+)
+CLI.add_argument(
+    "--jod",
+    default="model",
+    choices=sorted(JOD_FUNCTIONS),
+    help="the estimators' JOD function (default: metric_core's model)",
+)
 
 
 def run(args) -> int:
@@ -426,15 +517,22 @@ def run(args) -> int:
                 render_ladder(src, renderer, seed, LADDER_SPP[src.name], log)
             reference_of(src, renderer, log)
         return 0
-    from .jod_estimator_report import (corrections_report, denoised_report, replay_figure,
-                                       replay_report, report)
+    from .jod_estimator_report import (
+        corrections_report,
+        denoised_report,
+        replay_figure,
+        replay_report,
+        report,
+    )
 
     replay_json = args.out / "jod_estimator_replay.json"
     if args.step in ("study", "denoised", "replay"):
         out = {"study": study_json, "denoised": denoised_json, "replay": replay_json}[args.step]
-        make = {"study": lambda: study(args.scenes, args.jod, log),
-                "denoised": lambda: denoised_study(args.scenes, log),
-                "replay": lambda: replay_study(args.scenes, log)}[args.step]
+        make = {
+            "study": lambda: study(args.scenes, args.jod, log),
+            "denoised": lambda: denoised_study(args.scenes, log),
+            "replay": lambda: replay_study(args.scenes, log),
+        }[args.step]
         data = make()
         old = tk.read_json(out) if out.exists() else {"rows": []}
         done = {r["scene"] for r in data["rows"]}

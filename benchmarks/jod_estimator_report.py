@@ -22,8 +22,10 @@ def _stats(err) -> str:
     if len(err) == 0:
         return "–"
     e = np.asarray(err)
-    return (f"{np.median(e):+.2f} ({np.percentile(e, 10):+.2f}…{np.percentile(e, 90):+.2f}), "
-            f"|e| {np.median(np.abs(e)):.2f}/{np.percentile(np.abs(e), 90):.2f}, n {len(e)}")
+    return (
+        f"{np.median(e):+.2f} ({np.percentile(e, 10):+.2f}…{np.percentile(e, 90):+.2f}), "
+        f"|e| {np.median(np.abs(e)):.2f}/{np.percentile(np.abs(e), 90):.2f}, n {len(e)}"
+    )
 
 
 def fit_correction(rows, key: str, *, degree: int = 1):
@@ -37,20 +39,38 @@ def report(data: dict, estimators=None) -> str:
     rows = [r for r in clean(data["rows"])]
     if not rows:
         return "no rows with certified references"
-    names = estimators or [k for k in ("pair", "pair_sym", "extrap", "masker_2v", "double",
-                                       "deflated_1", "deflated_2", "deflated_4") if k in rows[0]]
-    lines = [f"JOD function: {data.get('jod_function')}; rows with certified references: "
-             f"{len(rows)} of {len(data['rows'])}", ""]
+    names = estimators or [
+        k
+        for k in (
+            "pair",
+            "pair_sym",
+            "extrap",
+            "masker_2v",
+            "double",
+            "deflated_1",
+            "deflated_2",
+            "deflated_4",
+        )
+        if k in rows[0]
+    ]
+    lines = [
+        f"JOD function: {data.get('jod_function')}; rows with certified references: "
+        f"{len(rows)} of {len(data['rows'])}",
+        "",
+    ]
     for group in ("suite", "held-out"):
         g = [r for r in rows if r["group"] == group]
         if not g:
             continue
         for ppd in sorted({r["ppd"] for r in g}, reverse=True):
             p = [r for r in g if r["ppd"] == ppd]
-            lines += [f"### {group}, {ppd:g} ppd: estimate − judged JOD, median (p10…p90), "
-                      "|e| median/p90", "", "| estimator | " + " | ".join(
-                          f"true {lo}–{hi}" for lo, hi in BANDS) + " |",
-                      "|---|" + "---|" * len(BANDS)]
+            lines += [
+                f"### {group}, {ppd:g} ppd: estimate − judged JOD, median (p10…p90), "
+                "|e| median/p90",
+                "",
+                "| estimator | " + " | ".join(f"true {lo}–{hi}" for lo, hi in BANDS) + " |",
+                "|---|" + "---|" * len(BANDS),
+            ]
             for name in names:
                 cells = []
                 for lo, hi in BANDS:
@@ -62,6 +82,7 @@ def report(data: dict, estimators=None) -> str:
 
 
 # --- bias corrections: fitted on the suite, checked on the held-out scenes ---------------------
+
 
 def _features(rows, names):
     return np.array([[r[n] for n in names] for r in rows], dtype=float)
@@ -111,17 +132,23 @@ def corrections_report(data: dict, lo: float = 7.5, hi: float = 9.9) -> str:
     rows = [r for r in clean(data["rows"]) if lo <= r["true"] <= hi]
     suite = [r for r in rows if r["group"] == "suite"]
     held = [r for r in rows if r["group"] == "held-out"]
-    lines = [f"Corrections fitted on the suite ({len(suite)} rows, judged {lo}–{hi} JOD, both "
-             f"displays), checked on the held-out scenes ({len(held)} rows): estimate − judged, "
-             "median (p10…p90), |e| median/p90", "",
-             "| correction | coefficients | suite | held-out | held-out 60 ppd "
-             "| held-out 30 ppd |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"Corrections fitted on the suite ({len(suite)} rows, judged {lo}–{hi} JOD, both "
+        f"displays), checked on the held-out scenes ({len(held)} rows): estimate − judged, "
+        "median (p10…p90), |e| median/p90",
+        "",
+        "| correction | coefficients | suite | held-out | held-out 60 ppd | held-out 30 ppd |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, spec in CORRECTIONS.items():
         fitted = None if spec is None else fit(suite, spec)
         cells = []
-        for subset in (suite, held, [r for r in held if r["ppd"] == 60],
-                       [r for r in held if r["ppd"] == 30]):
+        for subset in (
+            suite,
+            held,
+            [r for r in held if r["ppd"] == 60],
+            [r for r in held if r["ppd"] == 30],
+        ):
             if not subset:
                 cells.append("–")
                 continue
@@ -136,37 +163,51 @@ def denoised_report(data: dict) -> str:
     """Estimate - judged JOD of the denoised frame, per candidate and group."""
     rows = clean(data["rows"])
     names = ("den_halves", "den_halves_sure", "den_raw_sure")
-    lines = ["| group | ppd | estimator | " + " | ".join(f"true {lo}–{hi}" for lo, hi in BANDS)
-             + " |", "|---|---|---|" + "---|" * len(BANDS)]
+    lines = [
+        "| group | ppd | estimator | " + " | ".join(f"true {lo}–{hi}" for lo, hi in BANDS) + " |",
+        "|---|---|---|" + "---|" * len(BANDS),
+    ]
     for group in ("suite", "held-out"):
         for ppd in (60.0, 30.0):
             p = [r for r in rows if r["group"] == group and r["ppd"] == ppd]
             if not p:
                 continue
             for name in names:
-                cells = [_stats([r[name] - r["true"] for r in p if lo <= r["true"] < hi])
-                         for lo, hi in BANDS]
+                cells = [
+                    _stats([r[name] - r["true"] for r in p if lo <= r["true"] < hi])
+                    for lo, hi in BANDS
+                ]
                 lines.append(f"| {group} | {ppd:g} | {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def replay_report(data: dict) -> str:
     """The presets' stop on the cached passes: met, and estimate - judged at the stop."""
-    lines = ["| group | ppd | preset | runs | met | estimate − judged at the stop: median "
-             "(p10…p90), |e| median / p90 | JOD model evaluations per run (median) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| group | ppd | preset | runs | met | estimate − judged at the stop: median "
+        "(p10…p90), |e| median / p90 | JOD model evaluations per run (median) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     rows = clean(data["rows"])
     for group in ("suite", "held-out"):
         for ppd in (60.0, 30.0):
             for preset in ("draft", "preview", "final"):
-                p = [r for r in rows if r["group"] == group and r["ppd"] == ppd
-                     and r["preset"] == preset and r["stop_reason"] == "converged"]
+                p = [
+                    r
+                    for r in rows
+                    if r["group"] == group
+                    and r["ppd"] == ppd
+                    and r["preset"] == preset
+                    and r["stop_reason"] == "converged"
+                ]
                 if not p:
                     continue
                 met = np.mean([r["true"] >= r["target"] for r in p])
                 err = [r["estimated_jod"] - r["true"] for r in p]
-                lines.append(f"| {group} | {ppd:g} | {preset} | {len(p)} | {met:.0%} | "
-                             f"{_stats(err)} | {np.median([r['evaluations'] for r in p]):.0f} |")
+                lines.append(
+                    f"| {group} | {ppd:g} | {preset} | {len(p)} | {met:.0%} | "
+                    f"{_stats(err)} | {np.median([r['evaluations'] for r in p]):.0f} |"
+                )
     return "\n".join(lines) + "\n"
 
 
@@ -179,10 +220,20 @@ def replay_figure(data: dict, path) -> None:
     fig, ax = plt.subplots(figsize=(5.2, 5.0))
     for group, colour in (("suite", "C0"), ("held-out", "C1")):
         for ppd, marker in ((60.0, "o"), (30.0, "s")):
-            p = [r for r in rows if r["group"] == group and r["ppd"] == ppd
-                 and r["estimated_jod"] is not None]
-            ax.scatter([r["true"] for r in p], [r["estimated_jod"] for r in p], s=14,
-                       marker=marker, color=colour, alpha=0.7, label=f"{group}, {ppd:g} ppd")
+            p = [
+                r
+                for r in rows
+                if r["group"] == group and r["ppd"] == ppd and r["estimated_jod"] is not None
+            ]
+            ax.scatter(
+                [r["true"] for r in p],
+                [r["estimated_jod"] for r in p],
+                s=14,
+                marker=marker,
+                color=colour,
+                alpha=0.7,
+                label=f"{group}, {ppd:g} ppd",
+            )
     lo = min(7.0, min(r["true"] for r in rows))
     ax.plot([lo, 10], [lo, 10], "k-", lw=0.8)
     for target in (8.0, 9.0, 9.5):

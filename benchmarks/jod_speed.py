@@ -23,8 +23,13 @@ import numpy as np
 import metric_core as mc
 from benchmarks import toolkit as tk
 
-CLI = tk.Cli(__name__, __doc__, out=True, reanalyse=True,
-             judge=lambda args: not args.no_cvvdp and not args.reanalyse)
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    out=True,
+    reanalyse=True,
+    judge=lambda args: not args.no_cvvdp and not args.reanalyse,
+)
 CLI.add_argument("--no-cvvdp", action="store_true", help="time our model only (no PyTorch needed)")
 CLI.add_argument("--repeats", type=int, default=3, help="best of this many calls (default 3)")
 RESULTS_JSON = "jod_speed.json"
@@ -38,8 +43,9 @@ def _pair(h: int, w: int):
     import scipy.ndimage
 
     rng = np.random.default_rng(h * 7919 + w)
-    ref = scipy.ndimage.gaussian_filter(rng.lognormal(0, 0.8, (h, w, 3)).astype(np.float32),
-                                        (1.5, 1.5, 0))
+    ref = scipy.ndimage.gaussian_filter(
+        rng.lognormal(0, 0.8, (h, w, 3)).astype(np.float32), (1.5, 1.5, 0)
+    )
     test = np.maximum(ref + 0.05 * rng.standard_normal(ref.shape, dtype=np.float32), 0)
     return test.astype(np.float32), ref.astype(np.float32)
 
@@ -62,7 +68,7 @@ def measure(h: int, w: int, *, repeats: int, with_cvvdp: bool) -> dict:
     prepared = model.prepare(ref)
     row["ours_prepare_s"], _ = _best(lambda: model.prepare(ref), repeats)
     row["ours_score_s"], _ = _best(lambda: model.score(prepared, test), repeats)
-    del prepared
+    prepared = None  # freed before the memory is measured
     tracemalloc.start()
     model.judge(test, ref)
     row["ours_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
@@ -83,18 +89,23 @@ def markdown(data: dict) -> str:
     lines = [head, "|" + " --- |" * (8 if cv else 6)]
     base = rows[0]
     for r in rows:
-        line = (f"| {r['width_px']} x {r['height_px']} | {r['ours_s']:.3f} | "
-                f"{r['ours_prepare_s']:.3f} | {r['ours_score_s']:.3f} | {r['ours_cpu_s']:.3f} | "
-                f"{r['ours_peak_mb']:.0f} |")
+        line = (
+            f"| {r['width_px']} x {r['height_px']} | {r['ours_s']:.3f} | "
+            f"{r['ours_prepare_s']:.3f} | {r['ours_score_s']:.3f} | {r['ours_cpu_s']:.3f} | "
+            f"{r['ours_peak_mb']:.0f} |"
+        )
         if cv:
             line += f" {r['cvvdp_s']:.3f} | {r['speedup']:.1f}x |"
         lines.append(line)
     per_px = [r["ours_cpu_s"] / r["pixels"] * 1e9 for r in rows]
-    lines += ["", "Ours, CPU ns per pixel: " + ", ".join(
-        f"{r['width_px']}x{r['height_px']} {p:.0f}" for r, p in zip(rows, per_px))
+    lines += [
+        "",
+        "Ours, CPU ns per pixel: "
+        + ", ".join(f"{r['width_px']}x{r['height_px']} {p:.0f}" for r, p in zip(rows, per_px))
         + f" (linear in pixels if constant; {base['width_px']}x{base['height_px']} pays the "
         "fixed costs).",
-        f"`uptime` before: {data['uptime_before']}; after: {data['uptime_after']}"]
+        f"`uptime` before: {data['uptime_before']}; after: {data['uptime_after']}",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -109,8 +120,13 @@ def run(args) -> int:
         print(markdown(tk.read_json(saved)), end="")
         return 0
     with_cvvdp = not args.no_cvvdp
-    data = {"uptime_before": os.popen("uptime").read().strip(), "ppd": PPD, "rows": [],
-            "cvvdp_threads": CVVDP_THREADS if with_cvvdp else None, "command": args.command}
+    data = {
+        "uptime_before": os.popen("uptime").read().strip(),
+        "ppd": PPD,
+        "rows": [],
+        "cvvdp_threads": CVVDP_THREADS if with_cvvdp else None,
+        "command": args.command,
+    }
     mc.jod(*_pair(64, 64), ppd=PPD)  # first-call costs (table reads) outside the timings
     for h, w in SIZES:
         data["rows"].append(measure(h, w, repeats=args.repeats, with_cvvdp=with_cvvdp))

@@ -23,9 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from progressive import PassSums, pass_seed
-
 from benchmarks import toolkit as tk
+from progressive import PassSums, pass_seed
 
 CACHE_DIR = tk.CACHE_DIR / "judged_refs"
 #: The issue's bar: a reference against a second independent one scores at least this.
@@ -81,19 +80,39 @@ def _load(path: Path):
         return a, b, int(z["spp_half"]), float(z["seconds"]), history, int(z["step"])
 
 
-def _save(path: Path, a: PassSums, b: PassSums, spp_half: int, seconds: float, history,
-          step: int) -> None:
+def _save(
+    path: Path, a: PassSums, b: PassSums, spp_half: int, seconds: float, history, step: int
+) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, a_weighted=a.weighted, a_weight=a.weight, b_weighted=b.weighted,
-             b_weight=b.weight, spp_half=spp_half, seconds=seconds, step=step,
-             history=np.asarray(history, dtype=float).reshape(-1, 3))
+    np.savez(
+        tmp,
+        a_weighted=a.weighted,
+        a_weight=a.weight,
+        b_weighted=b.weighted,
+        b_weight=b.weight,
+        spp_half=spp_half,
+        seconds=seconds,
+        step=step,
+        history=np.asarray(history, dtype=float).reshape(-1, 3),
+    )
     tmp.replace(path)
 
 
-def judged_reference(tag: str, identity: str, renderer, judges, *, start_spp: int,
-                     max_spp: int, render_pass, mitsuba_version: str, also=(),
-                     cache_dir: Path | None = None, log=None) -> JudgedReference:
+def judged_reference(
+    tag: str,
+    identity: str,
+    renderer,
+    judges,
+    *,
+    start_spp: int,
+    max_spp: int,
+    render_pass,
+    mitsuba_version: str,
+    also=(),
+    cache_dir: Path | None = None,
+    log=None,
+) -> JudgedReference:
     """The reference of one scene, grown until every judge in ``judges`` scores it clearly better.
 
     Parameters
@@ -132,8 +151,10 @@ def judged_reference(tag: str, identity: str, renderer, judges, *, start_spp: in
                 history.append((2 * spp_half, j.protocol.ppd, checks[j.protocol.ppd]))
         _save(path, a, b, spp_half, seconds, history, step)
         if log:
-            log(f"reference {tag}: {2 * spp_half} spp, half vs half "
-                + ", ".join(f"{q:.3f} JOD at {p:g} ppd" for p, q in checks.items()))
+            log(
+                f"reference {tag}: {2 * spp_half} spp, half vs half "
+                + ", ".join(f"{q:.3f} JOD at {p:g} ppd" for p, q in checks.items())
+            )
         if all(q >= REFERENCE_JOD for q in checks.values()) or 4 * spp_half > max_spp:
             break
         start = time.perf_counter()
@@ -149,5 +170,6 @@ def judged_reference(tag: str, identity: str, renderer, judges, *, start_spp: in
         if not known:
             history.append((2 * spp_half, j.protocol.ppd, checks[j.protocol.ppd]))
     _save(path, a, b, spp_half, seconds, history, step)
-    return JudgedReference(tag, path.stem.split(".")[-1], 2 * spp_half, seconds, checks,
-                           history, a, b)
+    return JudgedReference(
+        tag, path.stem.split(".")[-1], 2 * spp_half, seconds, checks, history, a, b
+    )

@@ -33,10 +33,9 @@ import warnings
 import numpy as np
 
 import progressive
+from benchmarks import toolkit as tk
 from progressive import mitsuba as adapter
 from progressive.live import LiveView
-
-from benchmarks import toolkit as tk
 
 CLI = tk.Cli(__name__, __doc__, out=True)
 CLI.add_argument("--resolution", type=int, default=512, help="pixels, square (default 512)")
@@ -72,13 +71,27 @@ def _free_port() -> int:
 
 def _run(renderer, *, max_spp: int, tev: str) -> dict:
     r = progressive.render_renderer(
-        renderer, preset="preview", live_name="benchmark",
-        overrides=dict(schedule="fixed", initial_spp=16, increment_spp=16, threshold=1e-6,
-                       unit="visibility", max_spp=max_spp, tev=tev))
+        renderer,
+        preset="preview",
+        live_name="benchmark",
+        overrides=dict(
+            schedule="fixed",
+            initial_spp=16,
+            increment_spp=16,
+            threshold=1e-6,
+            unit="visibility",
+            max_spp=max_spp,
+            tev=tev,
+        ),
+    )
     seconds = [p.seconds for p in r.passes]
-    return {"passes": len(r.passes), "pass_s_median": statistics.median(seconds),
-            "render_s": r.render_s, "wall_s": r.wall_s,
-            "loop_s_per_pass": (r.wall_s - r.render_s) / len(r.passes)}
+    return {
+        "passes": len(r.passes),
+        "pass_s_median": statistics.median(seconds),
+        "render_s": r.render_s,
+        "wall_s": r.wall_s,
+        "loop_s_per_pass": (r.wall_s - r.render_s) / len(r.passes),
+    }
 
 
 def _time_ms(call, repeat: int = 20) -> float:
@@ -92,8 +105,10 @@ def _time_ms(call, repeat: int = 20) -> float:
 
 def check(args) -> None:
     if args.rounds < 1 or args.resolution < 16 or args.max_spp < 32:
-        raise tk.BadInput("--rounds must be at least 1, --resolution at least 16 and --max-spp "
-                          "at least 32 (two passes of 16)")
+        raise tk.BadInput(
+            "--rounds must be at least 1, --resolution at least 16 and --max-spp "
+            "at least 32 (two passes of 16)"
+        )
 
 
 def run(args) -> int:
@@ -101,8 +116,9 @@ def run(args) -> int:
     scene = adapter.load_scene(adapter.default_scene_dict(resolution=args.resolution))
     renderer = adapter.MitsubaRenderer(scene)
     renderer.render_pass(4, 12345)  # compile outside the measurement
-    receiver = subprocess.Popen([sys.executable, "-c", _RECEIVER], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, text=True)
+    receiver = subprocess.Popen(
+        [sys.executable, "-c", _RECEIVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     try:
         on = f"127.0.0.1:{int(receiver.stdout.readline())}"
         absent = f"127.0.0.1:{_free_port()}"
@@ -112,11 +128,19 @@ def run(args) -> int:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # the absent viewer's one warning
                     rows[kind].append(_run(renderer, max_spp=args.max_spp, tev=tev))
-        frame = np.random.default_rng(0).random((args.resolution, args.resolution, 3),
-                                                dtype=np.float32)
+        frame = np.random.default_rng(0).random(
+            (args.resolution, args.resolution, 3), dtype=np.float32
+        )
         copy_ms = _time_ms(lambda: np.array(frame, copy=True))
-        view = LiveView(on, "benchmark-show", width=args.resolution, height=args.resolution,
-                        channels=3, map_name="estimate.visibility", tile_px=16)
+        view = LiveView(
+            on,
+            "benchmark-show",
+            width=args.resolution,
+            height=args.resolution,
+            channels=3,
+            map_name="estimate.visibility",
+            tile_px=16,
+        )
         show_ms = _time_ms(lambda: view.show(frame))
         view.close()
         receiver.stdin.close()
@@ -124,28 +148,49 @@ def run(args) -> int:
     finally:
         receiver.kill()
     load = os.getloadavg()
-    summary = {k: {"pass_s_median": statistics.median(r["pass_s_median"] for r in v),
-                   "loop_s_per_pass": statistics.median(r["loop_s_per_pass"] for r in v),
-                   "wall_s": statistics.median(r["wall_s"] for r in v)}
-               for k, v in rows.items()}
+    summary = {
+        k: {
+            "pass_s_median": statistics.median(r["pass_s_median"] for r in v),
+            "loop_s_per_pass": statistics.median(r["loop_s_per_pass"] for r in v),
+            "wall_s": statistics.median(r["wall_s"] for r in v),
+        }
+        for k, v in rows.items()
+    }
     base = summary["off"]
-    print(f"variant {variant}, {args.resolution}x{args.resolution}, passes of 16 spp to "
-          f"{args.max_spp}, {args.rounds} rounds, {platform.machine()}, {time.strftime('%Y-%m-%d')}"
-          f", load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}")
+    print(
+        f"variant {variant}, {args.resolution}x{args.resolution}, passes of 16 spp to "
+        f"{args.max_spp}, {args.rounds} rounds, {platform.machine()}, {time.strftime('%Y-%m-%d')}"
+        f", load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}"
+    )
     print("| live view | pass s (median) | ratio | loop s per pass | loop - off, ms | wall s |")
     print("|---|---|---|---|---|---|")
     for kind, s in summary.items():
-        print(f"| {kind} | {s['pass_s_median']:.4f} | "
-              f"{s['pass_s_median'] / base['pass_s_median']:.3f} | {s['loop_s_per_pass']:.4f} | "
-              f"{1000 * (s['loop_s_per_pass'] - base['loop_s_per_pass']):+.1f} | "
-              f"{s['wall_s']:.2f} |")
-    print(f"one copy of the frame: {copy_ms:.2f} ms; one LiveView.show: {show_ms:.2f} ms; "
-          f"bytes the receiver read: {received / 2**20:.1f} MiB")
-    tk.write_json(args.out / "live_view_overhead.json",
-                  {"command": args.command, "variant": variant, "resolution": args.resolution,
-                   "max_spp": args.max_spp, "rounds": rows, "summary": summary,
-                   "copy_ms": copy_ms, "show_ms": show_ms, "received_bytes": received,
-                   "load_average": load}, indent=2)
+        print(
+            f"| {kind} | {s['pass_s_median']:.4f} | "
+            f"{s['pass_s_median'] / base['pass_s_median']:.3f} | {s['loop_s_per_pass']:.4f} | "
+            f"{1000 * (s['loop_s_per_pass'] - base['loop_s_per_pass']):+.1f} | "
+            f"{s['wall_s']:.2f} |"
+        )
+    print(
+        f"one copy of the frame: {copy_ms:.2f} ms; one LiveView.show: {show_ms:.2f} ms; "
+        f"bytes the receiver read: {received / 2**20:.1f} MiB"
+    )
+    tk.write_json(
+        args.out / "live_view_overhead.json",
+        {
+            "command": args.command,
+            "variant": variant,
+            "resolution": args.resolution,
+            "max_spp": args.max_spp,
+            "rounds": rows,
+            "summary": summary,
+            "copy_ms": copy_ms,
+            "show_ms": show_ms,
+            "received_bytes": received,
+            "load_average": load,
+        },
+        indent=2,
+    )
     return 0
 
 

@@ -31,16 +31,15 @@ import platform
 import statistics
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 import scipy
 import scipy.fft
 
 import metric_core as mc
-from metric_core.metrics import FFT_WORKERS
-
 from benchmarks import toolkit as tk
+from metric_core.metrics import FFT_WORKERS
 
 #: (height, width), named width x height as usual.
 SIZES = [(360, 512), (1024, 1024), (1080, 1920)]
@@ -67,8 +66,13 @@ def _timed(fn, *, repeats: int, warmup: int) -> dict:
         fn()
         times.append(time.perf_counter() - t0)
     q = np.percentile(times, [25, 50, 75])
-    return {"median_s": float(statistics.median(times)), "p25_s": float(q[0]),
-            "p75_s": float(q[2]), "first_s": first, "times_s": times}
+    return {
+        "median_s": float(statistics.median(times)),
+        "p25_s": float(q[0]),
+        "p75_s": float(q[2]),
+        "first_s": first,
+        "times_s": times,
+    }
 
 
 def _images(shape):
@@ -89,10 +93,16 @@ def _machine() -> dict:
                     break
     except OSError:
         pass
-    return {"cpu": cpu, "cpu_count": os.cpu_count(), "fft_workers": FFT_WORKERS,
-            "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "platform": platform.platform(),
-            "load_average_at_start": os.getloadavg() if hasattr(os, "getloadavg") else None}
+    return {
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "fft_workers": FFT_WORKERS,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "platform": platform.platform(),
+        "load_average_at_start": os.getloadavg() if hasattr(os, "getloadavg") else None,
+    }
 
 
 def run(repeats: int, flip_repeats: int, with_flip: bool, sizes=SIZES) -> dict:
@@ -102,16 +112,22 @@ def run(repeats: int, flip_repeats: int, with_flip: bool, sizes=SIZES) -> dict:
             import flip_evaluator as flip
         except ImportError:
             tk.log("flip_evaluator is not installed (pip install flip-evaluator); skipping FLIP")
-    result = {"date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-              "machine": _machine(), "fov_deg": FOV_DEG, "repeats": repeats,
-              "flip_repeats": flip_repeats, "sizes": {}}
+    result = {
+        "date_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "machine": _machine(),
+        "fov_deg": FOV_DEG,
+        "repeats": repeats,
+        "flip_repeats": flip_repeats,
+        "sizes": {},
+    }
     for shape in sizes:
         h, w = shape
         mpix = h * w / 1e6
         ref, test, ref_rgb, test_rgb = _images(shape)
         entry = {"height": h, "width": w, "megapixels": mpix, "models": {}}
-        rfft = _timed(lambda: scipy.fft.rfft2(ref, workers=os.cpu_count()), repeats=repeats,
-                      warmup=3)
+        rfft = _timed(
+            lambda: scipy.fft.rfft2(ref, workers=os.cpu_count()), repeats=repeats, warmup=3
+        )
         entry["rfft2"] = {**rfft, "mpix_s": mpix / rfft["median_s"]}
         for name in mc.MODELS:
             kw = dict(model=name, fov_deg=FOV_DEG)
@@ -121,24 +137,37 @@ def run(repeats: int, flip_repeats: int, with_flip: bool, sizes=SIZES) -> dict:
             comp = _timed(lambda: mc.compare(pa, pb), repeats=repeats, warmup=2)
             dist = _timed(lambda: mc.distance(ref, test, **kw), repeats=repeats, warmup=1)
             entry["models"][name] = {
-                "prepare": {**prep, "mpix_s": mpix / prep["median_s"],
-                            "rfft2_ratio": prep["median_s"] / rfft["median_s"]},
+                "prepare": {
+                    **prep,
+                    "mpix_s": mpix / prep["median_s"],
+                    "rfft2_ratio": prep["median_s"] / rfft["median_s"],
+                },
                 "prepare_rgb": {**prep_rgb, "mpix_s": mpix / prep_rgb["median_s"]},
                 "compare": {**comp, "mpix_s": mpix / comp["median_s"]},
-                "distance": {**dist, "mpix_s": mpix / dist["median_s"],
-                             "score": mc.distance(ref, test, **kw)},
+                "distance": {
+                    **dist,
+                    "mpix_s": mpix / dist["median_s"],
+                    "score": mc.distance(ref, test, **kw),
+                },
             }
         if flip is not None:
             ppd = w / FOV_DEG
-            call = lambda: flip.evaluate(ref_rgb, test_rgb, "HDR", applyMagma=False,
-                                         parameters={"ppd": ppd})
+            call = lambda: flip.evaluate(
+                ref_rgb, test_rgb, "HDR", applyMagma=False, parameters={"ppd": ppd}
+            )
             n = flip_repeats if mpix > 0.5 else max(flip_repeats, 5)
             fl = _timed(call, repeats=n, warmup=1)
             _, mean_error, params = call()
-            entry["flip_hdr"] = {**fl, "mpix_s": mpix / fl["median_s"], "ppd": ppd,
-                                 "mean_error": float(mean_error),
-                                 "parameters": {k: (float(v) if isinstance(v, (int, float))
-                                                    else str(v)) for k, v in params.items()}}
+            entry["flip_hdr"] = {
+                **fl,
+                "mpix_s": mpix / fl["median_s"],
+                "ppd": ppd,
+                "mean_error": float(mean_error),
+                "parameters": {
+                    k: (float(v) if isinstance(v, (int, float)) else str(v))
+                    for k, v in params.items()
+                },
+            }
         result["sizes"][f"{w}x{h}"] = entry
         tk.log(f"done {w}x{h}")
     result["targets"] = _targets(result)
@@ -152,9 +181,12 @@ def _targets(result) -> dict:
     out = {}
     for name in TARGET_MODELS:
         prep = result["sizes"][key]["models"][name]["prepare"]
-        out[name] = {"mpix_s": prep["mpix_s"], "rfft2_ratio": prep["rfft2_ratio"],
-                     "mpix_s_met": prep["mpix_s"] >= TARGET_MPIX_S,
-                     "rfft2_ratio_met": prep["rfft2_ratio"] <= TARGET_RFFT_RATIO}
+        out[name] = {
+            "mpix_s": prep["mpix_s"],
+            "rfft2_ratio": prep["rfft2_ratio"],
+            "mpix_s_met": prep["mpix_s"] >= TARGET_MPIX_S,
+            "rfft2_ratio_met": prep["rfft2_ratio"] <= TARGET_RFFT_RATIO,
+        }
     return out
 
 
@@ -180,27 +212,41 @@ def markdown(result) -> str:
                 f"{t['prepare']['mpix_s']:.0f} | {t['prepare']['rfft2_ratio']:.2f} | "
                 f"{t['prepare_rgb']['mpix_s']:.0f} | {1e3 * t['compare']['median_s']:.2f} | "
                 f"{t['compare']['mpix_s']:.0f} | {1e3 * t['distance']['median_s']:.2f} | "
-                f"{t['distance']['mpix_s']:.0f} | {1e3 * t['prepare']['first_s']:.1f} |")
-    lines += ["", "| size | rfft2 ms | rfft2 Mpix/s | HDR-FLIP ms | HDR-FLIP Mpix/s | FLIP "
-              "exposures | model3 distance / FLIP time |", "|---|---:|---:|---:|---:|---:|---:|"]
+                f"{t['distance']['mpix_s']:.0f} | {1e3 * t['prepare']['first_s']:.1f} |"
+            )
+    lines += [
+        "",
+        "| size | rfft2 ms | rfft2 Mpix/s | HDR-FLIP ms | HDR-FLIP Mpix/s | FLIP "
+        "exposures | model3 distance / FLIP time |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for key, entry in result["sizes"].items():
         r = entry["rfft2"]
         fl = entry.get("flip_hdr")
         m3 = entry["models"]["model3"]["distance"]["median_s"]
         if fl:
-            flip_cols = (f"{1e3 * fl['median_s']:.0f} | {fl['mpix_s']:.3f} | "
-                         f"{int(float(fl['parameters'].get('numExposures', 0)))} | "
-                         f"{m3 / fl['median_s']:.4f}")
+            flip_cols = (
+                f"{1e3 * fl['median_s']:.0f} | {fl['mpix_s']:.3f} | "
+                f"{int(float(fl['parameters'].get('numExposures', 0)))} | "
+                f"{m3 / fl['median_s']:.4f}"
+            )
         else:
             flip_cols = "n/a | n/a | n/a | n/a"
         lines.append(f"| {key} | {1e3 * r['median_s']:.2f} | {r['mpix_s']:.0f} | {flip_cols} |")
     if result["targets"]:
-        lines += ["", f"Targets at {TARGET_SIZE[1]}x{TARGET_SIZE[0]} (one prepare): "
-                  f">= {TARGET_MPIX_S:.0f} Mpix/s and <= {TARGET_RFFT_RATIO:.0f}x rfft2.", "",
-                  "| model | Mpix/s | met | x rfft2 | met |", "|---|---:|---|---:|---|"]
+        lines += [
+            "",
+            f"Targets at {TARGET_SIZE[1]}x{TARGET_SIZE[0]} (one prepare): "
+            f">= {TARGET_MPIX_S:.0f} Mpix/s and <= {TARGET_RFFT_RATIO:.0f}x rfft2.",
+            "",
+            "| model | Mpix/s | met | x rfft2 | met |",
+            "|---|---:|---|---:|---|",
+        ]
         for name, t in result["targets"].items():
-            lines.append(f"| {name} | {t['mpix_s']:.0f} | {'yes' if t['mpix_s_met'] else 'NO'} "
-                         f"| {t['rfft2_ratio']:.2f} | {'yes' if t['rfft2_ratio_met'] else 'NO'} |")
+            lines.append(
+                f"| {name} | {t['mpix_s']:.0f} | {'yes' if t['mpix_s_met'] else 'NO'} "
+                f"| {t['rfft2_ratio']:.2f} | {'yes' if t['rfft2_ratio_met'] else 'NO'} |"
+            )
     return "\n".join(lines)
 
 

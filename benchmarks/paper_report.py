@@ -34,24 +34,40 @@ def markdown_tables(tables: dict, paper: dict = PAPER) -> str:
     """Tables 1-4 in the paper's layout; each cell is ``ours (paper's)``."""
     lines = []
     t1, p1 = tables["table1"], paper["table1"]
-    lines += ["**Table 1.** Comparing the performance of several metrics (left view). "
-              "Each cell: ours (paper's).", "",
-              "| | R/S Downlights | R/S Wall Washers | F/S Downlights | F/S Wall Washers "
-              "| W/S Wall Washers |",
-              "|---|---|---|---|---|---|",
-              "| IDEAL | a big number | a big number | R/S > F/S > 1 | R/S > F/S > 1 "
-              "| about 1 |"]
+    lines += [
+        "**Table 1.** Comparing the performance of several metrics (left view). "
+        "Each cell: ours (paper's).",
+        "",
+        "| | R/S Downlights | R/S Wall Washers | F/S Downlights | F/S Wall Washers "
+        "| W/S Wall Washers |",
+        "|---|---|---|---|---|---|",
+        "| IDEAL | a big number | a big number | R/S > F/S > 1 | R/S > F/S > 1 | about 1 |",
+    ]
     for s in STAGES:
-        cells = [_cell(t1[s][r][k], p1[s][r][k]) for r, k in
-                 [("R/S", "downlights"), ("R/S", "wall_washers"), ("F/S", "downlights"),
-                  ("F/S", "wall_washers"), ("W/S", "wall_washers")]]
+        cells = [
+            _cell(t1[s][r][k], p1[s][r][k])
+            for r, k in [
+                ("R/S", "downlights"),
+                ("R/S", "wall_washers"),
+                ("F/S", "downlights"),
+                ("F/S", "wall_washers"),
+                ("W/S", "wall_washers"),
+            ]
+        ]
         lines.append(f"| {STAGE_LABELS[s]} | " + " | ".join(cells) + " |")
-    lines += ["", "R = M(measured; random), S = M(measured; simulated), F = M(measured; flat), "
-              "W = M(measured; warped).", ""]
+    lines += [
+        "",
+        "R = M(measured; random), S = M(measured; simulated), F = M(measured; flat), "
+        "W = M(measured; warped).",
+        "",
+    ]
 
-    lines += ["**Table 2.** Comparing models' sensitivities to similar and dissimilar images.",
-              "", "| Model # | 1: R/S | 1: F/S | 2: R/S | 2: F/S | 3: R/S | 3: F/S |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "**Table 2.** Comparing models' sensitivities to similar and dissimilar images.",
+        "",
+        "| Model # | 1: R/S | 1: F/S | 2: R/S | 2: F/S | 3: R/S | 3: F/S |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for setup, views in tables["table2"].items():
         for v, models in views.items():
             pm = paper["table2"][setup][v]
@@ -59,21 +75,27 @@ def markdown_tables(tables: dict, paper: dict = PAPER) -> str:
             lines.append(f"| {SETUP_LABELS[setup]} - {v} view | " + " | ".join(cells) + " |")
     lines.append("")
 
-    lines += ["**Table 3.** Comparing models' abilities to detect progressive rendering "
-              "improvements.", "",
-              "| Model # | 1: F/S | 1: VB/S | 1: B/S | 2: F/S | 2: VB/S | 2: B/S | 3: F/S "
-              "| 3: VB/S | 3: B/S |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "**Table 3.** Comparing models' abilities to detect progressive rendering improvements.",
+        "",
+        "| Model # | 1: F/S | 1: VB/S | 1: B/S | 2: F/S | 2: VB/S | 2: B/S | 3: F/S "
+        "| 3: VB/S | 3: B/S |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for setup, views in tables["table3"].items():
         for v, models in views.items():
             pm = paper["table3"][setup][v]
-            cells = [_cell(models[m][r], pm[m][r]) for m in MODELS
-                     for r in ("F/S", "VB/S", "B/S")]
+            cells = [_cell(models[m][r], pm[m][r]) for m in MODELS for r in ("F/S", "VB/S", "B/S")]
             lines.append(f"| {SETUP_LABELS[setup]} - {v} | " + " | ".join(cells) + " |")
     lines += ["", "VB = M(measured; very bad simulation), B = M(measured; bad simulation).", ""]
 
-    lines += ["**Table 4.** Comparing models with different lighting, but no geometric "
-              "misalignments: M(SDL; SWW) / M(MDL; MWW).", "",
-              "| Model # | 1 | 2 | 3 |", "|---|---|---|---|"]
+    lines += [
+        "**Table 4.** Comparing models with different lighting, but no geometric "
+        "misalignments: M(SDL; SWW) / M(MDL; MWW).",
+        "",
+        "| Model # | 1 | 2 | 3 |",
+        "|---|---|---|---|",
+    ]
     for v, models in tables["table4"].items():
         cells = [_cell(models[m], paper["table4"][v][m]) for m in MODELS]
         lines.append(f"| {v} view | " + " | ".join(cells) + " |")
@@ -100,12 +122,14 @@ def markdown_summary(result: dict) -> str:
     for e in EXPERIMENTS:
         for b, v in result["experiments"][e]["verdicts"].items():
             cols.append((f"{e}/{b}", f"{EXPERIMENT_SHORT[e]}, {b}", v))
-    lines = ["| Finding | " + " | ".join(c[1] for c in cols) + " |",
-             "|---|" + "---|" * len(cols)]
+    lines = ["| Finding | " + " | ".join(c[1] for c in cols) + " |", "|---|" + "---|" * len(cols)]
     for i, finding in enumerate(result["paper_verdicts"]):
         cells = [_holds(c[2][i]) for c in cols]
-        lines.append(f"| {finding['finding']} | " + " | ".join(
-            cells[:1] + [f"**{x}**" for x in cells[1:]]) + " |")
+        lines.append(
+            f"| {finding['finding']} | "
+            + " | ".join(cells[:1] + [f"**{x}**" for x in cells[1:]])
+            + " |"
+        )
     return "\n".join(lines)
 
 
@@ -113,11 +137,17 @@ def _csf_note(tables: dict, cfg: dict) -> list[str]:
     """Computed note: what the CSF step (FFT -> Filt FFT) does to F/S, and the CSF's range."""
     t1 = tables["table1"]
     lowest, nyquist = 1.0 / FOV_DEG, cfg["width"] / 2.0 / FOV_DEG
-    gain = {name: float(fn(np.array([nyquist]))[0] / fn(np.array([lowest]))[0])
-            for name, fn in (("Model 1", lambda f: mc.csf.mannos_sakrison(f, c=0.144)),
-                             ("Model 3", mc.csf.daly_paper))}
-    steps = "; ".join(f"{SETUP_LABELS[s]} {fmt_value(t1['fft']['F/S'][s])} -> "
-                      f"{fmt_value(t1['model1']['F/S'][s])}" for s in ("downlights", "wall_washers"))
+    gain = {
+        name: float(fn(np.array([nyquist]))[0] / fn(np.array([lowest]))[0])
+        for name, fn in (
+            ("Model 1", lambda f: mc.csf.mannos_sakrison(f, c=0.144)),
+            ("Model 3", mc.csf.daly_paper),
+        )
+    }
+    steps = "; ".join(
+        f"{SETUP_LABELS[s]} {fmt_value(t1['fft']['F/S'][s])} -> {fmt_value(t1['model1']['F/S'][s])}"
+        for s in ("downlights", "wall_washers")
+    )
     return [
         f"The CSF step of Table 1 (FFT -> Filt FFT) takes F/S from {steps}. At "
         f"{cfg['width']} px over {FOV_DEG:g} deg the CSFs weight the highest frequency "
@@ -132,17 +162,23 @@ def _mean_ratio_text(info: dict) -> str:
     """S's mean luminance over M's, per set-up (the flat image F has M's mean by construction)."""
     parts = []
     for s, views in info.items():
-        r = [v["simulated"].get("mean_luminance_cd_m2", float("nan"))
-             / v["measured"]["mean_luminance_cd_m2"] for v in views.values()]
+        r = [
+            v["simulated"].get("mean_luminance_cd_m2", float("nan"))
+            / v["measured"]["mean_luminance_cd_m2"]
+            for v in views.values()
+        ]
         if all(x == x for x in r):
             parts.append(f"{SETUP_LABELS[s]} {min(r):.2f}-{max(r):.2f}")
-    return (" Mean luminance of S over M's (F has M's mean): " + "; ".join(parts) + "."
-            if parts else "")
+    return (
+        " Mean luminance of S over M's (F has M's mean): " + "; ".join(parts) + "." if parts else ""
+    )
 
 
 def _model_error_lines(err: dict) -> list[str]:
-    light = "; ".join(f"{SETUP_LABELS[s]} " + ", ".join(f"{x:.2f}" for x in v)
-                      for s, v in err["light_scale"].items())
+    light = "; ".join(
+        f"{SETUP_LABELS[s]} " + ", ".join(f"{x:.2f}" for x in v)
+        for s, v in err["light_scale"].items()
+    )
     aims = [abs(t) for v in err["aim_deg"].values() if v for pair in v for t in pair]
     alb = sorted(err["albedo_scale"].values())
     cam = ", ".join(f"{v} {x:+.4f}" for v, x in err["camera_shift_frac"].items())
@@ -157,34 +193,51 @@ def _model_error_lines(err: dict) -> list[str]:
 
 def _noise_floor_lines(floor: dict | None) -> list[str]:
     if floor is None:
-        return ["Residual noise share of S: not known (the measured images came without "
-                "halves).", ""]
+        return [
+            "Residual noise share of S: not known (the measured images came without halves).",
+            "",
+        ]
     rows = ["| Set-up (left view) | MSE | Model 1 | Model 2 | Model 3 |", "|---|---|---|---|---|"]
     for s, v in floor.items():
-        rows.append(f"| {SETUP_LABELS[s]} | " + " | ".join(
-            f"{v[m]:.2f}" for m in ("mse", *MODELS)) + " |")
-    return ["Residual noise share of M(M; S), estimated from the two independent halves of M "
-            "(`noise_floor`; 0 = S differs from M by modelling error only, 1 = by noise only):",
-            "",
-            *rows, ""]
+        rows.append(
+            f"| {SETUP_LABELS[s]} | " + " | ".join(f"{v[m]:.2f}" for m in ("mse", *MODELS)) + " |"
+        )
+    return [
+        "Residual noise share of M(M; S), estimated from the two independent halves of M "
+        "(`noise_floor`; 0 = S differs from M by modelling error only, 1 = by noise only):",
+        "",
+        *rows,
+        "",
+    ]
 
 
 def markdown_resolution(study: dict) -> str:
-    lines = [f"Resolution study: {len(study['pairs'])} image pairs of the modelling experiment "
-             f"(every view; M against S, F, W, VB, B, and Table 4's pairs), "
-             f"{study['full_px'][1]} x {study['full_px'][0]} px against "
-             f"{study['half_px'][1]} x {study['half_px'][0]} px over the same 35 deg. Each cell: "
-             f"median (max) over the pairs of abs(d_half / d_full - 1); 0 is "
-             f"resolution-independent.", ""]
+    lines = [
+        f"Resolution study: {len(study['pairs'])} image pairs of the modelling experiment "
+        f"(every view; M against S, F, W, VB, B, and Table 4's pairs), "
+        f"{study['full_px'][1]} x {study['full_px'][0]} px against "
+        f"{study['half_px'][1]} x {study['half_px'][0]} px over the same 35 deg. Each cell: "
+        f"median (max) over the pairs of abs(d_half / d_full - 1); 0 is "
+        f"resolution-independent.",
+        "",
+    ]
     for name, res in study["studies"].items():
-        lines += [f"*{name}*: {res['description']}.", "",
-                  "| Model | " + " | ".join(mc.BOUNDARIES) + " |",
-                  "|---|" + "---|" * len(mc.BOUNDARIES)]
+        lines += [
+            f"*{name}*: {res['description']}.",
+            "",
+            "| Model | " + " | ".join(mc.BOUNDARIES) + " |",
+            "|---|" + "---|" * len(mc.BOUNDARIES),
+        ]
         for model, by_b in res["summary"].items():
             label = STAGE_LABELS[model] if model == "fft" else f"Model {model[-1]}"
-            lines.append(f"| {label} | " + " | ".join(
-                f"{100 * v['median_abs_change']:.1f}% ({100 * v['max_abs_change']:.0f}%)"
-                for v in by_b.values()) + " |")
+            lines.append(
+                f"| {label} | "
+                + " | ".join(
+                    f"{100 * v['median_abs_change']:.1f}% ({100 * v['max_abs_change']:.0f}%)"
+                    for v in by_b.values()
+                )
+                + " |"
+            )
         lines.append("")
     return "\n".join(lines).rstrip()
 
@@ -237,8 +290,11 @@ def markdown_report(result: dict) -> str:
         f"{cfg['depth_very_bad']}; W: S with camera_shift_frac = {cfg['shift_frac']:g}; F: the "
         f"true albedo x ambient; R as above. Relative RMS luminance difference to M (median): "
         f"S {noise['rel_rms']['simulated']:.3f}"
-        + (f", M's own {noise['rel_rms']['measured']:.3f}"
-           if noise["rel_rms"].get("measured") is not None else "")
+        + (
+            f", M's own {noise['rel_rms']['measured']:.3f}"
+            if noise["rel_rms"].get("measured") is not None
+            else ""
+        )
         + ". S differs from M by Monte Carlo noise only.",
         "",
         markdown_tables(noise["tables"]["periodic"]),

@@ -16,9 +16,13 @@ import metric_core as mc
 from benchmarks.paper_findings import MODELS, SETUPS, VIEWS, metric_kwargs
 
 #: The pairs of the resolution study: (label, first image, second image) per view.
-RESOLUTION_PAIRS = (("M;S", "measured", "simulated"), ("M;F", "measured", "flat"),
-                    ("M;W", "measured", "warped"), ("M;VB", "measured", "very_bad"),
-                    ("M;B", "measured", "bad"))
+RESOLUTION_PAIRS = (
+    ("M;S", "measured", "simulated"),
+    ("M;F", "measured", "flat"),
+    ("M;W", "measured", "warped"),
+    ("M;VB", "measured", "very_bad"),
+    ("M;B", "measured", "bad"),
+)
 
 
 def _half_resolution(image: np.ndarray) -> np.ndarray:
@@ -26,7 +30,8 @@ def _half_resolution(image: np.ndarray) -> np.ndarray:
     h, w = image.shape[0] // 2 * 2, image.shape[1] // 2 * 2
     x = image[:h, :w]
     return (0.25 * (x[0::2, 0::2] + x[1::2, 0::2] + x[0::2, 1::2] + x[1::2, 1::2])).astype(
-        np.float32)
+        np.float32
+    )
 
 
 def _double_resolution(image: np.ndarray) -> np.ndarray:
@@ -43,9 +48,9 @@ def _double_resolution(image: np.ndarray) -> np.ndarray:
 #: which pair it is compared with.
 RESOLUTION_STUDIES = {
     "box": "full-resolution render vs its 2 x 2 box average (the lower resolution drops the "
-           "content above its Nyquist)",
+    "content above its Nyquist)",
     "band_limited": "the 2 x 2 box average vs its cubic-spline 2 x upsampling (the same "
-                    "band-limited content at both resolutions)",
+    "band-limited content at both resolutions)",
 }
 
 
@@ -68,27 +73,43 @@ def resolution_study(images: dict) -> dict:
                     pairs.append((f"{setup}/{view} {label}", im[x], im[y]))
     for view in VIEWS:
         for kind, tag in (("simulated", "SDL;SWW"), ("measured", "MDL;MWW")):
-            pairs.append((f"{view} {tag}", images["downlights"][view][kind],
-                          images["wall_washers"][view][kind]))
+            pairs.append(
+                (
+                    f"{view} {tag}",
+                    images["downlights"][view][kind],
+                    images["wall_washers"][view][kind],
+                )
+            )
     half = [(_half_resolution(a), _half_resolution(b)) for _, a, b in pairs]
-    full = {"box": [(a, b) for _, a, b in pairs],
-            "band_limited": [(_double_resolution(a), _double_resolution(b)) for a, b in half]}
-    out: dict = {"pairs": [p[0] for p in pairs],
-                 "full_px": list(pairs[0][1].shape[:2]), "half_px": list(half[0][0].shape[:2]),
-                 "studies": {}}
+    full = {
+        "box": [(a, b) for _, a, b in pairs],
+        "band_limited": [(_double_resolution(a), _double_resolution(b)) for a, b in half],
+    }
+    out: dict = {
+        "pairs": [p[0] for p in pairs],
+        "full_px": list(pairs[0][1].shape[:2]),
+        "half_px": list(half[0][0].shape[:2]),
+        "studies": {},
+    }
     for study, full_pairs in full.items():
-        res = out["studies"][study] = {"description": RESOLUTION_STUDIES[study],
-                                       "ratios": {}, "summary": {}}
+        res = out["studies"][study] = {
+            "description": RESOLUTION_STUDIES[study],
+            "ratios": {},
+            "summary": {},
+        }
         for model in ("fft", *MODELS):
             res["ratios"][model], res["summary"][model] = {}, {}
             for boundary in mc.BOUNDARIES:
                 kw = metric_kwargs(boundary)
-                r = [mc.distance(a2, b2, model=model, **kw) / mc.distance(a, b, model=model, **kw)
-                     for (a, b), (a2, b2) in zip(full_pairs, half)]
+                r = [
+                    mc.distance(a2, b2, model=model, **kw) / mc.distance(a, b, model=model, **kw)
+                    for (a, b), (a2, b2) in zip(full_pairs, half)
+                ]
                 dev = np.abs(np.log(r))
                 res["ratios"][model][boundary] = r
                 res["summary"][model][boundary] = {
                     "median_abs_change": float(np.expm1(np.median(dev))),
                     "max_abs_change": float(np.expm1(np.max(dev))),
-                    "median_ratio": float(np.median(r))}
+                    "median_ratio": float(np.median(r)),
+                }
     return out

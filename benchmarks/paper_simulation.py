@@ -65,9 +65,12 @@ class ModelError:
         ``registered`` drops the camera misregistration and keeps every other error: the
         paper's warped image W, whose geometry was warped onto the measured one.
         """
-        return {"light_scale": self.light_scale[setup], "aim_deg": self.aim_deg[setup],
-                "albedo_scale": self.albedo_scale,
-                "camera_shift_frac": 0.0 if registered else self.camera_shift_frac[view]}
+        return {
+            "light_scale": self.light_scale[setup],
+            "aim_deg": self.aim_deg[setup],
+            "albedo_scale": self.albedo_scale,
+            "camera_shift_frac": 0.0 if registered else self.camera_shift_frac[view],
+        }
 
 
 def draw_model_error(seed: int = MODEL_ERROR_SEED) -> ModelError:
@@ -84,10 +87,12 @@ def draw_model_error(seed: int = MODEL_ERROR_SEED) -> ModelError:
         n = room.LUMINAIRES[setup]
         light[setup] = [1.0 + e for e in signed(*LIGHT_ERROR_FRAC, n)]
         tilts = rng.uniform(-AIM_ERROR_DEG, AIM_ERROR_DEG, (n, 2))
-        aim[setup] = (None if setup == "indirect_fluorescent"
-                      else [[float(a), float(b)] for a, b in tilts])
-    albedo = {k: float(rng.uniform(1 - ALBEDO_ERROR_FRAC, 1 + ALBEDO_ERROR_FRAC))
-              for k in room.ALBEDO}
+        aim[setup] = (
+            None if setup == "indirect_fluorescent" else [[float(a), float(b)] for a, b in tilts]
+        )
+    albedo = {
+        k: float(rng.uniform(1 - ALBEDO_ERROR_FRAC, 1 + ALBEDO_ERROR_FRAC)) for k in room.ALBEDO
+    }
     camera = dict(zip(VIEWS, signed(*CAMERA_ERROR_FRAC, len(VIEWS))))
     return ModelError(seed, light, aim, albedo, camera)
 

@@ -75,14 +75,16 @@ import platform
 import sys
 import time
 import zlib
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 import metric_core as mc
+from benchmarks import toolkit as tk
 from benchmarks.paper_findings import (  # noqa: F401  (re-exported: the benchmark's vocabulary)
     EXPERIMENT_LABELS,
     EXPERIMENTS,
@@ -106,8 +108,6 @@ from benchmarks.paper_simulation import (
 )
 from progressive import loop as controller
 from progressive import mitsuba as adapter
-
-from benchmarks import toolkit as tk
 
 #: Base seed of every simulation, random and albedo image (the measured image has its own).
 SEED = 0x1995
@@ -137,16 +137,36 @@ class Config:
 
 
 #: The full run: half the paper's 512 x 360 in each direction.
-FULL = Config(width=256, height=180, spp_measured=1024, spp_good=128, spp_bad=64, depth_bad=4,
-              spp_very_bad=16, depth_very_bad=3, spp_albedo=16)
+FULL = Config(
+    width=256,
+    height=180,
+    spp_measured=1024,
+    spp_good=128,
+    spp_bad=64,
+    depth_bad=4,
+    spp_very_bad=16,
+    depth_very_bad=3,
+    spp_albedo=16,
+)
 #: ``--small``: the same code path in seconds.
-SMALL = Config(width=48, height=34, spp_measured=64, spp_good=8, spp_bad=4, depth_bad=4,
-               spp_very_bad=2, depth_very_bad=3, spp_albedo=2, spp_model=32)
+SMALL = Config(
+    width=48,
+    height=34,
+    spp_measured=64,
+    spp_good=8,
+    spp_bad=4,
+    depth_bad=4,
+    spp_very_bad=2,
+    depth_very_bad=3,
+    spp_albedo=2,
+    spp_model=32,
+)
 
 
 # --------------------------------------------------------------------------------------------
 # Rendering
 # --------------------------------------------------------------------------------------------
+
 
 def _seed(*parts) -> int:
     """A stable seed per image (setup, view, kind): a hash, never the measured image's seed."""
@@ -170,8 +190,9 @@ def _render(setup: str, cfg: Config, spp: int, seed: int, **variant) -> np.ndarr
     return controller.render_pass_chunked(renderer, spp, seed).develop()
 
 
-def _cached_render(setup: str, cfg: Config, spp: int, seed: int, cache_dir,
-                   **variant) -> tuple[np.ndarray, dict]:
+def _cached_render(
+    setup: str, cfg: Config, spp: int, seed: int, cache_dir, **variant
+) -> tuple[np.ndarray, dict]:
     """:func:`_render` through an EXR cache keyed on the scene dict, Mitsuba, spp and seed."""
     from benchmarks import references
     from benchmarks.scenes import scene_dict
@@ -193,8 +214,12 @@ def _measured(setup: str, view: str, cfg: Config, cache_dir) -> tuple[np.ndarray
     if ref_fn is None:
         image = _render(setup, cfg, cfg.spp_measured, _seed(setup, view, "measured"), view=view)
         return image, {"source": "rendered here (no benchmarks.references)"}
-    kwargs: dict[str, Any] = {"width": cfg.width, "height": cfg.height,
-                              "spp": cfg.spp_measured, "view": view}
+    kwargs: dict[str, Any] = {
+        "width": cfg.width,
+        "height": cfg.height,
+        "spp": cfg.spp_measured,
+        "view": view,
+    }
     if cache_dir is not None and "cache_dir" in inspect.signature(ref_fn).parameters:
         kwargs["cache_dir"] = Path(cache_dir)
     ref = ref_fn(setup, **kwargs)
@@ -220,8 +245,10 @@ def _denoiser():
     try:
         import pyoidn
     except ImportError as exc:
-        raise DenoiserMissing("the modelling-error tables denoise with pyoidn: pip install "
-                              "pyoidn (or run with --no-denoise)") from exc
+        raise DenoiserMissing(
+            "the modelling-error tables denoise with pyoidn: pip install "
+            "pyoidn (or run with --no-denoise)"
+        ) from exc
     return pyoidn
 
 
@@ -235,9 +262,15 @@ def _denoise(image: np.ndarray, albedo: np.ndarray) -> np.ndarray:
     denoiser leaves is low-frequency blotches, much as a Radiance ambient cache leaves.
     """
     pyoidn = _denoiser()
-    return np.asarray(pyoidn.denoise(np.ascontiguousarray(image, dtype=np.float32),
-                                     np.ascontiguousarray(albedo, dtype=np.float32), None,
-                                     hdr=True), dtype=np.float32)
+    return np.asarray(
+        pyoidn.denoise(
+            np.ascontiguousarray(image, dtype=np.float32),
+            np.ascontiguousarray(albedo, dtype=np.float32),
+            None,
+            hdr=True,
+        ),
+        dtype=np.float32,
+    )
 
 
 @dataclass
@@ -246,8 +279,9 @@ class _Job:
     fn: Callable[[], Any]
 
 
-def render_images(cfg: Config, *, cache_dir=None, progress: bool = True,
-                  model_error: ModelError | None = None) -> tuple[dict, dict]:
+def render_images(
+    cfg: Config, *, cache_dir=None, progress: bool = True, model_error: ModelError | None = None
+) -> tuple[dict, dict]:
     """Every image of both experiments: ``images[experiment][setup][view][kind]``, and info.
 
     Experiments (:data:`EXPERIMENTS`):
@@ -276,67 +310,155 @@ def render_images(cfg: Config, *, cache_dir=None, progress: bool = True,
             result, extra = fn()
             raw[setup][view][kind] = result
             info[experiment][setup][view][kind] = {
-                "seconds": round(time.perf_counter() - t0, 3), **extra}
+                "seconds": round(time.perf_counter() - t0, 3),
+                **extra,
+            }
+
         jobs.append(_Job(f"{setup}/{view}/{kind}", run))
 
     def model_render(setup, view, kind, spp, **variant):
-        image, extra = _cached_render(setup, cfg, spp, _seed(setup, view, "model", kind),
-                                      cache_dir, view=view, **variant)
-        return image, {"spp": spp, **extra, **{k: v for k, v in variant.items()
-                                               if k in ("max_depth", "camera_shift_frac")}}
+        image, extra = _cached_render(
+            setup, cfg, spp, _seed(setup, view, "model", kind), cache_dir, view=view, **variant
+        )
+        return image, {
+            "spp": spp,
+            **extra,
+            **{k: v for k, v in variant.items() if k in ("max_depth", "camera_shift_frac")},
+        }
 
     def albedo(setup, view, spp_seed_kind, **variant):
         from benchmarks.scenes import scene_dict
 
         scene = scene_dict(setup, width=cfg.width, height=cfg.height, view=view, **variant)
-        image = adapter.render_albedo(scene, spp=cfg.spp_albedo,
-                                      seed=_seed(setup, view, spp_seed_kind) % 2**31)
+        image = adapter.render_albedo(
+            scene, spp=cfg.spp_albedo, seed=_seed(setup, view, spp_seed_kind) % 2**31
+        )
         return image, {"albedo_spp": cfg.spp_albedo}
 
     for setup in SETUPS:
         for view in VIEWS:
+
             def mvar(registered=False, s=setup, v=view):
                 return err.variant(s, v, registered=registered)
-            timed(setup, view, "measured",
-                  lambda s=setup, v=view: _measured(s, v, cfg, cache_dir), "noise")
+
+            timed(
+                setup,
+                view,
+                "measured",
+                lambda s=setup, v=view: _measured(s, v, cfg, cache_dir),
+                "noise",
+            )
             # Issue 4's noise experiment, unchanged.
-            timed(setup, view, "simulated", lambda s=setup, v=view: (
-                _render(s, cfg, cfg.spp_good, _seed(s, v, "good"), view=v),
-                {"spp": cfg.spp_good, "max_depth": "scene default"}), "noise")
+            timed(
+                setup,
+                view,
+                "simulated",
+                lambda s=setup, v=view: (
+                    _render(s, cfg, cfg.spp_good, _seed(s, v, "good"), view=v),
+                    {"spp": cfg.spp_good, "max_depth": "scene default"},
+                ),
+                "noise",
+            )
             if setup == "indirect_fluorescent":
-                timed(setup, view, "bad", lambda s=setup, v=view: (
-                    _render(s, cfg, cfg.spp_bad, _seed(s, v, "bad"), view=v,
-                            max_depth=cfg.depth_bad),
-                    {"spp": cfg.spp_bad, "max_depth": cfg.depth_bad}), "noise")
-                timed(setup, view, "very_bad", lambda s=setup, v=view: (
-                    _render(s, cfg, cfg.spp_very_bad, _seed(s, v, "very_bad"), view=v,
-                            max_depth=cfg.depth_very_bad),
-                    {"spp": cfg.spp_very_bad, "max_depth": cfg.depth_very_bad}), "noise")
+                timed(
+                    setup,
+                    view,
+                    "bad",
+                    lambda s=setup, v=view: (
+                        _render(
+                            s, cfg, cfg.spp_bad, _seed(s, v, "bad"), view=v, max_depth=cfg.depth_bad
+                        ),
+                        {"spp": cfg.spp_bad, "max_depth": cfg.depth_bad},
+                    ),
+                    "noise",
+                )
+                timed(
+                    setup,
+                    view,
+                    "very_bad",
+                    lambda s=setup, v=view: (
+                        _render(
+                            s,
+                            cfg,
+                            cfg.spp_very_bad,
+                            _seed(s, v, "very_bad"),
+                            view=v,
+                            max_depth=cfg.depth_very_bad,
+                        ),
+                        {"spp": cfg.spp_very_bad, "max_depth": cfg.depth_very_bad},
+                    ),
+                    "noise",
+                )
             if setup == "wall_washers" and view == "left":
-                timed(setup, view, "warped", lambda s=setup, v=view: (
-                    _render(s, cfg, cfg.spp_good, _seed(s, v, "warped"), view=v,
-                            camera_shift_frac=cfg.shift_frac),
-                    {"spp": cfg.spp_good, "camera_shift_frac": cfg.shift_frac}), "noise")
-            timed(setup, view, "albedo",
-                  lambda s=setup, v=view: albedo(s, v, "albedo"), "noise")
+                timed(
+                    setup,
+                    view,
+                    "warped",
+                    lambda s=setup, v=view: (
+                        _render(
+                            s,
+                            cfg,
+                            cfg.spp_good,
+                            _seed(s, v, "warped"),
+                            view=v,
+                            camera_shift_frac=cfg.shift_frac,
+                        ),
+                        {"spp": cfg.spp_good, "camera_shift_frac": cfg.shift_frac},
+                    ),
+                    "noise",
+                )
+            timed(setup, view, "albedo", lambda s=setup, v=view: albedo(s, v, "albedo"), "noise")
             # The modelling-error experiment: perturbed inputs, high spp.
-            timed(setup, view, "model_simulated", lambda s=setup, v=view, mv=mvar: model_render(
-                s, v, "simulated", cfg.spp_model, **mv()), "model")
-            timed(setup, view, "model_albedo",
-                  lambda s=setup, v=view, mv=mvar: albedo(s, v, "model_albedo", **mv()), "model")
+            timed(
+                setup,
+                view,
+                "model_simulated",
+                lambda s=setup, v=view, mv=mvar: model_render(
+                    s, v, "simulated", cfg.spp_model, **mv()
+                ),
+                "model",
+            )
+            timed(
+                setup,
+                view,
+                "model_albedo",
+                lambda s=setup, v=view, mv=mvar: albedo(s, v, "model_albedo", **mv()),
+                "model",
+            )
             if setup == "indirect_fluorescent":
                 for kind, depth in (("direct", 2), ("one_bounce", 3)):
-                    timed(setup, view, f"model_{kind}",
-                          lambda s=setup, v=view, mv=mvar, k=kind, d=depth: model_render(
-                              s, v, k, cfg.spp_model, max_depth=d, **mv()), "model")
+                    timed(
+                        setup,
+                        view,
+                        f"model_{kind}",
+                        lambda s=setup, v=view, mv=mvar, k=kind, d=depth: model_render(
+                            s, v, k, cfg.spp_model, max_depth=d, **mv()
+                        ),
+                        "model",
+                    )
             if setup == "wall_washers" and view == "left":
-                timed(setup, view, "model_warped", lambda s=setup, v=view, mv=mvar: model_render(
-                    s, v, "warped", cfg.spp_model, **mv(registered=True)), "model")
-                timed(setup, view, "model_warped_albedo", lambda s=setup, v=view, mv=mvar: albedo(
-                    s, v, "model_warped_albedo", **mv(registered=True)), "model")
+                timed(
+                    setup,
+                    view,
+                    "model_warped",
+                    lambda s=setup, v=view, mv=mvar: model_render(
+                        s, v, "warped", cfg.spp_model, **mv(registered=True)
+                    ),
+                    "model",
+                )
+                timed(
+                    setup,
+                    view,
+                    "model_warped_albedo",
+                    lambda s=setup, v=view, mv=mvar: albedo(
+                        s, v, "model_warped_albedo", **mv(registered=True)
+                    ),
+                    "model",
+                )
 
-    bar = tqdm(total=len(jobs), file=sys.stderr, disable=not progress, unit="image",
-               desc="paper tables")
+    bar = tqdm(
+        total=len(jobs), file=sys.stderr, disable=not progress, unit="image", desc="paper tables"
+    )
     for job in jobs:
         bar.set_postfix_str(job.label)
         job.fn()
@@ -356,8 +478,9 @@ def _assemble(setup, view, raw, images, info, cfg) -> None:
     ni, mi = info["noise"][setup][view], info["model"][setup][view]
     measured = raw["measured"]
     halves = ni["measured"].pop("halves", None)
-    noise.update({k: raw[k] for k in ("measured", "simulated", "bad", "very_bad", "warped")
-                  if k in raw})
+    noise.update(
+        {k: raw[k] for k in ("measured", "simulated", "bad", "very_bad", "warped") if k in raw}
+    )
     _flat_and_random(noise, ni, raw["albedo"], ni.pop("albedo"), setup, view, "random")
 
     albedo = raw["model_albedo"]
@@ -372,8 +495,12 @@ def _assemble(setup, view, raw, images, info, cfg) -> None:
     if "model_warped" in raw:
         model["warped"] = den(raw["model_warped"], raw["model_warped_albedo"])
         render, guide = mi.pop("model_warped"), mi.pop("model_warped_albedo")
-        mi["warped"] = {**guide, **render, "seconds": render["seconds"] + guide["seconds"],
-                        "denoised": cfg.denoise}
+        mi["warped"] = {
+            **guide,
+            **render,
+            "seconds": render["seconds"] + guide["seconds"],
+            "denoised": cfg.denoise,
+        }
     if "model_direct" in raw:
         direct = den(raw["model_direct"], albedo)
         bounced = den(raw["model_one_bounce"], albedo)
@@ -381,13 +508,21 @@ def _assemble(setup, view, raw, images, info, cfg) -> None:
         amb_b = ambient_term(bounced - direct, albedo)
         model["very_bad"] = direct + albedo * amb_vb
         model["bad"] = bounced + albedo * amb_b
-        mi["very_bad"] = {"model": "direct light + ambient term", **mi.pop("model_direct"),
-                          "ambient": amb_vb.tolist(), "denoised": cfg.denoise}
-        mi["bad"] = {"model": "one indirect bounce + ambient term", **mi.pop("model_one_bounce"),
-                     "ambient": amb_b.tolist(), "denoised": cfg.denoise}
+        mi["very_bad"] = {
+            "model": "direct light + ambient term",
+            **mi.pop("model_direct"),
+            "ambient": amb_vb.tolist(),
+            "denoised": cfg.denoise,
+        }
+        mi["bad"] = {
+            "model": "one indirect bounce + ambient term",
+            **mi.pop("model_one_bounce"),
+            "ambient": amb_b.tolist(),
+            "denoised": cfg.denoise,
+        }
     _flat_and_random(model, mi, albedo, mi.pop("model_albedo"), setup, view, "model_random")
 
-    for experiment, im, meta in (("noise", noise, ni), ("model", model, mi)):
+    for _experiment, im, meta in (("noise", noise, ni), ("model", model, mi)):
         lum_m = mc.luminance(im["measured"])
         meta["measured"]["mean_luminance_cd_m2"] = _mean_cd_m2(im["measured"])
         for kind in ("simulated", "bad", "very_bad", "warped"):
@@ -399,12 +534,16 @@ def _assemble(setup, view, raw, images, info, cfg) -> None:
 def _flat_and_random(im: dict, meta: dict, albedo, albedo_info, setup, view, seed_kind) -> None:
     """F: ``albedo`` lit by the ambient giving M's mean luminance; R: seeded noise of M's."""
     measured = im["measured"]
-    ambient = float(mc.luminance(measured).mean(dtype=np.float64)
-                    / mc.luminance(albedo).mean(dtype=np.float64))
+    ambient = float(
+        mc.luminance(measured).mean(dtype=np.float64) / mc.luminance(albedo).mean(dtype=np.float64)
+    )
     im["flat"] = mc.flat_image(albedo, ambient=ambient)
     im["random"] = mc.random_image(measured, seed=_seed(setup, view, seed_kind) % 2**31)
-    meta["flat"] = {"ambient": ambient, **albedo_info,
-                    "mean_luminance_cd_m2": _mean_cd_m2(im["flat"])}
+    meta["flat"] = {
+        "ambient": ambient,
+        **albedo_info,
+        "mean_luminance_cd_m2": _mean_cd_m2(im["flat"]),
+    }
 
 
 def _mean_cd_m2(image) -> float:
@@ -415,17 +554,22 @@ def _mean_cd_m2(image) -> float:
 # Tables
 # --------------------------------------------------------------------------------------------
 
+
 def compute_tables(images: dict, *, boundary: str = "periodic") -> dict:
     """Tables 1-4 from one experiment's images, in the structure of :data:`PAPER`."""
     kw = metric_kwargs(boundary)
     left = {s: images[s]["left"] for s in ("downlights", "wall_washers")}
     table1 = {}
     for stage in STAGES:
-        r = {s: mc.ratios(_ratio_images(left[s], ("random", "flat", "warped")), model=stage, **kw)
-             for s in left}
-        table1[stage] = {"R/S": {s: r[s]["R/S"] for s in left},
-                         "F/S": {s: r[s]["F/S"] for s in left},
-                         "W/S": {"wall_washers": r["wall_washers"]["W/S"]}}
+        r = {
+            s: mc.ratios(_ratio_images(left[s], ("random", "flat", "warped")), model=stage, **kw)
+            for s in left
+        }
+        table1[stage] = {
+            "R/S": {s: r[s]["R/S"] for s in left},
+            "F/S": {s: r[s]["F/S"] for s in left},
+            "W/S": {"wall_washers": r["wall_washers"]["W/S"]},
+        }
     table2 = {s: {v: {} for v in VIEWS} for s in ("downlights", "wall_washers")}
     for s in table2:
         for v in VIEWS:
@@ -437,14 +581,19 @@ def compute_tables(images: dict, *, boundary: str = "periodic") -> dict:
         im = images["indirect_fluorescent"][v]
         for m in MODELS:
             r = mc.ratios(_ratio_images(im, ("flat", "very_bad", "bad")), model=m, **kw)
-            table3["indirect_fluorescent"][v][m] = {"F/S": r["F/S"], "VB/S": r["VB/S"],
-                                                     "B/S": r["B/S"]}
+            table3["indirect_fluorescent"][v][m] = {
+                "F/S": r["F/S"],
+                "VB/S": r["VB/S"],
+                "B/S": r["B/S"],
+            }
     table4 = {}
     for v in VIEWS:
         dl, ww = images["downlights"][v], images["wall_washers"][v]
-        table4[v] = {m: mc.distance(dl["simulated"], ww["simulated"], model=m, **kw)
-                     / mc.distance(dl["measured"], ww["measured"], model=m, **kw)
-                     for m in MODELS}
+        table4[v] = {
+            m: mc.distance(dl["simulated"], ww["simulated"], model=m, **kw)
+            / mc.distance(dl["measured"], ww["measured"], model=m, **kw)
+            for m in MODELS
+        }
     return {"table1": table1, "table2": table2, "table3": table3, "table4": table4}
 
 
@@ -471,9 +620,12 @@ def noise_floor(images: dict, cfg: Config, *, boundary: str = "periodic") -> dic
         if "measured_halves" not in im:
             return None
         a, b = im["measured_halves"]
-        out[setup] = {m: factor * mc.distance(a, b, model=m, **kw)
-                      / mc.distance(im["measured"], im["simulated"], model=m, **kw)
-                      for m in ("mse", *MODELS)}
+        out[setup] = {
+            m: factor
+            * mc.distance(a, b, model=m, **kw)
+            / mc.distance(im["measured"], im["simulated"], model=m, **kw)
+            for m in ("mse", *MODELS)
+        }
     return out
 
 
@@ -481,12 +633,18 @@ def noise_floor(images: dict, cfg: Config, *, boundary: str = "periodic") -> dic
 # Run
 # --------------------------------------------------------------------------------------------
 
-def run(cfg: Config = FULL, *, cache_dir=None, progress: bool = True,
-        model_error: ModelError | None = None) -> dict:
+
+def run(
+    cfg: Config = FULL,
+    *,
+    cache_dir=None,
+    progress: bool = True,
+    model_error: ModelError | None = None,
+) -> dict:
     """Render, compute both experiments' tables and verdicts; return a JSON-able dict."""
     if cfg.denoise:
         _denoiser()  # before any rendering
-    started = datetime.now(timezone.utc)
+    started = datetime.now(UTC)
     t0 = time.perf_counter()
     err = model_error or draw_model_error()
     images, info = render_images(cfg, cache_dir=cache_dir, progress=progress, model_error=err)
@@ -504,8 +662,10 @@ def run(cfg: Config = FULL, *, cache_dir=None, progress: bool = True,
         experiments[e] = {
             "label": EXPERIMENT_LABELS[e],
             "images": info[e],
-            "rel_rms": {"simulated": float(np.median(sims)),
-                        "measured": float(np.median(own)) if own else None},
+            "rel_rms": {
+                "simulated": float(np.median(sims)),
+                "measured": float(np.median(own)) if own else None,
+            },
             "tables": tables,
             "verdicts": {b: verdicts(t) for b, t in tables.items()},
         }
@@ -553,15 +713,28 @@ def _seed_arg(text: str) -> int:
     return seed
 
 
-CLI = tk.Cli(__name__, __doc__, small=True, out=True,
-             reanalyse="paper_tables[_small][_seedN].json in --out; the .md rewritten")
-CLI.add_argument("--cache-dir", type=Path, default=None,
-                 help="render cache folder (default: benchmarks.references')")
-CLI.add_argument("--no-denoise", action="store_true",
-                 help="do not denoise M and the modelling-error simulations")
-CLI.add_argument("--model-error-seed", type=_seed_arg, default=MODEL_ERROR_SEED,
-                 help="seed of the simulation's input errors (another seed writes "
-                 "paper_tables[_small]_seedN.*)")
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    small=True,
+    out=True,
+    reanalyse="paper_tables[_small][_seedN].json in --out; the .md rewritten",
+)
+CLI.add_argument(
+    "--cache-dir",
+    type=Path,
+    default=None,
+    help="render cache folder (default: benchmarks.references')",
+)
+CLI.add_argument(
+    "--no-denoise", action="store_true", help="do not denoise M and the modelling-error simulations"
+)
+CLI.add_argument(
+    "--model-error-seed",
+    type=_seed_arg,
+    default=MODEL_ERROR_SEED,
+    help="seed of the simulation's input errors (another seed writes paper_tables[_small]_seedN.*)",
+)
 CLI.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
@@ -569,16 +742,23 @@ def _main(args) -> int:
     cfg = SMALL if args.small else FULL
     if args.no_denoise:
         cfg = replace(cfg, denoise=False)
-    stem = "paper_tables" + ("_small" if args.small else "") + (
-        f"_seed{args.model_error_seed}" if args.model_error_seed != MODEL_ERROR_SEED else "")
+    stem = (
+        "paper_tables"
+        + ("_small" if args.small else "")
+        + (f"_seed{args.model_error_seed}" if args.model_error_seed != MODEL_ERROR_SEED else "")
+    )
     if (saved := tk.saved_results(args, f"{stem}.json")) is not None:
         result = tk.read_json(saved)
         write_outputs(result, saved.parent, saved.stem)
         print(markdown_report(result))
         return 0
     try:
-        result = run(cfg, cache_dir=args.cache_dir, progress=not args.quiet,
-                     model_error=draw_model_error(args.model_error_seed))
+        result = run(
+            cfg,
+            cache_dir=args.cache_dir,
+            progress=not args.quiet,
+            model_error=draw_model_error(args.model_error_seed),
+        )
     except DenoiserMissing as exc:
         raise tk.BadInput(exc) from None
     json_path, md_path = write_outputs(result, args.out, stem)

@@ -49,7 +49,6 @@ from pathlib import Path
 import numpy as np
 
 import progressive
-
 from benchmarks import judged_references, realscenes
 from benchmarks import toolkit as tk
 
@@ -74,11 +73,11 @@ class Scale:
     seeds: tuple
     ladder_seeds: tuple
     ladder_max_spp: int
-    run_max_spp: int          # cap on every run's max_spp (the preset's own when larger)
+    run_max_spp: int  # cap on every run's max_spp (the preset's own when larger)
     reference_start_spp: int
     reference_max_spp: int
-    reference_ppds: tuple     # where a reference must be clearly better (grown for); the
-                              # other ppds are checked and reported only
+    reference_ppds: tuple  # where a reference must be clearly better (grown for); the
+    # other ppds are checked and reported only
     suite: tuple
     held_out: tuple
 
@@ -89,13 +88,38 @@ def _suite_names() -> tuple:
     return tuple(SCENES)
 
 
-FULL = Scale("full", 128, (60.0, 30.0), (0, 1), (0,), 4096, 2048, 4096, 16384, (60.0,),
-             _suite_names(), tuple(realscenes.load_manifest()))
-SMALL = Scale("small", 48, (60.0, 30.0), (0,), (0,), 64, 64, 256, 256, (60.0,),
-              ("cornell_box", "textured"), ())
+FULL = Scale(
+    "full",
+    128,
+    (60.0, 30.0),
+    (0, 1),
+    (0,),
+    4096,
+    2048,
+    4096,
+    16384,
+    (60.0,),
+    _suite_names(),
+    tuple(realscenes.load_manifest()),
+)
+SMALL = Scale(
+    "small",
+    48,
+    (60.0, 30.0),
+    (0,),
+    (0,),
+    64,
+    64,
+    256,
+    256,
+    (60.0,),
+    ("cornell_box", "textured"),
+    (),
+)
 
 
 # --- the two hooks into the package's internals, in one place -----------------------------------
+
 
 def _mitsuba():
     """(Mitsuba backend module, chunked-pass function): the renderer and the reference passes."""
@@ -108,13 +132,14 @@ def _mitsuba():
 
 # --- scenes -------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Source:
     """One benchmark scene: what to load, and what identifies it for the caches."""
 
     name: str
-    group: str          # "suite" or "held-out"
-    scene: object       # a scene dict or an XML path
+    group: str  # "suite" or "held-out"
+    scene: object  # a scene dict or an XML path
     defines: dict | None
     identity: str
 
@@ -140,19 +165,28 @@ def held_out_source(scene: realscenes.RealScene, width: int) -> Source:
     """A held-out real scene at ``width``, materialised from its mirror; its identity (the
     cache key of its judged reference) is its repository, commit, file and edits."""
     xml = realscenes.materialise(scene, width=width)
-    identity = json.dumps({"repo": scene.repo, "commit": scene.commit, "scene": scene.scene,
-                           "defines": scene.defines_for(width),
-                           "edits": scene.edits_for(width)}, sort_keys=True)
+    identity = json.dumps(
+        {
+            "repo": scene.repo,
+            "commit": scene.commit,
+            "scene": scene.scene,
+            "defines": scene.defines_for(width),
+            "edits": scene.edits_for(width),
+        },
+        sort_keys=True,
+    )
     return Source(scene.name, "held-out", str(xml), scene.defines_for(width), identity)
 
 
 # --- the judge ----------------------------------------------------------------------------------
 
+
 def judges(scale: Scale, *, required: bool):
     """One judge (with FLIP) per ppd, or None (with the reason) where it is missing."""
     try:
-        return {ppd: tk.judge(ppd=ppd, luminance_scale=LUMINANCE_SCALE, flip=True)
-                for ppd in scale.ppds}, ""
+        return {
+            ppd: tk.judge(ppd=ppd, luminance_scale=LUMINANCE_SCALE, flip=True) for ppd in scale.ppds
+        }, ""
     except tk.JudgeMissing as exc:
         if required:
             raise
@@ -161,11 +195,13 @@ def judges(scale: Scale, *, required: bool):
 
 # --- the three measurements ---------------------------------------------------------------------
 
+
 def ladder(source: Source, renderer, ref, judge_by_ppd, scale: Scale, log) -> dict:
     """JOD of uniform renders at 1, 2, 4, ... spp, per ladder seed and ppd (cached)."""
-    key = judged_references.cache_key(f"{source.identity}|ref {ref.key} {ref.spp}|"
-                                      f"{scale.ladder_max_spp}|{sorted(judge_by_ppd)}",
-                                      _mitsuba()[0].mitsuba_version())
+    key = judged_references.cache_key(
+        f"{source.identity}|ref {ref.key} {ref.spp}|{scale.ladder_max_spp}|{sorted(judge_by_ppd)}",
+        _mitsuba()[0].mitsuba_version(),
+    )
     path = LADDER_CACHE / f"{source.name}-w{scale.width}.{key}.json"
     if path.exists():
         return json.loads(path.read_text())
@@ -189,8 +225,10 @@ def ladder(source: Source, renderer, ref, judge_by_ppd, scale: Scale, log) -> di
             if min(jods.values()) >= max(preset_target(p) for p in PRESETS):
                 break
         out["seeds"][str(seed)] = rungs
-        log(f"ladder {source.name} seed {seed}: up to {n} spp, "
-            + ", ".join(f"{p} ppd {q:.2f}" for p, q in rungs[-1]["jod"].items()))
+        log(
+            f"ladder {source.name} seed {seed}: up to {n} spp, "
+            + ", ".join(f"{p} ppd {q:.2f}" for p, q in rungs[-1]["jod"].items())
+        )
     out["seconds_per_spp"] = float(np.median(per_spp)) if per_spp else None
     tk.write_json(path, out, indent=None)
     return out
@@ -203,24 +241,35 @@ def preset_target(preset: str) -> float:
     return float(quality) if quality else JOD_TARGETS[preset]
 
 
-def run_preset(renderer, preset: str, ppd: float, seed: int, scale: Scale) -> progressive.RenderResult:
+def run_preset(
+    renderer, preset: str, ppd: float, seed: int, scale: Scale
+) -> progressive.RenderResult:
     """The preset as a user at a ``ppd`` display calls it."""
     own = progressive.resolve_settings(preset=preset)
     return progressive.render_renderer(
-        renderer, preset=preset, seed=seed,
-        overrides={"viewing": "display", "ppd": ppd,
-                   "max_spp": min(own.max_spp, scale.run_max_spp),
-                   "min_spp": min(own.min_spp, scale.run_max_spp)})
+        renderer,
+        preset=preset,
+        seed=seed,
+        overrides={
+            "viewing": "display",
+            "ppd": ppd,
+            "max_spp": min(own.max_spp, scale.run_max_spp),
+            "min_spp": min(own.min_spp, scale.run_max_spp),
+        },
+    )
 
 
 # --- analysis -----------------------------------------------------------------------------------
+
 
 def median_curve(lad: dict, ppd: float) -> list[tuple[int, float]]:
     """(spp, median JOD over the ladder seeds) at the rungs every seed reached."""
     seeds = list(lad["seeds"].values())
     depth = min(len(r) for r in seeds)
-    return [(seeds[0][i]["spp"], float(np.median([r[i]["jod"][str(ppd)] for r in seeds])))
-            for i in range(depth)]
+    return [
+        (seeds[0][i]["spp"], float(np.median([r[i]["jod"][str(ppd)] for r in seeds])))
+        for i in range(depth)
+    ]
 
 
 def oracle_spp(curve, target: float) -> float | None:
@@ -243,33 +292,60 @@ def analyse(data: dict) -> dict:
     for group in groups:
         for ppd in data["scale"]["ppds"]:
             # Only the scenes run at this display so far (all of them once a run completes).
-            names = [s["name"] for s in data["scenes"] if s["group"] == group and any(
-                r["scene"] == s["name"] and r["ppd"] == ppd for r in data["runs"])]
+            names = [
+                s["name"]
+                for s in data["scenes"]
+                if s["group"] == group
+                and any(r["scene"] == s["name"] and r["ppd"] == ppd for r in data["runs"])
+            ]
             if not names:
                 continue
             for preset in PRESETS:
                 target = data["targets"][preset]
-                runs = [r for r in data["runs"] if r["scene"] in names and r["ppd"] == ppd
-                        and r["preset"] == preset]
-                mean_spp = {s: float(np.mean([r["spp"] for r in runs if r["scene"] == s]))
-                            for s in names}
+                runs = [
+                    r
+                    for r in data["runs"]
+                    if r["scene"] in names and r["ppd"] == ppd and r["preset"] == preset
+                ]
+                mean_spp = {
+                    s: float(np.mean([r["spp"] for r in runs if r["scene"] == s])) for s in names
+                }
                 total = sum(mean_spp.values())
-                wall = sum(float(np.mean([r["wall_s"] for r in runs if r["scene"] == s]))
-                           for s in names)
-                row = {"group": group, "ppd": ppd, "preset": preset, "target_jod": target,
-                       "scenes": len(names), "runs": len(runs), "total_spp": total, "wall_s": wall,
-                       "max_spp_stops": sum(r["stop_reason"] == "max_spp" for r in runs),
-                       "met": None, "jod_min": None, "jod_median": None, "oracle_total": None,
-                       "oracle_ratio": None, "baseline_spp": None, "saved": None,
-                       "baseline_wall_s": None, "unreached": []}
+                wall = sum(
+                    float(np.mean([r["wall_s"] for r in runs if r["scene"] == s])) for s in names
+                )
+                row = {
+                    "group": group,
+                    "ppd": ppd,
+                    "preset": preset,
+                    "target_jod": target,
+                    "scenes": len(names),
+                    "runs": len(runs),
+                    "total_spp": total,
+                    "wall_s": wall,
+                    "max_spp_stops": sum(r["stop_reason"] == "max_spp" for r in runs),
+                    "met": None,
+                    "jod_min": None,
+                    "jod_median": None,
+                    "oracle_total": None,
+                    "oracle_ratio": None,
+                    "baseline_spp": None,
+                    "saved": None,
+                    "baseline_wall_s": None,
+                    "unreached": [],
+                }
                 if judged:
                     jods = [r["jod"] for r in runs]
-                    oracle = {s: oracle_spp(median_curve(data["ladders"][s], ppd), target)
-                              for s in names}
+                    oracle = {
+                        s: oracle_spp(median_curve(data["ladders"][s], ppd), target) for s in names
+                    }
                     unreached = [s for s, o in oracle.items() if o is None]
-                    row.update(met=float(np.mean([q >= target for q in jods])),
-                               jod_min=float(min(jods)), jod_median=float(np.median(jods)),
-                               unreached=unreached)
+                    row.update(
+                        met=float(np.mean([q >= target for q in jods])),
+                        jod_min=float(min(jods)),
+                        jod_median=float(np.median(jods)),
+                        unreached=unreached,
+                    )
                     # Where the ladder never met the target on some scenes, the oracle and the
                     # baseline exist only over the others: the ratios are over those (flagged).
                     reached = [s for s in names if oracle[s] is not None]
@@ -277,20 +353,30 @@ def analyse(data: dict) -> dict:
                         baseline = max(oracle[s] for s in reached)
                         sub_total = sum(mean_spp[s] for s in reached)
                         oracle_total = sum(oracle[s] for s in reached)
-                        row.update(oracle_total=oracle_total,
-                                   oracle_ratio=sub_total / oracle_total,
-                                   baseline_spp=baseline,
-                                   saved=1 - sub_total / (baseline * len(reached)))
-                        row["baseline_wall_s"] = baseline * sum(_seconds_per_spp(data, s)
-                                                                for s in reached)
+                        row.update(
+                            oracle_total=oracle_total,
+                            oracle_ratio=sub_total / oracle_total,
+                            baseline_spp=baseline,
+                            saved=1 - sub_total / (baseline * len(reached)),
+                        )
+                        row["baseline_wall_s"] = baseline * sum(
+                            _seconds_per_spp(data, s) for s in reached
+                        )
                     for s in names:
                         mine = [r for r in runs if r["scene"] == s]
-                        per_scene.append({
-                            "group": group, "ppd": ppd, "preset": preset, "scene": s,
-                            "oracle_spp": oracle[s], "spp_mean": mean_spp[s],
-                            "jod": [r["jod"] for r in mine],
-                            "met": float(np.mean([r["jod"] >= target for r in mine])),
-                            "stop_reasons": sorted({r["stop_reason"] for r in mine})})
+                        per_scene.append(
+                            {
+                                "group": group,
+                                "ppd": ppd,
+                                "preset": preset,
+                                "scene": s,
+                                "oracle_spp": oracle[s],
+                                "spp_mean": mean_spp[s],
+                                "jod": [r["jod"] for r in mine],
+                                "met": float(np.mean([r["jod"] >= target for r in mine])),
+                                "stop_reasons": sorted({r["stop_reason"] for r in mine}),
+                            }
+                        )
                 rows.append(row)
     return {"rows": rows, "per_scene": per_scene}
 
@@ -301,6 +387,7 @@ def _run_line(r: dict) -> str:
 
 
 # --- the run ------------------------------------------------------------------------------------
+
 
 def run(scale: Scale, *, names=None, run_ppds=None, log=print, on_progress=None) -> dict:
     """The whole benchmark; ``on_progress(data)`` after each scene and display (partial data).
@@ -315,14 +402,25 @@ def run(scale: Scale, *, names=None, run_ppds=None, log=print, on_progress=None)
     adapter, render_pass = _mitsuba()
     start = time.perf_counter()
     srcs = [s for s in sources(scale) if not names or s.name in names]
-    data = {"scale": asdict(scale), "variant": adapter.select_variant("auto")[0],
-            "mitsuba": adapter.mitsuba_version(), "complete": False,
-            "judge": {"available": judge_by_ppd is not None, "missing": missing,
-                      "protocol": None if judge_by_ppd is None else
-                      {str(p): j.protocol.as_dict() for p, j in judge_by_ppd.items()}},
-            "targets": {p: preset_target(p) for p in PRESETS},
-            "presets": {p: asdict(progressive.resolve_settings(preset=p)) for p in PRESETS},
-            "scenes": [], "references": {}, "ladders": {}, "runs": []}
+    data = {
+        "scale": asdict(scale),
+        "variant": adapter.select_variant("auto")[0],
+        "mitsuba": adapter.mitsuba_version(),
+        "complete": False,
+        "judge": {
+            "available": judge_by_ppd is not None,
+            "missing": missing,
+            "protocol": None
+            if judge_by_ppd is None
+            else {str(p): j.protocol.as_dict() for p, j in judge_by_ppd.items()},
+        },
+        "targets": {p: preset_target(p) for p in PRESETS},
+        "presets": {p: asdict(progressive.resolve_settings(preset=p)) for p in PRESETS},
+        "scenes": [],
+        "references": {},
+        "ladders": {},
+        "runs": [],
+    }
     prepared = {}
 
     def prepare(src):
@@ -330,17 +428,32 @@ def run(scale: Scale, *, names=None, run_ppds=None, log=print, on_progress=None)
         renderer = src.renderer()
         load_s = time.perf_counter() - t0
         ref = judged_references.judged_reference(
-            f"{src.name}-w{scale.width}", src.identity, renderer,
+            f"{src.name}-w{scale.width}",
+            src.identity,
+            renderer,
             [j for p, j in (judge_by_ppd or {}).items() if p in scale.reference_ppds],
             also=[j for p, j in (judge_by_ppd or {}).items() if p not in scale.reference_ppds],
-            start_spp=scale.reference_start_spp, max_spp=scale.reference_max_spp,
-            render_pass=render_pass, mitsuba_version=adapter.mitsuba_version(), log=log)
-        data["scenes"].append({"name": src.name, "group": src.group,
-                               "size": [renderer.width, renderer.height], "load_s": load_s})
-        data["references"][src.name] = {"spp": ref.spp, "seconds": ref.seconds,
-                                        "half_jod": {str(k): v for k, v in ref.half_jod.items()},
-                                        "clearly_better": ref.clearly_better if judge_by_ppd
-                                        else None, "history": ref.history}
+            start_spp=scale.reference_start_spp,
+            max_spp=scale.reference_max_spp,
+            render_pass=render_pass,
+            mitsuba_version=adapter.mitsuba_version(),
+            log=log,
+        )
+        data["scenes"].append(
+            {
+                "name": src.name,
+                "group": src.group,
+                "size": [renderer.width, renderer.height],
+                "load_s": load_s,
+            }
+        )
+        data["references"][src.name] = {
+            "spp": ref.spp,
+            "seconds": ref.seconds,
+            "half_jod": {str(k): v for k, v in ref.half_jod.items()},
+            "clearly_better": ref.clearly_better if judge_by_ppd else None,
+            "history": ref.history,
+        }
         if judge_by_ppd:
             data["ladders"][src.name] = ladder(src, renderer, ref, judge_by_ppd, scale, log)
         return renderer, ref
@@ -355,18 +468,33 @@ def run(scale: Scale, *, names=None, run_ppds=None, log=print, on_progress=None)
                     t0 = time.perf_counter()
                     result = run_preset(renderer, preset, ppd, seed, scale)
                     wall = time.perf_counter() - t0
-                    judged = (judge_by_ppd[ppd].judge(result.image, ref.image)
-                              if judge_by_ppd else None)
-                    data["runs"].append({
-                        "scene": src.name, "group": src.group, "ppd": ppd, "preset": preset,
-                        "seed": seed, "spp": result.spp, "stop_reason": result.stop_reason,
-                        "estimated_error": result.estimated_error, "wall_s": wall,
-                        "render_s": result.render_s,
-                        "jod": None if judged is None else judged.jod,
-                        "flip": None if judged is None else judged.flip_mean})
-            log(f"{src.name} @ {ppd:g} ppd: " + ", ".join(
-                _run_line(r) for r in data["runs"] if r["scene"] == src.name and r["ppd"] == ppd
-                and r["seed"] == scale.seeds[0]))
+                    judged = (
+                        judge_by_ppd[ppd].judge(result.image, ref.image) if judge_by_ppd else None
+                    )
+                    data["runs"].append(
+                        {
+                            "scene": src.name,
+                            "group": src.group,
+                            "ppd": ppd,
+                            "preset": preset,
+                            "seed": seed,
+                            "spp": result.spp,
+                            "stop_reason": result.stop_reason,
+                            "estimated_error": result.estimated_error,
+                            "wall_s": wall,
+                            "render_s": result.render_s,
+                            "jod": None if judged is None else judged.jod,
+                            "flip": None if judged is None else judged.flip_mean,
+                        }
+                    )
+            log(
+                f"{src.name} @ {ppd:g} ppd: "
+                + ", ".join(
+                    _run_line(r)
+                    for r in data["runs"]
+                    if r["scene"] == src.name and r["ppd"] == ppd and r["seed"] == scale.seeds[0]
+                )
+            )
             if on_progress:
                 data["seconds"] = time.perf_counter() - start
                 on_progress({**data, **analyse(data)})
@@ -378,62 +506,90 @@ def run(scale: Scale, *, names=None, run_ppds=None, log=print, on_progress=None)
 
 # --- the report ---------------------------------------------------------------------------------
 
+
 def _mark(ok, text):
     return f"{text} {'✓' if ok else '✗'}"
 
 
 def markdown(data: dict) -> str:
     sc = data["scale"]
-    lines = [f"Scale **{sc['name']}**: {len(data['scenes'])} scenes at {sc['width']} px wide, "
-             f"ppd {', '.join(f'{p:g}' for p in sc['ppds'])}, seeds {list(sc['seeds'])} "
-             f"(ladder seeds {list(sc['ladder_seeds'])}), runs capped at {sc['run_max_spp']} spp, "
-             f"variant {data['variant']}, Mitsuba {data['mitsuba']}, "
-             f"{data['seconds'] / 60:.1f} min"
-             f"{'' if data.get('processes', 1) == 1 else ' summed over %d processes' % data['processes']}"
-             f"{'' if data.get('complete', True) else ' so far (PARTIAL: the run is not finished)'}.",
-             ""]
-    lines += ["Presets as run (each at `viewing = \"display\"` with the run's ppd; the "
-              "threshold is in the stop's unit; the target is the JOD each is judged against):",
-              "", "| preset | unit | quality (JOD) | threshold | schedule | min / max spp | "
-              "target JOD |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Scale **{sc['name']}**: {len(data['scenes'])} scenes at {sc['width']} px wide, "
+        f"ppd {', '.join(f'{p:g}' for p in sc['ppds'])}, seeds {list(sc['seeds'])} "
+        f"(ladder seeds {list(sc['ladder_seeds'])}), runs capped at {sc['run_max_spp']} spp, "
+        f"variant {data['variant']}, Mitsuba {data['mitsuba']}, "
+        f"{data['seconds'] / 60:.1f} min"
+        f"{'' if data.get('processes', 1) == 1 else ' summed over {} processes'.format(data['processes'])}"
+        f"{'' if data.get('complete', True) else ' so far (PARTIAL: the run is not finished)'}.",
+        "",
+    ]
+    lines += [
+        'Presets as run (each at `viewing = "display"` with the run\'s ppd; the '
+        "threshold is in the stop's unit; the target is the JOD each is judged against):",
+        "",
+        "| preset | unit | quality (JOD) | threshold | schedule | min / max spp | target JOD |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for p in PRESETS:
         s = data["presets"][p]
-        lines.append(f"| {p} | {s.get('unit', 'relative')} | {tk.fmt(s.get('quality'), '{:g}')} | "
-                     f"{s['threshold']:.4g} | {s['schedule']} | {s['min_spp']} / "
-                     f"{min(s['max_spp'], sc['run_max_spp'])} | {data['targets'][p]:g} |")
+        lines.append(
+            f"| {p} | {s.get('unit', 'relative')} | {tk.fmt(s.get('quality'), '{:g}')} | "
+            f"{s['threshold']:.4g} | {s['schedule']} | {s['min_spp']} / "
+            f"{min(s['max_spp'], sc['run_max_spp'])} | {data['targets'][p]:g} |"
+        )
     if not data["judge"]["available"]:
         lines += ["", f"**Judge columns left out**: {data['judge']['missing']}", ""]
-    lines += ["", "### References", "", "Each is two halves of equal spp (own seeds); *half vs "
-              "half* is ColorVideoVDP's JOD of one half against the other (each a second, "
-              "independent reference of the other at half the spp), which must be ≥ 9.9; the "
-              f"references grow (up to {sc['reference_max_spp']} spp) until it is at "
-              f"{', '.join(f'{p:g}' for p in sc['reference_ppds'])} ppd and are checked, not "
-              "grown, at the others.", "",
-              "| scene | group | size | spp | seconds | half vs half JOD @ ppd |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "### References",
+        "",
+        "Each is two halves of equal spp (own seeds); *half vs "
+        "half* is ColorVideoVDP's JOD of one half against the other (each a second, "
+        "independent reference of the other at half the spp), which must be ≥ 9.9; the "
+        f"references grow (up to {sc['reference_max_spp']} spp) until it is at "
+        f"{', '.join(f'{p:g}' for p in sc['reference_ppds'])} ppd and are checked, not "
+        "grown, at the others.",
+        "",
+        "| scene | group | size | spp | seconds | half vs half JOD @ ppd |",
+        "|---|---|---|---|---|---|",
+    ]
     for s in data["scenes"]:
         r = data["references"][s["name"]]
-        hj = ", ".join(_mark(q >= judged_references.REFERENCE_JOD, f"{q:.3f}") + f" @ {float(p):g}"
-                       for p, q in r["half_jod"].items()) or "–"
-        lines.append(f"| {s['name']} | {s['group']} | {s['size'][0]}×{s['size'][1]} | "
-                     f"{r['spp']} | {r['seconds']:.0f} | {hj} |")
-    lines += ["", "### Per preset", "",
-              "*met*: runs whose JOD meets the target (goal ≥ 95%); *÷ oracle*: total spp over "
-              "the JOD oracle's (goal ≤ 1.25); *saved*: against the smallest single fixed spp "
-              "meeting the target on every scene of the group (goal ≥ 60%); *wall*: seconds "
-              "summed over the scenes (mean over seeds), controller included, beside the "
-              "fixed baseline's render time. †: the target was not reached on the ladder "
-              f"(up to {sc['ladder_max_spp']} spp) on the scenes named, so oracle, ratio, "
-              "baseline and saving are over the other scenes of the group (and their runs).", "",
-              "| group | ppd | preset | target | scenes / runs | met | JOD min / median | spp | "
-              "oracle spp | ÷ oracle | baseline spp | saved | wall s (baseline) | max-spp stops |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        hj = (
+            ", ".join(
+                _mark(q >= judged_references.REFERENCE_JOD, f"{q:.3f}") + f" @ {float(p):g}"
+                for p, q in r["half_jod"].items()
+            )
+            or "–"
+        )
+        lines.append(
+            f"| {s['name']} | {s['group']} | {s['size'][0]}×{s['size'][1]} | "
+            f"{r['spp']} | {r['seconds']:.0f} | {hj} |"
+        )
+    lines += [
+        "",
+        "### Per preset",
+        "",
+        "*met*: runs whose JOD meets the target (goal ≥ 95%); *÷ oracle*: total spp over "
+        "the JOD oracle's (goal ≤ 1.25); *saved*: against the smallest single fixed spp "
+        "meeting the target on every scene of the group (goal ≥ 60%); *wall*: seconds "
+        "summed over the scenes (mean over seeds), controller included, beside the "
+        "fixed baseline's render time. †: the target was not reached on the ladder "
+        f"(up to {sc['ladder_max_spp']} spp) on the scenes named, so oracle, ratio, "
+        "baseline and saving are over the other scenes of the group (and their runs).",
+        "",
+        "| group | ppd | preset | target | scenes / runs | met | JOD min / median | spp | "
+        "oracle spp | ÷ oracle | baseline spp | saved | wall s (baseline) | max-spp stops |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in data["rows"]:
         met = None if r["met"] is None else _mark(r["met"] >= GOAL_MET, f"{r['met']:.0%}")
-        ratio = (None if r["oracle_ratio"] is None else
-                 _mark(r["oracle_ratio"] <= GOAL_ORACLE, f"{r['oracle_ratio']:.2f}"))
-        saved = None if r["saved"] is None else _mark(r["saved"] >= GOAL_SAVED,
-                                                       f"{r['saved']:.0%}")
+        ratio = (
+            None
+            if r["oracle_ratio"] is None
+            else _mark(r["oracle_ratio"] <= GOAL_ORACLE, f"{r['oracle_ratio']:.2f}")
+        )
+        saved = None if r["saved"] is None else _mark(r["saved"] >= GOAL_SAVED, f"{r['saved']:.0%}")
         oracle = tk.fmt(r["oracle_total"], "{:.0f}")
         if r["unreached"]:
             # The oracle, ratio, baseline and saving are then over the other scenes only.
@@ -444,15 +600,23 @@ def markdown(data: dict) -> str:
             f"{tk.fmt(met, '{}')} | {tk.fmt(r['jod_min'])} / {tk.fmt(r['jod_median'])} | "
             f"{r['total_spp']:.0f} | {oracle} | {tk.fmt(ratio, '{}')} | "
             f"{tk.fmt(r['baseline_spp'], '{:.0f}')} | {tk.fmt(saved, '{}')} | {r['wall_s']:.1f} "
-            f"({tk.fmt(r['baseline_wall_s'], '{:.1f}')}) | {r['max_spp_stops']} |")
+            f"({tk.fmt(r['baseline_wall_s'], '{:.1f}')}) | {r['max_spp_stops']} |"
+        )
     if data["per_scene"]:
-        lines += ["", "### Per scene", "", "| group | ppd | preset | scene | oracle spp | "
-                  "spp (mean) | JOD per seed | stop |", "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "### Per scene",
+            "",
+            "| group | ppd | preset | scene | oracle spp | spp (mean) | JOD per seed | stop |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for p in data["per_scene"]:
-            lines.append(f"| {p['group']} | {p['ppd']:g} | {p['preset']} | {p['scene']} | "
-                         f"{tk.fmt(p['oracle_spp'], '{:.1f}')} | {p['spp_mean']:.0f} | "
-                         f"{', '.join(f'{q:.2f}' for q in p['jod'])} | "
-                         f"{', '.join(p['stop_reasons'])} |")
+            lines.append(
+                f"| {p['group']} | {p['ppd']:g} | {p['preset']} | {p['scene']} | "
+                f"{tk.fmt(p['oracle_spp'], '{:.1f}')} | {p['spp_mean']:.0f} | "
+                f"{', '.join(f'{q:.2f}' for q in p['jod'])} | "
+                f"{', '.join(p['stop_reasons'])} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -471,24 +635,37 @@ def plots(data: dict, folder: Path) -> list[Path]:
             curve = median_curve(data["ladders"][s], ppd)
             ax.semilogx(*zip(*curve), "k-", base=2, label="uniform (median)")
             for k, preset in enumerate(PRESETS):
-                runs = [r for r in data["runs"] if r["scene"] == s and r["ppd"] == ppd
-                        and r["preset"] == preset]
-                ax.plot([r["spp"] for r in runs], [r["jod"] for r in runs], "o", ms=4,
-                        color=f"C{k}", alpha=0.8, label=preset)
+                runs = [
+                    r
+                    for r in data["runs"]
+                    if r["scene"] == s and r["ppd"] == ppd and r["preset"] == preset
+                ]
+                ax.plot(
+                    [r["spp"] for r in runs],
+                    [r["jod"] for r in runs],
+                    "o",
+                    ms=4,
+                    color=f"C{k}",
+                    alpha=0.8,
+                    label=preset,
+                )
                 ax.axhline(data["targets"][preset], ls="--", lw=0.7, color=f"C{k}")
             group = next(x["group"] for x in data["scenes"] if x["name"] == s)
             ax.set_title(f"{s} ({group})", fontsize=9)
             ax.set_ylim(6.5, 10.05)
             ax.grid(True, which="both", alpha=0.3)
-        for ax in list(axes.flat)[len(names):]:
+        for ax in list(axes.flat)[len(names) :]:
             ax.axis("off")
         axes[0, 0].legend(fontsize=6)
         fig.supxlabel("samples per pixel")
         fig.supylabel("ColorVideoVDP JOD")
         fig.suptitle(f"{ppd:g} pixels per degree")
         fig.tight_layout()
-        written.append(tk.save_figure(
-            fig, folder / f"presets_jod_vs_spp_{data['scale']['name']}_{ppd:g}ppd.png", dpi=80))
+        written.append(
+            tk.save_figure(
+                fig, folder / f"presets_jod_vs_spp_{data['scale']['name']}_{ppd:g}ppd.png", dpi=80
+            )
+        )
 
         # Samples per scene: the runs (mean over seeds) against the oracle, per preset.
         per = [p for p in data["per_scene"] if p["ppd"] == ppd]
@@ -499,9 +676,13 @@ def plots(data: dict, folder: Path) -> list[Path]:
             mine = [p for p in per if p["preset"] == preset]
             x = np.arange(len(mine))
             ax.bar(x - 0.2, [p["oracle_spp"] or 0 for p in mine], 0.4, label="JOD oracle")
-            ax.bar(x + 0.2, [p["spp_mean"] for p in mine], 0.4,
-                   color=["C2" if p["met"] == 1 else "C3" for p in mine],
-                   label="preset (green: every seed met the target)")
+            ax.bar(
+                x + 0.2,
+                [p["spp_mean"] for p in mine],
+                0.4,
+                color=["C2" if p["met"] == 1 else "C3" for p in mine],
+                label="preset (green: every seed met the target)",
+            )
             ax.set_xticks(x, [p["scene"] for p in mine], rotation=70, fontsize=7)
             ax.set_yscale("log", base=2)
             ax.set_title(f"{preset} (≥ {data['targets'][preset]:g} JOD)", fontsize=9)
@@ -509,9 +690,13 @@ def plots(data: dict, folder: Path) -> list[Path]:
         axes[0].legend(fontsize=7)
         fig.suptitle(f"{ppd:g} pixels per degree")
         fig.tight_layout()
-        written.append(tk.save_figure(
-            fig, folder / f"presets_spp_per_scene_{data['scale']['name']}_{ppd:g}ppd.png",
-            dpi=80))
+        written.append(
+            tk.save_figure(
+                fig,
+                folder / f"presets_spp_per_scene_{data['scale']['name']}_{ppd:g}ppd.png",
+                dpi=80,
+            )
+        )
     return written
 
 
@@ -520,18 +705,33 @@ def _scale_names(args) -> tuple:
     return (*scale.suite, *scale.held_out)
 
 
-CLI = tk.Cli(__name__, __doc__, small=True, out=True,
-             reanalyse="presets_bench_<scale>.json in --out",
-             judge=lambda args: not (args.small or args.reanalyse),
-             scenes=tk.Scenes(valid=lambda: (*tk.Scenes().valid_names(),
-                                             *realscenes.load_manifest()),
-                              default=_scale_names,
-                              help="suite and held-out scenes (default: all of the scale)"))
-CLI.add_argument("--ppd", type=float, nargs="*",
-                 help="run the presets at these displays only (default: all of the scale)")
-CLI.add_argument("--merge", type=Path, nargs="*", default=[],
-                 help="with --reanalyse: add the scenes and runs of these JSON files (runs of "
-                 "the same scale split over processes)")
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    small=True,
+    out=True,
+    reanalyse="presets_bench_<scale>.json in --out",
+    judge=lambda args: not (args.small or args.reanalyse),
+    scenes=tk.Scenes(
+        valid=lambda: (*tk.Scenes().valid_names(), *realscenes.load_manifest()),
+        default=_scale_names,
+        help="suite and held-out scenes (default: all of the scale)",
+    ),
+)
+CLI.add_argument(
+    "--ppd",
+    type=float,
+    nargs="*",
+    help="run the presets at these displays only (default: all of the scale)",
+)
+CLI.add_argument(
+    "--merge",
+    type=Path,
+    nargs="*",
+    default=[],
+    help="with --reanalyse: add the scenes and runs of these JSON files (runs of "
+    "the same scale split over processes)",
+)
 
 
 def _main(args) -> int:
@@ -546,8 +746,13 @@ def _main(args) -> int:
         data.update(analyse(data))
     else:
         try:
-            data = run(scale, names=args.scenes, run_ppds=args.ppd, log=tk.log,
-                       on_progress=lambda partial: write(partial, args.out, scale))
+            data = run(
+                scale,
+                names=args.scenes,
+                run_ppds=args.ppd,
+                log=tk.log,
+                on_progress=lambda partial: write(partial, args.out, scale),
+            )
         except (realscenes.RealSceneError, OSError) as exc:
             raise tk.BadInput(exc) from None
     text = write(data, args.out, scale)
@@ -576,18 +781,26 @@ def merge(data: dict, others: list) -> dict:
         seen = {(r["scene"], r["ppd"], r["preset"], r["seed"]) for r in out["runs"]}
         for r in other["runs"]:
             if (r["scene"], r["ppd"], r["preset"], r["seed"]) in seen:
-                raise ValueError(f"run {r['scene']} {r['ppd']:g} ppd {r['preset']} seed "
-                                 f"{r['seed']} is in two of the files")
+                raise ValueError(
+                    f"run {r['scene']} {r['ppd']:g} ppd {r['preset']} seed "
+                    f"{r['seed']} is in two of the files"
+                )
             out["runs"].append(r)
         out["seconds"] = out["seconds"] + other["seconds"]
         out["processes"] = out.get("processes", 1) + other.get("processes", 1)
     if others:
         # Complete when every (scene, display, preset, seed) of the scale has its run.
         sc = out["scale"]
-        want = {(s, p, q, seed) for s in [*sc["suite"], *sc["held_out"]] for p in sc["ppds"]
-                for q in PRESETS for seed in sc["seeds"]}
-        out["complete"] = want <= {(r["scene"], r["ppd"], r["preset"], r["seed"])
-                                   for r in out["runs"]}
+        want = {
+            (s, p, q, seed)
+            for s in [*sc["suite"], *sc["held_out"]]
+            for p in sc["ppds"]
+            for q in PRESETS
+            for seed in sc["seeds"]
+        }
+        out["complete"] = want <= {
+            (r["scene"], r["ppd"], r["preset"], r["seed"]) for r in out["runs"]
+        }
     order = {n: i for i, n in enumerate([*data["scale"]["suite"], *data["scale"]["held_out"]])}
     out["scenes"].sort(key=lambda s: order.get(s["name"], len(order)))
     return out

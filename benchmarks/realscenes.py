@@ -83,14 +83,20 @@ def load_manifest(path: Path = MANIFEST) -> dict[str, RealScene]:
     keys = set(RealScene.__dataclass_fields__)
     for entry in data.get("scene", []):
         if set(entry) != keys:
-            raise RealSceneError(f"{path}: scene {entry.get('name')!r} has keys "
-                                 f"{sorted(entry)}; expected {sorted(keys)}")
+            raise RealSceneError(
+                f"{path}: scene {entry.get('name')!r} has keys "
+                f"{sorted(entry)}; expected {sorted(keys)}"
+            )
         if len(entry["commit"]) != 40 or any(c not in "0123456789abcdef" for c in entry["commit"]):
             raise RealSceneError(f"{path}: scene {entry['name']!r}: commit must be 40 hex digits")
         out[entry["name"]] = RealScene(
-            **{**entry, "assets": tuple(entry["assets"]),
-               "size": tuple(entry["size"]),
-               "xml_edits": tuple(tuple(e) for e in entry["xml_edits"])})
+            **{
+                **entry,
+                "assets": tuple(entry["assets"]),
+                "size": tuple(entry["size"]),
+                "xml_edits": tuple(tuple(e) for e in entry["xml_edits"]),
+            }
+        )
     return out
 
 
@@ -102,14 +108,16 @@ def mirror_dir(repo: str, mirrors: Path | None = None) -> Path:
             return candidate
     raise RealSceneError(
         f"no git mirror of {repo} under {root}: run `git clone --mirror "
-        f"https://github.com/{repo} {root / repo.replace('/', '+') / 'repo'}` or pass --mirrors")
+        f"https://github.com/{repo} {root / repo.replace('/', '+') / 'repo'}` or pass --mirrors"
+    )
 
 
 def _git(git_dir: Path, *args: str) -> bytes:
     proc = subprocess.run(["git", f"--git-dir={git_dir}", *args], capture_output=True)
     if proc.returncode != 0:
-        raise RealSceneError(f"git {' '.join(args)} in {git_dir}: "
-                             f"{proc.stderr.decode(errors='replace').strip()}")
+        raise RealSceneError(
+            f"git {' '.join(args)} in {git_dir}: {proc.stderr.decode(errors='replace').strip()}"
+        )
     return proc.stdout
 
 
@@ -137,10 +145,16 @@ def materialise(scene: RealScene, *, width: int, mirrors: Path | None = None) ->
     xml_path = folder / scene.scene
     provenance_path = folder / "provenance.json"
     edits = scene.edits_for(width)
-    record = {"name": scene.name, "repo": scene.repo, "commit": scene.commit,
-              "scene": scene.scene, "licence": scene.licence,
-              "size": [width, scene.height_for(width)], "defines": scene.defines_for(width),
-              "xml_edits": edits}
+    record = {
+        "name": scene.name,
+        "repo": scene.repo,
+        "commit": scene.commit,
+        "scene": scene.scene,
+        "licence": scene.licence,
+        "size": [width, scene.height_for(width)],
+        "defines": scene.defines_for(width),
+        "xml_edits": edits,
+    }
     if provenance_path.exists():
         old = json.loads(provenance_path.read_text())
         if {k: old.get(k) for k in record} == record and xml_path.exists():
@@ -151,8 +165,9 @@ def materialise(scene: RealScene, *, width: int, mirrors: Path | None = None) ->
         files += _blobs(git_dir, scene.commit, path)
     unmatched = {path for path, _old, _new in edits} - {name for _b, name in files}
     if unmatched:
-        raise RealSceneError(f"{scene.name}: xml_edits name {sorted(unmatched)}, which are not "
-                             f"among its files")
+        raise RealSceneError(
+            f"{scene.name}: xml_edits name {sorted(unmatched)}, which are not among its files"
+        )
     for blob, name in files:
         data = _git(git_dir, "cat-file", "blob", blob)
         mine = [(old, new) for path, old, new in edits if path == name]
@@ -160,8 +175,10 @@ def materialise(scene: RealScene, *, width: int, mirrors: Path | None = None) ->
             text = data.decode()
             for old_text, new_text in mine:
                 if text.count(old_text) != 1:
-                    raise RealSceneError(f"{scene.name}: edit {old_text!r} matches "
-                                         f"{text.count(old_text)} times in {name}, not once")
+                    raise RealSceneError(
+                        f"{scene.name}: edit {old_text!r} matches "
+                        f"{text.count(old_text)} times in {name}, not once"
+                    )
                 text = text.replace(old_text, new_text)
             data = text.encode()
         target = folder / name
@@ -174,20 +191,26 @@ def materialise(scene: RealScene, *, width: int, mirrors: Path | None = None) ->
     return xml_path
 
 
-CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(valid=lambda: tuple(load_manifest()),
-                                                  help="held-out scenes (default: all in the "
-                                                  "manifest)"))
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    scenes=tk.Scenes(
+        valid=lambda: tuple(load_manifest()), help="held-out scenes (default: all in the manifest)"
+    ),
+)
 CLI.add_argument("--mirrors", type=Path, help="folder of git mirrors")
 CLI.add_argument("--width", type=int, default=256, help="film width, pixels (default 256)")
-CLI.add_argument("--render", action="store_true",
-                 help="render each once at 16 spp and print its size and time")
+CLI.add_argument(
+    "--render", action="store_true", help="render each once at 16 spp and print its size and time"
+)
 
 
 def _main(args) -> int:
     scenes = load_manifest()
     try:
-        paths = {n: materialise(scenes[n], width=args.width, mirrors=args.mirrors)
-                 for n in args.scenes}
+        paths = {
+            n: materialise(scenes[n], width=args.width, mirrors=args.mirrors) for n in args.scenes
+        }
     except RealSceneError as exc:
         raise tk.BadInput(exc) from None
     for name, path in paths.items():
@@ -198,14 +221,22 @@ def _main(args) -> int:
             import progressive
 
             start = time.perf_counter()
-            result = progressive.render(str(path), defines=scenes[name].defines_for(args.width),
-                                        preset=None,
-                                        schedule="fixed", initial_spp=16, min_spp=16,
-                                        max_spp=16, progress=False)
+            result = progressive.render(
+                str(path),
+                defines=scenes[name].defines_for(args.width),
+                preset=None,
+                schedule="fixed",
+                initial_spp=16,
+                min_spp=16,
+                max_spp=16,
+                progress=False,
+            )
             image = np.asarray(result.image)
-            line += (f" | {image.shape[1]}x{image.shape[0]}, 16 spp in "
-                     f"{time.perf_counter() - start:.1f} s, mean {image.mean():.3g}, "
-                     f"variant {result.variant}")
+            line += (
+                f" | {image.shape[1]}x{image.shape[0]}, 16 spp in "
+                f"{time.perf_counter() - start:.1f} s, mean {image.mean():.3g}, "
+                f"variant {result.variant}"
+            )
         print(line)
     return 0
 

@@ -22,10 +22,9 @@ from pathlib import Path
 import numpy as np
 
 import metric_core
+from benchmarks import toolkit as tk
 from progressive import loop as controller
 from progressive import mitsuba as adapter
-
-from benchmarks import toolkit as tk
 
 CACHE_DIR = tk.CACHE_DIR
 #: Samples per pixel of a full-size suite reference (both halves together).
@@ -63,8 +62,15 @@ def _render_half(renderer, spp: int, seed: int) -> np.ndarray:
     return controller.render_pass_chunked(renderer, spp, seed).develop()
 
 
-def reference(name: str, *, width: int | None = None, height: int | None = None,
-              spp: int = REFERENCE_SPP, cache_dir: Path = CACHE_DIR, **variant) -> Reference:
+def reference(
+    name: str,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    spp: int = REFERENCE_SPP,
+    cache_dir: Path = CACHE_DIR,
+    **variant,
+) -> Reference:
     """The reference of suite scene ``name`` (rendered once, then read from the cache)."""
     from benchmarks.scenes import scene_dict
 
@@ -79,8 +85,10 @@ def reference(name: str, *, width: int | None = None, height: int | None = None,
     Path(cache_dir).mkdir(parents=True, exist_ok=True)
     renderer = adapter.MitsubaRenderer(adapter.load_scene(scene))
     start = time.perf_counter()
-    halves = [_render_half(renderer, spp // 2, controller.pass_seed(REFERENCE_SEED, 1000 + h))
-              for h in range(2)]
+    halves = [
+        _render_half(renderer, spp // 2, controller.pass_seed(REFERENCE_SEED, 1000 + h))
+        for h in range(2)
+    ]
     seconds = time.perf_counter() - start
     for path, image in zip(paths, halves):
         metric_core.write_exr(path, image)
@@ -88,8 +96,12 @@ def reference(name: str, *, width: int | None = None, height: int | None = None,
 
 
 CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(help="scenes to render (default: the suite)"))
-CLI.add_argument("--spp", type=int, default=REFERENCE_SPP,
-                 help=f"samples per pixel, both halves (default {REFERENCE_SPP})")
+CLI.add_argument(
+    "--spp",
+    type=int,
+    default=REFERENCE_SPP,
+    help=f"samples per pixel, both halves (default {REFERENCE_SPP})",
+)
 CLI.add_argument("--scale", type=float, default=1.0, help="resolution factor (default 1)")
 
 
@@ -98,8 +110,12 @@ def run(args) -> int:
 
     for name in args.scenes:
         s = SCENES[name]
-        ref = reference(name, width=max(8, round(s.width * args.scale)),
-                        height=max(8, round(s.height * args.scale)), spp=args.spp)
+        ref = reference(
+            name,
+            width=max(8, round(s.width * args.scale)),
+            height=max(8, round(s.height * args.scale)),
+            spp=args.spp,
+        )
         tk.log(f"{name}: {ref.spp} spp, key {ref.key}, {ref.seconds:.1f} s")
     return 0
 

@@ -21,7 +21,6 @@ import time
 import numpy as np
 
 import progressive
-
 from benchmarks import toolkit as tk
 from benchmarks import unit_study
 
@@ -61,34 +60,58 @@ def run(scenes, *, preset: str, seeds, log=print) -> dict:
         for schedule in SCHEDULES:
             for seed in seeds:
                 t = time.perf_counter()
-                result = progressive.render(scene_dict(name, width=unit_study.WIDTH_PX),
-                                            preset=preset, schedule=schedule, seed=seed,
-                                            progress=False)
+                result = progressive.render(
+                    scene_dict(name, width=unit_study.WIDTH_PX),
+                    preset=preset,
+                    schedule=schedule,
+                    seed=seed,
+                    progress=False,
+                )
                 wall = time.perf_counter() - t
                 jod = judge.jod(result.image, ladder.reference.image)
-                rows.append({"scene": name, "schedule": schedule, "seed": seed,
-                             "spp": result.spp, "jod": jod, "met": jod >= target,
-                             "oracle_spp": oracle, "wall_s": wall,
-                             "estimated_error": result.estimated_error,
-                             "stop_reason": result.stop_reason})
-                log(f"{name} {schedule} seed {seed}: {result.spp} spp, {jod:.2f} JOD "
-                    f"(oracle {oracle if oracle is None else round(oracle)} spp), {wall:.1f} s")
+                rows.append(
+                    {
+                        "scene": name,
+                        "schedule": schedule,
+                        "seed": seed,
+                        "spp": result.spp,
+                        "jod": jod,
+                        "met": jod >= target,
+                        "oracle_spp": oracle,
+                        "wall_s": wall,
+                        "estimated_error": result.estimated_error,
+                        "stop_reason": result.stop_reason,
+                    }
+                )
+                log(
+                    f"{name} {schedule} seed {seed}: {result.spp} spp, {jod:.2f} JOD "
+                    f"(oracle {oracle if oracle is None else round(oracle)} spp), {wall:.1f} s"
+                )
     summary = {}
     for schedule in SCHEDULES:
         rs = [r for r in rows if r["schedule"] == schedule]
         ratios = [r["spp"] / r["oracle_spp"] for r in rs if r["oracle_spp"]]
-        summary[schedule] = {"runs": len(rs), "met_share": float(np.mean([r["met"] for r in rs])),
-                             "mean_spp": float(np.mean([r["spp"] for r in rs])),
-                             "spp_over_oracle": float(np.mean(ratios)) if ratios else None,
-                             "jod_mean": float(np.mean([r["jod"] for r in rs])),
-                             "wall_s": float(np.sum([r["wall_s"] for r in rs]))}
-    return {"preset": preset, "target_jod": target, "ppd": base.ppd, "seeds": list(seeds),
-            "scenes": list(scenes), "rows": rows, "summary": summary,
-            "protocol": judge.protocol.as_dict()}
+        summary[schedule] = {
+            "runs": len(rs),
+            "met_share": float(np.mean([r["met"] for r in rs])),
+            "mean_spp": float(np.mean([r["spp"] for r in rs])),
+            "spp_over_oracle": float(np.mean(ratios)) if ratios else None,
+            "jod_mean": float(np.mean([r["jod"] for r in rs])),
+            "wall_s": float(np.sum([r["wall_s"] for r in rs])),
+        }
+    return {
+        "preset": preset,
+        "target_jod": target,
+        "ppd": base.ppd,
+        "seeds": list(seeds),
+        "scenes": list(scenes),
+        "rows": rows,
+        "summary": summary,
+        "protocol": judge.protocol.as_dict(),
+    }
 
 
-CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(default=DEFAULT_SCENES), out=True,
-             judge=True)
+CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(default=DEFAULT_SCENES), out=True, judge=True)
 CLI.add_argument("--preset", default="preview", help="the preset run (default preview)")
 CLI.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="seeds (default 0 1)")
 
@@ -97,9 +120,11 @@ def _main(args) -> int:
     out = run(args.scenes, preset=args.preset, seeds=args.seeds, log=tk.log)
     tk.write_json(args.out / f"schedule_judge_{args.preset}.json", out)
     for schedule, s in out["summary"].items():
-        print(f"{schedule}: met {s['met_share']:.0%}, mean {s['mean_spp']:.0f} spp, "
-              f"spp/oracle {s['spp_over_oracle']}, JOD mean {s['jod_mean']:.2f}, "
-              f"wall {s['wall_s']:.0f} s")
+        print(
+            f"{schedule}: met {s['met_share']:.0%}, mean {s['mean_spp']:.0f} spp, "
+            f"spp/oracle {s['spp_over_oracle']}, JOD mean {s['jod_mean']:.2f}, "
+            f"wall {s['wall_s']:.0f} s"
+        )
     return 0
 
 

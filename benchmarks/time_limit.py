@@ -33,10 +33,9 @@ import time
 from pathlib import Path
 
 import progressive
+from benchmarks import toolkit as tk
 from progressive import mitsuba as adapter
 from progressive.loop import schedule
-
-from benchmarks import toolkit as tk
 
 RESOLUTION = 256
 #: The checkpoint the ``resume`` rows continue from: its next pass is as large again, seconds
@@ -75,8 +74,9 @@ def _api_run(scene, limit_s: float, split: bool) -> float:
         schedule.TIME_SLICE_SHARE = schedule.MIN_SLICE_S = 1e9  # one call per pass
     try:
         t0 = time.perf_counter()
-        r = progressive.render(scene, threshold=1e-6, max_spp=1 << 22, time_limit=limit_s,
-                               progress=False, seed=1)
+        r = progressive.render(
+            scene, threshold=1e-6, max_spp=1 << 22, time_limit=limit_s, progress=False, seed=1
+        )
         wall = time.perf_counter() - t0
     finally:
         schedule.TIME_SLICE_SHARE, schedule.MIN_SLICE_S = saved
@@ -89,8 +89,16 @@ def _resume_run(scene, limit_s: float, saved: Path, folder: Path) -> float:
     ckpt = folder / "resume.ckpt.npz"
     shutil.copyfile(saved, ckpt)
     t0 = time.perf_counter()
-    r = progressive.render(scene, threshold=1e-6, max_spp=1 << 22, time_limit=limit_s,
-                           progress=False, seed=1, checkpoint=ckpt, resume=True)
+    r = progressive.render(
+        scene,
+        threshold=1e-6,
+        max_spp=1 << 22,
+        time_limit=limit_s,
+        progress=False,
+        seed=1,
+        checkpoint=ckpt,
+        resume=True,
+    )
     wall = time.perf_counter() - t0
     assert r.stop_reason == "time_limit" and r.resumed_from_spp == RESUME_FROM_SPP, r
     return wall
@@ -98,10 +106,25 @@ def _resume_run(scene, limit_s: float, saved: Path, folder: Path) -> float:
 
 def _cli_run(limit_s: float, folder: Path) -> tuple[float, int]:
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "progressive.cli", "render", "-o",
-                           str(folder / "cli.exr"), "--threshold", "1e-6", "--max-spp",
-                           str(1 << 22), "--time-limit", str(limit_s), "-q"],
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "progressive.cli",
+            "render",
+            "-o",
+            str(folder / "cli.exr"),
+            "--threshold",
+            "1e-6",
+            "--max-spp",
+            str(1 << 22),
+            "--time-limit",
+            str(limit_s),
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - t0
     # Exit 1: the start-up (imports, variant, scene, first kernel) used the whole limit.
     assert done.returncode in (0, 1), done.stderr
@@ -109,17 +132,33 @@ def _cli_run(limit_s: float, folder: Path) -> tuple[float, int]:
 
 
 CLI = tk.Cli(__name__, __doc__, out=True)
-CLI.add_argument("--limits", type=float, nargs="*", default=[1.0, 2.0, 4.0],
-                 help="time limits of the progressive.render runs, seconds")
-CLI.add_argument("--cli-limits", type=float, nargs="*", default=[4.0, 8.0],
-                 help="time limits of the command's runs (it counts from its start)")
-CLI.add_argument("--resume-limits", type=float, nargs="*", default=[],
-                 help=f"time limits of progressive.render runs resumed from a "
-                 f"{RESUME_FROM_SPP}-spp checkpoint (default none)")
+CLI.add_argument(
+    "--limits",
+    type=float,
+    nargs="*",
+    default=[1.0, 2.0, 4.0],
+    help="time limits of the progressive.render runs, seconds",
+)
+CLI.add_argument(
+    "--cli-limits",
+    type=float,
+    nargs="*",
+    default=[4.0, 8.0],
+    help="time limits of the command's runs (it counts from its start)",
+)
+CLI.add_argument(
+    "--resume-limits",
+    type=float,
+    nargs="*",
+    default=[],
+    help=f"time limits of progressive.render runs resumed from a "
+    f"{RESUME_FROM_SPP}-spp checkpoint (default none)",
+)
 CLI.add_argument("--load", type=int, default=2, help="busy processes for the loaded runs")
 CLI.add_argument("--reps", type=int, default=2, help="runs of each (default 2)")
-CLI.add_argument("--tag", default="", help="results file time_limit_TAG.json (default "
-                 "time_limit.json)")
+CLI.add_argument(
+    "--tag", default="", help="results file time_limit_TAG.json (default time_limit.json)"
+)
 
 
 def run(args) -> int:
@@ -131,50 +170,107 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         saved = Path(tmp) / "saved.ckpt.npz"
         if args.resume_limits:
-            progressive.render(scene, threshold=1e-6, max_spp=RESUME_FROM_SPP, progress=False,
-                               seed=1, checkpoint=saved)
+            progressive.render(
+                scene,
+                threshold=1e-6,
+                max_spp=RESUME_FROM_SPP,
+                progress=False,
+                seed=1,
+                checkpoint=saved,
+            )
         for load in (0, args.load):
             with busy_processes(load) as load_avg[load]:
-                for rep in range(args.reps):
+                for _rep in range(args.reps):
                     for limit_s in args.limits:
                         for mode in ("split", "unsplit"):
-                            rows.append(dict(load=load, limit_s=limit_s, mode=mode, via="api",
-                                             wall_s=_api_run(scene, limit_s, mode == "split")))
+                            rows.append(
+                                dict(
+                                    load=load,
+                                    limit_s=limit_s,
+                                    mode=mode,
+                                    via="api",
+                                    wall_s=_api_run(scene, limit_s, mode == "split"),
+                                )
+                            )
                     for limit_s in args.resume_limits:
-                        rows.append(dict(load=load, limit_s=limit_s, mode="split", via="api resume",
-                                         wall_s=_resume_run(scene, limit_s, saved, Path(tmp))))
+                        rows.append(
+                            dict(
+                                load=load,
+                                limit_s=limit_s,
+                                mode="split",
+                                via="api resume",
+                                wall_s=_resume_run(scene, limit_s, saved, Path(tmp)),
+                            )
+                        )
                     for limit_s in args.cli_limits:
                         wall, rc = _cli_run(limit_s, Path(tmp))
-                        rows.append(dict(load=load, limit_s=limit_s, mode="split", via="cli",
-                                         wall_s=wall, exit_code=rc))
+                        rows.append(
+                            dict(
+                                load=load,
+                                limit_s=limit_s,
+                                mode="split",
+                                via="cli",
+                                wall_s=wall,
+                                exit_code=rc,
+                            )
+                        )
     for row in rows:
         row["over_s"] = row["wall_s"] - row["limit_s"]
         row["within_target"] = row["wall_s"] <= _target_s(row["limit_s"])
-    print("| load | limit s | via | mode | worst wall s | worst over s | within target | "
-          "nothing rendered |")
+    print(
+        "| load | limit s | via | mode | worst wall s | worst over s | within target | "
+        "nothing rendered |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     keys = sorted({(r["load"], r["limit_s"], r["via"], r["mode"]) for r in rows})
     summary = []
     for load, limit_s, via, mode in keys:
-        sel = [r for r in rows if (r["load"], r["limit_s"], r["via"], r["mode"])
-               == (load, limit_s, via, mode)]
+        sel = [
+            r
+            for r in rows
+            if (r["load"], r["limit_s"], r["via"], r["mode"]) == (load, limit_s, via, mode)
+        ]
         worst = max(sel, key=lambda r: r["wall_s"])
         ok = all(r["within_target"] for r in sel)
         # Exit 1: the command's start-up (imports, variant, scene) used the whole limit.
         empty = sum(r.get("exit_code") == 1 for r in sel)
-        summary.append(dict(load=load, limit_s=limit_s, via=via, mode=mode,
-                            worst_wall_s=worst["wall_s"], worst_over_s=worst["over_s"],
-                            all_within_target=ok, runs=len(sel), nothing_rendered=empty))
-        print(f"| {load} | {limit_s:g} | {via} | {mode} | {worst['wall_s']:.2f} | "
-              f"{worst['over_s']:+.2f} | {'yes' if ok else 'no'} ({len(sel)} runs) | "
-              f"{empty if via == 'cli' else '-'} |")
-    print("load average when each set began: " + "; ".join(
-        f"load {k}: " + ", ".join(f"{v:.2f}" for v in avg) for k, avg in load_avg.items()))
-    out = tk.write_json(args.out / f"time_limit{'_' + args.tag if args.tag else ''}.json",
-                        {"variant": variant, "resolution": RESOLUTION,
-                         "machine": platform.platform(), "load": args.load,
-                         "load_average_at_start": load_avg, "rows": rows, "summary": summary},
-                        indent=2)
+        summary.append(
+            dict(
+                load=load,
+                limit_s=limit_s,
+                via=via,
+                mode=mode,
+                worst_wall_s=worst["wall_s"],
+                worst_over_s=worst["over_s"],
+                all_within_target=ok,
+                runs=len(sel),
+                nothing_rendered=empty,
+            )
+        )
+        print(
+            f"| {load} | {limit_s:g} | {via} | {mode} | {worst['wall_s']:.2f} | "
+            f"{worst['over_s']:+.2f} | {'yes' if ok else 'no'} ({len(sel)} runs) | "
+            f"{empty if via == 'cli' else '-'} |"
+        )
+    print(
+        "load average when each set began: "
+        + "; ".join(
+            f"load {k}: " + ", ".join(f"{v:.2f}" for v in avg) for k, avg in load_avg.items()
+        )
+    )
+    out = tk.write_json(
+        args.out / f"time_limit{'_' + args.tag if args.tag else ''}.json",
+        {
+            "variant": variant,
+            "resolution": RESOLUTION,
+            "machine": platform.platform(),
+            "load": args.load,
+            "load_average_at_start": load_avg,
+            "rows": rows,
+            "summary": summary,
+        },
+        indent=2,
+    )
     print(f"wrote {out}")
     return 0
 

@@ -50,11 +50,10 @@ from pathlib import Path
 
 import numpy as np
 
-from progressive import loop as controller
-from progressive import mitsuba as adapter
-
 from benchmarks import references
 from benchmarks import toolkit as tk
+from progressive import loop as controller
+from progressive import mitsuba as adapter
 
 CACHE_DIR = references.CACHE_DIR / "unit_study"
 #: Suite scenes at this width (height from each scene's aspect): issue 11 asks for >= 256.
@@ -110,8 +109,9 @@ def render_ladder(name: str, *, width: int = WIDTH_PX, cache_dir: Path = CACHE_D
         start = time.perf_counter()
         frames, sums, have = {}, None, 0
         for i, n in enumerate(spps):
-            part = controller.render_pass_chunked(renderer, n - have,
-                                                  controller.pass_seed(LADDER_SEED, i))
+            part = controller.render_pass_chunked(
+                renderer, n - have, controller.pass_seed(LADDER_SEED, i)
+            )
             sums = part if sums is None else sums + part
             have = n
             frames[f"spp{n}"] = sums.develop()
@@ -128,12 +128,13 @@ CANDIDATES = {
     "relative": ("relative", {}),
     "abs-frame": ("visibility", {"adaptation": "frame", "pooling": "rms"}),
     "abs-local": ("visibility", {"adaptation": "local", "pooling": "rms"}),
-    "abs-local-1deg": ("visibility", {"adaptation": "local", "adaptation_sigma_deg": 1.0,
-                                      "pooling": "rms"}),
+    "abs-local-1deg": (
+        "visibility",
+        {"adaptation": "local", "adaptation_sigma_deg": 1.0, "pooling": "rms"},
+    ),
     "abs-local-mink4": ("visibility", {"adaptation": "local", "pooling": "minkowski"}),
     "abs-local-max": ("visibility", {"adaptation": "local", "pooling": "max"}),
-    "abs-local-masked": ("visibility", {"adaptation": "local", "masking": True,
-                                        "pooling": "rms"}),
+    "abs-local-masked": ("visibility", {"adaptation": "local", "masking": True, "pooling": "rms"}),
 }
 TILE_PX = 16
 
@@ -145,13 +146,15 @@ def unit_function(kind: str, options: dict, *, ppd: float, luminance_scale: floa
 
     if kind == "relative":
         # Model 3 with its own CSF (eq. 4), as the stop uses it: sqrt(D(image, ref) / E(ref)).
-        prep = lambda img: mc.prepare(np.maximum(img, 0), model="model3", ppd=ppd,
-                                      luminance_scale=luminance_scale)
+        prep = lambda img: mc.prepare(
+            np.maximum(img, 0), model="model3", ppd=ppd, luminance_scale=luminance_scale
+        )
         return prep, mc.relative_error
     opts = dict(options)
     pooling = opts.pop("pooling")
-    prep = lambda img: mc.prepare_visibility(np.maximum(img, 0), ppd=ppd,
-                                             luminance_scale=luminance_scale, **opts)
+    prep = lambda img: mc.prepare_visibility(
+        np.maximum(img, 0), ppd=ppd, luminance_scale=luminance_scale, **opts
+    )
     return prep, lambda a, b: mc.visible_error(a, b, pooling=pooling, tile_px=TILE_PX)
 
 
@@ -166,8 +169,9 @@ def _frame_estimate(kind: str, err, cur_p, prev_p, *, spp_before: int, pass_spp:
 
 def jod_cache(lad: Ladder, cache_dir: Path = CACHE_DIR) -> tk.JsonCache:
     """The ladder's judged JODs (``"ppd|luminance|spp<n>"`` -> JOD) of this ColorVideoVDP."""
-    return tk.JsonCache(Path(cache_dir) / f"{lad.scene}.{lad.reference.key}.jod.json",
-                        version=tk.cvvdp_version())
+    return tk.JsonCache(
+        Path(cache_dir) / f"{lad.scene}.{lad.reference.key}.jod.json", version=tk.cvvdp_version()
+    )
 
 
 def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
@@ -197,15 +201,26 @@ def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
                     ref_p = prep(ref.image)
                     residual = 0.5 * err(prep(ref.half_a), prep(ref.half_b))
                     frames_p = {n: prep(f) for n, f in zip(lad.spp, lad.frames)}
-                    units[cname] = ([tk.debias(err(ref_p, frames_p[n]), residual)
-                                     for n, _ in rungs], residual)
+                    units[cname] = (
+                        [tk.debias(err(ref_p, frames_p[n]), residual) for n, _ in rungs],
+                        residual,
+                    )
                     # The doubling ladder's frame-to-frame estimate at each judged rung.
                     estimates[cname] = []
                     for n, _ in rungs:
                         i = spp_all.index(n)
-                        estimates[cname].append(None if i == 0 else _frame_estimate(
-                            kind, err, frames_p[n], frames_p[spp_all[i - 1]],
-                            spp_before=spp_all[i - 1], pass_spp=n - spp_all[i - 1]))
+                        estimates[cname].append(
+                            None
+                            if i == 0
+                            else _frame_estimate(
+                                kind,
+                                err,
+                                frames_p[n],
+                                frames_p[spp_all[i - 1]],
+                                spp_before=spp_all[i - 1],
+                                pass_spp=n - spp_all[i - 1],
+                            )
+                        )
                 # Top down, stopping one rung below JUDGED_FLOOR_JOD: JOD rises with spp, so
                 # the rungs further down only lie below every target (and cost judge time).
                 jods = []
@@ -213,29 +228,50 @@ def measure(ladders, *, cache_dir: Path = CACHE_DIR, log=print) -> dict:
                     jods.insert(0, jod(f, ref.image, f"spp{n}"))
                     if jods[0] < JUDGED_FLOOR_JOD:
                         break
-                rungs = rungs[len(rungs) - len(jods):]
+                rungs = rungs[len(rungs) - len(jods) :]
                 for cname in units:
-                    units[cname] = (units[cname][0][-len(jods):], units[cname][1])
-                    estimates[cname] = estimates[cname][-len(jods):]
-                ref_jod = (jod(ref.half_a, ref.half_b, "halves")
-                           if ppd in REFERENCE_CHECK_PPDS else None)
-                references_jod.append({"scene": lad.scene, "ppd": ppd, "luminance": lname,
-                                       "halves_jod": ref_jod,
-                                       "residual": {c: units[c][1] for c in units}})
+                    units[cname] = (units[cname][0][-len(jods) :], units[cname][1])
+                    estimates[cname] = estimates[cname][-len(jods) :]
+                ref_jod = (
+                    jod(ref.half_a, ref.half_b, "halves") if ppd in REFERENCE_CHECK_PPDS else None
+                )
+                references_jod.append(
+                    {
+                        "scene": lad.scene,
+                        "ppd": ppd,
+                        "luminance": lname,
+                        "halves_jod": ref_jod,
+                        "residual": {c: units[c][1] for c in units},
+                    }
+                )
                 for i, (n, _) in enumerate(rungs):
-                    points.append({"scene": lad.scene, "ppd": ppd, "luminance": lname,
-                                   "luminance_scale": scale, "spp": n, "jod": jods[i],
-                                   "units": {c: units[c][0][i] for c in units},
-                                   "estimates": {c: estimates[c][i] for c in estimates}})
-                log(f"{lad.scene} {ppd:g} ppd {lname}: JOD {jods[0]:.2f}..{jods[-1]:.2f}"
+                    points.append(
+                        {
+                            "scene": lad.scene,
+                            "ppd": ppd,
+                            "luminance": lname,
+                            "luminance_scale": scale,
+                            "spp": n,
+                            "jod": jods[i],
+                            "units": {c: units[c][0][i] for c in units},
+                            "estimates": {c: estimates[c][i] for c in estimates},
+                        }
+                    )
+                log(
+                    f"{lad.scene} {ppd:g} ppd {lname}: JOD {jods[0]:.2f}..{jods[-1]:.2f}"
                     + ("" if ref_jod is None else f", halves {ref_jod:.2f}")
-                    + f" ({time.perf_counter() - t:.1f} s)")
+                    + f" ({time.perf_counter() - t:.1f} s)"
+                )
                 cache.save()
     # The protocol of every judgement (also when all came from the cache).
-    protocol = tk.JudgeProtocol(ppd=PPDS[0], luminance_scale=LUMINANCES["normal"],
-                                cvvdp_version=tk.cvvdp_version()).as_dict()
-    return {"points": points, "references": references_jod,
-            "protocol": protocol | {"ppd": list(PPDS), "luminance_scale": dict(LUMINANCES)}}
+    protocol = tk.JudgeProtocol(
+        ppd=PPDS[0], luminance_scale=LUMINANCES["normal"], cvvdp_version=tk.cvvdp_version()
+    ).as_dict()
+    return {
+        "points": points,
+        "references": references_jod,
+        "protocol": protocol | {"ppd": list(PPDS), "luminance_scale": dict(LUMINANCES)},
+    }
 
 
 def crossings(points, unit: str, target: float) -> list:
@@ -253,9 +289,12 @@ def crossings(points, unit: str, target: float) -> list:
                 u0, u1 = lo["units"][unit], hi["units"][unit]
                 if u0 > 0 and u1 > 0:
                     t = (target - lo["jod"]) / (hi["jod"] - lo["jod"])
-                    out.append({"curve": key,
-                                "value": float(10 ** ((1 - t) * math.log10(u0)
-                                                      + t * math.log10(u1)))})
+                    out.append(
+                        {
+                            "curve": key,
+                            "value": float(10 ** ((1 - t) * math.log10(u0) + t * math.log10(u1))),
+                        }
+                    )
                 break
     return out
 
@@ -273,8 +312,12 @@ def fit(points, unit: str) -> dict:
         return {"a": math.nan, "b": math.nan, "n": int(x.size), "rms_jod_residual": math.nan}
     b, a = np.polyfit(x, y, 1)
     residual = y - (a + b * x)
-    return {"a": float(a), "b": float(b), "n": int(x.size),
-            "rms_jod_residual": float(np.sqrt(np.mean(residual**2)))}
+    return {
+        "a": float(a),
+        "b": float(b),
+        "n": int(x.size),
+        "rms_jod_residual": float(np.sqrt(np.mean(residual**2))),
+    }
 
 
 #: A (scene, luminance) whose reference halves score below this JOD against each other at the
@@ -283,11 +326,21 @@ REFERENCE_MIN_JOD = 9.5
 
 
 def analyse(data: dict) -> dict:
-    excluded = sorted({(r["scene"], r["luminance"]) for r in data["references"]
-                       if r["halves_jod"] is not None and r["halves_jod"] < REFERENCE_MIN_JOD})
+    excluded = sorted(
+        {
+            (r["scene"], r["luminance"])
+            for r in data["references"]
+            if r["halves_jod"] is not None and r["halves_jod"] < REFERENCE_MIN_JOD
+        }
+    )
     points = [p for p in data["points"] if (p["scene"], p["luminance"]) not in excluded]
-    out = {"candidates": {}, "fit_min_jod": FIT_MIN_JOD, "targets": list(TARGET_JODS),
-           "excluded": [list(e) for e in excluded], "reference_min_jod": REFERENCE_MIN_JOD}
+    out = {
+        "candidates": {},
+        "fit_min_jod": FIT_MIN_JOD,
+        "targets": list(TARGET_JODS),
+        "excluded": [list(e) for e in excluded],
+        "reference_min_jod": REFERENCE_MIN_JOD,
+    }
     for unit in CANDIDATES:
         f = fit(points, unit)
         spreads = {}
@@ -297,22 +350,34 @@ def analyse(data: dict) -> dict:
                 continue
             logs = np.log10(values)
             spreads[str(target)] = {
-                "curves": int(values.size), "fit_value": float(10 ** ((target - f["a"]) / f["b"])),
-                "median": float(np.median(values)), "min": float(values.min()),
-                "max": float(values.max()), "p10": float(np.percentile(values, 10)),
-                "sd_log10": float(np.std(logs)), "max_over_min": float(values.max() / values.min()),
+                "curves": int(values.size),
+                "fit_value": float(10 ** ((target - f["a"]) / f["b"])),
+                "median": float(np.median(values)),
+                "min": float(values.min()),
+                "max": float(values.max()),
+                "p10": float(np.percentile(values, 10)),
+                "sd_log10": float(np.std(logs)),
+                "max_over_min": float(values.max() / values.min()),
             }
-        ratios = [p["estimates"][unit] / p["units"][unit] for p in points
-                  if p["units"][unit] > 0 and p["jod"] >= FIT_MIN_JOD
-                  and p.get("estimates", {}).get(unit) is not None]
-        out["candidates"][unit] = {"fit": f, "at": spreads,
-                                   "estimate_over_true": {
-                                       "median": float(np.median(ratios)) if ratios else None,
-                                       "p10": float(np.percentile(ratios, 10)) if ratios else None,
-                                       "p90": float(np.percentile(ratios, 90)) if ratios else None},
-                                   "mean_sd_log10": float(np.mean([s["sd_log10"]
-                                                                   for s in spreads.values()]))
-                                   if spreads else math.inf}
+        ratios = [
+            p["estimates"][unit] / p["units"][unit]
+            for p in points
+            if p["units"][unit] > 0
+            and p["jod"] >= FIT_MIN_JOD
+            and p.get("estimates", {}).get(unit) is not None
+        ]
+        out["candidates"][unit] = {
+            "fit": f,
+            "at": spreads,
+            "estimate_over_true": {
+                "median": float(np.median(ratios)) if ratios else None,
+                "p10": float(np.percentile(ratios, 10)) if ratios else None,
+                "p90": float(np.percentile(ratios, 90)) if ratios else None,
+            },
+            "mean_sd_log10": float(np.mean([s["sd_log10"] for s in spreads.values()]))
+            if spreads
+            else math.inf,
+        }
     out["chosen"] = min(out["candidates"], key=lambda u: out["candidates"][u]["mean_sd_log10"])
     out["mapping"] = _mapping(points, out["chosen"])
     # The relative unit's own table too: the denoised stop (issue 12) judges in that unit.
@@ -326,17 +391,24 @@ def _mapping(points, unit: str) -> list:
     for j in [round(j, 2) for j in np.arange(7.0, 9.85, 0.25)]:
         values = np.array([c["value"] for c in crossings(points, unit, j)])
         if values.size >= 3:
-            table.append({"jod": j, "curves": int(values.size),
-                          "median": float(np.median(values)),
-                          "p10": float(np.percentile(values, 10)), "min": float(values.min())})
+            table.append(
+                {
+                    "jod": j,
+                    "curves": int(values.size),
+                    "median": float(np.median(values)),
+                    "p10": float(np.percentile(values, 10)),
+                    "min": float(values.min()),
+                }
+            )
     return table
 
 
 def plot(data: dict, analysis: dict, path: Path) -> None:
     plt = tk.pyplot()
     units = list(CANDIDATES)
-    fig, axes = plt.subplots(2, math.ceil(len(units) / 2), figsize=(4.2 * math.ceil(len(units) / 2), 7.5),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        2, math.ceil(len(units) / 2), figsize=(4.2 * math.ceil(len(units) / 2), 7.5), squeeze=False
+    )
     colours = {30.0: "tab:red", 60.0: "tab:blue", 90.0: "tab:green"}
     markers = {"normal": "o", "dim": "^"}
     excluded = {tuple(e) for e in analysis["excluded"]}
@@ -346,8 +418,15 @@ def plot(data: dict, analysis: dict, path: Path) -> None:
         for p in points:
             u = p["units"][unit]
             if u > 0:
-                ax.scatter(u, p["jod"], s=10, c=colours[p["ppd"]], marker=markers[p["luminance"]],
-                           alpha=0.6, linewidths=0)
+                ax.scatter(
+                    u,
+                    p["jod"],
+                    s=10,
+                    c=colours[p["ppd"]],
+                    marker=markers[p["luminance"]],
+                    alpha=0.6,
+                    linewidths=0,
+                )
         f = analysis["candidates"][unit]["fit"]
         xs = np.geomspace(min(values), max(values), 50)
         ax.plot(xs, f["a"] + f["b"] * np.log10(xs), "k-", lw=1)
@@ -356,39 +435,54 @@ def plot(data: dict, analysis: dict, path: Path) -> None:
         ax.set_xscale("log")
         ax.set_ylim(6.0, 10.05)
         c = analysis["candidates"][unit]
-        ax.set_title(f"{unit}\nRMS resid {f['rms_jod_residual']:.2f} JOD, "
-                     f"sd log10 {c['mean_sd_log10']:.2f}", fontsize=9)
+        ax.set_title(
+            f"{unit}\nRMS resid {f['rms_jod_residual']:.2f} JOD, sd log10 {c['mean_sd_log10']:.2f}",
+            fontsize=9,
+        )
         ax.set_xlabel("unit against the reference")
         ax.set_ylabel("ColorVideoVDP JOD")
-    for ax in axes.ravel()[len(units):]:
+    for ax in axes.ravel()[len(units) :]:
         ax.axis("off")
         for ppd, col in colours.items():
             ax.scatter([], [], c=col, label=f"{ppd:g} ppd")
         for name, m in markers.items():
-            ax.scatter([], [], c="k", marker=m, label=f"{name} ({LUMINANCES[name]:g} cd/m² per unit)")
+            ax.scatter(
+                [], [], c="k", marker=m, label=f"{name} ({LUMINANCES[name]:g} cd/m² per unit)"
+            )
         ax.legend(loc="center")
-    fig.suptitle(f"Candidate units against ColorVideoVDP: suite at {WIDTH_PX} px wide, "
-                 f"1-{LADDER_MAX_SPP} spp, line: fit over JOD >= {FIT_MIN_JOD:g}; left out (noisy "
-                 f"reference): {', '.join('/'.join(e) for e in sorted(excluded)) or 'none'} "
-                 "(python -m benchmarks.unit_study)", fontsize=9)
+    fig.suptitle(
+        f"Candidate units against ColorVideoVDP: suite at {WIDTH_PX} px wide, "
+        f"1-{LADDER_MAX_SPP} spp, line: fit over JOD >= {FIT_MIN_JOD:g}; left out (noisy "
+        f"reference): {', '.join('/'.join(e) for e in sorted(excluded)) or 'none'} "
+        "(python -m benchmarks.unit_study)",
+        fontsize=9,
+    )
     fig.tight_layout()
     tk.save_figure(fig, path, dpi=110)
 
 
 def report(analysis: dict) -> str:
     """The comparison table (markdown), as in RESULTS.md."""
-    lines = ["| unit | RMS JOD residual of the fit | unit spread at 8 JOD | at 9 JOD | at 9.5 JOD "
-             "| mean sd of log10 | estimate / true (median, p10-p90) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| unit | RMS JOD residual of the fit | unit spread at 8 JOD | at 9 JOD | at 9.5 JOD "
+        "| mean sd of log10 | estimate / true (median, p10-p90) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for unit, c in analysis["candidates"].items():
-        cells = [f"{c['at'][str(t)]['max_over_min']:.1f}× (sd {c['at'][str(t)]['sd_log10']:.2f}, "
-                 f"n {c['at'][str(t)]['curves']})" if str(t) in c["at"] else "-"
-                 for t in TARGET_JODS]
+        cells = [
+            f"{c['at'][str(t)]['max_over_min']:.1f}× (sd {c['at'][str(t)]['sd_log10']:.2f}, "
+            f"n {c['at'][str(t)]['curves']})"
+            if str(t) in c["at"]
+            else "-"
+            for t in TARGET_JODS
+        ]
         e = c["estimate_over_true"]
-        est = ("" if e["median"] is None else
-               f"{e['median']:.2f} ({e['p10']:.2f}-{e['p90']:.2f})")
-        lines.append(f"| {unit} | {c['fit']['rms_jod_residual']:.2f} | " + " | ".join(cells)
-                     + f" | {c['mean_sd_log10']:.3f} | {est} |")
+        est = "" if e["median"] is None else f"{e['median']:.2f} ({e['p10']:.2f}-{e['p90']:.2f})"
+        lines.append(
+            f"| {unit} | {c['fit']['rms_jod_residual']:.2f} | "
+            + " | ".join(cells)
+            + f" | {c['mean_sd_log10']:.3f} | {est} |"
+        )
     return "\n".join(lines)
 
 
@@ -397,22 +491,37 @@ def markdown(data: dict, analysis: dict) -> str:
     out = [report(analysis), ""]
     refs = [r for r in data["references"] if r["halves_jod"] is not None]
     if refs:
-        out += ["Reference check (JOD of one half against the other, i.e. two "
-                f"{REFERENCE_SPP // 2}-spp renders; the reference itself is better):", "",
-                "| scene | " + " | ".join(f"{r['ppd']:g} ppd {r['luminance']}"
-                                          for r in refs if r["scene"] == refs[0]["scene"]) + " |",
-                "|---|" + "---|" * sum(r["scene"] == refs[0]["scene"] for r in refs)]
+        out += [
+            "Reference check (JOD of one half against the other, i.e. two "
+            f"{REFERENCE_SPP // 2}-spp renders; the reference itself is better):",
+            "",
+            "| scene | "
+            + " | ".join(
+                f"{r['ppd']:g} ppd {r['luminance']}" for r in refs if r["scene"] == refs[0]["scene"]
+            )
+            + " |",
+            "|---|" + "---|" * sum(r["scene"] == refs[0]["scene"] for r in refs),
+        ]
         for scene in dict.fromkeys(r["scene"] for r in refs):
-            out.append(f"| {scene} | " + " | ".join(f"{r['halves_jod']:.2f}" for r in refs
-                                                    if r["scene"] == scene) + " |")
+            out.append(
+                f"| {scene} | "
+                + " | ".join(f"{r['halves_jod']:.2f}" for r in refs if r["scene"] == scene)
+                + " |"
+            )
         out.append("")
     chosen = analysis["chosen"]
-    out += [f"Mapping for the chosen unit `{chosen}` (the unit's value at which each (scene, "
-            "display) curve reaches the JOD; median, 10th percentile and minimum over curves):", "",
-            "| JOD | curves | median | p10 | min |", "|---|---|---|---|---|"]
+    out += [
+        f"Mapping for the chosen unit `{chosen}` (the unit's value at which each (scene, "
+        "display) curve reaches the JOD; median, 10th percentile and minimum over curves):",
+        "",
+        "| JOD | curves | median | p10 | min |",
+        "|---|---|---|---|---|",
+    ]
     for row in analysis["mapping"]:
-        out.append(f"| {row['jod']:.2f} | {row['curves']} | {row['median']:.3g} | "
-                   f"{row['p10']:.3g} | {row['min']:.3g} |")
+        out.append(
+            f"| {row['jod']:.2f} | {row['curves']} | {row['median']:.3g} | "
+            f"{row['p10']:.3g} | {row['min']:.3g} |"
+        )
     return "\n".join(out)
 
 
@@ -436,28 +545,45 @@ def calibration_table(data: dict, analysis: dict) -> dict:
         "candidate": chosen,
         "unit_options": {k: v for k, v in options.items()},
         "statistic": CALIBRATION_STATISTIC,
-        "table": [{"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC], "curves": r["curves"]}
-                  for r in analysis["mapping"]],
+        "table": [
+            {"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC], "curves": r["curves"]}
+            for r in analysis["mapping"]
+        ],
         # The relative unit's table, for stops that judge in it (the denoised stop); its
         # crossings spread 5-6x, so its minimum over-renders most scenes.
-        "relative_table": [{"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC],
-                            "curves": r["curves"]} for r in analysis["relative_mapping"]],
-        "source": (f"python -m benchmarks.unit_study --write-calibration: {len(data['scenes'])} "
-                   f"suite scenes at {data['width_px']} px wide, ppd {list(PPDS)}, "
-                   f"{dict(LUMINANCES)} cd/m^2 per unit, ColorVideoVDP "
-                   f"{data['protocol'].get('cvvdp_version', '')}; the {CALIBRATION_STATISTIC} over "
-                   "(scene, display) curves of the threshold at which each reaches the JOD"),
+        "relative_table": [
+            {"jod": r["jod"], "threshold": r[CALIBRATION_STATISTIC], "curves": r["curves"]}
+            for r in analysis["relative_mapping"]
+        ],
+        "source": (
+            f"python -m benchmarks.unit_study --write-calibration: {len(data['scenes'])} "
+            f"suite scenes at {data['width_px']} px wide, ppd {list(PPDS)}, "
+            f"{dict(LUMINANCES)} cd/m^2 per unit, ColorVideoVDP "
+            f"{data['protocol'].get('cvvdp_version', '')}; the {CALIBRATION_STATISTIC} over "
+            "(scene, display) curves of the threshold at which each reaches the JOD"
+        ),
     }
 
 
-CLI = tk.Cli(__name__, __doc__, scenes=tk.Scenes(), out=True,
-             reanalyse="unit_study.json in --out",
-             judge=lambda args: not (args.reanalyse or args.render_only))
-CLI.add_argument("--render-only", action="store_true",
-                 help="only the ladders and references (the slow part), no judge")
-CLI.add_argument("--write-calibration", action="store_true",
-                 help="write the chosen unit's JOD -> threshold table to "
-                 f"{CALIBRATION_PATH.relative_to(tk.ROOT)}")
+CLI = tk.Cli(
+    __name__,
+    __doc__,
+    scenes=tk.Scenes(),
+    out=True,
+    reanalyse="unit_study.json in --out",
+    judge=lambda args: not (args.reanalyse or args.render_only),
+)
+CLI.add_argument(
+    "--render-only",
+    action="store_true",
+    help="only the ladders and references (the slow part), no judge",
+)
+CLI.add_argument(
+    "--write-calibration",
+    action="store_true",
+    help="write the chosen unit's JOD -> threshold table to "
+    f"{CALIBRATION_PATH.relative_to(tk.ROOT)}",
+)
 
 
 def run(args) -> int:

@@ -27,9 +27,9 @@ References
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Callable
 
 import numpy as np
 import scipy.fft
@@ -136,9 +136,16 @@ class Metric:
     features: Features = field(repr=False)
     distance: Callable[[Prepared, Prepared], float] = field(repr=False)
 
-    def prepare(self, lum_cd_m2: np.ndarray, geometry: ViewingGeometry, *, csf: str | None = None,
-                adaptation_cd_m2: float = 50.0, boundary: str = "periodic",
-                name: str = "image") -> Prepared:
+    def prepare(
+        self,
+        lum_cd_m2: np.ndarray,
+        geometry: ViewingGeometry,
+        *,
+        csf: str | None = None,
+        adaptation_cd_m2: float = 50.0,
+        boundary: str = "periodic",
+        name: str = "image",
+    ) -> Prepared:
         """Features of a checked, float32 H x W luminance image (cd/m^2)."""
         boundary_name = get_boundary(boundary).name
         csf_name = None
@@ -149,10 +156,10 @@ class Metric:
         adaptation = check_positive(adaptation_cd_m2, name="adaptation_cd_m2")
         if self.divides_by_mean:
             check_positive_mean(lum_cd_m2, name=name, model=self.name)
-        options = (("adaptation_cd_m2", adaptation), ("boundary", boundary_name),
-                   ("csf", csf_name))
-        return self.features(self.name, self.response(lum_cd_m2), geometry, csf_name,
-                             adaptation, options)
+        options = (("adaptation_cd_m2", adaptation), ("boundary", boundary_name), ("csf", csf_name))
+        return self.features(
+            self.name, self.response(lum_cd_m2), geometry, csf_name, adaptation, options
+        )
 
     def compare(self, a: Prepared, b: Prepared) -> float:
         """Distance between two images prepared by this metric (same shape and geometry)."""
@@ -165,9 +172,11 @@ def check_prepared(a, b, *, names=("a", "b")) -> None:
     (``names``) and the fix."""
     for name, value in zip(names, (a, b)):
         if not isinstance(value, Prepared):
-            raise TypeError(f"{name} is a {type(value).__name__}, not a prepared image: pass "
-                            f"metric_core.prepare(image, ...) results, or compare arrays with "
-                            f"metric_core.distance(reference, test, ...)")
+            raise TypeError(
+                f"{name} is a {type(value).__name__}, not a prepared image: pass "
+                f"metric_core.prepare(image, ...) results, or compare arrays with "
+                f"metric_core.distance(reference, test, ...)"
+            )
 
 
 def check_compatible(metric: Metric, a: Prepared, b: Prepared) -> None:
@@ -182,11 +191,15 @@ def check_compatible(metric: Metric, a: Prepared, b: Prepared) -> None:
         raise ValueError(f"images differ in shape: {a.shape} vs {b.shape}; resample one first")
     ba, bb = dict(a.options)["boundary"], dict(b.options)["boundary"]
     if ba != bb:
-        raise ValueError(f"prepared images use different boundaries ('{ba}' and '{bb}'): "
-                         f"prepare both with the same boundary")
+        raise ValueError(
+            f"prepared images use different boundaries ('{ba}' and '{bb}'): "
+            f"prepare both with the same boundary"
+        )
     if a.geometry != b.geometry or a.options != b.options:
-        raise ValueError("prepared images use different viewing geometry or options: prepare "
-                         "both with the same fov_deg/ppd, CSF and adaptation_cd_m2")
+        raise ValueError(
+            "prepared images use different viewing geometry or options: prepare "
+            "both with the same fov_deg/ppd, CSF and adaptation_cd_m2"
+        )
 
 
 # --- the spectrum ------------------------------------------------------------------------------
@@ -198,8 +211,9 @@ def forward_rfft(values: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def csf_weights(shape: tuple, ppd: float, csf_name: str | None,
-                adaptation_cd_m2: float) -> np.ndarray:
+def csf_weights(
+    shape: tuple, ppd: float, csf_name: str | None, adaptation_cd_m2: float
+) -> np.ndarray:
     """The CSF ``A(r)`` on the rFFT grid times sqrt(column multiplicity), float32, read-only."""
     sqrt_w = np.sqrt(half_spectrum_weights(shape[1]))
     if csf_name is None:
@@ -207,7 +221,7 @@ def csf_weights(shape: tuple, ppd: float, csf_name: str | None,
     else:
         f_cpd, theta = rfft_frequencies(shape, ppd)
         image_deg = float(np.sqrt(shape[0] * shape[1])) / ppd
-        grid = (get_csf(csf_name).evaluate(f_cpd, theta, image_deg, adaptation_cd_m2) * sqrt_w)
+        grid = get_csf(csf_name).evaluate(f_cpd, theta, image_deg, adaptation_cd_m2) * sqrt_w
         grid = grid.astype(np.float32)
     grid.setflags(write=False)
     return grid
@@ -218,24 +232,50 @@ def fft_input(response: np.ndarray, options: tuple) -> np.ndarray:
     return get_boundary(dict(options)["boundary"]).extend(response)
 
 
-def spectral_features(model: str, response: np.ndarray, geometry: ViewingGeometry,
-                      csf_name: str | None, adaptation_cd_m2: float, options: tuple) -> Prepared:
+def spectral_features(
+    model: str,
+    response: np.ndarray,
+    geometry: ViewingGeometry,
+    csf_name: str | None,
+    adaptation_cd_m2: float,
+    options: tuple,
+) -> Prepared:
     """``g = A(r) |F[response]|``: the CSF-weighted spectrum of eq. (2) of [Rushmeier1995]."""
     extended = fft_input(response, options)
     spectrum = forward_rfft(extended)
     spectrum *= csf_weights(extended.shape, geometry.ppd, csf_name, adaptation_cd_m2)
     magnitude = np.abs(spectrum)
     flat = magnitude.ravel()
-    return Prepared(model, response.shape, geometry, options, spectrum=spectrum,
-                    magnitude=magnitude, energy=float(np.dot(flat, flat)), transformed=response)
+    return Prepared(
+        model,
+        response.shape,
+        geometry,
+        options,
+        spectrum=spectrum,
+        magnitude=magnitude,
+        energy=float(np.dot(flat, flat)),
+        transformed=response,
+    )
 
 
-def pixel_features(model: str, response: np.ndarray, geometry: ViewingGeometry,
-                   csf_name: str | None, adaptation_cd_m2: float, options: tuple) -> Prepared:
+def pixel_features(
+    model: str,
+    response: np.ndarray,
+    geometry: ViewingGeometry,
+    csf_name: str | None,
+    adaptation_cd_m2: float,
+    options: tuple,
+) -> Prepared:
     """The response itself, pixel by pixel (Table 1's first stages; no CSF, no spectrum)."""
     flat = response.ravel()
-    return Prepared(model, response.shape, geometry, options, pixels=response,
-                    energy=float(np.dot(flat, flat)) / flat.size)
+    return Prepared(
+        model,
+        response.shape,
+        geometry,
+        options,
+        pixels=response,
+        energy=float(np.dot(flat, flat)) / flat.size,
+    )
 
 
 # --- the distances -----------------------------------------------------------------------------

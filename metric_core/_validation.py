@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import difflib
 import numbers
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -27,8 +27,7 @@ def lookup(name: str, registry: dict, kind: str):
         if key.lower() == name.lower():
             return value
     raise ValueError(
-        f"unknown {kind} '{name}'{closest_name(name, registry)} "
-        f"(valid: {', '.join(registry)})"
+        f"unknown {kind} '{name}'{closest_name(name, registry)} (valid: {', '.join(registry)})"
     )
 
 

@@ -12,9 +12,9 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Callable
 
 import numpy as np
 
@@ -66,8 +66,10 @@ def _tukey_grid(shape: tuple) -> np.ndarray:
     # start-up, which a CLI time limit counts), and only boundary="window" needs it.
     import scipy.signal.windows
 
-    window = np.outer(scipy.signal.windows.tukey(shape[0], TUKEY_ALPHA),
-                      scipy.signal.windows.tukey(shape[1], TUKEY_ALPHA))
+    window = np.outer(
+        scipy.signal.windows.tukey(shape[0], TUKEY_ALPHA),
+        scipy.signal.windows.tukey(shape[1], TUKEY_ALPHA),
+    )
     window = (window / np.sqrt(np.mean(np.square(window)))).astype(np.float32)
     window.setflags(write=False)
     return window
@@ -92,10 +94,17 @@ BOUNDARIES: dict[str, Boundary] = {
     b.name: b
     for b in (
         Boundary("periodic", "the frame as a torus, the paper's DFT (eq. 2)", lambda v: v),
-        Boundary("mirror", "the frame and its mirror images, 2H x 2W (no jump at the wrap)",
-                 mirror_extend, factor=2),
-        Boundary("window", "the frame faded to its mean by a Tukey window (no jump at the wrap)",
-                 tukey_window),
+        Boundary(
+            "mirror",
+            "the frame and its mirror images, 2H x 2W (no jump at the wrap)",
+            mirror_extend,
+            factor=2,
+        ),
+        Boundary(
+            "window",
+            "the frame faded to its mean by a Tukey window (no jump at the wrap)",
+            tukey_window,
+        ),
     )
 }
 

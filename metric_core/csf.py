@@ -15,8 +15,8 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -124,8 +124,9 @@ def daly_orientation_factor(theta_rad, *, oblique: float = DALY_OBLIQUE):
     return (1.0 - oblique) / 2.0 * np.cos(4.0 * theta) + (1.0 + oblique) / 2.0
 
 
-def mannos_sakrison_oblique(f_cpd, theta_rad, *, c: float = MANNOS_SAKRISON_C_1974,
-                            oblique: float = DALY_OBLIQUE):
+def mannos_sakrison_oblique(
+    f_cpd, theta_rad, *, c: float = MANNOS_SAKRISON_C_1974, oblique: float = DALY_OBLIQUE
+):
     """Anisotropic CSF for Model 2: radial Mannos–Sakrison x Daly's oblique-effect term.
 
     The paper's Model 2 uses "a spline fit" to the data of [Campbell1966], which we do not
@@ -140,7 +141,9 @@ def mannos_sakrison_oblique(f_cpd, theta_rad, *, c: float = MANNOS_SAKRISON_C_19
     theta_rad : array_like
         Orientation of the frequency vector, radians.
     """
-    return mannos_sakrison(np.asarray(f_cpd) / daly_orientation_factor(theta_rad, oblique=oblique), c=c)
+    return mannos_sakrison(
+        np.asarray(f_cpd) / daly_orientation_factor(theta_rad, oblique=oblique), c=c
+    )
 
 
 @dataclass(frozen=True)
@@ -159,14 +162,16 @@ class CSF:
 CSFS: dict[str, CSF] = {
     "mannos_sakrison_paper": CSF(
         "mannos_sakrison_paper",
-        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: (
-            mannos_sakrison(f_cpd, c=MANNOS_SAKRISON_C_PAPER)),
+        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: mannos_sakrison(
+            f_cpd, c=MANNOS_SAKRISON_C_PAPER
+        ),
         "Rushmeier et al. 1995 eq. (1), constant 0.144 as printed",
     ),
     "mannos_sakrison_1974": CSF(
         "mannos_sakrison_1974",
-        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: (
-            mannos_sakrison(f_cpd, c=MANNOS_SAKRISON_C_1974)),
+        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: mannos_sakrison(
+            f_cpd, c=MANNOS_SAKRISON_C_1974
+        ),
         "Mannos & Sakrison 1974, constant 0.114 (peak 0.981 at 7.9 cycles/deg)",
     ),
     "daly_paper": CSF(
@@ -176,14 +181,16 @@ CSFS: dict[str, CSF] = {
     ),
     "daly": CSF(
         "daly",
-        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: (
-            daly(f_cpd, image_deg=image_deg, adaptation_cd_m2=adaptation_cd_m2)),
+        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: daly(
+            f_cpd, image_deg=image_deg, adaptation_cd_m2=adaptation_cd_m2
+        ),
         "Daly 1993 general CSF for the actual image size and adaptation luminance",
     ),
     "mannos_sakrison_oblique": CSF(
         "mannos_sakrison_oblique",
-        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: (
-            mannos_sakrison_oblique(f_cpd, theta_rad)),
+        lambda f_cpd, theta_rad, image_deg, adaptation_cd_m2: mannos_sakrison_oblique(
+            f_cpd, theta_rad
+        ),
         "radial CSF x oblique-effect model (Mannos-Sakrison 0.114 x Daly's r_theta, ob = 0.78), "
         "standing in for the Campbell et al. 1966 data",
         isotropic=False,
@@ -196,7 +203,13 @@ def get_csf(name: str) -> CSF:
     return lookup(name, CSFS, "CSF")
 
 
-def contrast_sensitivity(f_cpd, *, method: str = "daly_paper", theta_rad=0.0,
-                         image_deg: float = 35.0, adaptation_cd_m2: float = 50.0):
+def contrast_sensitivity(
+    f_cpd,
+    *,
+    method: str = "daly_paper",
+    theta_rad=0.0,
+    image_deg: float = 35.0,
+    adaptation_cd_m2: float = 50.0,
+):
     """Evaluate a registered CSF by name: ``contrast_sensitivity(f, method="daly")``."""
     return get_csf(method).evaluate(f_cpd, theta_rad, image_deg, adaptation_cd_m2)

@@ -16,7 +16,6 @@ from .boundary import mirror_extend
 from .geometry import half_spectrum_weights
 from .metrics import get_model, prepare
 
-
 BOUNDARIES = ("mirror", "periodic")
 
 
@@ -48,9 +47,11 @@ def error_map_prepared(a: Prepared, b: Prepared, *, boundary: str = "mirror") ->
         return np.square(a.transformed - b.transformed)
     if boundary == "periodic":
         if dict(a.options)["boundary"] != "periodic":
-            raise ValueError(f"a periodic map needs images prepared with boundary='periodic', "
-                             f"not {dict(a.options)['boundary']!r}: prepare them again or use "
-                             f"boundary='mirror'")
+            raise ValueError(
+                f"a periodic map needs images prepared with boundary='periodic', "
+                f"not {dict(a.options)['boundary']!r}: prepare them again or use "
+                f"boundary='mirror'"
+            )
         diff = (a.spectrum - b.spectrum) / np.sqrt(half_spectrum_weights(a.shape[1]))
         image = scipy.fft.irfft2(diff, s=a.shape, norm="forward", workers=FFT_WORKERS)
         return np.square(image).astype(np.float32)
@@ -58,7 +59,9 @@ def error_map_prepared(a: Prepared, b: Prepared, *, boundary: str = "mirror") ->
     d = a.transformed - b.transformed
     extended = mirror_extend(d)
     csf_name = dict(a.options)["csf"]
-    grid = csf_weights((2 * h, 2 * w), a.geometry.ppd, csf_name, dict(a.options)["adaptation_cd_m2"])
+    grid = csf_weights(
+        (2 * h, 2 * w), a.geometry.ppd, csf_name, dict(a.options)["adaptation_cd_m2"]
+    )
     grid = grid / np.sqrt(half_spectrum_weights(2 * w))
     spectrum = scipy.fft.rfft2(extended, norm="forward", workers=FFT_WORKERS)
     spectrum *= grid
@@ -66,8 +69,9 @@ def error_map_prepared(a: Prepared, b: Prepared, *, boundary: str = "mirror") ->
     return np.square(filtered[:h, :w]).astype(np.float32)
 
 
-def relative_tile_error(a: Prepared, b: Prepared, *, tile_px: int,
-                        boundary: str = "mirror") -> np.ndarray:
+def relative_tile_error(
+    a: Prepared, b: Prepared, *, tile_px: int, boundary: str = "mirror"
+) -> np.ndarray:
     """Each tile's visible error in the unit of the threshold: ``sqrt(tile mean / E(a))``.
 
     ``E(a)`` is the whole frame's perceptual energy (:attr:`Prepared.energy`), so the root mean
@@ -76,22 +80,35 @@ def relative_tile_error(a: Prepared, b: Prepared, *, tile_px: int,
     """
     check_prepared(a, b)
     if not a.energy > 0:
-        raise ValueError("the image has no perceptual energy (it is black under this model); "
-                         "check the exposure or luminance_scale")
+        raise ValueError(
+            "the image has no perceptual energy (it is black under this model); "
+            "check the exposure or luminance_scale"
+        )
     pooled = pool_tiles(error_map_prepared(a, b, boundary=boundary), tile_px=tile_px)
     return np.sqrt(pooled / a.energy)
 
 
-def error_map(reference, test, *, model: str = "model3", fov_deg=None, ppd=None,
-              luminance_scale: float = 1.0, csf: str | None = None,
-              boundary: str = "mirror") -> np.ndarray:
+def error_map(
+    reference,
+    test,
+    *,
+    model: str = "model3",
+    fov_deg=None,
+    ppd=None,
+    luminance_scale: float = 1.0,
+    csf: str | None = None,
+    boundary: str = "mirror",
+) -> np.ndarray:
     """Per-pixel visible-difference energy between two images (see :func:`error_map_prepared`)."""
     reference = as_float_image(reference, name="reference")
     test = as_float_image(test, name="test")
     check_same_shape(reference, test)
     kwargs = dict(model=model, fov_deg=fov_deg, ppd=ppd, luminance_scale=luminance_scale, csf=csf)
-    return error_map_prepared(prepare(reference, name="reference", **kwargs),
-                              prepare(test, name="test", **kwargs), boundary=boundary)
+    return error_map_prepared(
+        prepare(reference, name="reference", **kwargs),
+        prepare(test, name="test", **kwargs),
+        boundary=boundary,
+    )
 
 
 def pool_tiles(values: np.ndarray, *, tile_px: int) -> np.ndarray:

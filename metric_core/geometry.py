@@ -53,7 +53,7 @@ class ViewingGeometry:
     fov_deg: float | None = None
 
     @classmethod
-    def resolve(cls, *, width_px: int, fov_deg=None, ppd=None) -> "ViewingGeometry":
+    def resolve(cls, *, width_px: int, fov_deg=None, ppd=None) -> ViewingGeometry:
         """Build the geometry from exactly one of ``fov_deg`` and ``ppd``."""
         if (fov_deg is None) == (ppd is None):
             raise ValueError(

@@ -17,10 +17,15 @@ import numpy as np
 
 #: Extensions read, and what they hold.
 READ_FORMATS = {
-    ".exr": "OpenEXR (linear)", ".hdr": "Radiance HDR (linear)", ".pic": "Radiance HDR (linear)",
-    ".pfm": "portable float map (linear)", ".tif": "TIFF (float: linear; 8/16-bit: sRGB)",
-    ".tiff": "TIFF (float: linear; 8/16-bit: sRGB)", ".png": "PNG (sRGB-decoded)",
-    ".jpg": "JPEG (sRGB-decoded)", ".jpeg": "JPEG (sRGB-decoded)",
+    ".exr": "OpenEXR (linear)",
+    ".hdr": "Radiance HDR (linear)",
+    ".pic": "Radiance HDR (linear)",
+    ".pfm": "portable float map (linear)",
+    ".tif": "TIFF (float: linear; 8/16-bit: sRGB)",
+    ".tiff": "TIFF (float: linear; 8/16-bit: sRGB)",
+    ".png": "PNG (sRGB-decoded)",
+    ".jpg": "JPEG (sRGB-decoded)",
+    ".jpeg": "JPEG (sRGB-decoded)",
 }
 
 
@@ -110,8 +115,10 @@ def read_image(path) -> np.ndarray:
         raise FileNotFoundError(f"image file not found: {path}")
     suffix = path.suffix.lower()
     if suffix not in READ_FORMATS:
-        raise ValueError(f"unsupported image format '{suffix or path.name}' for {path} "
-                         f"(supported: {', '.join(sorted(READ_FORMATS))})")
+        raise ValueError(
+            f"unsupported image format '{suffix or path.name}' for {path} "
+            f"(supported: {', '.join(sorted(READ_FORMATS))})"
+        )
     oiio = _oiio()
     with _library_stderr() as chatter:
         inp = _open_input(path, chatter)
@@ -187,8 +194,7 @@ def atomic_write(path, write) -> Path:
         raise PermissionError(f"output folder is not writable: {folder}")
     # The temporary name keeps the extension: OpenImageIO picks the format from it.
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}",
-                                   dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=folder)
     except OSError as exc:  # name the file asked for, not the temporary one
         raise OSError(f"cannot write {path}: {exc.strerror or exc}") from None
     os.close(fd)
@@ -218,20 +224,21 @@ def _header_value(name: str, value):
     if isinstance(value, (bool, np.bool_)):
         return int(value)
     if isinstance(value, (int, np.integer)):
-        if not -2**31 <= int(value) < 2**31:
-            raise ValueError(f"attribute '{name}': {value} does not fit an EXR int; give a float "
-                             "or a string")
+        if not -(2**31) <= int(value) < 2**31:
+            raise ValueError(
+                f"attribute '{name}': {value} does not fit an EXR int; give a float or a string"
+            )
         return int(value)
     if isinstance(value, (float, np.floating)):
         return float(value)
     if isinstance(value, str):
         return value
-    raise TypeError(f"attribute '{name}' must be an int, float or str, got "
-                    f"{type(value).__name__}")
+    raise TypeError(f"attribute '{name}' must be an int, float or str, got {type(value).__name__}")
 
 
-def _write_oiio(path: str, pixels: np.ndarray, fmt: str, target=None,
-                channel_names=None, attributes=None) -> None:
+def _write_oiio(
+    path: str, pixels: np.ndarray, fmt: str, target=None, channel_names=None, attributes=None
+) -> None:
     # Errors name ``target`` (the file asked for), not the temporary file written first.
     oiio = _oiio()
     shown = target if target is not None else path
@@ -270,15 +277,19 @@ def write_exr(path, image, channel_names=None, attributes=None) -> Path:
     float: OpenImageIO 3.2's Python binding writes no doubles) or str; None and "" are left out.
     """
     if Path(path).suffix.lower() != ".exr":
-        raise ValueError(f"write_exr writes OpenEXR: {path} must end in .exr (use write_png "
-                         "for 8-bit PNG)")
+        raise ValueError(
+            f"write_exr writes OpenEXR: {path} must end in .exr (use write_png for 8-bit PNG)"
+        )
     pixels = np.asarray(image, dtype=np.float32)
     if pixels.ndim not in (2, 3):
-        raise ValueError(f"cannot write a {pixels.ndim}-D array as an image: pass H x W or H x W x C")
+        raise ValueError(
+            f"cannot write a {pixels.ndim}-D array as an image: pass H x W or H x W x C"
+        )
     for name, value in (attributes or {}).items():
         _header_value(name, value)  # a bad value fails before a temporary file exists
-    return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "float", path,
-                                                            channel_names, attributes))
+    return atomic_write(
+        Path(path), lambda tmp: _write_oiio(tmp, pixels, "float", path, channel_names, attributes)
+    )
 
 
 def read_exr_attributes(path, *, prefix: str = "") -> dict:
@@ -290,15 +301,16 @@ def read_exr_attributes(path, *, prefix: str = "") -> dict:
     with _library_stderr() as chatter:
         inp = _open_input(path, chatter)
         try:
-            return {a.name: a.value for a in inp.spec().extra_attribs
-                    if a.name.startswith(prefix)}
+            return {a.name: a.value for a in inp.spec().extra_attribs if a.name.startswith(prefix)}
         finally:
             inp.close()
 
 
 def write_png(path, image_srgb_01) -> Path:
     """Write an 8-bit PNG from values already encoded for display, in [0, 1], atomically."""
-    pixels = (np.clip(np.asarray(image_srgb_01, dtype=np.float32), 0, 1) * 255 + 0.5).astype(np.uint8)
+    pixels = (np.clip(np.asarray(image_srgb_01, dtype=np.float32), 0, 1) * 255 + 0.5).astype(
+        np.uint8
+    )
     return atomic_write(Path(path), lambda tmp: _write_oiio(tmp, pixels, "uint8", path))
 
 
@@ -311,8 +323,15 @@ def tonemap_srgb(image, *, exposure: float = 1.0) -> np.ndarray:
 MAX_MAP_PIXELS = 1 << 28
 
 
-def write_map_png(path, values, *, colormap: str | None = "inferno", vmin: float | None = None,
-                  vmax: float | None = None, scale_px: int = 1) -> Path:
+def write_map_png(
+    path,
+    values,
+    *,
+    colormap: str | None = "inferno",
+    vmin: float | None = None,
+    vmax: float | None = None,
+    scale_px: int = 1,
+) -> Path:
     """A grayscale (``colormap=None``) or colour-mapped PNG of any 2-D map, for people.
 
     ``vmin``/``vmax`` default to the map's finite range; each value becomes a ``scale_px``-square
@@ -320,27 +339,35 @@ def write_map_png(path, values, *, colormap: str | None = "inferno", vmin: float
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 2:
-        raise ValueError(f"a map must be 2-D, got shape {values.shape}: pass H x W values "
-                         "(one per pixel or region)")
+        raise ValueError(
+            f"a map must be 2-D, got shape {values.shape}: pass H x W values "
+            "(one per pixel or region)"
+        )
     if values.size == 0:
         raise ValueError(f"the map is empty (shape {values.shape}): there is nothing to draw")
     if isinstance(scale_px, bool) or not isinstance(scale_px, (int, np.integer)) or scale_px < 1:
         raise ValueError(f"scale_px must be a positive integer, got {scale_px!r}")
     if values.size * int(scale_px) ** 2 > MAX_MAP_PIXELS:
-        raise ValueError(f"a {values.shape[1]} x {values.shape[0]} map at scale_px {scale_px} "
-                         f"would be a PNG of more than {MAX_MAP_PIXELS:,} pixels: lower scale_px")
+        raise ValueError(
+            f"a {values.shape[1]} x {values.shape[0]} map at scale_px {scale_px} "
+            f"would be a PNG of more than {MAX_MAP_PIXELS:,} pixels: lower scale_px"
+        )
     for name, bound in (("vmin", vmin), ("vmax", vmax)):
         if bound is not None and (isinstance(bound, (str, bool)) or not np.isfinite(bound)):
             raise ValueError(f"{name} must be a finite number or None, got {bound!r}")
     finite = values[np.isfinite(values)]
     if not finite.size:
-        raise ValueError("the map has no finite value (all NaN or infinite): there is nothing "
-                         "to draw; check what produced it")
+        raise ValueError(
+            "the map has no finite value (all NaN or infinite): there is nothing "
+            "to draw; check what produced it"
+        )
     lo = float(finite.min()) if vmin is None else float(vmin)
     hi = float(finite.max()) if vmax is None else float(vmax)
     if lo > hi:
-        raise ValueError(f"vmin ({lo:g}) is above vmax ({hi:g}): swap them, or leave one out "
-                         "to take it from the map")
+        raise ValueError(
+            f"vmin ({lo:g}) is above vmax ({hi:g}): swap them, or leave one out "
+            "to take it from the map"
+        )
     norm = np.clip((values - lo) / (hi - lo if hi > lo else 1.0), 0, 1)
     norm = np.nan_to_num(norm)
     if scale_px > 1:

@@ -37,10 +37,27 @@ from .model3 import (
 from .table1 import CUBE_ROOT, FFT, MSE, NORM
 
 __all__ = [
-    "BOUNDARIES", "DALY_NONLINEARITY_C", "DALY_NONLINEARITY_EXPONENT", "FFT_WORKERS", "MODELS",
-    "TUKEY_ALPHA", "Boundary", "Metric", "Prepared", "as_float_image", "check_same_shape",
-    "compare", "daly_amplitude_nonlinearity", "difference_energy", "distance", "get_boundary",
-    "get_model", "mirror_extend", "prepare", "relative_error", "tukey_window",
+    "BOUNDARIES",
+    "DALY_NONLINEARITY_C",
+    "DALY_NONLINEARITY_EXPONENT",
+    "FFT_WORKERS",
+    "MODELS",
+    "TUKEY_ALPHA",
+    "Boundary",
+    "Metric",
+    "Prepared",
+    "as_float_image",
+    "check_same_shape",
+    "compare",
+    "daly_amplitude_nonlinearity",
+    "difference_energy",
+    "distance",
+    "get_boundary",
+    "get_model",
+    "mirror_extend",
+    "prepare",
+    "relative_error",
+    "tukey_window",
 ]
 
 #: The registered metrics, in the order of the paper: Table 1's stages, then Models 1-3.
@@ -55,9 +72,18 @@ def get_model(name: str) -> Metric:
 # --- the public functions ----------------------------------------------------------------------
 
 
-def prepare(image, *, model: str = "model3", fov_deg=None, ppd=None, luminance_scale: float = 1.0,
-            csf: str | None = None, adaptation_cd_m2: float = 50.0, boundary: str = "periodic",
-            name: str = "image") -> Prepared:
+def prepare(
+    image,
+    *,
+    model: str = "model3",
+    fov_deg=None,
+    ppd=None,
+    luminance_scale: float = 1.0,
+    csf: str | None = None,
+    adaptation_cd_m2: float = 50.0,
+    boundary: str = "periodic",
+    name: str = "image",
+) -> Prepared:
     """Check an image and compute its features under ``model``, once.
 
     Parameters
@@ -83,8 +109,9 @@ def prepare(image, *, model: str = "model3", fov_deg=None, ppd=None, luminance_s
     metric = get_model(model)
     lum = luminance(image, luminance_scale=luminance_scale, name=name)
     geometry = ViewingGeometry.resolve(width_px=lum.shape[1], fov_deg=fov_deg, ppd=ppd)
-    return metric.prepare(lum, geometry, csf=csf, adaptation_cd_m2=adaptation_cd_m2,
-                          boundary=boundary, name=name)
+    return metric.prepare(
+        lum, geometry, csf=csf, adaptation_cd_m2=adaptation_cd_m2, boundary=boundary, name=name
+    )
 
 
 def compare(a: Prepared, b: Prepared) -> float:
@@ -93,9 +120,18 @@ def compare(a: Prepared, b: Prepared) -> float:
     return get_model(a.model).compare(a, b)
 
 
-def distance(reference, test, *, model: str = "model3", fov_deg=None, ppd=None,
-             luminance_scale: float = 1.0, csf: str | None = None,
-             adaptation_cd_m2: float = 50.0, boundary: str = "periodic") -> float:
+def distance(
+    reference,
+    test,
+    *,
+    model: str = "model3",
+    fov_deg=None,
+    ppd=None,
+    luminance_scale: float = 1.0,
+    csf: str | None = None,
+    adaptation_cd_m2: float = 50.0,
+    boundary: str = "periodic",
+) -> float:
     """Distance M(reference; test) under one of the paper's metrics; 0 for identical images.
 
     Parameters
@@ -113,10 +149,18 @@ def distance(reference, test, *, model: str = "model3", fov_deg=None, ppd=None,
     reference = as_float_image(reference, name="reference")
     test = as_float_image(test, name="test")
     check_same_shape(reference, test)
-    kwargs = dict(model=model, fov_deg=fov_deg, ppd=ppd, luminance_scale=luminance_scale,
-                  csf=csf, adaptation_cd_m2=adaptation_cd_m2, boundary=boundary)
-    return compare(prepare(reference, name="reference", **kwargs),
-                   prepare(test, name="test", **kwargs))
+    kwargs = dict(
+        model=model,
+        fov_deg=fov_deg,
+        ppd=ppd,
+        luminance_scale=luminance_scale,
+        csf=csf,
+        adaptation_cd_m2=adaptation_cd_m2,
+        boundary=boundary,
+    )
+    return compare(
+        prepare(reference, name="reference", **kwargs), prepare(test, name="test", **kwargs)
+    )
 
 
 def difference_energy(a: Prepared, b: Prepared) -> float:
@@ -132,8 +176,9 @@ def difference_energy(a: Prepared, b: Prepared) -> float:
     check_compatible(metric, a, b)
     if not metric.spectral:
         if a.pixels is None:
-            linear = " or ".join(n for n, m in MODELS.items()
-                                 if m.spectral and m.default_csf is not None)
+            linear = " or ".join(
+                n for n, m in MODELS.items() if m.spectral and m.default_csf is not None
+            )
             raise ValueError(f"model '{a.model}' has no linear spectrum; use {linear}")
         return pixel_mse(a, b)
     d = (a.spectrum - b.spectrum).ravel()
@@ -156,6 +201,8 @@ def relative_error(current: Prepared, previous: Prepared, *, estimator: str = "c
     else:
         raise ValueError(f"unknown estimator '{estimator}' (valid: complex, magnitude)")
     if not current.energy > 0:
-        raise ValueError("the image has no perceptual energy (it is black under this model); "
-                         "check the exposure or luminance_scale")
+        raise ValueError(
+            "the image has no perceptual energy (it is black under this model); "
+            "check the exposure or luminance_scale"
+        )
     return float(np.sqrt(d / current.energy))

@@ -23,9 +23,17 @@ from __future__ import annotations
 from ._features import Metric, magnitude_distance, spectral_features
 from .table1 import RELATIVE_LUMINANCE, cube_root_response
 
-MODEL1 = Metric("model1", "Model 1 (after Mannos & Sakrison): MSE of CSF-filtered FFT magnitudes "
-                "of (L / L_mean)^(1/3); CSF constant 0.144 as printed in eq. (1)",
-                "eq. (1)-(2); Table 1 Filt FFT row; Tables 2-4 Model 1", RELATIVE_LUMINANCE,
-                divides_by_mean=True, spectral=True, uses_csf=True,
-                default_csf="mannos_sakrison_paper", response=cube_root_response,
-                features=spectral_features, distance=magnitude_distance)
+MODEL1 = Metric(
+    "model1",
+    "Model 1 (after Mannos & Sakrison): MSE of CSF-filtered FFT magnitudes "
+    "of (L / L_mean)^(1/3); CSF constant 0.144 as printed in eq. (1)",
+    "eq. (1)-(2); Table 1 Filt FFT row; Tables 2-4 Model 1",
+    RELATIVE_LUMINANCE,
+    divides_by_mean=True,
+    spectral=True,
+    uses_csf=True,
+    default_csf="mannos_sakrison_paper",
+    response=cube_root_response,
+    features=spectral_features,
+    distance=magnitude_distance,
+)

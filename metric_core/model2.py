@@ -26,9 +26,14 @@ from .geometry import ViewingGeometry, half_spectrum_weights
 from .table1 import RELATIVE_LUMINANCE, mean_normalised
 
 
-def log_magnitude_and_phase(model: str, response: np.ndarray, geometry: ViewingGeometry,
-                            csf_name: str | None, adaptation_cd_m2: float,
-                            options: tuple) -> Prepared:
+def log_magnitude_and_phase(
+    model: str,
+    response: np.ndarray,
+    geometry: ViewingGeometry,
+    csf_name: str | None,
+    adaptation_cd_m2: float,
+    options: tuple,
+) -> Prepared:
     """``log(g + 1)`` of the CSF-filtered magnitude density of ``L / L_m``, and its spectrum.
 
     Magnitudes are filtered by the anisotropic CSF and turned into a density, ``g = |F| A *
@@ -40,13 +45,20 @@ def log_magnitude_and_phase(model: str, response: np.ndarray, geometry: ViewingG
     extended = fft_input(response, options)
     spectrum = forward_rfft(extended)
     area_deg2 = extended.size / geometry.ppd**2
-    csf = (csf_weights(extended.shape, geometry.ppd, csf_name, adaptation_cd_m2)
-           / np.sqrt(half_spectrum_weights(extended.shape[1])))
+    csf = csf_weights(extended.shape, geometry.ppd, csf_name, adaptation_cd_m2) / np.sqrt(
+        half_spectrum_weights(extended.shape[1])
+    )
     log_g = np.log1p(np.abs(spectrum) * (csf * np.float32(area_deg2)))
-    return Prepared(model, response.shape, geometry, options, spectrum=spectrum,
-                    magnitude=log_g,
-                    energy=float(np.sum(half_spectrum_weights(extended.shape[1]) * log_g**2)),
-                    transformed=response)
+    return Prepared(
+        model,
+        response.shape,
+        geometry,
+        options,
+        spectrum=spectrum,
+        magnitude=log_g,
+        energy=float(np.sum(half_spectrum_weights(extended.shape[1]) * log_g**2)),
+        transformed=response,
+    )
 
 
 def model2_distance(a: Prepared, b: Prepared) -> float:
@@ -83,9 +95,17 @@ def model2_distance(a: Prepared, b: Prepared) -> float:
     return float(np.sum(dl2 * term, dtype=np.float64)) / area_deg2
 
 
-MODEL2 = Metric("model2", "Model 2 (after Gervais et al.): log magnitudes and wrapped phases of "
-                "the anisotropically filtered spectrum of L / L_mean",
-                "eq. (3); Tables 2-4 Model 2", RELATIVE_LUMINANCE, divides_by_mean=True,
-                spectral=False, uses_csf=True, default_csf="mannos_sakrison_oblique",
-                response=mean_normalised, features=log_magnitude_and_phase,
-                distance=model2_distance)
+MODEL2 = Metric(
+    "model2",
+    "Model 2 (after Gervais et al.): log magnitudes and wrapped phases of "
+    "the anisotropically filtered spectrum of L / L_mean",
+    "eq. (3); Tables 2-4 Model 2",
+    RELATIVE_LUMINANCE,
+    divides_by_mean=True,
+    spectral=False,
+    uses_csf=True,
+    default_csf="mannos_sakrison_oblique",
+    response=mean_normalised,
+    features=log_magnitude_and_phase,
+    distance=model2_distance,
+)

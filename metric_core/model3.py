@@ -41,9 +41,17 @@ def daly_amplitude_nonlinearity(lum_cd_m2: np.ndarray) -> np.ndarray:
     return np.reciprocal(t, out=t)
 
 
-MODEL3 = Metric("model3", "Model 3 (after Daly): MSE of CSF-filtered FFT magnitudes of the "
-                "amplitude nonlinearity L / (L + 12.6 L^0.63); CSF eq. (4)",
-                "eq. (4) and Sect. 2; Tables 2-4 Model 3", "absolute luminance, cd/m^2",
-                divides_by_mean=False, spectral=True, uses_csf=True, default_csf="daly_paper",
-                response=daly_amplitude_nonlinearity, features=spectral_features,
-                distance=magnitude_distance)
+MODEL3 = Metric(
+    "model3",
+    "Model 3 (after Daly): MSE of CSF-filtered FFT magnitudes of the "
+    "amplitude nonlinearity L / (L + 12.6 L^0.63); CSF eq. (4)",
+    "eq. (4) and Sect. 2; Tables 2-4 Model 3",
+    "absolute luminance, cd/m^2",
+    divides_by_mean=False,
+    spectral=True,
+    uses_csf=True,
+    default_csf="daly_paper",
+    response=daly_amplitude_nonlinearity,
+    features=spectral_features,
+    distance=magnitude_distance,
+)

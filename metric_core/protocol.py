@@ -7,7 +7,7 @@ References
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -15,8 +15,7 @@ from ._validation import as_float_image, check_positive
 from .metrics import distance
 
 #: Ratio names of Tables 1–3 and the image each puts over the good simulation S.
-RATIO_IMAGES = {"R/S": "random", "F/S": "flat", "W/S": "warped", "VB/S": "very_bad",
-                "B/S": "bad"}
+RATIO_IMAGES = {"R/S": "random", "F/S": "flat", "W/S": "warped", "VB/S": "very_bad", "B/S": "bad"}
 
 
 def random_image(measured, *, seed: int) -> np.ndarray:
@@ -77,12 +76,19 @@ def ratios(images: Mapping[str, np.ndarray], *, model: str, **metric_kwargs) -> 
         raise ValueError(f"ratios need the images {missing}: pass them in the mapping")
     unknown = set(images) - {"measured", "simulated", *RATIO_IMAGES.values()}
     if unknown:
-        raise ValueError(f"unknown image names {sorted(unknown)} (valid: measured, simulated, "
-                         f"{', '.join(RATIO_IMAGES.values())})")
+        raise ValueError(
+            f"unknown image names {sorted(unknown)} (valid: measured, simulated, "
+            f"{', '.join(RATIO_IMAGES.values())})"
+        )
     measured = images["measured"]
     s = distance(measured, images["simulated"], model=model, **metric_kwargs)
     if s == 0:
-        raise ValueError("the simulation equals the measured image under this model, so every "
-                         "ratio divides by zero: pass a simulation that differs from it")
-    return {ratio: distance(measured, images[name], model=model, **metric_kwargs) / s
-            for ratio, name in RATIO_IMAGES.items() if name in images}
+        raise ValueError(
+            "the simulation equals the measured image under this model, so every "
+            "ratio divides by zero: pass a simulation that differs from it"
+        )
+    return {
+        ratio: distance(measured, images[name], model=model, **metric_kwargs) / s
+        for ratio, name in RATIO_IMAGES.items()
+        if name in images
+    }

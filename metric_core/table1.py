@@ -44,18 +44,55 @@ def cube_root_response(lum: np.ndarray) -> np.ndarray:
     return np.cbrt(mean_normalised(lum))
 
 
-MSE = Metric("mse", "pixel-by-pixel MSE of raw luminance", "Table 1, MSE row",
-             "luminance, any unit", divides_by_mean=False, spectral=False, uses_csf=False,
-             default_csf=None, response=raw_luminance, features=pixel_features,
-             distance=pixel_mse)
-NORM = Metric("norm", "MSE of L / L_mean", "Table 1, NORM row", RELATIVE_LUMINANCE,
-              divides_by_mean=True, spectral=False, uses_csf=False, default_csf=None,
-              response=mean_normalised, features=pixel_features, distance=pixel_mse)
-CUBE_ROOT = Metric("cube_root", "MSE of (L / L_mean)^(1/3)", "Table 1, CUBE ROOT row",
-                   RELATIVE_LUMINANCE, divides_by_mean=True, spectral=False, uses_csf=False,
-                   default_csf=None, response=cube_root_response, features=pixel_features,
-                   distance=pixel_mse)
-FFT = Metric("fft", "MSE of the FFT magnitudes of (L / L_mean)^(1/3), no CSF",
-             "Table 1, FFT row", RELATIVE_LUMINANCE, divides_by_mean=True, spectral=True,
-             uses_csf=True, default_csf=None, response=cube_root_response,
-             features=spectral_features, distance=magnitude_distance)
+MSE = Metric(
+    "mse",
+    "pixel-by-pixel MSE of raw luminance",
+    "Table 1, MSE row",
+    "luminance, any unit",
+    divides_by_mean=False,
+    spectral=False,
+    uses_csf=False,
+    default_csf=None,
+    response=raw_luminance,
+    features=pixel_features,
+    distance=pixel_mse,
+)
+NORM = Metric(
+    "norm",
+    "MSE of L / L_mean",
+    "Table 1, NORM row",
+    RELATIVE_LUMINANCE,
+    divides_by_mean=True,
+    spectral=False,
+    uses_csf=False,
+    default_csf=None,
+    response=mean_normalised,
+    features=pixel_features,
+    distance=pixel_mse,
+)
+CUBE_ROOT = Metric(
+    "cube_root",
+    "MSE of (L / L_mean)^(1/3)",
+    "Table 1, CUBE ROOT row",
+    RELATIVE_LUMINANCE,
+    divides_by_mean=True,
+    spectral=False,
+    uses_csf=False,
+    default_csf=None,
+    response=cube_root_response,
+    features=pixel_features,
+    distance=pixel_mse,
+)
+FFT = Metric(
+    "fft",
+    "MSE of the FFT magnitudes of (L / L_mean)^(1/3), no CSF",
+    "Table 1, FFT row",
+    RELATIVE_LUMINANCE,
+    divides_by_mean=True,
+    spectral=True,
+    uses_csf=True,
+    default_csf=None,
+    response=cube_root_response,
+    features=spectral_features,
+    distance=magnitude_distance,
+)

@@ -137,8 +137,12 @@ class Display:
         return (shown + np.float32(self.reflected_cd_m2)).astype(np.float32)
 
     def as_dict(self) -> dict:
-        return {"peak_cd_m2": self.peak_cd_m2, "contrast": self.contrast,
-                "ambient_lux": self.ambient_lux, "reflectivity": self.reflectivity}
+        return {
+            "peak_cd_m2": self.peak_cd_m2,
+            "contrast": self.contrast,
+            "ambient_lux": self.ambient_lux,
+            "reflectivity": self.reflectivity,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -213,8 +217,9 @@ def _csf_filtered(contrast: np.ndarray, frame: VisibilityFrame) -> np.ndarray:
     lo, hi = float(adapt.min()), float(adapt.max())
     if hi <= lo * (1 + 1e-6):
         grid = _daly_grid(ext.shape, ppd, image_deg, lo)
-        return scipy.fft.irfft2(spectrum * grid, s=ext.shape, norm="forward",
-                                workers=FFT_WORKERS)[:h, :w].astype(np.float32)
+        return scipy.fft.irfft2(spectrum * grid, s=ext.shape, norm="forward", workers=FFT_WORKERS)[
+            :h, :w
+        ].astype(np.float32)
     levels = _levels(adapt)
     position = (np.log10(adapt) - math.log10(levels[0])) / LEVEL_STEP_DECADES
     out = np.zeros((h, w), dtype=np.float32)
@@ -223,16 +228,26 @@ def _csf_filtered(contrast: np.ndarray, frame: VisibilityFrame) -> np.ndarray:
         if not weight.any():
             continue
         grid = _daly_grid(ext.shape, ppd, image_deg, float(level))
-        band = scipy.fft.irfft2(spectrum * grid, s=ext.shape, norm="forward",
-                                workers=FFT_WORKERS)[:h, :w]
+        band = scipy.fft.irfft2(spectrum * grid, s=ext.shape, norm="forward", workers=FFT_WORKERS)[
+            :h, :w
+        ]
         out += weight * band.astype(np.float32)
     return out
 
 
-def prepare_visibility(image, *, ppd=None, fov_deg=None, luminance_scale: float = 1.0,
-                       adaptation: str = "local", adaptation_sigma_deg: float = 0.1,
-                       masking: bool = False, masking_sigma_px: float = 2.0,
-                       display: Display | None = None, name: str = "image") -> VisibilityFrame:
+def prepare_visibility(
+    image,
+    *,
+    ppd=None,
+    fov_deg=None,
+    luminance_scale: float = 1.0,
+    adaptation: str = "local",
+    adaptation_sigma_deg: float = 0.1,
+    masking: bool = False,
+    masking_sigma_px: float = 2.0,
+    display: Display | None = None,
+    name: str = "image",
+) -> VisibilityFrame:
     """Check an image and prepare it for :func:`visible_error`, once.
 
     Parameters
@@ -272,9 +287,17 @@ def prepare_visibility(image, *, ppd=None, fov_deg=None, luminance_scale: float 
         adapt = scipy.ndimage.gaussian_filter(shown, sigma_deg * geometry.ppd, mode="reflect")
         # Gaussian weights are positive, so this only guards rounding below the black level.
         adapt = np.maximum(adapt, np.float32(display.black_cd_m2 + display.reflected_cd_m2))
-    options = tuple(sorted({"adaptation": adaptation, "adaptation_sigma_deg": sigma_deg,
-                            "masking": bool(masking), "masking_sigma_px": mask_sigma,
-                            "display": tuple(sorted(display.as_dict().items()))}.items()))
+    options = tuple(
+        sorted(
+            {
+                "adaptation": adaptation,
+                "adaptation_sigma_deg": sigma_deg,
+                "masking": bool(masking),
+                "masking_sigma_px": mask_sigma,
+                "display": tuple(sorted(display.as_dict().items())),
+            }.items()
+        )
+    )
     frame = VisibilityFrame(lum.shape, geometry, options, shown, adapt.astype(np.float32))
     if not masking:
         return frame
@@ -293,8 +316,10 @@ def _check_pair(a: VisibilityFrame, b: VisibilityFrame) -> None:
     if a.shape != b.shape:
         raise ValueError(f"images differ in shape: {a.shape} vs {b.shape}; resample one first")
     if a.geometry != b.geometry or a.options != b.options:
-        raise ValueError("frames were prepared with different viewing geometry or options: "
-                         "prepare both with the same ppd/fov_deg, adaptation, masking and display")
+        raise ValueError(
+            "frames were prepared with different viewing geometry or options: "
+            "prepare both with the same ppd/fov_deg, adaptation, masking and display"
+        )
 
 
 def visible_contrast(a: VisibilityFrame, b: VisibilityFrame) -> np.ndarray:
@@ -313,8 +338,9 @@ def visible_error_map(a: VisibilityFrame, b: VisibilityFrame) -> np.ndarray:
     return np.square(visible_contrast(a, b))
 
 
-def visible_region_error(a: VisibilityFrame, b: VisibilityFrame, *,
-                         tile_px: int = 16) -> np.ndarray:
+def visible_region_error(
+    a: VisibilityFrame, b: VisibilityFrame, *, tile_px: int = 16
+) -> np.ndarray:
     """Each region's RMS visible difference, threshold units (``tile_px`` square regions)."""
     return np.sqrt(pool_tiles(visible_error_map(a, b), tile_px=tile_px))
 
@@ -334,8 +360,14 @@ def pool_regions(region_errors, *, pooling: str = "rms", minkowski_p: float = 4.
     return float(np.mean(e**p) ** (1.0 / p))
 
 
-def visible_error(a: VisibilityFrame, b: VisibilityFrame, *, pooling: str = "rms",
-                  tile_px: int = 16, minkowski_p: float = 4.0) -> float:
+def visible_error(
+    a: VisibilityFrame,
+    b: VisibilityFrame,
+    *,
+    pooling: str = "rms",
+    tile_px: int = 16,
+    minkowski_p: float = 4.0,
+) -> float:
     """The visible difference of two prepared frames, in multiples of the threshold.
 
     ``"rms"`` pools every pixel; ``"minkowski"`` and ``"max"`` pool ``tile_px`` regions
@@ -344,12 +376,22 @@ def visible_error(a: VisibilityFrame, b: VisibilityFrame, *, pooling: str = "rms
     _choice("pooling", pooling, POOLINGS)
     if pooling == "rms":
         return float(np.sqrt(np.mean(visible_error_map(a, b), dtype=np.float64)))
-    return pool_regions(visible_region_error(a, b, tile_px=tile_px), pooling=pooling,
-                        minkowski_p=minkowski_p)
+    return pool_regions(
+        visible_region_error(a, b, tile_px=tile_px), pooling=pooling, minkowski_p=minkowski_p
+    )
 
 
-def visible_difference(reference, test, *, ppd=None, fov_deg=None, luminance_scale: float = 1.0,
-                       pooling: str = "rms", tile_px: int = 16, **options) -> float:
+def visible_difference(
+    reference,
+    test,
+    *,
+    ppd=None,
+    fov_deg=None,
+    luminance_scale: float = 1.0,
+    pooling: str = "rms",
+    tile_px: int = 16,
+    **options,
+) -> float:
     """Threshold-scaled visible difference of ``test`` from ``reference`` (1 = at threshold).
 
     ``options`` go to :func:`prepare_visibility` (``adaptation``, ``masking``, ``display``...).
@@ -358,6 +400,9 @@ def visible_difference(reference, test, *, ppd=None, fov_deg=None, luminance_sca
     test = as_float_image(test, name="test")
     check_same_shape(reference, test)
     kwargs = dict(ppd=ppd, fov_deg=fov_deg, luminance_scale=luminance_scale, **options)
-    return visible_error(prepare_visibility(reference, name="reference", **kwargs),
-                         prepare_visibility(test, name="test", **kwargs), pooling=pooling,
-                         tile_px=tile_px)
+    return visible_error(
+        prepare_visibility(reference, name="reference", **kwargs),
+        prepare_visibility(test, name="test", **kwargs),
+        pooling=pooling,
+        tile_px=tile_px,
+    )

@@ -22,13 +22,22 @@ import sys
 #: ``import progressive.cli`` is quick and the command can take over Ctrl-C before NumPy,
 #: SciPy and Mitsuba load.
 _EXPORTS = {
-    "measure_error": "api", "render": "api", "render_renderer": "api",
-    "CheckpointError": "errors", "CheckpointMismatch": "errors",
-    "CheckpointUnreadable": "errors", "LibLLVMUnusable": "errors",
+    "measure_error": "api",
+    "render": "api",
+    "render_renderer": "api",
+    "CheckpointError": "errors",
+    "CheckpointMismatch": "errors",
+    "CheckpointUnreadable": "errors",
+    "LibLLVMUnusable": "errors",
     "pass_seed": "loop",
-    "PassSums": "renderer", "Renderer": "renderer",
-    "PassRecord": "result", "ProgressEvent": "result", "RenderResult": "result",
-    "Settings": "settings", "preset_names": "settings", "resolve_settings": "settings",
+    "PassSums": "renderer",
+    "Renderer": "renderer",
+    "PassRecord": "result",
+    "ProgressEvent": "result",
+    "RenderResult": "result",
+    "Settings": "settings",
+    "preset_names": "settings",
+    "resolve_settings": "settings",
 }
 _RENAMED = {"resolve_settings": "resolve"}
 

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import interrupts, settings as settings_mod
+from . import interrupts
+from . import settings as settings_mod
 from .loop.run import render_renderer
 from .loop.schedule import as_int_seed
 from .mitsuba import MitsubaRenderer, check_defines, load_scene, select_variant
@@ -42,12 +43,28 @@ def scene_key(scene, defines=None) -> str:
     return h.hexdigest()[:16]
 
 
-def render(scene, *, sensor=0, preset: str | None = settings_mod.PRESET_NOT_GIVEN, threshold=None,
-           model=None, seed=0,
-           min_spp=None, max_spp=None, time_limit=None, luminance_scale=None, progress=True,
-           config=None, variant: str = "auto", defines=None, checkpoint=None,
-           resume: bool = False, stop_event: threading.Event | None = None,
-           live_name: str | None = None, **settings_overrides) -> RenderResult:
+def render(
+    scene,
+    *,
+    sensor=0,
+    preset: str | None = settings_mod.PRESET_NOT_GIVEN,
+    threshold=None,
+    model=None,
+    seed=0,
+    min_spp=None,
+    max_spp=None,
+    time_limit=None,
+    luminance_scale=None,
+    progress=True,
+    config=None,
+    variant: str = "auto",
+    defines=None,
+    checkpoint=None,
+    resume: bool = False,
+    stop_event: threading.Event | None = None,
+    live_name: str | None = None,
+    **settings_overrides,
+) -> RenderResult:
     """Render ``scene`` until the estimated visible error is below the threshold.
 
     A drop-in for ``mi.render(scene, sensor=..., seed=...)`` that chooses the spp itself.
@@ -115,11 +132,20 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.PRESET_NOT_GIVE
     check_defines(defines)
     interrupts.check_event(stop_event)
     if not (isinstance(progress, bool) or progress is None or callable(progress)):
-        raise TypeError(f"progress must be True, False or a callable taking a ProgressEvent, "
-                        f"got {progress!r}")
-    overrides = settings_mod.from_aliases(dict(
-        threshold=threshold, model=model, min_spp=min_spp, max_spp=max_spp,
-        time_limit=time_limit, luminance_scale=luminance_scale, **settings_overrides))
+        raise TypeError(
+            f"progress must be True, False or a callable taking a ProgressEvent, got {progress!r}"
+        )
+    overrides = settings_mod.from_aliases(
+        dict(
+            threshold=threshold,
+            model=model,
+            min_spp=min_spp,
+            max_spp=max_spp,
+            time_limit=time_limit,
+            luminance_scale=luminance_scale,
+            **settings_overrides,
+        )
+    )
     # A Ctrl-C while Mitsuba loads is held until the loop, which then returns at once.
     with interrupts.guard(stop_event) as g:
         chosen, fallback = select_variant(variant)
@@ -133,12 +159,22 @@ def render(scene, *, sensor=0, preset: str | None = settings_mod.PRESET_NOT_GIVE
             renderer.notes.insert(0, fallback)
         # The scene's own <integrator type="perceptual"> settings, under the arguments.
         preset, overrides = settings_mod.with_scene_settings(
-            preset=preset, config=config, overrides=overrides, scene=renderer.perceptual)
-        return render_renderer(renderer, preset=preset, config=config, seed=seed,
-                               overrides=overrides, progress=progress,
-                               stop_event=stop_event or g.stop_event, checkpoint=checkpoint,
-                               resume=resume, scene_id=scene_key(scene, defines), variant=chosen,
-                               live_name=live_name or _live_name(scene))
+            preset=preset, config=config, overrides=overrides, scene=renderer.perceptual
+        )
+        return render_renderer(
+            renderer,
+            preset=preset,
+            config=config,
+            seed=seed,
+            overrides=overrides,
+            progress=progress,
+            stop_event=stop_event or g.stop_event,
+            checkpoint=checkpoint,
+            resume=resume,
+            scene_id=scene_key(scene, defines),
+            variant=chosen,
+            live_name=live_name or _live_name(scene),
+        )
 
 
 def _live_name(scene) -> str:
@@ -155,10 +191,12 @@ def _undershoot(values, name: str, clip: bool):
         return array
     if not clip:
         first = np.unravel_index(int(np.argmax(negative)), negative.shape)
-        raise ValueError(f"{name} has {int(negative.sum())} negative values (first at row "
-                         f"{first[0]}, column {first[1]}, value {float(array[first]):.4g}): "
-                         f"pass clip_negative=True to read them as black, as the stop does "
-                         f"with filter undershoot (Mitchell, Lanczos), or clamp them first")
+        raise ValueError(
+            f"{name} has {int(negative.sum())} negative values (first at row "
+            f"{first[0]}, column {first[1]}, value {float(array[first]):.4g}): "
+            f"pass clip_negative=True to read them as black, as the stop does "
+            f"with filter undershoot (Mitchell, Lanczos), or clamp them first"
+        )
     return np.maximum(array, 0)
 
 
@@ -177,13 +215,17 @@ def measure_error(image, reference, *, settings: Settings, clip_negative: bool =
     ``clip_negative``, which reads them as black, as the stop's estimator does.
     """
     if not isinstance(settings, Settings):
-        raise TypeError(f"settings must be a progressive.Settings (a result's .settings), got "
-                        f"{type(settings).__name__}")
+        raise TypeError(
+            f"settings must be a progressive.Settings (a result's .settings), got "
+            f"{type(settings).__name__}"
+        )
     if not isinstance(clip_negative, bool):
         raise TypeError(f"clip_negative must be True or False, got {clip_negative!r}")
     image = _undershoot(image, "image", clip_negative)
     reference = _undershoot(reference, "reference", clip_negative)
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
-        raise ValueError("settings.fov_deg is 0: pass a result's .settings, which hold the field "
-                         "of view used, or set fov_deg")
+        raise ValueError(
+            "settings.fov_deg is 0: pass a result's .settings, which hold the field "
+            "of view used, or set fov_deg"
+        )
     return get_unit(settings.unit).measure(image, reference, settings=settings)

@@ -32,8 +32,14 @@ class Checkpoint:
 
     def save(self, path) -> Path:
         path = Path(path)
-        meta = {"version": FORMAT_VERSION, "spp": self.spp, "pass_index": self.pass_index,
-                "seed": self.seed, "key": self.key, "passes": [list(p) for p in self.passes]}
+        meta = {
+            "version": FORMAT_VERSION,
+            "spp": self.spp,
+            "pass_index": self.pass_index,
+            "seed": self.seed,
+            "key": self.key,
+            "passes": [list(p) for p in self.passes],
+        }
         extra = {f"extra_{k}": v for k, v in (self.extra or {}).items()}
         if self.sums.extra is not None:
             extra["channel_sums"] = self.sums.extra  # the film's other channels (AOVs, alpha)
@@ -42,8 +48,13 @@ class Checkpoint:
 
         def write(tmp):
             with open(tmp, "wb") as f:
-                np.savez(f, weighted=self.sums.weighted, weight=self.sums.weight,
-                         meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), **extra)
+                np.savez(
+                    f,
+                    weighted=self.sums.weighted,
+                    weight=self.sums.weight,
+                    meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
+                    **extra,
+                )
                 f.flush()
                 os.fsync(f.fileno())  # the rename must never expose a file still in flight
 
@@ -51,7 +62,7 @@ class Checkpoint:
         return path
 
     @classmethod
-    def load(cls, path, *, key: str) -> "Checkpoint":
+    def load(cls, path, *, key: str) -> Checkpoint:
         """Load a checkpoint, refusing one made for other settings, another scene or size.
 
         Raises :class:`~progressive.errors.CheckpointUnreadable` or
@@ -61,24 +72,39 @@ class Checkpoint:
         try:
             with np.load(path) as data:
                 meta = json.loads(bytes(data["meta"]).decode())
-                sums = PassSums(data["weighted"].copy(), data["weight"].copy(),
-                                data["features"].copy() if "features" in data.files else None,
-                                extra=data["channel_sums"].copy()
-                                if "channel_sums" in data.files else None)
-                extra = {k[len("extra_"):]: data[k].copy() for k in data.files
-                         if k.startswith("extra_")}
+                sums = PassSums(
+                    data["weighted"].copy(),
+                    data["weight"].copy(),
+                    data["features"].copy() if "features" in data.files else None,
+                    extra=data["channel_sums"].copy() if "channel_sums" in data.files else None,
+                )
+                extra = {
+                    k[len("extra_") :]: data[k].copy() for k in data.files if k.startswith("extra_")
+                }
         except FileNotFoundError:
             raise
         except Exception as exc:  # a truncated or foreign file
-            raise CheckpointUnreadable(f"checkpoint {path} is unreadable ({type(exc).__name__}); "
-                                       "delete it to start over") from None
+            raise CheckpointUnreadable(
+                f"checkpoint {path} is unreadable ({type(exc).__name__}); delete it to start over"
+            ) from None
         if meta.get("version") != FORMAT_VERSION:
-            raise CheckpointUnreadable(f"checkpoint {path} has format {meta.get('version')}, "
-                                       f"expected {FORMAT_VERSION}; delete it to start over")
+            raise CheckpointUnreadable(
+                f"checkpoint {path} has format {meta.get('version')}, "
+                f"expected {FORMAT_VERSION}; delete it to start over"
+            )
         if meta["key"] != key:
-            raise CheckpointMismatch(f"checkpoint {path} was made with other settings or another "
-                                     "scene; use the same scene, seed and settings, or delete it "
-                                     "to start over")
+            raise CheckpointMismatch(
+                f"checkpoint {path} was made with other settings or another "
+                "scene; use the same scene, seed and settings, or delete it "
+                "to start over"
+            )
         passes = tuple(PassRecord(*p) for p in meta["passes"])
-        return cls(sums, int(meta["spp"]), int(meta["pass_index"]), passes, int(meta["seed"]),
-                   meta["key"], extra or None)
+        return cls(
+            sums,
+            int(meta["spp"]),
+            int(meta["pass_index"]),
+            passes,
+            int(meta["seed"]),
+            meta["key"],
+            extra or None,
+        )

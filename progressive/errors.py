@@ -50,8 +50,16 @@ class ClusterStartFailed(RuntimeError):
 
 #: Exceptions that mean "the input is wrong": the CLI reports them in one line, exit code 2,
 #: and a batch reports them without the exception's type.
-USER_ERRORS = (ValueError, TypeError, FileNotFoundError, PermissionError, IsADirectoryError,
-               NotADirectoryError, KeyError, DenoiserUnavailable)
+USER_ERRORS = (
+    ValueError,
+    TypeError,
+    FileNotFoundError,
+    PermissionError,
+    IsADirectoryError,
+    NotADirectoryError,
+    KeyError,
+    DenoiserUnavailable,
+)
 
 
 def one_line(exc: BaseException, *, with_type: bool | None = None) -> str:

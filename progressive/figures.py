@@ -30,8 +30,13 @@ def convergence_figure(result, *, figsize=(6, 4), dpi=100, compact: bool = False
         ax.loglog(*zip(*pts), "o-", label="estimated error (the stop's)")
     judged = (result.denoise or {}).get("passes", [])
     if judged:
-        ax.loglog([r["spp_total"] for r in judged], [r["estimated_error"] for r in judged], "s",
-                  mfc="none", label=f"denoised frame ({result.denoise['denoiser']}, SURE)")
+        ax.loglog(
+            [r["spp_total"] for r in judged],
+            [r["estimated_error"] for r in judged],
+            "s",
+            mfc="none",
+            label=f"denoised frame ({result.denoise['denoiser']}, SURE)",
+        )
         raw = [(r["spp_total"], r["raw_error"]) for r in judged if r["raw_error"]]
         if raw:
             ax.loglog(*zip(*raw), "x", color="gray", label="raw frame")

@@ -18,12 +18,12 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 
 #: Phases of a guarded run, in order; see the module docstring.
 PHASES = ("startup", "loop", "saving")
 
-_ACTIVE: list["InterruptGuard"] = []
+_ACTIVE: list[InterruptGuard] = []
 
 
 class InterruptGuard:
@@ -42,8 +42,13 @@ class InterruptGuard:
         ``startup``, ``loop`` or ``saving`` (see :data:`PHASES`).
     """
 
-    def __init__(self, *, signals=(signal.SIGINT,), on_first: Callable[[], None] | None = None,
-                 stop_event: threading.Event | None = None):
+    def __init__(
+        self,
+        *,
+        signals=(signal.SIGINT,),
+        on_first: Callable[[], None] | None = None,
+        stop_event: threading.Event | None = None,
+    ):
         self.signals = tuple(signals)
         self.on_first = on_first
         self.stop_event = stop_event if stop_event is not None else threading.Event()
@@ -72,7 +77,7 @@ class InterruptGuard:
         if self._rendering or self.phase == "startup":
             raise KeyboardInterrupt
 
-    def install(self) -> "InterruptGuard":
+    def install(self) -> InterruptGuard:
         """Install the handlers (main thread only) and make this the active guard."""
         for s in self.signals:
             self._previous[s] = signal.signal(s, self._handle)
@@ -87,7 +92,7 @@ class InterruptGuard:
         if self in _ACTIVE:
             _ACTIVE.remove(self)
 
-    def __enter__(self) -> "InterruptGuard":
+    def __enter__(self) -> InterruptGuard:
         return self.install()
 
     def __exit__(self, *exc) -> None:
@@ -120,8 +125,10 @@ def guard(stop_event: threading.Event | None = None) -> Iterator[InterruptGuard]
         yield current
         return
     g = InterruptGuard(stop_event=stop_event)
-    own = (threading.current_thread() is threading.main_thread()
-           and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    own = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    )
     if not own:
         yield g
         return

@@ -72,24 +72,29 @@ def summary(result) -> list[str]:
     """The facts a notebook prints beside the image, one line each."""
     s = result.settings
     target = s.target()
-    lines = [f"{result.spp} spp, {result.stop_reason}, {len(result.passes)} passes in "
-             f"{result.wall_s:.1f} s" + (f" (resumed from {result.resumed_from_spp} spp)"
-                                          if result.resumed_from_spp else "")]
+    lines = [
+        f"{result.spp} spp, {result.stop_reason}, {len(result.passes)} passes in "
+        f"{result.wall_s:.1f} s"
+        + (f" (resumed from {result.resumed_from_spp} spp)" if result.resumed_from_spp else "")
+    ]
     estimate = provenance.format_value(result.estimated_error, s.unit)
     goal = provenance.format_value(target["threshold"], s.unit)
     if target["quality_jod"] is not None and get_unit(s.unit).jod_of(1.0) is None:
         goal += f" ({float(target['quality_jod']):.3g} JOD)"  # an error unit's JOD target
-    lines.append(f"estimate {estimate} against target {goal}: "
-                 f"{provenance.unit_label(s.unit)}")
+    lines.append(f"estimate {estimate} against target {goal}: {provenance.unit_label(s.unit)}")
     if s.viewing == "life-size":
-        lines.append(f"viewed life-size ({result.ppd:.3g} ppd), {s.luminance_scale:g} cd/m^2 "
-                     "per unit")
+        lines.append(
+            f"viewed life-size ({result.ppd:.3g} ppd), {s.luminance_scale:g} cd/m^2 per unit"
+        )
     else:
-        lines.append(f"viewed on a display at {result.ppd:.3g} ppd, {s.luminance_scale:g} cd/m^2"
-                     " per unit")
+        lines.append(
+            f"viewed on a display at {result.ppd:.3g} ppd, {s.luminance_scale:g} cd/m^2 per unit"
+        )
     if result.denoise:
-        lines.append(f"denoised ({result.denoise.get('denoiser', s.denoise)}): the "
-                     f"{result.denoise.get('output', '?')} frame is the image")
+        lines.append(
+            f"denoised ({result.denoise.get('denoiser', s.denoise)}): the "
+            f"{result.denoise.get('output', '?')} frame is the image"
+        )
     if result.variant:
         lines.append(f"preset {s.preset or '(none)'}, seed {result.seed}, {result.variant}")
     else:
@@ -103,7 +108,9 @@ def result_html(result) -> str:
     picture = _img(_png(thumbnail(result.image)), f"the render, {w} x {h}")
     text = "<br/>".join(html.escape(line) for line in summary(result))
     curve = _img(_curve_png(result), "estimated error against spp") if result.passes else ""
-    return ('<div style="display:flex;flex-wrap:wrap;gap:1em;align-items:flex-start">'
-            f'<div>{picture}</div>'
-            f'<div><div style="font-family:monospace;font-size:90%">'
-            f'<b>RenderResult</b> {w} x {h}<br/>{text}</div>{curve}</div></div>')
+    return (
+        '<div style="display:flex;flex-wrap:wrap;gap:1em;align-items:flex-start">'
+        f"<div>{picture}</div>"
+        f'<div><div style="font-family:monospace;font-size:90%">'
+        f"<b>RenderResult</b> {w} x {h}<br/>{text}</div>{curve}</div></div>"
+    )

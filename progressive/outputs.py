@@ -22,8 +22,18 @@ from metric_core.io import atomic_write, write_exr
 from . import provenance
 from .figures import convergence_figure
 
-__all__ = ["check_output", "convergence_figure", "output_paths", "remove_temporaries",
-           "strict_json", "write_exr", "write_json", "write_maps", "write_plot", "write_render"]
+__all__ = [
+    "check_output",
+    "convergence_figure",
+    "output_paths",
+    "remove_temporaries",
+    "strict_json",
+    "write_exr",
+    "write_json",
+    "write_maps",
+    "write_plot",
+    "write_render",
+]
 
 
 def strict_json(value):
@@ -61,9 +71,15 @@ AUX_KINDS = ("noisy", "albedo", "normal")
 def output_paths(out) -> list[Path]:
     """Every file a render to ``OUT.exr`` may write: the EXR, JSON, checkpoint, plot and maps."""
     out = Path(out)
-    return [out, out.with_suffix(".json"), out.with_suffix(".ckpt.npz"), out.with_suffix(".png"),
-            out.with_suffix(".error.png"), out.with_suffix(".spp.png"),
-            *(out.with_suffix(f".{kind}.exr") for kind in AUX_KINDS)]
+    return [
+        out,
+        out.with_suffix(".json"),
+        out.with_suffix(".ckpt.npz"),
+        out.with_suffix(".png"),
+        out.with_suffix(".error.png"),
+        out.with_suffix(".spp.png"),
+        *(out.with_suffix(f".{kind}.exr") for kind in AUX_KINDS),
+    ]
 
 
 def check_writable_folder(folder, *, what: str) -> Path:
@@ -81,8 +97,9 @@ def check_writable_folder(folder, *, what: str) -> Path:
     try:
         fd, probe = tempfile.mkstemp(prefix=".progressive-probe.", dir=folder)
     except OSError as exc:
-        raise PermissionError(f"{what}: cannot create files in {folder} "
-                              f"({exc.strerror or exc})") from None
+        raise PermissionError(
+            f"{what}: cannot create files in {folder} ({exc.strerror or exc})"
+        ) from None
     os.close(fd)
     os.unlink(probe)
     return folder
@@ -108,8 +125,9 @@ def check_output(out, *, create: bool = True) -> Path:
         except FileExistsError:
             raise NotADirectoryError(f"output folder {folder} is a file") from None
         except OSError as exc:
-            raise PermissionError(f"cannot create output folder {folder}: "
-                                  f"{exc.strerror or exc}") from None
+            raise PermissionError(
+                f"cannot create output folder {folder}: {exc.strerror or exc}"
+            ) from None
     check_writable_folder(folder, what=f"output {out} cannot be written")
     return out
 
@@ -181,9 +199,11 @@ def write_maps(out: Path, result) -> list[Path]:
     t = result.settings.tile_px
     # A frame of pure noise has no finite region estimate: there is no map to draw.
     if result.tile_errors is not None and np.isfinite(result.tile_errors).any():
-        written.append(write_map_png(out.with_suffix(".error.png"), result.tile_errors,
-                                     vmin=0.0, scale_px=t))
+        written.append(
+            write_map_png(out.with_suffix(".error.png"), result.tile_errors, vmin=0.0, scale_px=t)
+        )
     if result.spp_map is not None:
-        written.append(write_map_png(out.with_suffix(".spp.png"), np.log2(result.spp_map),
-                                     colormap="viridis"))
+        written.append(
+            write_map_png(out.with_suffix(".spp.png"), np.log2(result.spp_map), colormap="viridis")
+        )
     return written

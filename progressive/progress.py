@@ -16,7 +16,9 @@ SMOOTHING = 0.35
 #: Seconds between plain lines when stderr is not a terminal (a log file, a pipe).
 LINE_INTERVAL_S = 5.0
 
-BAR_FORMAT = "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} spp [{elapsed}<{remaining}{postfix}]"
+BAR_FORMAT = (
+    "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} spp [{elapsed}<{remaining}{postfix}]"
+)
 
 
 def in_notebook() -> bool:
@@ -84,8 +86,9 @@ class _Total:
             self.value = float(target)
             self.predicted = estimated
         else:
-            self.value = math.exp((1 - SMOOTHING) * math.log(self.value)
-                                  + SMOOTHING * math.log(target))
+            self.value = math.exp(
+                (1 - SMOOTHING) * math.log(self.value) + SMOOTHING * math.log(target)
+            )
         self.value = min(max(self.value, event.spp, 1), event.max_spp)
         return int(round(self.value))
 
@@ -100,8 +103,9 @@ class ProgressBar:
     part of the frame, and one at the end.
     """
 
-    def __init__(self, *, desc: str = "render", disable: bool = False, stream=None,
-                 clock=time.monotonic):
+    def __init__(
+        self, *, desc: str = "render", disable: bool = False, stream=None, clock=time.monotonic
+    ):
         self.desc = desc
         self.stream = stream if stream is not None else sys.stderr
         self.disable = disable
@@ -123,8 +127,14 @@ class ProgressBar:
             # also loads asyncio).
             from tqdm import tqdm
 
-            self._bar = tqdm(total=1, desc=self.desc, unit="spp", dynamic_ncols=True,
-                             file=self.stream, bar_format=BAR_FORMAT)
+            self._bar = tqdm(
+                total=1,
+                desc=self.desc,
+                unit="spp",
+                dynamic_ncols=True,
+                file=self.stream,
+                bar_format=BAR_FORMAT,
+            )
         return self._bar
 
     def _notebook_bar(self):
@@ -136,17 +146,22 @@ class ProgressBar:
             if getattr(tqdm.notebook, "IProgress", None) is None:
                 self._notebook = False
                 return None
-            self._bar = tqdm.notebook.tqdm(total=1, desc=self.desc, unit="spp",
-                                           bar_format=BAR_FORMAT)
+            self._bar = tqdm.notebook.tqdm(
+                total=1, desc=self.desc, unit="spp", bar_format=BAR_FORMAT
+            )
         return self._bar
 
     def _postfix(self, event: ProgressEvent) -> str:
         if _higher_is_better(event):  # a quality (JOD): "9.52 JOD estimated, target 9.5 JOD"
-            post = (f"pass {event.pass_index}, {_error_text(event)} estimated, target "
-                    f"{_format(event, event.threshold, 'g')}")
+            post = (
+                f"pass {event.pass_index}, {_error_text(event)} estimated, target "
+                f"{_format(event, event.threshold, 'g')}"
+            )
         else:
-            post = (f"pass {event.pass_index}, err {_error_text(event)}/"
-                    f"{_format(event, event.threshold, 'g')}")
+            post = (
+                f"pass {event.pass_index}, err {_error_text(event)}/"
+                f"{_format(event, event.threshold, 'g')}"
+            )
         if event.active_share < 1 and not event.done:
             post += f", active {event.active_share:.0%}"
         if event.done:
@@ -180,8 +195,16 @@ class ProgressBar:
         # Also the first pass that samples only part of the frame: the adaptive phase began.
         regions_began = event.active_share < 1 and not event.done and not self._regions_shown
         self._regions_shown |= regions_began
-        if (event.done or regions_began or self._last_line is None
-                or now - self._last_line >= LINE_INTERVAL_S):
+        if (
+            event.done
+            or regions_began
+            or self._last_line is None
+            or now - self._last_line >= LINE_INTERVAL_S
+        ):
             self._last_line = now
-            print(f"{self.desc}: {event.spp}/{total} spp, {self._postfix(event)}, "
-                  f"{event.elapsed_s:.1f} s", file=self.stream, flush=True)
+            print(
+                f"{self.desc}: {event.spp}/{total} spp, {self._postfix(event)}, "
+                f"{event.elapsed_s:.1f} s",
+                file=self.stream,
+                flush=True,
+            )

@@ -21,6 +21,7 @@ from pathlib import Path
 #: Every attribute this module writes starts with it.
 PREFIX = "progressive:"
 
+
 def _unit(name: str):
     """The registry's entry for ``name``, or None for a unit this install does not know (a
     file written by another version): its facts are still shown, from what the file says."""
@@ -61,7 +62,7 @@ def project_version() -> str:
 
 def _int_or_text(value: int):
     # EXR ints are 32-bit; a larger seed stays exact as text.
-    return int(value) if -2**31 <= int(value) < 2**31 else str(int(value))
+    return int(value) if -(2**31) <= int(value) < 2**31 else str(int(value))
 
 
 def attributes(result, *, scene: str = "", mitsuba: str = "") -> dict:
@@ -84,8 +85,9 @@ def attributes(result, *, scene: str = "", mitsuba: str = "") -> dict:
         "unit": s.unit,
         "unit_label": unit_label(s.unit),
         "target": float(target["threshold"]),
-        "target_quality_jod": (None if target["quality_jod"] is None
-                               else float(target["quality_jod"])),
+        "target_quality_jod": (
+            None if target["quality_jod"] is None else float(target["quality_jod"])
+        ),
         "quality_given": int(bool(target["quality_given"])),
         "viewing": s.viewing,
         "ppd": float(result.ppd),
@@ -98,8 +100,11 @@ def attributes(result, *, scene: str = "", mitsuba: str = "") -> dict:
         "resumed_from_spp": int(result.resumed_from_spp),
         "passes": len(result.passes),
         "wall_s": float(result.wall_s),
-        "denoise": (f"{denoise.get('denoiser', s.denoise)}, output {denoise.get('output', '?')}"
-                    if s.denoise != "none" else None),
+        "denoise": (
+            f"{denoise.get('denoiser', s.denoise)}, output {denoise.get('output', '?')}"
+            if s.denoise != "none"
+            else None
+        ),
         "settings": json.dumps(s.as_dict(), sort_keys=True),
         "sampling_hash": s.sampling_hash(),
     }
@@ -117,7 +122,7 @@ def read(path) -> dict:
     from metric_core.io import read_exr_attributes
 
     raw = read_exr_attributes(path, prefix=PREFIX)
-    facts = {name[len(PREFIX):]: value for name, value in raw.items()}
+    facts = {name[len(PREFIX) :]: value for name, value in raw.items()}
     if isinstance(facts.get("settings"), str):
         try:
             facts["settings"] = json.loads(facts["settings"])
@@ -132,17 +137,25 @@ def from_sidecar(data: dict) -> dict:
     target = data.get("target") or {}
     display = data.get("display") or {}
     facts = {
-        "spp": data.get("spp"), "stop_reason": data.get("stop_reason"),
-        "estimated_error": data.get("estimated_error"), "unit": s.get("unit"),
+        "spp": data.get("spp"),
+        "stop_reason": data.get("stop_reason"),
+        "estimated_error": data.get("estimated_error"),
+        "unit": s.get("unit"),
         "target": target.get("threshold", s.get("threshold")),
-        "target_quality_jod": target.get("quality_jod"), "viewing": display.get("viewing"),
-        "ppd": display.get("ppd_used"), "fov_deg": display.get("fov_deg"),
+        "target_quality_jod": target.get("quality_jod"),
+        "viewing": display.get("viewing"),
+        "ppd": display.get("ppd_used"),
+        "fov_deg": display.get("fov_deg"),
         "luminance_scale_cd_m2": display.get("luminance_scale_cd_m2"),
-        "preset": s.get("preset"), "seed": data.get("seed"), "variant": data.get("variant"),
-        "scene": data.get("scene"), "scene_hash": data.get("scene_key"),
+        "preset": s.get("preset"),
+        "seed": data.get("seed"),
+        "variant": data.get("variant"),
+        "scene": data.get("scene"),
+        "scene_hash": data.get("scene_key"),
         "resumed_from_spp": data.get("resumed_from_spp"),
         "passes": len(data["passes"]) if isinstance(data.get("passes"), list) else None,
-        "wall_s": data.get("wall_s"), "settings": s or None,
+        "wall_s": data.get("wall_s"),
+        "settings": s or None,
     }
     if facts["unit"]:
         facts["unit_label"] = unit_label(facts["unit"])
@@ -191,8 +204,11 @@ def describe(facts: dict) -> list[tuple[str, str]]:
         if entry is not None and entry.jod_of(1.0) is not None:
             jod = None  # the target is a JOD already: "9.50 JOD", not "9.50 JOD (quality 9.5 JOD)"
         if jod is not None:
-            target += (f" (quality {float(jod):.3g} JOD)" if facts.get("quality_given", 1)
-                       else f" (about {float(jod):.3g} JOD by the calibration)")
+            target += (
+                f" (quality {float(jod):.3g} JOD)"
+                if facts.get("quality_given", 1)
+                else f" (about {float(jod):.3g} JOD by the calibration)"
+            )
         add("target", target)
     ppd = f"{float(facts['ppd']):.3g} ppd" if facts.get("ppd") is not None else ""
     if facts.get("viewing") == "life-size":

@@ -73,8 +73,10 @@ class QualityCalibration:
         for name, jod, threshold in self.tables:
             if name == unit:
                 return jod, threshold
-        raise ValueError(f"quality (JOD) has no calibration for unit \"{unit}\" (calibrated: "
-                         f"{', '.join(t[0] for t in self.tables)}): give a threshold instead")
+        raise ValueError(
+            f'quality (JOD) has no calibration for unit "{unit}" (calibrated: '
+            f"{', '.join(t[0] for t in self.tables)}): give a threshold instead"
+        )
 
     def jod_range(self, unit: str | None = None) -> tuple[float, float]:
         jod, _ = self._table(unit)
@@ -87,8 +89,10 @@ class QualityCalibration:
         lo, hi = jod[0], jod[-1]
         q = float(quality_jod)
         if not (math.isfinite(q) and lo <= q <= hi):
-            raise ValueError(f"quality must be a JOD between {lo:g} and {hi:g} (the calibrated "
-                             f"range; 10 = no visible difference), got {quality_jod!r}")
+            raise ValueError(
+                f"quality must be a JOD between {lo:g} and {hi:g} (the calibrated "
+                f"range; 10 = no visible difference), got {quality_jod!r}"
+            )
         return float(10 ** np.interp(q, jod, np.log10(threshold)))
 
     def denoised_margin(self, quality_jod: float | None, unit: str | None = None) -> float:
@@ -126,8 +130,10 @@ def calibration() -> QualityCalibration:
         tables.setdefault("relative", _rows(data["relative_table"]))
     if "denoised_table" in data:
         tables[f"{data['unit']}+denoised"] = _rows(data["denoised_table"])
-    return QualityCalibration(unit=data["unit"],
-                              unit_options=tuple(sorted(data["unit_options"].items())),
-                              tables=tuple((name, *rows) for name, rows in tables.items()),
-                              statistic=data["statistic"],
-                              source=data["source"])
+    return QualityCalibration(
+        unit=data["unit"],
+        unit_options=tuple(sorted(data["unit_options"].items())),
+        tables=tuple((name, *rows) for name, rows in tables.items()),
+        statistic=data["statistic"],
+        source=data["source"],
+    )

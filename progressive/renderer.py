@@ -42,12 +42,16 @@ class PassSums:
     features: np.ndarray | None = None
     extra: np.ndarray | None = None
 
-    def __add__(self, other: "PassSums") -> "PassSums":
+    def __add__(self, other: PassSums) -> PassSums:
         def both(x, y):
             return None if x is None or y is None else x + y
 
-        return PassSums(self.weighted + other.weighted, self.weight + other.weight,
-                        both(self.features, other.features), both(self.extra, other.extra))
+        return PassSums(
+            self.weighted + other.weighted,
+            self.weight + other.weight,
+            both(self.features, other.features),
+            both(self.extra, other.extra),
+        )
 
     def develop_features(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Albedo (in [0, 1]) and shading normal (in [-1, 1]), H x W x 3 float32 each, or None.
@@ -58,8 +62,10 @@ class PassSums:
             return None
         safe = np.where(self.weight > 0, self.weight, 1.0)[..., None]
         f = self.features / safe
-        return (np.clip(f[..., :3], 0, 1).astype(np.float32),
-                np.clip(f[..., 3:6], -1, 1).astype(np.float32))
+        return (
+            np.clip(f[..., :3], 0, 1).astype(np.float32),
+            np.clip(f[..., 3:6], -1, 1).astype(np.float32),
+        )
 
     def develop_extra(self) -> np.ndarray | None:
         """The extra channels developed like the colour (over the weight), or None."""

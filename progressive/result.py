@@ -10,6 +10,7 @@ import numpy as np
 
 from .settings import Settings
 
+
 @dataclass(frozen=True)
 class ProgressEvent:
     """Sent after every pass (and once at the end, with ``done=True``)."""
@@ -145,11 +146,13 @@ class RenderResult:
             colour, names = y[..., None], ("Y",)
         else:
             colour = image if image.ndim == 3 else image[..., None]
-            names = ("R", "G", "B")[:colour.shape[-1]]
+            names = ("R", "G", "B")[: colour.shape[-1]]
         if self.extra_image is None or not self.extra_channels:
             return colour, names
-        return (np.concatenate([colour, self.extra_image.astype(np.float32)], axis=-1),
-                names + tuple(self.extra_channels))
+        return (
+            np.concatenate([colour, self.extra_image.astype(np.float32)], axis=-1),
+            names + tuple(self.extra_channels),
+        )
 
     def _repr_html_(self) -> str:
         """What a notebook shows: the image (downscaled), spp, estimate against target, curve."""
@@ -164,9 +167,10 @@ class RenderResult:
 
     def to_json_dict(self) -> dict:
         """Everything but the image, JSON-ready (the CLI's sidecar)."""
-        skip = ("image", "spp_map", "tile_errors", "noisy_image", "albedo", "normal",
-                "extra_image")
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
+        skip = ("image", "spp_map", "tile_errors", "noisy_image", "albedo", "normal", "extra_image")
+        out = {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip
+        }
         out["settings"] = self.settings.as_dict()
         # What the stop promised and for which viewing: the target in JOD and in the stop's
         # unit, and the display (issue 11).

@@ -52,8 +52,16 @@ DENOISE_CHOICES = ("none", *DENOISERS)
 CONTROLLER_MODELS = tuple(name for name, m in MODELS.items() if m.spectral)
 
 
-def setting(default, doc: str, *, details: str = "", choices=None, sampling: bool = True,
-            output: bool = True, hash_default: bool = True):
+def setting(
+    default,
+    doc: str,
+    *,
+    details: str = "",
+    choices=None,
+    sampling: bool = True,
+    output: bool = True,
+    hash_default: bool = True,
+):
     """One field of :class:`Settings`: its default and everything the entry points derive.
 
     ``doc`` is one line (the CLI's help, the plugin's table, ``docs/settings.md``), ``details``
@@ -64,9 +72,17 @@ def setting(default, doc: str, *, details: str = "", choices=None, sampling: boo
     ``hash_default=False``: a setting added later, left out of both while at its default so that
     earlier checkpoints and outputs stay valid.
     """
-    return dataclasses.field(default=default, metadata={
-        "doc": doc, "details": details, "choices": choices, "sampling": sampling,
-        "output": output, "hash_default": hash_default})
+    return dataclasses.field(
+        default=default,
+        metadata={
+            "doc": doc,
+            "details": details,
+            "choices": choices,
+            "sampling": sampling,
+            "output": output,
+            "hash_default": hash_default,
+        },
+    )
 
 
 @dataclass(frozen=True)
@@ -84,93 +100,132 @@ class Settings:
     """
 
     unit: str = setting(
-        "jod", "the stop's unit, one of the registry's (progressive.units)",
+        "jod",
+        "the stop's unit, one of the registry's (progressive.units)",
         choices=unit_names,
         details="``jod``: the JOD a person would give the frame against the converged image, "
         "estimated without a reference (:mod:`progressive.units.jod`); its target is the "
         "quality itself. ``visibility``: RMS visible difference in multiples of the detection "
         "threshold (:mod:`metric_core.visibility`, with the quality calibration's options); "
-        "``relative``: Models 1/3's relative perceptual RMS error (0.05 = 5%).")
+        "``relative``: Models 1/3's relative perceptual RMS error (0.05 = 5%).",
+    )
     quality: float = setting(
-        0.0, "target in JOD (ColorVideoVDP; 10 = no visible difference; draft 8, preview 9, "
-        "final 9.5), the stop's threshold in its unit; 0 = none", sampling=False,
+        0.0,
+        "target in JOD (ColorVideoVDP; 10 = no visible difference; draft 8, preview 9, "
+        "final 9.5), the stop's threshold in its unit; 0 = none",
+        sampling=False,
         details="In the ``jod`` unit the threshold is the quality itself; the error units map it "
         "through their tables in :mod:`progressive.quality` (the visibility unit's crossings "
         "spread about 2x, the relative unit's 5-6x). It wins over a ``threshold`` given beside "
-        "it. The built-in default target is 9.0 JOD.")
+        "it. The built-in default target is 9.0 JOD.",
+    )
     model: str = setting(
-        "model3", "metric of the relative unit: model3 (Daly, absolute luminance), model1 "
-        "(Mannos-Sakrison) or fft", choices=lambda: CONTROLLER_MODELS,
-        details="See ``progressive compare --list-models``.")
+        "model3",
+        "metric of the relative unit: model3 (Daly, absolute luminance), model1 "
+        "(Mannos-Sakrison) or fft",
+        choices=lambda: CONTROLLER_MODELS,
+        details="See ``progressive compare --list-models``.",
+    )
     threshold: float = setting(
         DEFAULT_QUALITY_JOD,
         "the stop's target in unit: an error unit stops at or below it, the jod unit at or "
         "above (a threshold given without unit or quality: the relative unit, e.g. 0.05)",
-        sampling=False, details="Set from ``quality`` when that is given.")
+        sampling=False,
+        details="Set from ``quality`` when that is given.",
+    )
     min_spp: int = setting(4, "samples per pixel before the stop may trigger", sampling=False)
     max_spp: int = setting(4096, "the hard cap, samples per pixel", sampling=False)
     initial_spp: int = setting(2, "samples per pixel of the first pass")
     schedule: str = setting(
-        "predictive", "pass sizes: predictive (doubling until there is an estimate, then top-ups "
+        "predictive",
+        "pass sizes: predictive (doubling until there is an estimate, then top-ups "
         "to the estimated need), doubling, or fixed (passes of increment_spp)",
         choices=lambda: SCHEDULES,
         details="``doubling``: each pass as large as all before it, so the frame-to-frame change "
         "is the remaining error; ``fixed``: the change is corrected by ``sqrt(N / k)``; "
-        "``predictive``: each top-up between a quarter of and all of what the image has.")
+        "``predictive``: each top-up between a quarter of and all of what the image has.",
+    )
     increment_spp: int = setting(4, "pass size of the fixed schedule, samples per pixel")
     time_limit_s: float = setting(
-        0.0, "wall-clock cap in seconds, 0 = none", sampling=False,
+        0.0,
+        "wall-clock cap in seconds, 0 = none",
+        sampling=False,
         details="A pass that would overshoot it is shrunk. ``progressive.render``'s and the "
-        "plugin's spelling is ``time_limit``.")
+        "plugin's spelling is ``time_limit``.",
+    )
     luminance_scale: float = setting(
-        100.0, "cd/m^2 per render unit (1.0 white = 100 cd/m^2 on the display by default)")
+        100.0, "cd/m^2 per render unit (1.0 white = 100 cd/m^2 on the display by default)"
+    )
     viewing: str = setting(
-        "display", "display (ppd pixels per degree) or life-size (the image subtends the "
+        "display",
+        "display (ppd pixels per degree) or life-size (the image subtends the "
         "sensor's own horizontal field of view, the paper's convention)",
-        choices=lambda: VIEWINGS)
+        choices=lambda: VIEWINGS,
+    )
     ppd: float = setting(
-        60.0, "pixels per degree of the display (60: a desktop monitor at arm's length); giving "
+        60.0,
+        "pixels per degree of the display (60: a desktop monitor at arm's length); giving "
         "it means viewing = display",
-        details="60 is a 24-inch 1440p monitor at 0.7 m, or a 27-inch 1440p one at 0.75 m.")
+        details="60 is a 24-inch 1440p monitor at 0.7 m, or a 27-inch 1440p one at 0.75 m.",
+    )
     fov_deg: float = setting(
-        0.0, "life-size field of view, degrees; 0 = the sensor's",
-        details="A result's settings always hold the value used.")
+        0.0,
+        "life-size field of view, degrees; 0 = the sensor's",
+        details="A result's settings always hold the value used.",
+    )
     estimator: str = setting(
-        "complex", "relative unit: complex (energy of the CSF-filtered frame difference) or "
+        "complex",
+        "relative unit: complex (energy of the CSF-filtered frame difference) or "
         "magnitude (the paper's FFT-magnitude distance, which under-reads at low spp)",
-        choices=lambda: ESTIMATORS)
+        choices=lambda: ESTIMATORS,
+    )
     calibration: float = setting(
-        1.0, "factor on the raw estimate (measured in the benchmarks; 1 = uncalibrated)")
-    csf: str = setting("", "relative unit: CSF override by name; \"\" = the model's own")
+        1.0, "factor on the raw estimate (measured in the benchmarks; 1 = uncalibrated)"
+    )
+    csf: str = setting("", 'relative unit: CSF override by name; "" = the model\'s own')
     decay_guard: bool = setting(
-        True, "floor each estimate at 0.7 x the last one x sqrt(N_before / N_after)",
+        True,
+        "floor each estimate at 0.7 x the last one x sqrt(N_before / N_after)",
         details="Error cannot fall much faster than 1/sqrt(N), so a faster fall means both "
-        "frames missed a rare path.")
+        "frames missed a rare path.",
+    )
     adaptive: bool = setting(
-        False, "region-adaptive: after a whole-frame start, sample only the regions whose own "
+        False,
+        "region-adaptive: after a whole-frame start, sample only the regions whose own "
         "estimate is above the threshold (needs a box filter)",
-        details=":mod:`progressive.loop.adaptive`.")
+        details=":mod:`progressive.loop.adaptive`.",
+    )
     tile_px: int = setting(16, "side of an adaptive region, pixels")
     region_min_spp: int = setting(
-        16, "samples per pixel of the whole-frame start (every region gets at least this many)")
+        16, "samples per pixel of the whole-frame start (every region gets at least this many)"
+    )
     denoise: str = setting(
-        "none", "none, or oidn: stop when the denoised frame (Intel Open Image Denoise, with "
-        "albedo and normal) looks converged, and return it", choices=lambda: DENOISE_CHOICES,
+        "none",
+        "none, or oidn: stop when the denoised frame (Intel Open Image Denoise, with "
+        "albedo and normal) looks converged, and return it",
+        choices=lambda: DENOISE_CHOICES,
         details="The stop then judges the *denoised* frame in its own ``unit`` "
-        "(:mod:`progressive.loop.denoised`). Whole-frame loop only (not with ``adaptive``).")
+        "(:mod:`progressive.loop.denoised`). Whole-frame loop only (not with ``adaptive``).",
+    )
     denoise_min_spp: int = setting(
-        STOP_MIN_SPP, "with denoise: the samples per pixel from which the denoised estimate may "
-        "stop a render", hash_default=False,
+        STOP_MIN_SPP,
+        "with denoise: the samples per pixel from which the denoised estimate may stop a render",
+        hash_default=False,
         details="Below 32 SURE scatters too much to stop on (``benchmarks/RESULTS.md``); earlier "
-        "stops are the raw estimate's.")
+        "stops are the raw estimate's.",
+    )
     tev: str = setting(
-        "", "HOST:PORT of a running tev viewer that is sent every pass's frame and its "
-        "estimated error per region; \"\" = none", sampling=False, output=False,
+        "",
+        "HOST:PORT of a running tev viewer that is sent every pass's frame and its "
+        'estimated error per region; "" = none',
+        sampling=False,
+        output=False,
         details="(:mod:`progressive.live`). It never changes the image: checkpoints and batch "
-        "results made without it stay valid.")
+        "results made without it stay valid.",
+    )
     preset: str = setting(
-        "", "the preset (or config file) these settings started from; \"\" = none",
-        sampling=False)
+        "", 'the preset (or config file) these settings started from; "" = none', sampling=False
+    )
 
     def __post_init__(self):
         validate(self)
@@ -178,7 +233,7 @@ class Settings:
         for key, value in _derived(self).items():
             object.__setattr__(self, key, value)
 
-    def replace(self, **changes) -> "Settings":
+    def replace(self, **changes) -> Settings:
         """A copy with ``changes`` applied (``None`` values are ignored), validated.
 
         A new ``threshold`` (in the current unit) without a ``quality`` drops the quality target.
@@ -187,10 +242,12 @@ class Settings:
         _check_keys(changes, source="settings")
         if "threshold" in changes and "quality" not in changes:
             changes["quality"] = 0.0
-        return dataclasses.replace(self, **{k: _coerce(k, v, "settings") for k, v in changes.items()})
+        return dataclasses.replace(
+            self, **{k: _coerce(k, v, "settings") for k, v in changes.items()}
+        )
 
     @classmethod
-    def from_layers(cls, base: dict, user: dict, given: dict) -> "Settings":
+    def from_layers(cls, base: dict, user: dict, given: dict) -> Settings:
         """Settings from ``base`` (a preset's values, or none), then ``given`` over them, under
         the rules between settings. ``user`` is what the caller stated (its config file and
         ``given``), which the rules read:
@@ -225,14 +282,20 @@ class Settings:
         if self.viewing == "display":
             return {"ppd": self.ppd}
         if not self.fov_deg > 0:
-            raise ValueError("life-size viewing needs a field of view: the sensor has none, "
-                             "so set fov_deg, or use viewing = \"display\" with ppd")
+            raise ValueError(
+                "life-size viewing needs a field of view: the sensor has none, "
+                'so set fov_deg, or use viewing = "display" with ppd'
+            )
         return {"fov_deg": self.fov_deg}
 
     def metric_kwargs(self) -> dict:
         """Keyword arguments for :func:`metric_core.prepare` under these settings (relative)."""
-        return dict(model=self.model, luminance_scale=self.luminance_scale,
-                    csf=self.csf or None, **self.view_kwargs())
+        return dict(
+            model=self.model,
+            luminance_scale=self.luminance_scale,
+            csf=self.csf or None,
+            **self.view_kwargs(),
+        )
 
     def visibility_kwargs(self) -> dict:
         """Keyword arguments for :func:`metric_core.prepare_visibility` (the visibility unit):
@@ -243,8 +306,12 @@ class Settings:
         """The stop's target in both units: JOD (given, or read back from the calibration) and
         the threshold in the stop's unit."""
         jod = self.quality if self.quality > 0 else get_unit(self.unit).quality_for(self.threshold)
-        return {"quality_jod": jod, "threshold": self.threshold, "unit": self.unit,
-                "quality_given": self.quality > 0}
+        return {
+            "quality_jod": jod,
+            "threshold": self.threshold,
+            "unit": self.unit,
+            "quality_given": self.quality > 0,
+        }
 
     def denoised_margin(self) -> float:
         """How much lower than :attr:`threshold` the *denoised* estimate must be for the stop to
@@ -255,14 +322,20 @@ class Settings:
 
     def display(self) -> dict:
         """The viewing the stop assumed, for the sidecar."""
-        return {"viewing": self.viewing, "ppd": self.ppd if self.viewing == "display" else None,
-                "fov_deg": self.fov_deg if self.viewing == "life-size" else None,
-                "luminance_scale_cd_m2": self.luminance_scale}
+        return {
+            "viewing": self.viewing,
+            "ppd": self.ppd if self.viewing == "display" else None,
+            "fov_deg": self.fov_deg if self.viewing == "life-size" else None,
+            "luminance_scale_cd_m2": self.luminance_scale,
+        }
 
     def _hashed(self, kind: str) -> dict:
-        return {k: v for k, v in self.as_dict().items()
-                if _FIELDS[k].metadata[kind]
-                and (_FIELDS[k].metadata["hash_default"] or v != _FIELDS[k].default)}
+        return {
+            k: v
+            for k, v in self.as_dict().items()
+            if _FIELDS[k].metadata[kind]
+            and (_FIELDS[k].metadata["hash_default"] or v != _FIELDS[k].default)
+        }
 
     def output_items(self) -> dict:
         """The values that may change a finished render or its record (a batch's skip test)."""
@@ -285,13 +358,16 @@ QUALITY_UNIT = "jod"
 
 _FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 #: Each field's Python type, from its annotation.
-_TYPES = {name: {"str": str, "float": float, "int": int, "bool": bool}[str(f.type)]
-          for name, f in _FIELDS.items()}
+_TYPES = {
+    name: {"str": str, "float": float, "int": int, "bool": bool}[str(f.type)]
+    for name, f in _FIELDS.items()
+}
 #: Fields that change only what is shown while a render runs, never its image (declared with
 #: ``sampling=False, output=False``): left out of every hash that decides whether a checkpoint or
 #: a finished batch job is still valid.
-VIEW_ONLY = tuple(name for name, f in _FIELDS.items()
-                  if not f.metadata["sampling"] and not f.metadata["output"])
+VIEW_ONLY = tuple(
+    name for name, f in _FIELDS.items() if not f.metadata["sampling"] and not f.metadata["output"]
+)
 
 
 def _docstring() -> str:
@@ -355,8 +431,10 @@ def settings_table() -> str:
 def _check_keys(values: dict, *, source: str) -> None:
     for key in values:
         if key not in _FIELDS:
-            raise ValueError(f"{source}: unknown key '{key}'{closest_name(key, _FIELDS)} "
-                             f"(valid: {', '.join(_FIELDS)})")
+            raise ValueError(
+                f"{source}: unknown key '{key}'{closest_name(key, _FIELDS)} "
+                f"(valid: {', '.join(_FIELDS)})"
+            )
 
 
 def coerce(key: str, value, source: str):
@@ -381,15 +459,22 @@ _coerce = coerce
 
 def _choice(name, value, valid):
     if value not in valid:
-        raise ValueError(f"unknown {name} '{value}'{closest_name(str(value), valid)} "
-                         f"(valid: {', '.join(valid)})")
+        raise ValueError(
+            f"unknown {name} '{value}'{closest_name(str(value), valid)} (valid: {', '.join(valid)})"
+        )
 
 
 #: Most samples per pixel any spp setting may ask for: Mitsuba counts a pixel's samples (a
 #: sampler's ``sample_count``) in 32 bits.
 SPP_LIMIT = 2**32 - 1
-_SPP_KEYS = ("min_spp", "max_spp", "initial_spp", "increment_spp", "region_min_spp",
-             "denoise_min_spp")
+_SPP_KEYS = (
+    "min_spp",
+    "max_spp",
+    "initial_spp",
+    "increment_spp",
+    "region_min_spp",
+    "denoise_min_spp",
+)
 _POSITIVE_KEYS = ("luminance_scale", "ppd", "calibration")
 
 
@@ -405,8 +490,10 @@ def check_value(key: str, value) -> None:
         # limit would mean no limit, an infinite threshold an instant "converged".
         raise ValueError(f"{key} must be a finite number, got {value}")
     if key in _SPP_KEYS and not 1 <= value <= SPP_LIMIT:
-        raise ValueError(f"{key} must be a whole number of samples per pixel from 1 to "
-                         f"{SPP_LIMIT:,} (Mitsuba counts samples in 32 bits), got {value}")
+        raise ValueError(
+            f"{key} must be a whole number of samples per pixel from 1 to "
+            f"{SPP_LIMIT:,} (Mitsuba counts samples in 32 bits), got {value}"
+        )
     if key in _POSITIVE_KEYS and not value > 0:
         raise ValueError(f"{key} must be positive, got {value}")
     choices = {"schedule": SCHEDULES, "viewing": VIEWINGS, "estimator": ESTIMATORS}.get(key)
@@ -431,8 +518,12 @@ def _derived(s: Settings) -> dict:
     """The fields that follow from ``s``'s values (after :func:`validate`): each name in its
     registered spelling, the threshold of a quality."""
     unit = get_unit(s.unit)
-    derived = {"model": s.model.lower(), "unit": unit.name, "denoise": s.denoise.lower(),
-               "threshold": _threshold(s, unit)}
+    derived = {
+        "model": s.model.lower(),
+        "unit": unit.name,
+        "denoise": s.denoise.lower(),
+        "threshold": _threshold(s, unit),
+    }
     return {k: v for k, v in derived.items() if v != getattr(s, k)}
 
 
@@ -444,26 +535,36 @@ def validate(s: Settings) -> None:
     model = s.model.lower()
     if model not in CONTROLLER_MODELS:
         if model in MODELS:
-            raise ValueError(f"model '{model}' cannot drive the stop: it has no linear "
-                             f"CSF-filtered spectrum (use one of {', '.join(CONTROLLER_MODELS)})")
+            raise ValueError(
+                f"model '{model}' cannot drive the stop: it has no linear "
+                f"CSF-filtered spectrum (use one of {', '.join(CONTROLLER_MODELS)})"
+            )
         _choice("model", model, list(CONTROLLER_MODELS))
     unit = get_unit(s.unit)
     if not (s.quality >= 0 and s.quality != float("inf")):
         lo, hi = unit.jod_range()
-        raise ValueError(f"quality must be a JOD between {lo:g} and {hi:g} (e.g. 9.5), or 0 for "
-                         f"none, got {s.quality}")
+        raise ValueError(
+            f"quality must be a JOD between {lo:g} and {hi:g} (e.g. 9.5), or 0 for "
+            f"none, got {s.quality}"
+        )
     unit.check_target(_threshold(s, unit))
     if s.min_spp > s.max_spp:
-        raise ValueError(f"min_spp ({s.min_spp}) is larger than max_spp ({s.max_spp}): "
-                         "lower min_spp or raise max_spp")
+        raise ValueError(
+            f"min_spp ({s.min_spp}) is larger than max_spp ({s.max_spp}): "
+            "lower min_spp or raise max_spp"
+        )
     denoise = s.denoise.lower()
     _choice("denoise", denoise, list(DENOISE_CHOICES))
     if s.adaptive and not unit.supports_regions:
-        raise ValueError(f"adaptive = true needs per-region estimates, which the unit "
-                         f"'{unit.name}' does not have: turn adaptive off or use another unit")
+        raise ValueError(
+            f"adaptive = true needs per-region estimates, which the unit "
+            f"'{unit.name}' does not have: turn adaptive off or use another unit"
+        )
     if s.adaptive and denoise != "none":
-        raise ValueError(f"adaptive = true cannot be combined with denoise = \"{denoise}\": the "
-                         "denoised stop judges the whole frame; turn one of them off")
+        raise ValueError(
+            f'adaptive = true cannot be combined with denoise = "{denoise}": the '
+            "denoised stop judges the whole frame; turn one of them off"
+        )
     if s.csf:
         from metric_core.csf import get_csf
 
@@ -471,7 +572,7 @@ def validate(s: Settings) -> None:
 
 
 def _preset_files() -> dict:
-    return {p.name[:-len(".toml")]: p for p in PRESET_DIR.iterdir() if p.name.endswith(".toml")}
+    return {p.name[: -len(".toml")]: p for p in PRESET_DIR.iterdir() if p.name.endswith(".toml")}
 
 
 def preset_names() -> list[str]:
@@ -515,8 +616,9 @@ def load_preset(name: str) -> dict:
     for candidate in names:
         if candidate.lower() == str(name).lower():
             return {**load_file(files[candidate]), "preset": candidate}
-    raise ValueError(f"unknown preset '{name}'{closest_name(str(name), names)} "
-                     f"(valid: {', '.join(names)})")
+    raise ValueError(
+        f"unknown preset '{name}'{closest_name(str(name), names)} (valid: {', '.join(names)})"
+    )
 
 
 #: Public spellings outside :class:`Settings`, each for one field: ``progressive.render``'s
@@ -555,8 +657,9 @@ PRESET_NOT_GIVEN = _PresetNotGiven()
 _TARGET_KEYS = ("threshold", "quality")
 
 
-def with_scene_settings(*, preset=PRESET_NOT_GIVEN, config=None, overrides: dict | None = None,
-                        scene=None) -> tuple[str | None, dict]:
+def with_scene_settings(
+    *, preset=PRESET_NOT_GIVEN, config=None, overrides: dict | None = None, scene=None
+) -> tuple[str | None, dict]:
     """The ``preset`` and ``overrides`` of a render whose scene carries settings of its own.
 
     ``scene`` is the scene's ``perceptual`` integrator (anything with ``preset``, a name or

@@ -10,13 +10,19 @@ from pathlib import Path
 def corrupt_png(path: Path) -> Path:
     """A PNG whose header is whole and whose image data is not zlib data: libpng fails in the
     read with "IDAT: incorrect header check" (and prints that line itself)."""
+
     def chunk(kind: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + kind + data
-                + struct.pack(">I", zlib.crc32(kind + data)))
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
 
     header = struct.pack(">IIBBBBB", 32, 32, 8, 2, 0, 0, 0)  # 32 x 32, 8-bit RGB
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-                     + chunk(b"IDAT", b"not zlib data") + chunk(b"IEND", b""))
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", b"not zlib data")
+        + chunk(b"IEND", b"")
+    )
     return path
 
 

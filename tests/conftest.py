@@ -17,8 +17,14 @@ def make_hdr(rng: np.random.Generator, shape, *, sigma: float = 1.0, median: flo
     return (median * rng.lognormal(0.0, sigma, size=shape)).astype(np.float32)
 
 
-def smooth_scene(height: int, width: int, *, fov_deg: float = 35.0, contrast: float = 0.3,
-                 perturbation: float = 0.0) -> np.ndarray:
+def smooth_scene(
+    height: int,
+    width: int,
+    *,
+    fov_deg: float = 35.0,
+    contrast: float = 0.3,
+    perturbation: float = 0.0,
+) -> np.ndarray:
     """An analytic scene in cd/m^2, sampled at pixel centres of an H x W frame of ``fov_deg``.
 
     Low-frequency sinusoids with whole periods across the frame (so the scene is smooth on the
@@ -32,11 +38,14 @@ def smooth_scene(height: int, width: int, *, fov_deg: float = 35.0, contrast: fl
     y = (np.arange(height) + 0.5) / height * height_deg
     x = (np.arange(width) + 0.5) / width * width_deg
     yy, xx = np.meshgrid(y, x, indexing="ij")
-    lum = 100.0 * (1.0 + contrast * np.sin(2 * np.pi * 2 * xx / width_deg)
-                   * np.cos(2 * np.pi * yy / height_deg)
-                   + 0.2 * np.cos(2 * np.pi * 3 * xx / width_deg))
-    lum += 80.0 * np.exp(-((xx - 0.4 * width_deg) ** 2 + (yy - 0.6 * height_deg) ** 2)
-                         / (2 * 3.0**2))
+    lum = 100.0 * (
+        1.0
+        + contrast * np.sin(2 * np.pi * 2 * xx / width_deg) * np.cos(2 * np.pi * yy / height_deg)
+        + 0.2 * np.cos(2 * np.pi * 3 * xx / width_deg)
+    )
+    lum += 80.0 * np.exp(
+        -((xx - 0.4 * width_deg) ** 2 + (yy - 0.6 * height_deg) ** 2) / (2 * 3.0**2)
+    )
     lum *= 1.0 + perturbation * np.sin(2 * np.pi * (xx / width_deg + 2 * yy / height_deg))
     return lum.astype(np.float32)
 

@@ -15,13 +15,22 @@ class FakeRenderer:
 
     channels = 3
 
-    def __init__(self, clean: np.ndarray, *, sigma, fov_x_deg: float | None = 40.0,
-                 seconds_per_spp: float = 0.0, clock=None):
+    def __init__(
+        self,
+        clean: np.ndarray,
+        *,
+        sigma,
+        fov_x_deg: float | None = 40.0,
+        seconds_per_spp: float = 0.0,
+        clock=None,
+    ):
         self.clean = np.asarray(clean, dtype=np.float64)
         self.height, self.width = self.clean.shape[:2]
         # A scalar, or one value per pixel (H x W) for known per-region noise.
-        self.sigma = np.broadcast_to(np.asarray(sigma, dtype=np.float64)[..., None]
-                                     if np.ndim(sigma) == 2 else sigma, self.clean.shape)
+        self.sigma = np.broadcast_to(
+            np.asarray(sigma, dtype=np.float64)[..., None] if np.ndim(sigma) == 2 else sigma,
+            self.clean.shape,
+        )
         self.fov_x_deg = fov_x_deg
         self.seconds_per_spp = seconds_per_spp
         self.clock = clock
@@ -42,8 +51,9 @@ class FakeRenderer:
         weighted = spp * self.clean + noise
         features = None
         if self.features_enabled:
-            one = np.broadcast_to(np.array([0.5, 0.5, 0.5, 0.0, 0.0, 1.0]),
-                                  self.clean.shape[:2] + (6,))
+            one = np.broadcast_to(
+                np.array([0.5, 0.5, 0.5, 0.0, 0.0, 1.0]), self.clean.shape[:2] + (6,)
+            )
             features = spp * one
         return PassSums(weighted, np.full(self.clean.shape[:2], float(spp)), features)
 

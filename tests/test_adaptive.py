@@ -8,13 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fake_renderer import FakeRenderer
 
 import metric_core as mc
-from fake_renderer import FakeRenderer
 from progressive import loop as controller
 from progressive.loop import adaptive, schedule
-from progressive.units import get_unit
 from progressive.settings import Settings
+from progressive.units import get_unit
 
 SIZE, TILE = 128, 16  # 8 x 8 regions of 256 pixels
 
@@ -22,9 +22,21 @@ SIZE, TILE = 128, 16  # 8 x 8 regions of 256 pixels
 def _settings(**kw):
     # The relative unit, life-size viewing and doubling: the mechanics these tests check by hand
     # (the defaults changed to the visibility unit, a 60-ppd display and predictive in issue 11).
-    base = dict(unit="relative", viewing="life-size", schedule="doubling", model="fft",
-                threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
-                luminance_scale=1.0, fov_deg=40.0, adaptive=True, tile_px=TILE, region_min_spp=16)
+    base = dict(
+        unit="relative",
+        viewing="life-size",
+        schedule="doubling",
+        model="fft",
+        threshold=0.01,
+        min_spp=1,
+        max_spp=4096,
+        initial_spp=2,
+        luminance_scale=1.0,
+        fov_deg=40.0,
+        adaptive=True,
+        tile_px=TILE,
+        region_min_spp=16,
+    )
     base.update(kw)
     return Settings(**base)
 
@@ -53,7 +65,7 @@ def test_allocation_follows_known_per_region_noise():
     # every other region stays at 16.
     sigma = np.full((SIZE, SIZE), _sigma_for_spp(4))
     r0, c0 = 3 * TILE, 4 * TILE
-    sigma[r0:r0 + TILE, c0:c0 + TILE] = _sigma_for_spp(90)
+    sigma[r0 : r0 + TILE, c0 : c0 + TILE] = _sigma_for_spp(90)
     fake = FakeRenderer(np.full((SIZE, SIZE, 3), 0.5), sigma=sigma)
     result = controller.run(fake, _settings())
     assert result.stop_reason == "converged"
@@ -86,8 +98,9 @@ def test_pooled_regions_agree_with_the_whole_frame_estimate():
     # decay guard works per region in one and on the pooled value in the other, so it is off.)
     fake_a = FakeRenderer(np.full((SIZE, SIZE, 3), 0.5), sigma=0.05)
     fake_b = FakeRenderer(np.full((SIZE, SIZE, 3), 0.5), sigma=0.05)
-    whole = controller.run(fake_a, _settings(adaptive=False, threshold=1e-9, max_spp=16,
-                                             decay_guard=False))
+    whole = controller.run(
+        fake_a, _settings(adaptive=False, threshold=1e-9, max_spp=16, decay_guard=False)
+    )
     regions = controller.run(fake_b, _settings(threshold=1e-9, max_spp=16, decay_guard=False))
     assert len(regions.passes) == len(whole.passes) == 4
     for a, b in zip(whole.passes[1:], regions.passes[1:]):
@@ -96,8 +109,9 @@ def test_pooled_regions_agree_with_the_whole_frame_estimate():
 
 def test_max_spp_caps_every_region():
     sigma = np.full((SIZE, SIZE), _sigma_for_spp(10000))
-    result = controller.run(FakeRenderer(np.full((SIZE, SIZE, 3), 0.5), sigma=sigma),
-                            _settings(max_spp=64))
+    result = controller.run(
+        FakeRenderer(np.full((SIZE, SIZE, 3), 0.5), sigma=sigma), _settings(max_spp=64)
+    )
     assert result.stop_reason == "max_spp" and result.spp_map.max() == 64
 
 
@@ -128,12 +142,17 @@ def test_adaptive_checkpoint_resume_is_exact(tmp_path):
     assert len(full.passes) >= 7
     ckpt = tmp_path / "a.ckpt.npz"
     stop = threading.Event()
-    part = controller.run(FakeRenderer(clean, sigma=sigma), _settings(), checkpoint_path=ckpt,
-                          stop_event=stop,
-                          progress=lambda ev: stop.set() if ev.pass_index == 5 else None)
+    part = controller.run(
+        FakeRenderer(clean, sigma=sigma),
+        _settings(),
+        checkpoint_path=ckpt,
+        stop_event=stop,
+        progress=lambda ev: stop.set() if ev.pass_index == 5 else None,
+    )
     assert part.stop_reason == "interrupted" and len(part.passes) == 5
-    rest = controller.run(FakeRenderer(clean, sigma=sigma), _settings(), checkpoint_path=ckpt,
-                          resume=True)
+    rest = controller.run(
+        FakeRenderer(clean, sigma=sigma), _settings(), checkpoint_path=ckpt, resume=True
+    )
     assert [p.spp_total for p in rest.passes] == [p.spp_total for p in full.passes]
     np.testing.assert_array_equal(rest.spp_map, full.spp_map)
     np.testing.assert_array_equal(rest.image, full.image)
@@ -158,8 +177,15 @@ def test_the_hard_region_ends_with_more_spp(mi):
 
     # Life-size (the viewing before issue 11): there the caustic stays above the relative
     # threshold 0.5 up to the cap, which is what this allocation check needs.
-    r = progressive.render(DATA / "hard.xml", threshold=0.5, adaptive=True, max_spp=512,
-                           viewing="life-size", progress=False, seed=2)
+    r = progressive.render(
+        DATA / "hard.xml",
+        threshold=0.5,
+        adaptive=True,
+        max_spp=512,
+        viewing="life-size",
+        progress=False,
+        seed=2,
+    )
     tiles = r.spp_map[::16, ::16]
     assert tiles.shape == (4, 8)
     # The caustic under the glass sphere (lower right) against the plainly lit far corner.
@@ -197,8 +223,14 @@ def test_adaptive_plugin_from_dict(mi):
     from progressive import mitsuba as mitsuba_adapter
 
     d = mitsuba_adapter.default_scene_dict(resolution=32)
-    d["integrator"] = {"type": "perceptual", "nested": {"type": "path"}, "threshold": 0.5,
-                       "max_spp": 64, "adaptive": True, "tile_px": 8}
+    d["integrator"] = {
+        "type": "perceptual",
+        "nested": {"type": "path"},
+        "threshold": 0.5,
+        "max_spp": 64,
+        "adaptive": True,
+        "tile_px": 8,
+    }
     scene = mi.load_dict(d)
     image = np.array(mi.render(scene))
     result = scene.integrator().last_result

@@ -46,8 +46,13 @@ OLD_VIEWING = {"viewing": "life-size", "unit": "relative", "threshold": 0.15}
 
 def tiny(folder: Path, **extra) -> dict:
     """A job group of the small scene: 2 seeds, max 16 spp."""
-    return {"scenes": [str(SCENE)], "seeds": [0, 1], "max_spp": 16, "output": "out/{seed}.exr",
-            **extra}
+    return {
+        "scenes": [str(SCENE)],
+        "seeds": [0, 1],
+        "max_spp": 16,
+        "output": "out/{seed}.exr",
+        **extra,
+    }
 
 
 def assert_valid_outputs(job: batch.Job, shape=(32, 48, 3)) -> dict:
@@ -74,11 +79,14 @@ def free_port() -> int:
 
 
 def test_import_needs_neither_dask_nor_mitsuba():
-    code = ("import sys, progressive.batch, progressive.cli.batch; "
-            "print(sorted(m for m in ('dask', 'distributed', 'mitsuba', 'drjit') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=REPO).stdout
+    code = (
+        "import sys, progressive.batch, progressive.cli.batch; "
+        "print(sorted(m for m in ('dask', 'distributed', 'mitsuba', 'drjit') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO
+    ).stdout
     assert out.strip() == "[]"
 
 
@@ -86,8 +94,13 @@ def test_expansion_is_the_product_with_deterministic_outputs(tmp_path):
     (tmp_path / "scenes").mkdir()
     for name in ("a", "b"):
         (tmp_path / "scenes" / f"{name}.xml").write_text(SCENE.read_text())
-    spec = {"scenes": ["scenes/*.xml"], "presets": ["draft", "preview"], "seeds": [0, 1, 2],
-            "defines": {"width": ["48", "64"], "height": "32"}, "max_spp": 16}
+    spec = {
+        "scenes": ["scenes/*.xml"],
+        "presets": ["draft", "preview"],
+        "seeds": [0, 1, 2],
+        "defines": {"width": ["48", "64"], "height": "32"},
+        "max_spp": 16,
+    }
     jobs = batch.expand_jobs(spec, base_dir=tmp_path)
     assert len(jobs) == 2 * 2 * 2 * 3
     assert jobs == batch.expand_jobs(spec, base_dir=tmp_path)  # same order, same paths
@@ -101,12 +114,18 @@ def test_expansion_is_the_product_with_deterministic_outputs(tmp_path):
 
 
 def test_thresholds_ranges_and_define_placeholders(tmp_path):
-    spec = {"scene": str(SCENE), "thresholds": [0.1, 0.05], "seed": 3,
-            "defines": {"max_depth": {"start": 2, "stop": 5}},
-            "output": "frames/{scene}-d{max_depth}-t{threshold}-s{seed}.exr"}
+    spec = {
+        "scene": str(SCENE),
+        "thresholds": [0.1, 0.05],
+        "seed": 3,
+        "defines": {"max_depth": {"start": 2, "stop": 5}},
+        "output": "frames/{scene}-d{max_depth}-t{threshold}-s{seed}.exr",
+    }
     jobs = batch.expand_jobs(spec, base_dir=tmp_path)
-    assert [Path(j.output).name for j in jobs[:2]] == ["small-d2-t0.1-s3.exr",
-                                                       "small-d2-t0.05-s3.exr"]
+    assert [Path(j.output).name for j in jobs[:2]] == [
+        "small-d2-t0.1-s3.exr",
+        "small-d2-t0.05-s3.exr",
+    ]
     assert len(jobs) == 3 * 2
     assert {j.threshold for j in jobs} == {0.1, 0.05}
     assert all(j.preset == "preview" for j in jobs)
@@ -116,7 +135,9 @@ def test_thresholds_ranges_and_define_placeholders(tmp_path):
 
 
 def test_job_file_groups_inherit_top_level_keys(tmp_path):
-    path = write_jobs(tmp_path, f"""
+    path = write_jobs(
+        tmp_path,
+        f"""
         scenes = ["{SCENE}"]
         max_spp = 16
         retries = 1
@@ -127,7 +148,8 @@ def test_job_file_groups_inherit_top_level_keys(tmp_path):
         [[job]]
         preset = "final"
         max_spp = 32
-    """)
+    """,
+    )
     jobs, options = batch.load_job_file(path)
     assert options == {"variant": "auto", "retries": 1}
     assert [j.name for j in jobs] == ["out/draft-0", "out/draft-1", "out/final-0"]
@@ -149,13 +171,18 @@ def test_example_job_file_parses():
 
 def test_settings_hash_tracks_what_decides_the_image(tmp_path):
     job = batch.expand_jobs(tiny(tmp_path), base_dir=tmp_path)[0]
-    same = batch.expand_jobs({**tiny(tmp_path), "output": "elsewhere/{seed}.exr"},
-                             base_dir=tmp_path)[0]
+    same = batch.expand_jobs(
+        {**tiny(tmp_path), "output": "elsewhere/{seed}.exr"}, base_dir=tmp_path
+    )[0]
     assert job.settings_hash() == same.settings_hash()
     import dataclasses
 
-    for change in ({"seed": 7}, {"overrides": (("max_spp", 32),)},
-                   {"defines": (("width", "64"),)}, {"preset": "draft"}):
+    for change in (
+        {"seed": 7},
+        {"overrides": (("max_spp", 32),)},
+        {"defines": (("width", "64"),)},
+        {"preset": "draft"},
+    ):
         assert dataclasses.replace(job, **change).settings_hash() != job.settings_hash()
     copy = tmp_path / "copy.xml"
     copy.write_text(SCENE.read_text().replace("0.6, 0.6, 0.6", "0.5, 0.5, 0.5"))
@@ -163,20 +190,30 @@ def test_settings_hash_tracks_what_decides_the_image(tmp_path):
 
 
 BAD_JOB_FILES = {
-    "unknown key": ('scenes = ["{scene}"]\nmax_sp = 16\n',
-                    "unknown key 'max_sp'; did you mean 'max_spp'?"),
-    "unknown key in a group": ('[[job]]\nscenes = ["{scene}"]\nseed = 1\nthreshhold = 0.1\n',
-                               "unknown key 'threshhold'; did you mean 'threshold'?"),
+    "unknown key": (
+        'scenes = ["{scene}"]\nmax_sp = 16\n',
+        "unknown key 'max_sp'; did you mean 'max_spp'?",
+    ),
+    "unknown key in a group": (
+        '[[job]]\nscenes = ["{scene}"]\nseed = 1\nthreshhold = 0.1\n',
+        "unknown key 'threshhold'; did you mean 'threshold'?",
+    ),
     "missing scene": ('scenes = ["nope/missing.xml"]\n', "scene not found: nope/missing.xml"),
     "empty glob": ('scenes = ["nothing/*.xml"]\n', "scene glob 'nothing/*.xml' matches no file"),
-    "no scenes": ('seeds = [1]\n', "no scenes"),
-    "bad toml": ('scenes = [\n', "is not valid TOML"),
-    "unknown preset": ('scenes = ["{scene}"]\npreset = "fianl"\n',
-                       "unknown preset 'fianl'; did you mean 'final'?"),
-    "bad placeholder": ('scenes = ["{scene}"]\noutput = "out/{{sede}}.exr"\n',
-                        "unknown placeholder '{{sede}}'; did you mean 'seed'?"),
-    "same output twice": ('scenes = ["{scene}"]\nseeds = [0, 1]\noutput = "out/x.exr"\n',
-                          "two jobs write"),
+    "no scenes": ("seeds = [1]\n", "no scenes"),
+    "bad toml": ("scenes = [\n", "is not valid TOML"),
+    "unknown preset": (
+        'scenes = ["{scene}"]\npreset = "fianl"\n',
+        "unknown preset 'fianl'; did you mean 'final'?",
+    ),
+    "bad placeholder": (
+        'scenes = ["{scene}"]\noutput = "out/{{sede}}.exr"\n',
+        "unknown placeholder '{{sede}}'; did you mean 'seed'?",
+    ),
+    "same output twice": (
+        'scenes = ["{scene}"]\nseeds = [0, 1]\noutput = "out/x.exr"\n',
+        "two jobs write",
+    ),
     "bad type": ('scenes = ["{scene}"]\nseeds = ["one"]\n', "'seeds' must be int"),
 }
 
@@ -196,10 +233,16 @@ def test_bad_job_file_is_one_line_and_exit_2(tmp_path, capsys, case):
 
 def test_bad_input_through_the_real_command(tmp_path):
     path = write_jobs(tmp_path, f'scenes = ["{SCENE}"]\nmax_sp = 16\n')
-    for args in ([str(path)], [str(tmp_path / "missing.toml")], [str(SCENE), "--workers", "-1"],
-                 [str(SCENE), "--scheduler", "localhost:8786"], []):
-        proc = subprocess.run([*CLI, *args, "-q"], capture_output=True, text=True, timeout=60,
-                              cwd=tmp_path)
+    for args in (
+        [str(path)],
+        [str(tmp_path / "missing.toml")],
+        [str(SCENE), "--workers", "-1"],
+        [str(SCENE), "--scheduler", "localhost:8786"],
+        [],
+    ):
+        proc = subprocess.run(
+            [*CLI, *args, "-q"], capture_output=True, text=True, timeout=60, cwd=tmp_path
+        )
         assert proc.returncode == 2, (args, proc.stderr)
         lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and "error:" in lines[0], (args, proc.stderr)
@@ -211,8 +254,12 @@ def test_bad_input_through_the_real_command(tmp_path):
 def test_in_process_batch_writes_skips_and_resumes(tmp_path):
     # Life-size and the relative unit (the defaults before issue 11): the small scene must not
     # converge within 4 spp, or the higher cap below would have nothing to refine.
-    jobs = batch.expand_jobs(tiny(tmp_path, max_spp=4, time_limit_s=60.0, schedule="fixed",
-                                  model="model1", **OLD_VIEWING), base_dir=tmp_path)
+    jobs = batch.expand_jobs(
+        tiny(
+            tmp_path, max_spp=4, time_limit_s=60.0, schedule="fixed", model="model1", **OLD_VIEWING
+        ),
+        base_dir=tmp_path,
+    )
     first = batch.run_batch(jobs, workers=0, progress=False)
     assert first.ok and first.engine == "in-process"
     assert [j.status for j in first.jobs] == ["done", "done"]
@@ -229,9 +276,12 @@ def test_in_process_batch_writes_skips_and_resumes(tmp_path):
     assert [j.spp for j in again.jobs] == [r["spp"] for r in records]
 
     # A higher cap (or a stricter threshold) is another job: it resumes from the checkpoint.
-    stricter = batch.expand_jobs(tiny(tmp_path, max_spp=16, time_limit_s=60.0,
-                                      schedule="fixed", model="model1", **OLD_VIEWING),
-                                 base_dir=tmp_path)
+    stricter = batch.expand_jobs(
+        tiny(
+            tmp_path, max_spp=16, time_limit_s=60.0, schedule="fixed", model="model1", **OLD_VIEWING
+        ),
+        base_dir=tmp_path,
+    )
     third = batch.run_batch(stricter, workers=0, progress=False)
     assert [j.status for j in third.jobs] == ["done", "done"]
     for old, new in zip(first.jobs, third.jobs):
@@ -241,18 +291,49 @@ def test_in_process_batch_writes_skips_and_resumes(tmp_path):
 def test_summary_table_has_a_row_per_job(tmp_path):
     jobs = batch.expand_jobs(tiny(tmp_path), base_dir=tmp_path)
     result = batch.BatchResult(
-        jobs=(batch.JobResult(jobs[0].name, jobs[0].scene, jobs[0].output, "done", spp=16,
-                              stop_reason="max_spp", estimated_error=0.31, job_s=1.25,
-                              attempts=1),
-              batch.JobResult(jobs[1].name, jobs[1].scene, jobs[1].output, "failed",
-                              error="could not load scene x", attempts=3)),
-        wall_s=2.0, engine="local", scheduler="tcp://127.0.0.1:1", n_workers=2,
-        threads_per_worker=1, dashboard_link=None, summary_path=None)
+        jobs=(
+            batch.JobResult(
+                jobs[0].name,
+                jobs[0].scene,
+                jobs[0].output,
+                "done",
+                spp=16,
+                stop_reason="max_spp",
+                estimated_error=0.31,
+                job_s=1.25,
+                attempts=1,
+            ),
+            batch.JobResult(
+                jobs[1].name,
+                jobs[1].scene,
+                jobs[1].output,
+                "failed",
+                error="could not load scene x",
+                attempts=3,
+            ),
+        ),
+        wall_s=2.0,
+        engine="local",
+        scheduler="tcp://127.0.0.1:1",
+        n_workers=2,
+        threads_per_worker=1,
+        dashboard_link=None,
+        summary_path=None,
+    )
     from progressive.cli.batch import summary_table
 
     lines = summary_table(result).splitlines()
-    assert lines[0].split() == ["job", "status", "spp", "stop", "est.", "error", "time", "s",
-                                "attempts"]
+    assert lines[0].split() == [
+        "job",
+        "status",
+        "spp",
+        "stop",
+        "est.",
+        "error",
+        "time",
+        "s",
+        "attempts",
+    ]
     assert lines[2].split() == ["out/0", "done", "16", "max_spp", "0.3100", "1.2", "1"]
     assert lines[3].split()[:2] == ["out/1", "failed"]
     assert lines[-1] == "failed: out/1: could not load scene x"
@@ -274,7 +355,9 @@ def test_default_workers():
 @pytest.mark.slow
 def test_local_cluster_two_workers_broken_scene_and_rerun(tmp_path):
     (tmp_path / "broken.xml").write_text(BROKEN_XML)
-    path = write_jobs(tmp_path, f"""
+    path = write_jobs(
+        tmp_path,
+        f"""
         max_spp = 16
         output = "out/{{scene}}-{{seed}}.exr"
         [[job]]
@@ -282,7 +365,8 @@ def test_local_cluster_two_workers_broken_scene_and_rerun(tmp_path):
         seeds = [0, 1, 2, 3]
         [[job]]
         scene = "broken.xml"
-    """)
+    """,
+    )
     events = []
     first = batch.run_batch(path, workers=2, retries=1, progress=False, on_event=events.append)
     assert first.engine == "local" and first.n_workers == 2
@@ -302,8 +386,13 @@ def test_local_cluster_two_workers_broken_scene_and_rerun(tmp_path):
         assert_valid_outputs(job)
     assert not Path(broken.output).exists()
     summary = json.loads(Path(first.summary_path).read_text())
-    assert summary["counts"] == {"done": 4, "skipped": 0, "failed": 1, "interrupted": 0,
-                                 "cancelled": 0}
+    assert summary["counts"] == {
+        "done": 4,
+        "skipped": 0,
+        "failed": 1,
+        "interrupted": 0,
+        "cancelled": 0,
+    }
     assert {j["name"]: j["error"] for j in summary["jobs"]}["out/broken-0"] == broken.error
     assert {e["job"] for e in events if e["op"] == "start"} == set(by_name)
 
@@ -318,9 +407,17 @@ def test_local_cluster_two_workers_broken_scene_and_rerun(tmp_path):
 def test_worker_killed_mid_job_reruns_elsewhere_and_resumes(tmp_path):
     # Job 1 repeats job 0 (same seed and settings, another output): after the kill it must
     # resume from its checkpoint and still give job 0's image.
-    spec = {"scenes": [str(SCENE)], "seeds": [1, 1, 2], "max_spp": 16, "threshold": 1e-6,
-            "schedule": "fixed", "initial_spp": 1, "increment_spp": 1,
-            "defines": {"width": "320", "height": "240"}, "output": "out/{index}-{seed}.exr"}
+    spec = {
+        "scenes": [str(SCENE)],
+        "seeds": [1, 1, 2],
+        "max_spp": 16,
+        "threshold": 1e-6,
+        "schedule": "fixed",
+        "initial_spp": 1,
+        "increment_spp": 1,
+        "defines": {"width": "320", "height": "240"},
+        "output": "out/{index}-{seed}.exr",
+    }
     jobs = batch.expand_jobs(spec, base_dir=tmp_path)
     target = jobs[1]
     kill = {}
@@ -347,8 +444,9 @@ def test_worker_killed_mid_job_reruns_elsewhere_and_resumes(tmp_path):
     for job in jobs:
         data = assert_valid_outputs(job, shape=(240, 320, 3))
         assert data["spp"] == 16
-    np.testing.assert_allclose(read_image(target.output), read_image(jobs[0].output),
-                               rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        read_image(target.output), read_image(jobs[0].output), rtol=1e-5, atol=1e-6
+    )
 
 
 @pytest.mark.slow
@@ -356,7 +454,9 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_outputs(tmp_path):
     # The first job never ends on its own (one sample a pass, towards a threshold no render
     # reaches), so once its first pass is saved it is running at the Ctrl-C, on a machine of
     # any speed; the others are short, and the Ctrl-C comes once one of them has finished too.
-    path = write_jobs(tmp_path, f"""
+    path = write_jobs(
+        tmp_path,
+        f"""
         output = "out/{{seed}}.exr"
         defines = {{width = "480", height = "360"}}
         [[job]]
@@ -372,13 +472,20 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_outputs(tmp_path):
         seeds = [0, 1, 2, 3]
         threshold = 1e-6
         max_spp = 16
-    """)
-    proc = subprocess.Popen([*CLI, str(path), "--workers", "2", "-q"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    """,
+    )
+    proc = subprocess.Popen(
+        [*CLI, str(path), "--workers", "2", "-q"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
     try:
         out_dir = tmp_path / "out"
-        while proc.poll() is None and not ((out_dir / "9.ckpt.npz").exists()
-                                           and list(out_dir.glob("*.json"))):
+        while proc.poll() is None and not (
+            (out_dir / "9.ckpt.npz").exists() and list(out_dir.glob("*.json"))
+        ):
             time.sleep(0.02)  # polls for the files; nothing depends on how long they take
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
@@ -408,9 +515,22 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_outputs(tmp_path):
 def dask_cluster():
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
-                               str(port), "--dashboard-address", "127.0.0.1:0"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--dashboard-address",
+                "127.0.0.1:0",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
         deadline = time.time() + 60
         while True:
@@ -419,12 +539,28 @@ def dask_cluster():
                 break
             except OSError:
                 if time.time() > deadline or procs[0].poll() is not None:
-                    raise RuntimeError("dask scheduler did not start")
+                    raise RuntimeError("dask scheduler did not start") from None
                 time.sleep(0.1)
-        procs.append(subprocess.Popen(
-            [str(BIN / "dask"), "worker", address, "--host", "127.0.0.1", "--nworkers", "1",
-             "--nthreads", "1", "--no-nanny", "--no-dashboard"], cwd=REPO,
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    str(BIN / "dask"),
+                    "worker",
+                    address,
+                    "--host",
+                    "127.0.0.1",
+                    "--nworkers",
+                    "1",
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                ],
+                cwd=REPO,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         yield address
     finally:
         for p in reversed(procs):
@@ -439,7 +575,9 @@ def dask_cluster():
 @pytest.mark.slow
 def test_scheduler_address_with_dask_cli_processes(tmp_path, dask_cluster):
     (tmp_path / "broken.xml").write_text(BROKEN_XML)
-    path = write_jobs(tmp_path, f"""
+    path = write_jobs(
+        tmp_path,
+        f"""
         max_spp = 16
         output = "out/{{scene}}-{{seed}}.exr"
         [[job]]
@@ -447,9 +585,15 @@ def test_scheduler_address_with_dask_cli_processes(tmp_path, dask_cluster):
         seeds = [0, 1]
         [[job]]
         scene = "broken.xml"
-    """)
-    proc = subprocess.run([*CLI, str(path), "--scheduler", dask_cluster, "--retries", "0", "-q"],
-                          capture_output=True, text=True, timeout=180, cwd=tmp_path)
+    """,
+    )
+    proc = subprocess.run(
+        [*CLI, str(path), "--scheduler", dask_cluster, "--retries", "0", "-q"],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 1, proc.stderr  # one job failed, the others finished
     dashboard = [ln for ln in proc.stderr.splitlines() if "Dask dashboard: http://127.0.0.1:" in ln]
     assert len(dashboard) == 1, proc.stderr
@@ -467,8 +611,9 @@ def test_scheduler_address_with_dask_cli_processes(tmp_path, dask_cluster):
     assert rows[-1].startswith("failed: out/broken-0: could not load scene")
 
     # The same cluster runs any picklable callable (the benchmarks' way in); workers are set up.
-    variants = batch.map_jobs(worker._setup_process, ["auto", "auto"], scheduler=dask_cluster,
-                              progress=False)
+    variants = batch.map_jobs(
+        worker._setup_process, ["auto", "auto"], scheduler=dask_cluster, progress=False
+    )
     assert variants[0] == variants[1] and variants[0].endswith("_rgb")
     with pytest.raises(ValueError):
         batch.map_jobs(int, ["x"], scheduler=dask_cluster, progress=False)

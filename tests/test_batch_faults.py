@@ -32,8 +32,15 @@ REPO = Path(__file__).resolve().parent.parent
 
 #: Jobs that never end on their own (a pass of one sample at a time, up to 100000 spp, towards
 #: a threshold no render reaches): only the Ctrl-C ends them.
-ENDLESS = {"scenes": [str(SCENE)], "max_spp": 100000, "threshold": 1e-9, "schedule": "fixed",
-           "initial_spp": 1, "increment_spp": 1, "output": "out/{seed}.exr"}
+ENDLESS = {
+    "scenes": [str(SCENE)],
+    "max_spp": 100000,
+    "threshold": 1e-9,
+    "schedule": "fixed",
+    "initial_spp": 1,
+    "increment_spp": 1,
+    "output": "out/{seed}.exr",
+}
 
 
 @pytest.mark.slow
@@ -62,8 +69,15 @@ def test_ctrl_c_after_a_worker_died_starts_no_job(tmp_path):
 
     guard = InterruptGuard(signals=(signal.SIGINT,)).install()
     try:
-        result = batch.run_batch(jobs, workers=2, progress=False, on_event=on_event, log=log,
-                                 stop_event=guard.stop_event, abandon_event=guard.abandon_event)
+        result = batch.run_batch(
+            jobs,
+            workers=2,
+            progress=False,
+            on_event=on_event,
+            log=log,
+            stop_event=guard.stop_event,
+            abandon_event=guard.abandon_event,
+        )
     finally:
         guard.uninstall()
 
@@ -105,11 +119,27 @@ def _kill_first_worker_process(parent: psutil.Process, proc: subprocess.Popen) -
 @pytest.mark.slow
 def test_a_worker_killed_while_the_local_cluster_starts(tmp_path):
     # It ended in 55 lines and "RuntimeError: Nanny failed to start." with exit code 1.
-    cmd = [sys.executable, "-m", "progressive.cli", "batch", str(SCENE), "--seed", "0",
-           "--seed", "1", "--max-spp", "4", "--workers", "2", "-q",
-           "-o", f"{tmp_path}/out/{{seed}}.exr"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=REPO)
+    cmd = [
+        sys.executable,
+        "-m",
+        "progressive.cli",
+        "batch",
+        str(SCENE),
+        "--seed",
+        "0",
+        "--seed",
+        "1",
+        "--max-spp",
+        "4",
+        "--workers",
+        "2",
+        "-q",
+        "-o",
+        f"{tmp_path}/out/{{seed}}.exr",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO
+    )
     try:
         killed = _kill_first_worker_process(psutil.Process(proc.pid), proc)
         _, stderr = proc.communicate(timeout=300)

@@ -24,16 +24,18 @@ def _variant():
     adapter.select_variant("auto")
 
 
-def render(name: str, *, spp: int = 2, seed: int = 7, width: int = W, height: int = H,
-           **variant) -> np.ndarray:
+def render(
+    name: str, *, spp: int = 2, seed: int = 7, width: int = W, height: int = H, **variant
+) -> np.ndarray:
     """One pass of a suite scene, loaded as ``progressive`` loads scenes."""
     scene = adapter.load_scene(scene_dict(name, width=width, height=height, **variant))
     return adapter.MitsubaRenderer(scene).render_pass(spp, seed).develop()
 
 
 def albedo(name: str, *, seed: int = 3, width: int = 32, height: int = 23, **variant):
-    return adapter.render_albedo(scene_dict(name, width=width, height=height, **variant),
-                                 spp=4, seed=seed)
+    return adapter.render_albedo(
+        scene_dict(name, width=width, height=height, **variant), spp=4, seed=seed
+    )
 
 
 def mean_abs(a, b) -> float:
@@ -42,9 +44,18 @@ def mean_abs(a, b) -> float:
 
 # --- the API ---------------------------------------------------------------------------------
 
+
 def test_suite_has_the_required_scenes_in_order():
-    required = {"downlights", "wall_washers", "indirect_fluorescent", "cornell_box",
-                "glossy_metal", "textured", "dim", "caustic"}
+    required = {
+        "downlights",
+        "wall_washers",
+        "indirect_fluorescent",
+        "cornell_box",
+        "glossy_metal",
+        "textured",
+        "dim",
+        "caustic",
+    }
     assert len(SCENES) >= 8
     assert required <= set(SCENES)
     assert list(SCENES)[:3] == list(ROOM_SCENES)
@@ -115,6 +126,7 @@ def test_the_room_uses_the_papers_field_of_view():
 
 # --- rendering -------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("name", list(SCENES))
 def test_every_scene_renders(name):
     image = render(name)
@@ -141,16 +153,21 @@ def test_textured_key_carries_the_texture_hash():
 @pytest.mark.parametrize("name", ["downlights", "glossy_metal"])
 def test_views_differ_and_camera_shift_is_slight(name):
     views = {v: albedo(name, view=v) for v in VIEWS}
-    view_diffs = [mean_abs(views[a], views[b]) for a, b in
-                  [("left", "middle"), ("middle", "right"), ("left", "right")]]
+    view_diffs = [
+        mean_abs(views[a], views[b])
+        for a, b in [("left", "middle"), ("middle", "right"), ("left", "right")]
+    ]
     assert min(view_diffs) > 0.01
     same = albedo(name, view="middle")
     assert np.array_equal(same, views["middle"])
     shifted = albedo(name, view="middle", camera_shift_frac=0.01)
     shift_diff = mean_abs(shifted, views["middle"])
     # Slight: well below a ten times larger shift (and, in the room, below a change of view).
-    assert 0 < shift_diff < 0.5 * mean_abs(albedo(name, view="middle", camera_shift_frac=0.1),
-                                           views["middle"])
+    assert (
+        0
+        < shift_diff
+        < 0.5 * mean_abs(albedo(name, view="middle", camera_shift_frac=0.1), views["middle"])
+    )
     if name in ROOM_SCENES:
         assert shift_diff < 0.5 * min(view_diffs)
     # Shifting the camera to the right moves the content left: shifted[:, x] ~ base[:, x + d].
@@ -194,9 +211,13 @@ from benchmarks.scenes import room  # noqa: E402
 def test_neutral_model_error_is_the_unperturbed_room(name):
     # Factors of 1 and zero tilts must give the very same dict: the reference cache keys on it.
     n = room.LUMINAIRES[name]
-    neutral = scene_dict(name, view="left", light_scale=[1.0] * n,
-                         aim_deg=None if name == "indirect_fluorescent" else [(0.0, 0.0)] * n,
-                         albedo_scale={k: 1.0 for k in room.ALBEDO})
+    neutral = scene_dict(
+        name,
+        view="left",
+        light_scale=[1.0] * n,
+        aim_deg=None if name == "indirect_fluorescent" else [(0.0, 0.0)] * n,
+        albedo_scale={k: 1.0 for k in room.ALBEDO},
+    )
     assert repr(neutral) == repr(scene_dict(name, view="left"))
 
 
@@ -235,14 +256,23 @@ def test_aim_and_albedo_change_the_image():
     assert capped["ceiling"]["bsdf"]["material"]["reflectance"]["value"] == [room.MAX_ALBEDO] * 3
 
 
-@pytest.mark.parametrize("variant, message", [
-    ({"light_scale": [1.0] * 5}, r"^downlights has 6 luminaires: give light_scale and aim_deg 6 "
-                                  r"values each, got 5 and 6$"),
-    ({"light_scale": [1.0] * 5 + [-1.0]}, r"^light_scale must be finite and >= 0"),
-    ({"aim_deg": [(0.0, float("nan"))] * 6}, r"^aim_deg must be \(x_deg, z_deg\) pairs"),
-    ({"albedo_scale": {"wall": 1.1}}, r"^unknown surfaces \['wall'\] in albedo_scale \(valid: "),
-    ({"albedo_scale": {"floor": float("inf")}}, r"^albedo_scale values must be finite"),
-])
+@pytest.mark.parametrize(
+    "variant, message",
+    [
+        (
+            {"light_scale": [1.0] * 5},
+            r"^downlights has 6 luminaires: give light_scale and aim_deg 6 "
+            r"values each, got 5 and 6$",
+        ),
+        ({"light_scale": [1.0] * 5 + [-1.0]}, r"^light_scale must be finite and >= 0"),
+        ({"aim_deg": [(0.0, float("nan"))] * 6}, r"^aim_deg must be \(x_deg, z_deg\) pairs"),
+        (
+            {"albedo_scale": {"wall": 1.1}},
+            r"^unknown surfaces \['wall'\] in albedo_scale \(valid: ",
+        ),
+        ({"albedo_scale": {"floor": float("inf")}}, r"^albedo_scale values must be finite"),
+    ],
+)
 def test_model_error_variants_are_checked(variant, message):
     with pytest.raises(ValueError, match=message):
         scene_dict("downlights", **variant)

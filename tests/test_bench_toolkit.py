@@ -27,8 +27,9 @@ PACKAGES = ("progressive", "metric_core")
 
 
 def _scripts() -> list[str]:
-    return sorted(p.stem for p in BENCH.glob("*.py")
-                  if p.stem != "__init__" and "__main__" in p.read_text())
+    return sorted(
+        p.stem for p in BENCH.glob("*.py") if p.stem != "__init__" and "__main__" in p.read_text()
+    )
 
 
 SCRIPTS = _scripts()
@@ -98,8 +99,12 @@ def _private_uses(path: Path, private: set[str]) -> list[str]:
                     bound.add((alias.asname or alias.name).split(".")[0])
                     if any(is_private(p) for p in alias.name.split(".")):
                         found.append(f"line {node.lineno}: import {alias.name}")
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
-                and node.module.split(".")[0] in PACKAGES:
+        elif (
+            isinstance(node, ast.ImportFrom)
+            and node.module
+            and node.level == 0
+            and node.module.split(".")[0] in PACKAGES
+        ):
             if any(is_private(p) for p in node.module.split(".")):
                 found.append(f"line {node.lineno}: from {node.module} import ...")
             for alias in node.names:
@@ -135,12 +140,14 @@ def test_no_private_name_of_the_packages_is_used_in_benchmarks():
 def test_the_private_use_check_can_fail(tmp_path):
     # The check above must see each kind of reach into a package's privates.
     bad = tmp_path / "bad.py"
-    bad.write_text("import progressive.denoise._judge as j\n"
-                   "from progressive.mitsuba import _mi\n"
-                   "from progressive import mitsuba as adapter\n"
-                   "adapter._mi()\n"
-                   "r = adapter.MitsubaRenderer({})\n"
-                   "r._raw_sums()\n")
+    bad.write_text(
+        "import progressive.denoise._judge as j\n"
+        "from progressive.mitsuba import _mi\n"
+        "from progressive import mitsuba as adapter\n"
+        "adapter._mi()\n"
+        "r = adapter.MitsubaRenderer({})\n"
+        "r._raw_sums()\n"
+    )
     uses = _private_uses(bad, _private_names_of_the_packages())
     assert len(uses) == 4, uses
 
@@ -151,14 +158,19 @@ def test_scripts_import_no_private_name_of_each_other():
         if "toolkit" in path.parts:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and (node.level or (
-                    node.module or "").startswith("benchmarks")):
-                found += [f"{path.name}:{node.lineno} {a.name}" for a in node.names
-                          if a.name.startswith("_") and path.parent.name != "scenes"]
+            if isinstance(node, ast.ImportFrom) and (
+                node.level or (node.module or "").startswith("benchmarks")
+            ):
+                found += [
+                    f"{path.name}:{node.lineno} {a.name}"
+                    for a in node.names
+                    if a.name.startswith("_") and path.parent.name != "scenes"
+                ]
     assert not found, found
 
 
 # --- the command line ---------------------------------------------------------------------------
+
 
 def _cli(**kw) -> tk.Cli:
     return tk.Cli("benchmarks.demo", "What does the demo answer?\n\nMore.", **kw)
@@ -174,9 +186,12 @@ def test_scenes_is_a_list_and_takes_commas_too():
 
 
 def test_scenes_default_may_follow_other_flags():
-    cli = _cli(small=True, scenes=tk.Scenes(valid=("a", "b"),
-                                            default=lambda args: ("a",) if args.small else
-                                            ("a", "b")))
+    cli = _cli(
+        small=True,
+        scenes=tk.Scenes(
+            valid=("a", "b"), default=lambda args: ("a",) if args.small else ("a", "b")
+        ),
+    )
     assert cli.parse(["--small"]).scenes == ["a"] and cli.parse([]).scenes == ["a", "b"]
 
 
@@ -189,8 +204,10 @@ def test_suite_is_the_default_scene_list():
 def test_reanalyse_reads_the_default_file_or_the_one_given(tmp_path):
     cli = _cli(out=True, reanalyse=True)
     assert tk.saved_results(cli.parse([]), "x.json") is None
-    assert tk.saved_results(cli.parse(["--out", str(tmp_path), "--reanalyse"]),
-                            "x.json") == tmp_path / "x.json"
+    assert (
+        tk.saved_results(cli.parse(["--out", str(tmp_path), "--reanalyse"]), "x.json")
+        == tmp_path / "x.json"
+    )
     assert tk.saved_results(cli.parse(["--reanalyse", "y.json"]), "x.json") == Path("y.json")
 
 
@@ -222,12 +239,18 @@ def test_checks_run_before_the_judge_is_asked_for(capsys, monkeypatch):
 
 
 def test_unknown_scene_of_a_script_is_one_line_before_anything_runs():
-    out = subprocess.run([sys.executable, "-m", "benchmarks.references", "--scenes", "cornel_box"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "benchmarks.references", "--scenes", "cornel_box"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2 and out.stdout == ""
     lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("benchmarks.references: unknown scene "
-                                                   "'cornel_box' (valid: ")
+    assert len(lines) == 1 and lines[0].startswith(
+        "benchmarks.references: unknown scene 'cornel_box' (valid: "
+    )
 
 
 def test_reanalysing_a_missing_file_names_it_and_the_fix(tmp_path, capsys):
@@ -241,6 +264,7 @@ def test_reanalysing_a_missing_file_names_it_and_the_fix(tmp_path, capsys):
 
 # --- results and caches -------------------------------------------------------------------------
 
+
 def test_write_json_is_atomic_json_with_a_newline(tmp_path):
     path = tk.write_json(tmp_path / "new" / "r.json", {"a": np.float32(0.5)}, default=float)
     assert path.read_text() == '{\n "a": 0.5\n}\n'
@@ -248,8 +272,7 @@ def test_write_json_is_atomic_json_with_a_newline(tmp_path):
 
 
 def test_strict_json_writes_nan_as_null(tmp_path):
-    path = tk.write_json(tmp_path / "s.json", {"e": float("nan"), "v": np.arange(2)},
-                         strict=True)
+    path = tk.write_json(tmp_path / "s.json", {"e": float("nan"), "v": np.arange(2)}, strict=True)
     assert json.loads(path.read_text()) == {"e": None, "v": [0, 1]}
 
 
@@ -288,10 +311,13 @@ def test_cached_arrays_compute_once(tmp_path):
 
     a = tk.cached_arrays(tmp_path / "c.npz", make)
     b = tk.cached_arrays(tmp_path / "c.npz", make)
-    assert len(calls) == 1 and np.array_equal(a["spp1"], b["spp1"]) and b["spp1"].dtype == np.float32
+    assert (
+        len(calls) == 1 and np.array_equal(a["spp1"], b["spp1"]) and b["spp1"].dtype == np.float32
+    )
 
 
 # --- measurement helpers ------------------------------------------------------------------------
+
 
 def test_debias_removes_the_reference_in_quadrature():
     assert tk.debias(5.0, 3.0) == 4.0  # 3-4-5

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
 import pytest
 
 pytestmark = pytest.mark.slow
@@ -24,7 +23,9 @@ def test_samples_saved_small_run_has_every_table(small_report, tmp_path):
     r = small_report
     assert r["scale"] == "small" and len(r["scenes"]) >= 8
     combos = {(row["target"], row["model"], row["schedule"], row["estimator"]) for row in r["rows"]}
-    assert len(combos) == len(ss.SMALL.targets) * len(ss.MODELS) * len(ss.SCHEDULES) * len(ss.ESTIMATORS)
+    assert len(combos) == len(ss.SMALL.targets) * len(ss.MODELS) * len(ss.SCHEDULES) * len(
+        ss.ESTIMATORS
+    )
     for row in r["rows"]:
         assert row["total_spp"] > 0 and 0 <= row["within_share"] <= 1
         assert row["cal_median"] is None or math.isfinite(row["cal_median"])
@@ -54,29 +55,38 @@ def test_predictive_schedule_runs_on_the_converging_scenes(small_report):
 def test_replayed_stop_is_the_real_controllers_stop():
     # Reading a stop off a trace must give exactly what a run with that threshold does.
     import progressive
-    from benchmarks import references, samples_saved as ss
+    from benchmarks import references
+    from benchmarks import samples_saved as ss
     from benchmarks.scenes import SCENES, scene_dict
     from progressive import loop as controller
     from progressive import mitsuba as adapter
 
     adapter.select_variant("auto")
     name = "cornell_box"
-    w, h = (max(8, round(n * ss.SMALL.resolution_scale)) for n in (SCENES[name].width,
-                                                                  SCENES[name].height))
+    w, h = (
+        max(8, round(n * ss.SMALL.resolution_scale))
+        for n in (SCENES[name].width, SCENES[name].height)
+    )
     ref = references.reference(name, width=w, height=h, spp=ss.SMALL.reference_spp)
     renderer = adapter.MitsubaRenderer(adapter.load_scene(scene_dict(name, width=w, height=h)))
     residual = {m: ref.residual_error(ss.scene_settings(renderer, m)) for m in ss.MODELS}
-    trace = ss.run_trace(renderer, ref, residual, scene=name, schedule="doubling", seed=3,
-                         max_spp=256)
+    trace = ss.run_trace(
+        renderer, ref, residual, scene=name, schedule="doubling", seed=3, max_spp=256
+    )
     for threshold in (0.6, 0.4, 0.25):
-        i = ss.first_stop(trace.est[("model3", "complex")], trace.spp, threshold=threshold,
-                          min_spp=4)
-        real = controller.run(renderer, ss.base_settings("doubling", 256).replace(
-            threshold=threshold, min_spp=4), seed=3)
+        i = ss.first_stop(
+            trace.est[("model3", "complex")], trace.spp, threshold=threshold, min_spp=4
+        )
+        real = controller.run(
+            renderer,
+            ss.base_settings("doubling", 256).replace(threshold=threshold, min_spp=4),
+            seed=3,
+        )
         assert real.spp == trace.spp[i]
         assert real.estimated_error == pytest.approx(trace.est[("model3", "complex")][i])
-        assert progressive.measure_error(real.image, ref.image, settings=real.settings) \
-            == pytest.approx(math.hypot(trace.true["model3"][i], residual["model3"]), rel=1e-4)
+        assert progressive.measure_error(
+            real.image, ref.image, settings=real.settings
+        ) == pytest.approx(math.hypot(trace.true["model3"][i], residual["model3"]), rel=1e-4)
 
 
 def test_adaptive_small_run(tmp_path):

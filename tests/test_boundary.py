@@ -19,8 +19,14 @@ SPECTRAL = ["fft", "model1", "model2", "model3"]
 NON_PERIODIC = ["mirror", "window"]
 
 
-def open_scene(height: int, width: int, *, fov_deg: float = 35.0, contrast: float = 0.3,
-               perturbation: float = 0.0) -> np.ndarray:
+def open_scene(
+    height: int,
+    width: int,
+    *,
+    fov_deg: float = 35.0,
+    contrast: float = 0.3,
+    perturbation: float = 0.0,
+) -> np.ndarray:
     """An analytic scene in cd/m^2 whose left and right (top and bottom) edges differ.
 
     Sinusoids with partial periods across the frame and a horizontal ramp, so the frame's
@@ -31,12 +37,19 @@ def open_scene(height: int, width: int, *, fov_deg: float = 35.0, contrast: floa
     y = (np.arange(height) + 0.5) / height * height_deg
     x = (np.arange(width) + 0.5) / width * width_deg
     yy, xx = np.meshgrid(y, x, indexing="ij")
-    lum = 100.0 * (1.0 + contrast * np.sin(2 * np.pi * 2.3 * xx / width_deg + 0.4)
-                   * np.cos(2 * np.pi * 1.7 * yy / height_deg) + 0.4 * xx / width_deg)
-    lum += 80.0 * np.exp(-((xx - 0.4 * width_deg) ** 2 + (yy - 0.6 * height_deg) ** 2)
-                         / (2 * 3.0**2))
-    lum *= 1.0 + perturbation * np.sin(2 * np.pi * (0.7 * xx / width_deg
-                                                    + 1.3 * yy / height_deg) + 1.0)
+    lum = 100.0 * (
+        1.0
+        + contrast
+        * np.sin(2 * np.pi * 2.3 * xx / width_deg + 0.4)
+        * np.cos(2 * np.pi * 1.7 * yy / height_deg)
+        + 0.4 * xx / width_deg
+    )
+    lum += 80.0 * np.exp(
+        -((xx - 0.4 * width_deg) ** 2 + (yy - 0.6 * height_deg) ** 2) / (2 * 3.0**2)
+    )
+    lum *= 1.0 + perturbation * np.sin(
+        2 * np.pi * (0.7 * xx / width_deg + 1.3 * yy / height_deg) + 1.0
+    )
     return lum.astype(np.float32)
 
 
@@ -56,8 +69,9 @@ def test_default_is_periodic_bit_for_bit(model, hdr_pair):
 @pytest.mark.parametrize("boundary", NON_PERIODIC)
 def test_pixel_stages_ignore_the_boundary(model, boundary, hdr_pair):
     a, b = hdr_pair
-    assert (mc.distance(a, b, model=model, fov_deg=35, boundary=boundary)
-            == mc.distance(a, b, model=model, fov_deg=35))
+    assert mc.distance(a, b, model=model, fov_deg=35, boundary=boundary) == mc.distance(
+        a, b, model=model, fov_deg=35
+    )
 
 
 # --- properties ----------------------------------------------------------------------------------
@@ -98,8 +112,16 @@ def test_resolution_change_of_open_content_improves(model, change):
     # the wrap, whose spectrum changes with the resolution: measured 7-26% apart. Mirror and
     # window remove the jump: measured < 1.5% apart.
     def gap(boundary):
-        d = [mc.distance(open_scene(h, w), open_scene(h, w, **change), model=model, fov_deg=35,
-                         boundary=boundary) for h, w in ((90, 128), (180, 256))]
+        d = [
+            mc.distance(
+                open_scene(h, w),
+                open_scene(h, w, **change),
+                model=model,
+                fov_deg=35,
+                boundary=boundary,
+            )
+            for h, w in ((90, 128), (180, 256))
+        ]
         assert d[0] > 0 and d[1] > 0
         return abs(math.log(d[0] / d[1]))
 
@@ -114,8 +136,16 @@ def test_periodic_content_scores_alike_under_every_boundary(scene):
     # conftest's scene wraps smoothly (whole periods): there is no jump for mirror or window to
     # remove, so every boundary is resolution-independent on it.
     for boundary in ("periodic", *NON_PERIODIC):
-        d = [mc.distance(scene(h, w), scene(h, w, contrast=0.33), model="model1", fov_deg=35,
-                         boundary=boundary) for h, w in ((90, 128), (180, 256))]
+        d = [
+            mc.distance(
+                scene(h, w),
+                scene(h, w, contrast=0.33),
+                model="model1",
+                fov_deg=35,
+                boundary=boundary,
+            )
+            for h, w in ((90, 128), (180, 256))
+        ]
         assert d[1] == pytest.approx(d[0], rel=0.02)
 
 
@@ -144,12 +174,15 @@ def test_mirror_with_relative_error_and_maps(hdr_pair):
     # transformed difference itself.
     np.testing.assert_array_equal(
         mc.error_map_prepared(pa, pb),
-        mc.error_map_prepared(mc.prepare(a, model="model3", fov_deg=35),
-                              mc.prepare(b, model="model3", fov_deg=35)))
+        mc.error_map_prepared(
+            mc.prepare(a, model="model3", fov_deg=35), mc.prepare(b, model="model3", fov_deg=35)
+        ),
+    )
     # And its mean is the mirror-boundary difference energy (Parseval on the 2H x 2W frame,
     # whose four quarters have equal energy only up to the filter's spill across the seams).
     assert mc.error_map_prepared(pa, pb).mean() == pytest.approx(
-        mc.difference_energy(pa, pb), rel=0.1)
+        mc.difference_energy(pa, pb), rel=0.1
+    )
     assert 0 < mc.relative_error(pa, pb) < 1
 
 
@@ -158,8 +191,11 @@ def test_mirror_with_relative_error_and_maps(hdr_pair):
 
 def test_unknown_boundary_lists_the_valid_ones(hdr_pair):
     a, b = hdr_pair
-    with pytest.raises(ValueError, match=r"^unknown boundary 'mirorr'; did you mean 'mirror'\? "
-                                         r"\(valid: periodic, mirror, window\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^unknown boundary 'mirorr'; did you mean 'mirror'\? "
+        r"\(valid: periodic, mirror, window\)$",
+    ):
         mc.distance(a, b, model="model1", fov_deg=35, boundary="mirorr")
     with pytest.raises(TypeError, match=r"^boundary must be a name \(str\), got int$"):
         mc.prepare(a, model="model1", fov_deg=35, boundary=2)
@@ -169,9 +205,12 @@ def test_images_prepared_with_different_boundaries_are_refused(hdr_pair):
     a, b = hdr_pair
     pa = mc.prepare(a, model="model1", fov_deg=35)
     pb = mc.prepare(b, model="model1", fov_deg=35, boundary="mirror")
-    with pytest.raises(ValueError, match=r"^prepared images use different boundaries "
-                                         r"\('periodic' and 'mirror'\): prepare both with the "
-                                         r"same boundary$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^prepared images use different boundaries "
+        r"\('periodic' and 'mirror'\): prepare both with the "
+        r"same boundary$",
+    ):
         mc.compare(pa, pb)
 
 
@@ -179,6 +218,9 @@ def test_periodic_map_of_mirror_prepared_images_is_refused(hdr_pair):
     a, b = hdr_pair
     pa = mc.prepare(a, model="model1", fov_deg=35, boundary="window")
     pb = mc.prepare(b, model="model1", fov_deg=35, boundary="window")
-    with pytest.raises(ValueError, match=r"^a periodic map needs images prepared with "
-                                         r"boundary='periodic', not 'window'"):
+    with pytest.raises(
+        ValueError,
+        match=r"^a periodic map needs images prepared with "
+        r"boundary='periodic', not 'window'",
+    ):
         mc.error_map_prepared(pa, pb, boundary="periodic")

@@ -22,18 +22,26 @@ PATH = '<integrator type="path">'
 AOV = '<integrator type="aov"><string name="aovs" value="albedo:albedo,dd:depth"/>' + PATH
 
 
-def variant_of(tmp_path: Path, *, integrator: str | None = None, pixel_format: str | None = None,
-               name="scene.xml") -> Path:
+def variant_of(
+    tmp_path: Path,
+    *,
+    integrator: str | None = None,
+    pixel_format: str | None = None,
+    name="scene.xml",
+) -> Path:
     xml = SMALL.read_text()
     if integrator == "aov":
         xml = xml.replace(PATH, AOV, 1).replace("</integrator>", "</integrator></integrator>", 1)
     elif integrator == "moment":
         xml = xml.replace(PATH, '<integrator type="moment">' + PATH, 1).replace(
-            "</integrator>", "</integrator></integrator>", 1)
+            "</integrator>", "</integrator></integrator>", 1
+        )
     if pixel_format:
-        xml = xml.replace('<film type="hdrfilm">',
-                          f'<film type="hdrfilm"><string name="pixel_format" '
-                          f'value="{pixel_format}"/>', 1)
+        xml = xml.replace(
+            '<film type="hdrfilm">',
+            f'<film type="hdrfilm"><string name="pixel_format" value="{pixel_format}"/>',
+            1,
+        )
     path = tmp_path / name
     path.write_text(xml)
     return path
@@ -83,8 +91,12 @@ def test_cli_writes_a_multichannel_exr_and_stops_on_colour(tmp_path):
     scene = variant_of(tmp_path, integrator="aov")
     out, plain_out = tmp_path / "aov.exr", tmp_path / "plain.exr"
     for s, o in ((scene, out), (SMALL, plain_out)):
-        proc = subprocess.run([*CLI, str(s), "-o", str(o), "--max-spp", "32", "-q", "--seed", "3"],
-                              capture_output=True, text=True, timeout=180)
+        proc = subprocess.run(
+            [*CLI, str(s), "-o", str(o), "--max-spp", "32", "-q", "--seed", "3"],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
         assert proc.returncode == 0, proc.stderr
         assert "warning" not in proc.stderr
     names, pixels = exr_channels(out)
@@ -101,8 +113,11 @@ def test_cli_writes_a_multichannel_exr_and_stops_on_colour(tmp_path):
 def test_moment_and_alpha_channels_are_kept(mi, tmp_path):
     import progressive
 
-    result = progressive.render(str(variant_of(tmp_path, integrator="moment",
-                                               pixel_format="rgba")), max_spp=8, progress=False)
+    result = progressive.render(
+        str(variant_of(tmp_path, integrator="moment", pixel_format="rgba")),
+        max_spp=8,
+        progress=False,
+    )
     assert result.extra_channels[0] == "A"
     assert any(n.startswith("m2_") for n in result.extra_channels)
     image, names = result.film_image()
@@ -118,10 +133,16 @@ def test_moment_and_alpha_channels_are_kept(mi, tmp_path):
 def test_luminance_film_is_written_as_y(mi, tmp_path):
     mono = tmp_path / "mono.exr"
     rgb = tmp_path / "rgb.exr"
-    for scene, out in ((variant_of(tmp_path, pixel_format="luminance", name="y.xml"), mono),
-                       (SMALL, rgb)):
-        proc = subprocess.run([*CLI, str(scene), "-o", str(out), "--max-spp", "16", "-q"],
-                              capture_output=True, text=True, timeout=180)
+    for scene, out in (
+        (variant_of(tmp_path, pixel_format="luminance", name="y.xml"), mono),
+        (SMALL, rgb),
+    ):
+        proc = subprocess.run(
+            [*CLI, str(scene), "-o", str(out), "--max-spp", "16", "-q"],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
         assert proc.returncode == 0, proc.stderr
     names, y = exr_channels(mono)
     assert names == ("Y",) and y.shape == (32, 48, 1)
@@ -138,13 +159,15 @@ def test_plugin_returns_every_film_channel(mi, tmp_path):
     scene = mi.load_file(str(variant_of(tmp_path, integrator="aov")))
     mi.render(scene, spp=4)
     bitmap_names = [f.name for f in scene.sensors()[0].film().bitmap(raw=False).struct_()]
-    integrator = mi.load_dict({"type": "perceptual", "nested": scene.integrator(),
-                               "max_spp": 8})
+    integrator = mi.load_dict({"type": "perceptual", "nested": scene.integrator(), "max_spp": 8})
     ours = np.array(mi.render(scene, integrator=integrator))
     image, names = integrator.last_result.film_image()
     assert list(names) == bitmap_names and ours.shape == (32, 48, len(names))
     np.testing.assert_array_equal(ours, image)
     mono = mi.load_file(str(variant_of(tmp_path, pixel_format="luminance", name="y.xml")))
     integ = mi.load_dict({"type": "perceptual", "max_spp": 4})
-    assert np.array(mi.render(mono, integrator=integ)).shape == np.array(
-        mi.render(mono, spp=4)).shape == (32, 48, 1)
+    assert (
+        np.array(mi.render(mono, integrator=integ)).shape
+        == np.array(mi.render(mono, spp=4)).shape
+        == (32, 48, 1)
+    )

@@ -11,11 +11,24 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_ci_prints_every_declared_dependency_with_its_version():
-    done = subprocess.run([sys.executable, str(REPO / ".ci" / "versions.py")], capture_output=True,
-                          text=True, timeout=60, check=True)
+    done = subprocess.run(
+        [sys.executable, str(REPO / ".ci" / "versions.py")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
     lines = done.stdout.splitlines()
     listed = {line.split()[1].lower(): line.split()[2] for line in lines[1:]}
-    for name in ("mitsuba", "drjit", "numpy", "scipy", "openimageio", "pyoidn", "tqdm",
-                 "matplotlib"):
+    for name in (
+        "mitsuba",
+        "drjit",
+        "numpy",
+        "scipy",
+        "openimageio",
+        "pyoidn",
+        "tqdm",
+        "matplotlib",
+    ):
         assert listed[name] == metadata.version(name)
     assert "cvvdp" in listed  # an extra's package is listed, installed or not

@@ -18,8 +18,13 @@ EXIT_BAD_INPUT = 2
 
 
 def run(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "progressive.cli", "compare", *map(str, args)],
-                          cwd=cwd, capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "progressive.cli", "compare", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 @pytest.fixture
@@ -30,9 +35,14 @@ def files(tmp_path, rng):
     nan = test.copy()
     nan[3, 4, 1] = np.nan
     nan[5, 5, 0] = np.inf
-    paths = {"ref": tmp_path / "ref.exr", "test": tmp_path / "test.exr",
-             "small": tmp_path / "small.exr", "nan": tmp_path / "nan.exr",
-             "corrupt": tmp_path / "corrupt.exr", "bmp": tmp_path / "image.bmp"}
+    paths = {
+        "ref": tmp_path / "ref.exr",
+        "test": tmp_path / "test.exr",
+        "small": tmp_path / "small.exr",
+        "nan": tmp_path / "nan.exr",
+        "corrupt": tmp_path / "corrupt.exr",
+        "bmp": tmp_path / "image.bmp",
+    }
     mc.write_exr(paths["ref"], ref)
     mc.write_exr(paths["test"], test)
     mc.write_exr(paths["small"], ref[:30])
@@ -48,8 +58,9 @@ def test_prints_the_score(files, tmp_path):
     assert result.stderr == ""
     lines = result.stdout.splitlines()
     assert len(lines) == 1
-    expected = mc.distance(mc.read_image(files["ref"]), mc.read_image(files["test"]),
-                           model="model3", fov_deg=35)
+    expected = mc.distance(
+        mc.read_image(files["ref"]), mc.read_image(files["test"]), model="model3", fov_deg=35
+    )
     assert float(lines[0]) == pytest.approx(expected, rel=1e-5)  # printed with 6 digits
     assert expected > 0
 
@@ -61,12 +72,30 @@ def test_identical_images_score_zero(files, tmp_path):
 
 
 def test_json_has_score_and_parameters(files, tmp_path):
-    result = run(files["ref"], files["test"], "--model", "MODEL1", "--ppd", 20,
-                 "--luminance-scale", 100, "--csf", "mannos_sakrison_1974", "--json", cwd=tmp_path)
+    result = run(
+        files["ref"],
+        files["test"],
+        "--model",
+        "MODEL1",
+        "--ppd",
+        20,
+        "--luminance-scale",
+        100,
+        "--csf",
+        "mannos_sakrison_1974",
+        "--json",
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    expected = mc.distance(mc.read_image(files["ref"]), mc.read_image(files["test"]),
-                           model="model1", ppd=20, luminance_scale=100, csf="mannos_sakrison_1974")
+    expected = mc.distance(
+        mc.read_image(files["ref"]),
+        mc.read_image(files["test"]),
+        model="model1",
+        ppd=20,
+        luminance_scale=100,
+        csf="mannos_sakrison_1974",
+    )
     assert data["score"] == pytest.approx(expected, rel=1e-9)
     assert data["model"] == "model1"
     assert data["ppd"] == 20.0 and data["convention"] == "ppd" and data["fov_deg"] is None
@@ -90,8 +119,18 @@ def test_json_with_fov(files, tmp_path):
 @pytest.mark.parametrize("tile", [16, 7])
 def test_map_writes_a_png(tile, files, tmp_path):
     out = tmp_path / "map.png"
-    result = run(files["ref"], files["test"], "--fov", 35, "--map", out, "--tile", tile, "--json",
-                 cwd=tmp_path)
+    result = run(
+        files["ref"],
+        files["test"],
+        "--fov",
+        35,
+        "--map",
+        out,
+        "--tile",
+        tile,
+        "--json",
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["map"] == str(out)
     inp = oiio.ImageInput.open(str(out))
@@ -105,8 +144,20 @@ def test_map_writes_a_png(tile, files, tmp_path):
 
 @pytest.mark.parametrize("boundary", ["periodic", "mirror", "window"])
 def test_boundary_flag_is_the_library_option(boundary, files, tmp_path):
-    result = run(files["ref"], files["test"], "--fov", 35, "--model", "model1", "--boundary",
-                 boundary.upper(), "--json", "--map", "map.png", cwd=tmp_path)
+    result = run(
+        files["ref"],
+        files["test"],
+        "--fov",
+        35,
+        "--model",
+        "model1",
+        "--boundary",
+        boundary.upper(),
+        "--json",
+        "--map",
+        "map.png",
+        cwd=tmp_path,
+    )
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert out["boundary"] == boundary
@@ -130,34 +181,53 @@ def test_list_models(tmp_path):
 
 BAD_INPUT = {
     "missing file": (["{ref}", "{missing}", "--fov", "35"], r"image file not found: .*absent\.exr"),
-    "unknown model": (["{ref}", "{test}", "--fov", "35", "--model", "modl1"],
-                      r"unknown model 'modl1'; did you mean 'model1'\? \(valid: mse, norm, "
-                      r"cube_root, fft, model1, model2, model3\)"),
-    "fov and ppd": (["{ref}", "{test}", "--fov", "35", "--ppd", "67"],
-                    r"argument --ppd: not allowed with argument --fov"),
+    "unknown model": (
+        ["{ref}", "{test}", "--fov", "35", "--model", "modl1"],
+        r"unknown model 'modl1'; did you mean 'model1'\? \(valid: mse, norm, "
+        r"cube_root, fft, model1, model2, model3\)",
+    ),
+    "fov and ppd": (
+        ["{ref}", "{test}", "--fov", "35", "--ppd", "67"],
+        r"argument --ppd: not allowed with argument --fov",
+    ),
     "no geometry": (["{ref}", "{test}"], r"give the viewing geometry: --fov DEG"),
-    "shape mismatch": (["{ref}", "{small}", "--fov", "35"],
-                       r"images differ in shape: reference \(40, 60, 3\) vs test \(30, 60, 3\)"),
-    "nan image": (["{ref}", "{nan}", "--fov", "35"],
-                  r"test .*nan\.exr has 2 NaN/Inf values \(first at row 3, column 4\)"),
+    "shape mismatch": (
+        ["{ref}", "{small}", "--fov", "35"],
+        r"images differ in shape: reference \(40, 60, 3\) vs test \(30, 60, 3\)",
+    ),
+    "nan image": (
+        ["{ref}", "{nan}", "--fov", "35"],
+        r"test .*nan\.exr has 2 NaN/Inf values \(first at row 3, column 4\)",
+    ),
     "corrupt file": (["{corrupt}", "{test}", "--fov", "35"], r"cannot read .*corrupt\.exr: "),
-    "unsupported format": (["{bmp}", "{test}", "--fov", "35"],
-                           r"unsupported image format '\.bmp'"),
+    "unsupported format": (["{bmp}", "{test}", "--fov", "35"], r"unsupported image format '\.bmp'"),
     "one image": (["{ref}", "--fov", "35"], r"compare needs two images"),
     "negative fov": (["{ref}", "{test}", "--fov", "-3"], r"fov_deg must be a positive finite"),
-    "fov not a number": (["{ref}", "{test}", "--fov", "wide"],
-                         r"argument --fov: invalid float value: 'wide'"),
-    "csf without a model csf": (["{ref}", "{test}", "--fov", "35", "--model", "mse", "--csf",
-                                 "daly"], r"model 'mse' has no CSF"),
-    "map to missing folder": (["{ref}", "{test}", "--fov", "35", "--map", "{missing_dir}/m.png"],
-                              r"output folder does not exist"),
-    "unknown boundary": (["{ref}", "{test}", "--fov", "35", "--boundary", "mirorr"],
-                         r"unknown boundary 'mirorr'; did you mean 'mirror'\? \(valid: periodic, "
-                         r"mirror, window\)$"),
-    "map not a png": (["{ref}", "{test}", "--fov", "35", "--map", "m.txt"],
-                      r"--map writes a PNG heat map: m\.txt must end in \.png$"),
-    "zero tile": (["{ref}", "{test}", "--fov", "35", "--map", "m.png", "--tile", "0"],
-                  r"tile_px must be a positive integer, got 0"),
+    "fov not a number": (
+        ["{ref}", "{test}", "--fov", "wide"],
+        r"argument --fov: invalid float value: 'wide'",
+    ),
+    "csf without a model csf": (
+        ["{ref}", "{test}", "--fov", "35", "--model", "mse", "--csf", "daly"],
+        r"model 'mse' has no CSF",
+    ),
+    "map to missing folder": (
+        ["{ref}", "{test}", "--fov", "35", "--map", "{missing_dir}/m.png"],
+        r"output folder does not exist",
+    ),
+    "unknown boundary": (
+        ["{ref}", "{test}", "--fov", "35", "--boundary", "mirorr"],
+        r"unknown boundary 'mirorr'; did you mean 'mirror'\? \(valid: periodic, "
+        r"mirror, window\)$",
+    ),
+    "map not a png": (
+        ["{ref}", "{test}", "--fov", "35", "--map", "m.txt"],
+        r"--map writes a PNG heat map: m\.txt must end in \.png$",
+    ),
+    "zero tile": (
+        ["{ref}", "{test}", "--fov", "35", "--map", "m.png", "--tile", "0"],
+        r"tile_px must be a positive integer, got 0",
+    ),
 }
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import subprocess
@@ -13,10 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_errors import one_line_error
 
 from metric_core import read_image
-
-from cli_errors import one_line_error
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
 CLI = [sys.executable, "-m", "progressive.cli", "render"]
@@ -39,8 +37,12 @@ def test_render_writes_exr_json_and_plot(tmp_path):
     assert meta["display"]["viewing"] == "display" and meta["display"]["ppd"] == 60.0
     assert meta["display"]["ppd_used"] == pytest.approx(60.0)
     # The presets' unit is the JOD itself: the target is the quality, no table between.
-    assert meta["target"] == {"quality_jod": 8.0, "threshold": 8.0, "unit": "jod",
-                              "quality_given": True}
+    assert meta["target"] == {
+        "quality_jod": 8.0,
+        "threshold": 8.0,
+        "unit": "jod",
+        "quality_given": True,
+    }
     assert meta["target"]["threshold"] == meta["settings"]["threshold"]
     assert len(meta["passes"]) >= 2 and "image" not in meta
     assert out.with_suffix(".png").stat().st_size > 1000
@@ -56,7 +58,7 @@ def test_progress_bar_shows_error_against_threshold(tmp_path):
 
 def test_flags_override_config(tmp_path):
     cfg = tmp_path / "mine.toml"
-    cfg.write_text("threshold = 0.9\nmax_spp = 64\nmodel = \"model1\"\n")
+    cfg.write_text('threshold = 0.9\nmax_spp = 64\nmodel = "model1"\n')
     out = tmp_path / "c.exr"
     proc = run(SCENE, "-o", out, "--config", cfg, "--max-spp", 8, "-q")
     assert proc.returncode == 0, proc.stderr
@@ -99,9 +101,24 @@ def _wait_for(path: Path, proc, timeout=60.0, min_spp=1):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_saves_the_image_and_exits_130(tmp_path, sig):
     out = tmp_path / "i.exr"
-    proc = subprocess.Popen([*CLI, str(SCENE), "-o", str(out), "--threshold", "1e-6",
-                             "--max-spp", "1000000", "--schedule", "fixed", "--checkpoint", "-q"],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            *CLI,
+            str(SCENE),
+            "-o",
+            str(out),
+            "--threshold",
+            "1e-6",
+            "--max-spp",
+            "1000000",
+            "--schedule",
+            "fixed",
+            "--checkpoint",
+            "-q",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _wait_for(out.with_suffix(".ckpt.npz"), proc, min_spp=8)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
@@ -114,14 +131,27 @@ def test_signal_saves_the_image_and_exits_130(tmp_path, sig):
 
 @pytest.mark.slow
 def test_resume_after_sigkill_gives_the_uninterrupted_image(tmp_path):
-    args = [str(SCENE), "--threshold", "1e-6", "--max-spp", "4096", "-D", "width=96",
-            "-D", "height=64", "-q", "--seed", "5"]
+    args = [
+        str(SCENE),
+        "--threshold",
+        "1e-6",
+        "--max-spp",
+        "4096",
+        "-D",
+        "width=96",
+        "-D",
+        "height=64",
+        "-q",
+        "--seed",
+        "5",
+    ]
     straight = tmp_path / "straight.exr"
     assert run(*args, "-o", straight).returncode == 0
 
     out = tmp_path / "killed.exr"
-    proc = subprocess.Popen([*CLI, *args, "-o", str(out), "--resume"], stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        [*CLI, *args, "-o", str(out), "--resume"], stderr=subprocess.PIPE, text=True
+    )
     killed_at = _wait_for(out.with_suffix(".ckpt.npz"), proc, min_spp=64)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
@@ -140,8 +170,10 @@ def test_resume_after_sigkill_gives_the_uninterrupted_image(tmp_path):
 def test_checkpoint_from_other_settings_is_refused(tmp_path):
     out = tmp_path / "k.exr"
     assert run(SCENE, "-o", out, "--max-spp", 8, "--checkpoint", "-q").returncode == 0
-    one_line_error(run(SCENE, "-o", out, "--max-spp", 16, "--resume", "--model", "model1", "-q"),
-                   "other settings or another scene")
+    one_line_error(
+        run(SCENE, "-o", out, "--max-spp", 16, "--resume", "--model", "model1", "-q"),
+        "other settings or another scene",
+    )
 
 
 def test_bad_scene_inputs(tmp_path):
@@ -152,17 +184,20 @@ def test_bad_scene_inputs(tmp_path):
     one_line_error(run(SCENE, "-o", tmp_path / "x.exr", "-D", "width"), "bad -D")
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--preset", "nope"], "unknown preset 'nope'"),
-    (["--model", "modl3"], "did you mean 'model3'"),
-    (["-m", "llvm_ad_rbg"], "llvm_ad_rgb"),
-    (["--threshold", "0"], "threshold must be positive"),
-    (["--threshold", "-0.5"], "threshold must be positive"),
-    (["--min-spp", "64", "--max-spp", "8"], "min_spp (64) is larger than max_spp (8)"),
-    (["--frobnicate"], "unrecognized arguments"),
-    (["--quality", "10.5"], "quality must be a JOD between"),
-    (["--quality", "9", "--threshold", "0.1"], "not allowed with argument"),
-])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--preset", "nope"], "unknown preset 'nope'"),
+        (["--model", "modl3"], "did you mean 'model3'"),
+        (["-m", "llvm_ad_rbg"], "llvm_ad_rgb"),
+        (["--threshold", "0"], "threshold must be positive"),
+        (["--threshold", "-0.5"], "threshold must be positive"),
+        (["--min-spp", "64", "--max-spp", "8"], "min_spp (64) is larger than max_spp (8)"),
+        (["--frobnicate"], "unrecognized arguments"),
+        (["--quality", "10.5"], "quality must be a JOD between"),
+        (["--quality", "9", "--threshold", "0.1"], "not allowed with argument"),
+    ],
+)
 def test_bad_flags(tmp_path, flags, message):
     one_line_error(run(SCENE, "-o", tmp_path / "x.exr", *flags), message)
 
@@ -180,8 +215,9 @@ def test_output_must_be_exr(tmp_path):
 def test_adaptive_render_writes_the_spp_and_error_maps(tmp_path):
     out = tmp_path / "ad.exr"
     # A relative threshold strict enough at the default 60 ppd display for regions to part ways.
-    proc = run(SCENE, "-o", out, "--adaptive", "--tile", 8, "--threshold", 0.08, "--max-spp", 64,
-               "--plot")
+    proc = run(
+        SCENE, "-o", out, "--adaptive", "--tile", 8, "--threshold", 0.08, "--max-spp", 64, "--plot"
+    )
     assert proc.returncode == 0, proc.stderr
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["settings"]["adaptive"] is True
@@ -201,8 +237,9 @@ def test_quality_flag_sets_the_target_in_both_units(tmp_path):
     assert meta["target"]["quality_jod"] == 9.5 and meta["target"]["unit"] == "jod"
     assert meta["display"]["ppd"] == 90.0 and meta["settings"]["viewing"] == "display"
     # The summary speaks JOD: "16 spp, 9.61 JOD estimated, target 9.5 JOD at 90 ppd, ...".
-    assert re.search(r"\d+ spp, \d\.\d\d JOD estimated, target 9\.5 JOD at 90 ppd",
-                     proc.stderr), proc.stderr
+    assert re.search(r"\d+ spp, \d\.\d\d JOD estimated, target 9\.5 JOD at 90 ppd", proc.stderr), (
+        proc.stderr
+    )
     # The JSON's estimate is the estimated JOD, and each pass's estimate is one (or null while
     # not yet known).
     assert meta["estimated_jod"] == meta["estimated_error"]

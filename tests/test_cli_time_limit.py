@@ -34,8 +34,16 @@ def exits(monkeypatch):
 
 
 def _event(spp):
-    return ProgressEvent(spp=spp, pass_index=1, estimated_error=None, threshold=0.1,
-                         max_spp=64, predicted_spp=64, elapsed_s=0.5, eta_s=None)
+    return ProgressEvent(
+        spp=spp,
+        pass_index=1,
+        estimated_error=None,
+        threshold=0.1,
+        max_spp=64,
+        predicted_spp=64,
+        elapsed_s=0.5,
+        eta_s=None,
+    )
 
 
 def test_a_limit_already_past_ends_the_process_with_the_one_line(exits, capsys):
@@ -45,8 +53,10 @@ def test_a_limit_already_past_ends_the_process_with_the_one_line(exits, capsys):
     deadline._timer.join()  # due at once: the handshake is the timer thread's end
     assert fired.is_set() and calls == [cli_render.EXIT_NOTHING_RENDERED]
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["progressive render: the time limit (2 s, counted from the command's start) "
-                   "ran out before the first pass; nothing written"]
+    assert err == [
+        "progressive render: the time limit (2 s, counted from the command's start) "
+        "ran out before the first pass; nothing written"
+    ]
 
 
 def test_a_finished_pass_disarms_it(exits):
@@ -85,11 +95,26 @@ def test_disabled_or_without_a_limit_it_never_arms(exits):
 
 def test_the_command_with_a_limit_shorter_than_its_start_up(tmp_path):
     out = tmp_path / "o.exr"
-    proc = subprocess.run([sys.executable, "-m", "progressive.cli", "render", "-o", str(out),
-                           "--time-limit", "0.01", "-q"], capture_output=True, text=True,
-                          timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "progressive.cli",
+            "render",
+            "-o",
+            str(out),
+            "--time-limit",
+            "0.01",
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == cli_render.EXIT_NOTHING_RENDERED, proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert lines == ["progressive render: the time limit (0.01 s, counted from the command's "
-                     "start) ran out before the first pass; nothing written"]
+    assert lines == [
+        "progressive render: the time limit (0.01 s, counted from the command's "
+        "start) ran out before the first pass; nothing written"
+    ]
     assert not list(tmp_path.iterdir())

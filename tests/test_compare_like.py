@@ -26,16 +26,31 @@ def render_and_reference(tmp_path_factory):
     folder = tmp_path_factory.mktemp("like")
     out, ref = folder / "out.exr", folder / "ref.exr"
     assert run("render", SCENE, "-o", out, "--max-spp", "8", "-q").returncode == 0
-    assert run("render", SCENE, "-o", ref, "--max-spp", "256", "--threshold", "1e-6", "--seed",
-               "7", "-q").returncode == 0
+    assert (
+        run(
+            "render",
+            SCENE,
+            "-o",
+            ref,
+            "--max-spp",
+            "256",
+            "--threshold",
+            "1e-6",
+            "--seed",
+            "7",
+            "-q",
+        ).returncode
+        == 0
+    )
     return out, ref
 
 
 def test_like_prints_measure_error_with_the_renders_settings(render_and_reference):
     out, ref = render_and_reference
     data = json.loads(out.with_suffix(".json").read_text())
-    expected = progressive.measure_error(read_image(out), read_image(ref),
-                                         settings=progressive.Settings(**data["settings"]))
+    expected = progressive.measure_error(
+        read_image(out), read_image(ref), settings=progressive.Settings(**data["settings"])
+    )
     for order in ((out, ref), (ref, out)):  # the JSON names the render, whatever the order
         proc = run("compare", *order, "--like", out.with_suffix(".json"))
         assert proc.returncode == 0, proc.stderr
@@ -54,9 +69,11 @@ def test_like_prints_measure_error_with_the_renders_settings(render_and_referenc
 
 def test_like_refuses_its_own_settings_twice(render_and_reference, tmp_path):
     out, ref = render_and_reference
-    for flags, message in [(["--model", "model1"], "drop --model"),
-                           (["--fov", "40"], "drop --fov"),
-                           (["--boundary", "mirror"], "drop --boundary")]:
+    for flags, message in [
+        (["--model", "model1"], "drop --model"),
+        (["--fov", "40"], "drop --fov"),
+        (["--boundary", "mirror"], "drop --boundary"),
+    ]:
         proc = run("compare", out, ref, "--like", out.with_suffix(".json"), *flags)
         assert proc.returncode == 2 and message in proc.stderr, proc.stderr
     bad = tmp_path / "bad.json"

@@ -7,14 +7,13 @@ import threading
 
 import numpy as np
 import pytest
-
-import metric_core
 from fake_renderer import FakeClock, FakeRenderer
+
 from metric_core._features import csf_weights
 from progressive import loop as controller
 from progressive.loop import schedule
-from progressive.units import get_unit
 from progressive.settings import Settings
+from progressive.units import get_unit
 
 SIZE = 64
 
@@ -35,9 +34,18 @@ def _predicted_error_fft(sigma, value, spp):
 def _settings(**kw):
     # The relative unit, life-size viewing and doubling: the mechanics these tests check by hand
     # (the defaults changed to the visibility unit, a 60-ppd display and predictive in issue 11).
-    base = dict(unit="relative", viewing="life-size", schedule="doubling", model="fft",
-                threshold=0.01, min_spp=1, max_spp=4096, initial_spp=2,
-                luminance_scale=1.0, fov_deg=40.0)
+    base = dict(
+        unit="relative",
+        viewing="life-size",
+        schedule="doubling",
+        model="fft",
+        threshold=0.01,
+        min_spp=1,
+        max_spp=4096,
+        initial_spp=2,
+        luminance_scale=1.0,
+        fov_deg=40.0,
+    )
     base.update(kw)
     return Settings(**base)
 
@@ -52,26 +60,38 @@ def test_stops_at_the_predicted_spp_for_known_sigma():
     result = controller.run(FakeRenderer(_flat(value), sigma=sigma), _settings(threshold=threshold))
     assert result.stop_reason == "converged"
     assert result.spp == expected
-    assert result.estimated_error == pytest.approx(_predicted_error_fft(sigma, value, expected), rel=0.1)
+    assert result.estimated_error == pytest.approx(
+        _predicted_error_fft(sigma, value, expected), rel=0.1
+    )
 
 
 def test_estimate_tracks_the_predicted_error_every_pass():
-    result = controller.run(FakeRenderer(_flat(), sigma=0.05), _settings(threshold=1e-9, max_spp=256))
+    result = controller.run(
+        FakeRenderer(_flat(), sigma=0.05), _settings(threshold=1e-9, max_spp=256)
+    )
     for p in result.passes[1:]:
-        assert p.estimated_error == pytest.approx(_predicted_error_fft(0.05, 0.5, p.spp_total), rel=0.1)
+        assert p.estimated_error == pytest.approx(
+            _predicted_error_fft(0.05, 0.5, p.spp_total), rel=0.1
+        )
 
 
 def test_fixed_schedule_is_corrected_by_sqrt_n_over_k():
-    settings = _settings(schedule="fixed", increment_spp=4, initial_spp=4, threshold=1e-9, max_spp=64)
+    settings = _settings(
+        schedule="fixed", increment_spp=4, initial_spp=4, threshold=1e-9, max_spp=64
+    )
     result = controller.run(FakeRenderer(_flat(), sigma=0.05), settings)
     assert [p.pass_spp for p in result.passes] == [4] * 16
     for p in result.passes[2:]:
-        assert p.estimated_error == pytest.approx(_predicted_error_fft(0.05, 0.5, p.spp_total), rel=0.2)
+        assert p.estimated_error == pytest.approx(
+            _predicted_error_fft(0.05, 0.5, p.spp_total), rel=0.2
+        )
 
 
 def test_uncorrected_fixed_change_would_stop_far_too_early():
     # The raw frame-to-frame change at N = 64 with k = 4 is sqrt(k / N) = 1/4 of the error.
-    settings = _settings(schedule="fixed", increment_spp=4, initial_spp=4, threshold=1e-9, max_spp=64)
+    settings = _settings(
+        schedule="fixed", increment_spp=4, initial_spp=4, threshold=1e-9, max_spp=64
+    )
     result = controller.run(FakeRenderer(_flat(), sigma=0.05), settings)
     last = result.passes[-1]
     raw = last.estimated_error / math.sqrt((last.spp_total - 4) / 4)
@@ -86,8 +106,9 @@ def test_model1_stop_matches_the_csf_weighted_prediction():
     gain = math.sqrt((grid**2).sum() / SIZE**2 / grid[0, 0] ** 2)
     per_sample = _predicted_error_fft(sigma, value, 1) * gain
     threshold = per_sample / math.sqrt(48)  # N* = 48: the stop must come at 64
-    result = controller.run(FakeRenderer(_flat(value), sigma=sigma),
-                            _settings(model="model1", threshold=threshold))
+    result = controller.run(
+        FakeRenderer(_flat(value), sigma=sigma), _settings(model="model1", threshold=threshold)
+    )
     assert result.spp == 64
     assert result.estimated_error == pytest.approx(per_sample / 8, rel=0.1)
 
@@ -98,7 +119,9 @@ def test_min_spp_holds_the_stop_back():
 
 
 def test_max_spp_caps_and_shrinks_the_last_pass():
-    result = controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6, max_spp=100))
+    result = controller.run(
+        FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6, max_spp=100)
+    )
     assert result.stop_reason == "max_spp"
     assert result.spp == 100
     assert [p.pass_spp for p in result.passes] == [2, 2, 4, 8, 16, 32, 36]
@@ -122,8 +145,12 @@ def test_stop_event_interrupts_between_passes():
         if ev.spp >= 8:
             event.set()
 
-    result = controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6),
-                            progress=on_pass, stop_event=event)
+    result = controller.run(
+        FakeRenderer(_flat(), sigma=0.5),
+        _settings(threshold=1e-6),
+        progress=on_pass,
+        stop_event=event,
+    )
     assert result.stop_reason == "interrupted" and result.spp == 8
 
 
@@ -160,11 +187,18 @@ def test_every_pass_gets_its_own_reproducible_seed():
 def test_checkpoint_resume_gives_the_same_image(tmp_path):
     ckpt = tmp_path / "run.ckpt.npz"
     full = controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6, max_spp=128))
-    first = controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6, max_spp=32),
-                           checkpoint_path=ckpt)
+    first = controller.run(
+        FakeRenderer(_flat(), sigma=0.5),
+        _settings(threshold=1e-6, max_spp=32),
+        checkpoint_path=ckpt,
+    )
     assert first.spp == 32 and ckpt.exists()
-    rest = controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6, max_spp=128),
-                          checkpoint_path=ckpt, resume=True)
+    rest = controller.run(
+        FakeRenderer(_flat(), sigma=0.5),
+        _settings(threshold=1e-6, max_spp=128),
+        checkpoint_path=ckpt,
+        resume=True,
+    )
     assert rest.resumed_from_spp == 32 and rest.spp == 128
     np.testing.assert_array_equal(rest.image, full.image)
     assert [p.spp_total for p in rest.passes] == [p.spp_total for p in full.passes]
@@ -172,27 +206,39 @@ def test_checkpoint_resume_gives_the_same_image(tmp_path):
 
 def test_checkpoint_from_other_settings_is_refused(tmp_path):
     ckpt = tmp_path / "run.ckpt.npz"
-    controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6, max_spp=8),
-                   checkpoint_path=ckpt)
+    controller.run(
+        FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6, max_spp=8), checkpoint_path=ckpt
+    )
     with pytest.raises(ValueError, match="other settings or another scene"):
-        controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(model="model1", threshold=1e-6),
-                       checkpoint_path=ckpt, resume=True)
+        controller.run(
+            FakeRenderer(_flat(), sigma=0.5),
+            _settings(model="model1", threshold=1e-6),
+            checkpoint_path=ckpt,
+            resume=True,
+        )
     with pytest.raises(ValueError, match="other settings or another scene"):
-        controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(threshold=1e-6),
-                       checkpoint_path=ckpt, resume=True, seed=1)
+        controller.run(
+            FakeRenderer(_flat(), sigma=0.5),
+            _settings(threshold=1e-6),
+            checkpoint_path=ckpt,
+            resume=True,
+            seed=1,
+        )
 
 
 def test_corrupt_checkpoint_is_refused(tmp_path):
     ckpt = tmp_path / "run.ckpt.npz"
     ckpt.write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="unreadable"):
-        controller.run(FakeRenderer(_flat(), sigma=0.5), _settings(), checkpoint_path=ckpt,
-                       resume=True)
+        controller.run(
+            FakeRenderer(_flat(), sigma=0.5), _settings(), checkpoint_path=ckpt, resume=True
+        )
 
 
 def test_life_size_takes_the_sensor_fov_and_result_carries_it():
-    result = controller.run(FakeRenderer(_flat(), sigma=0.01, fov_x_deg=30.0),
-                            _settings(fov_deg=0.0, threshold=0.5))
+    result = controller.run(
+        FakeRenderer(_flat(), sigma=0.01, fov_x_deg=30.0), _settings(fov_deg=0.0, threshold=0.5)
+    )
     assert result.settings.fov_deg == 30.0
     assert result.ppd == pytest.approx(SIZE / 30.0)
 
@@ -200,14 +246,17 @@ def test_life_size_takes_the_sensor_fov_and_result_carries_it():
 def test_sensor_without_fov_needs_a_display_condition():
     with pytest.raises(ValueError, match="no field of view"):
         controller.run(FakeRenderer(_flat(), sigma=0.01, fov_x_deg=None), _settings(fov_deg=0.0))
-    result = controller.run(FakeRenderer(_flat(), sigma=0.01, fov_x_deg=None),
-                            _settings(fov_deg=0.0, viewing="display", ppd=67.0, threshold=0.5))
+    result = controller.run(
+        FakeRenderer(_flat(), sigma=0.01, fov_x_deg=None),
+        _settings(fov_deg=0.0, viewing="display", ppd=67.0, threshold=0.5),
+    )
     assert result.ppd == 67.0
 
 
 def test_black_frames_are_not_judged_until_light_arrives():
-    result = controller.run(FakeRenderer(np.zeros((SIZE, SIZE, 3)), sigma=0.0),
-                            _settings(model="model1", max_spp=16))
+    result = controller.run(
+        FakeRenderer(np.zeros((SIZE, SIZE, 3)), sigma=0.0), _settings(model="model1", max_spp=16)
+    )
     assert result.stop_reason == "max_spp"
     assert all(p.estimated_error is None for p in result.passes)
 
@@ -243,9 +292,13 @@ def test_large_passes_are_split_into_bounded_calls(monkeypatch):
 def test_predictive_schedule_tops_up_instead_of_doubling():
     sigma, value, threshold = 0.2, 0.5, 0.01  # N* = 99: doubling stops at 128
     n_star = (_predicted_error_fft(sigma, value, 1) / threshold) ** 2
-    doubling = controller.run(FakeRenderer(_flat(value), sigma=sigma), _settings(threshold=threshold))
-    predictive = controller.run(FakeRenderer(_flat(value), sigma=sigma),
-                                _settings(threshold=threshold, schedule="predictive"))
+    doubling = controller.run(
+        FakeRenderer(_flat(value), sigma=sigma), _settings(threshold=threshold)
+    )
+    predictive = controller.run(
+        FakeRenderer(_flat(value), sigma=sigma),
+        _settings(threshold=threshold, schedule="predictive"),
+    )
     assert predictive.stop_reason == "converged"
     assert n_star <= predictive.spp < doubling.spp
     assert predictive.estimated_error <= threshold
@@ -253,7 +306,8 @@ def test_predictive_schedule_tops_up_instead_of_doubling():
     last = predictive.passes[-1]
     assert last.pass_spp < last.spp_total - last.pass_spp
     assert last.estimated_error == pytest.approx(
-        _predicted_error_fft(sigma, value, predictive.spp), rel=0.1)
+        _predicted_error_fft(sigma, value, predictive.spp), rel=0.1
+    )
 
 
 def test_predicted_pass_spp_rule():

@@ -29,8 +29,13 @@ def ms_hand(f: float, c: float) -> float:
 def daly_paper_hand(f: float) -> float:
     # Paper eq. (4) with sqrt(r) = f (r is the squared radial frequency):
     # A_D = (0.008 / f^3 + 1)^-0.2 * 1.42 f exp(-0.3 f) sqrt(1 + 0.06 exp(0.3 f)).
-    return ((0.008 / f**3 + 1) ** -0.2 * 1.42 * f * math.exp(-0.3 * f)
-            * math.sqrt(1 + 0.06 * math.exp(0.3 * f)))
+    return (
+        (0.008 / f**3 + 1) ** -0.2
+        * 1.42
+        * f
+        * math.exp(-0.3 * f)
+        * math.sqrt(1 + 0.06 * math.exp(0.3 * f))
+    )
 
 
 def daly_hand(f: float, i: float, l: float, p: float = 250.0) -> float:
@@ -41,8 +46,15 @@ def daly_hand(f: float, i: float, l: float, p: float = 250.0) -> float:
     b_l = 0.3 * (1 + 100 / l) ** 0.15
     eps = 0.9
     low = ((3.23 * (f**2 * i**2) ** -0.3) ** 5 + 1) ** -0.2
-    return (p * low * a_l * eps * f * math.exp(-b_l * eps * f)
-            * math.sqrt(1 + 0.06 * math.exp(b_l * eps * f)))
+    return (
+        p
+        * low
+        * a_l
+        * eps
+        * f
+        * math.exp(-b_l * eps * f)
+        * math.sqrt(1 + 0.06 * math.exp(b_l * eps * f))
+    )
 
 
 def ms_peak_x() -> float:
@@ -136,8 +148,9 @@ def test_daly_low_frequency_term_at_35_deg_is_equation_4s():
     # (whose low-frequency term is 1) isolates that term in the function under test.
     assert 3.23**5 / 35**3 == pytest.approx(0.008, rel=0.04)
     f = np.array([0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 5.0])
-    low = (csf.daly(f, image_deg=35, adaptation_cd_m2=50)
-           / csf.daly(f, image_deg=1e6, adaptation_cd_m2=50))
+    low = csf.daly(f, image_deg=35, adaptation_cd_m2=50) / csf.daly(
+        f, image_deg=1e6, adaptation_cd_m2=50
+    )
     exact = np.array([(3.23**5 / 35**3 / x**3 + 1) ** -0.2 for x in f])
     paper = np.array([(0.008 / x**3 + 1) ** -0.2 for x in f])
     np.testing.assert_allclose(low, exact, rtol=1e-9)
@@ -191,8 +204,13 @@ def test_oblique_csf_is_lowest_on_the_diagonal():
 
 
 def test_registry_names_and_metadata():
-    assert set(CSFS) == {"mannos_sakrison_paper", "mannos_sakrison_1974", "daly_paper", "daly",
-                         "mannos_sakrison_oblique"}
+    assert set(CSFS) == {
+        "mannos_sakrison_paper",
+        "mannos_sakrison_1974",
+        "daly_paper",
+        "daly",
+        "mannos_sakrison_oblique",
+    }
     for name, entry in CSFS.items():
         assert entry.name == name
         assert entry.source
@@ -209,22 +227,29 @@ def test_registry_lookup_is_case_insensitive(spelling):
 
 def test_registry_dispatch_matches_each_function():
     f = np.array([0.5, 3.0, 10.0])
-    np.testing.assert_allclose(contrast_sensitivity(f, method="mannos_sakrison_paper"),
-                               [ms_hand(x, 0.144) for x in f])
-    np.testing.assert_allclose(contrast_sensitivity(f, method="Mannos_Sakrison_1974"),
-                               [ms_hand(x, 0.114) for x in f])
+    np.testing.assert_allclose(
+        contrast_sensitivity(f, method="mannos_sakrison_paper"), [ms_hand(x, 0.144) for x in f]
+    )
+    np.testing.assert_allclose(
+        contrast_sensitivity(f, method="Mannos_Sakrison_1974"), [ms_hand(x, 0.114) for x in f]
+    )
     np.testing.assert_allclose(
         contrast_sensitivity(f, method="daly", image_deg=20, adaptation_cd_m2=100),
-        [daly_hand(x, 20.0, 100.0) for x in f])
+        [daly_hand(x, 20.0, 100.0) for x in f],
+    )
     np.testing.assert_allclose(
         contrast_sensitivity(f, method="mannos_sakrison_oblique", theta_rad=np.pi / 4),
-        [ms_hand(x / 0.78, 0.114) for x in f])
+        [ms_hand(x / 0.78, 0.114) for x in f],
+    )
 
 
 def test_registry_unknown_name_lists_valid_and_closest():
-    with pytest.raises(ValueError, match=r"unknown CSF 'daly_papr'; did you mean 'daly_paper'\? "
-                       r"\(valid: mannos_sakrison_paper, mannos_sakrison_1974, daly_paper, daly, "
-                       r"mannos_sakrison_oblique\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"unknown CSF 'daly_papr'; did you mean 'daly_paper'\? "
+        r"\(valid: mannos_sakrison_paper, mannos_sakrison_1974, daly_paper, daly, "
+        r"mannos_sakrison_oblique\)",
+    ):
         get_csf("daly_papr")
     with pytest.raises(ValueError, match=r"did you mean 'mannos_sakrison_1974'"):
         contrast_sensitivity(1.0, method="MANNOS_SAKRISON_1947")

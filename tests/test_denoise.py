@@ -9,11 +9,10 @@ import sys
 
 import numpy as np
 import pytest
-
-from progressive import denoise as dn
-
 from conftest import smooth_scene
 from fake_denoiser import BlurDenoiser, IdentityDenoiser, OracleDenoiser
+
+from progressive import denoise as dn
 
 #: The stop's unit at a 30 ppd display (noise near the eye's peak sensitivity is the hard case).
 UNIT_KW = dict(model="model3", ppd=30.0, luminance_scale=100.0)
@@ -55,6 +54,7 @@ class PixelUnit:
 
 # -- estimators, with fake denoisers ----------------------------------------------------------
 
+
 def test_identity_denoiser_estimates_are_the_noise(rng):
     unit = dn.SpectralUnit(**UNIT_KW)
     clean = clean_rgb()
@@ -95,9 +95,11 @@ def test_noise_free_oracle_reads_its_bias(rng):
             assert h.error == pytest.approx(bias.error)
 
 
-@pytest.mark.parametrize("unit", [dn.SpectralUnit(**UNIT_KW), dn.VisibilityUnit(**VIS_KW),
-                                  PixelUnit()],
-                         ids=["model3", "visibility", "pixel-rms"])
+@pytest.mark.parametrize(
+    "unit",
+    [dn.SpectralUnit(**UNIT_KW), dn.VisibilityUnit(**VIS_KW), PixelUnit()],
+    ids=["model3", "visibility", "pixel-rms"],
+)
 def test_sure_tracks_a_linear_denoiser(rng, unit):
     """Stein's identity is exact for a linear filter: SURE's mean is the true error."""
     clean = clean_rgb()
@@ -116,8 +118,9 @@ def test_sure_tracks_a_linear_denoiser(rng, unit):
     assert np.mean(var_ratios) == pytest.approx(1.0, abs=0.15)
 
 
-@pytest.mark.parametrize("unit", [dn.SpectralUnit(**UNIT_KW), dn.VisibilityUnit(**VIS_KW)],
-                         ids=["model3", "visibility"])
+@pytest.mark.parametrize(
+    "unit", [dn.SpectralUnit(**UNIT_KW), dn.VisibilityUnit(**VIS_KW)], ids=["model3", "visibility"]
+)
 def test_sure_by_region_pools_to_the_frame_and_finds_the_bias(rng, unit):
     clean = clean_rgb(64, 64)
     biased = clean.copy()
@@ -183,8 +186,7 @@ def test_estimator_input_errors(rng):
 
 
 def test_the_package_does_not_import_mitsuba():
-    code = ("import sys, progressive.denoise; "
-            "sys.exit(1 if 'mitsuba' in sys.modules else 0)")
+    code = "import sys, progressive.denoise; sys.exit(1 if 'mitsuba' in sys.modules else 0)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
@@ -204,8 +206,11 @@ def test_oidn_denoises_a_noisy_image(rng):
     normal[..., 2] = 1.0
     before = noisy.copy()
     den = dn.OIDNDenoiser()
-    for out in (den.denoise(noisy), den.denoise(noisy, albedo=albedo, normal=normal),
-                den.replace(quality="fast").denoise(noisy, albedo=albedo)):
+    for out in (
+        den.denoise(noisy),
+        den.denoise(noisy, albedo=albedo, normal=normal),
+        den.replace(quality="fast").denoise(noisy, albedo=albedo),
+    ):
         assert out.shape == noisy.shape and out.dtype == np.float32
         assert true_error(unit, out, clean) < 0.5 * true_error(unit, noisy, clean)
     np.testing.assert_array_equal(noisy, before)
@@ -230,8 +235,13 @@ def test_oidn_records_what_it_did():
     den = dn.get_denoiser("OIDN", quality="fast", num_threads=1)
     assert isinstance(den, dn.Denoiser)
     assert den.name == "oidn" and den.version == pyoidn.version.oidn_version
-    assert den.settings() == {"quality": "fast", "hdr": True, "clean_aux": False,
-                              "num_threads": 1, "pad_px": 8}
+    assert den.settings() == {
+        "quality": "fast",
+        "hdr": True,
+        "clean_aux": False,
+        "num_threads": 1,
+        "pad_px": 8,
+    }
     # OIDN is not exact on flat images (it wobbles by ~10% per pixel on 8 x 8); the mean holds.
     out = den.denoise(np.ones((32, 32, 3), np.float32))
     assert float(out.mean()) == pytest.approx(1.0, rel=0.05)
@@ -285,8 +295,9 @@ def test_visibility_unit_anchored_takes_every_difference_at_one_adaptation(rng):
     p_clean, p_a, p_b = unit.prepare(clean), unit.prepare(a), unit.prepare(b)
     anchored = unit.anchored(p_clean)
     # b - a at the clean frame's adaptation is exactly the difference of the two against it.
-    want = (metric_core.visible_contrast(p_clean, p_b).astype(np.float64)
-            - metric_core.visible_contrast(p_clean, p_a))
+    want = metric_core.visible_contrast(p_clean, p_b).astype(
+        np.float64
+    ) - metric_core.visible_contrast(p_clean, p_a)
     np.testing.assert_allclose(anchored.difference_image(p_a, p_b), want, atol=1e-4)
     # Unanchored, the noisy first frame's own adaptation changes the answer.
     assert not np.allclose(unit.difference_image(p_a, p_b), want, atol=1e-3)

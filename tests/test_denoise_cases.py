@@ -43,15 +43,36 @@ def test_thin_wires_are_thin_dark_lines_before_a_light_wall():
 
 
 def test_table_marks_where_the_denoiser_is_worse():
-    ladder = [dict(scene="thin_wires", spp=n, jod_raw=9.0, jod_denoised=9.0 + (0.2 if n > 16
-                                                                                else -0.3),
-                   denoiser_worse=n <= 16) for n in dc.LADDER]
-    stops = [dict(scene="thin_wires", preset=p, mode=m, target_jod=t, spp=s, jod=j,
-                  output="denoised" if m == "oidn" else "raw")
-             for p, t in (("preview", 9.0), ("final", 9.5))
-             for m, s, j in (("none", 64, 9.4), ("oidn", 32, 9.1))]
-    text = dc.markdown({"ladder": ladder, "stops": stops,
-                        "references": {"thin_wires": {"spp": 16384, "half_vs_half_jod": 9.8}}})
+    ladder = [
+        dict(
+            scene="thin_wires",
+            spp=n,
+            jod_raw=9.0,
+            jod_denoised=9.0 + (0.2 if n > 16 else -0.3),
+            denoiser_worse=n <= 16,
+        )
+        for n in dc.LADDER
+    ]
+    stops = [
+        dict(
+            scene="thin_wires",
+            preset=p,
+            mode=m,
+            target_jod=t,
+            spp=s,
+            jod=j,
+            output="denoised" if m == "oidn" else "raw",
+        )
+        for p, t in (("preview", 9.0), ("final", 9.5))
+        for m, s, j in (("none", 64, 9.4), ("oidn", 32, 9.1))
+    ]
+    text = dc.markdown(
+        {
+            "ladder": ladder,
+            "stops": stops,
+            "references": {"thin_wires": {"spp": 16384, "half_vs_half_jod": 9.8}},
+        }
+    )
     assert "9.00 → **8.70**" in text  # 4 and 16 spp: worse, marked
     assert "9.00 → 9.20 |" in text
     assert "| thin_wires | final (≥ 9.5) | 64, 9.40 | 32, 9.10, denoised |" in text

@@ -9,10 +9,10 @@ import threading
 
 import numpy as np
 import pytest
-
 from conftest import smooth_scene
 from fake_denoiser import BlurDenoiser, OracleDenoiser
 from fake_renderer import FakeClock, FakeRenderer
+
 from progressive import denoise as dn
 from progressive import loop
 from progressive.errors import DenoiserUnavailable, FeaturesUnavailable
@@ -29,9 +29,19 @@ def clean_rgb() -> np.ndarray:
 def settings(**kw) -> Settings:
     # The relative unit and the doubling schedule these tests were written for (the defaults
     # became the visibility unit and the predictive schedule with issue 11).
-    base = dict(unit="relative", schedule="doubling", model="model3", threshold=0.05,
-                min_spp=1, max_spp=4096, initial_spp=2, luminance_scale=100.0,
-                viewing="display", ppd=30.0, denoise="oidn")
+    base = dict(
+        unit="relative",
+        schedule="doubling",
+        model="model3",
+        threshold=0.05,
+        min_spp=1,
+        max_spp=4096,
+        initial_spp=2,
+        luminance_scale=100.0,
+        viewing="display",
+        ppd=30.0,
+        denoise="oidn",
+    )
     base.update(kw)
     return Settings(**base)
 
@@ -99,11 +109,13 @@ def test_a_denoiser_that_makes_it_worse_gives_the_raw_frame(monkeypatch):
 def test_resume_stops_where_an_uninterrupted_run_does(blur, tmp_path):
     ckpt = tmp_path / "run.ckpt.npz"
     full = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(), seed=3)
-    first = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(max_spp=8), seed=3,
-                     checkpoint_path=ckpt)
+    first = loop.run(
+        FakeRenderer(clean_rgb(), sigma=0.4), settings(max_spp=8), seed=3, checkpoint_path=ckpt
+    )
     assert first.stop_reason == "max_spp" and first.denoise is not None
-    rest = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(), seed=3,
-                    checkpoint_path=ckpt, resume=True)
+    rest = loop.run(
+        FakeRenderer(clean_rgb(), sigma=0.4), settings(), seed=3, checkpoint_path=ckpt, resume=True
+    )
     assert rest.resumed_from_spp == 8 and rest.spp == full.spp
     np.testing.assert_array_equal(rest.image, full.image)
     np.testing.assert_array_equal(rest.noisy_image, full.noisy_image)
@@ -114,11 +126,15 @@ def test_a_checkpoint_without_denoising_is_not_resumed_with_it(blur, tmp_path):
     from progressive.errors import CheckpointMismatch
 
     ckpt = tmp_path / "run.ckpt.npz"
-    loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(denoise="none", max_spp=8),
-             checkpoint_path=ckpt)
+    loop.run(
+        FakeRenderer(clean_rgb(), sigma=0.4),
+        settings(denoise="none", max_spp=8),
+        checkpoint_path=ckpt,
+    )
     with pytest.raises(CheckpointMismatch):
-        loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(), checkpoint_path=ckpt,
-                 resume=True)
+        loop.run(
+            FakeRenderer(clean_rgb(), sigma=0.4), settings(), checkpoint_path=ckpt, resume=True
+        )
 
 
 class SlowBlur(BlurDenoiser):
@@ -136,8 +152,11 @@ class SlowBlur(BlurDenoiser):
 def test_denoising_time_counts_against_the_time_limit(monkeypatch):
     clock = FakeClock()
     monkeypatch.setitem(dn.DENOISERS, "oidn", lambda: SlowBlur(clock, 2.0))
-    r = loop.run(FakeRenderer(clean_rgb(), sigma=2.0, seconds_per_spp=0.05, clock=clock),
-                 settings(threshold=1e-4, time_limit_s=30.0), clock=clock)
+    r = loop.run(
+        FakeRenderer(clean_rgb(), sigma=2.0, seconds_per_spp=0.05, clock=clock),
+        settings(threshold=1e-4, time_limit_s=30.0),
+        clock=clock,
+    )
     assert r.stop_reason == "time_limit"
     assert r.denoise["seconds"] >= 6.0  # three calls of 2 s at least
     # A pass is shrunk to leave room for the next judgement; the last one may run over by one
@@ -156,8 +175,13 @@ def test_an_interrupt_returns_the_denoised_frame_of_what_was_rendered(blur):
         if ev.spp >= 8:
             stop.set()
 
-    r = loop.run(FakeRenderer(clean_rgb(), sigma=0.4), settings(threshold=1e-4), seed=4,
-                 progress=progress, stop_event=stop)
+    r = loop.run(
+        FakeRenderer(clean_rgb(), sigma=0.4),
+        settings(threshold=1e-4),
+        seed=4,
+        progress=progress,
+        stop_event=stop,
+    )
     assert r.stop_reason == "interrupted" and r.spp == 8
     assert r.denoise["output"] == "denoised" and r.estimated_error is not None
     assert not np.array_equal(r.image, r.noisy_image)

@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_errors import one_line_error
 
 from metric_core import read_image
-
-from cli_errors import one_line_error
 
 pytest.importorskip("pyoidn", reason="needs pyoidn (pip install pyoidn)")
 
@@ -22,8 +21,9 @@ CLI = [sys.executable, "-m", "progressive.cli", "render"]
 
 
 def run_cli(*args, env=None, timeout=180):
-    return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return subprocess.run(
+        [*CLI, *map(str, args)], capture_output=True, text=True, timeout=timeout, env=env
+    )
 
 
 @pytest.fixture(scope="module")
@@ -54,8 +54,15 @@ def test_feature_buffers_come_with_the_same_samples(mi_renderer):
 def test_render_with_denoise_returns_the_denoised_frame(mi_renderer):
     import progressive
 
-    kw = dict(preset="preview", viewing="display", ppd=30.0, threshold=0.08, max_spp=256,
-              progress=False, seed=2)
+    kw = dict(
+        preset="preview",
+        viewing="display",
+        ppd=30.0,
+        threshold=0.08,
+        max_spp=256,
+        progress=False,
+        seed=2,
+    )
     plain = progressive.render(str(SCENE), **kw)
     den = progressive.render(str(SCENE), denoise="oidn", **kw)
     assert den.noisy_image.shape == den.image.shape == (32, 48, 3)
@@ -70,8 +77,22 @@ def test_render_with_denoise_returns_the_denoised_frame(mi_renderer):
 @pytest.mark.slow
 def test_cli_denoise_writes_denoised_noisy_and_aux(tmp_path):
     out = tmp_path / "d.exr"
-    proc = run_cli(SCENE, "-o", out, "--denoise", "oidn", "--aux", "--max-spp", 16,
-                   "--ppd", 30, "--plot", "-q", "--unit", "visibility")
+    proc = run_cli(
+        SCENE,
+        "-o",
+        out,
+        "--denoise",
+        "oidn",
+        "--aux",
+        "--max-spp",
+        16,
+        "--ppd",
+        30,
+        "--plot",
+        "-q",
+        "--unit",
+        "visibility",
+    )
     assert proc.returncode == 0, proc.stderr
     meta = json.loads(out.with_suffix(".json").read_text())
     assert meta["denoise"]["denoiser"] == "oidn" and meta["settings"]["denoise"] == "oidn"
@@ -93,8 +114,10 @@ def test_cli_denoise_writes_denoised_noisy_and_aux(tmp_path):
 
 
 def test_cli_refuses_adaptive_with_denoise(tmp_path):
-    one_line_error(run_cli(SCENE, "-o", tmp_path / "a.exr", "--denoise", "oidn", "--adaptive"),
-                   "adaptive = true cannot be combined with denoise")
+    one_line_error(
+        run_cli(SCENE, "-o", tmp_path / "a.exr", "--denoise", "oidn", "--adaptive"),
+        "adaptive = true cannot be combined with denoise",
+    )
 
 
 def test_cli_names_the_fix_when_pyoidn_is_missing(tmp_path):
@@ -118,8 +141,9 @@ def test_cli_refuses_a_scene_without_surfaces(tmp_path):
         </sensor>
         <emitter type="constant"/>
     </scene>""")
-    one_line_error(run_cli(scene, "-o", tmp_path / "e.exr", "--denoise", "oidn"),
-                   "the scene has no shapes")
+    one_line_error(
+        run_cli(scene, "-o", tmp_path / "e.exr", "--denoise", "oidn"), "the scene has no shapes"
+    )
     assert not (tmp_path / "e.exr").exists()
 
 
@@ -129,11 +153,15 @@ def test_plugin_denoise_property(mi_renderer, tmp_path):
     import progressive
 
     progressive.register()
-    xml = SCENE.read_text().replace(
-        '<integrator type="path">',
-        '<integrator type="perceptual"><string name="denoise" value="oidn"/>'
-        '<integer name="max_spp" value="16"/><integrator type="path">').replace(
-        "</integrator>", "</integrator></integrator>", 1)
+    xml = (
+        SCENE.read_text()
+        .replace(
+            '<integrator type="path">',
+            '<integrator type="perceptual"><string name="denoise" value="oidn"/>'
+            '<integer name="max_spp" value="16"/><integrator type="path">',
+        )
+        .replace("</integrator>", "</integrator></integrator>", 1)
+    )
     path = tmp_path / "plugin.xml"
     path.write_text(xml)
     scene = mi.load_file(str(path))
@@ -151,8 +179,9 @@ def test_denoise_with_a_gaussian_filter(mi_renderer):
     scene = mi_renderer.default_scene_dict(48)
     film = scene["sensor"]["film"]
     film["rfilter"] = {"type": "gaussian"}
-    r = progressive.render(scene, denoise="oidn", viewing="display", ppd=60.0, max_spp=16,
-                           progress=False)
+    r = progressive.render(
+        scene, denoise="oidn", viewing="display", ppd=60.0, max_spp=16, progress=False
+    )
     assert np.isfinite(r.image).all() and r.denoise["calls"] >= 1
     assert 0.0 <= r.albedo.min() and r.albedo.max() <= 1.0
     # The red and green walls' albedo is where a Cornell box has it.

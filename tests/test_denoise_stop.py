@@ -28,7 +28,8 @@ def test_reference_spp_per_scene_overrides_every_scene_overrides_the_default():
     # Nothing given: the script's own choice per scene.
     for name in ("cornell_box", *ds.REFERENCE_SPP):
         assert ds.reference_spp_for(name, {}) == ds.REFERENCE_SPP.get(
-            name, ds.DEFAULT_REFERENCE_SPP)
+            name, ds.DEFAULT_REFERENCE_SPP
+        )
 
 
 @pytest.mark.parametrize("bad", ["1000", "caustic=0", "caustic=", "x=abc", "1"])
@@ -39,8 +40,8 @@ def test_reference_spp_must_be_a_power_of_two(bad):
 
 def test_a_ladder_that_ended_early_counts_as_met_above_its_top_and_only_then():
     done = 9.5
-    easy = {4: 9.2, 8: 9.6, 16: 9.7}            # met 9.5 at two rungs in a row: ended early
-    short = {4: 9.2, 8: 9.6}                     # one rung at 9.5: did not end early
+    easy = {4: 9.2, 8: 9.6, 16: 9.7}  # met 9.5 at two rungs in a row: ended early
+    short = {4: 9.2, 8: 9.6}  # one rung at 9.5: did not end early
     assert ds.ladder_meets(easy, 64, 9.5, done_jod=done)
     assert not ds.ladder_meets(easy, 4, 9.5, done_jod=done)
     assert not ds.ladder_meets(short, 64, 9.0, done_jod=done)
@@ -58,29 +59,58 @@ def _report():
     # Two scenes, two presets, one seed: the plain stop takes 4x the denoised stop's spp on a,
     # and sits at the final cap on b.
     rows = []
-    spp = {("a", "draft", "none"): 16, ("a", "draft", "oidn"): 4,
-           ("a", "final", "none"): 128, ("a", "final", "oidn"): 32,
-           ("b", "draft", "none"): 64, ("b", "draft", "oidn"): 16,
-           ("b", "final", "none"): 256, ("b", "final", "oidn"): 128}
+    spp = {
+        ("a", "draft", "none"): 16,
+        ("a", "draft", "oidn"): 4,
+        ("a", "final", "none"): 128,
+        ("a", "final", "oidn"): 32,
+        ("b", "draft", "none"): 64,
+        ("b", "draft", "oidn"): 16,
+        ("b", "final", "none"): 256,
+        ("b", "final", "oidn"): 128,
+    }
     for (scene, preset, mode), n in spp.items():
         target, threshold = {"draft": (8.0, 12.0), "final": (9.5, 4.5)}[preset]
         jod = target + (0.2 if (scene, mode) != ("b", "none") else -0.3)
-        rows.append(dict(scene=scene, preset=preset, target_jod=target, threshold=threshold,
-                         seed=0, mode=mode, spp=n, max_spp=256, stop_reason="converged",
-                         estimate=threshold * 0.9, true=threshold * (0.8 if mode == "oidn"
-                                                                    else 1.1),
-                         jod=jod, wall_s=1.0, render_s=0.5,
-                         denoise_s=0.25 if mode == "oidn" else 0.0,
-                         denoised_output=mode == "oidn", image="x.exr"))
-    targets = {"draft": {"quality_jod": 8.0, "threshold": 12.0, "unit": "visibility", "ppd": 60},
-               "final": {"quality_jod": 9.5, "threshold": 4.5, "unit": "visibility", "ppd": 60}}
-    ladders = {"a": {4: 9.6, 8: 9.7}, "b": {4: 7.5, 8: 8.2, 16: 9.0, 32: 9.4, 64: 9.6,
-                                           128: 9.7}}
-    refs = {s: {"spp": 8192 if s == "a" else 32768, "seconds": 0.0, "residual": 1.0,
-                "half_jod": 9.9} for s in ladders}
-    cfg = dict(scenes=("a", "b"), seeds=1, presets=("draft", "final"), max_spp=256,
-               ladder=ds.ladder_rungs(256), quality_jod={"draft": 8.0, "final": 9.5},
-               reference_spp={s: r["spp"] for s, r in refs.items()})
+        rows.append(
+            dict(
+                scene=scene,
+                preset=preset,
+                target_jod=target,
+                threshold=threshold,
+                seed=0,
+                mode=mode,
+                spp=n,
+                max_spp=256,
+                stop_reason="converged",
+                estimate=threshold * 0.9,
+                true=threshold * (0.8 if mode == "oidn" else 1.1),
+                jod=jod,
+                wall_s=1.0,
+                render_s=0.5,
+                denoise_s=0.25 if mode == "oidn" else 0.0,
+                denoised_output=mode == "oidn",
+                image="x.exr",
+            )
+        )
+    targets = {
+        "draft": {"quality_jod": 8.0, "threshold": 12.0, "unit": "visibility", "ppd": 60},
+        "final": {"quality_jod": 9.5, "threshold": 4.5, "unit": "visibility", "ppd": 60},
+    }
+    ladders = {"a": {4: 9.6, 8: 9.7}, "b": {4: 7.5, 8: 8.2, 16: 9.0, 32: 9.4, 64: 9.6, 128: 9.7}}
+    refs = {
+        s: {"spp": 8192 if s == "a" else 32768, "seconds": 0.0, "residual": 1.0, "half_jod": 9.9}
+        for s in ladders
+    }
+    cfg = dict(
+        scenes=("a", "b"),
+        seeds=1,
+        presets=("draft", "final"),
+        max_spp=256,
+        ladder=ds.ladder_rungs(256),
+        quality_jod={"draft": 8.0, "final": 9.5},
+        reference_spp={s: r["spp"] for s, r in refs.items()},
+    )
     return {"rows": rows, "ladders": ladders, "targets": targets, "references": refs}, cfg
 
 
@@ -103,16 +133,18 @@ def test_summary_counts_totals_caps_and_the_fixed_and_oracle_spp():
     assert "ladder 4-256 spp" in text
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["--reference-spp", "caustic=1000"], "power of two"),
-    (["--scenes", "cornel_box"], "unknown scene 'cornel_box'"),
-    (["--reference-spp", "nope=1024"], "unknown scene 'nope'"),
-    (["--max-spp", "2"], "--max-spp 2"),
-    (["--ppd", "0"], "--ppd 0"),
-    (["--ppd", "nan"], "--ppd nan"),
-])
-def test_bad_options_are_refused_in_one_line_before_anything_runs(argv, words, capsys,
-                                                                  monkeypatch):
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--reference-spp", "caustic=1000"], "power of two"),
+        (["--scenes", "cornel_box"], "unknown scene 'cornel_box'"),
+        (["--reference-spp", "nope=1024"], "unknown scene 'nope'"),
+        (["--max-spp", "2"], "--max-spp 2"),
+        (["--ppd", "0"], "--ppd 0"),
+        (["--ppd", "nan"], "--ppd nan"),
+    ],
+)
+def test_bad_options_are_refused_in_one_line_before_anything_runs(argv, words, capsys, monkeypatch):
     monkeypatch.setattr(ds, "run", lambda *a, **k: pytest.fail("must not render"))
     assert ds.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -127,8 +159,11 @@ def test_tables_from_a_partial_json_keep_the_finished_scenes_only(tmp_path, caps
     report, cfg = _report()
     whole = ds.markdown(ds.summarise(report, cfg), report, cfg, 60.0)
     path = tmp_path / "run.partial.json"
-    path.write_text(json.dumps({"config": {**cfg, "scenes": ["a", "b", "glossy_metal"]},
-                                "seconds": 60.0, **report}))
+    path.write_text(
+        json.dumps(
+            {"config": {**cfg, "scenes": ["a", "b", "glossy_metal"]}, "seconds": 60.0, **report}
+        )
+    )
     assert ds._tables_from_json(path) == 0
     assert path.with_suffix(".md").read_text().strip() == whole.strip()
     assert "glossy_metal" not in capsys.readouterr().out

@@ -60,8 +60,12 @@ def test_a_denoised_frame_read_high_by_the_unit_costs_the_denoised_stop_its_savi
 
 
 def test_two_scenes_spread_and_a_scene_that_never_gets_there_is_capped():
-    data = {"scenes": [_scene("a", raw_scale=32.0, oidn_scale=16.0),
-                       _scene("b", raw_scale=128.0, oidn_scale=64.0)]}
+    data = {
+        "scenes": [
+            _scene("a", raw_scale=32.0, oidn_scale=16.0),
+            _scene("b", raw_scale=128.0, oidn_scale=64.0),
+        ]
+    }
     row = du.analyse(data)["60|abs-local"]["9"]
     assert row["raw_spread"] == pytest.approx(1.0)  # both cross at unit 4 (64, 1024 spp)
     # Scene b's raw frame is under the threshold (2) only beyond the ladder: capped; its

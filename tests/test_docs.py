@@ -89,10 +89,12 @@ def test_the_docs_have_blocks():
 def test_every_block_names_a_known_language(block):
     assert block.lang in LANGUAGES, (
         f"{block.id}: give the block an info string, one of {sorted(LANGUAGES)} "
-        "(optionally followed by no-run); see tests/test_docs.py")
+        "(optionally followed by no-run); see tests/test_docs.py"
+    )
 
 
 # ---- running ---------------------------------------------------------------------------------
+
 
 @pytest.fixture
 def workdir(tmp_path):
@@ -131,15 +133,25 @@ RUN_FILES = sorted({b.path for b in BLOCKS if b.lang in RUNNABLE and b.run})
 @pytest.mark.slow
 @pytest.mark.parametrize("path", RUN_FILES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_blocks_run(path, workdir):
-    blocks = [{"path": str(b.path), "line": b.line, "lang": b.lang, "source": b.source}
-              for b in BLOCKS if b.path == path and b.lang in RUNNABLE and b.run]
+    blocks = [
+        {"path": str(b.path), "line": b.line, "lang": b.lang, "source": b.source}
+        for b in BLOCKS
+        if b.path == path and b.lang in RUNNABLE and b.run
+    ]
     (workdir / "blocks.json").write_text(json.dumps(blocks))
-    proc = subprocess.run([sys.executable, "-c", _DRIVER, "blocks.json"], cwd=workdir, env=_env(),
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", _DRIVER, "blocks.json"],
+        cwd=workdir,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, f"{path.relative_to(ROOT)}:\n{proc.stderr[-6000:]}"
 
 
 # ---- parsing ---------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("block", blocks_of("python", run=False))
 def test_python_no_run_blocks_compile_and_import(block):
@@ -207,17 +219,21 @@ def test_synopsis_flags_exist(block):
         assert not unknown, f"{block.id}: progressive {name} has no {sorted(unknown)}"
 
 
-@pytest.mark.parametrize("block", [*blocks_of("xml", run=True), *blocks_of("toml", run=True),
-                                   *blocks_of("json", run=True)])
+@pytest.mark.parametrize(
+    "block",
+    [*blocks_of("xml", run=True), *blocks_of("toml", run=True), *blocks_of("json", run=True)],
+)
 def test_data_blocks_parse(block):
     {"xml": ET.fromstring, "toml": tomllib.loads, "json": json.loads}[block.lang](block.source)
 
 
 # ---- prose -----------------------------------------------------------------------------------
 
+
 def _without_blocks(path: Path) -> str:
-    return re.sub(r"^ *```.*?^ *```[^\n]*$", "", path.read_text(encoding="utf-8"),
-                  flags=re.M | re.S)
+    return re.sub(
+        r"^ *```.*?^ *```[^\n]*$", "", path.read_text(encoding="utf-8"), flags=re.M | re.S
+    )
 
 
 def _slug(heading: str) -> str:
@@ -240,11 +256,13 @@ def test_links_resolve(path):
         assert resolved.exists(), f"{path.relative_to(ROOT)}: the link {target} points nowhere"
         if anchor and resolved.suffix == ".md":
             assert anchor in _anchors(resolved), (
-                f"{path.relative_to(ROOT)}: {resolved.name} has no heading #{anchor}")
+                f"{path.relative_to(ROOT)}: {resolved.name} has no heading #{anchor}"
+            )
 
 
 def test_named_benchmark_modules_exist():
     for path in DOCS:
         for module in re.findall(r"python -m (benchmarks\.\w+)", path.read_text(encoding="utf-8")):
             assert importlib.util.find_spec(module) is not None, (
-                f"{path.relative_to(ROOT)} names {module}, which does not exist")
+                f"{path.relative_to(ROOT)} names {module}, which does not exist"
+            )

@@ -35,11 +35,18 @@ def test_pixel_stage_maps_are_squared_differences(hdr_pair):
     # ~1e-7 of the values, hence the tolerance relative to the map's maximum.
     a, b = (x.astype(np.float64) for x in hdr_pair)
     cube = lambda x: np.cbrt(x / x.mean())
-    hand = {"mse": (a - b) ** 2, "norm": (a / a.mean() - b / b.mean()) ** 2,
-            "cube_root": (cube(a) - cube(b)) ** 2}
+    hand = {
+        "mse": (a - b) ** 2,
+        "norm": (a / a.mean() - b / b.mean()) ** 2,
+        "cube_root": (cube(a) - cube(b)) ** 2,
+    }
     for model, expected in hand.items():
-        np.testing.assert_allclose(mc.error_map(a, b, model=model, fov_deg=35), expected,
-                                   rtol=1e-4, atol=1e-5 * expected.max())
+        np.testing.assert_allclose(
+            mc.error_map(a, b, model=model, fov_deg=35),
+            expected,
+            rtol=1e-4,
+            atol=1e-5 * expected.max(),
+        )
 
 
 def test_model2_map_is_the_unfiltered_norm_difference(hdr_pair):
@@ -47,15 +54,20 @@ def test_model2_map_is_the_unfiltered_norm_difference(hdr_pair):
     # is the squared difference of L / L_mean: the NORM stage's map.
     a, b = hdr_pair
     norm = mc.error_map(a, b, model="norm", fov_deg=35)
-    np.testing.assert_allclose(mc.error_map(a, b, model="model2", fov_deg=35), norm, rtol=1e-4,
-                               atol=1e-4 * float(norm.max()))
+    np.testing.assert_allclose(
+        mc.error_map(a, b, model="model2", fov_deg=35),
+        norm,
+        rtol=1e-4,
+        atol=1e-4 * float(norm.max()),
+    )
 
 
 @pytest.mark.parametrize("model", list(mc.MODELS))
 def test_error_map_function_equals_prepared(model, odd_pair):
     a, b = odd_pair
-    prepared = mc.error_map_prepared(mc.prepare(a, model=model, fov_deg=35),
-                                     mc.prepare(b, model=model, fov_deg=35))
+    prepared = mc.error_map_prepared(
+        mc.prepare(a, model=model, fov_deg=35), mc.prepare(b, model=model, fov_deg=35)
+    )
     np.testing.assert_array_equal(mc.error_map(a, b, model=model, fov_deg=35), prepared)
 
 
@@ -81,8 +93,10 @@ def test_model1_map_filters_invisible_frequencies():
     yy, xx = np.mgrid[:h, :w]
     checker = ref * (1 + 0.05 * (-1.0) ** (xx + yy)).astype(np.float32)
     grating = ref * (1 + 0.05 * np.sqrt(2) * np.cos(2 * np.pi * xx / 10.24)).astype(np.float32)
-    e = {m: [float(mc.error_map(ref, t, model=m, fov_deg=4).mean()) for t in (checker, grating)]
-         for m in ("fft", "model1")}
+    e = {
+        m: [float(mc.error_map(ref, t, model=m, fov_deg=4).mean()) for t in (checker, grating)]
+        for m in ("fft", "model1")
+    }
     assert e["fft"][0] == pytest.approx(e["fft"][1], rel=0.05)
     assert e["model1"][0] < 1e-3 * e["model1"][1]
 
@@ -98,7 +112,7 @@ def test_rgb_input(hdr_rgb):
 def test_pool_tiles_by_hand():
     values = np.arange(4 * 6, dtype=np.float64).reshape(4, 6)
     pooled = mc.pool_tiles(values, tile_px=2)
-    expected = [[values[r:r + 2, c:c + 2].mean() for c in (0, 2, 4)] for r in (0, 2)]
+    expected = [[values[r : r + 2, c : c + 2].mean() for c in (0, 2, 4)] for r in (0, 2)]
     np.testing.assert_allclose(pooled, expected)
 
 
@@ -162,5 +176,6 @@ def test_unknown_boundary(hdr_pair):
     with pytest.raises(ValueError, match="unknown boundary 'wrap'.*mirror, periodic"):
         mc.error_map_prepared(pa, pb, boundary="wrap")
     # Case-insensitive, as every registry name: the map is the default mirror one.
-    np.testing.assert_array_equal(mc.error_map_prepared(pa, pb, boundary="MIRROR"),
-                                  mc.error_map_prepared(pa, pb))
+    np.testing.assert_array_equal(
+        mc.error_map_prepared(pa, pb, boundary="MIRROR"), mc.error_map_prepared(pa, pb)
+    )

@@ -126,8 +126,12 @@ def test_a_non_box_pass_is_the_same_in_another_process(tmp_path):
 
     outs = [tmp_path / f"pass{i}.npz" for i in range(2)]
     for out in outs:
-        proc = subprocess.run([sys.executable, "-c", _PASS_SCRIPT, str(out)],
-                              capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, "-c", _PASS_SCRIPT, str(out)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert proc.returncode == 0, proc.stderr
     a, b = (np.load(out) for out in outs)
     for key in ("weighted8", "weight8", "weighted", "weight"):  # 8 and 13 spp
@@ -192,8 +196,9 @@ def _assert_two_runs_identical(renderer, overrides) -> None:
 
     def once():
         # A threshold no pass reaches: every run goes to the cap through many passes.
-        return render_renderer(renderer, seed=5,
-                               overrides={"threshold": 1e-4, "max_spp": 96, **overrides})
+        return render_renderer(
+            renderer, seed=5, overrides={"threshold": 1e-4, "max_spp": 96, **overrides}
+        )
 
     a, b = once(), once()
     assert len(a.passes) >= 3
@@ -202,18 +207,29 @@ def _assert_two_runs_identical(renderer, overrides) -> None:
     assert (a.spp, a.stop_reason) == (b.spp, b.stop_reason)
 
 
-@pytest.mark.parametrize("overrides", [
-    {"schedule": "doubling"}, {"schedule": "fixed", "increment_spp": 12},
-    {"schedule": "predictive"}, {"adaptive": True, "tile_px": 16},
-], ids=["doubling", "fixed", "predictive", "adaptive"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"schedule": "doubling"},
+        {"schedule": "fixed", "increment_spp": 12},
+        {"schedule": "predictive"},
+        {"adaptive": True, "tile_px": 16},
+    ],
+    ids=["doubling", "fixed", "predictive", "adaptive"],
+)
 def test_every_schedule_is_bit_reproducible(renderer, overrides):
     _assert_two_runs_identical(renderer, overrides)
 
 
-@pytest.mark.parametrize("overrides", [
-    {"schedule": "doubling"}, {"schedule": "fixed", "increment_spp": 12},
-    {"schedule": "predictive"},
-], ids=["doubling", "fixed", "predictive"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"schedule": "doubling"},
+        {"schedule": "fixed", "increment_spp": 12},
+        {"schedule": "predictive"},
+    ],
+    ids=["doubling", "fixed", "predictive"],
+)
 def test_every_schedule_is_bit_reproducible_with_a_gaussian_filter(overrides):
     from progressive.mitsuba import MitsubaRenderer, select_variant
 
@@ -244,13 +260,27 @@ def test_extra_channels_of_a_non_box_pass_are_bit_reproducible():
 @pytest.mark.slow
 def test_the_cli_writes_the_same_gaussian_image_twice(tmp_path):
     xml = tmp_path / "small_gaussian.xml"
-    xml.write_text(SMALL.read_text().replace('<rfilter type="box"/>',
-                                             '<rfilter type="gaussian"/>'))
+    xml.write_text(SMALL.read_text().replace('<rfilter type="box"/>', '<rfilter type="gaussian"/>'))
     outs = [tmp_path / f"run{i}.exr" for i in range(2)]
     for out in outs:
-        proc = subprocess.run([*CLI, str(xml), "--threshold", "1e-4", "--max-spp", "48",
-                               "--seed", "9", "-q", "-o", str(out)],
-                              capture_output=True, text=True, timeout=300)
+        proc = subprocess.run(
+            [
+                *CLI,
+                str(xml),
+                "--threshold",
+                "1e-4",
+                "--max-spp",
+                "48",
+                "--seed",
+                "9",
+                "-q",
+                "-o",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert proc.returncode == 0, proc.stderr
     a, b = (read_image(out) for out in outs)
     assert a.shape == (32, 48, 3) and np.isfinite(a).all()
@@ -266,8 +296,15 @@ def test_a_denoised_gaussian_render_is_bit_reproducible():
     pytest.importorskip("pyoidn")
 
     def once():
-        return progressive.render(_cornell("gaussian"), seed=3, denoise="oidn", max_spp=32,
-                                  threshold=1e-4, schedule="predictive", progress=False)
+        return progressive.render(
+            _cornell("gaussian"),
+            seed=3,
+            denoise="oidn",
+            max_spp=32,
+            threshold=1e-4,
+            schedule="predictive",
+            progress=False,
+        )
 
     a, b = once(), once()
     assert a.denoise is not None and a.albedo is not None
@@ -292,16 +329,17 @@ def test_adaptive_resume_equals_the_straight_run(renderer, tmp_path, stop_after)
         if event.pass_index >= stop_after and not event.done:
             stop.set()
 
-    first = render_renderer(renderer, seed=2, overrides=overrides, checkpoint=ckpt,
-                            stop_event=stop, progress=progress)
+    first = render_renderer(
+        renderer, seed=2, overrides=overrides, checkpoint=ckpt, stop_event=stop, progress=progress
+    )
     assert first.stop_reason == "interrupted" and len(first.passes) == stop_after
-    resumed = render_renderer(renderer, seed=2, overrides=overrides, checkpoint=ckpt,
-                              resume=True)
+    resumed = render_renderer(renderer, seed=2, overrides=overrides, checkpoint=ckpt, resume=True)
     assert resumed.resumed_from_spp == first.spp
     np.testing.assert_array_equal(resumed.image, straight.image)
     np.testing.assert_array_equal(resumed.spp_map, straight.spp_map)
-    assert [p.estimated_error for p in resumed.passes] == \
-        [p.estimated_error for p in straight.passes]
+    assert [p.estimated_error for p in resumed.passes] == [
+        p.estimated_error for p in straight.passes
+    ]
 
 
 def test_a_resumed_gaussian_render_equals_the_straight_run(tmp_path):
@@ -319,11 +357,11 @@ def test_a_resumed_gaussian_render_equals_the_straight_run(tmp_path):
         if event.pass_index >= 2 and not event.done:
             stop.set()
 
-    first = render_renderer(renderer, seed=6, overrides=overrides, checkpoint=ckpt,
-                            stop_event=stop, progress=progress)
+    first = render_renderer(
+        renderer, seed=6, overrides=overrides, checkpoint=ckpt, stop_event=stop, progress=progress
+    )
     assert first.stop_reason == "interrupted" and len(first.passes) == 2
-    resumed = render_renderer(renderer, seed=6, overrides=overrides, checkpoint=ckpt,
-                              resume=True)
+    resumed = render_renderer(renderer, seed=6, overrides=overrides, checkpoint=ckpt, resume=True)
     assert resumed.resumed_from_spp == first.spp
     np.testing.assert_array_equal(resumed.image, straight.image)
     assert resumed.spp == straight.spp
@@ -342,25 +380,44 @@ def _wait_for(path: Path, proc, timeout=120.0):
 
 @pytest.mark.slow
 def test_adaptive_cli_resume_after_sigkill_is_bit_identical(tmp_path):
-    args = [str(SMALL), "--adaptive", "--threshold", "0.05", "--max-spp", "2048", "-D",
-            "width=96", "-D", "height=64", "-q", "--seed", "4"]
+    args = [
+        str(SMALL),
+        "--adaptive",
+        "--threshold",
+        "0.05",
+        "--max-spp",
+        "2048",
+        "-D",
+        "width=96",
+        "-D",
+        "height=64",
+        "-q",
+        "--seed",
+        "4",
+    ]
     straight = tmp_path / "straight.exr"
-    proc = subprocess.run([*CLI, *args, "-o", str(straight)], capture_output=True, text=True,
-                          timeout=300)
+    proc = subprocess.run(
+        [*CLI, *args, "-o", str(straight)], capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "killed.exr"
-    proc = subprocess.Popen([*CLI, *args, "-o", str(out), "--resume"], stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        [*CLI, *args, "-o", str(out), "--resume"], stderr=subprocess.PIPE, text=True
+    )
     _wait_for(out.with_suffix(".ckpt.npz"), proc)  # early: after the first pass
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL and not out.exists()
-    resumed = subprocess.run([*CLI, *args, "-o", str(out), "--resume"], capture_output=True,
-                             text=True, timeout=300)
+    resumed = subprocess.run(
+        [*CLI, *args, "-o", str(out), "--resume"], capture_output=True, text=True, timeout=300
+    )
     assert resumed.returncode == 0, resumed.stderr
     meta = json.loads(out.with_suffix(".json").read_text())
     ref = json.loads(straight.with_suffix(".json").read_text())
     assert meta["resumed_from_spp"] > 0
-    assert (meta["spp"], meta["spp_mean"], meta["stop_reason"]) == \
-        (ref["spp"], ref["spp_mean"], ref["stop_reason"])
+    assert (meta["spp"], meta["spp_mean"], meta["stop_reason"]) == (
+        ref["spp"],
+        ref["spp_mean"],
+        ref["stop_reason"],
+    )
     np.testing.assert_array_equal(read_image(out), read_image(straight))

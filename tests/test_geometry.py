@@ -10,7 +10,6 @@ import scipy.fft
 
 from metric_core.geometry import ViewingGeometry, half_spectrum_weights, rfft_frequencies
 
-
 # --- ViewingGeometry ---------------------------------------------------------------------------
 
 
@@ -49,7 +48,9 @@ def test_exactly_one_convention_both():
 
 
 def test_exactly_one_convention_neither():
-    with pytest.raises(ValueError, match=r"give exactly one of fov_deg \(life-size viewing") as info:
+    with pytest.raises(
+        ValueError, match=r"give exactly one of fov_deg \(life-size viewing"
+    ) as info:
         ViewingGeometry.resolve(width_px=64)
     assert "not both" not in str(info.value)
 
@@ -124,7 +125,9 @@ def test_grating_peaks_at_its_frequency(shape, fx, fy):
     if fx == 0:  # column 0 holds both +fy and -fy; either is the grating
         assert abs(abs(angle[ky, kx]) - np.pi / 2) < 1e-12
     else:
-        assert angle[ky, kx] == pytest.approx(math.atan2(sy, sx), abs=math.atan(tolerance / expected) * 2)
+        assert angle[ky, kx] == pytest.approx(
+            math.atan2(sy, sx), abs=math.atan(tolerance / expected) * 2
+        )
 
 
 def test_grating_with_whole_cycles_hits_the_bin_exactly():
@@ -141,12 +144,15 @@ def test_grating_with_whole_cycles_hits_the_bin_exactly():
 # --- half_spectrum_weights ---------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("width, expected", [
-    (8, [1, 2, 2, 2, 1]),
-    (9, [1, 2, 2, 2, 2]),
-    (1, [1]),
-    (2, [1, 1]),
-])
+@pytest.mark.parametrize(
+    "width, expected",
+    [
+        (8, [1, 2, 2, 2, 1]),
+        (9, [1, 2, 2, 2, 2]),
+        (1, [1]),
+        (2, [1, 1]),
+    ],
+)
 def test_half_spectrum_weights_values(width, expected):
     weights = half_spectrum_weights(width)
     np.testing.assert_array_equal(weights, expected)

@@ -21,8 +21,9 @@ import pytest
 import _progressive_libllvm as startup
 
 _BUNDLED = startup.bundled_libllvm()
-_OLD_LLVM = sorted(p for p in glob.glob("/usr/lib/*-linux-gnu/libLLVM-1[45].so.1")
-                   if os.path.isfile(p))
+_OLD_LLVM = sorted(
+    p for p in glob.glob("/usr/lib/*-linux-gnu/libLLVM-1[45].so.1") if os.path.isfile(p)
+)
 
 needs_bundled = pytest.mark.skipif(_BUNDLED is None, reason="no libLLVM >= 16 in sys.prefix/lib")
 needs_old = pytest.mark.skipif(not _OLD_LLVM, reason="no Debian libLLVM 14/15 installed")
@@ -43,23 +44,34 @@ def _run(code: str, *, llvm_path: str | None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "DRJIT_LIBLLVM_PATH"}
     if llvm_path is not None:
         env["DRJIT_LIBLLVM_PATH"] = llvm_path
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 @needs_bundled
 def test_readme_plugin_order_works_in_a_fresh_interpreter():
     # mitsuba first, variant set, then progressive: only the start-up hook can make this work.
-    proc = _run('import mitsuba as mi\nmi.set_variant("llvm_ad_rgb")\nimport progressive\n'
-                + textwrap.dedent(_PLUGIN_EXAMPLE), llvm_path=None)
+    proc = _run(
+        'import mitsuba as mi\nmi.set_variant("llvm_ad_rgb")\nimport progressive\n'
+        + textwrap.dedent(_PLUGIN_EXAMPLE),
+        llvm_path=None,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     words = proc.stdout.split()
     assert words[0] == "spp" and 1 <= int(words[1]) <= 8 and int(words[3]) >= 16
 
 
 def test_startup_hook_sets_the_variable_at_interpreter_start():
-    proc = _run("import os, sys; print(os.environ.get('DRJIT_LIBLLVM_PATH')); "
-                "print('drjit' in sys.modules)", llvm_path=None)
+    proc = _run(
+        "import os, sys; print(os.environ.get('DRJIT_LIBLLVM_PATH')); "
+        "print('drjit' in sys.modules)",
+        llvm_path=None,
+    )
     lines = proc.stdout.split()
     assert lines[1] == "False"  # the hook never imports Dr.Jit (or Mitsuba)
     assert lines[0] == str(_BUNDLED)
@@ -73,8 +85,13 @@ def test_startup_hook_keeps_a_variable_already_set():
 def test_bundled_libllvm_takes_the_newest_acceptable(tmp_path):
     lib = tmp_path / "lib"
     lib.mkdir()
-    for name in ("libLLVM.so.15.0", "libLLVM.so.19.1", "libLLVM.so.23.1", "libLLVM.so.x",
-                 "libLTO.so.30.1"):
+    for name in (
+        "libLLVM.so.15.0",
+        "libLLVM.so.19.1",
+        "libLLVM.so.23.1",
+        "libLLVM.so.x",
+        "libLTO.so.30.1",
+    ):
         (lib / name).write_bytes(b"")
     (lib / "libLLVM.so.40").mkdir()  # not a file
     assert startup.bundled_libllvm(tmp_path) == str(lib / "libLLVM.so.23.1")
@@ -84,13 +101,16 @@ def test_bundled_libllvm_takes_the_newest_acceptable(tmp_path):
     assert startup.bundled_libllvm(tmp_path) is None  # 15 is too old
 
 
-@pytest.mark.parametrize("names, expected", [
-    # karellen-llvm-core's layout today: the real file and two symlinks to it.
-    (("libLLVM.so.23.1", "libLLVM-23.so@", "libLLVM.so@"), "libLLVM.so.23.1"),
-    # a release that ships the Debian spelling only, or only an unversioned symlink.
-    (("libLLVM-24.so.1",), "libLLVM-24.so.1"),
-    (("libLLVM.so.18.1", "libLLVM-19.so"), "libLLVM-19.so"),
-])
+@pytest.mark.parametrize(
+    "names, expected",
+    [
+        # karellen-llvm-core's layout today: the real file and two symlinks to it.
+        (("libLLVM.so.23.1", "libLLVM-23.so@", "libLLVM.so@"), "libLLVM.so.23.1"),
+        # a release that ships the Debian spelling only, or only an unversioned symlink.
+        (("libLLVM-24.so.1",), "libLLVM-24.so.1"),
+        (("libLLVM.so.18.1", "libLLVM-19.so"), "libLLVM-19.so"),
+    ],
+)
 def test_bundled_libllvm_reads_every_spelling(tmp_path, names, expected):
     lib = tmp_path / "lib"
     lib.mkdir()
@@ -112,8 +132,12 @@ def test_one_parser_of_llvm_names(tmp_path):
     folder = tmp_path / "llvm-19" / "lib"
     folder.mkdir(parents=True)
     (folder / "libLLVM.so").write_bytes(b"")
-    for name in ("libLLVM-19.so.1", "libLLVM.so.23.1", "libLLVMSupport.so.19",
-                 str(folder / "libLLVM.so")):
+    for name in (
+        "libLLVM-19.so.1",
+        "libLLVM.so.23.1",
+        "libLLVMSupport.so.19",
+        str(folder / "libLLVM.so"),
+    ):
         assert backend.parse_llvm_major(name) == startup.llvm_major(name)
     assert startup.llvm_major(folder / "libLLVM.so") == 19
     assert backend._dir_version("/usr/lib/llvm-17/lib") == 17
@@ -121,28 +145,35 @@ def test_one_parser_of_llvm_names(tmp_path):
 
 @needs_old
 def test_wrong_order_on_an_old_libllvm_is_a_python_error_not_an_abort():
-    proc = _run('import mitsuba as mi\nmi.set_variant("llvm_ad_rgb")\nimport progressive\n'
-                + textwrap.dedent(_PLUGIN_EXAMPLE), llvm_path=_OLD_LLVM[-1])
+    proc = _run(
+        'import mitsuba as mi\nmi.set_variant("llvm_ad_rgb")\nimport progressive\n'
+        + textwrap.dedent(_PLUGIN_EXAMPLE),
+        llvm_path=_OLD_LLVM[-1],
+    )
     assert proc.returncode == 1, (proc.returncode, proc.stderr[-2000:])
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith("progressive.errors.LibLLVMUnusable: variant 'llvm_ad_rgb'")
     assert "DRJIT_LIBLLVM_PATH" in last and "LLVM ERROR" not in proc.stderr.replace(
-        '("LLVM ERROR: Cannot select: fminimum")', "")
+        '("LLVM ERROR: Cannot select: fminimum")', ""
+    )
 
 
 @needs_old
 @needs_bundled
 def test_progressive_first_fixes_an_old_libllvm():
-    proc = _run('import progressive\nimport mitsuba as mi\nmi.set_variant("llvm_ad_rgb")\n'
-                'progressive.register()\n' + textwrap.dedent(_PLUGIN_EXAMPLE),
-                llvm_path=_OLD_LLVM[-1])
+    proc = _run(
+        'import progressive\nimport mitsuba as mi\nmi.set_variant("llvm_ad_rgb")\n'
+        "progressive.register()\n" + textwrap.dedent(_PLUGIN_EXAMPLE),
+        llvm_path=_OLD_LLVM[-1],
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert int(proc.stdout.split()[3]) >= 16
 
 
 @needs_old
 def test_auto_variant_after_a_bare_mitsuba_import_falls_back_with_the_reason():
-    proc = _run("""
+    proc = _run(
+        """
         import warnings
         import mitsuba as mi
         import progressive
@@ -152,7 +183,9 @@ def test_auto_variant_after_a_bare_mitsuba_import_falls_back_with_the_reason():
             result = progressive.render(default_scene_dict(), max_spp=4, progress=False)
         print(mi.variant(), result.spp)
         print([str(w.message) for w in caught])
-    """, llvm_path=_OLD_LLVM[-1])
+    """,
+        llvm_path=_OLD_LLVM[-1],
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     first, warned = proc.stdout.splitlines()[:2]
     assert first == "scalar_rgb 4"
@@ -163,17 +196,24 @@ def test_auto_variant_after_a_bare_mitsuba_import_falls_back_with_the_reason():
 def test_a_wheel_ships_the_startup_hook(tmp_path):
     # The editable install of this checkout is tested above (the hook ran in a fresh
     # interpreter); a wheel must carry the .pth at its root, beside the module it imports.
-    import zipfile
-
     import shutil
+    import zipfile
 
     root = Path(__file__).resolve().parent.parent
     src = tmp_path / "src"  # a copy, so the build leaves nothing in the checkout
-    shutil.copytree(root, src, ignore=shutil.ignore_patterns(
-        ".venv", ".git", "build", "*.egg-info", "cache", "__pycache__", "out"))
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
-                           str(tmp_path), str(src)], capture_output=True, text=True,
-                          timeout=600)
+    shutil.copytree(
+        root,
+        src,
+        ignore=shutil.ignore_patterns(
+            ".venv", ".git", "build", "*.egg-info", "cache", "__pycache__", "out"
+        ),
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(src)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     if proc.returncode != 0:
         pytest.skip(f"cannot build a wheel here: {proc.stderr.strip().splitlines()[-1:]}")
     wheel = next(tmp_path.glob("*.whl"))
@@ -185,12 +225,17 @@ def test_a_wheel_ships_the_startup_hook(tmp_path):
 
 def test_import_progressive_replaces_an_old_value_but_the_hook_does_not(tmp_path):
     assert startup.llvm_major("/usr/lib/x86_64-linux-gnu/libLLVM-15.so.1") == 15
-    assert startup.llvm_major("libLLVM-14.0.6.so.1") == 14 and startup.llvm_major("libLLVM.so.23.1") == 23
+    assert (
+        startup.llvm_major("libLLVM-14.0.6.so.1") == 14
+        and startup.llvm_major("libLLVM.so.23.1") == 23
+    )
     assert startup.llvm_major("libLTO.so.23") is None
     old = tmp_path / "libLLVM-15.so.1"
     old.write_bytes(b"")
-    code = ("import os; print(os.environ['DRJIT_LIBLLVM_PATH']); import progressive; "
-            "print(os.environ['DRJIT_LIBLLVM_PATH'])")
+    code = (
+        "import os; print(os.environ['DRJIT_LIBLLVM_PATH']); import progressive; "
+        "print(os.environ['DRJIT_LIBLLVM_PATH'])"
+    )
     lines = _run(code, llvm_path=str(old)).stdout.split()
     assert lines[0] == str(old)  # the start-up hook keeps a value the user set
     assert lines[1] == (str(_BUNDLED) if _BUNDLED else str(old))

@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from fake_renderer import FakeRenderer
-from progressive import interrupts
-from progressive import loop
+
+from progressive import interrupts, loop
 from progressive.settings import Settings
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
@@ -38,9 +37,16 @@ def _sigint_default():
 
 
 def _settings(**kw):
-    base = dict(unit="relative", model="fft", threshold=1e-9, min_spp=1, max_spp=4096,
-                initial_spp=2,
-                luminance_scale=1.0, fov_deg=40.0)
+    base = dict(
+        unit="relative",
+        model="fft",
+        threshold=1e-9,
+        min_spp=1,
+        max_spp=4096,
+        initial_spp=2,
+        luminance_scale=1.0,
+        fov_deg=40.0,
+    )
     base.update(kw)
     return Settings(**base)
 
@@ -118,17 +124,37 @@ def test_guard_phases():
 
 # ----------------------------------------------------------------------- the CLI, for real
 
+
 def _start(args, **kw):
-    return subprocess.Popen([*CLI, *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=REPO, **kw)
+    return subprocess.Popen(
+        [*CLI, *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        **kw,
+    )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("delay_s", [0.0, 0.5, 1.5])
 def test_a_ctrl_c_at_any_moment_exits_130_without_a_traceback(tmp_path, delay_s):
     out = tmp_path / "i.exr"
-    proc = _start(["render", SCENE, "-o", out, "--threshold", "1e-6", "--max-spp", "1000000",
-                   "--schedule", "fixed", "-q"])
+    proc = _start(
+        [
+            "render",
+            SCENE,
+            "-o",
+            out,
+            "--threshold",
+            "1e-6",
+            "--max-spp",
+            "1000000",
+            "--schedule",
+            "fixed",
+            "-q",
+        ]
+    )
     # Before the interpreter runs our first line nothing can be caught; NumPy being mapped
     # means the command's guard is in place and its heavy imports are under way.
     maps = Path(f"/proc/{proc.pid}/maps")
@@ -153,8 +179,14 @@ def test_a_ctrl_c_at_any_moment_exits_130_without_a_traceback(tmp_path, delay_s)
 #: Settings whose second pass no machine finishes before the test's two Ctrl-Cs: a first pass
 #: of 2 spp, then passes of 2**31 spp (6.6e12 samples at 48 x 32; hours even on a GPU), cut
 #: into renderer calls of 2**24 samples, each a point where a second Ctrl-C abandons the pass.
-ENDLESS_SECOND_PASS = {"schedule": "fixed", "initial_spp": 2, "increment_spp": 2**31,
-                       "max_spp": 2**32 - 1, "min_spp": 1, "threshold": 1e-9}
+ENDLESS_SECOND_PASS = {
+    "schedule": "fixed",
+    "initial_spp": 2,
+    "increment_spp": 2**31,
+    "max_spp": 2**32 - 1,
+    "min_spp": 1,
+    "threshold": 1e-9,
+}
 
 
 def _toml(values: dict) -> str:
@@ -186,8 +218,11 @@ def _interrupted_twice(args, folder: Path, pattern: str, acknowledgement: str):
 
 def _endless_jobs(folder: Path, seeds) -> Path:
     jobs = folder / "jobs.toml"
-    jobs.write_text(f'scenes = ["{SCENE}"]\nseeds = {list(seeds)}\n' + _toml(ENDLESS_SECOND_PASS)
-                    + f'output = "{folder}/out/{{seed}}.exr"\n')
+    jobs.write_text(
+        f'scenes = ["{SCENE}"]\nseeds = {list(seeds)}\n'
+        + _toml(ENDLESS_SECOND_PASS)
+        + f'output = "{folder}/out/{{seed}}.exr"\n'
+    )
     return jobs
 
 
@@ -197,8 +232,11 @@ def test_a_second_ctrl_c_saves_the_passes_before_it(tmp_path):
     config = tmp_path / "endless.toml"
     config.write_text(_toml(ENDLESS_SECOND_PASS))
     code, stderr = _interrupted_twice(
-        ["render", SCENE, "-o", out, "--config", config, "--checkpoint", "-q"], tmp_path,
-        "i.ckpt.npz", "press Ctrl-C again to abandon the pass")
+        ["render", SCENE, "-o", out, "--config", config, "--checkpoint", "-q"],
+        tmp_path,
+        "i.ckpt.npz",
+        "press Ctrl-C again to abandon the pass",
+    )
     assert code == 130, stderr
     assert "Traceback" not in stderr
     meta = json.loads(out.with_suffix(".json").read_text())
@@ -210,8 +248,11 @@ def test_a_second_ctrl_c_saves_the_passes_before_it(tmp_path):
 @pytest.mark.slow
 def test_batch_double_ctrl_c_writes_the_summary(tmp_path):
     code, stderr = _interrupted_twice(
-        ["batch", _endless_jobs(tmp_path, range(3)), "--workers", "0", "-q"], tmp_path / "out",
-        "*.ckpt.npz", "Ctrl-C again abandons the pass")
+        ["batch", _endless_jobs(tmp_path, range(3)), "--workers", "0", "-q"],
+        tmp_path / "out",
+        "*.ckpt.npz",
+        "Ctrl-C again abandons the pass",
+    )
     assert code == 130, stderr
     assert "Traceback" not in stderr and "nothing was rendered" not in stderr
     summary = json.loads((tmp_path / "out" / "batch.json").read_text())
@@ -262,8 +303,9 @@ print("next", r.render_pass(2, 2).weight.mean())
 @pytest.mark.slow
 def test_a_scalar_pass_cut_short_by_mitsuba_is_never_kept():
     # Mitsuba's own SIGINT handler winds a scalar render down and returns part of the film.
-    done = subprocess.run([sys.executable, "-c", SCALAR_SCRIPT], capture_output=True, text=True,
-                          cwd=REPO, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-c", SCALAR_SCRIPT], capture_output=True, text=True, cwd=REPO, timeout=300
+    )
     assert done.returncode == 0, done.stderr
     # (Mitsuba's own warning may share the line: it ends in a colour code, not a newline.)
     lines = [ln.split("\x1b[0m")[-1] for ln in done.stdout.splitlines()]
@@ -275,8 +317,11 @@ def test_a_scalar_pass_cut_short_by_mitsuba_is_never_kept():
 def test_batch_on_a_local_cluster_double_ctrl_c_writes_the_summary(tmp_path):
     # The batch says it is stopping once every worker has the stop.
     code, stderr = _interrupted_twice(
-        ["batch", _endless_jobs(tmp_path, range(4)), "--workers", "2", "-q"], tmp_path / "out",
-        "*.ckpt.npz", "stopping: running jobs finish")
+        ["batch", _endless_jobs(tmp_path, range(4)), "--workers", "2", "-q"],
+        tmp_path / "out",
+        "*.ckpt.npz",
+        "stopping: running jobs finish",
+    )
     assert code == 130, stderr
     assert "Traceback" not in stderr and "nothing was rendered" not in stderr
     assert "abandoning the running passes" in stderr

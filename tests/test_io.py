@@ -222,8 +222,12 @@ def test_pfm_probe_agrees_with_a_raw_read(tmp_path):
 
 def test_orient_pfm_rows():
     rows = np.arange(3)[:, None, None] * np.ones((3, 2, 1))
-    np.testing.assert_array_equal(mc.io.orient_pfm_rows(rows, bottom_first=True)[:, 0, 0], [2, 1, 0])
-    np.testing.assert_array_equal(mc.io.orient_pfm_rows(rows, bottom_first=False)[:, 0, 0], [0, 1, 2])
+    np.testing.assert_array_equal(
+        mc.io.orient_pfm_rows(rows, bottom_first=True)[:, 0, 0], [2, 1, 0]
+    )
+    np.testing.assert_array_equal(
+        mc.io.orient_pfm_rows(rows, bottom_first=False)[:, 0, 0], [0, 1, 2]
+    )
 
 
 def test_hand_written_big_endian_pfm(tmp_path):
@@ -278,21 +282,24 @@ def test_png_alpha_is_not_decoded(tmp_path):
 def test_16_bit_png_is_decoded_from_srgb(tmp_path):
     codes = np.tile(np.array([0, 1000, 32768, 65535], np.uint16), (8, 2))
     _write_with_oiio(tmp_path / "a.png", codes[..., None], "uint16")
-    np.testing.assert_allclose(mc.read_image(tmp_path / "a.png"), _srgb_decode(codes / 65535.0),
-                               rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(
+        mc.read_image(tmp_path / "a.png"), _srgb_decode(codes / 65535.0), rtol=1e-5, atol=1e-8
+    )
 
 
 def test_jpeg_is_decoded_from_srgb(tmp_path):
     # A flat JPEG survives compression exactly (DC only).
     _write_with_oiio(tmp_path / "a.jpg", np.full((16, 16, 3), 128, np.uint8), "uint8")
-    np.testing.assert_allclose(mc.read_image(tmp_path / "a.jpg"), _srgb_decode(128 / 255),
-                               rtol=1e-5)
+    np.testing.assert_allclose(
+        mc.read_image(tmp_path / "a.jpg"), _srgb_decode(128 / 255), rtol=1e-5
+    )
 
 
 def test_8_bit_tiff_is_decoded_from_srgb(tmp_path):
     _write_with_oiio(tmp_path / "a.tif", np.full((8, 8, 3), 200, np.uint8), "uint8")
-    np.testing.assert_allclose(mc.read_image(tmp_path / "a.tif"), _srgb_decode(200 / 255),
-                               rtol=1e-5)
+    np.testing.assert_allclose(
+        mc.read_image(tmp_path / "a.tif"), _srgb_decode(200 / 255), rtol=1e-5
+    )
 
 
 def test_srgb_curves_by_hand():
@@ -319,8 +326,9 @@ def test_write_png_gray_is_not_garbled(tmp_path):
     mc.write_png(tmp_path / "g.png", ramp)
     assert _spec(tmp_path / "g.png") == (9, 8, 1, "uint8")
     codes = np.floor(ramp * 255 + 0.5) / 255
-    np.testing.assert_allclose(mc.read_image(tmp_path / "g.png"), _srgb_decode(codes), rtol=1e-5,
-                               atol=1e-7)
+    np.testing.assert_allclose(
+        mc.read_image(tmp_path / "g.png"), _srgb_decode(codes), rtol=1e-5, atol=1e-7
+    )
 
 
 @pytest.mark.parametrize("colormap, channels", [(None, 1), ("inferno", 3), ("gray", 3)])
@@ -338,8 +346,11 @@ def test_write_map_png_gray_values(tmp_path):
     values = np.tile(values, (1, 2))
     mc.write_map_png(tmp_path / "m.png", values, colormap=None)
     back = mc.read_image(tmp_path / "m.png")
-    np.testing.assert_allclose(back[0, :4], _srgb_decode(np.floor(np.array([0, 0.25, 0.5, 1]) * 255
-                                                                  + 0.5) / 255), rtol=1e-5)
+    np.testing.assert_allclose(
+        back[0, :4],
+        _srgb_decode(np.floor(np.array([0, 0.25, 0.5, 1]) * 255 + 0.5) / 255),
+        rtol=1e-5,
+    )
 
 
 def test_write_map_png_handles_nan_and_constant_maps(tmp_path):

@@ -25,12 +25,21 @@ JUDGED = tk.judge_available() and tk.fov_judge_available()
 
 # --- hand-made data: the peers and the goals ----------------------------------------------------
 
+
 def _rungs(curve, changes=None):
     changes = changes or [None] + [1.0 / n for n, _ in curve[1:]]
-    return [{"spp": n, "relative_change": c, "jod": {"cvvdp": {"60.0": j}, "fvvdp": {"60.0": j}},
-             "denoised_jod": {"cvvdp": {"60.0": min(j + 0.5, 10)},
-                              "fvvdp": {"60.0": min(j + 0.5, 10)}}}
-            for (n, j), c in zip(curve, changes)]
+    return [
+        {
+            "spp": n,
+            "relative_change": c,
+            "jod": {"cvvdp": {"60.0": j}, "fvvdp": {"60.0": j}},
+            "denoised_jod": {
+                "cvvdp": {"60.0": min(j + 0.5, 10)},
+                "fvvdp": {"60.0": min(j + 0.5, 10)},
+            },
+        }
+        for (n, j), c in zip(curve, changes)
+    ]
 
 
 def _data(ladders, runs, *, certified=None, group=None):
@@ -39,26 +48,56 @@ def _data(ladders, runs, *, certified=None, group=None):
     group = group or {}
     scenes = [{"name": s, "group": group.get(s, "suite"), "size": [8, 8]} for s in ladders]
     return {
-        "scale": {"ppds": [60.0], "name": "hand", "width": 8, "widths": {}, "seeds": [0],
-                  "ladder_seeds": [0], "run_max_spp": 1024},
-        "variant": "hand", "mitsuba": "-", "code": "-", "seconds": 0.0, "complete": True,
+        "scale": {
+            "ppds": [60.0],
+            "name": "hand",
+            "width": 8,
+            "widths": {},
+            "seeds": [0],
+            "ladder_seeds": [0],
+            "run_max_spp": 1024,
+        },
+        "variant": "hand",
+        "mitsuba": "-",
+        "code": "-",
+        "seconds": 0.0,
+        "complete": True,
         "judges": {"available": True, "missing": ""},
         "targets": {"draft": 8.0, "preview": 9.0, "final": 9.5},
         "presets": {p: {"min_spp": 4, "max_spp": 1024} for p in ("draft", "preview", "final")},
-        "arms": {"jod": {"overrides": {"unit": "jod"}, "about": "", "unavailable": None},
-                 "jod+oidn": {"overrides": {}, "about": "", "unavailable": None}},
+        "arms": {
+            "jod": {"overrides": {"unit": "jod"}, "about": "", "unavailable": None},
+            "jod+oidn": {"overrides": {}, "about": "", "unavailable": None},
+        },
         "scenes": scenes,
-        "references": {s: {"spp": 64, "half_jod": {"cvvdp": {"60.0": 9.95}, "fvvdp": {"60.0": 9.97}},
-                           "certified": {"60.0": certified.get(s, True)}} for s in ladders},
+        "references": {
+            s: {
+                "spp": 64,
+                "half_jod": {"cvvdp": {"60.0": 9.95}, "fvvdp": {"60.0": 9.97}},
+                "certified": {"60.0": certified.get(s, True)},
+            }
+            for s in ladders
+        },
         "ladders": {s: {"seeds": {"0": _rungs(c)}} for s, c in ladders.items()},
-        "runs": runs}
+        "runs": runs,
+    }
 
 
 def _run(scene, spp, jod, *, preset="draft", arm="jod", estimate=None, group="suite"):
-    return {"arm": arm, "scene": scene, "group": group, "ppd": 60.0, "preset": preset,
-            "seed": 0, "spp": spp, "stop_reason": "converged", "unit": "jod",
-            "estimate": estimate, "jod": {"cvvdp": jod, "fvvdp": jod + 0.2},
-            "passes": [[max(spp // 2, 1), None], [spp, estimate]]}
+    return {
+        "arm": arm,
+        "scene": scene,
+        "group": group,
+        "ppd": 60.0,
+        "preset": preset,
+        "seed": 0,
+        "spp": spp,
+        "stop_reason": "converged",
+        "unit": "jod",
+        "estimate": estimate,
+        "jod": {"cvvdp": jod, "fvvdp": jod + 0.2},
+        "passes": [[max(spp // 2, 1), None], [spp, estimate]],
+    }
 
 
 LADDERS = {"a": [(1, 6.0), (4, 8.0), (16, 9.6)], "b": [(1, 5.0), (4, 6.0), (16, 8.0), (64, 9.6)]}
@@ -85,17 +124,23 @@ def test_oracle_fixed_and_saving_by_hand():
 
 
 def test_goals_read_the_ratios_to_every_peer_and_the_denoised_saving():
-    runs = [_run("a", 8, 8.1), _run("b", 16, 8.0),
-            _run("a", 2, 8.3, arm="jod+oidn"), _run("b", 4, 7.0, arm="jod+oidn")]
+    runs = [
+        _run("a", 8, 8.1),
+        _run("b", 16, 8.0),
+        _run("a", 2, 8.3, arm="jod+oidn"),
+        _run("b", 4, 7.0, arm="jod+oidn"),
+    ]
     out = rep.analyse(_data(LADDERS, runs))
     g = {x["arm"]: x for x in out["goals"] if x["preset"] == "draft"}
     assert g["jod"]["vs"]["fixed"] == pytest.approx(24 / 32)
     assert "oracle" not in g["jod"]["vs"] and g["jod"]["vs"]["jod+oidn"] == pytest.approx(24 / 6)
     assert g["jod+oidn"]["fewer_than_plain"] == pytest.approx(24 / 6)
-    assert g["jod+oidn"]["met"] == 0.5          # b at 7.0 misses 8
+    assert g["jod+oidn"]["met"] == 0.5  # b at 7.0 misses 8
     # The denoised stop is measured against the denoised ladder's oracle (0.5 JOD higher here).
-    d_orc = {s: rep.oracle_spp(_data(LADDERS, [])["ladders"][s], 60.0, 8.0, kind="denoised_jod")
-             for s in LADDERS}
+    d_orc = {
+        s: rep.oracle_spp(_data(LADDERS, [])["ladders"][s], 60.0, 8.0, kind="denoised_jod")
+        for s in LADDERS
+    }
     assert g["jod+oidn"]["oracle_ratio"] == pytest.approx(6 / sum(d_orc.values()))
     text = rep.markdown(_data(LADDERS, runs))
     assert "### Goals" in text and "| jod+oidn | suite | 60 | draft | 50% ✗" in text
@@ -115,7 +160,9 @@ def test_the_goal_of_saving_is_called_out_of_reach_where_the_scenes_are_alike():
     data = _data(alike, [_run("a", 8, 8.0), _run("b", 8, 8.0)])
     g = next(x for x in rep.analyse(data)["goals"] if x["preset"] == "draft")
     assert g["oracle_saved"] == pytest.approx(0.0) and g["saved"] == pytest.approx(0.0)
-    assert "| jod | suite | 60 | draft | 100% ✓ (100%) | 1.00 ✓ | 0% (n/a) (0%)" in rep.markdown(data)
+    assert "| jod | suite | 60 | draft | 100% ✓ (100%) | 1.00 ✓ | 0% (n/a) (0%)" in rep.markdown(
+        data
+    )
 
 
 def test_cycles_peer_takes_the_largest_threshold_that_meets_the_target_on_the_suite():
@@ -127,8 +174,9 @@ def test_cycles_peer_takes_the_largest_threshold_that_meets_the_target_on_the_su
     assert [rep.cycles_stop(r, 1 / 16, min_spp=4, max_spp=1024)["spp"] for r in runs] == [16, 16]
     # Never met within max_spp: the last rung allowed.
     assert rep.cycles_stop(runs[1], 1e-9, min_spp=4, max_spp=20)["spp"] == 16
-    row = next(r for r in rep.analyse(data)["rows"]
-               if r["method"] == "cycles" and r["preset"] == "draft")
+    row = next(
+        r for r in rep.analyse(data)["rows"] if r["method"] == "cycles" and r["preset"] == "draft"
+    )
     assert row["tau"] == pytest.approx(1 / 16) and row["total_spp"] == 32 and row["met"] == 1.0
 
 
@@ -145,12 +193,15 @@ def test_held_out_scenes_use_the_suites_threshold_and_their_own_rows():
 def test_the_estimate_scatter_is_drawn(tmp_path):
     data = _data(LADDERS, [_run("a", 8, 8.1, estimate=8.2), _run("b", 16, 8.0, estimate=7.9)])
     paths = rep.figures(data, tmp_path)
-    assert [p.name for p in paths] == ["jod_bench_estimate_hand.png",
-                                       "jod_bench_trajectories_hand_60ppd.png"]
+    assert [p.name for p in paths] == [
+        "jod_bench_estimate_hand.png",
+        "jod_bench_trajectories_hand_60ppd.png",
+    ]
     assert all(p.stat().st_size > 1000 for p in paths)
 
 
 # --- the stops under test -----------------------------------------------------------------------
+
 
 def test_a_stop_of_ones_own_reads_toml_values():
     arm = jb.parse_arm(["mine", "unit=jod", "min_spp=16", "decay_guard=false", 'denoise="oidn"'])
@@ -165,22 +216,29 @@ def test_an_increment_adds_to_each_presets_own_value():
     for preset in jb.PRESETS:
         own = jb.progressive.resolve_settings(preset=preset)
         mine = jb.arm_settings(arm, preset)
-        assert mine == {"unit": "jod", "quality": pytest.approx(own.quality + 0.05),
-                        "min_spp": own.min_spp + 4}
+        assert mine == {
+            "unit": "jod",
+            "quality": pytest.approx(own.quality + 0.05),
+            "min_spp": own.min_spp + 4,
+        }
         over = jb.run_overrides(arm, preset, 30.0, jb.FULL)
         assert over["ppd"] == 30.0 and over["min_spp"] == own.min_spp + 4
-    with pytest.raises(tk.BadInput, match="unit\+= needs a numeric setting"):
+    with pytest.raises(tk.BadInput, match=r"unit\+= needs a numeric setting"):
         jb.check_arm(jb.parse_arm(["bad", "unit+=1"]))
 
 
-@pytest.mark.parametrize("argv, problem", [
-    (["--stops", "nope"], "unknown stop 'nope' (known: jod, visibility"),
-    (["--stop", "mine", "min_spp=-3"], "stop mine: "),
-    (["--stop", "mine", "no_such_setting=1"], "stop mine: "),
-    (["--scenes", "nope"], "unknown scene 'nope'"),
-])
-def test_bad_input_is_one_line_and_exit_2_before_anything_renders(argv, problem, capsys,
-                                                                 monkeypatch):
+@pytest.mark.parametrize(
+    "argv, problem",
+    [
+        (["--stops", "nope"], "unknown stop 'nope' (known: jod, visibility"),
+        (["--stop", "mine", "min_spp=-3"], "stop mine: "),
+        (["--stop", "mine", "no_such_setting=1"], "stop mine: "),
+        (["--scenes", "nope"], "unknown scene 'nope'"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2_before_anything_renders(
+    argv, problem, capsys, monkeypatch
+):
     def no_rendering(*args, **kwargs):
         raise AssertionError("rendered before refusing")
 
@@ -192,6 +250,7 @@ def test_bad_input_is_one_line_and_exit_2_before_anything_renders(argv, problem,
 
 
 # --- the second judge -------------------------------------------------------------------------
+
 
 def test_field_of_view_gives_the_ppd_at_the_centre():
     # pyfvvdp's ppd_centre = 1 / (2 atan(0.5 w_m / W / d) in degrees), w_m = 2 tan(fov/2) d.
@@ -216,19 +275,31 @@ def test_second_judge_scores_identity_10_and_noise_lower_at_30_ppd():
 @pytest.mark.slow
 @pytest.mark.skipif(not JUDGED, reason="ColorVideoVDP and FovVideoVDP are not installed")
 def test_second_judge_gives_the_same_jod_whichever_package_is_imported_first():
-    code = ("import sys, numpy as np\n"
-            "if sys.argv[1] == 'fvvdp-first':\n    import pyfvvdp\n"
-            "from benchmarks import toolkit as tk\n"
-            "r = np.random.default_rng(1); ref = np.full((24, 32, 3), 0.5, np.float32)\n"
-            "t = np.maximum(ref + r.normal(0, 0.05, ref.shape).astype(np.float32), 0)\n"
-            "print(repr(tk.fov_judge(ppd=60).jod(t, ref)))\n")
-    out = [subprocess.run([sys.executable, "-c", code, order], capture_output=True, text=True,
-                          cwd=tk.ROOT, timeout=300).stdout.strip().splitlines()[-1]
-           for order in ("fvvdp-first", "cvvdp-first")]
+    code = (
+        "import sys, numpy as np\n"
+        "if sys.argv[1] == 'fvvdp-first':\n    import pyfvvdp\n"
+        "from benchmarks import toolkit as tk\n"
+        "r = np.random.default_rng(1); ref = np.full((24, 32, 3), 0.5, np.float32)\n"
+        "t = np.maximum(ref + r.normal(0, 0.05, ref.shape).astype(np.float32), 0)\n"
+        "print(repr(tk.fov_judge(ppd=60).jod(t, ref)))\n"
+    )
+    out = [
+        subprocess.run(
+            [sys.executable, "-c", code, order],
+            capture_output=True,
+            text=True,
+            cwd=tk.ROOT,
+            timeout=300,
+        )
+        .stdout.strip()
+        .splitlines()[-1]
+        for order in ("fvvdp-first", "cvvdp-first")
+    ]
     assert out[0] == out[1]
 
 
 # --- the CI-sized run -------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def small(tmp_path_factory):
@@ -239,7 +310,10 @@ def small(tmp_path_factory):
     folder = tmp_path_factory.mktemp("jod_bench")
     saved = jb.CACHE, judged_references.CACHE_DIR, jod_estimator.CACHE
     jb.CACHE, judged_references.CACHE_DIR, jod_estimator.CACHE = (
-        folder / "jod_bench", folder / "judged_refs", folder / "jod_ladders")
+        folder / "jod_bench",
+        folder / "judged_refs",
+        folder / "jod_ladders",
+    )
     try:
         argv = ["--small", "--out", str(folder / "out")] + ([] if JUDGED else ["--no-judge"])
         assert jb.main(argv) == 0
@@ -281,7 +355,7 @@ def test_small_run_ladders_are_prefix_sums_with_the_relative_change(small):
     data, _, _ = small
     for lad in data["ladders"].values():
         for rungs in lad["seeds"].values():
-            assert [r["spp"] for r in rungs] == [2 ** j for j in range(len(rungs))]
+            assert [r["spp"] for r in rungs] == [2**j for j in range(len(rungs))]
             assert rungs[0]["relative_change"] is None
             assert all(r["relative_change"] > 0 for r in rungs[1:])
 
@@ -303,7 +377,7 @@ def test_small_run_report_leaves_the_judge_out_only_where_it_is_missing(small):
 
 def test_the_estimate_along_the_run_is_read_against_the_ladder_at_each_pass():
     run = _run("a", 16, 9.6, preset="final", estimate=9.5)
-    run["passes"] = [[2, None], [4, 8.5], [8, 9.0], [100, 9.9]]   # 100 spp: off the ladder
+    run["passes"] = [[2, None], [4, 8.5], [8, 9.0], [100, 9.9]]  # 100 spp: off the ladder
     bias = rep.pass_bias(_data(LADDERS, [run]))
     # The ladder of a is 8.0 at 4 spp and 8.8 at 8 (half way in log2 between 8.0 and 9.6).
     [band] = [b for b in bias if b["arm"] == "jod"]

@@ -12,9 +12,13 @@ from benchmarks import jod_agreement, jod_speed
 
 def test_agreement_pairs_cover_the_kinds_the_issue_asks_for(rng):
     # Stand-in renders (the real ones are Mitsuba's, cached by the benchmark): the pair list.
-    renders = {f"scene{i}": {spp: rng.random((20, 28, 3)).astype(np.float32)
-                             for spp in (jod_agreement.REFERENCE_SPP, *jod_agreement.TEST_SPPS)}
-               for i in range(8)}
+    renders = {
+        f"scene{i}": {
+            spp: rng.random((20, 28, 3)).astype(np.float32)
+            for spp in (jod_agreement.REFERENCE_SPP, *jod_agreement.TEST_SPPS)
+        }
+        for i in range(8)
+    }
     items = jod_agreement.pairs(renders)
     kinds = {kind for kind, *_ in items}
     assert len(items) >= 50
@@ -26,11 +30,23 @@ def test_agreement_pairs_cover_the_kinds_the_issue_asks_for(rng):
 
 
 def test_agreement_table_from_rows(tmp_path):
-    rows = [{"kind": k, "pair": f"p{i}", "width_px": 10, "height_px": 8, "ppd": 60.0,
-             "luminance_scale": 100.0, "jod_cvvdp": 9.0 + i / 10, "jod_ours": 9.0 + i / 10 + d,
-             "abs_diff": d} for i, (k, d) in enumerate([("render", 1e-7), ("blur", 3e-7)])]
-    text = jod_agreement.markdown({"rows": rows, "cvvdp_version": "0.5.7",
-                                   "torch_version": "x", "uptime": "up"})
+    rows = [
+        {
+            "kind": k,
+            "pair": f"p{i}",
+            "width_px": 10,
+            "height_px": 8,
+            "ppd": 60.0,
+            "luminance_scale": 100.0,
+            "jod_cvvdp": 9.0 + i / 10,
+            "jod_ours": 9.0 + i / 10 + d,
+            "abs_diff": d,
+        }
+        for i, (k, d) in enumerate([("render", 1e-7), ("blur", 3e-7)])
+    ]
+    text = jod_agreement.markdown(
+        {"rows": rows, "cvvdp_version": "0.5.7", "torch_version": "x", "uptime": "up"}
+    )
     assert "| **all** | 2 |" in text and "blur `p1`" in text
 
 

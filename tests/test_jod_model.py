@@ -12,9 +12,18 @@ import numpy as np
 import pytest
 
 import metric_core as mc
-from metric_core.cvvdp import (JodModel, Parameters, PreparedReference, default_parameters,
-                               jod_from_q, q_from_jod)
-from metric_core.cvvdp import csf, masking, pooling, pyramid
+from metric_core.cvvdp import (
+    JodModel,
+    Parameters,
+    PreparedReference,
+    csf,
+    default_parameters,
+    jod_from_q,
+    masking,
+    pooling,
+    pyramid,
+    q_from_jod,
+)
 from metric_core.cvvdp.colour import RGB709_TO_DKL
 
 K0, K1, K2 = 0.05, 0.25, 0.4  # Burt & Adelson's kernel at a = 0.4: (K0, K1, K2, K1, K0)
@@ -28,12 +37,13 @@ def smooth(rng, shape, sigma=2.0):
 
 # --- the data ---------------------------------------------------------------------------------
 
+
 def test_shipped_data_is_cvvdp_057_byte_for_byte():
     # The checksums of cvvdp 0.5.7's pycvvdp/vvdp_data files (data/README.md).
-    expected = {"cvvdp_parameters.json":
-                "ef4dedb44f11f33f509ea3d6d204bb23b03917259b8efbc077009ce53211762b",
-                "csf_lut_weber_fixed_size.json":
-                "df39c869c0c53a9a2cb757811ecaf4ce0d44b4151f5ff9590f5bfe1ede940c18"}
+    expected = {
+        "cvvdp_parameters.json": "ef4dedb44f11f33f509ea3d6d204bb23b03917259b8efbc077009ce53211762b",
+        "csf_lut_weber_fixed_size.json": "df39c869c0c53a9a2cb757811ecaf4ce0d44b4151f5ff9590f5bfe1ede940c18",
+    }
     data = resources.files("metric_core.cvvdp").joinpath("data")
     for name, digest in expected.items():
         assert hashlib.sha256(data.joinpath(name).read_bytes()).hexdigest() == digest
@@ -62,13 +72,14 @@ def test_dkl_of_equal_energy_white_is_achromatic_luminance():
 
 # --- the pyramid, by hand -------------------------------------------------------------------------
 
+
 def test_reduce_of_a_ramp_by_hand():
     # x[i, j] = i on 8 x 8. Rows mirror at the ends: x[-1] = x[0], x[-2] = x[1].
     x = np.tile(np.arange(8, dtype=np.float32)[:, None], (1, 8))[None]
     y = pyramid.reduce(x)[0]
     assert y.shape == (4, 4)
     first = K0 * 1 + K1 * 0 + K2 * 0 + K1 * 1 + K0 * 2  # taps x[-2..2] = 1, 0, 0, 1, 2
-    mid = K0 * 0 + K1 * 1 + K2 * 2 + K1 * 3 + K0 * 4   # row 1 of the next level: x[0..4]
+    mid = K0 * 0 + K1 * 1 + K2 * 2 + K1 * 3 + K0 * 4  # row 1 of the next level: x[0..4]
     last = K0 * 4 + K1 * 5 + K2 * 6 + K1 * 7 + K0 * 7  # x[4..7], then x[8] = x[7]
     assert y[:, 0] == pytest.approx([first, mid, 4.0, last], abs=1e-6)
     assert first == pytest.approx(0.4) and last == pytest.approx(5.95)
@@ -80,8 +91,11 @@ def test_expand_of_a_constant_is_the_constant_and_of_a_ramp_by_hand():
     # 1-D along rows: coarse 0, 1, 2 -> fine 5 samples; x[-1] = x[0], x[3] = x[2].
     x = np.tile(np.arange(3, dtype=np.float32)[:, None], (1, 4))[None]
     y = pyramid.expand(x, (5, 4))[0, :, 0]
-    even = [2 * (K0 * 0 + K2 * 0 + K0 * 1), 2 * (K0 * 0 + K2 * 1 + K0 * 2),
-            2 * (K0 * 1 + K2 * 2 + K0 * 2)]
+    even = [
+        2 * (K0 * 0 + K2 * 0 + K0 * 1),
+        2 * (K0 * 0 + K2 * 1 + K0 * 2),
+        2 * (K0 * 1 + K2 * 2 + K0 * 2),
+    ]
     odd = [2 * (K1 * 0 + K1 * 1), 2 * (K1 * 1 + K1 * 2)]
     assert y == pytest.approx([even[0], odd[0], even[1], odd[1], even[2]], abs=1e-6)
 
@@ -107,12 +121,14 @@ def test_laplacian_pyramid_reconstructs_the_image(rng):
 def test_band_frequencies():
     # ppd / 2, then 0.3228 ppd / 2^k while above 0.2 cycles/deg (one more), the base band at 0.1.
     assert pyramid.band_frequencies_cpd(1080, 1920, 60) == pytest.approx(
-        (30, 9.684, 4.842, 2.421, 1.2105, 0.60525, 0.302625, 0.1513125, 0.1))
+        (30, 9.684, 4.842, 2.421, 1.2105, 0.60525, 0.302625, 0.1513125, 0.1)
+    )
     # A small image is limited by its size: floor(log2(min side)) bands.
     assert len(pyramid.band_frequencies_cpd(16, 300, 60)) == 4
 
 
 # --- the CSF, by hand ---------------------------------------------------------------------------
+
 
 def test_csf_at_table_nodes_and_between_them():
     t = csf.table()
@@ -147,14 +163,17 @@ def test_csf_clamps_luminance_and_extrapolates_frequency():
 
 # --- masking, pooling, the regression -----------------------------------------------------------
 
+
 def test_safe_power_and_soft_clamp_by_hand():
     x = np.array([0.0, 1.0, 4.0], dtype=np.float32)
     assert masking.safe_power(x, 2.0) == pytest.approx(
-        [0.0, (1 + 1e-5) ** 2 - 1e-10, (4 + 1e-5) ** 2 - 1e-10], rel=1e-6)
+        [0.0, (1 + 1e-5) ** 2 - 1e-10, (4 + 1e-5) ** 2 - 1e-10], rel=1e-6
+    )
     p = default_parameters()
-    d_max = 10 ** p.d_max_log10
+    d_max = 10**p.d_max_log10
     assert masking.soft_clamp(np.float32([0.0, 1.0, 1e9]), p) == pytest.approx(
-        [0.0, d_max / (d_max + 1), d_max], rel=1e-5)
+        [0.0, d_max / (d_max + 1), d_max], rel=1e-5
+    )
 
 
 def test_phase_uncertainty_kernel_is_cvvdps():
@@ -180,6 +199,7 @@ def test_pooling_of_zero_is_zero():
 
 
 # --- known answers ------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("shape", [(32, 32, 3), (45, 64, 3), (40, 61), (20, 16, 1)])
 def test_identical_images_are_10_jod(rng, shape):
@@ -228,10 +248,12 @@ def test_grey_input_is_rgb_with_equal_channels_and_alpha_is_ignored(rng):
     alpha = np.dstack([np.repeat(test[..., None], 3, 2), rng.random(test.shape)])
     ref4 = np.dstack([np.repeat(ref[..., None], 3, 2), rng.random(ref.shape)])
     assert mc.jod(alpha.astype(np.float32), ref4.astype(np.float32), ppd=60) == pytest.approx(
-        rgb, abs=1e-9)
+        rgb, abs=1e-9
+    )
 
 
 # --- the prepare-once API and the result ----------------------------------------------------------
+
 
 def test_prepare_once_score_many_matches_one_pair_calls(rng):
     ref = smooth(rng, (40, 56, 3))
@@ -250,8 +272,9 @@ def test_prepare_once_score_many_matches_one_pair_calls(rng):
 def test_result_carries_every_parameter(rng):
     ref = smooth(rng, (32, 48, 3))
     test = np.clip(ref * 1.1, 0, None)
-    result = JodModel(ppd=60, display=mc.Display(peak_cd_m2=500.0)).judge(test, ref,
-                                                                         difference_map=True)
+    result = JodModel(ppd=60, display=mc.Display(peak_cd_m2=500.0)).judge(
+        test, ref, difference_map=True
+    )
     d = result.as_dict()
     assert d["ppd"] == 60 and d["luminance_scale"] == 100.0
     assert d["display"]["peak_cd_m2"] == 500.0 and d["model"] == "cvvdp_mult_mutual (cvvdp 0.5.7)"
@@ -274,6 +297,7 @@ def test_a_reference_prepared_by_another_model_is_refused(rng):
 
 
 # --- bad input ----------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("ppd", [0, -3, float("nan"), float("inf")])
 def test_ppd_must_be_positive_and_finite(ppd):
@@ -298,8 +322,10 @@ def test_wrong_types_are_refused():
     assert isinstance(default_parameters(), Parameters)
 
 
-@pytest.mark.parametrize("bad,message", [
-    (np.nan, "NaN/Inf"), (np.inf, "NaN/Inf"), (-np.inf, "NaN/Inf"), (-0.1, "negative")])
+@pytest.mark.parametrize(
+    "bad,message",
+    [(np.nan, "NaN/Inf"), (np.inf, "NaN/Inf"), (-np.inf, "NaN/Inf"), (-0.1, "negative")],
+)
 def test_non_finite_and_negative_pixels_are_refused(bad, message):
     ref = np.ones((16, 16, 3), dtype=np.float32)
     test = ref.copy()
@@ -328,16 +354,18 @@ def test_integer_images_and_size_mismatch_are_refused():
 
 # --- agreement with ColorVideoVDP 0.5.7 (skipped where it is not installed) ---------------------
 
+
 def _judge():
     from benchmarks import toolkit as tk
 
     if not tk.judge_available():
-        pytest.skip("needs ColorVideoVDP (pip install -e \".[judge]\"; not in CI)")
+        pytest.skip('needs ColorVideoVDP (pip install -e ".[judge]"; not in CI)')
     return tk
 
 
-@pytest.mark.parametrize("shape,ppd,scale", [((48, 64), 60, 100.0), ((45, 70), 30, 5.0),
-                                             ((64, 33), 90, 1000.0)])
+@pytest.mark.parametrize(
+    "shape,ppd,scale", [((48, 64), 60, 100.0), ((45, 70), 30, 5.0), ((64, 33), 90, 1000.0)]
+)
 def test_agrees_with_cvvdp(rng, shape, ppd, scale):
     import scipy.ndimage
 
@@ -365,11 +393,17 @@ def test_bands_and_map_agree_with_cvvdp(rng):
 
     ref = smooth(rng, (40, 50, 3))
     test = np.clip(ref + 0.05 * rng.standard_normal(ref.shape).astype(np.float32), 0, None)
-    photometry = vv.vvdp_display_photo_eotf(1000, contrast=1e5, source_colorspace="BT.709-linear",
-                                            E_ambient=10, exposure=100.0)
-    metric = vv.cvvdp(display_name="standard_hdr_linear", display_photometry=photometry,
-                      display_geometry=vv.vvdp_display_geometry((50, 40), ppd=60), quiet=True,
-                      device=torch.device("cpu"), heatmap="raw")
+    photometry = vv.vvdp_display_photo_eotf(
+        1000, contrast=1e5, source_colorspace="BT.709-linear", E_ambient=10, exposure=100.0
+    )
+    metric = vv.cvvdp(
+        display_name="standard_hdr_linear",
+        display_photometry=photometry,
+        display_geometry=vv.vvdp_display_geometry((50, 40), ppd=60),
+        quiet=True,
+        device=torch.device("cpu"),
+        heatmap="raw",
+    )
     with torch.no_grad():
         q, stats = metric.predict(test, ref, dim_order="HWC")
     result = JodModel(ppd=60).judge(test, ref, difference_map=True)
@@ -390,8 +424,10 @@ def test_strips_and_threads_do_not_change_the_result(rng, monkeypatch):
     s = rng.uniform(50, 200, (3, 150, 40)).astype(np.float32)
     r_w = masking.weighted_contrast(r, s)
     whole = masking.masked_difference(t, s, r_w, np.abs(r_w), p)
-    parts = [masking.masked_difference(t, s, r_w, np.abs(r_w), p, rows=rows, blur=True)
-             for rows in _parallel.strips(150, 64)]
+    parts = [
+        masking.masked_difference(t, s, r_w, np.abs(r_w), p, rows=rows, blur=True)
+        for rows in _parallel.strips(150, 64)
+    ]
     assert np.allclose(np.concatenate(parts, axis=1), whole, rtol=1e-6, atol=1e-9)
     ref = smooth(rng, (150, 90, 3))
     test = np.clip(ref + 0.05 * rng.standard_normal(ref.shape).astype(np.float32), 0, None)

@@ -8,11 +8,11 @@ import math
 
 import numpy as np
 import pytest
+from cli_errors import one_line_error
+from fake_renderer import FakeRenderer
 
 import metric_core
 import progressive
-from cli_errors import one_line_error
-from fake_renderer import FakeRenderer
 from progressive.renderer import PassSums
 from progressive.settings import Settings
 from progressive.units import get_unit, jod
@@ -26,8 +26,15 @@ def _clean(h=64, w=96):
 
 
 def _settings(**kw):
-    base = dict(unit="jod", threshold=9.0, viewing="display", ppd=60.0, min_spp=4,
-                max_spp=4096, schedule="predictive")
+    base = dict(
+        unit="jod",
+        threshold=9.0,
+        viewing="display",
+        ppd=60.0,
+        min_spp=4,
+        max_spp=4096,
+        schedule="predictive",
+    )
     base.update(kw)
     return Settings(**base)
 
@@ -40,6 +47,7 @@ def _halves(clean, sigma, na, nb, seed):
 
 
 # --- the estimate --------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("sigma, na, nb", [(0.3, 8, 8), (0.15, 8, 8), (0.3, 12, 4)])
 def test_estimate_reads_synthetic_noise_of_known_variance(sigma, na, nb):
@@ -67,8 +75,7 @@ def test_the_noisy_masker_is_what_the_estimate_corrects():
     noisy = np.maximum(frame + d, 0)
     true = model.judge(np.maximum(frame, 0), clean).jod
     plain = model.judge(noisy, np.maximum(frame, 0)).jod
-    deflated = model.score(metric_core.prepare_noisy(model, np.maximum(frame, 0), noisy),
-                           noisy).jod
+    deflated = model.score(metric_core.prepare_noisy(model, np.maximum(frame, 0), noisy), noisy).jod
     assert plain - true > 0.15
     assert abs(deflated - true) < 0.5 * (plain - true)
 
@@ -87,12 +94,16 @@ def test_prepare_noisy_checks_its_input():
 
 # --- the stop on a fake renderer -----------------------------------------------------------------
 
+
 @pytest.mark.parametrize("target", [8.0, 9.0, 9.5])
 def test_stops_at_the_first_pass_whose_estimate_reaches_the_target(target):
     clean = _clean()
     r = FakeRenderer(clean, sigma=0.3, fov_x_deg=None)
-    res = progressive.render_renderer(r, preset=None, overrides=dict(
-        unit="jod", threshold=target, viewing="display", ppd=60.0, max_spp=8192))
+    res = progressive.render_renderer(
+        r,
+        preset=None,
+        overrides=dict(unit="jod", threshold=target, viewing="display", ppd=60.0, max_spp=8192),
+    )
     assert res.stop_reason == "converged"
     estimates = [p.estimated_error for p in res.passes]
     # The first estimate (two passes) is "not yet known": nothing before it to check it by.
@@ -107,10 +118,14 @@ def test_stops_at_the_first_pass_whose_estimate_reaches_the_target(target):
 
 def test_more_quality_costs_more_samples():
     clean = _clean()
-    spp = [progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
-                                       preset=None, overrides=dict(
-                                           unit="jod", threshold=t, ppd=60.0,
-                                           max_spp=8192)).spp for t in (8.0, 9.0, 9.5)]
+    spp = [
+        progressive.render_renderer(
+            FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+            preset=None,
+            overrides=dict(unit="jod", threshold=t, ppd=60.0, max_spp=8192),
+        ).spp
+        for t in (8.0, 9.0, 9.5)
+    ]
     assert spp[0] < spp[1] < spp[2]
 
 
@@ -145,8 +160,9 @@ def test_never_stops_on_halves_that_both_miss_a_rare_path():
     spot = (slice(28, 36), slice(44, 52))
     clean[spot] = 3.0
     r = RarePathRenderer(clean, sigma=0.02, hidden_passes=2, spot=spot)
-    res = progressive.render_renderer(r, preset=None, overrides=dict(
-        unit="jod", threshold=9.0, ppd=60.0, min_spp=1, max_spp=8192))
+    res = progressive.render_renderer(
+        r, preset=None, overrides=dict(unit="jod", threshold=9.0, ppd=60.0, min_spp=1, max_spp=8192)
+    )
     assert res.passes[1].spp_total == 4 and res.passes[1].estimated_error is None
     assert res.spp > 4
     true = progressive.measure_error(res.image, clean, settings=res.settings, clip_negative=True)
@@ -159,11 +175,16 @@ def test_a_pass_that_finds_new_light_is_not_yet_known():
     spot = (slice(28, 36), slice(44, 52))
     clean[spot] = 3.0
     r = RarePathRenderer(clean, sigma=0.3, hidden_passes=3, spot=spot)
-    res = progressive.render_renderer(r, preset=None, overrides=dict(
-        unit="jod", threshold=9.0, ppd=60.0, min_spp=1, max_spp=8192, schedule="doubling"))
+    res = progressive.render_renderer(
+        r,
+        preset=None,
+        overrides=dict(
+            unit="jod", threshold=9.0, ppd=60.0, min_spp=1, max_spp=8192, schedule="doubling"
+        ),
+    )
     est = [p.estimated_error for p in res.passes]
     assert est[2] is not None and est[2] < 9.0  # 8 spp: only the background's noise, judged
-    assert est[3] is None      # 16 spp: the spot appeared, not yet known
+    assert est[3] is None  # 16 spp: the spot appeared, not yet known
     assert est[4] is not None  # 32 spp: judged again (the model, afresh), the spot's noise in it
     true = progressive.measure_error(res.image, clean, settings=res.settings, clip_negative=True)
     assert res.stop_reason == "converged" and true >= 8.7
@@ -174,7 +195,7 @@ def test_decay_guard_floors_the_jod_deficit():
     # most to 0.7^(2 alpha) 2.0 (8 / 16)^alpha at 16 (0.86 with alpha 0.6); a regular fall
     # (a third per doubling) passes untouched; per-region arrays alike.
     est = get_unit("jod").estimator(_settings())
-    floor = 0.7 ** (2 * jod.ALPHA) * 2.0 * 0.5 ** jod.ALPHA
+    floor = 0.7 ** (2 * jod.ALPHA) * 2.0 * 0.5**jod.ALPHA
     assert est.guard(9.9, 8.0, spp_before=8, spp_after=16) == pytest.approx(10 - floor)
     assert est.guard(8.6, 8.0, spp_before=8, spp_after=16) == 8.6
     guarded = est.guard(np.array([9.9, 8.6]), np.array([8.0, 8.0]), spp_before=8, spp_after=16)
@@ -185,20 +206,31 @@ def test_decay_guard_floors_the_jod_deficit():
 def test_a_resumed_run_stops_where_an_uninterrupted_one_does(tmp_path):
     clean = _clean()
     overrides = dict(unit="jod", threshold=9.3, ppd=60.0, max_spp=8192)
-    whole = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
-                                        preset=None, overrides=overrides, seed=5)
+    whole = progressive.render_renderer(
+        FakeRenderer(clean, sigma=0.3, fov_x_deg=None), preset=None, overrides=overrides, seed=5
+    )
     ckpt = tmp_path / "run.ckpt.npz"
-    first = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
-                                        preset=None, overrides={**overrides, "max_spp": 32},
-                                        seed=5, checkpoint=ckpt)
+    first = progressive.render_renderer(
+        FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+        preset=None,
+        overrides={**overrides, "max_spp": 32},
+        seed=5,
+        checkpoint=ckpt,
+    )
     assert first.stop_reason == "max_spp"
-    resumed = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
-                                          preset=None, overrides=overrides, seed=5,
-                                          checkpoint=ckpt, resume=True)
+    resumed = progressive.render_renderer(
+        FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+        preset=None,
+        overrides=overrides,
+        seed=5,
+        checkpoint=ckpt,
+        resume=True,
+    )
     assert (resumed.spp, resumed.estimated_jod) == (whole.spp, whole.estimated_jod)
 
 
 # --- the unit's entry ------------------------------------------------------------------------
+
 
 def test_the_unit_is_a_quality_higher_is_better():
     unit = get_unit("JOD")
@@ -218,28 +250,44 @@ def test_a_jod_target_out_of_range_is_refused(value):
         _settings(threshold=value)
 
 
-@pytest.mark.parametrize("flags, message", [
-    (["--quality", "11"], "quality must be a JOD between 0 and 10"),
-    (["--quality", "10"], "quality must be a JOD between 0 and 10"),
-    (["--quality", "nan"], "quality must be a finite number"),
-    (["--quality", "inf"], "quality must be a finite number"),
-    (["--unit", "jod", "--threshold", "inf"], "threshold must be a finite number"),
-    (["--quality", "9", "--ppd", "0"], "ppd must be positive"),
-])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--quality", "11"], "quality must be a JOD between 0 and 10"),
+        (["--quality", "10"], "quality must be a JOD between 0 and 10"),
+        (["--quality", "nan"], "quality must be a finite number"),
+        (["--quality", "inf"], "quality must be a finite number"),
+        (["--unit", "jod", "--threshold", "inf"], "threshold must be a finite number"),
+        (["--quality", "9", "--ppd", "0"], "ppd must be positive"),
+    ],
+)
 def test_bad_jod_targets_on_the_command_line(tmp_path, flags, message):
     import subprocess
     import sys
     from pathlib import Path
 
     scene = Path(__file__).parent / "data" / "small.xml"
-    proc = subprocess.run([sys.executable, "-m", "progressive.cli", "render", str(scene), "-o",
-                           str(tmp_path / "x.exr"), *flags], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "progressive.cli",
+            "render",
+            str(scene),
+            "-o",
+            str(tmp_path / "x.exr"),
+            *flags,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     one_line_error(proc, message)
     assert not (tmp_path / "x.exr").exists()
 
 
 # --- region-adaptive in JOD ------------------------------------------------------------------
+
 
 def test_adaptive_presets_stop_each_region_at_its_own_jod():
     # The presets' `adaptive = true` keeps working in the jod unit: each 16-px region is judged
@@ -249,8 +297,9 @@ def test_adaptive_presets_stop_each_region_at_its_own_jod():
     x = np.arange(128)[None, :].repeat(96, axis=0)
     sigma = np.where(x < 64, 0.1, 0.4)
     r = FakeRenderer(clean, sigma=sigma, fov_x_deg=None)
-    res = progressive.render_renderer(r, preset="final", overrides=dict(adaptive=True,
-                                                                         max_spp=4096))
+    res = progressive.render_renderer(
+        r, preset="final", overrides=dict(adaptive=True, max_spp=4096)
+    )
     assert res.settings.unit == "jod" and res.stop_reason == "converged"
     assert res.spp_map[:, 64:].mean() > 4 * res.spp_map[:, :64].mean()
     assert res.tile_errors.shape == (6, 8) and (res.tile_errors >= 9.5).all()
@@ -262,8 +311,9 @@ def test_region_jods_pool_to_the_frames_jod():
     clean = _clean(96, 128).astype(np.float32)
     x = np.arange(128)[None, :].repeat(96, axis=0)
     rng = np.random.default_rng(4)
-    test = np.maximum(clean + np.where(x < 64, 0.02, 0.08)[..., None]
-                      * rng.standard_normal(clean.shape), 0).astype(np.float32)
+    test = np.maximum(
+        clean + np.where(x < 64, 0.02, 0.08)[..., None] * rng.standard_normal(clean.shape), 0
+    ).astype(np.float32)
     model = metric_core.JodModel(ppd=60.0)
     whole = model.score(model.prepare(clean), test, tile_px=16)
     assert whole.tile_jod.shape == (6, 8)
@@ -277,17 +327,21 @@ def test_region_jods_pool_to_the_frames_jod():
 
 # --- the denoised stop in JOD -----------------------------------------------------------------
 
+
 def test_the_denoised_stop_reads_jod_and_returns_the_better_frame():
     # Real OIDN on a fake renderer's frames: from denoise_min_spp on, the denoised frame's own
     # estimated JOD can stop the render; the frame returned is the one whose estimated JOD is
     # higher, and its estimate is the judge-free model's reading of it against the clean image.
     pytest.importorskip("pyoidn")
     clean = _clean(96, 128)
-    plain = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
-                                        preset="final", overrides=dict(max_spp=4096))
-    den = progressive.render_renderer(FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
-                                      preset="final", overrides=dict(max_spp=4096,
-                                                                     denoise="oidn"))
+    plain = progressive.render_renderer(
+        FakeRenderer(clean, sigma=0.3, fov_x_deg=None), preset="final", overrides=dict(max_spp=4096)
+    )
+    den = progressive.render_renderer(
+        FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+        preset="final",
+        overrides=dict(max_spp=4096, denoise="oidn"),
+    )
     assert den.stop_reason == "converged" and den.spp < plain.spp
     assert den.denoise["output"] == "denoised" and den.estimated_jod >= 9.5
     judged = [p for p in den.denoise["passes"]]

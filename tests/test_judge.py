@@ -18,7 +18,7 @@ import pytest
 from benchmarks.toolkit import judging as judge
 
 ROOT = Path(__file__).resolve().parent.parent
-NEEDS_JUDGE = "the judge needs ColorVideoVDP: pip install -e \".[judge]\" (pulls PyTorch)"
+NEEDS_JUDGE = 'the judge needs ColorVideoVDP: pip install -e ".[judge]" (pulls PyTorch)'
 
 
 def _scene(rng, shape=(64, 96)):
@@ -26,14 +26,15 @@ def _scene(rng, shape=(64, 96)):
     h, w = shape
     y, x = np.mgrid[0:h, 0:w]
     base = 0.5 + 0.3 * np.sin(x / 7.0) * np.cos(y / 11.0)
-    base[:, w // 2:] *= 0.4
+    base[:, w // 2 :] *= 0.4
     rgb = np.stack([base, 0.9 * base, 0.7 * base], axis=2)
     return rgb.astype(np.float32)
 
 
 def _noisy(ref, rng, relative_sd):
     return np.maximum(ref * (1 + relative_sd * rng.standard_normal(ref.shape)), 0).astype(
-        np.float32)
+        np.float32
+    )
 
 
 def test_refuses_without_the_extra(monkeypatch):
@@ -43,8 +44,17 @@ def test_refuses_without_the_extra(monkeypatch):
     assert not judge.available()
 
 
-@pytest.mark.parametrize("module", ["denoise_stop", "denoise_cases", "denoise_units",
-                                    "schedule_judge", "unit_study", "presets_bench"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "denoise_stop",
+        "denoise_cases",
+        "denoise_units",
+        "schedule_judge",
+        "unit_study",
+        "presets_bench",
+    ],
+)
 def test_benchmark_mains_refuse_in_one_line_without_the_extra(module):
     """Every judged benchmark refuses the same way (``benchmarks.toolkit.Cli``): its own name,
     the fix, exit 2, before it renders anything."""
@@ -54,8 +64,9 @@ def test_benchmark_mains_refuse_in_one_line_without_the_extra(module):
         from benchmarks.{module} import main
         raise SystemExit(main([]))
     """)
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 2, out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"benchmarks.{module}: "), lines
@@ -77,8 +88,9 @@ def test_reanalysing_needs_no_judge(tmp_path):
         from benchmarks.denoise_units import main
         raise SystemExit(main(["--reanalyse", {str(tmp_path / "none.json")!r}]))
     """)
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "no saved results at" in lines[0] and "[judge]" not in lines[0]
@@ -91,8 +103,9 @@ def test_cli_refusal_is_one_line_and_exit_2(tmp_path):
         from benchmarks.judge import main
         raise SystemExit(main(["a.exr", "b.exr"]))
     """)
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "ColorVideoVDP" in lines[0] and "[judge]" in lines[0]
@@ -121,8 +134,7 @@ def test_identical_images_score_10_jod(judge60, rng):
 
 def test_more_noise_scores_lower(judge60, rng):
     ref = _scene(rng)
-    jods = [judge60.jod(_noisy(ref, np.random.default_rng(1), sd), ref)
-            for sd in (0.02, 0.08, 0.3)]
+    jods = [judge60.jod(_noisy(ref, np.random.default_rng(1), sd), ref) for sd in (0.02, 0.08, 0.3)]
     assert 10.0 > jods[0] > jods[1] > jods[2]
 
 
@@ -130,9 +142,15 @@ def test_result_carries_the_protocol(judge60, rng):
     ref = _scene(rng)
     d = judge60.judge(_noisy(ref, rng, 0.1), ref).as_dict()
     p = d["protocol"]
-    assert (p["ppd"], p["luminance_scale"], p["y_peak_cd_m2"], p["contrast"],
-            p["e_ambient_lux"], p["source_colorspace"], p["display_name"]) == (
-        60.0, 100.0, 1000.0, 1e5, 10.0, "BT.709-linear", "standard_hdr_linear")
+    assert (
+        p["ppd"],
+        p["luminance_scale"],
+        p["y_peak_cd_m2"],
+        p["contrast"],
+        p["e_ambient_lux"],
+        p["source_colorspace"],
+        p["display_name"],
+    ) == (60.0, 100.0, 1000.0, 1e5, 10.0, "BT.709-linear", "standard_hdr_linear")
     assert p["cvvdp_version"]
     # One PyTorch thread (the lead's decision: 7-15x faster on the shared 2-core machine, the
     # same JODs), recorded with the judgement.
@@ -156,8 +174,10 @@ def test_higher_ppd_hides_pixel_noise(rng):
     pytest.importorskip("pycvvdp", reason=NEEDS_JUDGE)
     ref = _scene(rng)
     test = _noisy(ref, np.random.default_rng(3), 0.1)
-    j30, j90 = (judge.judge_pair(test, ref, ppd=p, luminance_scale=100, with_flip=False).jod
-                for p in (30, 90))
+    j30, j90 = (
+        judge.judge_pair(test, ref, ppd=p, luminance_scale=100, with_flip=False).jod
+        for p in (30, 90)
+    )
     assert j90 > j30
 
 
@@ -179,7 +199,8 @@ def test_never_reaches_the_network():
         test = ref * np.float32(1.05)
         print(judge.judge_pair(test, ref, ppd=60, luminance_scale=100).jod)
     """)
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     assert 0 < float(out.stdout.strip().splitlines()[-1]) <= 10

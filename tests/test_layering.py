@@ -42,7 +42,7 @@ def _imports(name: str, path: Path):
             base = node.module or ""
             if node.level:
                 parts = here.split(".")
-                parts = parts[:len(parts) - (node.level - 1)]
+                parts = parts[: len(parts) - (node.level - 1)]
                 base = ".".join(parts + ([node.module] if node.module else []))
             yield base, [a.name for a in node.names], node.lineno
 
@@ -64,8 +64,10 @@ def _edges(name: str, path: Path):
             yield base, line, tuple(rest)
 
 
-GRAPH = {name: sorted({t for t, _, _ in _edges(name, path) if t != name})
-         for name, path in MODULES.items()}
+GRAPH = {
+    name: sorted({t for t, _, _ in _edges(name, path) if t != name})
+    for name, path in MODULES.items()
+}
 
 
 def _circles() -> list[list[str]]:
@@ -116,21 +118,32 @@ def test_no_import_circles():
 
 def test_nothing_imports_upward():
     order = {p: i for i, p in enumerate(PACKAGES)}
-    upward = [f"{a} -> {b}" for a, targets in GRAPH.items() for b in targets
-              if order[_top(b)] > order[_top(a)]]
+    upward = [
+        f"{a} -> {b}"
+        for a, targets in GRAPH.items()
+        for b in targets
+        if order[_top(b)] > order[_top(a)]
+    ]
     assert upward == []
 
 
 def test_the_command_line_is_on_top():
-    below = [f"{a} -> {b}" for a, targets in GRAPH.items() for b in targets
-             if b.startswith("progressive.cli") and not a.startswith("progressive.cli")]
+    below = [
+        f"{a} -> {b}"
+        for a, targets in GRAPH.items()
+        for b in targets
+        if b.startswith("progressive.cli") and not a.startswith("progressive.cli")
+    ]
     assert below == []
 
 
 def test_only_the_backend_imports_mitsuba():
-    found = sorted(name for name, path in MODULES.items()
-                   for base, _, _ in _imports(name, path)
-                   if _top(base) in ("mitsuba", "drjit") and _top(name) != "benchmarks")
+    found = sorted(
+        name
+        for name, path in MODULES.items()
+        for base, _, _ in _imports(name, path)
+        if _top(base) in ("mitsuba", "drjit") and _top(name) != "benchmarks"
+    )
     assert found == ["progressive.mitsuba.backend"] * len(found) and found
 
 
@@ -140,8 +153,11 @@ def _owner(module: str) -> str:
     parts = module.split(".")
     if parts[0] != "progressive" or len(parts) < 2:
         return parts[0]
-    return ".".join(parts[:2]) if ".".join(parts[:2]) in MODULES and \
-        MODULES[".".join(parts[:2])].name == "__init__.py" else "progressive"
+    return (
+        ".".join(parts[:2])
+        if ".".join(parts[:2]) in MODULES and MODULES[".".join(parts[:2])].name == "__init__.py"
+        else "progressive"
+    )
 
 
 def test_no_private_name_is_borrowed_from_another_package():

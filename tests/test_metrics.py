@@ -107,8 +107,12 @@ def test_seven_models_with_metadata():
     for name, metric in MODELS.items():
         assert metric.name == name
         assert metric.description and metric.reproduces and metric.input_domain
-        assert (metric.divides_by_mean, metric.spectral, metric.uses_csf,
-                metric.default_csf) == expected[name]
+        assert (
+            metric.divides_by_mean,
+            metric.spectral,
+            metric.uses_csf,
+            metric.default_csf,
+        ) == expected[name]
         if metric.default_csf is not None:
             assert metric.default_csf in mc.CSFS
     assert "0.144" in MODELS["model1"].description  # the constant as printed in eq. (1)
@@ -154,9 +158,11 @@ def test_pixel_stages_match_hand(rng, make_image):
     # Table 1 rows MSE, NORM, CUBE ROOT: mean squared differences of L, L / L_m, (L / L_m)^(1/3).
     a = make_image(rng, (20, 30)).astype(np.float64)
     b = make_image(rng, (20, 30)).astype(np.float64)
-    hand = {"mse": np.mean((a - b) ** 2),
-            "norm": np.mean((a / a.mean() - b / b.mean()) ** 2),
-            "cube_root": np.mean((_cube_root(a) - _cube_root(b)) ** 2)}
+    hand = {
+        "mse": np.mean((a - b) ** 2),
+        "norm": np.mean((a / a.mean() - b / b.mean()) ** 2),
+        "cube_root": np.mean((_cube_root(a) - _cube_root(b)) ** 2),
+    }
     for model, expected in hand.items():
         assert mc.distance(a, b, model=model, fov_deg=35) == pytest.approx(expected, rel=1e-5)
 
@@ -180,21 +186,40 @@ def test_model2_prepared_phase_wrap_formula(rng, make_image):
     a = mc.prepare(make_image(rng, (16, 21)), model="model2", fov_deg=35)
     eps = 0.05
     ones = np.ones(a.spectrum.shape)
-    pa = dataclasses.replace(a, spectrum=(ones * np.exp(1j * (np.pi - eps))).astype(np.complex64),
-                             magnitude=np.full(a.magnitude.shape, 0.1, np.float32))
-    pb = dataclasses.replace(a, spectrum=(ones * np.exp(1j * (-np.pi + eps))).astype(np.complex64),
-                             magnitude=np.zeros(a.magnitude.shape, np.float32))
+    pa = dataclasses.replace(
+        a,
+        spectrum=(ones * np.exp(1j * (np.pi - eps))).astype(np.complex64),
+        magnitude=np.full(a.magnitude.shape, 0.1, np.float32),
+    )
+    pb = dataclasses.replace(
+        a,
+        spectrum=(ones * np.exp(1j * (-np.pi + eps))).astype(np.complex64),
+        magnitude=np.zeros(a.magnitude.shape, np.float32),
+    )
     # _c_model2's docstring: a kept column and its conjugate give dl^2 ((1+dp)^2 + (1-dp)^2);
     # column 0 (W = 21 odd: no Nyquist column) gives dl^2 (1+dp)^2 per bin, except the two
     # self-conjugate bins (0, 0) and (8, 0), which give dl^2 (1+|dp|)^2. Bin area 1 / area.
     h, kept = a.spectrum.shape
     dp = -2 * eps
     area = 16 * 21 / a.geometry.ppd**2
-    expected = 0.01 * (h * (kept - 1) * ((1 + dp) ** 2 + (1 - dp) ** 2)
-                       + (h - 2) * (1 + dp) ** 2 + 2 * (1 - dp) ** 2) / area
+    expected = (
+        0.01
+        * (
+            h * (kept - 1) * ((1 + dp) ** 2 + (1 - dp) ** 2)
+            + (h - 2) * (1 + dp) ** 2
+            + 2 * (1 - dp) ** 2
+        )
+        / area
+    )
     assert mc.compare(pa, pb) == pytest.approx(expected, rel=1e-5)
-    unwrapped = 0.01 * (h * (kept - 1) * ((1 + 2 * np.pi + dp) ** 2 + (1 - 2 * np.pi - dp) ** 2)
-                        + h * (1 + 2 * np.pi + dp) ** 2) / area
+    unwrapped = (
+        0.01
+        * (
+            h * (kept - 1) * ((1 + 2 * np.pi + dp) ** 2 + (1 - 2 * np.pi - dp) ** 2)
+            + h * (1 + 2 * np.pi + dp) ** 2
+        )
+        / area
+    )
     assert mc.compare(pa, pb) < unwrapped / 10
 
 
@@ -226,9 +251,11 @@ def test_model2_is_blind_to_phase_only_differences():
     half_period = np.roll(grating, 6, axis=1)
     for model in ("model2", "model1", "model3", "fft"):
         assert mc.distance(grating, whole_period, model=model, fov_deg=35) == pytest.approx(
-            0.0, abs=1e-12)
+            0.0, abs=1e-12
+        )
         assert mc.distance(grating, half_period, model=model, fov_deg=35) == pytest.approx(
-            0.0, abs=1e-9)
+            0.0, abs=1e-9
+        )
     assert mc.distance(grating, half_period, model="mse", fov_deg=35) > 1000
 
 
@@ -282,15 +309,18 @@ def test_dissimilar_images_are_farther_than_similar(model, rng, scene):
     assert far > 10 * near
 
 
-hdr_specs = st.tuples(st.integers(8, 40), st.integers(8, 40), st.integers(0, 2**32 - 1),
-                      st.floats(0.1, 2.0))
+hdr_specs = st.tuples(
+    st.integers(8, 40), st.integers(8, 40), st.integers(0, 2**32 - 1), st.floats(0.1, 2.0)
+)
 
 
 def _images_from(spec):
     h, w, seed, sigma = spec
     r = np.random.default_rng(seed)
-    return ((50 * r.lognormal(0, sigma, (h, w))).astype(np.float32),
-            (50 * r.lognormal(0, sigma, (h, w))).astype(np.float32))
+    return (
+        (50 * r.lognormal(0, sigma, (h, w))).astype(np.float32),
+        (50 * r.lognormal(0, sigma, (h, w))).astype(np.float32),
+    )
 
 
 @pytest.mark.parametrize("model", ALL_MODELS)
@@ -326,8 +356,10 @@ def test_resolution_independence(model, low, high, change, scene):
     # periods) gives a sharp wrap-around edge at any resolution; the CSF-filtered models then
     # disagree by ~10-20% between 128 and 256 px (Model 2 by ~35%).
     kwargs = {"contrast": 0.33} if change == "contrast" else {"perturbation": 0.05}
-    scores = [mc.distance(scene(*shape), scene(*shape, **kwargs), model=model, fov_deg=35)
-              for shape in (low, high)]
+    scores = [
+        mc.distance(scene(*shape), scene(*shape, **kwargs), model=model, fov_deg=35)
+        for shape in (low, high)
+    ]
     assert scores[0] > 0
     assert scores[1] == pytest.approx(scores[0], rel=0.05)
 
@@ -365,7 +397,8 @@ def test_rgb_is_rec709_luminance(model, hdr_rgb):
     test[::3] *= np.float32(0.9)
     y = lambda im: im @ np.array([0.2126, 0.7152, 0.0722], np.float32)  # BT.709 Y row
     assert mc.distance(hdr_rgb, test, model=model, fov_deg=35) == pytest.approx(
-        mc.distance(y(hdr_rgb), y(test), model=model, fov_deg=35), rel=1e-5)
+        mc.distance(y(hdr_rgb), y(test), model=model, fov_deg=35), rel=1e-5
+    )
 
 
 @pytest.mark.parametrize("model", ALL_MODELS)
@@ -388,20 +421,23 @@ def test_model3_depends_on_luminance_scale_model1_does_not(hdr_pair):
         ref = mc.distance(a, b, model=model, fov_deg=35)
         for s in (0.01, 100):
             assert mc.distance(a, b, model=model, fov_deg=35, luminance_scale=s) == pytest.approx(
-                ref, rel=1e-4)
+                ref, rel=1e-4
+            )
 
 
 def test_mse_scales_with_the_square_of_luminance_scale(hdr_pair):
     a, b = hdr_pair
     assert mc.distance(a, b, model="mse", fov_deg=35, luminance_scale=10) == pytest.approx(
-        100 * mc.distance(a, b, model="mse", fov_deg=35), rel=1e-5)
+        100 * mc.distance(a, b, model="mse", fov_deg=35), rel=1e-5
+    )
 
 
 @pytest.mark.parametrize("model", MEAN_DIVIDING)
 def test_mean_dividing_models_ignore_exposure(model, hdr_lum):
     # Each image is divided by its own mean: a global exposure change is invisible.
     assert mc.distance(hdr_lum, 3 * hdr_lum, model=model, fov_deg=35) == pytest.approx(
-        0.0, abs=1e-9)
+        0.0, abs=1e-9
+    )
 
 
 @pytest.mark.parametrize("model", ["mse", "model3"])
@@ -414,8 +450,9 @@ def test_absolute_models_see_exposure_and_accept_black(model, hdr_lum):
 def test_adaptation_luminance_matters_only_for_the_daly_csf(hdr_pair):
     a, b = hdr_pair
     kw = dict(model="model3", fov_deg=35)
-    assert mc.distance(a, b, adaptation_cd_m2=5, **kw) == mc.distance(a, b, adaptation_cd_m2=500,
-                                                                       **kw)
+    assert mc.distance(a, b, adaptation_cd_m2=5, **kw) == mc.distance(
+        a, b, adaptation_cd_m2=500, **kw
+    )
     d5 = mc.distance(a, b, csf="daly", adaptation_cd_m2=5, **kw)
     d500 = mc.distance(a, b, csf="daly", adaptation_cd_m2=500, **kw)
     assert d5 != pytest.approx(d500, rel=1e-3)
@@ -425,9 +462,11 @@ def test_geometry_conventions_agree(hdr_pair):
     # fov 35 on a 72 px wide image is 72 / 35 px/deg.
     a, b = hdr_pair
     assert mc.distance(a, b, model="model1", fov_deg=35) == pytest.approx(
-        mc.distance(a, b, model="model1", ppd=72 / 35), rel=1e-6)
+        mc.distance(a, b, model="model1", ppd=72 / 35), rel=1e-6
+    )
     assert mc.distance(a, b, model="model1", ppd=67) != pytest.approx(
-        mc.distance(a, b, model="model1", ppd=2), rel=0.01)
+        mc.distance(a, b, model="model1", ppd=2), rel=0.01
+    )
 
 
 # --- Parseval, difference energy and relative error --------------------------------------------
@@ -475,15 +514,17 @@ def test_relative_error(model, hdr_pair):
     rel = mc.relative_error(pb, pa)
     assert rel == pytest.approx(math.sqrt(mc.difference_energy(pb, pa) / pb.energy))
     assert mc.relative_error(pb, pa, estimator="magnitude") == pytest.approx(
-        math.sqrt(mc.compare(pb, pa) / pb.energy))
+        math.sqrt(mc.compare(pb, pa) / pb.energy)
+    )
     assert 0 < rel < 1  # a +-20% perturbation is a fraction of the signal
 
 
 @pytest.mark.parametrize("model", SPECTRAL)
 def test_energy_is_the_sum_of_squared_filtered_magnitudes(model, hdr_lum):
     p = mc.prepare(hdr_lum, model=model, fov_deg=35)
-    black = dataclasses.replace(p, spectrum=np.zeros_like(p.spectrum),
-                                magnitude=np.zeros_like(p.magnitude))
+    black = dataclasses.replace(
+        p, spectrum=np.zeros_like(p.spectrum), magnitude=np.zeros_like(p.magnitude)
+    )
     assert p.energy == pytest.approx(mc.compare(p, black), rel=1e-5)
     assert p.energy == pytest.approx(mc.difference_energy(p, black), rel=1e-5)
 

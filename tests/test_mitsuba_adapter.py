@@ -27,6 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 # ----------------------------------------------------------------------------- fixtures
 
+
 @pytest.fixture(scope="session")
 def variant():
     name, message = ma.select_variant("auto")
@@ -117,20 +118,32 @@ def scene_xml(tmp_path):
 
 # ----------------------------------------------------------------------------- libLLVM, variants
 
+
 def test_import_does_not_import_mitsuba():
-    code = ("import sys, progressive.mitsuba; "
-            "bad = [m for m in ('mitsuba', 'drjit') if m in sys.modules]; "
-            "sys.exit(1 if bad else 0)")
+    code = (
+        "import sys, progressive.mitsuba; "
+        "bad = [m for m in ('mitsuba', 'drjit') if m in sys.modules]; "
+        "sys.exit(1 if bad else 0)"
+    )
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, timeout=60)
     assert done.returncode == 0
 
 
-@pytest.mark.parametrize("name, major", [
-    ("libLLVM.so.23.1", 23), ("libLLVM-19.so.1", 19), ("libLLVM.so.19.1", 19),
-    ("libLLVM-14.0.6.so.1", 14), ("libLLVM-15.so", 15), ("libLLVM-17.so", 17),
-    ("libLLVM.so.16", 16), ("libLLVMSupport.so.19", None), ("libfoo.so", None),
-])
+@pytest.mark.parametrize(
+    "name, major",
+    [
+        ("libLLVM.so.23.1", 23),
+        ("libLLVM-19.so.1", 19),
+        ("libLLVM.so.19.1", 19),
+        ("libLLVM-14.0.6.so.1", 14),
+        ("libLLVM-15.so", 15),
+        ("libLLVM-17.so", 17),
+        ("libLLVM.so.16", 16),
+        ("libLLVMSupport.so.19", None),
+        ("libfoo.so", None),
+    ],
+)
 def test_parse_llvm_major(name, major):
     assert ma.parse_llvm_major(name) == major
 
@@ -190,8 +203,14 @@ print("ok")
 def test_scalar_fallback_without_llvm():
     env = {k: v for k, v in os.environ.items() if k != "DRJIT_LIBLLVM_PATH"}
     env["PYTHONPATH"] = str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")
-    done = subprocess.run([sys.executable, "-c", FALLBACK_SCRIPT], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", FALLBACK_SCRIPT],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0 and "ok" in done.stdout, done.stderr[-2000:]
 
 
@@ -216,9 +235,13 @@ def test_mitsuba_version(variant):
 
 # ----------------------------------------------------------------------------- scene loading
 
+
 def test_parse_defines():
     assert ma.parse_defines(["spp=16", "name=a=b", "empty="]) == {
-        "spp": "16", "name": "a=b", "empty": ""}
+        "spp": "16",
+        "name": "a=b",
+        "empty": "",
+    }
     assert ma.parse_defines(None) == {}
     for bad in ("xyz", "=3", "a b=1"):
         with pytest.raises(ValueError, match="bad -D"):
@@ -272,13 +295,23 @@ def test_default_scene_dict(mi):
 
 # ----------------------------------------------------------------------------- field of view
 
+
 def perspective_scene(fov_axis, width=48, height=32, fov=40.0, **film_extra):
     return {
         "type": "scene",
         "integrator": {"type": "path"},
-        "sensor": {"type": "perspective", "fov": fov, "fov_axis": fov_axis,
-                   "film": {"type": "hdrfilm", "width": width, "height": height,
-                            "rfilter": {"type": "box"}, **film_extra}},
+        "sensor": {
+            "type": "perspective",
+            "fov": fov,
+            "fov_axis": fov_axis,
+            "film": {
+                "type": "hdrfilm",
+                "width": width,
+                "height": height,
+                "rfilter": {"type": "box"},
+                **film_extra,
+            },
+        },
     }
 
 
@@ -311,6 +344,7 @@ def test_fov_of_crop_and_orthographic(variant):
 
 
 # ----------------------------------------------------------------------------- render_pass
+
 
 def test_renderer_attributes(box_renderer, gauss_renderer, variant):
     assert isinstance(box_renderer, Renderer)
@@ -355,8 +389,9 @@ def test_render_pass_sums_of_two_passes_equal_one_longer_pass(gauss_renderer):
     r = gauss_renderer
     k = 12
     reference = r.render_pass(1024, 777).develop().astype(np.float64)
-    two = np.stack([(r.render_pass(8, 2 * i) + r.render_pass(8, 2 * i + 1)).develop()
-                    for i in range(k)]).astype(np.float64)
+    two = np.stack(
+        [(r.render_pass(8, 2 * i) + r.render_pass(8, 2 * i + 1)).develop() for i in range(k)]
+    ).astype(np.float64)
     one = np.stack([r.render_pass(16, 1000 + i).develop() for i in range(k)]).astype(np.float64)
     # Means: the filter correlates neighbouring pixels, so a per-pixel z (assert_unbiased)
     # understates the spread of a frame average. Each image is one independent draw: compare
@@ -389,6 +424,7 @@ def test_seeds_give_independent_passes(box_renderer, box_reference):
 
 # ----------------------------------------------------------------------------- render_pixels
 
+
 def test_render_pixels_equals_render_pass_in_stream_zero(box_renderer):
     """Same sampler seed and sample layout as Mitsuba's own render: the same samples."""
     n = 32 * 32
@@ -402,10 +438,10 @@ def test_render_pixels_bias_and_variance(box_renderer, box_reference):
     r = box_renderer
     n, k, spp = 32 * 32, 16, 4
     all_pixels = np.arange(n)
-    pixels = np.stack([r.render_pixels(all_pixels, np.full(n, spp), i).develop()
-                       for i in range(k)]).astype(np.float64)
-    passes = np.stack([r.render_pass(spp, 500 + i).develop()
-                       for i in range(k)]).astype(np.float64)
+    pixels = np.stack(
+        [r.render_pixels(all_pixels, np.full(n, spp), i).develop() for i in range(k)]
+    ).astype(np.float64)
+    passes = np.stack([r.render_pass(spp, 500 + i).develop() for i in range(k)]).astype(np.float64)
     assert_unbiased(pixels, box_reference)
     var_px, var_rp = pixels.var(0, ddof=1), passes.var(0, ddof=1)
     ok = (var_px > 0) & (var_rp > 0)
@@ -415,8 +451,8 @@ def test_render_pixels_bias_and_variance(box_renderer, box_reference):
     off_light = np.broadcast_to((box_reference.mean(-1) < 1.0)[..., None], var_px.shape)
     assert 0.8 < var_px[off_light].mean() / var_rp[off_light].mean() < 1.25
     # Independent of render_pass with the same seed.
-    noise_px = (r.render_pixels(all_pixels, np.full(n, spp), 9).develop() - box_reference)
-    noise_rp = (r.render_pass(spp, 9).develop() - box_reference)
+    noise_px = r.render_pixels(all_pixels, np.full(n, spp), 9).develop() - box_reference
+    noise_rp = r.render_pass(spp, 9).develop() - box_reference
     assert abs(rank_correlation(noise_px, noise_rp)) < 0.1
 
 
@@ -443,8 +479,9 @@ def test_render_pixels_in_several_launches(box_renderer, box_reference, monkeypa
     spp[100] = 900  # more than one launch holds: goes alone
     first = box_renderer.render_pixels(np.arange(n), spp, 0)
     np.testing.assert_array_equal(first.weight.ravel(), spp)
-    images = np.stack([box_renderer.render_pixels(np.arange(n), np.full(n, 4), i).develop()
-                       for i in range(k)]).astype(np.float64)
+    images = np.stack(
+        [box_renderer.render_pixels(np.arange(n), np.full(n, 4), i).develop() for i in range(k)]
+    ).astype(np.float64)
     assert_unbiased(images, box_reference)
 
 
@@ -484,6 +521,7 @@ def test_render_pixels_compiles_once(box_renderer, dr):
 
 # ----------------------------------------------------------------------------- albedo
 
+
 def test_render_albedo(variant):
     albedo = ma.render_albedo(cornell(16), spp=8, seed=1)
     assert albedo.shape == (16, 16, 3) and albedo.dtype == np.float32
@@ -493,6 +531,7 @@ def test_render_albedo(variant):
 
 
 # ----------------------------------------------------------------------------- plugin
+
 
 @dataclass(frozen=True)
 class FakeResult:
@@ -508,8 +547,15 @@ def fake_api(monkeypatch):
     calls = []
 
     def render_renderer(renderer, *, preset=None, seed=0, overrides=None, live_name=""):
-        calls.append({"renderer": renderer, "preset": preset, "seed": seed,
-                      "overrides": dict(overrides or {}), "live_name": live_name})
+        calls.append(
+            {
+                "renderer": renderer,
+                "preset": preset,
+                "seed": seed,
+                "overrides": dict(overrides or {}),
+                "live_name": live_name,
+            }
+        )
         spp = (overrides or {}).get("max_spp", 4)
         return FakeResult(renderer.render_pass(spp, seed).develop())
 
@@ -519,9 +565,16 @@ def fake_api(monkeypatch):
 
 def test_plugin_from_dict_with_mi_render(mi, fake_api):
     d = cornell(16)
-    d["integrator"] = {"type": "perceptual", "nested": {"type": "path", "max_depth": 2},
-                       "threshold": 0.05, "preset": "draft", "min_spp": 2, "max_spp": 8,
-                       "ppd": 30, "schedule": "doubling"}
+    d["integrator"] = {
+        "type": "perceptual",
+        "nested": {"type": "path", "max_depth": 2},
+        "threshold": 0.05,
+        "preset": "draft",
+        "min_spp": 2,
+        "max_spp": 8,
+        "ppd": 30,
+        "schedule": "doubling",
+    }
     scene = ma.load_scene(d)
     integrator = scene.integrator()
     assert isinstance(integrator, ma.plugin_class())
@@ -532,8 +585,13 @@ def test_plugin_from_dict_with_mi_render(mi, fake_api):
     assert call["live_name"] == "mi.render"  # its image's name in the live view
     # The plugin hands its parameters on as they are; the rule "a ppd means a display" is the
     # settings' (Settings.from_layers), for every entry point.
-    assert call["overrides"] == {"threshold": 0.05, "min_spp": 2, "max_spp": 8, "ppd": 30.0,
-                                 "schedule": "doubling"}
+    assert call["overrides"] == {
+        "threshold": 0.05,
+        "min_spp": 2,
+        "max_spp": 8,
+        "ppd": 30.0,
+        "schedule": "doubling",
+    }
     assert call["renderer"].integrator is integrator.nested
     assert integrator.last_result is not None
     # The passes ran with the nested integrator (max_depth 2), not a default path tracer.
@@ -550,7 +608,8 @@ def test_plugin_from_xml_file(mi, fake_api, tmp_path):
         '<integrator type="perceptual"><integrator type="path"/>'
         '<float name="threshold" value="0.1"/><integer name="max_spp" value="4"/>'
         '<float name="time_limit" value="2.5"/><string name="model" value="model1"/>'
-        '</integrator>')
+        "</integrator>",
+    )
     path = tmp_path / "perceptual.xml"
     path.write_text(xml)
     scene = ma.load_scene(path)
@@ -559,8 +618,12 @@ def test_plugin_from_xml_file(mi, fake_api, tmp_path):
     call = fake_api[-1]
     # No preset in the scene: the default one, named (what render_renderer would take).
     assert call["preset"] == DEFAULT_PRESET
-    assert call["overrides"] == {"threshold": 0.1, "max_spp": 4, "time_limit_s": 2.5,
-                                 "model": "model1"}
+    assert call["overrides"] == {
+        "threshold": 0.1,
+        "max_spp": 4,
+        "time_limit_s": 2.5,
+        "model": "model1",
+    }
     assert type(scene.integrator().nested).__name__ != "PerceptualIntegrator"
 
 
@@ -573,12 +636,13 @@ def test_plugin_defaults_and_errors(mi, variant):
     assert "PathIntegrator" in str(integrator.nested) and integrator.overrides == {}
     # A renderer built on a scene whose integrator is perceptual uses the wrapped one.
     assert ma.MitsubaRenderer(d).integrator is not None
-    for bad, match in [({"threshhold": 0.1}, "did you mean 'threshold'"),
-                       ({"min_spp": 2.5}, "perceptual: 'min_spp' must be int, got 2.5"),
-                       ({"threshold": -1.0}, "perceptual: threshold must be positive"),
-                       ({"min_spp": 8, "max_spp": 4}, "perceptual: min_spp .8. is larger than "
-                                                      "max_spp .4."),
-                       ({"a": {"type": "path"}, "b": {"type": "path"}}, "one nested")]:
+    for bad, match in [
+        ({"threshhold": 0.1}, "did you mean 'threshold'"),
+        ({"min_spp": 2.5}, "perceptual: 'min_spp' must be int, got 2.5"),
+        ({"threshold": -1.0}, "perceptual: threshold must be positive"),
+        ({"min_spp": 8, "max_spp": 4}, "perceptual: min_spp .8. is larger than max_spp .4."),
+        ({"a": {"type": "path"}, "b": {"type": "path"}}, "one nested"),
+    ]:
         d["integrator"] = {"type": "perceptual", **bad}
         with pytest.raises(ValueError, match=match):
             ma.load_scene(d)
@@ -587,8 +651,15 @@ def test_plugin_defaults_and_errors(mi, variant):
 def test_plugin_with_the_real_api(mi):
     """The plugin's parameter names reach progressive's Settings (time_limit, ppd mapped)."""
     d = cornell(16)
-    d["integrator"] = {"type": "perceptual", "threshold": 0.5, "max_spp": 4, "min_spp": 2,
-                       "time_limit": 30.0, "ppd": 40.0, "preset": "draft"}
+    d["integrator"] = {
+        "type": "perceptual",
+        "threshold": 0.5,
+        "max_spp": 4,
+        "min_spp": 2,
+        "time_limit": 30.0,
+        "ppd": 40.0,
+        "preset": "draft",
+    }
     scene = ma.load_scene(d)
     image = np.array(mi.render(scene, seed=2))
     assert image.shape == (16, 16, 3) and image.mean() > 0
@@ -606,8 +677,13 @@ def test_plugin_quality_and_unit_reach_the_settings(mi):
     s = scene.integrator().last_result.settings
     assert (s.unit, s.quality, s.viewing, s.ppd) == ("jod", 9.5, "display", 60.0)
     assert s.threshold == 9.5
-    d["integrator"] = {"type": "perceptual", "threshold": 3.0, "unit": "visibility",
-                       "max_spp": 4, "min_spp": 2}
+    d["integrator"] = {
+        "type": "perceptual",
+        "threshold": 3.0,
+        "unit": "visibility",
+        "max_spp": 4,
+        "min_spp": 2,
+    }
     scene = ma.load_scene(d)
     mi.render(scene, seed=1)
     s = scene.integrator().last_result.settings
@@ -634,8 +710,14 @@ def test_the_apis_scalar_fallback_reaches_the_caller():
     env = {k: v for k, v in os.environ.items() if k != "DRJIT_LIBLLVM_PATH"}
     env["PYTHONPATH"] = str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")
     scene = Path(__file__).parent / "data" / "small.xml"
-    done = subprocess.run([sys.executable, "-c", API_FALLBACK_SCRIPT, str(scene)], cwd=REPO,
-                          env=env, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-c", API_FALLBACK_SCRIPT, str(scene)],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     out = json.loads(done.stdout.splitlines()[-1])
     assert out["variant"] == "scalar_rgb"
@@ -649,12 +731,19 @@ def test_a_define_is_checked_in_every_file_the_scene_reads(variant, tmp_path):
     # only in an included file is one the scene has.
     (tmp_path / "part.xml").write_text(
         '<scene version="3.0.0"><shape type="sphere"><float name="radius" value="$r"/>'
-        '</shape></scene>')
+        "</shape></scene>"
+    )
     main = tmp_path / "main.xml"
-    main.write_text(SCENE_XML.replace("</scene>", '<default name="r" value="0.5"/>'
-                                      '<include filename="part.xml"/></scene>'))
+    main.write_text(
+        SCENE_XML.replace(
+            "</scene>", '<default name="r" value="0.5"/><include filename="part.xml"/></scene>'
+        )
+    )
     scene = ma.load_scene(main, defines={"r": "0.25"})
     assert len(scene.shapes()) >= 2
-    with pytest.raises(ValueError, match=r"^-D bogus, rr: scene .*main.xml has no such "
-                                         r"parameter"):
+    with pytest.raises(
+        ValueError,
+        match=r"^-D bogus, rr: scene .*main.xml has no such "
+        r"parameter",
+    ):
         ma.load_scene(main, defines={"r": "0.25", "rr": "1", "bogus": "2"})

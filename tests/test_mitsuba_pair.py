@@ -60,8 +60,10 @@ def renders():
     scene_dict["sensor"]["film"]["width"] = 64
     scene_dict["sensor"]["film"]["height"] = 64
     scene = mi.load_dict(scene_dict)
-    images = {spp: np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
-              for spp, seed in ((4, 1), (64, 2), (256, 3))}
+    images = {
+        spp: np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float32)
+        for spp, seed in ((4, 1), (64, 2), (256, 3))
+    }
     for image in images.values():
         assert image.shape == (64, 64, 3)
         assert np.isfinite(image).all() and image.min() >= 0

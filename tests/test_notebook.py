@@ -17,6 +17,7 @@ import pytest
 
 pytest.importorskip("IPython")
 
+from fake_renderer import FakeRenderer  # noqa: E402
 from IPython.core.formatters import DisplayFormatter  # noqa: E402
 from IPython.core.interactiveshell import InteractiveShell  # noqa: E402
 from traitlets.config import Config  # noqa: E402
@@ -26,19 +27,23 @@ from metric_core import pool_tiles, tonemap_srgb  # noqa: E402
 from progressive.notebook import THUMBNAIL_PX, thumbnail  # noqa: E402
 from progressive.progress import ProgressBar, in_notebook  # noqa: E402
 
-from fake_renderer import FakeRenderer  # noqa: E402
-
 
 def render(clean, progress=False, **overrides):
-    return progressive.render_renderer(FakeRenderer(clean, sigma=0.4), seed=1, progress=progress,
-                                       overrides={"max_spp": 32, **overrides})
+    return progressive.render_renderer(
+        FakeRenderer(clean, sigma=0.4),
+        seed=1,
+        progress=progress,
+        overrides={"max_spp": 32, **overrides},
+    )
 
 
 def pngs(html: str) -> list[np.ndarray]:
     from matplotlib.image import imread
 
-    return [imread(io.BytesIO(base64.b64decode(b)), format="png")
-            for b in re.findall(r'src="data:image/png;base64,([^"]+)"', html)]
+    return [
+        imread(io.BytesIO(base64.b64decode(b)), format="png")
+        for b in re.findall(r'src="data:image/png;base64,([^"]+)"', html)
+    ]
 
 
 @pytest.fixture
@@ -64,8 +69,10 @@ def test_a_result_shows_itself_small_with_what_it_was():
     assert picture.shape[:2] == (192, 256)  # 1024 x 768 over 4, the aspect kept
     s = result.settings
     assert f"{result.spp} spp, {result.stop_reason}, {len(result.passes)} passes" in html
-    assert (f"estimate {result.estimated_error:.2f} JOD against target {s.threshold:.2f} JOD: "
-            "estimated quality (JOD, ColorVideoVDP)") in html
+    assert (
+        f"estimate {result.estimated_error:.2f} JOD against target {s.threshold:.2f} JOD: "
+        "estimated quality (JOD, ColorVideoVDP)"
+    ) in html
     assert "viewed on a display at 60 ppd" in html
     assert curve.shape[0] > 100 and curve.shape[1] > 200
 
@@ -75,8 +82,12 @@ def test_the_picture_is_the_image_averaged_and_tonemapped():
     result = render(clean)
     picture = pngs(result._repr_html_())[0][..., :3]
     factor = 3  # 600 / 256, rounded up
-    expected = tonemap_srgb(np.stack([pool_tiles(result.image[..., c].astype(np.float64),
-                                                 tile_px=factor) for c in range(3)], axis=-1))
+    expected = tonemap_srgb(
+        np.stack(
+            [pool_tiles(result.image[..., c].astype(np.float64), tile_px=factor) for c in range(3)],
+            axis=-1,
+        )
+    )
     assert picture.shape == expected.shape == (100, 200, 3)
     np.testing.assert_allclose(picture, expected, atol=1 / 255 + 1e-6)
 

@@ -44,8 +44,10 @@ def _tables(result, experiment="noise", boundary="periodic"):
     return result["experiments"][experiment]["tables"][boundary]
 
 
-@pytest.mark.parametrize("experiment, boundary", [("noise", "periodic"), ("model", "periodic"),
-                                                  ("model", "mirror"), ("model", "window")])
+@pytest.mark.parametrize(
+    "experiment, boundary",
+    [("noise", "periodic"), ("model", "periodic"), ("model", "mirror"), ("model", "window")],
+)
 def test_small_run_has_every_row_and_column(small_run, experiment, boundary):
     result, _, _ = small_run
     tables = _tables(result, experiment, boundary)
@@ -60,8 +62,7 @@ def test_small_run_has_every_row_and_column(small_run, experiment, boundary):
             assert set(tables["table2"][setup][view]) == set(pt.MODELS)
     for view in pt.VIEWS:
         for m in pt.MODELS:
-            assert set(tables["table3"]["indirect_fluorescent"][view][m]) == {"F/S", "VB/S",
-                                                                              "B/S"}
+            assert set(tables["table3"]["indirect_fluorescent"][view][m]) == {"F/S", "VB/S", "B/S"}
         assert set(tables["table4"][view]) == set(pt.MODELS)
 
 
@@ -85,8 +86,7 @@ def test_small_run_records_settings_and_verdicts(small_run):
     for experiment in result["experiments"].values():
         for found in experiment["verdicts"].values():
             ids = [v["id"] for v in found]
-            assert ids[:4] == ["rs_grows", "model2_weakest_rs", "model3_largest_fs",
-                               "ws_about_1"]
+            assert ids[:4] == ["rs_grows", "model2_weakest_rs", "model3_largest_fs", "ws_about_1"]
             assert all(isinstance(v["holds"], bool) for v in found)
     assert all(v["holds"] for v in result["paper_verdicts"])
     # Every image has its timing; the flat image its ambient constant.
@@ -95,7 +95,9 @@ def test_small_run_records_settings_and_verdicts(small_run):
         assert {"measured", "simulated", "warped", "flat"} <= set(info)
         assert info["flat"]["ambient"] > 0
         assert set(result["experiments"][e]["images"]["indirect_fluorescent"]["middle"]) >= {
-            "bad", "very_bad"}
+            "bad",
+            "very_bad",
+        }
     model = result["experiments"]["model"]["images"]
     assert model["downlights"]["left"]["simulated"]["spp"] == pt.SMALL.spp_model
     assert model["wall_washers"]["left"]["warped"]["camera_shift_frac"] == 0.0
@@ -103,11 +105,24 @@ def test_small_run_records_settings_and_verdicts(small_run):
     assert model["indirect_fluorescent"]["left"]["bad"]["max_depth"] == 3
     # The markdown has both experiments' four tables, the paper's values beside ours, the
     # findings, the noise floor and the resolution study.
-    for text in ("**Table 1.**", "**Table 2.**", "**Table 3.**", "**Table 4.**", "Filt FFT",
-                 "(599.4)", "(1041.3)", "Wall Washers - right view",
-                 "Indirect Fluorescents - middle", "**Summary of the findings**",
-                 "W/S is about 1", "## 1. Modelling error", "## 2. Monte Carlo noise",
-                 "Residual noise share", "Resolution study", "| periodic | mirror | window |"):
+    for text in (
+        "**Table 1.**",
+        "**Table 2.**",
+        "**Table 3.**",
+        "**Table 4.**",
+        "Filt FFT",
+        "(599.4)",
+        "(1041.3)",
+        "Wall Washers - right view",
+        "Indirect Fluorescents - middle",
+        "**Summary of the findings**",
+        "W/S is about 1",
+        "## 1. Modelling error",
+        "## 2. Monte Carlo noise",
+        "Residual noise share",
+        "Resolution study",
+        "| periodic | mirror | window |",
+    ):
         assert text in md
     assert md.count("**Table 1.**") == 2
 
@@ -128,7 +143,8 @@ def test_small_run_flat_image_has_the_measured_mean(small_run):
             for view in pt.VIEWS:
                 info = result["experiments"][e]["images"][setup][view]
                 assert info["flat"]["mean_luminance_cd_m2"] == pytest.approx(
-                    info["measured"]["mean_luminance_cd_m2"], rel=1e-4)
+                    info["measured"]["mean_luminance_cd_m2"], rel=1e-4
+                )
 
 
 def test_small_run_records_the_model_error_and_studies(small_run):
@@ -160,14 +176,24 @@ def test_small_run_caches_the_modelling_renders(small_run, tmp_path):
 
 def test_measured_falls_back_to_rendering_without_the_cache(monkeypatch):
     monkeypatch.setattr(pt, "_reference_function", lambda: None)
-    cfg = pt.Config(width=16, height=11, spp_measured=2, spp_good=1, spp_bad=1, depth_bad=4,
-                    spp_very_bad=1, depth_very_bad=3, spp_albedo=1)
+    cfg = pt.Config(
+        width=16,
+        height=11,
+        spp_measured=2,
+        spp_good=1,
+        spp_bad=1,
+        depth_bad=4,
+        spp_very_bad=1,
+        depth_very_bad=3,
+        spp_albedo=1,
+    )
     image, info = pt._measured("downlights", "left", cfg, None)
     assert image.shape == (11, 16, 3) and info["source"].startswith("rendered here")
     assert "halves" not in info
 
 
 # --- the modelling errors and the coarser models ---------------------------------------------
+
 
 def test_model_error_draw_is_seeded_and_in_range():
     from benchmarks.scenes import room
@@ -215,14 +241,22 @@ def test_half_resolution_keeps_the_mean_and_halves_the_size():
 
 # --- verdicts on hand-made numbers -----------------------------------------------------------
 
+
 def _by_id(tables) -> dict:
     return {v["id"]: v for v in pt.verdicts(tables)}
 
 
 def test_every_finding_holds_on_the_papers_numbers():
     v = _by_id(pt.PAPER)
-    assert set(v) == {"rs_grows", "model2_weakest_rs", "model3_largest_fs", "ws_about_1",
-                      "ideal_order", "model2_poor_progress", "model2_best_table4"}
+    assert set(v) == {
+        "rs_grows",
+        "model2_weakest_rs",
+        "model3_largest_fs",
+        "ws_about_1",
+        "ideal_order",
+        "model2_poor_progress",
+        "model2_best_table4",
+    }
     assert all(x["holds"] for x in v.values()), [x for x in v.values() if not x["holds"]]
     # The paper's R/S for downlights does not rise from NORM to CUBE ROOT (1.8, 1.8) but never
     # falls either.
@@ -256,8 +290,10 @@ def test_model3_largest_fs_uses_tables_2_and_3():
     assert not v["holds"] and "8/9" in v["detail"]
 
 
-@pytest.mark.parametrize("value, holds", [(1.0, True), (1.45, True), (0.7, True), (1.6, False),
-                                          (0.6, False), (25.0, False)])
+@pytest.mark.parametrize(
+    "value, holds",
+    [(1.0, True), (1.45, True), (0.7, True), (1.6, False), (0.6, False), (25.0, False)],
+)
 def test_ws_about_1_tolerance(value, holds):
     t = copy.deepcopy(pt.PAPER)
     t["table1"]["norm"]["W/S"]["wall_washers"] = value
@@ -291,6 +327,7 @@ def test_cells_put_ours_first_and_the_papers_in_brackets():
 
 # --- bad input ---------------------------------------------------------------------------------
 
+
 def test_bad_seed_is_refused_before_rendering(capsys):
     with pytest.raises(SystemExit) as exc:
         pt.main(["--small", "--model-error-seed", "-3"])
@@ -300,8 +337,10 @@ def test_bad_seed_is_refused_before_rendering(capsys):
 
 def test_missing_denoiser_is_one_line_before_rendering(monkeypatch, tmp_path, capsys):
     def missing():
-        raise pt.DenoiserMissing("the modelling-error tables denoise with pyoidn: pip install "
-                                 "pyoidn (or run with --no-denoise)")
+        raise pt.DenoiserMissing(
+            "the modelling-error tables denoise with pyoidn: pip install "
+            "pyoidn (or run with --no-denoise)"
+        )
 
     def no_render(*args, **kwargs):
         raise AssertionError("rendered before the check")
@@ -310,7 +349,9 @@ def test_missing_denoiser_is_one_line_before_rendering(monkeypatch, tmp_path, ca
     monkeypatch.setattr(pt, "render_images", no_render)
     assert pt.main(["--small", "--out", str(tmp_path), "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["benchmarks.paper_tables: the modelling-error tables denoise with pyoidn: "
-                   "pip install "
-                   "pyoidn (or run with --no-denoise)"]
+    assert err == [
+        "benchmarks.paper_tables: the modelling-error tables denoise with pyoidn: "
+        "pip install "
+        "pyoidn (or run with --no-denoise)"
+    ]
     assert not list(tmp_path.iterdir())

@@ -9,8 +9,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
 from fake_renderer import FakeRenderer
+
 from progressive import loop
 from progressive.progress import LINE_INTERVAL_S, ProgressBar
 from progressive.result import ProgressEvent
@@ -37,8 +37,18 @@ def _events(predictions, errors, max_spp=4096):
     for i, (pred, err) in enumerate(zip(predictions, errors)):
         spp = 2 if spp == 0 else spp * 2
         yield ProgressEvent(spp, i + 1, err, 0.15, max_spp, pred, 0.1 * i, None)
-    yield ProgressEvent(spp, len(errors), errors[-1], 0.15, max_spp, spp, 1.0, 0.0, done=True,
-                        stop_reason="converged")
+    yield ProgressEvent(
+        spp,
+        len(errors),
+        errors[-1],
+        0.15,
+        max_spp,
+        spp,
+        1.0,
+        0.0,
+        done=True,
+        stop_reason="converged",
+    )
 
 
 # Predictions as they come from a noisy estimate: they jump by 2-4x between passes.
@@ -83,10 +93,25 @@ def test_the_total_is_steady():
 def test_a_render_with_stderr_in_a_file_writes_a_few_plain_lines(tmp_path):
     log = tmp_path / "log.txt"
     with open(log, "w") as err:
-        done = subprocess.run([sys.executable, "-m", "progressive.cli", "render", str(SCENE),
-                               "-o", str(tmp_path / "o.exr"), "--max-spp", "64",
-                               "--threshold", "0.01"],  # strict: it runs to the cap
-                              stderr=err, stdout=subprocess.PIPE, text=True, timeout=120)
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "progressive.cli",
+                "render",
+                str(SCENE),
+                "-o",
+                str(tmp_path / "o.exr"),
+                "--max-spp",
+                "64",
+                "--threshold",
+                "0.01",
+            ],  # strict: it runs to the cap
+            stderr=err,
+            stdout=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
     assert done.returncode == 0
     text = log.read_text()
     assert "\r" not in text and "inf" not in text
@@ -97,6 +122,9 @@ def test_a_render_with_stderr_in_a_file_writes_a_few_plain_lines(tmp_path):
 def test_progress_callback_events_have_no_jumps_past_the_cap():
     seen = []
     fake = FakeRenderer(np.full((32, 32, 3), 0.5), sigma=0.2)
-    loop.run(fake, Settings(model="fft", threshold=0.01, max_spp=512, luminance_scale=1.0,
-                            fov_deg=40.0), progress=seen.append)
+    loop.run(
+        fake,
+        Settings(model="fft", threshold=0.01, max_spp=512, luminance_scale=1.0, fov_deg=40.0),
+        progress=seen.append,
+    )
     assert all(e.predicted_spp <= 512 for e in seen) and seen[-1].done

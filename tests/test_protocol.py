@@ -42,8 +42,10 @@ def test_random_image_is_seeded(hdr_lum):
 
 
 def test_random_image_per_channel(rng):
-    rgb = np.stack([np.full((64, 64), 1.0), rng.uniform(0, 10, (64, 64)),
-                    rng.uniform(0, 0.2, (64, 64))], axis=2).astype(np.float32)
+    rgb = np.stack(
+        [np.full((64, 64), 1.0), rng.uniform(0, 10, (64, 64)), rng.uniform(0, 0.2, (64, 64))],
+        axis=2,
+    ).astype(np.float32)
     out = mc.random_image(rgb, seed=3)
     assert out.shape == rgb.shape
     np.testing.assert_array_equal(out[..., 0], 1.0)  # constant channel: std 0 -> constant
@@ -60,8 +62,11 @@ def test_random_image_of_a_black_image_is_black():
 def test_random_image_errors():
     bad = np.ones((8, 8))
     bad[5, 6] = -1.0
-    with pytest.raises(ValueError, match=r"^measured has 1 negative values \(first at row 5, "
-                       r"column 6, value -1\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"^measured has 1 negative values \(first at row 5, "
+        r"column 6, value -1\)",
+    ):
         mc.random_image(bad, seed=0)
     with pytest.raises(ValueError, match=r"^measured is 4x4 pixels"):
         mc.random_image(np.ones((4, 4)), seed=0)
@@ -84,8 +89,11 @@ def test_flat_image_errors():
         mc.flat_image(np.ones((8, 8)), ambient="bright")
     bad = np.ones((8, 8))
     bad[2, 3] = np.nan
-    with pytest.raises(ValueError, match=r"^albedo has 1 NaN/Inf values \(first at row 2, column "
-                       r"3\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"^albedo has 1 NaN/Inf values \(first at row 2, column "
+        r"3\)",
+    ):
         mc.flat_image(bad, ambient=1.0)
 
 
@@ -119,8 +127,9 @@ def test_ratios_of_a_toy_set(model, toy_images):
     # Each ratio is M(measured; X) / M(measured; simulated).
     s = mc.distance(toy_images["measured"], toy_images["simulated"], model=model, fov_deg=35)
     for ratio, name in RATIO_IMAGES.items():
-        expected = mc.distance(toy_images["measured"], toy_images[name], model=model,
-                               fov_deg=35) / s
+        expected = (
+            mc.distance(toy_images["measured"], toy_images[name], model=model, fov_deg=35) / s
+        )
         assert result[ratio] == pytest.approx(expected, rel=1e-12)
 
 
@@ -128,8 +137,10 @@ def test_ratios_only_for_given_images(toy_images):
     subset = {k: toy_images[k] for k in ("measured", "simulated", "random", "flat")}
     result = mc.ratios(subset, model="model1", fov_deg=35)
     assert set(result) == {"R/S", "F/S"}
-    assert mc.ratios({k: toy_images[k] for k in ("measured", "simulated")}, model="model1",
-                     fov_deg=35) == {}
+    assert (
+        mc.ratios({k: toy_images[k] for k in ("measured", "simulated")}, model="model1", fov_deg=35)
+        == {}
+    )
 
 
 def test_ratios_pass_metric_options(toy_images):
@@ -140,26 +151,39 @@ def test_ratios_pass_metric_options(toy_images):
 
 
 def test_ratios_need_measured_and_simulated(toy_images):
-    with pytest.raises(ValueError, match=r"^ratios need the images \['simulated'\]: pass them in "
-                       r"the mapping$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^ratios need the images \['simulated'\]: pass them in "
+        r"the mapping$",
+    ):
         mc.ratios({"measured": toy_images["measured"]}, model="model1", fov_deg=35)
     with pytest.raises(ValueError, match=r"^ratios need the images \['measured', 'simulated'\]"):
         mc.ratios({}, model="model1", fov_deg=35)
 
 
 def test_ratios_unknown_image_names(toy_images):
-    images = {"measured": toy_images["measured"], "simulated": toy_images["simulated"],
-              "warp": toy_images["warped"], "noisy": toy_images["bad"]}
-    with pytest.raises(ValueError, match=r"^unknown image names \['noisy', 'warp'\] \(valid: "
-                       r"measured, simulated, random, flat, warped, very_bad, bad\)$"):
+    images = {
+        "measured": toy_images["measured"],
+        "simulated": toy_images["simulated"],
+        "warp": toy_images["warped"],
+        "noisy": toy_images["bad"],
+    }
+    with pytest.raises(
+        ValueError,
+        match=r"^unknown image names \['noisy', 'warp'\] \(valid: "
+        r"measured, simulated, random, flat, warped, very_bad, bad\)$",
+    ):
         mc.ratios(images, model="model1", fov_deg=35)
 
 
 def test_ratios_simulation_equal_to_measured(toy_images):
     images = {"measured": toy_images["measured"], "simulated": toy_images["measured"].copy()}
-    with pytest.raises(ValueError, match=r"^the simulation equals the measured image under this "
-                       r"model, so every ratio divides by zero: pass a simulation that "
-                       r"differs from it$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^the simulation equals the measured image under this "
+        r"model, so every ratio divides by zero: pass a simulation that "
+        r"differs from it$",
+    ):
         mc.ratios(images, model="model1", fov_deg=35)
 
 

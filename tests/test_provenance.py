@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-
-from metric_core.io import read_exr_attributes, write_exr
-from progressive import provenance, settings as settings_mod
-from progressive.loop import run
-from progressive.outputs import write_render
-
 from cli_errors import one_line_error
 from fake_renderer import FakeRenderer
+
+from metric_core.io import read_exr_attributes, write_exr
+from progressive import provenance
+from progressive import settings as settings_mod
+from progressive.loop import run
+from progressive.outputs import write_render
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
 CLI = [sys.executable, "-m", "progressive.cli"]
@@ -38,8 +38,9 @@ def header(path) -> dict:
 
 
 def info(*args, timeout=120):
-    return subprocess.run([*CLI, "info", *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [*CLI, "info", *map(str, args)], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def fake_result(**overrides):
@@ -50,11 +51,20 @@ def fake_result(**overrides):
 
 # -- metric_core.io ---------------------------------------------------------------------------
 
+
 def test_header_attributes_round_trip_through_openimageio(tmp_path):
     path = tmp_path / "a.exr"
-    values = {"test:int": 42, "test:neg": -7, "test:float": 0.1234567, "test:text": "ünï code",
-              "test:flag": True, "test:npint": np.int64(5), "test:npfloat": np.float32(2.5),
-              "test:none": None, "test:empty": ""}
+    values = {
+        "test:int": 42,
+        "test:neg": -7,
+        "test:float": 0.1234567,
+        "test:text": "ünï code",
+        "test:flag": True,
+        "test:npint": np.int64(5),
+        "test:npfloat": np.float32(2.5),
+        "test:none": None,
+        "test:empty": "",
+    }
     write_exr(path, np.zeros((2, 3, 3)), attributes=values)
     got = header(path)
     assert got["test:int"] == 42 and got["test:neg"] == -7
@@ -64,7 +74,8 @@ def test_header_attributes_round_trip_through_openimageio(tmp_path):
     assert got["test:flag"] == 1 and got["test:npint"] == 5 and got["test:npfloat"] == 2.5
     assert "test:none" not in got and "test:empty" not in got
     assert read_exr_attributes(path, prefix="test:") == {
-        k: got[k] for k in got if k.startswith("test:")}
+        k: got[k] for k in got if k.startswith("test:")
+    }
 
 
 def test_a_bad_attribute_fails_before_any_file(tmp_path):
@@ -76,6 +87,7 @@ def test_a_bad_attribute_fails_before_any_file(tmp_path):
 
 
 # -- progressive.provenance --------------------------------------------------------------------
+
 
 def test_a_render_writes_its_facts_into_the_exr(tmp_path):
     result = fake_result()
@@ -114,15 +126,34 @@ def test_a_big_seed_stays_exact_as_text(tmp_path):
 
 # -- progressive info --------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
     """A real render of small.xml to 8 spp (a target it cannot meet by then), checkpointed."""
     folder = tmp_path_factory.mktemp("info")
     out = folder / "small.exr"
-    proc = subprocess.run([*CLI, "render", str(SCENE), "-o", str(out), "--preset", "draft",
-                           "--quality", "9.95", "--max-spp", "8", "--checkpoint", "-q",
-                           "--seed", "3"],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            *CLI,
+            "render",
+            str(SCENE),
+            "-o",
+            str(out),
+            "--preset",
+            "draft",
+            "--quality",
+            "9.95",
+            "--max-spp",
+            "8",
+            "--checkpoint",
+            "-q",
+            "--seed",
+            "3",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     return out
 
@@ -198,10 +229,28 @@ def test_a_resumed_render_updates_the_header(rendered, tmp_path):
     for path in (rendered, rendered.with_suffix(".json"), rendered.with_suffix(".ckpt.npz")):
         shutil.copy(path, tmp_path / path.name)
     before = header(out)[provenance.PREFIX + "spp"]
-    proc = subprocess.run([*CLI, "render", str(SCENE), "-o", str(out), "--preset", "draft",
-                           "--quality", "9.95", "--max-spp", "16", "--resume", "-q",
-                           "--seed", "3"],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            *CLI,
+            "render",
+            str(SCENE),
+            "-o",
+            str(out),
+            "--preset",
+            "draft",
+            "--quality",
+            "9.95",
+            "--max-spp",
+            "16",
+            "--resume",
+            "-q",
+            "--seed",
+            "3",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     after = header(out)
     p = provenance.PREFIX
@@ -211,10 +260,13 @@ def test_a_resumed_render_updates_the_header(rendered, tmp_path):
     assert f"(resumed from {before})" in info(out).stdout
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda d: d / "missing.exr", "image file not found"),
-    (lambda d: d, "is a folder"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda d: d / "missing.exr", "image file not found"),
+        (lambda d: d, "is a folder"),
+    ],
+)
 def test_info_bad_paths_are_one_line(tmp_path, make, message):
     one_line_error(info(make(tmp_path)), message)
 

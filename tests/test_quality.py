@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
+from fake_renderer import FakeRenderer
 
 import metric_core as mc
 import progressive
-from fake_renderer import FakeRenderer
 from progressive import loop, quality
 from progressive.settings import PRESET_DIR, Settings, resolve
 
@@ -40,8 +40,10 @@ def test_threshold_for_interpolates_in_log_and_round_trips():
     assert cal.quality_for(1e9) is None
 
 
-@pytest.mark.parametrize("bad, unit", [(10.0, "jod"), (11.0, "jod"), (-1.0, "jod"),
-                                       (3.0, "visibility"), (10.0, "visibility")])
+@pytest.mark.parametrize(
+    "bad, unit",
+    [(10.0, "jod"), (11.0, "jod"), (-1.0, "jod"), (3.0, "visibility"), (10.0, "visibility")],
+)
 def test_quality_outside_the_calibration_is_refused(bad, unit):
     # The jod unit takes any JOD below 10; an error unit only its table's range.
     with pytest.raises(ValueError, match="quality must be a JOD between"):
@@ -66,7 +68,12 @@ def test_presets_promise_their_jod_at_the_default_display(name, jod):
 def test_paper_preset_keeps_the_papers_unit_and_viewing():
     s = resolve(preset="paper")
     assert (s.unit, s.quality, s.threshold, s.viewing, s.fov_deg) == (
-        "relative", 0.0, 0.15, "life-size", 35.0)
+        "relative",
+        0.0,
+        0.15,
+        "life-size",
+        35.0,
+    )
 
 
 def test_quality_maps_through_the_calibration():
@@ -74,15 +81,23 @@ def test_quality_maps_through_the_calibration():
     assert s.threshold == pytest.approx(quality.calibration().threshold_for(9.5))
     assert s.threshold < resolve(quality=8.0, unit="visibility").threshold
     target = s.target()
-    assert target == {"quality_jod": 9.5, "threshold": s.threshold, "unit": "visibility",
-                      "quality_given": True}
+    assert target == {
+        "quality_jod": 9.5,
+        "threshold": s.threshold,
+        "unit": "visibility",
+        "quality_given": True,
+    }
 
 
 def test_a_quality_without_unit_is_the_jod_units_target():
     s = resolve(quality=9.2)
     assert (s.unit, s.threshold) == ("jod", 9.2)
-    assert s.target() == {"quality_jod": 9.2, "threshold": 9.2, "unit": "jod",
-                          "quality_given": True}
+    assert s.target() == {
+        "quality_jod": 9.2,
+        "threshold": 9.2,
+        "unit": "jod",
+        "quality_given": True,
+    }
     # From the paper preset (relative unit), asking for a JOD switches to the jod unit.
     assert resolve(preset="paper", quality=9.0).unit == "jod"
     # A preset's quality in another unit goes through that unit's table.
@@ -136,9 +151,18 @@ def test_settings_defaults_are_the_preview_display():
 
 
 def _visibility_settings(**kw):
-    base = dict(unit="visibility", quality=0.0, threshold=2.0, min_spp=1, max_spp=4096,
-                initial_spp=2, schedule="doubling", luminance_scale=100.0, viewing="display",
-                ppd=30.0)
+    base = dict(
+        unit="visibility",
+        quality=0.0,
+        threshold=2.0,
+        min_spp=1,
+        max_spp=4096,
+        initial_spp=2,
+        schedule="doubling",
+        luminance_scale=100.0,
+        viewing="display",
+        ppd=30.0,
+    )
     base.update(kw)
     return Settings(**base)
 
@@ -156,8 +180,9 @@ def test_visibility_estimate_tracks_the_true_error_on_a_fake_renderer():
     fake = FakeRenderer(clean, sigma=0.2)
     result = loop.run(fake, _visibility_settings(), seed=5)
     assert result.stop_reason == "converged"
-    true = progressive.measure_error(result.image, clean.astype(np.float32),
-                                     settings=result.settings)
+    true = progressive.measure_error(
+        result.image, clean.astype(np.float32), settings=result.settings
+    )
     assert 0.75 < result.estimated_error / true < 1.33
     assert result.estimated_error <= 2.0 < result.passes[-2].estimated_error
 
@@ -191,17 +216,18 @@ def test_visibility_regions_pool_to_the_frame_estimate():
     result = loop.run(fake, _visibility_settings(), seed=2)
     regions = result.tile_errors
     assert regions is not None and regions.shape == (4, 4)
-    assert math.sqrt(float(np.mean(regions**2))) == pytest.approx(result.estimated_error,
-                                                                 rel=1e-4)
+    assert math.sqrt(float(np.mean(regions**2))) == pytest.approx(result.estimated_error, rel=1e-4)
 
 
 def test_measure_error_is_the_visibility_unit():
     clean = _clean().astype(np.float32)
-    noisy = np.maximum(clean + 0.01 * np.random.default_rng(0).standard_normal(clean.shape),
-                       0).astype(np.float32)
+    noisy = np.maximum(
+        clean + 0.01 * np.random.default_rng(0).standard_normal(clean.shape), 0
+    ).astype(np.float32)
     s = _visibility_settings()
-    expected = mc.visible_difference(clean, noisy, ppd=30.0, luminance_scale=100.0,
-                                     **dict(quality.calibration().unit_options))
+    expected = mc.visible_difference(
+        clean, noisy, ppd=30.0, luminance_scale=100.0, **dict(quality.calibration().unit_options)
+    )
     assert progressive.measure_error(noisy, clean, settings=s) == pytest.approx(expected)
 
 
@@ -223,10 +249,12 @@ def test_settings_give_the_margin_of_their_target():
     from progressive.settings import Settings
 
     assert Settings(unit="visibility", quality=9.5).denoised_margin() == pytest.approx(
-        quality.calibration().denoised_margin(9.5))
+        quality.calibration().denoised_margin(9.5)
+    )
     # A bare threshold inside the table stands for its JOD; one outside has none: no margin.
     t = quality.calibration().threshold_for(9.0)
     assert Settings(unit="visibility", threshold=t).denoised_margin() == pytest.approx(
-        quality.calibration().denoised_margin(9.0))
+        quality.calibration().denoised_margin(9.0)
+    )
     assert Settings(unit="visibility", threshold=0.5).denoised_margin() == 1.0
     assert Settings(unit="relative", threshold=0.05).denoised_margin() == 1.0

@@ -22,9 +22,13 @@ import pytest
 from metric_core import read_image
 
 REAL = Path(__file__).parent / "data" / "real"
-SAMPLERS = {"independent": "IndependentSampler", "stratified": "StratifiedSampler",
-            "multijitter": "MultijitterSampler", "orthogonal": "OrthogonalSampler",
-            "ldsampler": "LowDiscrepancySampler"}
+SAMPLERS = {
+    "independent": "IndependentSampler",
+    "stratified": "StratifiedSampler",
+    "multijitter": "MultijitterSampler",
+    "orthogonal": "OrthogonalSampler",
+    "ldsampler": "LowDiscrepancySampler",
+}
 CLI = [sys.executable, "-m", "progressive.cli", "render"]
 
 
@@ -52,9 +56,22 @@ def test_committed_scene_files_are_what_the_generator_writes(tmp_path, monkeypat
 @pytest.mark.parametrize("sampler", list(SAMPLERS))
 def test_cli_renders_the_real_scene_with_every_sampler(tmp_path, sampler):
     out = tmp_path / f"{sampler}.exr"
-    proc = subprocess.run([*CLI, str(REAL / f"{sampler}.xml"), "-o", str(out), "--threshold",
-                           "0.3", "--max-spp", "16", "-q"], capture_output=True, text=True,
-                          timeout=180)
+    proc = subprocess.run(
+        [
+            *CLI,
+            str(REAL / f"{sampler}.xml"),
+            "-o",
+            str(out),
+            "--threshold",
+            "0.3",
+            "--max-spp",
+            "16",
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert proc.returncode == 0, proc.stderr
     image = read_image(out)
     assert image.shape == (32, 48, 3) and np.isfinite(image).all() and image.mean() > 0.05
@@ -112,8 +129,11 @@ def test_a_replaced_sampler_renders_the_same_image_in_expectation(mi, sampler):
 
 
 def _gaussian_scene(mi, sampler):
-    xml = (REAL / f"{sampler}.xml").read_text().replace('<rfilter type="box"/>',
-                                                        '<rfilter type="gaussian"/>')
+    xml = (
+        (REAL / f"{sampler}.xml")
+        .read_text()
+        .replace('<rfilter type="box"/>', '<rfilter type="gaussian"/>')
+    )
     for name in ("sky.exr", "torus.ply", "blob.obj"):
         xml = xml.replace(f'value="{name}"', f'value="{REAL / name}"')
     return mi.load_string(xml)
@@ -143,8 +163,13 @@ def test_a_replaced_sampler_gives_the_denoiser_its_features(mi):
     for sampler in ("stratified", "independent"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            results[sampler] = progressive.render(str(REAL / f"{sampler}.xml"), denoise="oidn",
-                                                  max_spp=32, threshold=0.2, progress=False)
+            results[sampler] = progressive.render(
+                str(REAL / f"{sampler}.xml"),
+                denoise="oidn",
+                max_spp=32,
+                threshold=0.2,
+                progress=False,
+            )
     a, b = results["stratified"], results["independent"]
     assert a.albedo is not None and a.normal is not None and a.denoise is not None
     assert len(a.notes) == 1 and b.notes == ()

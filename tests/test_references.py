@@ -14,8 +14,11 @@ import pytest
 from metric_core.references import KEY_PATTERN, REFERENCES, cited_keys, markdown
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = sorted(p for folder in ("metric_core", "progressive", "benchmarks", "tests")
-                 for p in (ROOT / folder).rglob("*.py"))
+SOURCES = sorted(
+    p
+    for folder in ("metric_core", "progressive", "benchmarks", "tests")
+    for p in (ROOT / folder).rglob("*.py")
+)
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 BIBLIOGRAPHY = ROOT / "metric_core" / "references.py"
 GENERATED = ROOT / "docs" / "references.md"
@@ -50,17 +53,21 @@ def test_the_keys_are_those_the_entries_carry():
 
 def test_a_key_is_found_with_a_place_after_it():
     assert cited_keys("eq. (4) of [Rushmeier1995]; [Daly1993, Sect. 3]; [1]_; [x2020]") == {
-        "Rushmeier1995", "Daly1993"}
+        "Rushmeier1995",
+        "Daly1993",
+    }
 
 
 def test_docs_references_md_is_current():
     assert GENERATED.read_text(encoding="utf-8") == markdown(), (
-        "run: python -m metric_core.references > docs/references.md")
+        "run: python -m metric_core.references > docs/references.md"
+    )
 
 
 def test_the_module_writes_the_markdown():
-    out = subprocess.run([sys.executable, "-m", "metric_core.references"], capture_output=True,
-                         text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "metric_core.references"], capture_output=True, text=True, check=True
+    ).stdout
     assert out == markdown()
 
 
@@ -68,8 +75,11 @@ def test_the_module_writes_the_markdown():
 _NO_PAPER = {"_validation.py", "io.py", "references.py"}
 
 
-@pytest.mark.parametrize("path", [p for p in sorted((ROOT / "metric_core").glob("*.py"))
-                                  if p.name not in _NO_PAPER], ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path",
+    [p for p in sorted((ROOT / "metric_core").glob("*.py")) if p.name not in _NO_PAPER],
+    ids=lambda p: p.name,
+)
 def test_each_metric_core_module_cites_its_paper_by_key(path):
     doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
     assert "References\n----------" in doc, f"{path.name}: end the docstring with References"

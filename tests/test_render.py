@@ -35,8 +35,7 @@ def test_render_from_xml_path_returns_a_full_result(mi):
     assert r.settings.viewing == "display" and r.ppd == pytest.approx(60.0)
     assert r.variant.startswith(("llvm", "scalar", "cuda"))
     assert r.image.mean() > 0
-    life = progressive.render(SCENE, preset="draft", viewing="life-size", max_spp=4,
-                              progress=False)
+    life = progressive.render(SCENE, preset="draft", viewing="life-size", max_spp=4, progress=False)
     assert life.settings.fov_deg == pytest.approx(40.0)  # fov_axis x: the sensor's own
     assert life.ppd == pytest.approx(48 / 40.0)
 
@@ -86,8 +85,9 @@ def test_estimate_is_near_the_true_error(mi):
     # The doubling estimate against a 1024-spp reference, at 64 spp: within a factor 1.5 on a
     # 48 x 32 frame (it is a noisy estimate on so few pixels; the benchmarks measure it properly).
     renderer = adapter.MitsubaRenderer(adapter.load_scene(SCENE))
-    ref = sum((renderer.render_pass(256, 1000 + i) for i in range(4)),
-              start=renderer.render_pass(1, 999)).develop()
+    ref = sum(
+        (renderer.render_pass(256, 1000 + i) for i in range(4)), start=renderer.render_pass(1, 999)
+    ).develop()
     r = progressive.render(SCENE, threshold=1e-6, max_spp=64, progress=False, seed=11)
     true = progressive.measure_error(r.image, ref, settings=r.settings)
     assert 1 / 1.5 < r.estimated_error / true < 1.5
@@ -96,8 +96,11 @@ def test_estimate_is_near_the_true_error(mi):
 def test_measure_error_needs_a_field_of_view(mi):
     # Life-size settings that were never filled in by a render (display viewing needs none).
     with pytest.raises(ValueError, match="fov_deg is 0"):
-        progressive.measure_error(np.ones((16, 16)), np.ones((16, 16)),
-                                  settings=progressive.resolve_settings(viewing="life-size"))
+        progressive.measure_error(
+            np.ones((16, 16)),
+            np.ones((16, 16)),
+            settings=progressive.resolve_settings(viewing="life-size"),
+        )
 
 
 def test_progress_callback_sees_every_pass(mi):
@@ -112,7 +115,8 @@ def test_plugin_from_xml_runs_the_loop(mi, tmp_path):
         '<integrator type="path">\n        <integer name="max_depth" value="$max_depth"/>\n    </integrator>',
         '<integrator type="perceptual">\n        <integrator type="path"><integer name="max_depth" value="4"/></integrator>\n'
         '        <float name="threshold" value="0.5"/>\n        <integer name="max_spp" value="16"/>\n'
-        '        <string name="preset" value="draft"/>\n    </integrator>')
+        '        <string name="preset" value="draft"/>\n    </integrator>',
+    )
     assert 'type="perceptual"' in xml
     path = tmp_path / "perceptual.xml"
     path.write_text(xml)
@@ -125,8 +129,12 @@ def test_plugin_from_xml_runs_the_loop(mi, tmp_path):
 
 def test_plugin_from_dict_runs_the_loop(mi):
     d = small_dict(mi)
-    d["integrator"] = {"type": "perceptual", "nested": {"type": "path", "max_depth": 4},
-                       "threshold": 0.5, "max_spp": 8}
+    d["integrator"] = {
+        "type": "perceptual",
+        "nested": {"type": "path", "max_depth": 4},
+        "threshold": 0.5,
+        "max_spp": 8,
+    }
     scene = mi.load_dict(d)
     image = np.array(mi.render(scene, seed=5))
     assert image.shape == (32, 32, 3)

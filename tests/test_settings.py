@@ -42,7 +42,7 @@ def test_preset_name_is_case_insensitive():
 
 def test_overrides_beat_the_preset_and_config(tmp_path):
     cfg = tmp_path / "mine.toml"
-    cfg.write_text('threshold = 0.07\nmax_spp = 64\n')
+    cfg.write_text("threshold = 0.07\nmax_spp = 64\n")
     s = S.resolve(preset=None, config=cfg, max_spp=32)
     assert s.threshold == 0.07 and s.max_spp == 32
     assert s.preset == "mine.toml"
@@ -51,14 +51,18 @@ def test_overrides_beat_the_preset_and_config(tmp_path):
 
 
 def test_unknown_preset_lists_valid_and_closest():
-    with pytest.raises(ValueError, match=r"unknown preset 'previw'; did you mean 'preview'\?.*draft"):
+    with pytest.raises(
+        ValueError, match=r"unknown preset 'previw'; did you mean 'preview'\?.*draft"
+    ):
         S.resolve(preset="previw")
 
 
 def test_unknown_key_names_the_closest(tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("treshold = 0.1\n")
-    with pytest.raises(ValueError, match=r"bad.toml: unknown key 'treshold'; did you mean 'threshold'"):
+    with pytest.raises(
+        ValueError, match=r"bad.toml: unknown key 'treshold'; did you mean 'threshold'"
+    ):
         S.resolve(preset=None, config=cfg)
 
 

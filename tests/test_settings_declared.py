@@ -48,12 +48,28 @@ def test_the_cli_flags_are_settings_of_the_declared_type():
 
 
 def test_a_bad_flag_value_gets_the_settings_message(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "progressive.cli", "render", str(SCENE), "-o",
-                           str(tmp_path / "x.exr"), "--schedule", "dubling", "-q"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "progressive.cli",
+            "render",
+            str(SCENE),
+            "-o",
+            str(tmp_path / "x.exr"),
+            "--schedule",
+            "dubling",
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
-    assert proc.stderr.strip() == ("progressive render: error: unknown schedule 'dubling'; did "
-                                   "you mean 'doubling'? (valid: doubling, fixed, predictive)")
+    assert proc.stderr.strip() == (
+        "progressive render: error: unknown schedule 'dubling'; did "
+        "you mean 'doubling'? (valid: doubling, fixed, predictive)"
+    )
 
 
 def test_the_job_file_keys_are_the_settings():
@@ -73,8 +89,9 @@ def test_the_plugin_takes_every_setting():
 
 def test_the_docs_settings_table_is_the_declaration():
     text = (REPO / "docs" / "settings.md").read_text(encoding="utf-8")
-    assert S.settings_table() in text, "regenerate: python -c 'import progressive.settings " \
-                                       "as s; print(s.settings_table())'"
+    assert S.settings_table() in text, (
+        "regenerate: python -c 'import progressive.settings as s; print(s.settings_table())'"
+    )
 
 
 def test_validate_changes_nothing():
@@ -92,18 +109,22 @@ def test_the_config_file_is_read_once(tmp_path, monkeypatch):
     cfg.write_text("max_spp = 64\nthreshold = 0.2\n")
     reads = []
     real = S.read_toml
-    monkeypatch.setattr(S, "read_toml", lambda path, **kw: (reads.append(Path(path)),
-                                                            real(path, **kw))[1])
+    monkeypatch.setattr(
+        S, "read_toml", lambda path, **kw: (reads.append(Path(path)), real(path, **kw))[1]
+    )
     s = S.resolve(preset="final", config=cfg)
     assert (s.max_spp, s.threshold, s.unit) == (64, 0.2, "relative")
     assert reads.count(cfg) == 1
 
 
-@pytest.mark.parametrize("given, expected", [
-    ({"ppd": 90.0}, {"viewing": "display", "ppd": 90.0}),
-    ({"ppd": 90.0, "viewing": "life-size"}, {"viewing": "life-size"}),
-    ({}, {"viewing": "life-size", "fov_deg": 35.0}),
-])
+@pytest.mark.parametrize(
+    "given, expected",
+    [
+        ({"ppd": 90.0}, {"viewing": "display", "ppd": 90.0}),
+        ({"ppd": 90.0, "viewing": "life-size"}, {"viewing": "life-size"}),
+        ({}, {"viewing": "life-size", "fov_deg": 35.0}),
+    ],
+)
 def test_a_ppd_means_a_display(given, expected):
     s = S.resolve(preset="paper", **given)
     assert {k: getattr(s, k) for k in expected} == expected
@@ -111,8 +132,7 @@ def test_a_ppd_means_a_display(given, expected):
 
 def test_the_api_renders_at_the_ppd_it_is_given():
     # The bug this fixes: the API rendered paper's life-size viewing while the CLI took --ppd.
-    r = progressive.render(str(SCENE), preset="paper", ppd=90, max_spp=2, min_spp=1,
-                           progress=False)
+    r = progressive.render(str(SCENE), preset="paper", ppd=90, max_spp=2, min_spp=1, progress=False)
     assert r.settings.viewing == "display" and r.ppd == 90.0
 
 
@@ -136,13 +156,24 @@ _XML_TYPES = {str: "string", float: "float", int: "integer", bool: "boolean"}
 def _via_api(row, out_dir):
     kw = {k: v for k, v in {**row, **CAPS}.items() if k != "preset"}
     kw = S.from_aliases({("time_limit" if k == "time_limit_s" else k): v for k, v in kw.items()})
-    return progressive.render(str(SCENE), preset=row["preset"], progress=False,
-                              **kw).settings.as_dict()
+    return progressive.render(
+        str(SCENE), preset=row["preset"], progress=False, **kw
+    ).settings.as_dict()
 
 
 def _via_cli(row, out_dir):
-    argv = [sys.executable, "-m", "progressive.cli", "render", str(SCENE), "-o",
-            str(out_dir / "cli.exr"), "-q", "--preset", row["preset"]]
+    argv = [
+        sys.executable,
+        "-m",
+        "progressive.cli",
+        "render",
+        str(SCENE),
+        "-o",
+        str(out_dir / "cli.exr"),
+        "-q",
+        "--preset",
+        row["preset"],
+    ]
     for key, value in {**row, **CAPS}.items():
         if key == "preset":
             continue
@@ -158,10 +189,16 @@ def _via_plugin(row, out_dir):
     params = "".join(
         f'<{_XML_TYPES[S.field_type(k)]} name="{"time_limit" if k == "time_limit_s" else k}" '
         f'value="{str(v).lower() if isinstance(v, bool) else v}"/>'
-        for k, v in {**row, **CAPS}.items())
-    xml = SCENE.read_text().replace(
-        '<integrator type="path">', f'<integrator type="perceptual">{params}'
-        '<integrator type="path">').replace('</integrator>', '</integrator></integrator>', 1)
+        for k, v in {**row, **CAPS}.items()
+    )
+    xml = (
+        SCENE.read_text()
+        .replace(
+            '<integrator type="path">',
+            f'<integrator type="perceptual">{params}<integrator type="path">',
+        )
+        .replace("</integrator>", "</integrator></integrator>", 1)
+    )
     path = out_dir / "plugin.xml"
     path.write_text(xml)
     mi = mitsuba_module()
@@ -175,7 +212,9 @@ def _via_batch(row, out_dir):
 
     lines = [f'scenes = ["{SCENE}"]', 'output = "job.exr"']
     for key, value in {**row, **CAPS}.items():
-        lines.append(f"{key} = {json.dumps(value) if not isinstance(value, bool) else str(value).lower()}")
+        lines.append(
+            f"{key} = {json.dumps(value) if not isinstance(value, bool) else str(value).lower()}"
+        )
     jobs = out_dir / "jobs.toml"
     jobs.write_text("\n".join(lines) + "\n")
     result = run_batch(jobs, workers=0, progress=False)
@@ -184,19 +223,25 @@ def _via_batch(row, out_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("row", TABLE, ids=[",".join(f"{k}={v}" for k, v in r.items())
-                                              for r in TABLE])
+@pytest.mark.parametrize(
+    "row", TABLE, ids=[",".join(f"{k}={v}" for k, v in r.items()) for r in TABLE]
+)
 def test_one_table_through_the_api_the_cli_the_plugin_and_batch(row, tmp_path):
     got = {}
-    for name, entry in (("api", _via_api), ("cli", _via_cli), ("plugin", _via_plugin),
-                        ("batch", _via_batch)):
+    for name, entry in (
+        ("api", _via_api),
+        ("cli", _via_cli),
+        ("plugin", _via_plugin),
+        ("batch", _via_batch),
+    ):
         folder = tmp_path / name
         folder.mkdir()
         got[name] = entry(row, folder)
     assert got["cli"] == got["api"]
     assert got["plugin"] == got["api"]
     assert got["batch"] == got["api"]
-    expected = S.resolve(preset=row["preset"], **{k: v for k, v in {**row, **CAPS}.items()
-                                                  if k != "preset"})
+    expected = S.resolve(
+        preset=row["preset"], **{k: v for k, v in {**row, **CAPS}.items() if k != "preset"}
+    )
     for key in ("unit", "quality", "threshold", "viewing", "ppd", "schedule"):
         assert got["api"][key] == getattr(expected, key), key

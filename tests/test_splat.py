@@ -12,21 +12,31 @@ import math
 import numpy as np
 import pytest
 
-from progressive.mitsuba.splat import (MAX_SLOT_LANES, MAX_TILE_LANES, _chunks, footprint_px,
-                                       tile_classes, tile_lanes, tile_px)
+from progressive.mitsuba.splat import (
+    MAX_SLOT_LANES,
+    MAX_TILE_LANES,
+    _chunks,
+    footprint_px,
+    tile_classes,
+    tile_lanes,
+    tile_px,
+)
 
 # -- layout (no Mitsuba) -----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("radius, expected", [
-    # Coalesced put: floor(pos) + [-n, n], n = ceil(r - 1/2), floor(pos) in {p, p + 1}: 2n + 2.
-    (2.0, 6),   # gaussian (4 stddev of 0.5), mitchell, catmullrom: n = 2
-    (1.0, 4),   # tent: n = 1
-    (3.0, 8),   # lanczos with 3 lobes: n = 3
-    # General put: ceil(p - 1/2 - r) .. floor(p + 1/2 + r) is 2 floor(r + 1/2) + 1 = 5 here,
-    # the coalesced span 2 ceil(1) + 2 = 4: the wider one wins.
-    (1.5, 5),
-])
+@pytest.mark.parametrize(
+    "radius, expected",
+    [
+        # Coalesced put: floor(pos) + [-n, n], n = ceil(r - 1/2), floor(pos) in {p, p + 1}: 2n + 2.
+        (2.0, 6),  # gaussian (4 stddev of 0.5), mitchell, catmullrom: n = 2
+        (1.0, 4),  # tent: n = 1
+        (3.0, 8),  # lanczos with 3 lobes: n = 3
+        # General put: ceil(p - 1/2 - r) .. floor(p + 1/2 + r) is 2 floor(r + 1/2) + 1 = 5 here,
+        # the coalesced span 2 ceil(1) + 2 = 4: the wider one wins.
+        (1.5, 5),
+    ],
+)
 def test_footprint_by_hand(radius, expected):
     assert footprint_px(radius) == expected
 
@@ -49,7 +59,7 @@ def test_tile_classes_partition_the_frame_and_keep_their_reach_apart():
         for pixels in tiles:
             y, x = np.divmod(pixels[pixels >= 0], width)
             box = np.zeros_like(reach, bool)
-            box[y.min():y.max() + span, x.min():x.max() + span] = True
+            box[y.min() : y.max() + span, x.min() : x.max() + span] = True
             reach += box
         assert reach.max() == 1
     # A frame of one tile has one class; edge tiles are padded with -1.
@@ -62,8 +72,9 @@ def test_tile_lanes_layout():
     index, valid = tile_lanes(tiles, 3, workers=1)
     # 3 samples take a 4-lane slot; 2 tiles is a multiple of 2 x 1 worker.
     assert index.dtype == np.uint32 and index.shape == valid.shape == (16,)
-    np.testing.assert_array_equal(index.reshape(4, 4), [[15, 16, 17, 0], [0, 0, 0, 0],
-                                                        [27, 28, 29, 0], [6, 7, 8, 0]])
+    np.testing.assert_array_equal(
+        index.reshape(4, 4), [[15, 16, 17, 0], [0, 0, 0, 0], [27, 28, 29, 0], [6, 7, 8, 0]]
+    )
     np.testing.assert_array_equal(valid.reshape(4, 4).sum(1), [3, 0, 3, 3])
     # One sample of one 1-pixel tile on one worker still launches MIN_LANES lanes.
     index, valid = tile_lanes(np.array([[7]]), 1, workers=1)
@@ -132,7 +143,9 @@ def test_native_calls_flagged_safe_keep_each_pixel_in_one_block(workers):
                     assert blocks_keep_pixels(n_pixels, spp, packet, mid), (n_pixels, spp)
     assert flagged > 250  # most layouts stay native
     # The measured failure: 33 x 33 pixels at 32 spp on 2 workers is not safe.
-    assert not native_blocks_keep_pixels(33 * 33, 32, 2) and native_blocks_keep_pixels(48 * 32, 32, 2)
+    assert not native_blocks_keep_pixels(33 * 33, 32, 2) and native_blocks_keep_pixels(
+        48 * 32, 32, 2
+    )
 
 
 def test_chunks_cover_the_pass():
@@ -144,6 +157,7 @@ def test_chunks_cover_the_pass():
 
 
 # -- Mitsuba -----------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def mi():
@@ -164,8 +178,9 @@ def test_footprint_bounds_mitsubas_own_image_block(mi, rfilter, p):
     ``sample_border`` also samples.
     """
     width, height, row = 64, 9, 4
-    film = mi.load_dict({"type": "hdrfilm", "width": width, "height": height,
-                         "rfilter": {"type": rfilter}})
+    film = mi.load_dict(
+        {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": rfilter}}
+    )
     film.prepare([])
     span = footprint_px(float(film.rfilter().radius()))
     below_one = float(np.float32(1.0) - np.float32(2.0**-24))
@@ -174,8 +189,9 @@ def test_footprint_bounds_mitsubas_own_image_block(mi, rfilter, p):
     ys = mi.Float(np.float32([row + v for _ in offsets for v in offsets]))
     cols, rows = set(), set()
     for coalesce in (True, False):
-        block = mi.ImageBlock(film.crop_size(), [0, 0], 4, rfilter=film.rfilter(),
-                              coalesce=coalesce)
+        block = mi.ImageBlock(
+            film.crop_size(), [0, 0], 4, rfilter=film.rfilter(), coalesce=coalesce
+        )
         block.put(mi.Point2f(xs, ys), [mi.Float(1.0)] * 4)
         weight = np.array(block.tensor())[..., 3]
         r, c = np.nonzero(weight)
@@ -197,9 +213,15 @@ def _welch_t(a: np.ndarray, b: np.ndarray) -> float:
     return float((a.mean() - b.mean()) / se)
 
 
-@pytest.mark.parametrize("rfilter, sample_border", [
-    ("gaussian", False), ("tent", False), ("gaussian", True),
-], ids=["gaussian", "tent", "gaussian-sample_border"])
+@pytest.mark.parametrize(
+    "rfilter, sample_border",
+    [
+        ("gaussian", False),
+        ("tent", False),
+        ("gaussian", True),
+    ],
+    ids=["gaussian", "tent", "gaussian-sample_border"],
+)
 def test_same_estimator_as_mitsubas_render(mi, rfilter, sample_border):
     """Passes match Mitsuba's own render() of the same filter, inside the frame and at its rim.
 
@@ -270,8 +292,9 @@ def test_a_replaced_sampler_with_a_gaussian_filter_on_a_scalar_variant():
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-c", _SCALAR_SCRIPT], capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", _SCALAR_SCRIPT], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stderr
     # The filter weight per sample (Mitsuba's gaussian is not normalised, and on a film this
     # small much of it falls past the edges) is Mitsuba's own scalar render's. Measured: 1.005.

@@ -8,16 +8,24 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from fake_renderer import FakeClock, FakeRenderer
+
 from progressive import loop
 from progressive.loop import schedule
 from progressive.settings import Settings
 
 
 def _settings(**kw):
-    base = dict(unit="relative", model="fft", threshold=1e-9, min_spp=1, max_spp=1 << 20,
-                initial_spp=2, luminance_scale=1.0, fov_deg=40.0)
+    base = dict(
+        unit="relative",
+        model="fft",
+        threshold=1e-9,
+        min_spp=1,
+        max_spp=1 << 20,
+        initial_spp=2,
+        luminance_scale=1.0,
+        fov_deg=40.0,
+    )
     base.update(kw)
     return Settings(**base)
 
@@ -78,16 +86,18 @@ def test_a_pass_with_no_measured_speed_starts_with_one_small_call():
     # the deadline (0.5 s away) is checked right after it.
     clock = FakeClock()
     fake = LoadedRenderer(clock, seconds_per_spp=1e-2, slowdown=1.0, at_call=0)
-    sums, done, measured = schedule.render_pass_timed(fake, 1024, 7, seconds_per_spp=None,
-                                                      deadline=0.5, clock=clock)
+    sums, done, measured = schedule.render_pass_timed(
+        fake, 1024, 7, seconds_per_spp=None, deadline=0.5, clock=clock
+    )
     assert fake.calls[0][0] == schedule.FIRST_CALL_SPP
     assert 0 < done < 1024 and done == sum(n for n, _ in fake.calls)
     assert clock.now <= 0.5 + 0.2 and measured == pytest.approx(1e-2)
     assert len({s for _, s in fake.calls}) == len(fake.calls)  # every call its own seed
     # A first pass no larger than that is one call with the pass's own seed, as before.
     small = LoadedRenderer(FakeClock(), seconds_per_spp=1e-2, slowdown=1.0, at_call=0)
-    schedule.render_pass_timed(small, 2, 7, seconds_per_spp=None, deadline=0.5,
-                               clock=small.fake_clock)
+    schedule.render_pass_timed(
+        small, 2, 7, seconds_per_spp=None, deadline=0.5, clock=small.fake_clock
+    )
     assert small.calls == [(2, 7)]
 
 
@@ -97,14 +107,22 @@ def test_the_first_pass_after_a_resume_keeps_the_time_limit(tmp_path, adaptive):
     # measured in this process: it must still stop near the 1 s limit.
     ckpt = tmp_path / "run.ckpt.npz"
     extra = dict(adaptive=True, region_min_spp=1024) if adaptive else {}
-    first = loop.run(LoadedRenderer(FakeClock(), seconds_per_spp=1e-2, slowdown=1.0, at_call=0),
-                     _settings(max_spp=512, schedule="doubling", **extra),
-                     checkpoint_path=ckpt, clock=FakeClock())
+    first = loop.run(
+        LoadedRenderer(FakeClock(), seconds_per_spp=1e-2, slowdown=1.0, at_call=0),
+        _settings(max_spp=512, schedule="doubling", **extra),
+        checkpoint_path=ckpt,
+        clock=FakeClock(),
+    )
     assert first.spp == 512
     clock = FakeClock()
     fake = LoadedRenderer(clock, seconds_per_spp=1e-2, slowdown=1.0, at_call=0)
-    result = loop.run(fake, _settings(time_limit_s=1.0, schedule="doubling", **extra),
-                      checkpoint_path=ckpt, resume=True, clock=clock)
+    result = loop.run(
+        fake,
+        _settings(time_limit_s=1.0, schedule="doubling", **extra),
+        checkpoint_path=ckpt,
+        resume=True,
+        clock=clock,
+    )
     assert result.resumed_from_spp == 512 and result.stop_reason == "time_limit"
     assert clock.now <= 1.0 + 0.2, (clock.now, fake.calls)
     assert fake.calls[0][0] <= schedule.FIRST_CALL_SPP
@@ -132,16 +150,26 @@ def test_the_first_per_pixel_pass_after_a_resume_keeps_the_time_limit(tmp_path):
         return r
 
     ckpt = tmp_path / "run.ckpt.npz"
-    extra = dict(adaptive=True, region_min_spp=16, tile_px=16, threshold=1e-3, unit="relative",
-                 schedule="doubling")
-    first = loop.run(renderer(FakeClock()), _settings(max_spp=512, **extra),
-                     checkpoint_path=ckpt, clock=FakeClock())
+    extra = dict(
+        adaptive=True,
+        region_min_spp=16,
+        tile_px=16,
+        threshold=1e-3,
+        unit="relative",
+        schedule="doubling",
+    )
+    first = loop.run(
+        renderer(FakeClock()),
+        _settings(max_spp=512, **extra),
+        checkpoint_path=ckpt,
+        clock=FakeClock(),
+    )
     assert first.spp < 512  # the left regions stopped early
     clock = FakeClock()
     fake = renderer(clock)
-    result = loop.run(fake, _settings(time_limit_s=1.0, **extra), checkpoint_path=ckpt,
-                      resume=True, clock=clock)
-    assert result.stop_reason == "time_limit" and fake.pixel_calls, (result.stop_reason,
-                                                                     fake.calls)
+    result = loop.run(
+        fake, _settings(time_limit_s=1.0, **extra), checkpoint_path=ckpt, resume=True, clock=clock
+    )
+    assert result.stop_reason == "time_limit" and fake.pixel_calls, (result.stop_reason, fake.calls)
     assert clock.now <= 1.0 + 0.2, (clock.now, [c[1].max() for c in fake.pixel_calls])
     assert fake.pixel_calls[0][1].max() <= schedule.FIRST_CALL_SPP

@@ -10,14 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-import progressive.denoise as dn
 from fake_denoiser import BlurDenoiser
 from fake_renderer import FakeRenderer
-from progressive import loop, settings as settings_mod
+
+import progressive.denoise as dn
+from progressive import loop
+from progressive import settings as settings_mod
 from progressive.settings import Settings
-from progressive.units import (UNITS, FrameEstimator, Unit, get_unit, register_unit,
-                               unit_names)
+from progressive.units import UNITS, FrameEstimator, Unit, get_unit, register_unit, unit_names
 
 PACKAGE = Path(__file__).resolve().parents[1] / "progressive"
 
@@ -40,8 +40,11 @@ def test_look_up_ignores_case():
 
 
 def test_an_unknown_unit_lists_the_valid_ones():
-    with pytest.raises(ValueError, match=r"unknown unit 'visibilty'; did you mean 'visibility'\? "
-                                         r"\(valid: visibility, relative, jod"):
+    with pytest.raises(
+        ValueError,
+        match=r"unknown unit 'visibilty'; did you mean 'visibility'\? "
+        r"\(valid: visibility, relative, jod",
+    ):
         get_unit("visibilty")
     with pytest.raises(TypeError, match="unit must be a name"):
         get_unit(3)
@@ -68,7 +71,9 @@ def test_registration_checks_the_entry():
 def test_settings_take_their_units_from_the_registry():
     assert settings_mod.UNITS == unit_names()
     assert settings_mod.choices("unit") == unit_names()
-    with pytest.raises(ValueError, match=r"unknown unit 'joules' \(valid: visibility, relative, jod"):
+    with pytest.raises(
+        ValueError, match=r"unknown unit 'joules' \(valid: visibility, relative, jod"
+    ):
         Settings(unit="joules")
     # Case-insensitive as the registry; the settings hold the registered name.
     assert Settings(unit="Relative", threshold=0.1).unit == "relative"
@@ -97,8 +102,12 @@ def test_nothing_outside_the_registry_branches_on_a_unit_name():
             if not isinstance(node, ast.Compare):
                 continue
             operands = [node.left, *node.comparators]
-            strings = {c.value for o in operands for c in ast.walk(o)
-                       if isinstance(c, ast.Constant) and isinstance(c.value, str)}
+            strings = {
+                c.value
+                for o in operands
+                for c in ast.walk(o)
+                if isinstance(c, ast.Constant) and isinstance(c.value, str)
+            }
             if strings & names:
                 found.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno}")
     assert found == []
@@ -171,8 +180,15 @@ def _clean():
 
 
 def test_the_loop_stops_when_the_unit_says_the_target_is_met(rising):
-    s = Settings(unit="rising", quality=9.0, schedule="predictive", min_spp=1, max_spp=4096,
-                 viewing="display", ppd=30.0)
+    s = Settings(
+        unit="rising",
+        quality=9.0,
+        schedule="predictive",
+        min_spp=1,
+        max_spp=4096,
+        viewing="display",
+        ppd=30.0,
+    )
     assert s.threshold == 9.0 and s.target()["quality_jod"] == 9.0
     r = loop.run(FakeRenderer(_clean(), sigma=0.2), s, seed=0)
     estimates = [p.estimated_error for p in r.passes if p.estimated_error is not None]
@@ -192,8 +208,11 @@ def test_the_progress_bar_writes_values_in_the_unit(rising):
 
     out = io.StringIO()
     bar = ProgressBar(stream=out)
-    bar(ProgressEvent(8, 3, 8.5, 9.0, 64, 16, 1.0, None, done=True, stop_reason="converged",
-                      unit="rising"))
+    bar(
+        ProgressEvent(
+            8, 3, 8.5, 9.0, 64, 16, 1.0, None, done=True, stop_reason="converged", unit="rising"
+        )
+    )
     # A quality (higher is better) reads as an estimate against its target, in its unit.
     assert "8.5000 pts estimated, target 9 pts" in out.getvalue()
 

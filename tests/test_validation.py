@@ -27,16 +27,22 @@ def test_nan_count_and_first_location(img):
     bad[2, 5] = np.nan
     bad[9, 1] = np.nan
     bad[3, 0] = np.inf  # row-major: (2, 5) comes first
-    with pytest.raises(ValueError, match=r"^test has 3 NaN/Inf values \(first at row 2, column 5\): "
-                       r"fix the render or mask those pixels before comparing$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^test has 3 NaN/Inf values \(first at row 2, column 5\): "
+        r"fix the render or mask those pixels before comparing$",
+    ):
         mc.distance(img, bad, model="model1", fov_deg=35)
 
 
 def test_inf_in_reference(img):
     bad = img.copy()
     bad[0, 7] = -np.inf
-    with pytest.raises(ValueError, match=r"^reference has 1 NaN/Inf values \(first at row 0, "
-                       r"column 7\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"^reference has 1 NaN/Inf values \(first at row 0, "
+        r"column 7\)",
+    ):
         mc.distance(bad, img, model="mse", fov_deg=35)
 
 
@@ -51,9 +57,12 @@ def test_negative_values(img):
     bad = img.copy()
     bad[1, 3] = -0.5
     bad[7, 7] = -2.0
-    with pytest.raises(ValueError, match=r"^test has 2 negative values \(first at row 1, column 3, "
-                       r"value -0\.5\): luminance cannot be negative; clamp denoiser or filter "
-                       r"undershoot to 0$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^test has 2 negative values \(first at row 1, column 3, "
+        r"value -0\.5\): luminance cannot be negative; clamp denoiser or filter "
+        r"undershoot to 0$",
+    ):
         mc.distance(img, bad, model="model3", fov_deg=35)
 
 
@@ -63,9 +72,12 @@ def test_negative_values(img):
 @pytest.mark.parametrize("model", MEAN_DIVIDING)
 def test_all_zero_image_for_mean_dividing_models(model, img):
     black = np.zeros_like(img)
-    with pytest.raises(ValueError, match=rf"^test has zero mean luminance, and model '{model}' "
-                       r"divides by the mean: the image is black; check the exposure or use "
-                       r"model 'mse'$"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^test has zero mean luminance, and model '{model}' "
+        r"divides by the mean: the image is black; check the exposure or use "
+        r"model 'mse'$",
+    ):
         mc.distance(img, black, model=model, fov_deg=35)
     with pytest.raises(ValueError, match=r"^reference has zero mean luminance"):
         mc.distance(black, img, model=model, fov_deg=35)
@@ -80,8 +92,11 @@ def test_zero_mean_uses_the_given_name(img):
 
 
 def test_shape_mismatch(img):
-    with pytest.raises(ValueError, match=r"^images differ in shape: reference \(16, 20\) vs test "
-                       r"\(16, 19\); resample one to the other's size first$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^images differ in shape: reference \(16, 20\) vs test "
+        r"\(16, 19\); resample one to the other's size first$",
+    ):
         mc.distance(img, img[:, :19], model="model1", fov_deg=35)
 
 
@@ -94,14 +109,20 @@ def test_shape_mismatch_rgb_vs_gray(img):
 @pytest.mark.parametrize("shape", [(7, 20), (20, 7), (3, 3)])
 def test_smaller_than_8x8(shape):
     h, w = shape
-    with pytest.raises(ValueError, match=rf"^reference is {h}x{w} pixels: images must be at least "
-                       r"8x8 for a meaningful spectrum$"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^reference is {h}x{w} pixels: images must be at least "
+        r"8x8 for a meaningful spectrum$",
+    ):
         mc.distance(np.ones(shape), np.ones(shape), model="mse", fov_deg=35)
 
 
 def test_one_dimensional():
-    with pytest.raises(ValueError, match=r"^reference is 1-D with shape \(64,\): pass an H x W "
-                       r"luminance or H x W x 3 linear-RGB array$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^reference is 1-D with shape \(64,\): pass an H x W "
+        r"luminance or H x W x 3 linear-RGB array$",
+    ):
         mc.distance(np.ones(64), np.ones(64), model="mse", fov_deg=35)
 
 
@@ -117,8 +138,11 @@ def test_zero_dimensional():
 
 
 def test_wrong_channel_count():
-    with pytest.raises(ValueError, match=r"^image has 2 channels: pass 1 \(luminance\), 3 \(RGB\) "
-                       r"or 4 \(RGBA\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^image has 2 channels: pass 1 \(luminance\), 3 \(RGB\) "
+        r"or 4 \(RGBA\)$",
+    ):
         mc.prepare(np.ones((8, 8, 2), np.float32), model="mse", fov_deg=35)
 
 
@@ -126,16 +150,22 @@ def test_wrong_channel_count():
 def test_integer_dtype(dtype):
     x = np.ones((8, 8), dtype=dtype)
     name = np.dtype(dtype).name
-    with pytest.raises(TypeError, match=rf"^reference has integer dtype {name} with no stated "
-                       r"range: convert it to linear float first \(e\.g\. read the file with "
-                       r"metric_core\.read_image, which decodes sRGB\)$"):
+    with pytest.raises(
+        TypeError,
+        match=rf"^reference has integer dtype {name} with no stated "
+        r"range: convert it to linear float first \(e\.g\. read the file with "
+        r"metric_core\.read_image, which decodes sRGB\)$",
+    ):
         mc.distance(x, x, model="mse", fov_deg=35)
 
 
 def test_non_float_dtype():
     x = np.ones((8, 8), dtype=np.complex64)
-    with pytest.raises(TypeError, match=r"^image has dtype complex64: pass a float array "
-                       r"\(H x W or H x W x 3\)$"):
+    with pytest.raises(
+        TypeError,
+        match=r"^image has dtype complex64: pass a float array "
+        r"\(H x W or H x W x 3\)$",
+    ):
         mc.prepare(x, model="mse", fov_deg=35)
 
 
@@ -149,8 +179,11 @@ def test_float16_and_float64_are_accepted():
 
 
 def test_unknown_model_lists_valid_and_closest(img):
-    with pytest.raises(ValueError, match=r"^unknown model 'modl1'; did you mean 'model1'\? \(valid: "
-                       r"mse, norm, cube_root, fft, model1, model2, model3\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^unknown model 'modl1'; did you mean 'model1'\? \(valid: "
+        r"mse, norm, cube_root, fft, model1, model2, model3\)$",
+    ):
         mc.distance(img, img, model="modl1", fov_deg=35)
 
 
@@ -190,9 +223,12 @@ def test_csf_override_is_used_by_every_model_with_a_csf(model, img):
 
 
 def test_both_fov_and_ppd(img):
-    with pytest.raises(ValueError, match=r"^give exactly one of fov_deg \(life-size viewing, the "
-                       r"camera's horizontal field of view in degrees; the paper uses 35\) and ppd "
-                       r"\(pixels per degree of a display; FLIP uses 67\), not both$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^give exactly one of fov_deg \(life-size viewing, the "
+        r"camera's horizontal field of view in degrees; the paper uses 35\) and ppd "
+        r"\(pixels per degree of a display; FLIP uses 67\), not both$",
+    ):
         mc.distance(img, img, model="model1", fov_deg=35, ppd=67)
 
 
@@ -230,8 +266,11 @@ def test_luminance_scale_must_be_a_number(img):
 
 
 def test_adaptation_luminance_must_be_positive(img):
-    with pytest.raises(ValueError, match=r"^adaptation_cd_m2 must be a positive finite number, "
-                       r"got 0$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^adaptation_cd_m2 must be a positive finite number, "
+        r"got 0$",
+    ):
         mc.prepare(img, model="model3", fov_deg=35, adaptation_cd_m2=0)
 
 
@@ -248,8 +287,11 @@ def test_daly_csf_parameters():
 def test_compare_prepared_from_different_models(img):
     a = mc.prepare(img, model="model1", fov_deg=35)
     b = mc.prepare(img, model="model3", fov_deg=35)
-    with pytest.raises(ValueError, match=r"^prepared images come from models 'model1' and "
-                       r"'model3', not 'model1': prepare both with the same model$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^prepared images come from models 'model1' and "
+        r"'model3', not 'model1': prepare both with the same model$",
+    ):
         mc.compare(a, b)
     with pytest.raises(ValueError, match=r"come from models 'model1' and 'model3', not 'model3'"):
         mc.MODELS["model3"].compare(a, b)
@@ -258,26 +300,42 @@ def test_compare_prepared_from_different_models(img):
 def test_compare_prepared_of_different_shapes(img):
     a = mc.prepare(img, model="model1", ppd=10)
     b = mc.prepare(img[:, :19], model="model1", ppd=10)
-    with pytest.raises(ValueError, match=r"^images differ in shape: \(16, 20\) vs \(16, 19\); "
-                       r"resample one first$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^images differ in shape: \(16, 20\) vs \(16, 19\); "
+        r"resample one first$",
+    ):
         mc.compare(a, b)
 
 
-@pytest.mark.parametrize("other", [dict(fov_deg=40), dict(ppd=1.0), dict(fov_deg=35, csf="daly"),
-                                   dict(fov_deg=35, adaptation_cd_m2=100)])
+@pytest.mark.parametrize(
+    "other",
+    [
+        dict(fov_deg=40),
+        dict(ppd=1.0),
+        dict(fov_deg=35, csf="daly"),
+        dict(fov_deg=35, adaptation_cd_m2=100),
+    ],
+)
 def test_compare_prepared_with_different_geometry_or_options(other, img):
     a = mc.prepare(img, model="model3", fov_deg=35)
     b = mc.prepare(img, model="model3", **other)
-    with pytest.raises(ValueError, match=r"^prepared images use different viewing geometry or "
-                       r"options: prepare both with the same fov_deg/ppd, CSF and "
-                       r"adaptation_cd_m2$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^prepared images use different viewing geometry or "
+        r"options: prepare both with the same fov_deg/ppd, CSF and "
+        r"adaptation_cd_m2$",
+    ):
         mc.compare(a, b)
 
 
 def test_difference_energy_refuses_model2(img):
     a = mc.prepare(img, model="model2", fov_deg=35)
-    with pytest.raises(ValueError, match=r"^model 'model2' has no linear spectrum; use model1 or "
-                       r"model3$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^model 'model2' has no linear spectrum; use model1 or "
+        r"model3$",
+    ):
         mc.difference_energy(a, a)
     with pytest.raises(ValueError, match=r"has no linear spectrum"):
         mc.relative_error(a, a)
@@ -285,8 +343,11 @@ def test_difference_energy_refuses_model2(img):
 
 def test_relative_error_unknown_estimator(img):
     a = mc.prepare(img, model="model1", fov_deg=35)
-    with pytest.raises(ValueError, match=r"^unknown estimator 'median' \(valid: complex, "
-                       r"magnitude\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^unknown estimator 'median' \(valid: complex, "
+        r"magnitude\)$",
+    ):
         mc.relative_error(a, a, estimator="median")
 
 
@@ -294,8 +355,11 @@ def test_relative_error_unknown_estimator(img):
 def test_relative_error_of_a_black_image(model, img):
     black = mc.prepare(np.zeros_like(img), model=model, fov_deg=35)
     other = mc.prepare(img, model=model, fov_deg=35)
-    with pytest.raises(ValueError, match=r"^the image has no perceptual energy \(it is black under "
-                       r"this model\); check the exposure or luminance_scale$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^the image has no perceptual energy \(it is black under "
+        r"this model\); check the exposure or luminance_scale$",
+    ):
         mc.relative_error(black, other)
 
 
@@ -364,8 +428,11 @@ def test_unsupported_format(name, tmp_path):
     path = tmp_path / name
     path.write_bytes(b"\0" * 16)
     suffix = os.path.splitext(name)[1].lower()
-    with pytest.raises(ValueError, match=rf"^unsupported image format '\{suffix}' for .*\(supported: "
-                       r"\.exr, \.hdr, \.jpeg, \.jpg, \.pfm, \.pic, \.png, \.tif, \.tiff\)$"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^unsupported image format '\{suffix}' for .*\(supported: "
+        r"\.exr, \.hdr, \.jpeg, \.jpg, \.pfm, \.pic, \.png, \.tif, \.tiff\)$",
+    ):
         mc.read_image(path)
 
 
@@ -421,12 +488,18 @@ def test_write_unsupported_channel_count(tmp_path):
 
 @pytest.mark.parametrize("shape", [(8,), (2, 2, 2, 2)])
 def test_write_exr_dimensions(shape, tmp_path):
-    with pytest.raises(ValueError, match=rf"^cannot write a {len(shape)}-D array as an image: pass "
-                       r"H x W or H x W x C$"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^cannot write a {len(shape)}-D array as an image: pass "
+        r"H x W or H x W x C$",
+    ):
         mc.write_exr(tmp_path / "a.exr", np.ones(shape, np.float32))
 
 
 def test_write_map_png_needs_2d(tmp_path):
-    with pytest.raises(ValueError, match=r"^a map must be 2-D, got shape \(4, 4, 3\): pass H x W "
-                       r"values \(one per pixel or region\)$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^a map must be 2-D, got shape \(4, 4, 3\): pass H x W "
+        r"values \(one per pixel or region\)$",
+    ):
         mc.write_map_png(tmp_path / "a.png", np.ones((4, 4, 3)))

@@ -64,8 +64,9 @@ def test_threshold_grating_scores_one():
 @pytest.mark.parametrize("masking", [False, True])
 def test_identical_frames_give_zero(adaptation, masking):
     img = _scene()
-    a = mc.prepare_visibility(img, ppd=60, luminance_scale=100, adaptation=adaptation,
-                              masking=masking)
+    a = mc.prepare_visibility(
+        img, ppd=60, luminance_scale=100, adaptation=adaptation, masking=masking
+    )
     assert mc.visible_error(a, a) == 0.0
     assert np.all(mc.visible_region_error(a, a) == 0.0)
     for pooling in ("minkowski", "max"):
@@ -78,10 +79,15 @@ def test_scales_with_noise_amplitude(adaptation, rng):
     ref = _scene()
     noise = rng.standard_normal(ref.shape).astype(np.float32) * 0.01
     a = mc.prepare_visibility(ref, ppd=60, luminance_scale=100, adaptation=adaptation)
-    e1, e3 = (mc.visible_error(a, mc.prepare_visibility(ref + s * noise, ppd=60,
-                                                        luminance_scale=100,
-                                                        adaptation=adaptation))
-              for s in (1.0, 3.0))
+    e1, e3 = (
+        mc.visible_error(
+            a,
+            mc.prepare_visibility(
+                ref + s * noise, ppd=60, luminance_scale=100, adaptation=adaptation
+            ),
+        )
+        for s in (1.0, 3.0)
+    )
     assert e3 == pytest.approx(3 * e1, rel=1e-4)
 
 
@@ -89,9 +95,17 @@ def test_scales_with_noise_amplitude(adaptation, rng):
 def test_monotone_in_noise(pooling, rng):
     ref = _scene()
     noise = rng.standard_normal(ref.shape).astype(np.float32)
-    errors = [mc.visible_difference(ref, np.maximum(ref * (1 + sd * noise), 0), ppd=60,
-                                    luminance_scale=100, pooling=pooling, tile_px=16)
-              for sd in (0.01, 0.02, 0.05, 0.1)]
+    errors = [
+        mc.visible_difference(
+            ref,
+            np.maximum(ref * (1 + sd * noise), 0),
+            ppd=60,
+            luminance_scale=100,
+            pooling=pooling,
+            tile_px=16,
+        )
+        for sd in (0.01, 0.02, 0.05, 0.1)
+    ]
     assert all(x < y for x, y in zip(errors, errors[1:]))
 
 
@@ -101,8 +115,10 @@ def test_dim_image_hides_equal_relative_noise(adaptation, rng):
     # Daly's A_l and B_l lower the sensitivity, so the dim image's error is smaller.
     ref = _scene()
     test = _noisy(ref, rng, 0.05)
-    bright, dim = (mc.visible_difference(ref, test, ppd=60, luminance_scale=s,
-                                         adaptation=adaptation) for s in (100.0, 5.0))
+    bright, dim = (
+        mc.visible_difference(ref, test, ppd=60, luminance_scale=s, adaptation=adaptation)
+        for s in (100.0, 5.0)
+    )
     assert dim < 0.6 * bright
 
 
@@ -122,8 +138,9 @@ def test_local_adaptation_sees_less_in_the_dark_half(rng):
 def test_higher_ppd_hides_pixel_noise(rng):
     ref = _scene()
     test = _noisy(ref, rng, 0.05)
-    e30, e60, e90 = (mc.visible_difference(ref, test, ppd=p, luminance_scale=100)
-                     for p in (30, 60, 90))
+    e30, e60, e90 = (
+        mc.visible_difference(ref, test, ppd=p, luminance_scale=100) for p in (30, 60, 90)
+    )
     assert e30 > e60 > e90
 
 
@@ -131,8 +148,10 @@ def test_masking_lowers_the_error_on_textured_signal(rng):
     ref = _scene()
     ref *= (1 + 0.5 * np.sign(np.sin(np.arange(W) / 1.5)))[None, :].astype(np.float32)
     test = _noisy(ref, rng, 0.05)
-    plain, masked = (mc.visible_difference(ref, test, ppd=60, luminance_scale=100, masking=m)
-                     for m in (False, True))
+    plain, masked = (
+        mc.visible_difference(ref, test, ppd=60, luminance_scale=100, masking=m)
+        for m in (False, True)
+    )
     assert 0 < masked < plain
 
 

@@ -33,7 +33,7 @@ class _Reader:
     def take(self, n: int) -> bytes:
         if self.i + n > len(self.data):
             raise ValueError(f"packet ends at byte {len(self.data)}, field wants {self.i + n}")
-        out = self.data[self.i:self.i + n]
+        out = self.data[self.i : self.i + n]
         self.i += n
         return out
 
@@ -54,7 +54,7 @@ class _Reader:
 
     def string(self) -> str:
         end = self.data.index(b"\0", self.i)
-        text = self.data[self.i:end].decode("utf-8")
+        text = self.data[self.i : end].decode("utf-8")
         self.i = end + 1
         return text
 
@@ -68,8 +68,13 @@ def decode(packet: bytes) -> dict:
     r.take(4)
     kind = r.byte()
     if kind == CREATE_IMAGE:
-        out = {"type": "create", "grab_focus": r.boolean(), "name": r.string(),
-               "width": r.int32(), "height": r.int32()}
+        out = {
+            "type": "create",
+            "grab_focus": r.boolean(),
+            "name": r.string(),
+            "width": r.int32(),
+            "height": r.int32(),
+        }
         n = r.int32()
         out["channels"] = [r.string() for _ in range(n)]
     elif kind == UPDATE_IMAGE_V3:
@@ -82,9 +87,10 @@ def decode(packet: bytes) -> dict:
         pixels = out["width"] * out["height"]
         size = max(o + (pixels - 1) * s + 1 for o, s in zip(offsets, strides))
         data = np.frombuffer(r.take(4 * size), dtype="<f4")
-        out["data"] = {name: data[o:o + (pixels - 1) * s + 1:s].reshape(out["height"],
-                                                                       out["width"])
-                       for name, o, s in zip(out["channels"], offsets, strides)}
+        out["data"] = {
+            name: data[o : o + (pixels - 1) * s + 1 : s].reshape(out["height"], out["width"])
+            for name, o, s in zip(out["channels"], offsets, strides)
+        }
     elif kind == CLOSE_IMAGE:
         out = {"type": "close", "name": r.string()}
     else:
@@ -130,7 +136,7 @@ class TevServer:
         while not self._stop:
             try:
                 conn, _ = self._listen.accept()
-            except (TimeoutError, socket.timeout):
+            except TimeoutError:
                 continue
             except OSError:
                 return
@@ -145,7 +151,7 @@ class TevServer:
             while not self._stop:
                 try:
                     chunk = conn.recv(1 << 20)
-                except (TimeoutError, socket.timeout):
+                except TimeoutError:
                     continue
                 except OSError:
                     return
@@ -179,10 +185,13 @@ class TevServer:
             self.packets.append(p)
             name = p.get("name")
             if p["type"] == "create":
-                self.images[name] = {"width": p["width"], "height": p["height"],
-                                     "channels": {c: np.zeros((p["height"], p["width"]),
-                                                              np.float32)
-                                                  for c in p["channels"]}}
+                self.images[name] = {
+                    "width": p["width"],
+                    "height": p["height"],
+                    "channels": {
+                        c: np.zeros((p["height"], p["width"]), np.float32) for c in p["channels"]
+                    },
+                }
             elif p["type"] == "update":
                 image = self.images.get(name)
                 if image is None:
@@ -192,8 +201,9 @@ class TevServer:
                         if channel not in image["channels"]:
                             self.errors.append(f"update of unknown channel '{channel}'")
                             continue
-                        image["channels"][channel][p["y"]:p["y"] + p["height"],
-                                                   p["x"]:p["x"] + p["width"]] = values
+                        image["channels"][channel][
+                            p["y"] : p["y"] + p["height"], p["x"] : p["x"] + p["width"]
+                        ] = values
             self._changed.notify_all()
             if self.hang_up_after is not None and len(self.packets) >= self.hang_up_after:
                 self.hung_up = True
@@ -213,8 +223,9 @@ class TevServer:
                 self._changed.wait(left)
             return True
 
-    def settle(self, name: str, channels, expected, *, rtol: float = 0.0,
-               timeout_s: float = 10.0) -> np.ndarray | None:
+    def settle(
+        self, name: str, channels, expected, *, rtol: float = 0.0, timeout_s: float = 10.0
+    ) -> np.ndarray | None:
         """Wait until the named channels of an image hold ``expected`` (the last packets may
         still be on their way when the sender returns); the channels as they are then."""
         expected = np.asarray(expected, dtype=np.float32)

@@ -19,20 +19,73 @@ only public names of ``progressive`` and ``metric_core``.
 
 from .cli import Cli, Scenes, log, saved_results
 from .errors import BadInput
-from .fovvideovdp import (FovJudge, FovJudgeMissing, available as fov_judge_available, fov_judge,
-                          fvvdp_version)
 from .figures import DPI, comparison_figure, pyplot, save_figure
-from .judging import (Judge, JudgeMissing, JudgeProtocol, Judgement, available as judge_available,
-                    cvvdp_version, flip_mean, judge)
+from .fovvideovdp import (
+    FovJudge,
+    FovJudgeMissing,
+    fov_judge,
+    fvvdp_version,
+)
+from .fovvideovdp import available as fov_judge_available
+from .judging import (
+    Judge,
+    Judgement,
+    JudgeMissing,
+    JudgeProtocol,
+    cvvdp_version,
+    flip_mean,
+    judge,
+)
+from .judging import available as judge_available
 from .measure import crossing_spp, debias, doubling, fmt, render_features, renderer
-from .store import (CACHE_DIR, RESULTS_DIR, ROOT, JsonCache, cache_key, cached_arrays, read_json,
-                    write_json, write_text)
+from .store import (
+    CACHE_DIR,
+    RESULTS_DIR,
+    ROOT,
+    JsonCache,
+    cache_key,
+    cached_arrays,
+    read_json,
+    write_json,
+    write_text,
+)
 
 __all__ = [
-    "BadInput", "CACHE_DIR", "Cli", "DPI", "FovJudge", "FovJudgeMissing", "Judge", "JudgeMissing", "JudgeProtocol", "Judgement",
-    "JsonCache", "RESULTS_DIR", "ROOT", "Scenes", "cache_key", "cached_arrays", "comparison_figure",
-    "crossing_spp", "cvvdp_version", "debias", "doubling", "flip_mean", "fmt", "fov_judge",
-    "fov_judge_available", "fvvdp_version", "judge",
-    "judge_available", "log", "pyplot", "read_json", "render_features", "renderer",
-    "save_figure", "saved_results", "write_json", "write_text",
+    "BadInput",
+    "CACHE_DIR",
+    "Cli",
+    "DPI",
+    "FovJudge",
+    "FovJudgeMissing",
+    "Judge",
+    "JudgeMissing",
+    "JudgeProtocol",
+    "Judgement",
+    "JsonCache",
+    "RESULTS_DIR",
+    "ROOT",
+    "Scenes",
+    "cache_key",
+    "cached_arrays",
+    "comparison_figure",
+    "crossing_spp",
+    "cvvdp_version",
+    "debias",
+    "doubling",
+    "flip_mean",
+    "fmt",
+    "fov_judge",
+    "fov_judge_available",
+    "fvvdp_version",
+    "judge",
+    "judge_available",
+    "log",
+    "pyplot",
+    "read_json",
+    "render_features",
+    "renderer",
+    "save_figure",
+    "saved_results",
+    "write_json",
+    "write_text",
 ]

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 from . import judging as _judging
 from .errors import BadInput
@@ -92,9 +92,17 @@ class Cli:
         Checked after parsing, before :meth:`main` calls the run.
     """
 
-    def __init__(self, module: str, doc: str | None, *, scenes: Scenes | None = None,
-                 small: bool = False, out: bool | Path = False, reanalyse: bool | str = False,
-                 judge: bool | Callable = False):
+    def __init__(
+        self,
+        module: str,
+        doc: str | None,
+        *,
+        scenes: Scenes | None = None,
+        small: bool = False,
+        out: bool | Path = False,
+        reanalyse: bool | str = False,
+        judge: bool | Callable = False,
+    ):
         if module == "__main__":  # run as ``python -m benchmarks.x``: its own name
             spec = getattr(sys.modules["__main__"], "__spec__", None)
             module = spec.name if spec is not None else module
@@ -102,25 +110,42 @@ class Cli:
         self.scenes = scenes
         self.judge = judge
         self.parser = argparse.ArgumentParser(
-            prog=f"python -m {module}", description=_first_line(doc),
-            epilog="See the module docstring and benchmarks/RESULTS.md for the runs recorded.")
+            prog=f"python -m {module}",
+            description=_first_line(doc),
+            epilog="See the module docstring and benchmarks/RESULTS.md for the runs recorded.",
+        )
         if scenes is not None:
             self.parser.add_argument(
-                "--scenes", nargs="+", metavar="NAME",
-                help=scenes.help or "scenes to run, space- or comma-separated (default: "
-                "the script's own set)")
+                "--scenes",
+                nargs="+",
+                metavar="NAME",
+                help=scenes.help
+                or "scenes to run, space- or comma-separated (default: the script's own set)",
+            )
         if small:
-            self.parser.add_argument("--small", action="store_true",
-                                     help="the CI-sized run: small images, few spp")
+            self.parser.add_argument(
+                "--small", action="store_true", help="the CI-sized run: small images, few spp"
+            )
         if out:
             default = RESULTS_DIR if out is True else Path(out)
-            self.parser.add_argument("--out", type=Path, default=default, metavar="DIR",
-                                     help=f"results folder (default {_shown(default)})")
+            self.parser.add_argument(
+                "--out",
+                type=Path,
+                default=default,
+                metavar="DIR",
+                help=f"results folder (default {_shown(default)})",
+            )
         if reanalyse:
             what = reanalyse if isinstance(reanalyse, str) else "the last run's saved results"
             self.parser.add_argument(
-                "--reanalyse", nargs="?", const=True, default=None, type=Path, metavar="FILE",
-                help=f"redo the report from saved results (default: {what}), render nothing")
+                "--reanalyse",
+                nargs="?",
+                const=True,
+                default=None,
+                type=Path,
+                metavar="FILE",
+                help=f"redo the report from saved results (default: {what}), render nothing",
+            )
 
     def add_argument(self, *args, **kwargs):
         return self.parser.add_argument(*args, **kwargs)
@@ -148,8 +173,13 @@ class Cli:
         print(f"{self.module}: {problem}", file=sys.stderr)
         return 2
 
-    def main(self, argv, run: Callable[[argparse.Namespace], int], *,
-             check: Callable[[argparse.Namespace], None] | None = None) -> int:
+    def main(
+        self,
+        argv,
+        run: Callable[[argparse.Namespace], int],
+        *,
+        check: Callable[[argparse.Namespace], None] | None = None,
+    ) -> int:
         """Parse, ``check(args)`` (the script's own checks of its values: raise
         :class:`BadInput`), check the judge, and call ``run(args)``; bad input and a missing
         judge become one line on stderr and exit code 2."""
@@ -163,10 +193,14 @@ class Cli:
         except (BadInput, JudgeMissing) as exc:
             return self.refuse(exc)
 
-
-    def entry(self, run: Callable[[argparse.Namespace], int], *,
-              check: Callable[[argparse.Namespace], None] | None = None):
+    def entry(
+        self,
+        run: Callable[[argparse.Namespace], int],
+        *,
+        check: Callable[[argparse.Namespace], None] | None = None,
+    ):
         """The script's ``main(argv=None) -> int``: :meth:`main` with ``run`` (and ``check``)."""
+
         def main(argv=None) -> int:
             return self.main(argv, run, check=check)
 

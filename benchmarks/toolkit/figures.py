@@ -37,8 +37,9 @@ def save_figure(fig, path, *, dpi: int = DPI) -> Path:
     return path
 
 
-def comparison_figure(rows, out, suptitle: str, *, ppd: float = 60.0,
-                      luminance_scale: float = 100.0) -> Path:
+def comparison_figure(
+    rows, out, suptitle: str, *, ppd: float = 60.0, luminance_scale: float = 100.0
+) -> Path:
     """One row per scene: the reference, two frames and the visible-error map of each.
 
     ``rows`` holds ``(reference, reference_title, (frame, title, map_title), (frame, title,
@@ -50,17 +51,22 @@ def comparison_figure(rows, out, suptitle: str, *, ppd: float = 60.0,
     from progressive.settings import Settings
 
     plt = pyplot()
-    kw = Settings(viewing="display", ppd=ppd, model="model3",
-                  luminance_scale=luminance_scale).metric_kwargs()
+    kw = Settings(
+        viewing="display", ppd=ppd, model="model3", luminance_scale=luminance_scale
+    ).metric_kwargs()
     fig, axes = plt.subplots(len(rows), 5, figsize=(15, 2.6 * len(rows)), squeeze=False)
     for i, (ref, ref_title, *frames) in enumerate(rows):
         exposure = 0.5 / max(float(np.percentile(ref.mean(-1), 95)), 1e-6)
         maps = [metric_core.error_map(ref, img, **kw) for img, _, _ in frames]
         vmax = max(float(np.percentile(v, 99.5)) for v in maps)
-        panels = [(metric_core.tonemap_srgb(ref, exposure=exposure), ref_title),
-                  *((metric_core.tonemap_srgb(img, exposure=exposure), title)
-                    for img, title, _ in frames),
-                  *((m, map_title) for m, (_, _, map_title) in zip(maps, frames))]
+        panels = [
+            (metric_core.tonemap_srgb(ref, exposure=exposure), ref_title),
+            *(
+                (metric_core.tonemap_srgb(img, exposure=exposure), title)
+                for img, title, _ in frames
+            ),
+            *((m, map_title) for m, (_, _, map_title) in zip(maps, frames)),
+        ]
         for j, (img, title) in enumerate(panels):
             ax = axes[i, j]
             ax.imshow(img, **({} if j < 3 else {"cmap": "inferno", "vmin": 0, "vmax": vmax}))

@@ -31,12 +31,18 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import asdict, dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
-from .judging import (LUMINANCE_SCALE, THREADS, JudgeMissing, JudgeProtocol, _as_rgb,
-                      installed_version)
+from .judging import (
+    LUMINANCE_SCALE,
+    THREADS,
+    JudgeMissing,
+    JudgeProtocol,
+    _as_rgb,
+    installed_version,
+)
 from .judging import require as require_cvvdp
 
 PACKAGE = "pyfvvdp"
@@ -60,8 +66,10 @@ def require():
     try:
         import pyfvvdp
     except ImportError:
-        raise FovJudgeMissing(f"the second judge needs FovVideoVDP, which is not installed: pip "
-                              f"install {PACKAGE} (after torch, as for the judge)") from None
+        raise FovJudgeMissing(
+            f"the second judge needs FovVideoVDP, which is not installed: pip "
+            f"install {PACKAGE} (after torch, as for the judge)"
+        ) from None
     return pyfvvdp
 
 
@@ -107,8 +115,9 @@ class FovJudgeProtocol:
 class FovJudge:
     """FovVideoVDP at one display: ``FovJudge(ppd=60, luminance_scale=100).jod(test, ref)``."""
 
-    def __init__(self, *, ppd: float, luminance_scale: float = LUMINANCE_SCALE,
-                 threads: int | None = THREADS):
+    def __init__(
+        self, *, ppd: float, luminance_scale: float = LUMINANCE_SCALE, threads: int | None = THREADS
+    ):
         self._pyfvvdp = require()
         import torch
 
@@ -125,14 +134,23 @@ class FovJudge:
 
             p, d, fv = self.protocol, self.protocol.display, self._pyfvvdp
             photometry = fv.fvvdp_display_photo_eotf(
-                d.y_peak_cd_m2, contrast=d.contrast, EOTF=p.eotf, E_ambient=d.e_ambient_lux,
-                k_refl=d.k_refl)
-            geometry = fv.fvvdp_display_geometry((width, height), distance_m=1.0,
-                                                 fov_horizontal=fov_for_ppd(width, d.ppd))
+                d.y_peak_cd_m2,
+                contrast=d.contrast,
+                EOTF=p.eotf,
+                E_ambient=d.e_ambient_lux,
+                k_refl=d.k_refl,
+            )
+            geometry = fv.fvvdp_display_geometry(
+                (width, height), distance_m=1.0, fov_horizontal=fov_for_ppd(width, d.ppd)
+            )
             self._metrics[(width, height)] = fv.fvvdp(
-                display_photometry=photometry, display_geometry=geometry,
-                color_space=p.color_space, foveated=p.foveated, quiet=True,
-                device=torch.device("cpu"))
+                display_photometry=photometry,
+                display_geometry=geometry,
+                color_space=p.color_space,
+                foveated=p.foveated,
+                quiet=True,
+                device=torch.device("cpu"),
+            )
         return self._metrics[(width, height)]
 
     def jod(self, test, reference) -> float:
@@ -146,7 +164,8 @@ class FovJudge:
 
         with torch.no_grad():
             q, _ = self._metric(test.shape[1], test.shape[0]).predict(
-                torch.from_numpy(test), torch.from_numpy(reference), dim_order="HWC")
+                torch.from_numpy(test), torch.from_numpy(reference), dim_order="HWC"
+            )
         return float(q)
 
 
@@ -156,6 +175,6 @@ def fov_judge(*, ppd: float, luminance_scale: float = LUMINANCE_SCALE) -> FovJud
     return _fov_judge_at(float(ppd), float(luminance_scale))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _fov_judge_at(ppd: float, luminance_scale: float) -> FovJudge:
     return FovJudge(ppd=ppd, luminance_scale=luminance_scale)

@@ -43,7 +43,7 @@ from __future__ import annotations
 import logging
 import os
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -132,8 +132,13 @@ class Judgement:
     protocol: JudgeProtocol = field(repr=False)
 
     def as_dict(self) -> dict:
-        return {"jod": self.jod, "flip_mean": self.flip_mean, "width_px": self.width_px,
-                "height_px": self.height_px, "protocol": self.protocol.as_dict()}
+        return {
+            "jod": self.jod,
+            "flip_mean": self.flip_mean,
+            "width_px": self.width_px,
+            "height_px": self.height_px,
+            "protocol": self.protocol.as_dict(),
+        }
 
 
 def _drop_scale_warning(record: logging.LogRecord) -> bool:
@@ -150,8 +155,9 @@ def require():
         import pycvvdp
     except ImportError:
         raise JudgeMissing(
-            f"the judge needs ColorVideoVDP, which is not installed: pip install -e \".[{EXTRA}]\" "
-            f"(or pip install {PACKAGE}; it pulls PyTorch, ~3 GB)") from None
+            f'the judge needs ColorVideoVDP, which is not installed: pip install -e ".[{EXTRA}]" '
+            f"(or pip install {PACKAGE}; it pulls PyTorch, ~3 GB)"
+        ) from None
     root = logging.getLogger()
     if _drop_scale_warning not in root.filters:
         root.addFilter(_drop_scale_warning)
@@ -187,8 +193,9 @@ def _as_rgb(image, name: str) -> np.ndarray:
     if array.ndim == 2:
         array = np.repeat(array[..., None], 3, axis=2)
     if array.ndim != 3 or array.shape[2] not in (3, 4):
-        raise ValueError(f"{name} must be H x W x 3 linear RGB (or H x W luminance), got shape "
-                         f"{array.shape}")
+        raise ValueError(
+            f"{name} must be H x W x 3 linear RGB (or H x W luminance), got shape {array.shape}"
+        )
     if not np.isfinite(array).all():
         raise ValueError(f"{name} has NaN/Inf values: fix the render before judging it")
     # Filters with negative lobes undershoot below 0; a display shows black there.
@@ -199,8 +206,13 @@ def flip_mean(reference: np.ndarray, test: np.ndarray, ppd: float) -> float:
     """Mean HDR-FLIP error of ``test`` against ``reference`` at ``ppd`` pixels per degree."""
     import flip_evaluator
 
-    _, mean, _ = flip_evaluator.evaluate(np.maximum(reference, 0), np.maximum(test, 0), "HDR",
-                                         applyMagma=False, parameters={"ppd": float(ppd)})
+    _, mean, _ = flip_evaluator.evaluate(
+        np.maximum(reference, 0),
+        np.maximum(test, 0),
+        "HDR",
+        applyMagma=False,
+        parameters={"ppd": float(ppd)},
+    )
     return float(mean)
 
 
@@ -212,16 +224,26 @@ class Judge:
     setting is PyTorch's, for the whole process).
     """
 
-    def __init__(self, *, ppd: float, luminance_scale: float, with_flip: bool = True,
-                 device: str = "cpu", threads: int | None = THREADS):
+    def __init__(
+        self,
+        *,
+        ppd: float,
+        luminance_scale: float,
+        with_flip: bool = True,
+        device: str = "cpu",
+        threads: int | None = THREADS,
+    ):
         self._pycvvdp = require()
         import torch  # pycvvdp has imported it already
 
         if threads:
             torch.set_num_threads(int(threads))
-        self.protocol = JudgeProtocol(ppd=float(ppd), luminance_scale=float(luminance_scale),
-                                      cvvdp_version=cvvdp_version(),
-                                      torch_threads=torch.get_num_threads())
+        self.protocol = JudgeProtocol(
+            ppd=float(ppd),
+            luminance_scale=float(luminance_scale),
+            cvvdp_version=cvvdp_version(),
+            torch_threads=torch.get_num_threads(),
+        )
         self.with_flip = with_flip
         self.device = device
         self._metrics = {}
@@ -233,13 +255,21 @@ class Judge:
 
             p, vv = self.protocol, self._pycvvdp
             photometry = vv.vvdp_display_photo_eotf(
-                p.y_peak_cd_m2, contrast=p.contrast, source_colorspace=p.source_colorspace,
-                E_ambient=p.e_ambient_lux, k_refl=p.k_refl, exposure=p.luminance_scale)
+                p.y_peak_cd_m2,
+                contrast=p.contrast,
+                source_colorspace=p.source_colorspace,
+                E_ambient=p.e_ambient_lux,
+                k_refl=p.k_refl,
+                exposure=p.luminance_scale,
+            )
             geometry = vv.vvdp_display_geometry((width, height), ppd=p.ppd)
-            self._metrics[key] = vv.cvvdp(display_name=p.display_name,
-                                          display_photometry=photometry,
-                                          display_geometry=geometry, quiet=True,
-                                          device=torch.device(self.device))
+            self._metrics[key] = vv.cvvdp(
+                display_name=p.display_name,
+                display_photometry=photometry,
+                display_geometry=geometry,
+                quiet=True,
+                device=torch.device(self.device),
+            )
         return self._metrics[key]
 
     def jod(self, test, reference) -> float:
@@ -251,25 +281,32 @@ class Judge:
         import torch
 
         with torch.no_grad():
-            q, _ = self._metric(test.shape[1], test.shape[0]).predict(test, reference,
-                                                                      dim_order="HWC")
+            q, _ = self._metric(test.shape[1], test.shape[0]).predict(
+                test, reference, dim_order="HWC"
+            )
         return float(q)
 
     def judge(self, test, reference) -> Judgement:
         """The JOD and (with ``with_flip``) FLIP's mean, with the protocol."""
         q = self.jod(test, reference)
-        flip = (flip_mean(_as_rgb(reference, "reference"), _as_rgb(test, "test"),
-                          self.protocol.ppd) if self.with_flip else None)
+        flip = (
+            flip_mean(_as_rgb(reference, "reference"), _as_rgb(test, "test"), self.protocol.ppd)
+            if self.with_flip
+            else None
+        )
         h, w = np.shape(test)[:2]
-        return Judgement(jod=q, flip_mean=flip, width_px=int(w), height_px=int(h),
-                         protocol=self.protocol)
+        return Judgement(
+            jod=q, flip_mean=flip, width_px=int(w), height_px=int(h), protocol=self.protocol
+        )
 
 
-def judge_pair(test, reference, *, ppd: float, luminance_scale: float,
-               with_flip: bool = True) -> Judgement:
+def judge_pair(
+    test, reference, *, ppd: float, luminance_scale: float, with_flip: bool = True
+) -> Judgement:
     """Judge one pair (builds a :class:`Judge`; reuse one for many pairs of a size)."""
-    return Judge(ppd=ppd, luminance_scale=luminance_scale,
-                 with_flip=with_flip).judge(test, reference)
+    return Judge(ppd=ppd, luminance_scale=luminance_scale, with_flip=with_flip).judge(
+        test, reference
+    )
 
 
 #: cd/m^2 per render unit at which the benchmarks judge unless they say otherwise (the presets'
@@ -286,6 +323,6 @@ def judge(*, ppd: float, luminance_scale: float = LUMINANCE_SCALE, flip: bool = 
     return _judge_at(float(ppd), float(luminance_scale), bool(flip))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _judge_at(ppd: float, luminance_scale: float, flip: bool) -> Judge:
     return Judge(ppd=ppd, luminance_scale=luminance_scale, with_flip=flip)

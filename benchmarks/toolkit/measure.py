@@ -37,8 +37,10 @@ def render_features(renderer, spp: int, seed: int) -> tuple[np.ndarray, np.ndarr
         sampler.set_sample_count(count)
     albedo = data[..., [names.index(f"albedo.{c}") for c in "RGB"]]
     normal = data[..., [names.index(f"nn.{c}") for c in "XYZ"]]
-    return (np.ascontiguousarray(np.clip(albedo, 0, 1), np.float32),
-            np.ascontiguousarray(np.clip(normal, -1, 1), np.float32))
+    return (
+        np.ascontiguousarray(np.clip(albedo, 0, 1), np.float32),
+        np.ascontiguousarray(np.clip(normal, -1, 1), np.float32),
+    )
 
 
 def debias(measured: float, residual: float) -> float:

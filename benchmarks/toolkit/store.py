@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -53,11 +53,15 @@ def read_json(path):
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise BadInput(f"no saved results at {path}: run the benchmark without --reanalyse "
-                       "first, or give the file that run wrote") from None
+        raise BadInput(
+            f"no saved results at {path}: run the benchmark without --reanalyse "
+            "first, or give the file that run wrote"
+        ) from None
     except json.JSONDecodeError as exc:
-        raise BadInput(f"{path} is not JSON ({exc.msg} at line {exc.lineno}): give the file "
-                       "a run of this benchmark wrote") from None
+        raise BadInput(
+            f"{path} is not JSON ({exc.msg} at line {exc.lineno}): give the file "
+            "a run of this benchmark wrote"
+        ) from None
 
 
 def cache_key(text: str) -> str:
@@ -82,8 +86,11 @@ class JsonCache(dict):
         super().__init__(data)
 
     def save(self) -> None:
-        data = dict(self) if self.version is None else {"cvvdp_version": self.version,
-                                                        "jod": dict(self)}
+        data = (
+            dict(self)
+            if self.version is None
+            else {"cvvdp_version": self.version, "jod": dict(self)}
+        )
         write_json(self.path, data, indent=None)
 
 

@@ -32,7 +32,19 @@ from .noisy import NOISE_SIGMA_PX, prepare_noisy
 from .parameters import Parameters, default_parameters
 from .pooling import jod_from_q, q_from_jod
 
-__all__ = ["ContrastPyramid", "DISPLAY_NAME", "JodModel", "JodResult", "NOISE_SIGMA_PX", "Parameters",
-           "PreparedReference", "prepare_noisy",
-           "SOURCE_COLORSPACE", "default_parameters", "jod", "jod_from_q", "jod_map",
-           "q_from_jod"]
+__all__ = [
+    "ContrastPyramid",
+    "DISPLAY_NAME",
+    "JodModel",
+    "JodResult",
+    "NOISE_SIGMA_PX",
+    "Parameters",
+    "PreparedReference",
+    "prepare_noisy",
+    "SOURCE_COLORSPACE",
+    "default_parameters",
+    "jod",
+    "jod_from_q",
+    "jod_map",
+    "q_from_jod",
+]

@@ -92,9 +92,11 @@ def table() -> CSFTable:
     """The shipped table (read once)."""
     data = read_data(LUT_FILE)
     s = np.stack([np.asarray(data[f], dtype=np.float64) for f in LUT_FIELDS])
-    t = CSFTable(log_luminance=np.log10(np.asarray(data["L_bkg"], dtype=np.float64)),
-                 log_frequency=np.log10(np.asarray(data["rho"], dtype=np.float64)),
-                 log_sensitivity=s)
+    t = CSFTable(
+        log_luminance=np.log10(np.asarray(data["L_bkg"], dtype=np.float64)),
+        log_frequency=np.log10(np.asarray(data["rho"], dtype=np.float64)),
+        log_sensitivity=s,
+    )
     for a in (t.log_luminance, t.log_frequency, t.log_sensitivity):
         a.setflags(write=False)
     return t

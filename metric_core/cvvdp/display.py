@@ -40,8 +40,15 @@ DISPLAY_NAME = "standard_hdr_linear"
 #: The luminance floor of a linear display, cd/m^2 (the lowest level of the CSF table).
 LINEAR_FLOOR_CD_M2 = 0.005
 
-__all__ = ["DISPLAY_NAME", "Display", "SOURCE_COLORSPACE", "check_ppd", "check_scale",
-           "displayed_rgb", "image_rgb"]
+__all__ = [
+    "DISPLAY_NAME",
+    "Display",
+    "SOURCE_COLORSPACE",
+    "check_ppd",
+    "check_scale",
+    "displayed_rgb",
+    "image_rgb",
+]
 
 
 def check_ppd(ppd) -> float:
@@ -51,8 +58,10 @@ def check_ppd(ppd) -> float:
     except (TypeError, ValueError):
         raise TypeError(f"ppd must be a number (pixels per visual degree), got {ppd!r}") from None
     if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"ppd must be a positive number of pixels per visual degree (60 is a "
-                         f"desktop monitor at arm's length), got {ppd!r}")
+        raise ValueError(
+            f"ppd must be a positive number of pixels per visual degree (60 is a "
+            f"desktop monitor at arm's length), got {ppd!r}"
+        )
     return value
 
 

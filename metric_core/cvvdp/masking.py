@@ -74,8 +74,9 @@ def blurs(shape: tuple, params: Parameters) -> bool:
     return params.pu_dilate_px > 0 and shape[1] > pad and shape[2] > pad
 
 
-def phase_uncertainty(m: np.ndarray, params: Parameters, *, blur: bool | None = None,
-                      rows: slice = slice(None)) -> np.ndarray:
+def phase_uncertainty(
+    m: np.ndarray, params: Parameters, *, blur: bool | None = None, rows: slice = slice(None)
+) -> np.ndarray:
     """Step 2's blur and gain of a C x h x w stack; returns the rows ``rows`` of the result.
 
     ``blur`` defaults to :func:`blurs` of ``m``'s shape; a strip of a band passes the band's
@@ -84,7 +85,7 @@ def phase_uncertainty(m: np.ndarray, params: Parameters, *, blur: bool | None = 
     """
     if blur is None:
         blur = blurs(m.shape, params)
-    gain = np.float32(10.0 ** params.mask_c)
+    gain = np.float32(10.0**params.mask_c)
     if not blur:
         return m[:, rows] * gain
     # Here, not at the top: importing metric_core stays free of scipy.ndimage (a plain render
@@ -115,9 +116,16 @@ def weighted_contrast(band: np.ndarray, s: np.ndarray) -> np.ndarray:
     return out
 
 
-def masked_difference(t_band: np.ndarray, s: np.ndarray, r_w: np.ndarray, r_abs: np.ndarray,
-                      params: Parameters, *, rows: tuple | None = None,
-                      blur: bool | None = None) -> np.ndarray:
+def masked_difference(
+    t_band: np.ndarray,
+    s: np.ndarray,
+    r_w: np.ndarray,
+    r_abs: np.ndarray,
+    params: Parameters,
+    *,
+    rows: tuple | None = None,
+    blur: bool | None = None,
+) -> np.ndarray:
     """Steps 1-4 for one band: the soft-clamped masked difference ``D``, 3 x h x w float32.
 
     ``t_band`` is the test's contrast band, ``s`` the CSF sensitivity, ``r_w`` the reference's
@@ -159,7 +167,7 @@ def masked_difference(t_band: np.ndarray, s: np.ndarray, r_w: np.ndarray, r_abs:
 
 def soft_clamp(d: np.ndarray, params: Parameters, *, out: np.ndarray | None = None) -> np.ndarray:
     """Step 4's clamp ``D_max d / (D_max + d)``, ``D_max = 10^d_max``."""
-    d_max = np.float32(10.0 ** params.d_max_log10)
+    d_max = np.float32(10.0**params.d_max_log10)
     denom = np.add(d, d_max)
     out = np.multiply(d, d_max, out=out)
     out /= denom

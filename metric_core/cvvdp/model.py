@@ -81,11 +81,19 @@ class JodResult:
 
     def as_dict(self) -> dict:
         """JSON-ready: the scores, the per-band table and every parameter (not the map)."""
-        return {"jod": self.jod, "q": self.q, "q_per_band": self.q_per_band.tolist(),
-                "band_frequencies_cpd": list(self.band_frequencies_cpd),
-                "height_px": self.height_px, "width_px": self.width_px, "ppd": self.ppd,
-                "luminance_scale": self.luminance_scale, "display": self.display.as_dict(),
-                "model": self.parameters.label, "parameters": self.parameters.as_dict()}
+        return {
+            "jod": self.jod,
+            "q": self.q,
+            "q_per_band": self.q_per_band.tolist(),
+            "band_frequencies_cpd": list(self.band_frequencies_cpd),
+            "height_px": self.height_px,
+            "width_px": self.width_px,
+            "ppd": self.ppd,
+            "luminance_scale": self.luminance_scale,
+            "display": self.display.as_dict(),
+            "model": self.parameters.label,
+            "parameters": self.parameters.as_dict(),
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,7 +117,7 @@ class PreparedReference:
         The reference's base-band contrast, 3 x h x w.
     """
 
-    model: "JodModel"
+    model: JodModel
     height_px: int
     width_px: int
     band_frequencies_cpd: tuple
@@ -132,7 +140,7 @@ class ContrastPyramid:
         3 x h x w per band, finest first, the base band last (read-only).
     """
 
-    model: "JodModel"
+    model: JodModel
     bands: tuple = field(repr=False)
 
 
@@ -175,17 +183,21 @@ class JodModel:
         object.__setattr__(self, "ppd", check_ppd(self.ppd))
         object.__setattr__(self, "luminance_scale", check_scale(self.luminance_scale))
         if not isinstance(self.display, Display):
-            raise TypeError(f"display must be a metric_core.Display, got "
-                            f"{type(self.display).__name__}")
+            raise TypeError(
+                f"display must be a metric_core.Display, got {type(self.display).__name__}"
+            )
         if not isinstance(self.parameters, Parameters):
-            raise TypeError(f"parameters must be metric_core.cvvdp.Parameters, got "
-                            f"{type(self.parameters).__name__}")
+            raise TypeError(
+                f"parameters must be metric_core.cvvdp.Parameters, got "
+                f"{type(self.parameters).__name__}"
+            )
 
     # -- the stages shared by reference and test ------------------------------------------
     def _contrast(self, image, name: str, *, log_background: bool) -> tuple:
         rgb = image_rgb(image, name=name)
-        dkl = colour.rgb_to_dkl(displayed_rgb(rgb, luminance_scale=self.luminance_scale,
-                                              display=self.display))
+        dkl = colour.rgb_to_dkl(
+            displayed_rgb(rgb, luminance_scale=self.luminance_scale, display=self.display)
+        )
         n = pyramid.band_count(dkl.shape[1], dkl.shape[2], self.ppd)
         return pyramid.contrast_pyramid(dkl, n, log_background=log_background)
 
@@ -207,9 +219,16 @@ class JodModel:
                 r_w = masking.weighted_contrast(band, s)
                 weighted.append(_frozen(r_w))
                 weighted_abs.append(_frozen(np.abs(r_w)))
-        return PreparedReference(model=self, height_px=h, width_px=w, band_frequencies_cpd=freqs,
-                                 sensitivity=tuple(sens), weighted=tuple(weighted),
-                                 weighted_abs=tuple(weighted_abs), baseband=_frozen(bands[-1]))
+        return PreparedReference(
+            model=self,
+            height_px=h,
+            width_px=w,
+            band_frequencies_cpd=freqs,
+            sensitivity=tuple(sens),
+            weighted=tuple(weighted),
+            weighted_abs=tuple(weighted_abs),
+            baseband=_frozen(bands[-1]),
+        )
 
     def contrast(self, image) -> ContrastPyramid:
         """``image``'s contrast bands as :meth:`score` computes them for a test image (to score
@@ -217,8 +236,14 @@ class JodModel:
         bands, _ = self._contrast(image, "test", log_background=False)
         return ContrastPyramid(self, tuple(_frozen(b) for b in bands))
 
-    def score(self, prepared: PreparedReference, test, *,
-              difference_map: bool = False, tile_px: int | None = None) -> JodResult:
+    def score(
+        self,
+        prepared: PreparedReference,
+        test,
+        *,
+        difference_map: bool = False,
+        tile_px: int | None = None,
+    ) -> JodResult:
         """The JOD of ``test`` against a reference prepared by this model's :meth:`prepare`.
 
         ``test`` is an image, or its :meth:`contrast` from this model. ``difference_map=True``
@@ -227,22 +252,29 @@ class JodModel:
         (:mod:`metric_core.cvvdp.tiles`).
         """
         if not isinstance(prepared, PreparedReference):
-            raise TypeError("score takes the PreparedReference that prepare(reference) returned, "
-                            f"got {type(prepared).__name__}")
+            raise TypeError(
+                "score takes the PreparedReference that prepare(reference) returned, "
+                f"got {type(prepared).__name__}"
+            )
         if prepared.model != self:
-            raise ValueError("this reference was prepared by another JodModel (other ppd, "
-                             "luminance scale, display or parameters): prepare it with this one")
+            raise ValueError(
+                "this reference was prepared by another JodModel (other ppd, "
+                "luminance scale, display or parameters): prepare it with this one"
+            )
         if isinstance(test, ContrastPyramid):
             if test.model != self:
-                raise ValueError("this contrast was computed by another JodModel: compute it "
-                                 "with this one")
+                raise ValueError(
+                    "this contrast was computed by another JodModel: compute it with this one"
+                )
             bands = test.bands
         else:
             bands, _ = self._contrast(test, "test", log_background=False)
         if bands[0].shape[1:] != (prepared.height_px, prepared.width_px):
-            raise ValueError(f"images differ in size: reference {prepared.height_px}x"
-                             f"{prepared.width_px}, test {bands[0].shape[1]}x{bands[0].shape[2]}"
-                             " pixels; resample one to the other's size first")
+            raise ValueError(
+                f"images differ in size: reference {prepared.height_px}x"
+                f"{prepared.width_px}, test {bands[0].shape[1]}x{bands[0].shape[2]}"
+                " pixels; resample one to the other's size first"
+            )
         p = self.parameters
         n = len(bands)
         q = np.empty((3, n))
@@ -260,14 +292,30 @@ class JodModel:
             if difference_map:
                 dmap = _frozen(pooling.difference_map(maps, p))
             if tile_px is not None:
-                tiles_jod = _frozen(tiles.tile_jods(maps, p, height_px=prepared.height_px,
-                                                    width_px=prepared.width_px, tile_px=tile_px))
+                tiles_jod = _frozen(
+                    tiles.tile_jods(
+                        maps,
+                        p,
+                        height_px=prepared.height_px,
+                        width_px=prepared.width_px,
+                        tile_px=tile_px,
+                    )
+                )
         q.setflags(write=False)
-        return JodResult(jod=float(pooling.jod_from_q(q_pooled, p)), q=q_pooled, q_per_band=q,
-                         band_frequencies_cpd=prepared.band_frequencies_cpd,
-                         height_px=prepared.height_px, width_px=prepared.width_px, ppd=self.ppd,
-                         luminance_scale=self.luminance_scale, display=self.display,
-                         parameters=p, difference_map=dmap, tile_jod=tiles_jod)
+        return JodResult(
+            jod=float(pooling.jod_from_q(q_pooled, p)),
+            q=q_pooled,
+            q_per_band=q,
+            band_frequencies_cpd=prepared.band_frequencies_cpd,
+            height_px=prepared.height_px,
+            width_px=prepared.width_px,
+            ppd=self.ppd,
+            luminance_scale=self.luminance_scale,
+            display=self.display,
+            parameters=p,
+            difference_map=dmap,
+            tile_jod=tiles_jod,
+        )
 
     def _band(self, prepared: PreparedReference, k: int, t_band: np.ndarray, *, keep: bool):
         """Band ``k``'s per-channel Q (and its D map when ``keep``), in row strips on threads."""
@@ -291,12 +339,17 @@ class JodModel:
         return self.score(self.prepare(reference), test, difference_map=difference_map)
 
     def as_dict(self) -> dict:
-        return {"ppd": self.ppd, "luminance_scale": self.luminance_scale,
-                "display": self.display.as_dict(), "model": self.parameters.label}
+        return {
+            "ppd": self.ppd,
+            "luminance_scale": self.luminance_scale,
+            "display": self.display.as_dict(),
+            "model": self.parameters.label,
+        }
 
 
-def jod(test, reference, *, ppd: float, luminance_scale: float = 100.0,
-        display: Display = Display()) -> float:
+def jod(
+    test, reference, *, ppd: float, luminance_scale: float = 100.0, display: Display = Display()
+) -> float:
     """ColorVideoVDP's JOD of ``test`` against ``reference`` (10 = no visible difference).
 
     Parameters
@@ -316,16 +369,23 @@ def jod(test, reference, *, ppd: float, luminance_scale: float = 100.0,
     >>> jod(ref, ref, ppd=60)
     10.0
     """
-    return JodModel(ppd=ppd, luminance_scale=luminance_scale, display=display).judge(
-        test, reference).jod
+    return (
+        JodModel(ppd=ppd, luminance_scale=luminance_scale, display=display)
+        .judge(test, reference)
+        .jod
+    )
 
 
-def jod_map(test, reference, *, ppd: float, luminance_scale: float = 100.0,
-            display: Display = Display()) -> np.ndarray:
+def jod_map(
+    test, reference, *, ppd: float, luminance_scale: float = 100.0, display: Display = Display()
+) -> np.ndarray:
     """Per-pixel JOD deficit of ``test`` against ``reference``, H x W float32 (0 = invisible).
 
     Each pixel's value is ``10 - JOD`` of the difference pooled across channels at that pixel and
     recombined across bands (ColorVideoVDP's difference map); arguments as :func:`jod`.
     """
-    return JodModel(ppd=ppd, luminance_scale=luminance_scale, display=display).judge(
-        test, reference, difference_map=True).difference_map
+    return (
+        JodModel(ppd=ppd, luminance_scale=luminance_scale, display=display)
+        .judge(test, reference, difference_map=True)
+        .difference_map
+    )

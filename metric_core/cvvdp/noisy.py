@@ -34,8 +34,9 @@ from .model import ContrastPyramid, JodModel, PreparedReference
 NOISE_SIGMA_PX = 2.0
 
 
-def prepare_noisy(model: JodModel, frame, noisy, *,
-                  sigma_px: float = NOISE_SIGMA_PX) -> PreparedReference:
+def prepare_noisy(
+    model: JodModel, frame, noisy, *, sigma_px: float = NOISE_SIGMA_PX
+) -> PreparedReference:
     """``frame`` prepared as a reference whose masker leaves out the noise of ``noisy``.
 
     Parameters
@@ -65,8 +66,10 @@ def prepare_noisy(model: JodModel, frame, noisy, *,
         noisy = model.contrast(noisy)
     bands = noisy.bands
     if bands[0].shape[1:] != (prepared.height_px, prepared.width_px):
-        raise ValueError(f"frame and noisy differ in size: {prepared.height_px}x"
-                         f"{prepared.width_px} against {bands[0].shape[1]}x{bands[0].shape[2]}")
+        raise ValueError(
+            f"frame and noisy differ in size: {prepared.height_px}x"
+            f"{prepared.width_px} against {bands[0].shape[1]}x{bands[0].shape[2]}"
+        )
     deflated = []
     for k, r_w in enumerate(prepared.weighted):
         noise_w = masking.weighted_contrast(bands[k], prepared.sensitivity[k])

@@ -114,8 +114,10 @@ class Parameters:
 
 def _expect(data: dict, key: str, value: str, source: str) -> None:
     if data.get(key) != value:
-        raise ValueError(f"{source}: {key} is {data.get(key)!r}, but this package implements "
-                         f"only {key} {value!r} (ColorVideoVDP model {MODEL_NAME})")
+        raise ValueError(
+            f"{source}: {key} is {data.get(key)!r}, but this package implements "
+            f"only {key} {value!r} (ColorVideoVDP model {MODEL_NAME})"
+        )
 
 
 def parameters_from_dict(data: dict, *, source: str = "parameters") -> Parameters:
@@ -126,18 +128,24 @@ def parameters_from_dict(data: dict, *, source: str = "parameters") -> Parameter
     _expect(data, "dclamp_type", DIFFERENCE_CLAMP, source)
     _expect(data, "xchannel_masking", "on", source)
     return Parameters(
-        version=str(data["version"]), model_name=str(data["internal_model_name"]),
-        mask_p=float(data["mask_p"]), mask_c=float(data["mask_c"]),
+        version=str(data["version"]),
+        model_name=str(data["internal_model_name"]),
+        mask_p=float(data["mask_p"]),
+        mask_c=float(data["mask_c"]),
         mask_q=tuple(float(v) for v in data["mask_q"][:3]),
         pu_dilate_px=float(data["pu_dilate"]),
         xcm_weights_log2=tuple(float(v) for v in data["xcm_weights"]),
         sensitivity_correction_db=float(data["sensitivity_correction"]),
-        d_max_log10=float(data["d_max"]), beta=float(data["beta"]),
-        beta_sch=float(data["beta_sch"]), beta_tch=float(data["beta_tch"]),
+        d_max_log10=float(data["d_max"]),
+        beta=float(data["beta"]),
+        beta_sch=float(data["beta_sch"]),
+        beta_tch=float(data["beta_tch"]),
         ch_chrom_w=float(data["ch_chrom_w"]),
         baseband_weight=tuple(float(v) for v in data["baseband_weight"][:3]),
-        image_int=float(data["image_int"]), jod_a=float(data["jod_a"]),
-        jod_exp=float(data["jod_exp"]))
+        image_int=float(data["image_int"]),
+        jod_a=float(data["jod_a"]),
+        jod_exp=float(data["jod_exp"]),
+    )
 
 
 def read_data(name: str) -> dict:
@@ -149,5 +157,6 @@ def read_data(name: str) -> dict:
 @lru_cache(maxsize=1)
 def default_parameters() -> Parameters:
     """The parameters shipped with this package: ``cvvdp_mult_mutual`` of cvvdp 0.5.7."""
-    return parameters_from_dict(read_data("cvvdp_parameters.json"),
-                                source="metric_core/cvvdp/data/cvvdp_parameters.json")
+    return parameters_from_dict(
+        read_data("cvvdp_parameters.json"), source="metric_core/cvvdp/data/cvvdp_parameters.json"
+    )

@@ -42,8 +42,7 @@ def power_sums(d: np.ndarray, beta: float) -> np.ndarray:
     Step 1's sum, which strips of a band add up; ``P`` in float32 as the model computes it.
     """
     flat = d.reshape(d.shape[0], -1)
-    return np.array([safe_power(flat[c], beta).sum(dtype=np.float64)
-                     for c in range(flat.shape[0])])
+    return np.array([safe_power(flat[c], beta).sum(dtype=np.float64) for c in range(flat.shape[0])])
 
 
 def pixel_pool_from_sums(sums: np.ndarray, n_pixels: int, beta: float) -> np.ndarray:
@@ -59,13 +58,13 @@ def pixel_pool(d: np.ndarray, beta: float) -> np.ndarray:
 def safe_power_scalar(x: float, p: float) -> float:
     """``P(x, p) = (x + eps)^p - eps^p`` of one number, float64 (eps the float32 1e-5)."""
     eps = float(np.float32(1e-5))
-    return (x + eps) ** p - eps ** p
+    return (x + eps) ** p - eps**p
 
 
 def norm(x: np.ndarray, p: float, axis: int) -> np.ndarray:
     """``N_p`` along ``axis`` (no normalisation), float64."""
     eps = float(np.float32(1e-5))
-    s = (((np.asarray(x, dtype=np.float64) + eps) ** p) - eps ** p).sum(axis=axis)
+    s = (((np.asarray(x, dtype=np.float64) + eps) ** p) - eps**p).sum(axis=axis)
     return (s + eps) ** (1.0 / p) - eps ** (1.0 / p)
 
 

@@ -46,8 +46,9 @@ from .parameters import BACKGROUND_MIN_CD_M2, CONTRAST_MAX
 
 #: Burt & Adelson's kernel parameter ``a`` (0.4: close to a Gaussian).
 KERNEL_A = 0.4
-KERNEL = np.array([0.25 - KERNEL_A / 2, 0.25, KERNEL_A, 0.25, 0.25 - KERNEL_A / 2],
-                  dtype=np.float32)
+KERNEL = np.array(
+    [0.25 - KERNEL_A / 2, 0.25, KERNEL_A, 0.25, 0.25 - KERNEL_A / 2], dtype=np.float32
+)
 #: Bands read below this frequency (cycles/deg) are not decomposed further.
 MIN_FREQUENCY_CPD = 0.2
 #: Frequency of the second band relative to ``ppd / 2``.
@@ -69,7 +70,7 @@ def band_count(height_px: int, width_px: int, ppd: float) -> int:
 def band_frequencies_cpd(height_px: int, width_px: int, ppd: float) -> tuple:
     """The frequency each band is read at, cycles/deg, finest first; the last is the base band."""
     n = band_count(height_px, width_px, ppd)
-    freqs = [ppd / 2.0] + [BAND_STEP * 2.0 ** -k * ppd / 2.0 for k in range(n - 2)]
+    freqs = [ppd / 2.0] + [BAND_STEP * 2.0**-k * ppd / 2.0 for k in range(n - 2)]
     return tuple(freqs) + (BASEBAND_FREQUENCY_CPD,)
 
 
@@ -210,7 +211,7 @@ def contrast_pyramid(dkl: np.ndarray, n_bands: int, *, log_background: bool = Tr
     from ._parallel import run_all
 
     # The channels decompose independently (one task each); they meet at the background.
-    levels = run_all(lambda c: _channel_levels(dkl[c:c + 1], n_bands), range(dkl.shape[0]))
+    levels = run_all(lambda c: _channel_levels(dkl[c : c + 1], n_bands), range(dkl.shape[0]))
     background = [np.maximum(b[0], np.float32(BACKGROUND_MIN_CD_M2)) for b in levels[0][1]]
     base = levels[0][0][-1][0]
     mean = np.float32(np.maximum(base, np.float32(BACKGROUND_MIN_CD_M2)).mean(dtype=np.float64))

@@ -33,8 +33,9 @@ def _ranges(n_coefficients: int, n_tiles: int, step_px: int, tile_px: int) -> tu
     return lo, np.maximum(hi, lo + 1)
 
 
-def tile_means(d: np.ndarray, beta: float, *, step_px: int, tile_px: int,
-               grid: tuple[int, int]) -> np.ndarray:
+def tile_means(
+    d: np.ndarray, beta: float, *, step_px: int, tile_px: int, grid: tuple[int, int]
+) -> np.ndarray:
     """Mean of ``D^beta`` per channel and region, C x rows x cols (float64).
 
     ``d`` is one band's C x h x w masked difference, its coefficients ``step_px`` pixels apart.
@@ -45,7 +46,7 @@ def tile_means(d: np.ndarray, beta: float, *, step_px: int, tile_px: int,
     s[:, 1:, 1:] = powered.cumsum(axis=1).cumsum(axis=2)
     r0, r1 = _ranges(powered.shape[1], grid[0], step_px, tile_px)
     c0, c1 = _ranges(powered.shape[2], grid[1], step_px, tile_px)
-    total = (s[:, r1][:, :, c1] - s[:, r0][:, :, c1] - s[:, r1][:, :, c0] + s[:, r0][:, :, c0])
+    total = s[:, r1][:, :, c1] - s[:, r0][:, :, c1] - s[:, r1][:, :, c0] + s[:, r0][:, :, c0]
     count = (r1 - r0)[:, None] * (c1 - c0)[None, :]
     return total / count
 
@@ -64,8 +65,9 @@ def pool_tiles(q_tiles: np.ndarray, params: Parameters) -> np.ndarray:
     return pooling.norm(q_channel, params.beta_tch, axis=-1) * params.image_int
 
 
-def tile_jods(band_differences: list, params: Parameters, *, height_px: int, width_px: int,
-              tile_px: int) -> np.ndarray:
+def tile_jods(
+    band_differences: list, params: Parameters, *, height_px: int, width_px: int, tile_px: int
+) -> np.ndarray:
     """Each region's JOD, rows x cols, from every band's masked difference (finest first, the
     base band last), as :meth:`metric_core.JodModel.score` computes them."""
     if not (isinstance(tile_px, int) and tile_px >= 1):
@@ -74,6 +76,6 @@ def tile_jods(band_differences: list, params: Parameters, *, height_px: int, wid
     q = np.empty(grid + (len(band_differences[0]), len(band_differences)))
     for k, d in enumerate(band_differences):
         # Band k is the pyramid's level k: its coefficients are 2^k pixels apart.
-        means = tile_means(d, params.beta, step_px=2 ** k, tile_px=tile_px, grid=grid)
+        means = tile_means(d, params.beta, step_px=2**k, tile_px=tile_px, grid=grid)
         q[..., k] = np.moveaxis(tile_q(means, params.beta), 0, -1)
     return pooling.jod_from_q(pool_tiles(q, params), params)

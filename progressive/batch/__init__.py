@@ -42,8 +42,21 @@ from .runner import run_batch
 from .worker import FINISHED_REASONS, finished_record, run_job
 
 __all__ = [
-    "BatchResult", "DEFAULT_RETRIES", "FINISHED_REASONS", "Job", "JobResult", "SUMMARY_NAME",
-    "WORKER_WAIT_S", "default_workers", "expand_jobs", "finished_record", "jobs_from_scenes",
-    "load_job_file", "load_jobs", "map_jobs", "parse_job_file", "run_batch", "run_job",
+    "BatchResult",
+    "DEFAULT_RETRIES",
+    "FINISHED_REASONS",
+    "Job",
+    "JobResult",
+    "SUMMARY_NAME",
+    "WORKER_WAIT_S",
+    "default_workers",
+    "expand_jobs",
+    "finished_record",
+    "jobs_from_scenes",
+    "load_job_file",
+    "load_jobs",
+    "map_jobs",
+    "parse_job_file",
+    "run_batch",
+    "run_job",
 ]
-

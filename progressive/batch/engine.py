@@ -11,13 +11,14 @@ import re
 import time
 import uuid
 import warnings
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from ..errors import ClusterStartFailed, one_line
 from .worker import _plugin_class
 
 #: Seconds to wait for the first worker of an external cluster.
 WORKER_WAIT_S = 60.0
+
 
 def default_workers(cores: int | None = None) -> int:
     """Worker processes of the local cluster: half the cores, and 2 on a 2- or 3-core machine.
@@ -33,14 +34,15 @@ def default_workers(cores: int | None = None) -> int:
     return max(1, min(cores, max(2, cores // 2)))
 
 
-
 def _import_distributed():
     try:
         import distributed
     except ImportError:
-        raise ImportError("batch runs on Dask need dask.distributed: pip install -e "
-                          "\".[batch]\" (or --workers 0 / workers=0: a plain loop in this "
-                          "process)") from None
+        raise ImportError(
+            "batch runs on Dask need dask.distributed: pip install -e "
+            '".[batch]" (or --workers 0 / workers=0: a plain loop in this '
+            "process)"
+        ) from None
     return distributed
 
 
@@ -55,22 +57,29 @@ def _check_engine_options(scheduler, workers, threads_per_worker) -> None:
         if value is not None and (isinstance(value, bool) or not isinstance(value, int)):
             raise TypeError(f"{name} must be an integer, got {value!r}")
     if workers is not None and workers < 0:
-        raise ValueError(f"--workers must be at least 1 (or 0: a plain loop without Dask), got "
-                         f"{workers}")
+        raise ValueError(
+            f"--workers must be at least 1 (or 0: a plain loop without Dask), got {workers}"
+        )
     if threads_per_worker is not None and threads_per_worker < 1:
         raise ValueError(f"--threads-per-worker must be at least 1, got {threads_per_worker}")
     if scheduler is not None:
         if workers == 0:
-            raise ValueError("--workers 0 runs the jobs in this process; it cannot be used with "
-                             "--scheduler")
+            raise ValueError(
+                "--workers 0 runs the jobs in this process; it cannot be used with --scheduler"
+            )
         if workers is not None:
-            raise ValueError("--workers sets the size of the local cluster; with --scheduler "
-                             "the cluster's own workers run the jobs")
+            raise ValueError(
+                "--workers sets the size of the local cluster; with --scheduler "
+                "the cluster's own workers run the jobs"
+            )
         if threads_per_worker is not None:
-            raise ValueError("--threads-per-worker sets up the local cluster; with --scheduler "
-                             "the cluster's workers have their own")
+            raise ValueError(
+                "--threads-per-worker sets up the local cluster; with --scheduler "
+                "the cluster's workers have their own"
+            )
         if not isinstance(scheduler, str) or not re.fullmatch(
-                r"(tcp|tls|inproc|ucx|ws|wss)://\S+", scheduler):
+            r"(tcp|tls|inproc|ucx|ws|wss)://\S+", scheduler
+        ):
             raise ValueError(f"bad scheduler address '{scheduler}': expected tcp://HOST:PORT")
 
 
@@ -89,17 +98,27 @@ def _start_local_cluster(distributed, dask, n_workers: int, threads_per_worker: 
     attempt = 1
     while True:
         try:
-            with warnings.catch_warnings(), dask.config.set({
-                    # Hand a job to a worker only when it has a free thread: jobs are long and
-                    # unequal, so none should wait in a busy worker's queue.
-                    "distributed.scheduler.worker-saturation": 1.0,
-                    # A job whose worker dies is run again elsewhere (and resumes); after this
-                    # many deaths it is reported as failed.
-                    "distributed.scheduler.allowed-failures": 3}):
+            with (
+                warnings.catch_warnings(),
+                dask.config.set(
+                    {
+                        # Hand a job to a worker only when it has a free thread: jobs are long and
+                        # unequal, so none should wait in a busy worker's queue.
+                        "distributed.scheduler.worker-saturation": 1.0,
+                        # A job whose worker dies is run again elsewhere (and resumes); after this
+                        # many deaths it is reported as failed.
+                        "distributed.scheduler.allowed-failures": 3,
+                    }
+                ),
+            ):
                 warnings.simplefilter("ignore", UserWarning)  # "port 8787 is already in use"
                 return distributed.LocalCluster(
-                    n_workers=n_workers, threads_per_worker=threads_per_worker, processes=True,
-                    silence_logs=logging.CRITICAL, dashboard_address="127.0.0.1:8787")
+                    n_workers=n_workers,
+                    threads_per_worker=threads_per_worker,
+                    processes=True,
+                    silence_logs=logging.CRITICAL,
+                    dashboard_address="127.0.0.1:8787",
+                )
         except (RuntimeError, OSError, TimeoutError) as exc:
             # Dask wraps the cause ("Nanny failed to start."): the innermost says what happened.
             reason = one_line(exc.__cause__ or exc)
@@ -107,19 +126,25 @@ def _start_local_cluster(distributed, dask, n_workers: int, threads_per_worker: 
                 raise ClusterStartFailed(
                     f"the local Dask cluster did not start ({reason}; tried {attempt} times): "
                     f"check the machine's memory and process limits, use fewer --workers, or "
-                    f"--workers 0 (a plain loop in this process)") from None
+                    f"--workers 0 (a plain loop in this process)"
+                ) from None
             if log is not None:
-                log(f"warning: the local Dask cluster did not start ({reason}); starting it "
-                    f"again")
+                log(f"warning: the local Dask cluster did not start ({reason}); starting it again")
             attempt += 1
 
 
 class _Engine:
     """A Dask client on the local cluster it started, or on an existing scheduler."""
 
-    def __init__(self, *, scheduler: str | None, workers: int | None,
-                 threads_per_worker: int | None, variant: str,
-                 log: Callable[[str], None] | None = None):
+    def __init__(
+        self,
+        *,
+        scheduler: str | None,
+        workers: int | None,
+        threads_per_worker: int | None,
+        variant: str,
+        log: Callable[[str], None] | None = None,
+    ):
         distributed = _import_distributed()
         import dask
 
@@ -129,15 +154,18 @@ class _Engine:
             try:
                 self.client = distributed.Client(scheduler, timeout=10, set_as_default=False)
             except (OSError, TimeoutError) as exc:
-                raise ConnectionError(f"cannot reach the Dask scheduler at {scheduler}: "
-                                      f"{one_line(exc)}") from None
+                raise ConnectionError(
+                    f"cannot reach the Dask scheduler at {scheduler}: {one_line(exc)}"
+                ) from None
             try:
                 self.client.wait_for_workers(1, timeout=WORKER_WAIT_S)
             except (TimeoutError, OSError):
                 self.client.close()
-                raise ConnectionError(f"the Dask scheduler at {scheduler} has no workers "
-                                      f"(waited {WORKER_WAIT_S:g} s): start some with "
-                                      f"'dask worker {scheduler}'") from None
+                raise ConnectionError(
+                    f"the Dask scheduler at {scheduler} has no workers "
+                    f"(waited {WORKER_WAIT_S:g} s): start some with "
+                    f"'dask worker {scheduler}'"
+                ) from None
             self.address = scheduler
             self.threads_per_worker = None
         else:
@@ -152,7 +180,8 @@ class _Engine:
             self.client.register_plugin(plugin, name="progressive-batch-setup")
             self.dashboard_link = self._dashboard()
             self.dashboard_has_bokeh = bool(
-                self.dashboard_link and self.client.run_on_scheduler(_has_bokeh))
+                self.dashboard_link and self.client.run_on_scheduler(_has_bokeh)
+            )
         except BaseException:  # any failure, Ctrl-C included: close what started, then re-raise
             self.close()
             raise
@@ -196,15 +225,23 @@ class _Engine:
                 pass
 
 
-
 # --------------------------------------------------------------------------------------------
 # Any callable on the same engine (the benchmarks)
 # --------------------------------------------------------------------------------------------
 
-def map_jobs(func: Callable, items: Iterable, *, scheduler: str | None = None,
-             workers: int | None = None, threads_per_worker: int | None = None,
-             retries: int = 0, progress: bool = True, desc: str = "jobs",
-             variant: str = "auto") -> list:
+
+def map_jobs(
+    func: Callable,
+    items: Iterable,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    threads_per_worker: int | None = None,
+    retries: int = 0,
+    progress: bool = True,
+    desc: str = "jobs",
+    variant: str = "auto",
+) -> list:
     """``[func(item) for item in items]`` on the batch engine, in the order of ``items``.
 
     ``func`` and the items must be picklable (a module-level function of an importable module).
@@ -236,13 +273,21 @@ def map_jobs(func: Callable, items: Iterable, *, scheduler: str | None = None,
             return out
         if not items:
             return []
-        engine = _Engine(scheduler=scheduler, workers=workers,
-                         threads_per_worker=threads_per_worker, variant=variant)
+        engine = _Engine(
+            scheduler=scheduler,
+            workers=workers,
+            threads_per_worker=threads_per_worker,
+            variant=variant,
+        )
         try:
             tag = uuid.uuid4().hex[:12]
-            futures = engine.client.map(func, items, retries=retries, pure=False,
-                                        key=[f"progressive-map-{tag}-{i}"
-                                             for i in range(len(items))])
+            futures = engine.client.map(
+                func,
+                items,
+                retries=retries,
+                pure=False,
+                key=[f"progressive-map-{tag}-{i}" for i in range(len(items))],
+            )
             left = set(futures)
             while left:
                 ready = [f for f in left if f.done()]

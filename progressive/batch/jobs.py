@@ -12,23 +12,37 @@ import hashlib
 import itertools
 import json
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from metric_core import closest_name
 
 from .. import settings as settings_mod
 from .pattern import output_path
 
-_GROUP_KEYS = ("scenes", "scene", "presets", "preset", "thresholds", "threshold", "seeds",
-               "seed", "defines", "config", "output", "sensor")
+_GROUP_KEYS = (
+    "scenes",
+    "scene",
+    "presets",
+    "preset",
+    "thresholds",
+    "threshold",
+    "seeds",
+    "seed",
+    "defines",
+    "config",
+    "output",
+    "sensor",
+)
 _TOP_KEYS = _GROUP_KEYS + ("job", "variant", "retries", "summary")
 #: Settings fields that may be given in a job file (``preset`` and ``threshold`` are job keys).
-_SETTINGS_KEYS = tuple(f.name for f in dataclasses.fields(settings_mod.Settings)
-                       if f.name not in ("preset", "threshold"))
-
-
+_SETTINGS_KEYS = tuple(
+    f.name
+    for f in dataclasses.fields(settings_mod.Settings)
+    if f.name not in ("preset", "threshold")
+)
 
 
 @dataclass(frozen=True)
@@ -81,8 +95,7 @@ class Job:
 
     def settings(self) -> settings_mod.Settings:
         """The requested settings (before the sensor's field of view is filled in)."""
-        return settings_mod.resolve(preset=self.preset, config=self.config,
-                                    **dict(self.overrides))
+        return settings_mod.resolve(preset=self.preset, config=self.config, **dict(self.overrides))
 
     def settings_hash(self) -> str:
         """What decides the finished image: settings, scene file and defines, seed, sensor.
@@ -92,23 +105,37 @@ class Job:
         """
         from ..api import scene_key
 
-        data = {"settings": self.settings().output_items(),
-                "scene": scene_key(self.scene, dict(self.defines)), "seed": int(self.seed),
-                "sensor": int(self.sensor), "variant": self.variant}
+        data = {
+            "settings": self.settings().output_items(),
+            "scene": scene_key(self.scene, dict(self.defines)),
+            "seed": int(self.seed),
+            "sensor": int(self.sensor),
+            "variant": self.variant,
+        }
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "scene": self.scene, "output": self.output,
-                "preset": self.preset, "config": self.config, "seed": self.seed,
-                "defines": dict(self.defines), "overrides": dict(self.overrides),
-                "sensor": self.sensor, "variant": self.variant}
+        return {
+            "name": self.name,
+            "scene": self.scene,
+            "output": self.output,
+            "preset": self.preset,
+            "config": self.config,
+            "seed": self.seed,
+            "defines": dict(self.defines),
+            "overrides": dict(self.overrides),
+            "sensor": self.sensor,
+            "variant": self.variant,
+        }
 
 
 def _check_known(values: Mapping, valid: Sequence[str], source: str) -> None:
     for key in values:
         if key not in valid:
-            raise ValueError(f"{source}: unknown key '{key}'{closest_name(key, valid)} (valid: "
-                             f"{', '.join(valid)})")
+            raise ValueError(
+                f"{source}: unknown key '{key}'{closest_name(key, valid)} (valid: "
+                f"{', '.join(valid)})"
+            )
 
 
 def _as_list(value, key: str, kinds: tuple, source: str) -> list:
@@ -127,12 +154,15 @@ def _define_value(v, key: str, source: str) -> list[str]:
     if isinstance(v, dict):
         unknown = set(v) - {"start", "stop", "step"}
         if unknown or "stop" not in v:
-            raise ValueError(f"{source}: define '{key}' must be a value, a list, or "
-                             f"{{start = A, stop = B, step = C}} (stop required)")
+            raise ValueError(
+                f"{source}: define '{key}' must be a value, a list, or "
+                f"{{start = A, stop = B, step = C}} (stop required)"
+            )
         parts = [v.get("start", 0), v["stop"], v.get("step", 1)]
         if any(isinstance(p, bool) or not isinstance(p, int) for p in parts) or parts[2] == 0:
-            raise ValueError(f"{source}: define '{key}': start, stop and step must be integers "
-                             f"(step not 0)")
+            raise ValueError(
+                f"{source}: define '{key}': start, stop and step must be integers (step not 0)"
+            )
         out = [str(i) for i in range(*parts)]
         if not out:
             raise ValueError(f"{source}: define '{key}': the range {parts} is empty")
@@ -156,8 +186,10 @@ def _define_sets(value, source: str) -> list[tuple]:
     out = []
     for table in tables:
         if not isinstance(table, dict):
-            raise ValueError(f"{source}: 'defines' must be a table (key = value) or a list of "
-                             f"tables, got {table!r}")
+            raise ValueError(
+                f"{source}: 'defines' must be a table (key = value) or a list of "
+                f"tables, got {table!r}"
+            )
         keys = list(table)
         for key in keys:
             if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
@@ -178,16 +210,17 @@ def _scene_paths(patterns: list[str], base: Path, source: str) -> list[Path]:
         p = Path(pattern).expanduser()
         full = p if p.is_absolute() else base / p
         if any(ch in pattern for ch in "*?["):
-            matches = sorted(Path(m) for m in globmod.glob(str(full), recursive=True)
-                             if Path(m).is_file())
+            matches = sorted(
+                Path(m) for m in globmod.glob(str(full), recursive=True) if Path(m).is_file()
+            )
             if not matches:
-                raise ValueError(f"{source}: scene glob '{pattern}' matches no file "
-                                 f"(relative to {base})")
+                raise ValueError(
+                    f"{source}: scene glob '{pattern}' matches no file (relative to {base})"
+                )
             out.extend(matches)
         else:
             if not full.exists():
-                raise FileNotFoundError(f"{source}: scene not found: {pattern} "
-                                        f"(looked at {full})")
+                raise FileNotFoundError(f"{source}: scene not found: {pattern} (looked at {full})")
             if not full.is_file():
                 raise ValueError(f"{source}: scene is not a file: {full}")
             out.append(full)
@@ -195,8 +228,13 @@ def _scene_paths(patterns: list[str], base: Path, source: str) -> list[Path]:
 
 
 def _default_output(*, thresholds: bool, defines: bool) -> str:
-    return ("out/{scene}" + ("/{defines}" if defines else "") + "/{preset}"
-            + ("-t{threshold}" if thresholds else "") + "-seed{seed}.exr")
+    return (
+        "out/{scene}"
+        + ("/{defines}" if defines else "")
+        + "/{preset}"
+        + ("-t{threshold}" if thresholds else "")
+        + "-seed{seed}.exr"
+    )
 
 
 def _pick(group: dict, plural: str, singular: str, source: str):
@@ -205,8 +243,9 @@ def _pick(group: dict, plural: str, singular: str, source: str):
     return group.get(plural, group.get(singular))
 
 
-def expand_jobs(spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
-                variant: str = "auto") -> list[Job]:
+def expand_jobs(
+    spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs", variant: str = "auto"
+) -> list[Job]:
     """Expand one job group into jobs: scenes x presets x thresholds x seeds x defines.
 
     Parameters
@@ -238,7 +277,7 @@ def expand_jobs(spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
     _check_known(group, _GROUP_KEYS + _SETTINGS_KEYS, source)
     scenes = _pick(group, "scenes", "scene", source)
     if scenes is None:
-        raise ValueError(f"{source}: no scenes: give scenes = [\"path/or/*.xml\", ...]")
+        raise ValueError(f'{source}: no scenes: give scenes = ["path/or/*.xml", ...]')
     scene_paths = _scene_paths(_as_list(scenes, "scenes", (str,), source), base, source)
     presets = _pick(group, "presets", "preset", source)
     thresholds = _pick(group, "thresholds", "threshold", source)
@@ -248,26 +287,35 @@ def expand_jobs(spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
         if not isinstance(config, str):
             raise ValueError(f"{source}: 'config' must be a path string, got {config!r}")
         config_path = Path(config).expanduser()
-        config = str((config_path if config_path.is_absolute() else base / config_path)
-                     .resolve())
-    preset_list = _as_list(presets, "presets", (str,), source) if presets is not None else \
-        [None if config else settings_mod.DEFAULT_PRESET]
-    threshold_list = _as_list(thresholds, "thresholds", (int, float), source) \
-        if thresholds is not None else [None]
+        config = str((config_path if config_path.is_absolute() else base / config_path).resolve())
+    preset_list = (
+        _as_list(presets, "presets", (str,), source)
+        if presets is not None
+        else [None if config else settings_mod.DEFAULT_PRESET]
+    )
+    threshold_list = (
+        _as_list(thresholds, "thresholds", (int, float), source)
+        if thresholds is not None
+        else [None]
+    )
     seed_list = _as_list(seeds, "seeds", (int,), source) if seeds is not None else [0]
     define_sets = _define_sets(group.get("defines"), source)
     sensor = group.get("sensor", 0)
     if isinstance(sensor, bool) or not isinstance(sensor, int) or sensor < 0:
         raise ValueError(f"{source}: 'sensor' must be an integer >= 0, got {sensor!r}")
     settings_over = {k: v for k, v in group.items() if k in _SETTINGS_KEYS}
-    pattern = group["output"] if "output" in group else _default_output(
-        thresholds=thresholds is not None, defines=any(define_sets))
+    pattern = (
+        group["output"]
+        if "output" in group
+        else _default_output(thresholds=thresholds is not None, defines=any(define_sets))
+    )
     if not isinstance(pattern, str):
         raise ValueError(f"{source}: 'output' must be a string pattern, got {pattern!r}")
 
     jobs = []
     for scene, defines, preset, threshold, seed in itertools.product(
-            scene_paths, define_sets, preset_list, threshold_list, seed_list):
+        scene_paths, define_sets, preset_list, threshold_list, seed_list
+    ):
         overrides = dict(settings_over)
         if threshold is not None:
             overrides["threshold"] = float(threshold)
@@ -276,19 +324,37 @@ def expand_jobs(spec: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
         except ValueError as exc:
             raise ValueError(f"{source}: {str(exc).splitlines()[0]}") from None
         label = preset if preset is not None else Path(config).stem
-        values = {"scene": scene.stem, "scene_dir": scene.parent.name, "preset": label,
-                  "threshold": f"{s.threshold:g}", "seed": seed, "defines": _defines_tag(defines),
-                  "sensor": sensor, "index": len(jobs), **dict(defines)}
+        values = {
+            "scene": scene.stem,
+            "scene_dir": scene.parent.name,
+            "preset": label,
+            "threshold": f"{s.threshold:g}",
+            "seed": seed,
+            "defines": _defines_tag(defines),
+            "sensor": sensor,
+            "index": len(jobs),
+            **dict(defines),
+        }
         out = output_path(pattern, values, base=base, source=source).resolve()
         name = str(out.with_suffix(""))
         for root in (base.resolve(), Path.cwd().resolve()):
             if out.is_relative_to(root):
                 name = str(out.relative_to(root).with_suffix(""))
                 break
-        jobs.append(Job(name=name, scene=str(scene), output=str(out), preset=preset,
-                        config=config, seed=int(seed), defines=tuple(defines),
-                        overrides=tuple(sorted(overrides.items())), sensor=int(sensor),
-                        variant=variant))
+        jobs.append(
+            Job(
+                name=name,
+                scene=str(scene),
+                output=str(out),
+                preset=preset,
+                config=config,
+                seed=int(seed),
+                defines=tuple(defines),
+                overrides=tuple(sorted(overrides.items())),
+                sensor=int(sensor),
+                variant=variant,
+            )
+        )
     return jobs
 
 
@@ -296,14 +362,21 @@ def _check_unique(jobs: list[Job], source: str) -> None:
     seen: dict[str, Job] = {}
     for job in jobs:
         if job.output in seen:
-            raise ValueError(f"{source}: two jobs write {job.output}: add {{preset}}, "
-                             f"{{threshold}}, {{seed}}, {{defines}}, {{scene_dir}} or {{index}} "
-                             f"to the output pattern")
+            raise ValueError(
+                f"{source}: two jobs write {job.output}: add {{preset}}, "
+                f"{{threshold}}, {{seed}}, {{defines}}, {{scene_dir}} or {{index}} "
+                f"to the output pattern"
+            )
         seen[job.output] = job
 
 
-def parse_job_file(data: Mapping[str, Any], *, base_dir=".", source: str = "jobs",
-                   overrides: Mapping[str, Any] | None = None) -> tuple[list[Job], dict]:
+def parse_job_file(
+    data: Mapping[str, Any],
+    *,
+    base_dir=".",
+    source: str = "jobs",
+    overrides: Mapping[str, Any] | None = None,
+) -> tuple[list[Job], dict]:
     """Jobs and run options (``variant``, ``retries``, ``summary``) of a parsed job file.
 
     The top-level keys are the defaults of every ``[[job]]`` table; with no ``[[job]]``, the top
@@ -327,8 +400,10 @@ def parse_job_file(data: Mapping[str, Any], *, base_dir=".", source: str = "jobs
         if not isinstance(summary, str):
             raise ValueError(f"{source}: 'summary' must be a path string, got {summary!r}")
         if not summary.strip():
-            raise ValueError(f"{source}: the summary's path is empty: give a file name such as "
-                             f"out/batch.json, or leave it out for batch.json beside the outputs")
+            raise ValueError(
+                f"{source}: the summary's path is empty: give a file name such as "
+                f"out/batch.json, or leave it out for batch.json beside the outputs"
+            )
         p = Path(summary).expanduser()
         options["summary"] = str(p if p.is_absolute() else Path(base_dir) / p)
     groups = data.pop("job", None)
@@ -342,16 +417,24 @@ def parse_job_file(data: Mapping[str, Any], *, base_dir=".", source: str = "jobs
     for i, group in enumerate(groups):
         where = source if len(groups) == 1 and not group else f"{source} [[job]] #{i + 1}"
         merged = {**data, **group}
-        for plural, singular in (("scenes", "scene"), ("presets", "preset"),
-                                 ("thresholds", "threshold"), ("seeds", "seed")):
+        for plural, singular in (
+            ("scenes", "scene"),
+            ("presets", "preset"),
+            ("thresholds", "threshold"),
+            ("seeds", "seed"),
+        ):
             # A group's own key replaces the top level's, in either spelling.
             if plural in group or singular in group:
                 merged.pop(singular if plural in group else plural, None)
         for key, value in (overrides or {}).items():
             if value is None:
                 continue
-            for alias in {"presets": ["preset"], "thresholds": ["threshold"],
-                          "seeds": ["seed"], "scenes": ["scene"]}.get(key, []):
+            for alias in {
+                "presets": ["preset"],
+                "thresholds": ["threshold"],
+                "seeds": ["seed"],
+                "scenes": ["scene"],
+            }.get(key, []):
                 merged.pop(alias, None)
             merged[key] = value
         jobs.extend(expand_jobs(merged, base_dir=base_dir, source=where, variant=variant))
@@ -378,17 +461,31 @@ def load_job_file(path, *, overrides: Mapping[str, Any] | None = None) -> tuple[
     """:func:`load_jobs` and the file's run options (``variant``, ``retries``, ``summary``)."""
     path = Path(path)
     data = settings_mod.read_toml(path, kind="job file")
-    return parse_job_file(data, base_dir=path.resolve().parent, source=str(path),
-                          overrides=overrides)
+    return parse_job_file(
+        data, base_dir=path.resolve().parent, source=str(path), overrides=overrides
+    )
 
 
-def jobs_from_scenes(scenes: Iterable[str], *, presets=None, thresholds=None, seeds=None,
-                     defines: Mapping[str, str] | None = None, output: str | None = None,
-                     variant: str = "auto", base_dir=".", **settings) -> list[Job]:
+def jobs_from_scenes(
+    scenes: Iterable[str],
+    *,
+    presets=None,
+    thresholds=None,
+    seeds=None,
+    defines: Mapping[str, str] | None = None,
+    output: str | None = None,
+    variant: str = "auto",
+    base_dir=".",
+    **settings,
+) -> list[Job]:
     """Jobs for a plain list of scene paths or globs (the command line without a job file)."""
     spec: dict[str, Any] = {"scenes": list(scenes)}
-    for key, value in (("presets", presets), ("thresholds", thresholds), ("seeds", seeds),
-                       ("output", output)):
+    for key, value in (
+        ("presets", presets),
+        ("thresholds", thresholds),
+        ("seeds", seeds),
+        ("output", output),
+    ):
         if value is not None:
             spec[key] = value
     if defines:
@@ -399,4 +496,3 @@ def jobs_from_scenes(scenes: Iterable[str], *, presets=None, thresholds=None, se
     jobs = expand_jobs(spec, base_dir=base_dir, source="arguments", variant=variant)
     _check_unique(jobs, "arguments")
     return jobs
-

@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 from metric_core import closest_name
 
 #: The placeholders every job has (a ``-D`` name is one too).
-PLACEHOLDERS = ("scene", "scene_dir", "preset", "threshold", "seed", "defines", "sensor",
-                "index")
+PLACEHOLDERS = ("scene", "scene_dir", "preset", "threshold", "seed", "defines", "sensor", "index")
 
 #: Widest field and most digits after the point a spec may ask for: enough for any name and
 #: number in a file name, and no way to make a line of a hundred thousand characters.
@@ -32,8 +31,10 @@ MAX_PRECISION = 12
 _FIELD = re.compile(r"\{([^{}]*)\}")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 # [[fill]align][sign][z][#][0][width][grouping][.precision][type] (Python's format mini-language)
-_SPEC = re.compile(r"(?:[^{}]?[<>^=])?[+\- ]?z?#?0?(?P<width>\d+)?[,_]?"
-                   r"(?:\.(?P<precision>\d+))?[bcdeEfFgGnosxX%]?")
+_SPEC = re.compile(
+    r"(?:[^{}]?[<>^=])?[+\- ]?z?#?0?(?P<width>\d+)?[,_]?"
+    r"(?:\.(?P<precision>\d+))?[bcdeEfFgGnosxX%]?"
+)
 
 
 class _PatternError(ValueError):
@@ -52,23 +53,31 @@ def _field(inner: str, values: Mapping, pattern: str, source: str) -> str:
         raise _PatternError(
             f"{source}: output pattern '{pattern}' has the field '{{{inner}}}': a field is a "
             f"placeholder name ({', '.join(valid)}) with an optional format spec such as "
-            f"{{seed:03d}}, nothing else (no attributes, items or conversions)")
+            f"{{seed:03d}}, nothing else (no attributes, items or conversions)"
+        )
     if name not in values:
         raise _PatternError(
             f"{source}: output pattern '{pattern}' has unknown placeholder '{{{name}}}'"
-            f"{closest_name(name, valid)} (valid: {', '.join(valid)})")
+            f"{closest_name(name, valid)} (valid: {', '.join(valid)})"
+        )
     match = _SPEC.fullmatch(spec)
-    if match is None or int(match["width"] or 0) > MAX_WIDTH \
-            or int(match["precision"] or 0) > MAX_PRECISION:
+    if (
+        match is None
+        or int(match["width"] or 0) > MAX_WIDTH
+        or int(match["precision"] or 0) > MAX_PRECISION
+    ):
         raise _PatternError(
             f"{source}: output pattern '{pattern}': '{{{inner}}}' has a bad format spec "
             f"'{spec[:40]}' (e.g. {{seed:03d}}, {{threshold:.3}}; width at most {MAX_WIDTH}, "
-            f"precision at most {MAX_PRECISION})")
+            f"precision at most {MAX_PRECISION})"
+        )
     try:
         return _component(format(values[name], spec))
     except (ValueError, TypeError) as exc:
-        raise _PatternError(f"{source}: output pattern '{pattern}': '{{{inner}}}' does not "
-                            f"fit {name} = {str(values[name])[:40]!r} ({exc})") from None
+        raise _PatternError(
+            f"{source}: output pattern '{pattern}': '{{{inner}}}' does not "
+            f"fit {name} = {str(values[name])[:40]!r} ({exc})"
+        ) from None
 
 
 def named_folder(pattern: str) -> str:
@@ -88,13 +97,15 @@ def substitute(pattern: str, values: Mapping, *, source: str) -> str:
     out = []
     pos = 0
     for match in re.finditer(r"\{\{|\}\}|\{([^{}]*)\}|[{}]", pattern):
-        out.append(pattern[pos:match.start()])
+        out.append(pattern[pos : match.start()])
         token = match.group(0)
         if token in ("{{", "}}"):
             out.append(token[0])
         elif token in ("{", "}"):
-            raise _PatternError(f"{source}: output pattern '{pattern}' has a lone '{token}' "
-                                f"(write {token * 2} for a literal brace)")
+            raise _PatternError(
+                f"{source}: output pattern '{pattern}' has a lone '{token}' "
+                f"(write {token * 2} for a literal brace)"
+            )
         else:
             out.append(_field(match.group(1), values, pattern, source))
         pos = match.end()
@@ -109,8 +120,10 @@ def output_path(pattern: str, values: Mapping, *, base: Path, source: str) -> Pa
     would move the output out of the folder the pattern names (a ``..`` made by a value).
     """
     if not pattern.strip():
-        raise ValueError(f"{source}: the output pattern is empty: give one such as "
-                         f"'out/{{scene}}-{{seed}}.exr', or leave it out for the default")
+        raise ValueError(
+            f"{source}: the output pattern is empty: give one such as "
+            f"'out/{{scene}}-{{seed}}.exr', or leave it out for the default"
+        )
     text = substitute(pattern, values, source=source)
     if not text.lower().endswith(".exr"):
         raise ValueError(f"{source}: output pattern '{pattern}' must end in .exr")
@@ -122,7 +135,9 @@ def output_path(pattern: str, values: Mapping, *, base: Path, source: str) -> Pa
     out = Path(os.path.normpath(base / text))
     root = Path(os.path.normpath(base / folder))
     if not out.is_relative_to(root) or out == root:
-        raise ValueError(f"{source}: output pattern '{pattern}' gives {text}, outside the folder "
-                         f"it names ({root}): a value made of dots ('..') would move it there; "
-                         f"rename the value or put the field inside a file name")
+        raise ValueError(
+            f"{source}: output pattern '{pattern}' gives {text}, outside the folder "
+            f"it names ({root}): a value made of dots ('..') would move it there; "
+            f"rename the value or put the field inside a file name"
+        )
     return out

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 from ..outputs import write_json
 from .jobs import Job
@@ -50,7 +50,7 @@ class JobResult:
     defines: dict = field(default_factory=dict)
 
     @classmethod
-    def from_record(cls, record: dict, **extra) -> "JobResult":
+    def from_record(cls, record: dict, **extra) -> JobResult:
         names = {f.name for f in dataclasses.fields(cls)}
         values = {k: v for k, v in {**record, **extra}.items() if k in names}
         return cls(**values)
@@ -93,16 +93,22 @@ class BatchResult:
         return all(j.status in ("done", "skipped") for j in self.jobs)
 
     def counts(self) -> dict:
-        return {s: self.count(s) for s in ("done", "skipped", "failed", "interrupted",
-                                            "cancelled")}
+        return {s: self.count(s) for s in ("done", "skipped", "failed", "interrupted", "cancelled")}
 
     def as_dict(self) -> dict:
-        return {"wall_s": self.wall_s, "startup_s": self.startup_s, "engine": self.engine,
-                "scheduler": self.scheduler, "n_workers": self.n_workers,
-                "threads_per_worker": self.threads_per_worker,
-                "dashboard_link": self.dashboard_link, "interrupted": self.interrupted,
-                "retries": self.retries, "counts": self.counts(),
-                "jobs": [j.as_dict() for j in self.jobs]}
+        return {
+            "wall_s": self.wall_s,
+            "startup_s": self.startup_s,
+            "engine": self.engine,
+            "scheduler": self.scheduler,
+            "n_workers": self.n_workers,
+            "threads_per_worker": self.threads_per_worker,
+            "dashboard_link": self.dashboard_link,
+            "interrupted": self.interrupted,
+            "retries": self.retries,
+            "counts": self.counts(),
+            "jobs": [j.as_dict() for j in self.jobs],
+        }
 
 
 def _summary_path(jobs: Sequence[Job], summary_path) -> Path | None:
@@ -110,8 +116,10 @@ def _summary_path(jobs: Sequence[Job], summary_path) -> Path | None:
         if not isinstance(summary_path, (str, os.PathLike)):
             raise TypeError(f"summary_path must be a path, got {summary_path!r}")
         if not str(summary_path).strip():
-            raise ValueError("the summary's path is empty: give a file name such as "
-                             "out/batch.json, or leave it out for batch.json beside the outputs")
+            raise ValueError(
+                "the summary's path is empty: give a file name such as "
+                "out/batch.json, or leave it out for batch.json beside the outputs"
+            )
         return Path(summary_path)
     if not jobs:
         return None
@@ -124,5 +132,3 @@ def _write_summary(path: Path | None, result: BatchResult, extra: dict) -> None:
         return
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json(path, {**result.as_dict(), **extra})
-
-

@@ -5,19 +5,26 @@ from __future__ import annotations
 import functools
 import os
 import sys
-from pathlib import Path
 import threading
 import time
 import uuid
-from typing import Callable
+from collections.abc import Callable
+from pathlib import Path
 
 from ..errors import USER_ERRORS, one_line
 from ..interrupts import check_event
 from .engine import _check_engine_options, _Engine
 from .jobs import Job, _check_unique, load_job_file
 from .results import DEFAULT_RETRIES, BatchResult, JobResult, _summary_path, _write_summary
-from .worker import (_forget_batch, _job_task, _plugin_class, _record, _stop_batch,
-                     finished_record, run_job)
+from .worker import (
+    _forget_batch,
+    _job_task,
+    _plugin_class,
+    _record,
+    _stop_batch,
+    finished_record,
+    run_job,
+)
 
 #: Seconds between plain progress lines when stderr is not a terminal.
 PLAIN_LINE_INTERVAL_S = 5.0
@@ -45,8 +52,9 @@ class _Tracker:
             from tqdm.auto import tqdm
 
             # Jobs skipped before the start count as done at once, not in the rate (ETA).
-            self.bar = tqdm(total=total, initial=initial, desc="batch", unit="job",
-                            dynamic_ncols=True)
+            self.bar = tqdm(
+                total=total, initial=initial, desc="batch", unit="job", dynamic_ncols=True
+            )
             self.counts["skipped"] = initial
             self.refresh()
 
@@ -93,8 +101,10 @@ class _Tracker:
     def _counts_text(self) -> str:
         with self.lock:
             c = self.counts
-            return (f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
-                    f"failed {c['failed']}")
+            return (
+                f"done {c['done']}, skipped {c['skipped']}, running {len(self.running)}, "
+                f"failed {c['failed']}"
+            )
 
     def _plain_line(self, *, final: bool) -> None:
         now = time.monotonic()
@@ -124,20 +134,35 @@ def _stderr_log(text: str) -> None:
 
 
 def _skipped_record(job: Job, rec: dict) -> dict:
-    return _record(job, "skipped", spp=rec.get("spp"), stop_reason=rec.get("stop_reason"),
-                   estimated_error=rec.get("estimated_error"), render_wall_s=rec.get("wall_s"),
-                   job_s=0.0, settings_hash=rec.get("settings_hash"),
-                   resumed_from_spp=rec.get("resumed_from_spp", 0), worker=rec.get("worker"))
+    return _record(
+        job,
+        "skipped",
+        spp=rec.get("spp"),
+        stop_reason=rec.get("stop_reason"),
+        estimated_error=rec.get("estimated_error"),
+        render_wall_s=rec.get("wall_s"),
+        job_s=0.0,
+        settings_hash=rec.get("settings_hash"),
+        resumed_from_spp=rec.get("resumed_from_spp", 0),
+        worker=rec.get("worker"),
+    )
 
 
-def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
-              threads_per_worker: int | None = None, retries: int | None = None,
-              summary_path=None, progress: bool = True,
-              log: Callable[[str], None] | None = None,
-              on_start: Callable[[dict], None] | None = None,
-              on_event: Callable[[dict], None] | None = None,
-              stop_event: threading.Event | None = None,
-              abandon_event: threading.Event | None = None) -> BatchResult:
+def run_batch(
+    jobs,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    threads_per_worker: int | None = None,
+    retries: int | None = None,
+    summary_path=None,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+    on_start: Callable[[dict], None] | None = None,
+    on_event: Callable[[dict], None] | None = None,
+    stop_event: threading.Event | None = None,
+    abandon_event: threading.Event | None = None,
+) -> BatchResult:
     """Render every job on Dask, skipping finished ones; returns how each ended.
 
     Parameters
@@ -195,27 +220,40 @@ def run_batch(jobs, *, scheduler: str | None = None, workers: int | None = None,
     _check_engine_options(scheduler, workers, threads_per_worker)
     check_event(stop_event, name="stop_event")
     check_event(abandon_event, name="abandon_event")
-    summary = _summary_path(jobs, summary_path if summary_path is not None
-                            else options.get("summary"))
+    summary = _summary_path(
+        jobs, summary_path if summary_path is not None else options.get("summary")
+    )
     _check_before_start(jobs, summary)
     if log is None and progress:
         log = _stderr_log
     t_start = time.perf_counter()
     started_at = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    batch = _BatchRun(jobs, retries=retries, progress=progress, log=log, on_event=on_event,
-                      stop_event=stop_event, abandon_event=abandon_event,
-                      threads_per_worker=threads_per_worker)
+    batch = _BatchRun(
+        jobs,
+        retries=retries,
+        progress=progress,
+        log=log,
+        on_event=on_event,
+        stop_event=stop_event,
+        abandon_event=abandon_event,
+        threads_per_worker=threads_per_worker,
+    )
     try:
         if batch.todo and workers == 0:
             batch.run_in_process()
         elif batch.todo:
-            batch.run_on_engine(scheduler=scheduler, workers=workers,
-                                threads_per_worker=threads_per_worker, on_start=on_start)
+            batch.run_on_engine(
+                scheduler=scheduler,
+                workers=workers,
+                threads_per_worker=threads_per_worker,
+                on_start=on_start,
+            )
     finally:
         batch.close()
     result = batch.result(wall_s=time.perf_counter() - t_start, summary=summary)
-    _write_summary(summary, result, {"started": started_at,
-                                     "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+    _write_summary(
+        summary, result, {"started": started_at, "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    )
     return result
 
 
@@ -264,9 +302,18 @@ class _BatchRun:
     """One batch's state: the records of the jobs that ended, attempts, errors, the tracker;
     and the two ways to run the rest (in this process, or on a Dask engine)."""
 
-    def __init__(self, jobs: list[Job], *, retries: int, progress: bool, log, on_event,
-                 stop_event: threading.Event | None, abandon_event: threading.Event | None,
-                 threads_per_worker: int | None):
+    def __init__(
+        self,
+        jobs: list[Job],
+        *,
+        retries: int,
+        progress: bool,
+        log,
+        on_event,
+        stop_event: threading.Event | None,
+        abandon_event: threading.Event | None,
+        threads_per_worker: int | None,
+    ):
         self.jobs = jobs
         self.retries = retries
         self.stop_event = stop_event if stop_event is not None else threading.Event()
@@ -280,37 +327,57 @@ class _BatchRun:
                 self.records[job.name] = _skipped_record(job, rec)
             else:
                 self.todo.append(job)
-        self.tracker = _Tracker(len(jobs), progress, log, initial=len(self.records),
-                                on_event=on_event)
+        self.tracker = _Tracker(
+            len(jobs), progress, log, initial=len(self.records), on_event=on_event
+        )
         self.tracker.counts["skipped"] = len(self.records)
         self.attempts: dict[str, int] = {}
         self.errors: dict[str, list] = {}
         self.interrupted = False
         self.engine: _Engine | None = None
-        self.meta = {"engine": "none", "scheduler": None, "n_workers": 0, "startup_s": 0.0,
-                     "threads_per_worker": threads_per_worker, "dashboard_link": None}
+        self.meta = {
+            "engine": "none",
+            "scheduler": None,
+            "n_workers": 0,
+            "startup_s": 0.0,
+            "threads_per_worker": threads_per_worker,
+            "dashboard_link": None,
+        }
 
     def run_in_process(self) -> None:
         self.meta.update(engine="in-process", n_workers=1, threads_per_worker=1)
         self.interrupted = _run_in_process(self)
         if self.interrupted:
-            self.tracker.message("stopped: the running job saved its last pass (a rerun "
-                                 "resumes it)")
+            self.tracker.message(
+                "stopped: the running job saved its last pass (a rerun resumes it)"
+            )
 
     def run_on_engine(self, *, scheduler, workers, threads_per_worker, on_start) -> None:
         t_engine = time.perf_counter()
-        self.engine = engine = _Engine(scheduler=scheduler, workers=workers,
-                                       threads_per_worker=threads_per_worker,
-                                       variant=self.jobs[0].variant, log=self.tracker.message)
-        self.meta.update(engine="scheduler" if scheduler else "local",
-                         startup_s=time.perf_counter() - t_engine,
-                         scheduler=engine.address, n_workers=engine.n_workers,
-                         threads_per_worker=engine.threads_per_worker,
-                         dashboard_link=engine.dashboard_link)
+        self.engine = engine = _Engine(
+            scheduler=scheduler,
+            workers=workers,
+            threads_per_worker=threads_per_worker,
+            variant=self.jobs[0].variant,
+            log=self.tracker.message,
+        )
+        self.meta.update(
+            engine="scheduler" if scheduler else "local",
+            startup_s=time.perf_counter() - t_engine,
+            scheduler=engine.address,
+            n_workers=engine.n_workers,
+            threads_per_worker=engine.threads_per_worker,
+            dashboard_link=engine.dashboard_link,
+        )
         self._announce_dashboard()
         if on_start is not None:
-            on_start({**self.meta, "dashboard_has_bokeh": engine.dashboard_has_bokeh,
-                      "worker_pids": engine.worker_pids()})
+            on_start(
+                {
+                    **self.meta,
+                    "dashboard_has_bokeh": engine.dashboard_has_bokeh,
+                    "worker_pids": engine.worker_pids(),
+                }
+            )
         self.interrupted = _DaskRun(self, engine).run()
 
     def _announce_dashboard(self) -> None:
@@ -318,8 +385,10 @@ class _BatchRun:
         if engine.dashboard_link and engine.dashboard_has_bokeh:
             message(f"Dask dashboard: {engine.dashboard_link}")
         elif engine.dashboard_link:
-            message(f"Dask dashboard: {engine.dashboard_link} (empty: bokeh>=3.1 "
-                    f"is not installed where the scheduler runs)")
+            message(
+                f"Dask dashboard: {engine.dashboard_link} (empty: bokeh>=3.1 "
+                f"is not installed where the scheduler runs)"
+            )
         else:
             message("Dask dashboard: none (the scheduler serves none)")
 
@@ -334,18 +403,28 @@ class _BatchRun:
         results = []
         for job in self.jobs:
             rec = self.records.get(job.name) or _record(job, "cancelled")
-            results.append(JobResult.from_record(
-                rec, attempts=self.attempts.get(job.name, 0),
-                starts=self.tracker.starts.get(job.name, 0),
-                errors=tuple(self.errors.get(job.name, ()))))
+            results.append(
+                JobResult.from_record(
+                    rec,
+                    attempts=self.attempts.get(job.name, 0),
+                    starts=self.tracker.starts.get(job.name, 0),
+                    errors=tuple(self.errors.get(job.name, ())),
+                )
+            )
         meta = self.meta
-        return BatchResult(jobs=tuple(results), wall_s=wall_s, engine=meta["engine"],
-                           startup_s=meta["startup_s"], scheduler=meta["scheduler"],
-                           n_workers=meta["n_workers"],
-                           threads_per_worker=meta["threads_per_worker"],
-                           dashboard_link=meta["dashboard_link"],
-                           summary_path=str(summary) if summary else None,
-                           interrupted=self.interrupted, retries=self.retries)
+        return BatchResult(
+            jobs=tuple(results),
+            wall_s=wall_s,
+            engine=meta["engine"],
+            startup_s=meta["startup_s"],
+            scheduler=meta["scheduler"],
+            n_workers=meta["n_workers"],
+            threads_per_worker=meta["threads_per_worker"],
+            dashboard_link=meta["dashboard_link"],
+            summary_path=str(summary) if summary else None,
+            interrupted=self.interrupted,
+            retries=self.retries,
+        )
 
 
 def _check_summary_path(path: Path) -> None:
@@ -353,8 +432,10 @@ def _check_summary_path(path: Path) -> None:
 
     if path.is_dir():
         raise IsADirectoryError(f"summary {path} is a folder: give a .json file name")
-    check_writable_folder(path.parent, what=f"the summary cannot be written to {path} "
-                                            f"(--summary, or summary in the job file)")
+    check_writable_folder(
+        path.parent,
+        what=f"the summary cannot be written to {path} (--summary, or summary in the job file)",
+    )
 
 
 def _deterministic(exc: BaseException) -> bool:
@@ -379,8 +460,15 @@ def _run_one_in_process(batch: _BatchRun, job: Job) -> str | None:
     tracker, records, attempts = batch.tracker, batch.records, batch.attempts
     while not batch.stop_event.is_set():
         attempts[job.name] = attempts.get(job.name, 0) + 1
-        tracker.started({"op": "start", "job": job.name, "worker": "local",
-                         "pid": os.getpid(), "attempt": attempts[job.name]})
+        tracker.started(
+            {
+                "op": "start",
+                "job": job.name,
+                "worker": "local",
+                "pid": os.getpid(),
+                "attempt": attempts[job.name],
+            }
+        )
         try:
             rec = run_job(job, attempt=attempts[job.name], stop_event=batch.stop_event)
         except KeyboardInterrupt:
@@ -393,8 +481,9 @@ def _run_one_in_process(batch: _BatchRun, job: Job) -> str | None:
             batch.errors.setdefault(job.name, []).append(one_line(exc))
             if attempts[job.name] <= batch.retries and not _deterministic(exc):
                 continue
-            records[job.name] = _record(job, "failed", error=one_line(exc), worker="local",
-                                        attempt=attempts[job.name])
+            records[job.name] = _record(
+                job, "failed", error=one_line(exc), worker="local", attempt=attempts[job.name]
+            )
             tracker.finished(job.name, "failed")
             if tracker.bar is not None:
                 tracker.message(f"failed: {job.name}: {records[job.name]['error']}")
@@ -415,7 +504,7 @@ class _DaskRun:
         self.client = engine.client
         self.batch_id = uuid.uuid4().hex[:12]
         self.topic = f"progressive-batch-{self.batch_id}"
-        self.pending: dict = {}   # future -> job
+        self.pending: dict = {}  # future -> job
         self.stopping = False
         self.stop_plugin: str | None = None
 
@@ -442,13 +531,15 @@ class _DaskRun:
     def tidy(self) -> None:
         """Tidy a scheduler that may outlive the batch; one that is gone has nothing to tidy."""
         client = self.client
-        for step in (functools.partial(client.unsubscribe_topic, self.topic),
-                     self._unregister_stop,
-                     functools.partial(client.run, _forget_batch, self.batch_id)):
+        for step in (
+            functools.partial(client.unsubscribe_topic, self.topic),
+            self._unregister_stop,
+            functools.partial(client.run, _forget_batch, self.batch_id),
+        ):
             try:
                 step()
             except Exception:  # noqa: BLE001 (a closed connection, a gone scheduler: Dask raises
-                pass           # several types, and the batch's own outcome is already decided)
+                pass  # several types, and the batch's own outcome is already decided)
 
     def _unregister_stop(self) -> None:
         if self.stop_plugin:
@@ -458,10 +549,15 @@ class _DaskRun:
         attempts = self.batch.attempts
         attempts[job.name] = attempts.get(job.name, 0) + 1
         n = attempts[job.name]
-        fut = self.client.submit(_job_task, job, batch_id=self.batch_id, attempt=n,
-                                 topic=self.topic,
-                                 key=f"progressive-batch-{self.batch_id}-{job.name}-a{n}",
-                                 pure=False)
+        fut = self.client.submit(
+            _job_task,
+            job,
+            batch_id=self.batch_id,
+            attempt=n,
+            topic=self.topic,
+            key=f"progressive-batch-{self.batch_id}-{job.name}-a{n}",
+            pure=False,
+        )
         self.pending[fut] = job
 
     def collect(self, fut) -> None:
@@ -488,8 +584,10 @@ class _DaskRun:
             exc = fut.exception()
             if isinstance(exc, KilledWorker):
                 # The scheduler already ran it on several workers, and each one died.
-                message = ("its worker died on every attempt (killed, out of memory, or a "
-                           "crash in the renderer)")
+                message = (
+                    "its worker died on every attempt (killed, out of memory, or a "
+                    "crash in the renderer)"
+                )
                 batch.attempts[job.name] = batch.retries + 1  # no more: it would kill more
             else:
                 message = one_line(exc)
@@ -499,8 +597,11 @@ class _DaskRun:
                 batch.tracker.running.discard(job.name)
             self.submit(job)
             return
-        batch.records[job.name] = {**(rec or _record(job, "failed")), "status": "failed",
-                                   "error": message}
+        batch.records[job.name] = {
+            **(rec or _record(job, "failed")),
+            "status": "failed",
+            "error": message,
+        }
         batch.tracker.finished(job.name, "failed")
         if batch.tracker.bar is not None:
             batch.tracker.message(f"failed: {job.name}: {message}")
@@ -525,14 +626,17 @@ class _DaskRun:
         batch = self.batch
         self.stopping = True
         self.stop_plugin = _broadcast_stop(self.client, self.batch_id)
-        batch.tracker.message("stopping: running jobs finish their current pass and save "
-                              "(Ctrl-C again abandons them)")
+        batch.tracker.message(
+            "stopping: running jobs finish their current pass and save (Ctrl-C again abandons them)"
+        )
         try:
             # Jobs that have not started see the flag at once and return without rendering.
             self.drain(0.1)
         except KeyboardInterrupt:
-            batch.tracker.message("abandoning the running passes (finished outputs and the "
-                                  "checkpoints of earlier passes are kept)")
+            batch.tracker.message(
+                "abandoning the running passes (finished outputs and the "
+                "checkpoints of earlier passes are kept)"
+            )
             self.client.cancel(list(self.pending))
             for job in list(self.pending.values()):
                 batch.records[job.name] = _record(job, "interrupted", error="abandoned mid-pass")

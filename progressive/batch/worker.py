@@ -9,8 +9,8 @@ import json
 import os
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from ..errors import USER_ERRORS, CheckpointError, one_line
 from .jobs import Job
@@ -44,8 +44,6 @@ def _stop_flag(batch_id: str | None) -> threading.Event:
     return _STOP_FLAGS.setdefault(batch_id, threading.Event())
 
 
-
-
 def _stop_batch(batch_id: str) -> bool:
     """Set the batch's stop flag in this worker: its running jobs stop after their pass."""
     _stop_flag(batch_id).set()
@@ -73,8 +71,16 @@ def finished_record(job: Job, settings_hash: str | None = None) -> dict | None:
 
 
 def _record(job: Job, status: str, **values) -> dict:
-    return {"name": job.name, "scene": job.scene, "output": job.output, "status": status,
-            "preset": job.preset, "seed": job.seed, "defines": dict(job.defines), **values}
+    return {
+        "name": job.name,
+        "scene": job.scene,
+        "output": job.output,
+        "status": status,
+        "preset": job.preset,
+        "seed": job.seed,
+        "defines": dict(job.defines),
+        **values,
+    }
 
 
 def _worker_identity() -> tuple[str, Callable[[str, dict], None] | None]:
@@ -87,8 +93,14 @@ def _worker_identity() -> tuple[str, Callable[[str, dict], None] | None]:
     return worker.address, worker.log_event
 
 
-def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
-            stop_event: threading.Event | None = None, topic: str | None = None) -> dict:
+def run_job(
+    job: Job,
+    *,
+    batch_id: str | None = None,
+    attempt: int = 1,
+    stop_event: threading.Event | None = None,
+    topic: str | None = None,
+) -> dict:
     """Render one job (or skip it), writing its outputs atomically; returns its record.
 
     This is what a worker runs. Skips a job whose JSON is finished under the same settings hash;
@@ -106,18 +118,34 @@ def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
     if log_event is not None and topic is not None:
         try:
             # ``t``: when the job began, on this machine's clock (after the stop check).
-            log_event(topic, {"op": "start", "job": job.name, "worker": worker,
-                              "pid": os.getpid(), "attempt": attempt, "t": time.time()})
+            log_event(
+                topic,
+                {
+                    "op": "start",
+                    "job": job.name,
+                    "worker": worker,
+                    "pid": os.getpid(),
+                    "attempt": attempt,
+                    "t": time.time(),
+                },
+            )
         except Exception:  # visibility only: never fail a job over it
             pass
     settings_hash = job.settings_hash()
     done = finished_record(job, settings_hash)
     if done is not None:
-        return _record(job, "skipped", spp=done.get("spp"), stop_reason=done.get("stop_reason"),
-                       estimated_error=done.get("estimated_error"),
-                       render_wall_s=done.get("wall_s"), job_s=time.perf_counter() - t0,
-                       resumed_from_spp=done.get("resumed_from_spp", 0),
-                       settings_hash=settings_hash, **common)
+        return _record(
+            job,
+            "skipped",
+            spp=done.get("spp"),
+            stop_reason=done.get("stop_reason"),
+            estimated_error=done.get("estimated_error"),
+            render_wall_s=done.get("wall_s"),
+            job_s=time.perf_counter() - t0,
+            resumed_from_spp=done.get("resumed_from_spp", 0),
+            settings_hash=settings_hash,
+            **common,
+        )
     from .. import api
     from ..outputs import remove_temporaries, write_render
 
@@ -127,9 +155,19 @@ def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
     remove_temporaries(out)
     ckpt = job.checkpoint_path
     overrides = dict(job.overrides)
-    kwargs = dict(sensor=job.sensor, preset=job.preset, config=job.config, seed=job.seed,
-                  progress=False, variant=variant, defines=dict(job.defines) or None,
-                  checkpoint=ckpt, stop_event=stop, live_name=str(out), **overrides)
+    kwargs = dict(
+        sensor=job.sensor,
+        preset=job.preset,
+        config=job.config,
+        seed=job.seed,
+        progress=False,
+        variant=variant,
+        defines=dict(job.defines) or None,
+        checkpoint=ckpt,
+        stop_event=stop,
+        live_name=str(out),
+        **overrides,
+    )
     discarded = False
     try:
         result = api.render(job.scene, resume=ckpt.exists(), **kwargs)
@@ -140,16 +178,32 @@ def run_job(job: Job, *, batch_id: str | None = None, attempt: int = 1,
         # continued, and this job's outputs will replace it.
         discarded = True
         result = api.render(job.scene, resume=False, **kwargs)
-    values = dict(spp=result.spp, stop_reason=result.stop_reason,
-                  estimated_error=result.estimated_error, render_wall_s=result.wall_s,
-                  resumed_from_spp=result.resumed_from_spp, settings_hash=settings_hash,
-                  variant=result.variant, checkpoint_discarded=discarded, **common)
+    values = dict(
+        spp=result.spp,
+        stop_reason=result.stop_reason,
+        estimated_error=result.estimated_error,
+        render_wall_s=result.wall_s,
+        resumed_from_spp=result.resumed_from_spp,
+        settings_hash=settings_hash,
+        variant=result.variant,
+        checkpoint_discarded=discarded,
+        **common,
+    )
     if result.spp == 0:
-        return _record(job, "interrupted", job_s=time.perf_counter() - t0, written=False,
-                       **values)
-    write_render(out, result, {"scene": job.scene, "output": str(out), "checkpoint": str(ckpt),
-                               "settings_hash": settings_hash, "job": job.as_dict(),
-                               "worker": worker, "attempt": attempt})
+        return _record(job, "interrupted", job_s=time.perf_counter() - t0, written=False, **values)
+    write_render(
+        out,
+        result,
+        {
+            "scene": job.scene,
+            "output": str(out),
+            "checkpoint": str(ckpt),
+            "settings_hash": settings_hash,
+            "job": job.as_dict(),
+            "worker": worker,
+            "attempt": attempt,
+        },
+    )
     status = "interrupted" if result.stop_reason == "interrupted" else "done"
     return _record(job, status, job_s=time.perf_counter() - t0, written=True, **values)
 
@@ -160,10 +214,15 @@ def _job_task(job: Job, **kwargs) -> dict:
         return run_job(job, **kwargs)
     except Exception as exc:
         worker, _ = _worker_identity()
-        return _record(job, "error", error=one_line(exc), worker=worker, pid=os.getpid(),
-                       attempt=kwargs.get("attempt", 1),
-                       deterministic=isinstance(exc, USER_ERRORS))
-
+        return _record(
+            job,
+            "error",
+            error=one_line(exc),
+            worker=worker,
+            pid=os.getpid(),
+            attempt=kwargs.get("attempt", 1),
+            deterministic=isinstance(exc, USER_ERRORS),
+        )
 
 
 def _worker_setup_class():
@@ -247,4 +306,3 @@ def __getattr__(name):
     if name in _PLUGIN_FACTORIES:
         return _plugin_class(name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-

@@ -13,18 +13,30 @@ import os
 import signal
 import sys
 
-# First: it reads the clock the time limit counts from (where /proc cannot say).
-from ._common import (EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, STARTED_AT,  # isort: skip
-                      _Parser, claim_process, command_guard, fail, owns_process)
 from ..errors import USER_ERRORS  # noqa: E402
 from ..interrupts import InterruptGuard  # noqa: E402
+
+# First: it reads the clock the time limit counts from (where /proc cannot say).
+from ._common import (
+    EXIT_BAD_INPUT,
+    EXIT_BROKEN_PIPE,
+    EXIT_INTERRUPTED,
+    STARTED_AT,  # isort: skip
+    _Parser,
+    claim_process,
+    command_guard,
+    fail,
+    owns_process,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     from . import batch, compare, info, render
 
-    parser = _Parser(prog="progressive",
-                     description="Perceptual progressive rendering on Mitsuba 3 (Rushmeier et al. 1995).")
+    parser = _Parser(
+        prog="progressive",
+        description="Perceptual progressive rendering on Mitsuba 3 (Rushmeier et al. 1995).",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     compare.add_compare(sub)
     render.add_render(sub)
@@ -97,5 +109,15 @@ def _silence_stdout() -> None:
         pass
 
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_BROKEN_PIPE", "EXIT_INTERRUPTED", "STARTED_AT", "build_parser",
-           "command_guard", "console_main", "fail", "main", "owns_process"]
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_BROKEN_PIPE",
+    "EXIT_INTERRUPTED",
+    "STARTED_AT",
+    "build_parser",
+    "command_guard",
+    "console_main",
+    "fail",
+    "main",
+    "owns_process",
+]

@@ -75,4 +75,3 @@ def claim_process() -> None:
     """Say that this process is the ``progressive`` command (:func:`console_main`)."""
     global _OWNS_PROCESS
     _OWNS_PROCESS = True
-

@@ -74,46 +74,77 @@ def _add_setting_flags(p) -> None:
                 groups[group] = p.add_mutually_exclusive_group()
             target = groups[group]
         if kind is bool:
-            action = target.add_argument(flag, dest=setting, action="store_true", default=None,
-                                         help="(from the settings)")
+            action = target.add_argument(
+                flag, dest=setting, action="store_true", default=None, help="(from the settings)"
+            )
         else:
-            action = target.add_argument(flag, dest=setting, type=kind, metavar=metavar,
-                                         help="(from the settings)")
+            action = target.add_argument(
+                flag, dest=setting, type=kind, metavar=metavar, help="(from the settings)"
+            )
         action.setting = setting
 
 
 def add_render(sub) -> None:
     p = sub.add_parser(
-        "render", formatter_class=_Help,
+        "render",
+        formatter_class=_Help,
         help="render a scene until the visible error is below a threshold",
         description="Render a Mitsuba scene in passes and stop when the estimated visible "
         "(CSF-filtered) error is below the threshold. With no scene, renders the built-in "
-        "Cornell box. Writes OUT.exr and OUT.json (and OUT.png with --plot).")
+        "Cornell box. Writes OUT.exr and OUT.json (and OUT.png with --plot).",
+    )
     p.add_argument("scene", nargs="?", help="scene XML file (default: the built-in Cornell box)")
-    p.add_argument("-o", "--output", metavar="OUT.exr",
-                   help="output EXR (default: the scene's name, or cornell_box.exr)")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="OUT.exr",
+        help="output EXR (default: the scene's name, or cornell_box.exr)",
+    )
     source = p.add_mutually_exclusive_group()
     source.add_argument("--preset", default=None, help="a shipped preset (default preview)")
     source.add_argument("--config", metavar="FILE", help="your own TOML settings file")
     _add_setting_flags(p)
-    p.add_argument("--aux", action="store_true",
-                   help="with --denoise, also write OUT.albedo.exr and OUT.normal.exr")
+    p.add_argument(
+        "--aux",
+        action="store_true",
+        help="with --denoise, also write OUT.albedo.exr and OUT.normal.exr",
+    )
     p.add_argument("--seed", type=int, default=0, metavar="N", help="base seed (default 0)")
-    p.add_argument("-D", dest="defines", action="append", default=[], metavar="key=value",
-                   help="scene parameter, as for the mitsuba command")
-    p.add_argument("-m", "--variant", default="auto",
-                   help="Mitsuba variant (default auto: CUDA, then LLVM, then scalar_rgb)")
+    p.add_argument(
+        "-D",
+        dest="defines",
+        action="append",
+        default=[],
+        metavar="key=value",
+        help="scene parameter, as for the mitsuba command",
+    )
+    p.add_argument(
+        "-m",
+        "--variant",
+        default="auto",
+        help="Mitsuba variant (default auto: CUDA, then LLVM, then scalar_rgb)",
+    )
     p.add_argument("--sensor", type=int, default=0, metavar="I", help="sensor index (default 0)")
-    p.add_argument("--checkpoint", action="store_true",
-                   help="write OUT.ckpt.npz after every pass")
-    p.add_argument("--resume", action="store_true",
-                   help="continue from OUT.ckpt.npz if it exists (implies --checkpoint)")
-    p.add_argument("--plot", action="store_true",
-                   help="also write OUT.png (the convergence curve), OUT.error.png (the final "
-                   "error per region) and, with --adaptive, OUT.spp.png (samples per pixel)")
-    p.add_argument("--tev", nargs="?", const=TEV_DEFAULT, metavar="HOST:PORT",
-                   help="send every pass to a running tev viewer, as the image OUT.exr with "
-                   f"its estimated error per region (default address {TEV_DEFAULT}, tev's own)")
+    p.add_argument("--checkpoint", action="store_true", help="write OUT.ckpt.npz after every pass")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from OUT.ckpt.npz if it exists (implies --checkpoint)",
+    )
+    p.add_argument(
+        "--plot",
+        action="store_true",
+        help="also write OUT.png (the convergence curve), OUT.error.png (the final "
+        "error per region) and, with --adaptive, OUT.spp.png (samples per pixel)",
+    )
+    p.add_argument(
+        "--tev",
+        nargs="?",
+        const=TEV_DEFAULT,
+        metavar="HOST:PORT",
+        help="send every pass to a running tev viewer, as the image OUT.exr with "
+        f"its estimated error per region (default address {TEV_DEFAULT}, tev's own)",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_render)
 
@@ -123,8 +154,10 @@ def _output_path(args) -> Path:
 
     if args.output is not None:
         if not args.output.strip():
-            raise ValueError("-o/--output is empty: give a file name such as out.exr, or leave "
-                             "it out for the scene's name")
+            raise ValueError(
+                "-o/--output is empty: give a file name such as out.exr, or leave "
+                "it out for the scene's name"
+            )
         out = Path(args.output)
     elif args.scene:
         out = Path(Path(args.scene).stem + ".exr")
@@ -138,8 +171,10 @@ EXIT_NOTHING_RENDERED = 1
 
 
 def _nothing_rendered_message(limit_s: float) -> str:
-    return (f"progressive render: the time limit ({limit_s:g} s, counted from the command's "
-            "start) ran out before the first pass; nothing written")
+    return (
+        f"progressive render: the time limit ({limit_s:g} s, counted from the command's "
+        "start) ran out before the first pass; nothing written"
+    )
 
 
 class _StartupDeadline:
@@ -174,8 +209,9 @@ class _StartupDeadline:
         if not self.enabled or limit_s <= 0:
             return
         self._done.clear()
-        self._timer = threading.Timer(max(0.0, self.started_at + limit_s - time.perf_counter()),
-                                      self._fire)
+        self._timer = threading.Timer(
+            max(0.0, self.started_at + limit_s - time.perf_counter()), self._fire
+        )
         self._timer.daemon = True
         self._timer.start()
 
@@ -190,11 +226,13 @@ class _StartupDeadline:
 
     def hook(self, progress):
         """A progress callable that disarms the deadline at the first pass, then forwards."""
+
         def forward(event):
             if event.spp > 0:
                 self.cancel()
             if progress is not None:
                 progress(event)
+
         return forward
 
     def cancel(self) -> None:
@@ -222,6 +260,7 @@ def _print_live_warning(original):
         from tqdm import tqdm
 
         tqdm.write(f"progressive render: warning: {message}", file=sys.stderr)
+
     return show
 
 
@@ -229,11 +268,15 @@ def _check_flags_apply(args, settings) -> None:
     """Refuse a flag that the render's settings would ignore (after the scene's own settings,
     before any pass): it would otherwise be dropped without a word."""
     if args.aux and settings.denoise == "none":
-        raise ValueError("--aux writes the denoiser's albedo and normal buffers: add --denoise "
-                         "oidn (or denoise in the settings), or drop --aux")
+        raise ValueError(
+            "--aux writes the denoiser's albedo and normal buffers: add --denoise "
+            "oidn (or denoise in the settings), or drop --aux"
+        )
     if args.tile_px is not None and not settings.adaptive:
-        raise ValueError(f"--tile {args.tile_px} sets the region size of the adaptive render: "
-                         f"add --adaptive (or adaptive = true in the settings), or drop --tile")
+        raise ValueError(
+            f"--tile {args.tile_px} sets the region size of the adaptive render: "
+            f"add --adaptive (or adaptive = true in the settings), or drop --tile"
+        )
 
 
 def cmd_render(args) -> int:
@@ -249,7 +292,9 @@ def cmd_render(args) -> int:
     preset = args.preset if args.config is None or args.preset else None
     if args.config is None and preset is None:
         preset = settings_mod.DEFAULT_PRESET
-    resolved = settings_mod.resolve(preset=preset, config=args.config, **overrides)  # fail before Mitsuba loads
+    resolved = settings_mod.resolve(
+        preset=preset, config=args.config, **overrides
+    )  # fail before Mitsuba loads
     as_int_seed(args.seed)
     # Armed before Mitsuba loads: its import and start are what can outlast a short limit. Only
     # where this process is the command (never inside a caller's process), and not on a
@@ -263,7 +308,8 @@ def cmd_render(args) -> int:
 
 
 def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
-    from .. import api, interrupts, settings as settings_mod
+    from .. import api, interrupts
+    from .. import settings as settings_mod
     from ..errors import AdjustedSetting
     from ..outputs import remove_temporaries, write_maps, write_plot, write_render
 
@@ -295,7 +341,10 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
         # The scene's own <integrator type="perceptual"> settings, under the flags.
         preset, overrides = settings_mod.with_scene_settings(
             preset=settings_mod.PRESET_NOT_GIVEN if args.preset is None else args.preset,
-            config=args.config, overrides=overrides, scene=renderer.perceptual)
+            config=args.config,
+            overrides=overrides,
+            scene=renderer.perceptual,
+        )
         resolved = settings_mod.resolve(preset=preset, config=args.config, **overrides)
         if resolved.time_limit_s != deadline.limit_s:
             deadline.arm(resolved.time_limit_s)  # the scene's own limit replaces the flags' one
@@ -306,7 +355,9 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
 
     g.on_first = lambda: print(
         "\nprogressive render: stopping after this pass and saving (press Ctrl-C again to "
-        "abandon the pass)", file=sys.stderr)
+        "abandon the pass)",
+        file=sys.stderr,
+    )
     progress = not args.quiet
     if deadline.limit_s > 0:
         from ..progress import ProgressBar
@@ -318,11 +369,20 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
             warnings.simplefilter("ignore", AdjustedSetting)
             warnings.showwarning = _print_live_warning(warnings.showwarning)
             result = api.render_renderer(
-                renderer, preset=preset, config=args.config, seed=args.seed,
-                overrides=overrides, progress=progress, stop_event=g.stop_event,
-                checkpoint=checkpoint, resume=args.resume,
-                scene_id=api.scene_key(scene_arg, defines), variant=variant, start_s=STARTED_AT,
-                live_name=str(out))
+                renderer,
+                preset=preset,
+                config=args.config,
+                seed=args.seed,
+                overrides=overrides,
+                progress=progress,
+                stop_event=g.stop_event,
+                checkpoint=checkpoint,
+                resume=args.resume,
+                scene_id=api.scene_key(scene_arg, defines),
+                variant=variant,
+                start_s=STARTED_AT,
+                live_name=str(out),
+            )
     finally:
         deadline.cancel()
     for note in result.notes:
@@ -333,13 +393,25 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
         if result.stop_reason == "time_limit":
             print(_nothing_rendered_message(result.settings.time_limit_s), file=sys.stderr)
             return EXIT_NOTHING_RENDERED
-        print("progressive render: interrupted before the first pass finished; nothing written",
-              file=sys.stderr)
+        print(
+            "progressive render: interrupted before the first pass finished; nothing written",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     with interrupts.phase("saving"):  # a further Ctrl-C now waits for the files
-        written = [str(p) for p in write_render(out, result, {
-            "scene": args.scene or "built-in cornell_box", "output": str(out),
-            "checkpoint": str(checkpoint) if checkpoint else None}, aux=args.aux)]
+        written = [
+            str(p)
+            for p in write_render(
+                out,
+                result,
+                {
+                    "scene": args.scene or "built-in cornell_box",
+                    "output": str(out),
+                    "checkpoint": str(checkpoint) if checkpoint else None,
+                },
+                aux=args.aux,
+            )
+        ]
         if args.plot:
             written.append(str(write_plot(out.with_suffix(".png"), result)))
             written += [str(p) for p in write_maps(out, result)]
@@ -353,12 +425,19 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
     # The denoised frame is held to the calibration's stricter denoised table.
     den = f", the denoised frame {unit.format(den_t)}" if unit.better(den_t, s.threshold) else ""
     if unit.higher_is_better:  # the estimate is the quality itself: "9.52 JOD estimated"
-        summary = (f"{err} estimated, target {unit.format(s.threshold, 'g')} at "
-                   f"{result.ppd:.3g} ppd, {result.stop_reason}")
+        summary = (
+            f"{err} estimated, target {unit.format(s.threshold, 'g')} at "
+            f"{result.ppd:.3g} ppd, {result.stop_reason}"
+        )
     else:
-        summary = (f"{result.stop_reason} (estimated error {err}, target {goal}"
-                   f"{unit.format(s.threshold)} {s.unit}{den} at {result.ppd:.3g} ppd)")
-    print(f"progressive render: {result.spp} spp, {summary} in {result.wall_s:.1f} s; wrote "
-          f"{', '.join(written)}", file=sys.stderr)
+        summary = (
+            f"{result.stop_reason} (estimated error {err}, target {goal}"
+            f"{unit.format(s.threshold)} {s.unit}{den} at {result.ppd:.3g} ppd)"
+        )
+    print(
+        f"progressive render: {result.spp} spp, {summary} in {result.wall_s:.1f} s; wrote "
+        f"{', '.join(written)}",
+        file=sys.stderr,
+    )
     # An acknowledged Ctrl-C exits 130 even when its pass was the last one anyway.
     return EXIT_INTERRUPTED if g.interrupted else 0

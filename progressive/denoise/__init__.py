@@ -21,8 +21,13 @@ from ._denoiser import (
     get_denoiser,
 )
 from ._judge import PLAUSIBLE_GAIN, STOP_MIN_SPP, DenoisedJudge, DenoiseRecord
+
 # The jod unit's denoised judge registers itself with the unit registry on import.
 from ._jod import PLAUSIBLE_GAIN_JOD, JodDenoisedJudge  # noqa: E402  (isort: skip)
+
+# The units' energy forms under their names here (the units own them: progressive.units).
+from ..units.relative import RelativeEnergy as SpectralUnit
+from ..units.visibility import VisibilityEnergy as VisibilityUnit
 from ._estimators import (
     ESTIMATORS,
     DenoisedError,
@@ -32,14 +37,28 @@ from ._estimators import (
     noise_error,
     sure_error,
 )
-# The units' energy forms under their names here (the units own them: progressive.units).
-from ..units.relative import RelativeEnergy as SpectralUnit
-from ..units.visibility import VisibilityEnergy as VisibilityUnit
 
 __all__ = [
-    "DENOISERS", "ESTIMATORS", "JodDenoisedJudge", "OIDN_QUALITIES", "PLAUSIBLE_GAIN",
-    "PLAUSIBLE_GAIN_JOD", "STOP_MIN_SPP", "DenoiseRecord", "DenoisedError",
-    "DenoisedJudge", "Denoiser", "DenoiserError",
-    "DenoiserUnavailable", "ErrorUnit", "OIDNDenoiser", "SpectralUnit", "VisibilityUnit", "bias_error",
-    "get_denoiser", "half_buffer_error", "noise_error", "sure_error",
+    "DENOISERS",
+    "ESTIMATORS",
+    "JodDenoisedJudge",
+    "OIDN_QUALITIES",
+    "PLAUSIBLE_GAIN",
+    "PLAUSIBLE_GAIN_JOD",
+    "STOP_MIN_SPP",
+    "DenoiseRecord",
+    "DenoisedError",
+    "DenoisedJudge",
+    "Denoiser",
+    "DenoiserError",
+    "DenoiserUnavailable",
+    "ErrorUnit",
+    "OIDNDenoiser",
+    "SpectralUnit",
+    "VisibilityUnit",
+    "bias_error",
+    "get_denoiser",
+    "half_buffer_error",
+    "noise_error",
+    "sure_error",
 ]

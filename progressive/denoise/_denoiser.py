@@ -55,8 +55,13 @@ class Denoiser(Protocol):
         """The parameters in effect, JSON-ready (recorded with every result)."""
         ...
 
-    def denoise(self, color: np.ndarray, *, albedo: np.ndarray | None = None,
-                normal: np.ndarray | None = None) -> np.ndarray:
+    def denoise(
+        self,
+        color: np.ndarray,
+        *,
+        albedo: np.ndarray | None = None,
+        normal: np.ndarray | None = None,
+    ) -> np.ndarray:
         """The denoised image, H x W x 3 float32, from linear HDR ``color`` (H x W x 3).
 
         ``albedo`` (reflectance in [0, 1]) and ``normal`` (in [-1, 1]) are optional feature
@@ -114,15 +119,21 @@ class OIDNDenoiser:
         if self.quality not in OIDN_QUALITIES:
             hint = difflib.get_close_matches(str(self.quality), OIDN_QUALITIES, n=1)
             did = f"; did you mean '{hint[0]}'?" if hint else ""
-            raise ValueError(f"unknown OIDN quality '{self.quality}'{did} "
-                             f"(valid: {', '.join(OIDN_QUALITIES)})")
-        if isinstance(self.num_threads, bool) or not isinstance(self.num_threads, int) \
-                or self.num_threads < 0:
-            raise ValueError(f"num_threads must be 0 (all cores) or a positive integer, got "
-                             f"{self.num_threads!r}")
+            raise ValueError(
+                f"unknown OIDN quality '{self.quality}'{did} (valid: {', '.join(OIDN_QUALITIES)})"
+            )
+        if (
+            isinstance(self.num_threads, bool)
+            or not isinstance(self.num_threads, int)
+            or self.num_threads < 0
+        ):
+            raise ValueError(
+                f"num_threads must be 0 (all cores) or a positive integer, got {self.num_threads!r}"
+            )
         if isinstance(self.pad_px, bool) or not isinstance(self.pad_px, int) or self.pad_px < 0:
-            raise ValueError(f"pad_px must be 0 or a positive number of pixels, got "
-                             f"{self.pad_px!r}")
+            raise ValueError(
+                f"pad_px must be 0 or a positive number of pixels, got {self.pad_px!r}"
+            )
         if not isinstance(self.clean_aux, bool):
             raise ValueError(f"clean_aux must be true or false, got {self.clean_aux!r}")
         _pyoidn()  # fail at construction, before any rendering, when the package is missing
@@ -132,10 +143,15 @@ class OIDNDenoiser:
         return _pyoidn().version.oidn_version
 
     def settings(self) -> dict:
-        return {"quality": self.quality, "hdr": True, "clean_aux": self.clean_aux,
-                "num_threads": self.num_threads, "pad_px": self.pad_px}
+        return {
+            "quality": self.quality,
+            "hdr": True,
+            "clean_aux": self.clean_aux,
+            "num_threads": self.num_threads,
+            "pad_px": self.pad_px,
+        }
 
-    def replace(self, **changes) -> "OIDNDenoiser":
+    def replace(self, **changes) -> OIDNDenoiser:
         """A copy with other settings (``quality="fast"`` for estimates); it gets its own device."""
         return dataclasses.replace(self, **changes)
 
@@ -155,13 +171,14 @@ class OIDNDenoiser:
         # Mirroring needs a pad smaller than the frame.
         p = min(self.pad_px, h - 1, w - 1)
         if p > 0:
-            images = {k: np.ascontiguousarray(np.pad(v, ((p, p), (p, p), (0, 0)),
-                                                     mode="reflect"))
-                      for k, v in images.items()}
+            images = {
+                k: np.ascontiguousarray(np.pad(v, ((p, p), (p, p), (0, 0)), mode="reflect"))
+                for k, v in images.items()
+            }
         output = np.empty_like(images["color"])
         images["output"] = output
         _execute(self, images)
-        return np.ascontiguousarray(output[p:p + h, p:p + w])
+        return np.ascontiguousarray(output[p : p + h, p : p + w])
 
 
 def _pyoidn():
@@ -169,8 +186,9 @@ def _pyoidn():
         import pyoidn
     except ImportError:
         raise DenoiserUnavailable(
-            "denoise = \"oidn\" needs the pyoidn package (Intel Open Image Denoise): "
-            "pip install pyoidn") from None
+            'denoise = "oidn" needs the pyoidn package (Intel Open Image Denoise): '
+            "pip install pyoidn"
+        ) from None
     return pyoidn
 
 
@@ -197,9 +215,13 @@ def _execute(den: OIDNDenoiser, images: dict) -> None:
             flt = pyoidn.Filter(device, pyoidn.OIDN_FILTER_TYPE_RT)
             flt.set_bool("hdr", True)
             flt.set_bool("cleanAux", den.clean_aux)
-            flt.set_quality({"high": pyoidn.OIDN_QUALITY_HIGH,
-                             "balanced": pyoidn.OIDN_QUALITY_BALANCED,
-                             "fast": pyoidn.OIDN_QUALITY_FAST}[den.quality])
+            flt.set_quality(
+                {
+                    "high": pyoidn.OIDN_QUALITY_HIGH,
+                    "balanced": pyoidn.OIDN_QUALITY_BALANCED,
+                    "fast": pyoidn.OIDN_QUALITY_FAST,
+                }[den.quality]
+            )
             filters[key] = flt
         flt = filters[key]
         for slot, array in images.items():

@@ -114,8 +114,11 @@ def _inner(u: np.ndarray, v: np.ndarray) -> float:
 
 def _check_spp(spp_a, spp_b) -> tuple[float, float]:
     for name, v in (("spp_a", spp_a), ("spp_b", spp_b)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not v > 0:
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float, np.integer, np.floating))
+            or not v > 0
+        ):
             raise ValueError(f"{name} must be a positive sample count, got {v!r}")
     return float(spp_a), float(spp_b)
 
@@ -177,9 +180,20 @@ def bias_error(half_a, half_b, *, unit: EnergyUnit, denoised, spp_a=1, spp_b=1) 
     return DenoisedError("bias", bias, None, bias, h.noise(), 0, 0.0)
 
 
-def half_buffer_error(denoiser: Denoiser, half_a, half_b, *, unit: EnergyUnit, denoised,
-                      albedo=None, normal=None, spp_a=1, spp_b=1, with_bias: bool = True,
-                      denoised_a=None) -> DenoisedError:
+def half_buffer_error(
+    denoiser: Denoiser,
+    half_a,
+    half_b,
+    *,
+    unit: EnergyUnit,
+    denoised,
+    albedo=None,
+    normal=None,
+    spp_a=1,
+    spp_b=1,
+    with_bias: bool = True,
+    denoised_a=None,
+) -> DenoisedError:
     """The denoised halves' difference, scaled to ``y``, plus (``with_bias``) the bias term.
 
     ``variance = sqrt(N_a N_b / N^2 · Q(f(a) - f(b)))``; ``error = sqrt(variance^2 + bias^2)``
@@ -197,19 +211,41 @@ def half_buffer_error(denoiser: Denoiser, half_a, half_b, *, unit: EnergyUnit, d
     denoised_b = denoiser.denoise(h.b, albedo=albedo, normal=normal)
     seconds = time.perf_counter() - t0
     unit = h.unit
-    q_var = h.noise_factor * _energy(unit.difference(unit.prepare(denoised_a),
-                                                     unit.prepare(denoised_b)))
+    q_var = h.noise_factor * _energy(
+        unit.difference(unit.prepare(denoised_a), unit.prepare(denoised_b))
+    )
     q_bias = h.bias_energy() if with_bias else 0.0
     variance = h.to_unit(q_var)
     bias = h.to_unit(q_bias) if with_bias else None
-    return DenoisedError("half_buffer", h.to_unit(q_var + q_bias), variance, bias, h.noise(),
-                         calls, seconds, (("with_bias", with_bias),))
+    return DenoisedError(
+        "half_buffer",
+        h.to_unit(q_var + q_bias),
+        variance,
+        bias,
+        h.noise(),
+        calls,
+        seconds,
+        (("with_bias", with_bias),),
+    )
 
 
-def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: EnergyUnit, denoised, albedo=None,
-               normal=None, spp_a=1, spp_b=1, probes: int = 2, epsilon: float = 0.5,
-               antithetic: bool = False, seed: int = 0,
-               tile_px: int | None = None) -> DenoisedError:
+def sure_error(
+    denoiser: Denoiser,
+    half_a,
+    half_b,
+    *,
+    unit: EnergyUnit,
+    denoised,
+    albedo=None,
+    normal=None,
+    spp_a=1,
+    spp_b=1,
+    probes: int = 2,
+    epsilon: float = 0.5,
+    antithetic: bool = False,
+    seed: int = 0,
+    tile_px: int | None = None,
+) -> DenoisedError:
     """Monte Carlo SURE of ``d = f(y)`` with the denoiser as a black box (module docstring).
 
     ``Q(d - x) ≈ Q(d - y) - Q(n) + (2 / P) Σ_p <f(y + ε b_p) - f(y), b_p> / ε`` (Stein 1981;
@@ -233,18 +269,19 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: EnergyUnit, denoised
     split = tile_px is not None
     if split:
         image_of = unit.difference_image
-        per_pixel = (np.square(image_of(h.p_y, h.p_d))
-                     - h.noise_factor * np.square(image_of(h.p_a, h.p_b)))
+        per_pixel = np.square(image_of(h.p_y, h.p_d)) - h.noise_factor * np.square(
+            image_of(h.p_a, h.p_b)
+        )
     for _ in range(probes):
         # One sign per pixel for all channels keeps the colour covariance of each pixel's noise.
         signs = rng.choice(np.array([-1.0, 1.0], np.float32), size=h.a.shape[:2] + (1,))
         probe = signs * spread
         t0 = time.perf_counter()
-        plus = denoiser.denoise(np.maximum(h.y + epsilon * probe, 0), albedo=albedo,
-                                normal=normal)
+        plus = denoiser.denoise(np.maximum(h.y + epsilon * probe, 0), albedo=albedo, normal=normal)
         if antithetic:
-            minus = denoiser.denoise(np.maximum(h.y - epsilon * probe, 0), albedo=albedo,
-                                     normal=normal)
+            minus = denoiser.denoise(
+                np.maximum(h.y - epsilon * probe, 0), albedo=albedo, normal=normal
+            )
         t_denoise += time.perf_counter() - t0
         p_seen = unit.prepare(np.maximum(h.y + probe, 0))
         seen = unit.difference(p_seen, h.p_y)
@@ -255,8 +292,7 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: EnergyUnit, denoised
             p_base, scale = h.p_d, 1 / epsilon
         divergence += _inner(unit.difference(p_plus, p_base), seen) * scale
         if split:
-            per_pixel += (2 * scale / probes) * (image_of(p_plus, p_base)
-                                                 * image_of(p_seen, h.p_y))
+            per_pixel += (2 * scale / probes) * (image_of(p_plus, p_base) * image_of(p_seen, h.p_y))
     divergence /= probes
     q = h.q_removed - h.q_noise + 2 * divergence
     tiles = None
@@ -264,9 +300,22 @@ def sure_error(denoiser: Denoiser, half_a, half_b, *, unit: EnergyUnit, denoised
         pooled = metric_core.pool_tiles(per_pixel, tile_px=tile_px)
         tiles = unit.tile_error(pooled, h.p_d)
     calls = probes * (2 if antithetic else 1)
-    return DenoisedError("sure", h.to_unit(q), None, None, h.noise(), calls, t_denoise,
-                         (("probes", probes), ("epsilon", float(epsilon)),
-                          ("antithetic", bool(antithetic)), ("seed", repr(seed))), tiles)
+    return DenoisedError(
+        "sure",
+        h.to_unit(q),
+        None,
+        None,
+        h.noise(),
+        calls,
+        t_denoise,
+        (
+            ("probes", probes),
+            ("epsilon", float(epsilon)),
+            ("antithetic", bool(antithetic)),
+            ("seed", repr(seed)),
+        ),
+        tiles,
+    )
 
 
 #: The estimators by name (what a ``denoise_estimator`` setting may select).

@@ -47,7 +47,7 @@ PLAUSIBLE_GAIN_JOD = 5.0
 class JodDenoisedEstimate(NamedTuple):
     """One pass's denoised estimate: the JOD, and what it was made of (visibility unit)."""
 
-    error: float                 # the denoised frame's estimated JOD (named as the loop reads it)
+    error: float  # the denoised frame's estimated JOD (named as the loop reads it)
     tile_errors: np.ndarray | None
     sure_visibility: float
     halves_visibility: float
@@ -60,29 +60,51 @@ class JodDenoisedJudge(DenoisedJudge):
     ``threshold`` is the JOD target; the settings give the display and luminance scale.
     """
 
-    def __init__(self, denoiser, settings, *, threshold: float, seed: int = 0,
-                 clock=time.perf_counter):
+    def __init__(
+        self, denoiser, settings, *, threshold: float, seed: int = 0, clock=time.perf_counter
+    ):
         energy = VisibilityEnergy(**visibility_kwargs(settings))
-        super().__init__(denoiser, energy, threshold=threshold, seed=seed, clock=clock,
-                         stop_min_spp=settings.denoise_min_spp)
+        super().__init__(
+            denoiser,
+            energy,
+            threshold=threshold,
+            seed=seed,
+            clock=clock,
+            stop_min_spp=settings.denoise_min_spp,
+        )
         self.settings = settings
         self._model = None
 
     def plausible(self, raw_estimate: float | None, spp: int) -> bool:
-        return (spp >= self.stop_min_spp and raw_estimate is not None
-                and raw_estimate >= self.threshold - PLAUSIBLE_GAIN_JOD)
+        return (
+            spp >= self.stop_min_spp
+            and raw_estimate is not None
+            and raw_estimate >= self.threshold - PLAUSIBLE_GAIN_JOD
+        )
 
     def model(self, width_px: int) -> metric_core.JodModel:
         if self._model is None:
-            ppd = metric_core.ViewingGeometry.resolve(width_px=width_px,
-                                                      **self.settings.view_kwargs()).ppd
-            self._model = metric_core.JodModel(ppd=ppd,
-                                               luminance_scale=self.settings.luminance_scale)
+            ppd = metric_core.ViewingGeometry.resolve(
+                width_px=width_px, **self.settings.view_kwargs()
+            ).ppd
+            self._model = metric_core.JodModel(
+                ppd=ppd, luminance_scale=self.settings.luminance_scale
+            )
         return self._model
 
-    def judge(self, half_a, half_b, *, spp_a: int, spp_b: int, albedo=None, normal=None,
-              raw_estimate: float | None = None, pass_index: int = 0,
-              tile_px: int | None = None):
+    def judge(
+        self,
+        half_a,
+        half_b,
+        *,
+        spp_a: int,
+        spp_b: int,
+        albedo=None,
+        normal=None,
+        raw_estimate: float | None = None,
+        pass_index: int = 0,
+        tile_px: int | None = None,
+    ):
         t0 = self.clock()
         a = np.asarray(half_a, np.float32)
         b = np.asarray(half_b, np.float32)
@@ -90,9 +112,20 @@ class JodDenoisedJudge(DenoisedJudge):
         y = ((spp_a * a.astype(np.float64) + spp_b * b) / n).astype(np.float32)
         denoised = self.denoiser.denoise(y, albedo=albedo, normal=normal)
         unit = self.unit.anchored(self.unit.prepare(denoised))
-        sure = sure_error(self.denoiser, a, b, unit=unit, denoised=denoised, albedo=albedo,
-                          normal=normal, spp_a=spp_a, spp_b=spp_b, probes=self.probes,
-                          epsilon=self.epsilon, seed=[self.seed & 0xFFFFFFFF, int(pass_index)])
+        sure = sure_error(
+            self.denoiser,
+            a,
+            b,
+            unit=unit,
+            denoised=denoised,
+            albedo=albedo,
+            normal=normal,
+            spp_a=spp_a,
+            spp_b=spp_b,
+            probes=self.probes,
+            epsilon=self.epsilon,
+            seed=[self.seed & 0xFFFFFFFF, int(pass_index)],
+        )
         da = self.denoiser.denoise(a, albedo=albedo, normal=normal)
         db = self.denoiser.denoise(b, albedo=albedo, normal=normal)
         r = ((da - db) * np.float32(math.sqrt(spp_a * spp_b) / n)).astype(np.float32)
@@ -105,11 +138,11 @@ class JodDenoisedJudge(DenoisedJudge):
         model = self.model(denoised.shape[1])
         noisy = model.contrast(np.maximum(denoised + r, 0).astype(np.float32))
         clean = np.maximum(denoised, 0).astype(np.float32)
-        result = model.score(metric_core.prepare_noisy(model, clean, noisy), noisy,
-                             tile_px=tile_px)
+        result = model.score(metric_core.prepare_noisy(model, clean, noisy), noisy, tile_px=tile_px)
         calls = sure.denoise_calls + 3
-        est = JodDenoisedEstimate(float(result.jod), result.tile_jod, float(sure.error),
-                                  float(halves), calls)
+        est = JodDenoisedEstimate(
+            float(result.jod), result.tile_jod, float(sure.error), float(halves), calls
+        )
         seconds = self.clock() - t0
         self.seconds += seconds
         self.calls += calls

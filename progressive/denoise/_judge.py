@@ -23,8 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._denoiser import Denoiser
 from ..units import EnergyUnit
+from ._denoiser import Denoiser
 from ._estimators import DenoisedError, half_buffer_error, sure_error
 
 #: Denoise only when the raw estimate is within this factor of the threshold: OIDN lowered the
@@ -80,10 +80,19 @@ class DenoisedJudge:
         ``denoise_min_spp`` setting; :data:`STOP_MIN_SPP`).
     """
 
-    def __init__(self, denoiser: Denoiser, unit: EnergyUnit, *, threshold: float, seed: int = 0,
-                 probes: int = SURE_PROBES, epsilon: float = SURE_EPSILON,
-                 floor: bool = HALF_BUFFER_FLOOR, clock=time.perf_counter,
-                 stop_min_spp: int = STOP_MIN_SPP):
+    def __init__(
+        self,
+        denoiser: Denoiser,
+        unit: EnergyUnit,
+        *,
+        threshold: float,
+        seed: int = 0,
+        probes: int = SURE_PROBES,
+        epsilon: float = SURE_EPSILON,
+        floor: bool = HALF_BUFFER_FLOOR,
+        clock=time.perf_counter,
+        stop_min_spp: int = STOP_MIN_SPP,
+    ):
         self.clock = clock
         self.stop_min_spp = int(stop_min_spp)
         self.denoiser = denoiser
@@ -99,8 +108,11 @@ class DenoisedJudge:
 
     def plausible(self, raw_estimate: float | None, spp: int) -> bool:
         """Whether denoising a pass that leaves ``spp`` could lead to a stop."""
-        return (spp >= self.stop_min_spp and raw_estimate is not None
-                and raw_estimate <= PLAUSIBLE_GAIN * self.threshold)
+        return (
+            spp >= self.stop_min_spp
+            and raw_estimate is not None
+            and raw_estimate <= PLAUSIBLE_GAIN * self.threshold
+        )
 
     def denoise(self, image, albedo=None, normal=None) -> np.ndarray:
         t0 = self.clock()
@@ -109,18 +121,40 @@ class DenoisedJudge:
         self.calls += 1
         return out
 
-    def judge(self, half_a, half_b, *, spp_a: int, spp_b: int, albedo=None, normal=None,
-              raw_estimate: float | None = None, pass_index: int = 0,
-              tile_px: int | None = None):
+    def judge(
+        self,
+        half_a,
+        half_b,
+        *,
+        spp_a: int,
+        spp_b: int,
+        albedo=None,
+        normal=None,
+        raw_estimate: float | None = None,
+        pass_index: int = 0,
+        tile_px: int | None = None,
+    ):
         """The denoised frame and its estimate (a :class:`DenoisedError`)."""
         t0 = self.clock()
         y = ((spp_a * half_a.astype(np.float64) + spp_b * half_b) / (spp_a + spp_b)).astype(
-            np.float32)
+            np.float32
+        )
         denoised = self.denoiser.denoise(y, albedo=albedo, normal=normal)
         est: DenoisedError = sure_error(
-            self.denoiser, half_a, half_b, unit=self.unit, denoised=denoised, albedo=albedo,
-            normal=normal, spp_a=spp_a, spp_b=spp_b, probes=self.probes, epsilon=self.epsilon,
-            seed=[self.seed & 0xFFFFFFFF, int(pass_index)], tile_px=tile_px)
+            self.denoiser,
+            half_a,
+            half_b,
+            unit=self.unit,
+            denoised=denoised,
+            albedo=albedo,
+            normal=normal,
+            spp_a=spp_a,
+            spp_b=spp_b,
+            probes=self.probes,
+            epsilon=self.epsilon,
+            seed=[self.seed & 0xFFFFFFFF, int(pass_index)],
+            tile_px=tile_px,
+        )
         if self.floor:
             # SURE subtracts the raw noise energy from what the denoiser removed; where the raw
             # noise is many times the denoised error the difference drowns in their scatter
@@ -128,16 +162,31 @@ class DenoisedJudge:
             # 18-37, denoised 4.6-6.1, SURE 0.0-0.9; benchmarks/RESULTS.md). The noise the
             # denoiser lets through, from the denoised halves, is a lower bound of the error
             # that does not cancel: the estimate is floored by it.
-            half = half_buffer_error(self.denoiser, half_a, half_b, unit=self.unit,
-                                     denoised=denoised, albedo=albedo, normal=normal,
-                                     spp_a=spp_a, spp_b=spp_b, with_bias=False)
+            half = half_buffer_error(
+                self.denoiser,
+                half_a,
+                half_b,
+                unit=self.unit,
+                denoised=denoised,
+                albedo=albedo,
+                normal=normal,
+                spp_a=spp_a,
+                spp_b=spp_b,
+                with_bias=False,
+            )
             est = dataclasses.replace(
-                est, error=max(est.error, half.variance), variance=half.variance,
+                est,
+                error=max(est.error, half.variance),
+                variance=half.variance,
                 denoise_calls=est.denoise_calls + half.denoise_calls,
-                denoise_s=est.denoise_s + half.denoise_s)
+                denoise_s=est.denoise_s + half.denoise_s,
+            )
         seconds = self.clock() - t0
         self.seconds += seconds
         self.calls += est.denoise_calls + 1
-        self.records.append(DenoiseRecord(int(spp_a + spp_b), est.error, raw_estimate,
-                                          est.denoise_calls + 1, seconds))
+        self.records.append(
+            DenoiseRecord(
+                int(spp_a + spp_b), est.error, raw_estimate, est.denoise_calls + 1, seconds
+            )
+        )
         return denoised, est

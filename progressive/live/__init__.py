@@ -8,5 +8,11 @@ protocol; :func:`parse_address` checks a ``HOST:PORT`` before any rendering.
 from ._tev import DEFAULT_ADDRESS, DEFAULT_PORT, TevConnection, parse_address
 from ._view import LiveView, colour_channel_names
 
-__all__ = ["DEFAULT_ADDRESS", "DEFAULT_PORT", "LiveView", "TevConnection", "colour_channel_names",
-           "parse_address"]
+__all__ = [
+    "DEFAULT_ADDRESS",
+    "DEFAULT_PORT",
+    "LiveView",
+    "TevConnection",
+    "colour_channel_names",
+    "parse_address",
+]

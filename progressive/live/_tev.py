@@ -122,11 +122,13 @@ class TevConnection:
 
     def create_image(self, name: str, *, width: int, height: int, channels, grab_focus=True):
         """A blank image of ``channels`` (names), replacing tev's image of the same name."""
-        self._send(_packet().create_image(name, int(width), int(height), list(channels),
-                                          bool(grab_focus)))
+        self._send(
+            _packet().create_image(name, int(width), int(height), list(channels), bool(grab_focus))
+        )
 
-    def update_image(self, name: str, pixels: np.ndarray, channels, *, x: int = 0,
-                     y: int = 0) -> None:
+    def update_image(
+        self, name: str, pixels: np.ndarray, channels, *, x: int = 0, y: int = 0
+    ) -> None:
         """Write ``pixels`` (H x W x C, or H x W for one channel) into ``channels`` of ``name``,
         its top-left corner at (``x``, ``y``), in rectangles of :data:`TILE_PX`."""
         pixels = np.asarray(pixels, dtype=np.float32)
@@ -138,7 +140,7 @@ class TevConnection:
         h, w = pixels.shape[:2]
         for top in range(0, h, TILE_PX):
             for left in range(0, w, TILE_PX):
-                tile = pixels[top:top + TILE_PX, left:left + TILE_PX]
+                tile = pixels[top : top + TILE_PX, left : left + TILE_PX]
                 self._send(build(name, tile, list(channels), x + left, y + top, False))
 
     def close(self) -> None:

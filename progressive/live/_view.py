@@ -21,7 +21,7 @@ import os
 import threading
 import time
 import warnings
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -76,9 +76,18 @@ class LiveView:
         ``(host, port) -> TevConnection``-like object; the default connects with time-outs.
     """
 
-    def __init__(self, address: str, name: str, *, width: int, height: int, channels: int,
-                 map_name: str, tile_px: int,
-                 connection: Callable[[str, int], TevConnection] = TevConnection):
+    def __init__(
+        self,
+        address: str,
+        name: str,
+        *,
+        width: int,
+        height: int,
+        channels: int,
+        map_name: str,
+        tile_px: int,
+        connection: Callable[[str, int], TevConnection] = TevConnection,
+    ):
         host, port = parse_address(address)
         self.name = str(name)
         self.width, self.height = int(width), int(height)
@@ -99,8 +108,9 @@ class LiveView:
         #: Frames sent whole, and frames replaced by a newer one before they could be sent.
         self.sent = 0
         self.dropped = 0
-        self._thread = threading.Thread(target=self._run, name=f"tev live view {self.name}",
-                                        daemon=True)
+        self._thread = threading.Thread(
+            target=self._run, name=f"tev live view {self.name}", daemon=True
+        )
         self._thread.start()
 
     # -- the render's side ----------------------------------------------------------------
@@ -174,8 +184,11 @@ class LiveView:
                 self._reached = True
             if not self._created:
                 self._connection.create_image(
-                    self.name, width=self.width, height=self.height,
-                    channels=self.colour_channels + (self.map_channel,))
+                    self.name,
+                    width=self.width,
+                    height=self.height,
+                    channels=self.colour_channels + (self.map_channel,),
+                )
                 self._created = True
             self._send(frame, regions)
             self.sent += 1
@@ -191,8 +204,10 @@ class LiveView:
             regions = regions()
         if regions is not None:
             self._connection.update_image(
-                self.name, _blocks(regions, self.tile_px, self.height, self.width),
-                (self.map_channel,))
+                self.name,
+                _blocks(regions, self.tile_px, self.height, self.width),
+                (self.map_channel,),
+            )
 
     def _lost(self, exc: Exception) -> None:
         self._connection.close()
@@ -203,9 +218,13 @@ class LiveView:
             self._failure = f"live view stopped: {why}; the render goes on without it"
         elif self._reached:
             frames = f"{self.sent} frame" + ("" if self.sent == 1 else "s")
-            self._failure = (f"live view: tev at {self.address} went away after {frames} "
-                             f"({why}); the render goes on, and shows there again if tev comes "
-                             "back")
+            self._failure = (
+                f"live view: tev at {self.address} went away after {frames} "
+                f"({why}); the render goes on, and shows there again if tev comes "
+                "back"
+            )
         else:
-            self._failure = (f"live view: no tev at {self.address} ({why}); the render goes on, "
-                             "and shows there once tev runs")
+            self._failure = (
+                f"live view: no tev at {self.address} ({why}); the render goes on, "
+                "and shows there once tev runs"
+            )

@@ -38,10 +38,10 @@ Per-region stopping from a two-buffer error estimate follows [Dammertz2010]; the
 
 from __future__ import annotations
 
-import numpy as np
-
 import functools
 from typing import NamedTuple
+
+import numpy as np
 
 from ..result import PassRecord, RenderResult
 from .bookkeeping import Session
@@ -56,7 +56,7 @@ def dilate(mask: np.ndarray) -> np.ndarray:
     h, w = mask.shape
     for dy in (0, 1, 2):
         for dx in (0, 1, 2):
-            out |= padded[dy:dy + h, dx:dx + w]
+            out |= padded[dy : dy + h, dx : dx + w]
     return out
 
 
@@ -95,26 +95,29 @@ class AdaptiveLoop:
     def __init__(self, run: Session):
         renderer, settings = run.renderer, run.settings
         if not getattr(renderer, "filter_is_box", True):
-            raise ValueError("adaptive sampling needs a box reconstruction filter (per-pixel "
-                             "sample counts cannot share samples between pixels): add "
-                             "<rfilter type=\"box\"/> to the film, or render without adaptive")
+            raise ValueError(
+                "adaptive sampling needs a box reconstruction filter (per-pixel "
+                "sample counts cannot share samples between pixels): add "
+                '<rfilter type="box"/> to the film, or render without adaptive'
+            )
         self.session = run
         self.settings = settings
         self.estimator = run.estimator
         self.h, self.w, t = renderer.height, renderer.width, settings.tile_px
         self.shape_tiles = (-(-self.h // t), -(-self.w // t))
         self.tile_of_pixel = _tile_index(self.h, self.w, t)
-        self.pixels_per_tile = np.bincount(self.tile_of_pixel.ravel(),
-                                           minlength=self.shape_tiles[0] * self.shape_tiles[1])
+        self.pixels_per_tile = np.bincount(
+            self.tile_of_pixel.ravel(), minlength=self.shape_tiles[0] * self.shape_tiles[1]
+        )
         self.floor_spp = max(settings.min_spp, settings.region_min_spp)
         self.sums = None
         self.tile_spp = np.zeros(self.shape_tiles, dtype=np.int64)
         self.last_before = np.zeros(self.shape_tiles, dtype=np.int64)  # each tile's spp before
-        self.last_k = np.zeros(self.shape_tiles, dtype=np.int64)       # ... its own last pass
+        self.last_k = np.zeros(self.shape_tiles, dtype=np.int64)  # ... its own last pass
         self.composite = None  # each tile's frame before its own last pass
         self.index = 0
         self.frame = None
-        self.errors = None     # each tile's estimate (decay-guarded)
+        self.errors = None  # each tile's estimate (decay-guarded)
         self.seconds_per_sample = None
 
     def run(self) -> RenderResult:
@@ -143,10 +146,15 @@ class AdaptiveLoop:
         if self.composite is None or frame is None or self.index < 2:
             return None
         with np.errstate(divide="ignore", invalid="ignore"):
-            correction = np.where(self.last_k > 0,
-                                  np.sqrt(self.last_before / np.maximum(self.last_k, 1)), 1.0)
-        return tile_errors(self.estimator, self.estimator.prepare(frame),
-                           self.estimator.prepare(self.composite), correction=correction)
+            correction = np.where(
+                self.last_k > 0, np.sqrt(self.last_before / np.maximum(self.last_k, 1)), 1.0
+            )
+        return tile_errors(
+            self.estimator,
+            self.estimator.prepare(frame),
+            self.estimator.prepare(self.composite),
+            correction=correction,
+        )
 
     def resume(self) -> None:
         """Continue from the checkpoint, when resuming and there is one."""
@@ -156,7 +164,8 @@ class AdaptiveLoop:
             self.sums, self.index = ckpt.sums, ckpt.pass_index
             extra = ckpt.extra or {}
             self.tile_spp, self.last_before, self.last_k = (
-                extra[k].astype(np.int64) for k in ("tile_spp", "last_before", "last_k"))
+                extra[k].astype(np.int64) for k in ("tile_spp", "last_before", "last_k")
+            )
             self.composite = extra["composite"]
             # The estimates the next pass allocates by, as they were: decay-guarded, which
             # estimate_tiles alone would not reproduce (the guard needs the pass before).
@@ -211,9 +220,14 @@ class AdaptiveLoop:
             k_all = int(k.flat[0])
             rate = self.seconds_per_sample
             call = functools.partial(
-                render_pass_sized, renderer, k_all, seed,
+                render_pass_sized,
+                renderer,
+                k_all,
+                seed,
                 seconds_per_spp=None if rate is None else rate * self.h * self.w,
-                deadline=run.deadline, clock=run.clock)
+                deadline=run.deadline,
+                clock=run.clock,
+            )
             done = run.render(call)
             if done is None:
                 return None
@@ -231,8 +245,9 @@ class AdaptiveLoop:
             tiles = self.tile_of_pixel.ravel()
             pixel_index = np.flatnonzero(active.ravel()[tiles])
             per_pixel = k.ravel()[tiles[pixel_index]]
-            done = run.render(functools.partial(_render_pixels, renderer, pixel_index,
-                                                per_pixel, seed))
+            done = run.render(
+                functools.partial(_render_pixels, renderer, pixel_index, per_pixel, seed)
+            )
             if done is None:
                 return None
             (new, _), dt = done
@@ -258,34 +273,59 @@ class AdaptiveLoop:
         errors = self.estimate_tiles(self.frame)
         if s.decay_guard and errors is not None and previous_errors is not None:
             # Per region: only the regions that took part in this pass can have fallen.
-            guarded = self.estimator.guard(errors, previous_errors,
-                                           spp_before=np.maximum(self.last_before, 1),
-                                           spp_after=np.maximum(self.tile_spp, 1))
+            guarded = self.estimator.guard(
+                errors,
+                previous_errors,
+                spp_before=np.maximum(self.last_before, 1),
+                spp_after=np.maximum(self.tile_spp, 1),
+            )
             errors = np.where(active, guarded, errors)
         self.errors = errors
         estimate = self.pooled()
         pixels = self.h * self.w
-        record = PassRecord(round(self.mean_spp(self.tile_spp), 3), round(samples / pixels, 3),
-                            dt, estimate)
+        record = PassRecord(
+            round(self.mean_spp(self.tile_spp), 3), round(samples / pixels, 3), dt, estimate
+        )
         spp_now = int(round(record.spp_total))
-        state = {"tile_spp": self.tile_spp, "last_before": self.last_before,
-                 "last_k": self.last_k,
-                 "composite": self.composite if self.composite is not None else self.frame}
+        state = {
+            "tile_spp": self.tile_spp,
+            "last_before": self.last_before,
+            "last_k": self.last_k,
+            "composite": self.composite if self.composite is not None else self.frame,
+        }
         if errors is not None:
             state["errors"] = errors
-        run.record(record, self.frame, self.sums, spp=spp_now, index=self.index,
-                   extra=run.checkpoint_extra(state), regions=errors)
-        run.report(spp_now, self.index, estimate, spp_now + samples // pixels, None,
-                   active_share=share)
+        run.record(
+            record,
+            self.frame,
+            self.sums,
+            spp=spp_now,
+            index=self.index,
+            extra=run.checkpoint_extra(state),
+            regions=errors,
+        )
+        run.report(
+            spp_now, self.index, estimate, spp_now + samples // pixels, None, active_share=share
+        )
 
     def pooled(self) -> float | None:
         """The whole frame's estimate from the tile estimates, as the unit pools them
         (:meth:`progressive.units.Unit.pool_regions`: the RMS over tiles for an error)."""
-        return (None if self.errors is None
-                else self.session.unit.pool_regions(self.errors, self.pixels_per_tile))
+        return (
+            None
+            if self.errors is None
+            else self.session.unit.pool_regions(self.errors, self.pixels_per_tile)
+        )
 
     def finish(self, reason: str) -> RenderResult:
         spp_map = self.tile_spp.ravel()[self.tile_of_pixel].astype(np.int32)
-        return self.session.finish(image=self.frame, spp=int(round(float(spp_map.mean()))),
-                                   index=self.index, reason=reason, estimate=self.pooled(),
-                                   spp_map=spp_map, tile_errors=self.errors, final_share=0.0)
+        return self.session.finish(
+            image=self.frame,
+            spp=int(round(float(spp_map.mean()))),
+            index=self.index,
+            reason=reason,
+            estimate=self.pooled(),
+            spp_map=spp_map,
+            tile_errors=self.errors,
+            final_share=0.0,
+        )

@@ -45,8 +45,9 @@ def make_judge(renderer: Renderer, settings: Settings, *, seed: int, clock) -> D
     enable = getattr(renderer, "enable_features", None)
     if enable is None:
         raise FeaturesUnavailable(
-            f"denoise = \"{settings.denoise}\" needs albedo and normal feature buffers, which "
-            f"{type(renderer).__name__} cannot render; set denoise = \"none\"")
+            f'denoise = "{settings.denoise}" needs albedo and normal feature buffers, which '
+            f'{type(renderer).__name__} cannot render; set denoise = "none"'
+        )
     enable()
     # The denoised frame is judged in the stop's own unit, against the denoised threshold: SURE
     # over the unit's energy form, or the unit's own judge where it has none.
@@ -54,10 +55,17 @@ def make_judge(renderer: Renderer, settings: Settings, *, seed: int, clock) -> D
     threshold = settings.threshold / settings.denoised_margin()
     energy = unit.energy(settings)
     if energy is None:
-        return unit.denoised_judge(denoiser, settings, threshold=threshold, seed=seed,
-                                   clock=clock)  # reads settings.denoise_min_spp itself
-    return DenoisedJudge(denoiser, energy, threshold=threshold, seed=seed, clock=clock,
-                         stop_min_spp=settings.denoise_min_spp)
+        return unit.denoised_judge(
+            denoiser, settings, threshold=threshold, seed=seed, clock=clock
+        )  # reads settings.denoise_min_spp itself
+    return DenoisedJudge(
+        denoiser,
+        energy,
+        threshold=threshold,
+        seed=seed,
+        clock=clock,
+        stop_min_spp=settings.denoise_min_spp,
+    )
 
 
 _STATE_KEYS = ("raw", "denoised", "denoised_spp")
@@ -70,8 +78,8 @@ class DenoisedStop:
         self.judge = judge
         self.settings = settings
         self.unit = get_unit(settings.unit)
-        self.raw: float | None = None        # the raw chain's last estimate
-        self.denoised: float | None = None   # the last judged pass's denoised estimate
+        self.raw: float | None = None  # the raw chain's last estimate
+        self.denoised: float | None = None  # the last judged pass's denoised estimate
         self.denoised_spp: int | None = None
         self.frame: np.ndarray | None = None  # that pass's denoised frame
         self.tile_errors = None
@@ -95,23 +103,40 @@ class DenoisedStop:
 
     # -- per pass ------------------------------------------------------------------------
 
-    def after_pass(self, raw: float | None, *, previous_frame, pass_sums: PassSums,
-                   sums: PassSums, spp_before: int, spp: int, index: int,
-                   force: bool = False) -> float | None:
+    def after_pass(
+        self,
+        raw: float | None,
+        *,
+        previous_frame,
+        pass_sums: PassSums,
+        sums: PassSums,
+        spp_before: int,
+        spp: int,
+        index: int,
+        force: bool = False,
+    ) -> float | None:
         """The stop's estimate after a pass: the lower of ``raw`` and the denoised estimate."""
         self.raw = raw
         if previous_frame is None or not (force or self.judge.plausible(raw, spp)):
             return raw
         features = sums.develop_features()
         albedo, normal = features if features is not None else (None, None)
-        frame, est = self.judge.judge(previous_frame, pass_sums.develop(), spp_a=spp_before,
-                                      spp_b=spp - spp_before, albedo=albedo, normal=normal,
-                                      raw_estimate=raw, pass_index=index,
-                                      tile_px=self.settings.tile_px)
+        frame, est = self.judge.judge(
+            previous_frame,
+            pass_sums.develop(),
+            spp_a=spp_before,
+            spp_b=spp - spp_before,
+            albedo=albedo,
+            normal=normal,
+            raw_estimate=raw,
+            pass_index=index,
+            tile_px=self.settings.tile_px,
+        )
         e = est.error
         if self.settings.decay_guard and self.denoised_spp == spp_before:
-            e = float(self.unit.denoised_guard(e, self.denoised, spp_before=spp_before,
-                                               spp_after=spp))
+            e = float(
+                self.unit.denoised_guard(e, self.denoised, spp_before=spp_before, spp_after=spp)
+            )
         self.denoised, self.denoised_spp, self.frame = e, spp, frame
         self.tile_errors = est.tile_errors
         if spp < self.judge.stop_min_spp:
@@ -125,8 +150,17 @@ class DenoisedStop:
         recs = self.judge.records
         return 2 * recs[-1].seconds if recs else 0.0
 
-    def finish(self, frame: np.ndarray | None, sums: PassSums | None, *, spp: int,
-               previous_frame, pass_sums: PassSums | None, spp_before: int, index: int):
+    def finish(
+        self,
+        frame: np.ndarray | None,
+        sums: PassSums | None,
+        *,
+        spp: int,
+        previous_frame,
+        pass_sums: PassSums | None,
+        spp_before: int,
+        index: int,
+    ):
         """The output image, the stop's final estimate (None: keep the loop's) and the record.
 
         A last pass that was not judged (no stop was plausible, or the loop ended on a cap, the
@@ -136,8 +170,16 @@ class DenoisedStop:
         if frame is None:
             return None, None, self.info("raw")
         if self.denoised_spp != spp and previous_frame is not None and pass_sums is not None:
-            self.after_pass(self.raw, previous_frame=previous_frame, pass_sums=pass_sums,
-                            sums=sums, spp_before=spp_before, spp=spp, index=index, force=True)
+            self.after_pass(
+                self.raw,
+                previous_frame=previous_frame,
+                pass_sums=pass_sums,
+                sums=sums,
+                spp_before=spp_before,
+                spp=spp,
+                index=index,
+                force=True,
+            )
         if self.denoised_spp != spp:
             # Nothing to judge from (one pass, or resumed at the end): denoise, estimate unknown.
             features = sums.develop_features()
@@ -154,10 +196,20 @@ class DenoisedStop:
     def info(self, output: str) -> dict:
         """The JSON record of the denoiser: name, version, settings, time, per-pass estimates."""
         den, judge = self.judge.denoiser, self.judge
-        return {"denoiser": den.name, "version": den.version, "settings": den.settings(),
-                "estimator": {"method": "sure", "probes": judge.probes,
-                              "epsilon": judge.epsilon,
-                              "floor": "half_buffer" if judge.floor else None},
-                "threshold": judge.threshold, "margin": self.margin,
-                "output": output, "seconds": judge.seconds, "calls": judge.calls,
-                "passes": [r._asdict() for r in judge.records if r.calls]}
+        return {
+            "denoiser": den.name,
+            "version": den.version,
+            "settings": den.settings(),
+            "estimator": {
+                "method": "sure",
+                "probes": judge.probes,
+                "epsilon": judge.epsilon,
+                "floor": "half_buffer" if judge.floor else None,
+            },
+            "threshold": judge.threshold,
+            "margin": self.margin,
+            "output": output,
+            "seconds": judge.seconds,
+            "calls": judge.calls,
+            "passes": [r._asdict() for r in judge.records if r.calls],
+        }

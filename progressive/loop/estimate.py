@@ -32,8 +32,15 @@ from ..settings import Settings
 from ..units import DECAY_GUARD_SLACK, FrameEstimator, decay_guard, get_unit
 from ..units.relative import signal_relative
 
-__all__ = ["DECAY_GUARD_SLACK", "ErrorEstimator", "decay_guard", "effective_settings", "session",
-           "signal_relative", "tile_errors"]
+__all__ = [
+    "DECAY_GUARD_SLACK",
+    "ErrorEstimator",
+    "decay_guard",
+    "effective_settings",
+    "session",
+    "signal_relative",
+    "tile_errors",
+]
 
 
 def effective_settings(settings: Settings, renderer: Renderer) -> Settings:
@@ -45,8 +52,10 @@ def effective_settings(settings: Settings, renderer: Renderer) -> Settings:
     """
     if settings.viewing == "life-size" and not settings.fov_deg > 0:
         if renderer.fov_x_deg is None:
-            raise ValueError("the sensor has no field of view (not a perspective camera): set "
-                             "fov_deg, or viewing = \"display\" with ppd")
+            raise ValueError(
+                "the sensor has no field of view (not a perspective camera): set "
+                'fov_deg, or viewing = "display" with ppd'
+            )
         settings = settings.replace(fov_deg=float(renderer.fov_x_deg))
     longer_px = max(int(renderer.width), int(renderer.height))
     if settings.tile_px > longer_px:
@@ -58,9 +67,11 @@ def adjustment_notes(requested: Settings, used: Settings, renderer: Renderer) ->
     """What :func:`effective_settings` changed that the user should hear of, one sentence each."""
     notes = []
     if requested.adaptive and used.tile_px != requested.tile_px:
-        notes.append(f"tile_px {requested.tile_px} is larger than the film ({renderer.width} x "
-                     f"{renderer.height} pixels): clamped to {used.tile_px}, so the whole frame "
-                     f"is one region and the adaptive render samples it as a whole")
+        notes.append(
+            f"tile_px {requested.tile_px} is larger than the film ({renderer.width} x "
+            f"{renderer.height} pixels): clamped to {used.tile_px}, so the whole frame "
+            f"is one region and the adaptive render samples it as a whole"
+        )
     return notes
 
 
@@ -72,8 +83,7 @@ def ErrorEstimator(settings: Settings) -> FrameEstimator:  # noqa: N802 (the nam
 def session(renderer: Renderer, settings: Settings, *, seed: int, scene_key: str):
     """The estimator, pixels per degree and checkpoint key of one run (both loops)."""
     estimator = ErrorEstimator(settings)
-    ppd = metric_core.ViewingGeometry.resolve(width_px=renderer.width,
-                                              **settings.view_kwargs()).ppd
+    ppd = metric_core.ViewingGeometry.resolve(width_px=renderer.width, **settings.view_kwargs()).ppd
     key = f"{settings.sampling_hash()}:{scene_key}:{renderer.width}x{renderer.height}:{int(seed)}"
     return estimator, ppd, key
 

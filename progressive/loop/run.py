@@ -14,26 +14,37 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
-from .. import interrupts, settings as settings_mod
+from .. import interrupts
+from .. import settings as settings_mod
 from ..renderer import Renderer
 from ..result import PassRecord, ProgressEvent, RenderResult
 from ..settings import Settings
 from .adaptive import run_adaptive
-from .schedule import as_int_seed
 from .bookkeeping import Session
+from .schedule import as_int_seed
 from .uniform import run_uniform
 
 
-def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
-        progress: Callable[[ProgressEvent], None] | None = None,
-        stop_event: threading.Event | None = None, checkpoint_path=None, resume: bool = False,
-        scene_key: str = "", variant: str = "", clock=time.perf_counter,
-        on_pass: Callable[[PassRecord, np.ndarray, float], None] | None = None,
-        start_s: float | None = None, live_name: str = "") -> RenderResult:
+def run(
+    renderer: Renderer,
+    settings: Settings,
+    *,
+    seed: int = 0,
+    progress: Callable[[ProgressEvent], None] | None = None,
+    stop_event: threading.Event | None = None,
+    checkpoint_path=None,
+    resume: bool = False,
+    scene_key: str = "",
+    variant: str = "",
+    clock=time.perf_counter,
+    on_pass: Callable[[PassRecord, np.ndarray, float], None] | None = None,
+    start_s: float | None = None,
+    live_name: str = "",
+) -> RenderResult:
     """Render ``renderer`` in passes under ``settings`` until a stop condition holds.
 
     Stops when the estimate is at or below the threshold (once ``min_spp`` is reached), at
@@ -53,14 +64,27 @@ def run(renderer: Renderer, settings: Settings, *, seed: int = 0,
         raise TypeError(f"settings must be a progressive.Settings, got {type(settings).__name__}")
     interrupts.check_event(stop_event)
     if progress is not None and not callable(progress):
-        raise TypeError(f"progress must be a callable taking a ProgressEvent, or None, got "
-                        f"{progress!r}")
+        raise TypeError(
+            f"progress must be a callable taking a ProgressEvent, or None, got {progress!r}"
+        )
     start = clock() if start_s is None else start_s
     with interrupts.guard(stop_event) as g, interrupts.phase("loop"):
-        session = Session(renderer, settings, seed=seed, scene_key=scene_key, variant=variant,
-                          progress=progress, stop_event=stop_event,
-                          checkpoint_path=checkpoint_path, resume=resume, clock=clock,
-                          on_pass=on_pass, start=start, guard=g, live_name=live_name)
+        session = Session(
+            renderer,
+            settings,
+            seed=seed,
+            scene_key=scene_key,
+            variant=variant,
+            progress=progress,
+            stop_event=stop_event,
+            checkpoint_path=checkpoint_path,
+            resume=resume,
+            clock=clock,
+            on_pass=on_pass,
+            start=start,
+            guard=g,
+            live_name=live_name,
+        )
         try:
             if session.settings.adaptive:
                 return run_adaptive(session)
@@ -77,16 +101,28 @@ def _progress(progress):
     if progress is False or progress is None:
         return None
     if not callable(progress):
-        raise TypeError(f"progress must be True, False or a callable taking a ProgressEvent, "
-                        f"got {progress!r}")
+        raise TypeError(
+            f"progress must be True, False or a callable taking a ProgressEvent, got {progress!r}"
+        )
     return progress
 
 
-def render_renderer(renderer, *, preset: str | None = settings_mod.DEFAULT_PRESET, config=None,
-                    seed=0, overrides: dict | None = None, progress=False, stop_event=None,
-                    checkpoint=None, resume: bool = False, scene_id: str = "",
-                    variant: str = "", start_s: float | None = None,
-                    live_name: str = "") -> RenderResult:
+def render_renderer(
+    renderer,
+    *,
+    preset: str | None = settings_mod.DEFAULT_PRESET,
+    config=None,
+    seed=0,
+    overrides: dict | None = None,
+    progress=False,
+    stop_event=None,
+    checkpoint=None,
+    resume: bool = False,
+    scene_id: str = "",
+    variant: str = "",
+    start_s: float | None = None,
+    live_name: str = "",
+) -> RenderResult:
     """Resolve the settings, then :func:`run` on any :class:`progressive.renderer.Renderer`.
 
     This is what :func:`progressive.render`, the ``perceptual`` plugin and the CLI share.
@@ -97,6 +133,16 @@ def render_renderer(renderer, *, preset: str | None = settings_mod.DEFAULT_PRESE
     seed = as_int_seed(seed)  # a bad seed or progress fails before the settings load
     progress = _progress(progress)
     s = settings_mod.resolve(preset=preset, config=config, **(overrides or {}))
-    return run(renderer, s, seed=seed, progress=progress,
-               stop_event=stop_event, checkpoint_path=checkpoint, resume=resume,
-               scene_key=scene_id, variant=variant, start_s=start_s, live_name=live_name)
+    return run(
+        renderer,
+        s,
+        seed=seed,
+        progress=progress,
+        stop_event=stop_event,
+        checkpoint_path=checkpoint,
+        resume=resume,
+        scene_key=scene_id,
+        variant=variant,
+        start_s=start_s,
+        live_name=live_name,
+    )

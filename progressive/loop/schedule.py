@@ -14,7 +14,6 @@ from ..renderer import PassSums, Renderer
 from ..settings import Settings
 from ..units import Unit, get_unit
 
-
 #: Seeds are 32-bit, as Mitsuba's samplers take them: a larger one would wrap silently.
 SEED_LIMIT = 1 << 32
 
@@ -88,8 +87,15 @@ def _slice_spp(seconds_per_spp: float, deadline: float, clock, by_samples: int) 
     return min(by_samples, max(1, math.floor(slice_s / seconds_per_spp)))
 
 
-def render_pass_timed(renderer: Renderer, spp: int, seed: int, *, seconds_per_spp: float | None,
-                      deadline: float, clock) -> tuple[PassSums, int, float | None]:
+def render_pass_timed(
+    renderer: Renderer,
+    spp: int,
+    seed: int,
+    *,
+    seconds_per_spp: float | None,
+    deadline: float,
+    clock,
+) -> tuple[PassSums, int, float | None]:
     """Up to ``spp`` samples, in calls short enough to stop near ``deadline``.
 
     Returns the sums, the spp actually rendered (fewer when the deadline came first; always at
@@ -129,15 +135,23 @@ def render_pass_timed(renderer: Renderer, spp: int, seed: int, *, seconds_per_sp
     return sums, done, seconds_per_spp
 
 
-def render_pass_sized(renderer: Renderer, spp: int, seed: int, *, seconds_per_spp: float | None,
-                      deadline: float | None, clock) -> tuple[PassSums, int, float | None]:
+def render_pass_sized(
+    renderer: Renderer,
+    spp: int,
+    seed: int,
+    *,
+    seconds_per_spp: float | None,
+    deadline: float | None,
+    clock,
+) -> tuple[PassSums, int, float | None]:
     """One pass of up to ``spp`` samples: :func:`render_pass_chunked` without a deadline
     (``(sums, spp, None)``), else :func:`render_pass_timed` (the spp done and the measured
     seconds per spp)."""
     if deadline is None:
         return render_pass_chunked(renderer, spp, seed), spp, None
-    return render_pass_timed(renderer, spp, seed, seconds_per_spp=seconds_per_spp,
-                             deadline=deadline, clock=clock)
+    return render_pass_timed(
+        renderer, spp, seed, seconds_per_spp=seconds_per_spp, deadline=deadline, clock=clock
+    )
 
 
 #: Margin on a predicted need, so that noise in the estimate rarely leaves the image just above
@@ -175,8 +189,13 @@ def next_pass_spp(settings: Settings, spp_so_far: int, estimate: float | None = 
         # Below min_spp the stop cannot trigger: go straight there (at most doubling, so every
         # pass still gives an estimate) instead of in quarter top-ups.
         short = min(settings.min_spp - spp_so_far, spp_so_far)
-        return max(1, short, predicted_pass_spp(spp_so_far, estimate, settings.threshold,
-                                                unit=get_unit(settings.unit)))
+        return max(
+            1,
+            short,
+            predicted_pass_spp(
+                spp_so_far, estimate, settings.threshold, unit=get_unit(settings.unit)
+            ),
+        )
     return settings.increment_spp
 
 

@@ -38,17 +38,17 @@ class UniformLoop:
         self.settings = run.settings
         self.estimator = run.estimator
         self.denoised = run.denoised
-        self.sums = None            # the accumulated raw sums
+        self.sums = None  # the accumulated raw sums
         self.spp = 0
-        self.index = 0              # passes so far
-        self.estimate = None        # the stop's estimate (with denoising, the better of both)
-        self.raw_estimate = None    # the raw estimate's own chain (decay guard, schedule)
-        self.frame = None           # the newest frame, developed
-        self.prepared = None        # ... and prepared by the estimator
-        self.before = None          # the prepared frame before the last pass
+        self.index = 0  # passes so far
+        self.estimate = None  # the stop's estimate (with denoising, the better of both)
+        self.raw_estimate = None  # the raw estimate's own chain (decay guard, schedule)
+        self.frame = None  # the newest frame, developed
+        self.prepared = None  # ... and prepared by the estimator
+        self.before = None  # the prepared frame before the last pass
         self.previous_frame = None  # the frame before the last pass
-        self.pass_sums = None       # the last pass alone
-        self.spp_before = 0         # spp before the last pass
+        self.pass_sums = None  # the last pass alone
+        self.spp_before = 0  # spp before the last pass
         self.seconds_per_spp = None
 
     def run(self) -> RenderResult:
@@ -86,8 +86,11 @@ class UniformLoop:
     def stop_reason(self) -> str | None:
         """Why the loop stops before another pass (the time limit is :meth:`pass_spp`'s)."""
         s = self.settings
-        if (self.estimate is not None and self.spp >= s.min_spp
-                and self.session.unit.meets(self.estimate, s.threshold)):
+        if (
+            self.estimate is not None
+            and self.spp >= s.min_spp
+            and self.session.unit.meets(self.estimate, s.threshold)
+        ):
             return "converged"
         if self.spp >= s.max_spp:
             return "max_spp"
@@ -104,8 +107,11 @@ class UniformLoop:
         if remaining_s is not None and self.denoised is not None:
             remaining_s -= self.denoised.reserve_s()  # denoising time counts against the limit
         if remaining_s is not None:
-            fit = (math.inf if self.seconds_per_spp is None
-                   else math.floor(remaining_s / self.seconds_per_spp))
+            fit = (
+                math.inf
+                if self.seconds_per_spp is None
+                else math.floor(remaining_s / self.seconds_per_spp)
+            )
             if remaining_s <= 0 or fit < 1:
                 return None
             k = int(min(k, fit))
@@ -115,10 +121,15 @@ class UniformLoop:
         """Render a pass of ``k`` spp (in short calls under a deadline): the pass's sums, its
         spp, the measured seconds per spp (or None) and its seconds; None if abandoned."""
         run = self.session
-        call = functools.partial(render_pass_sized, run.renderer, k,
-                                 pass_seed(run.seed, self.index),
-                                 seconds_per_spp=self.seconds_per_spp, deadline=run.deadline,
-                                 clock=run.clock)
+        call = functools.partial(
+            render_pass_sized,
+            run.renderer,
+            k,
+            pass_seed(run.seed, self.index),
+            seconds_per_spp=self.seconds_per_spp,
+            deadline=run.deadline,
+            clock=run.clock,
+        )
         done = run.render(call)
         if done is None:
             return None
@@ -138,26 +149,38 @@ class UniformLoop:
         self.frame = self.sums.develop()
         current = self.estimator.prepare(self.frame)
         self.before = self.prepared  # the final region map and the live view reuse it
-        raw = self.estimator.estimate(current, self.prepared, spp_before=self.spp_before,
-                                      pass_spp=k)
+        raw = self.estimator.estimate(
+            current, self.prepared, spp_before=self.spp_before, pass_spp=k
+        )
         if s.decay_guard:
-            raw = self.estimator.guard(raw, self.raw_estimate, spp_before=self.spp_before,
-                                       spp_after=self.spp)
+            raw = self.estimator.guard(
+                raw, self.raw_estimate, spp_before=self.spp_before, spp_after=self.spp
+            )
         self.raw_estimate = self.estimate = None if raw is None else float(raw)
         self.prepared = current
         if self.denoised is not None:
             self.estimate = self.denoised.after_pass(
-                self.raw_estimate, previous_frame=self.previous_frame, pass_sums=new,
-                sums=self.sums, spp_before=self.spp_before, spp=self.spp, index=self.index)
-        run.record(PassRecord(self.spp, k, dt, self.estimate), self.frame, self.sums,
-                   spp=self.spp, index=self.index,
-                   extra=run.checkpoint_extra(None if self.denoised is None
-                                              else self.denoised.state()),
-                   regions=run.live_regions(current, self.before, spp_before=self.spp_before,
-                                            pass_spp=k))
+                self.raw_estimate,
+                previous_frame=self.previous_frame,
+                pass_sums=new,
+                sums=self.sums,
+                spp_before=self.spp_before,
+                spp=self.spp,
+                index=self.index,
+            )
+        run.record(
+            PassRecord(self.spp, k, dt, self.estimate),
+            self.frame,
+            self.sums,
+            spp=self.spp,
+            index=self.index,
+            extra=run.checkpoint_extra(None if self.denoised is None else self.denoised.state()),
+            regions=run.live_regions(current, self.before, spp_before=self.spp_before, pass_spp=k),
+        )
         target = predicted_spp(s, self.spp, self.estimate)
-        run.report(self.spp, self.index, self.estimate, target,
-                   (target - self.spp) * self.seconds_per_spp)
+        run.report(
+            self.spp, self.index, self.estimate, target, (target - self.spp) * self.seconds_per_spp
+        )
 
     def final_regions(self):
         """Each region's estimate after the last pass (None with fewer than two passes)."""
@@ -165,9 +188,12 @@ class UniformLoop:
         if len(run.passes) < 2 or self.previous_frame is None:
             return None
         last = run.passes[-1]
-        return tile_errors(self.estimator, self.prepared, self.before,
-                           correction=math.sqrt((last.spp_total - last.pass_spp)
-                                                / last.pass_spp))
+        return tile_errors(
+            self.estimator,
+            self.prepared,
+            self.before,
+            correction=math.sqrt((last.spp_total - last.pass_spp) / last.pass_spp),
+        )
 
     def finish(self, reason: str) -> RenderResult:
         """The result: the frame (or, with denoising, the better of it and the denoised one)."""
@@ -175,8 +201,14 @@ class UniformLoop:
         extra = None
         if self.denoised is not None:
             image, final, info = self.denoised.finish(
-                frame, self.sums, spp=self.spp, previous_frame=self.previous_frame,
-                pass_sums=self.pass_sums, spp_before=self.spp_before, index=self.index)
+                frame,
+                self.sums,
+                spp=self.spp,
+                previous_frame=self.previous_frame,
+                pass_sums=self.pass_sums,
+                spp_before=self.spp_before,
+                index=self.index,
+            )
             extra = dict(noisy_image=frame, denoise=info)
             if self.sums is not None and self.sums.features is not None:
                 extra["albedo"], extra["normal"] = self.sums.develop_features()
@@ -185,5 +217,12 @@ class UniformLoop:
             if info["output"] == "denoised":
                 frame = image
                 regions = self.denoised.tile_errors if final is not None else None
-        return self.session.finish(image=frame, spp=self.spp, index=self.index, reason=reason,
-                                   estimate=estimate, tile_errors=regions, denoised=extra)
+        return self.session.finish(
+            image=frame,
+            spp=self.spp,
+            index=self.index,
+            reason=reason,
+            estimate=estimate,
+            tile_errors=regions,
+            denoised=extra,
+        )

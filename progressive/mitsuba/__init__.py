@@ -18,19 +18,43 @@ The name does not shadow the real ``mitsuba``: every import in the project is ab
 """
 
 # _mi and _dr stay reachable here for the tests, which drive Mitsuba directly.
-from .backend import (MIN_LLVM_MAJOR, _dr, _mi,  # noqa: F401
-                      check_variant_name, check_variant_usable, find_libllvm, log_to_stderr, mitsuba_module, mitsuba_version,
-                      on_variant_set, parse_llvm_major, select_variant)
-from .plugin import plugin_class, register_plugin
 from .albedo import render_albedo
+from .backend import (
+    MIN_LLVM_MAJOR,
+    _dr,  # noqa: F401
+    _mi,  # noqa: F401
+    check_variant_name,
+    check_variant_usable,
+    find_libllvm,
+    log_to_stderr,
+    mitsuba_module,
+    mitsuba_version,
+    on_variant_set,
+    parse_llvm_major,
+    select_variant,
+)
+from .plugin import plugin_class, register_plugin
 from .renderer import MitsubaRenderer
-from .scene import (check_defines, default_scene_dict, fov_x_deg_from_axis, load_scene,
-                    parse_defines)
+from .scene import check_defines, default_scene_dict, fov_x_deg_from_axis, load_scene, parse_defines
 
 __all__ = [
-    "MIN_LLVM_MAJOR", "MitsubaRenderer", "check_defines", "check_variant_name",
-    "check_variant_usable", "default_scene_dict", "find_libllvm",
-    "fov_x_deg_from_axis", "load_scene", "log_to_stderr", "mitsuba_module", "mitsuba_version",
-    "on_variant_set", "parse_defines",
-    "parse_llvm_major", "plugin_class", "register_plugin", "render_albedo", "select_variant",
+    "MIN_LLVM_MAJOR",
+    "MitsubaRenderer",
+    "check_defines",
+    "check_variant_name",
+    "check_variant_usable",
+    "default_scene_dict",
+    "find_libllvm",
+    "fov_x_deg_from_axis",
+    "load_scene",
+    "log_to_stderr",
+    "mitsuba_module",
+    "mitsuba_version",
+    "on_variant_set",
+    "parse_defines",
+    "parse_llvm_major",
+    "plugin_class",
+    "register_plugin",
+    "render_albedo",
+    "select_variant",
 ]

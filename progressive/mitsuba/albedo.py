@@ -49,8 +49,7 @@ def render_albedo(scene: Any, *, sensor: int = 0, spp: int = 16, seed: int = 0) 
     integ = mi.load_dict({"type": "aov", "aovs": "albedo:albedo"})
     sampler = sens.sampler()
     count = int(sampler.sample_count())
-    seed_arg = _seed_u32(seed) if mi.variant().startswith("scalar") \
-        else mi.UInt32(_seed_u32(seed))
+    seed_arg = _seed_u32(seed) if mi.variant().startswith("scalar") else mi.UInt32(_seed_u32(seed))
     try:
         integ.render(loaded, sens, seed=seed_arg, spp=spp)
         bitmap = sens.film().bitmap(raw=False)
@@ -61,5 +60,3 @@ def render_albedo(scene: Any, *, sensor: int = 0, spp: int = 16, seed: int = 0) 
             sampler.set_sample_count(count)
     idx = [names.index(f"albedo.{c}") for c in "RGB"]
     return np.ascontiguousarray(data[..., idx], dtype=np.float32)
-
-

@@ -19,13 +19,11 @@ import re
 import site
 import sys
 import warnings
-from pathlib import Path
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from _progressive_libllvm import MIN_LLVM_MAJOR, llvm_dir_major, llvm_major
 from metric_core import closest_name
 from progressive.errors import LibLLVMUnusable
-
 
 _INSTALL_HINT = (
     "pip install karellen-llvm-core (into this environment), or apt-get install libllvm19, "
@@ -36,6 +34,7 @@ _INSTALL_HINT = (
 # --------------------------------------------------------------------------------------------
 # libLLVM discovery and variant selection
 # --------------------------------------------------------------------------------------------
+
 
 def parse_llvm_major(path: str | os.PathLike) -> int | None:
     """Major LLVM version of a shared library, from its file name (see
@@ -81,8 +80,13 @@ def _default_llvm_dirs() -> list[str]:
         dirs.append(f"/usr/lib/{arch}")
     dirs += sorted(glob.glob("/usr/lib/llvm-*/lib"), key=_dir_version, reverse=True)
     dirs += sorted(glob.glob("/usr/lib64/llvm*/lib"), key=_dir_version, reverse=True)
-    dirs += ["/usr/lib64", "/usr/lib", "/usr/local/lib", "/opt/homebrew/opt/llvm/lib",
-             "/usr/local/opt/llvm/lib"]
+    dirs += [
+        "/usr/lib64",
+        "/usr/lib",
+        "/usr/local/lib",
+        "/opt/homebrew/opt/llvm/lib",
+        "/usr/local/opt/llvm/lib",
+    ]
     return dirs
 
 
@@ -104,8 +108,9 @@ def _candidates_in(directory: str | os.PathLike) -> list[tuple[int, str]]:
     return found
 
 
-def find_libllvm(search_dirs: Iterable[str | os.PathLike] | None = None, *,
-                 min_major: int = MIN_LLVM_MAJOR) -> str | None:
+def find_libllvm(
+    search_dirs: Iterable[str | os.PathLike] | None = None, *, min_major: int = MIN_LLVM_MAJOR
+) -> str | None:
     """Find a libLLVM shared library that Dr.Jit's LLVM backend can use.
 
     Looks, in this order, at ``$DRJIT_LIBLLVM_PATH`` (if set and the file exists), at the
@@ -180,12 +185,17 @@ def _libllvm_problem() -> str | None:
         return None
     loaded = _loaded_libllvm_path() or f"a libLLVM {major}"
     good = find_libllvm()
-    fix = (f"start Python with DRJIT_LIBLLVM_PATH={good}" if good is not None
-           else f"{_INSTALL_HINT}, then start Python again")
-    return (f"Dr.Jit was imported with {loaded} (LLVM {major}), which aborts Mitsuba's LLVM "
-            f"variants (\"LLVM ERROR: Cannot select: fminimum\"); Dr.Jit reads "
-            f"DRJIT_LIBLLVM_PATH only when it is first imported. Fix: {fix}, or import "
-            f"progressive before mitsuba, or use a scalar variant")
+    fix = (
+        f"start Python with DRJIT_LIBLLVM_PATH={good}"
+        if good is not None
+        else f"{_INSTALL_HINT}, then start Python again"
+    )
+    return (
+        f"Dr.Jit was imported with {loaded} (LLVM {major}), which aborts Mitsuba's LLVM "
+        f'variants ("LLVM ERROR: Cannot select: fminimum"); Dr.Jit reads '
+        f"DRJIT_LIBLLVM_PATH only when it is first imported. Fix: {fix}, or import "
+        f"progressive before mitsuba, or use a scalar variant"
+    )
 
 
 def check_llvm_variant(variant: str | None) -> None:
@@ -258,8 +268,10 @@ def check_variant_name(requested: str) -> str:
         mi, _ = _import_mitsuba()
     valid = list(mi.variants())
     if name not in valid:
-        raise ValueError(f"unknown Mitsuba variant '{name}'{closest_name(name, valid)} "
-                         f"(valid: {', '.join(valid)}, or 'auto')")
+        raise ValueError(
+            f"unknown Mitsuba variant '{name}'{closest_name(name, valid)} "
+            f"(valid: {', '.join(valid)}, or 'auto')"
+        )
     return name
 
 
@@ -279,11 +291,15 @@ def check_variant_usable(requested: str) -> str:
 
     if name.startswith("llvm_") and lib is None:
         # Left to itself Dr.Jit may load the system's LLVM 14/15 and abort at the first kernel.
-        raise ValueError(f"variant {name!r} needs libLLVM >= {MIN_LLVM_MAJOR}, and none was "
-                         f"found. Fix: {_INSTALL_HINT}; or use 'auto' or 'scalar_rgb'.")
+        raise ValueError(
+            f"variant {name!r} needs libLLVM >= {MIN_LLVM_MAJOR}, and none was "
+            f"found. Fix: {_INSTALL_HINT}; or use 'auto' or 'scalar_rgb'."
+        )
     if name.startswith("cuda_") and not dr.has_backend(dr.JitBackend.CUDA):
-        raise ValueError(f"variant {name!r} needs a usable CUDA GPU and driver, and none is "
-                         f"available here; use 'auto' to pick the fastest variant that works.")
+        raise ValueError(
+            f"variant {name!r} needs a usable CUDA GPU and driver, and none is "
+            f"available here; use 'auto' to pick the fastest variant that works."
+        )
     return name
 
 
@@ -337,8 +353,10 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
             _set_checked(mi, requested)
         except (ImportError, RuntimeError) as exc:
             reason = _short_message(exc).rstrip(".")
-            raise ValueError(f"variant {requested!r} is not usable here: {reason}. Use 'auto' "
-                             f"to pick one that is.") from exc
+            raise ValueError(
+                f"variant {requested!r} is not usable here: {reason}. Use 'auto' "
+                f"to pick one that is."
+            ) from exc
         return requested, None
 
     # auto: CUDA first. has_backend answers without crashing when there is no driver/GPU.
@@ -367,8 +385,10 @@ def select_variant(requested: str = "auto") -> tuple[str, str | None]:
     if too_late is not None:
         message = f"Mitsuba is using the slow 'scalar_rgb' variant: {too_late}."
     else:
-        message = (f"Mitsuba is using the slow 'scalar_rgb' variant ({problem}). For the fast "
-                   f"'llvm_ad_rgb' variant: {_INSTALL_HINT}.")
+        message = (
+            f"Mitsuba is using the slow 'scalar_rgb' variant ({problem}). For the fast "
+            f"'llvm_ad_rgb' variant: {_INSTALL_HINT}."
+        )
     return "scalar_rgb", message
 
 

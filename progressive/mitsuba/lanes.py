@@ -18,9 +18,21 @@ import os
 
 import numpy as np
 
-__all__ = ["MAX_FILM_PIXELS", "MIN_LANES", "STREAM_PIXELS", "STREAM_REPLACED", "STREAM_SPLAT",
-           "STREAM_SUBPASS", "STREAM_UNALIGNED", "aligned", "as_float", "check_film_size",
-           "native_blocks_keep_pixels", "powers_of_two", "seed_u32"]
+__all__ = [
+    "MAX_FILM_PIXELS",
+    "MIN_LANES",
+    "STREAM_PIXELS",
+    "STREAM_REPLACED",
+    "STREAM_SPLAT",
+    "STREAM_SUBPASS",
+    "STREAM_UNALIGNED",
+    "aligned",
+    "as_float",
+    "check_film_size",
+    "native_blocks_keep_pixels",
+    "powers_of_two",
+    "seed_u32",
+]
 
 # Stream tags that keep the random numbers of render_pixels apart from those of render_pass:
 # with equal seeds and layouts they would otherwise draw identical samples.
@@ -53,7 +65,7 @@ def seed_u32(seed: int, stream: int = 0) -> int:
     seed = int(seed)
     if stream == 0 and 0 <= seed < 2**32:
         return seed
-    z = (seed * 0x9E3779B97F4A7C15 + stream * 0xD1B54A32D192ED03 + 0x632BE59BD9B4E019)
+    z = seed * 0x9E3779B97F4A7C15 + stream * 0xD1B54A32D192ED03 + 0x632BE59BD9B4E019
     z &= 0xFFFFFFFFFFFFFFFF
     z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
     z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
@@ -103,7 +115,7 @@ def aligned(array: np.ndarray, alignment: int = 64) -> np.ndarray:
     itemsize = array.dtype.itemsize
     raw = np.empty(array.size + alignment // itemsize, dtype=array.dtype)
     skip = (-raw.ctypes.data % alignment) // itemsize
-    out = raw[skip:skip + array.size]
+    out = raw[skip : skip + array.size]
     out[...] = array
     return out
 
@@ -126,14 +138,20 @@ def _physical_memory_bytes() -> int | None:
 def check_film_size(width: int, height: int) -> None:
     """Refuse a film no pass can render (empty, too many pixels, or more than memory holds)."""
     if width < 1 or height < 1:
-        raise ValueError(f"the film is {width} x {height} pixels: width and height must be at "
-                         "least 1 (check the scene's film and its -D values)")
+        raise ValueError(
+            f"the film is {width} x {height} pixels: width and height must be at "
+            "least 1 (check the scene's film and its -D values)"
+        )
     pixels = width * height
     if pixels > MAX_FILM_PIXELS:
-        raise ValueError(f"the film is {width} x {height} = {pixels:,} pixels, more than the "
-                         f"{MAX_FILM_PIXELS:,} a pass can hold: lower width or height")
+        raise ValueError(
+            f"the film is {width} x {height} = {pixels:,} pixels, more than the "
+            f"{MAX_FILM_PIXELS:,} a pass can hold: lower width or height"
+        )
     memory = _physical_memory_bytes()
     if memory is not None and pixels * _BYTES_PER_PIXEL > memory // 2:
-        raise ValueError(f"the film is {width} x {height} pixels: its sums and frames need about "
-                         f"{pixels * _BYTES_PER_PIXEL / 2**30:.0f} GiB, more than half this "
-                         f"machine's {memory / 2**30:.0f} GiB: lower width or height")
+        raise ValueError(
+            f"the film is {width} x {height} pixels: its sums and frames need about "
+            f"{pixels * _BYTES_PER_PIXEL / 2**30:.0f} GiB, more than half this "
+            f"machine's {memory / 2**30:.0f} GiB: lower width or height"
+        )

@@ -18,10 +18,18 @@ from progressive.loop.run import render_renderer
 from progressive.loop.schedule import as_int_seed
 from progressive.mitsuba.backend import _mi, _mitsuba_imported, check_llvm_variant, on_variant_set
 from progressive.mitsuba.renderer import MitsubaRenderer
-from progressive.settings import (ALIASES, DEFAULT_PRESET, choices, coerce, field_doc,
-                                  field_names, field_type, from_aliases, resolve,
-                                  with_scene_settings)
-
+from progressive.settings import (
+    ALIASES,
+    DEFAULT_PRESET,
+    choices,
+    coerce,
+    field_doc,
+    field_names,
+    field_type,
+    from_aliases,
+    resolve,
+    with_scene_settings,
+)
 
 _REGISTERED_VARIANTS: set[str] = set()
 _PLUGIN_CLASSES: dict[str, type] = {}
@@ -77,8 +85,9 @@ def _settings_rows() -> str:
         except KeyError:  # no fixed set of values
             pass
         shown = f"{name} (or {aliases[name]})" if name in aliases else name
-        rows.append(f"     * - {shown}\n       - {_MITSUBA_TYPES[field_type(name)]}\n"
-                    f"       - {doc}")
+        rows.append(
+            f"     * - {shown}\n       - {_MITSUBA_TYPES[field_type(name)]}\n       - {doc}"
+        )
     return "\n".join(rows)
 
 
@@ -95,9 +104,11 @@ def _read_plugin_props(mi, props) -> tuple[Any, dict[str, Any]]:
             nested = value
             continue
         if key not in _PLUGIN_PARAMS:
-            raise ValueError(f"perceptual: unknown parameter '{key}'"
-                             f"{closest_name(key, _PLUGIN_PARAMS)} (valid: "
-                             f"{', '.join(_PLUGIN_PARAMS)}, and one nested integrator)")
+            raise ValueError(
+                f"perceptual: unknown parameter '{key}'"
+                f"{closest_name(key, _PLUGIN_PARAMS)} (valid: "
+                f"{', '.join(_PLUGIN_PARAMS)}, and one nested integrator)"
+            )
         out[key] = coerce(ALIASES.get(key, key), value, "perceptual")
     if nested is None:
         nested = mi.load_dict({"type": "path"})
@@ -126,15 +137,23 @@ def _make_plugin_class(mi):
 
         def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
             if not develop:
-                raise ValueError("the perceptual integrator returns developed images only: "
-                                 "call render with develop=True")
+                raise ValueError(
+                    "the perceptual integrator returns developed images only: "
+                    "call render with develop=True"
+                )
             check_llvm_variant(mi.variant())
             renderer = MitsubaRenderer(scene, sensor=sensor, integrator=self.nested)
             # Its own parameters, under mi.render's spp (the precedence of progressive.render).
             preset, overrides = with_scene_settings(
-                overrides={"max_spp": int(spp)} if int(spp) > 0 else None, scene=self)
-            result = render_renderer(renderer, preset=preset, seed=as_int_seed(seed),
-                                     overrides=overrides, live_name="mi.render")
+                overrides={"max_spp": int(spp)} if int(spp) > 0 else None, scene=self
+            )
+            result = render_renderer(
+                renderer,
+                preset=preset,
+                seed=as_int_seed(seed),
+                overrides=overrides,
+                live_name="mi.render",
+            )
             self.last_result = result
             # Every channel of the film's bitmap (what the `mitsuba` command writes): Y for a
             # luminance film, else RGB; then alpha and the AOVs of an aov/moment integrator.

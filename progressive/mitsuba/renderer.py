@@ -4,20 +4,27 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
-from progressive.mitsuba.backend import _dr, _mi, check_llvm_variant
-from progressive.mitsuba.lanes import (MIN_LANES as _MIN_LANES, STREAM_PIXELS as _STREAM_PIXELS,
-                                       STREAM_REPLACED as _STREAM_REPLACED,
-                                       STREAM_SPLAT as _STREAM_SPLAT,
-                                       STREAM_SUBPASS as _STREAM_SUBPASS,
-                                       STREAM_UNALIGNED as _STREAM_UNALIGNED, aligned as _aligned,
-                                       as_float as _as_float, powers_of_two as _powers_of_two,
-                                       native_blocks_keep_pixels, seed_u32 as _seed_u32,
-                                       check_film_size)
 from progressive.errors import FeaturesUnavailable
+from progressive.mitsuba.backend import _dr, _mi, check_llvm_variant
+from progressive.mitsuba.lanes import MIN_LANES as _MIN_LANES
+from progressive.mitsuba.lanes import STREAM_PIXELS as _STREAM_PIXELS
+from progressive.mitsuba.lanes import STREAM_REPLACED as _STREAM_REPLACED
+from progressive.mitsuba.lanes import STREAM_SPLAT as _STREAM_SPLAT
+from progressive.mitsuba.lanes import STREAM_SUBPASS as _STREAM_SUBPASS
+from progressive.mitsuba.lanes import STREAM_UNALIGNED as _STREAM_UNALIGNED
+from progressive.mitsuba.lanes import aligned as _aligned
+from progressive.mitsuba.lanes import as_float as _as_float
+from progressive.mitsuba.lanes import (
+    check_film_size,
+    native_blocks_keep_pixels,
+)
+from progressive.mitsuba.lanes import powers_of_two as _powers_of_two
+from progressive.mitsuba.lanes import seed_u32 as _seed_u32
 from progressive.mitsuba.scene import check_sensor_finite, load_scene
 from progressive.mitsuba.splat import splat_pass
 from progressive.renderer import PassSums
@@ -30,6 +37,7 @@ _MAX_SAMPLES_PER_LAUNCH = 1 << 22
 # --------------------------------------------------------------------------------------------
 # The renderer
 # --------------------------------------------------------------------------------------------
+
 
 def _is_perceptual(integrator) -> bool:
     return bool(getattr(integrator, "_progressive_perceptual", False))
@@ -89,9 +97,15 @@ class MitsubaRenderer:
 
     channels: int = 3
 
-    def __init__(self, scene: Any, *, sensor: Any = 0, integrator: Any = None,
-                 defines: Mapping[str, Any] | None = None,
-                 treat_filter_as_box: bool = False) -> None:
+    def __init__(
+        self,
+        scene: Any,
+        *,
+        sensor: Any = 0,
+        integrator: Any = None,
+        defines: Mapping[str, Any] | None = None,
+        treat_filter_as_box: bool = False,
+    ) -> None:
         mi = _mi()
         self.variant: str = mi.variant()
         check_llvm_variant(self.variant)
@@ -99,14 +113,16 @@ class MitsubaRenderer:
         sensors = self.scene.sensors()
         if isinstance(sensor, (int, np.integer)) and not isinstance(sensor, bool):
             if not 0 <= int(sensor) < len(sensors):
-                raise ValueError(f"sensor index {sensor} out of range: the scene has "
-                                 f"{len(sensors)} sensor(s)")
+                raise ValueError(
+                    f"sensor index {sensor} out of range: the scene has {len(sensors)} sensor(s)"
+                )
             self.sensor = sensors[int(sensor)]
         elif isinstance(sensor, mi.Sensor):
             self.sensor = sensor
         else:
-            raise TypeError(f"sensor must be an index or a mitsuba.Sensor, got "
-                            f"{type(sensor).__name__}")
+            raise TypeError(
+                f"sensor must be an index or a mitsuba.Sensor, got {type(sensor).__name__}"
+            )
         check_sensor_finite(self.sensor)
         integ = self.scene.integrator() if integrator is None else integrator
         #: The scene's outermost ``perceptual`` integrator (its ``preset`` and ``overrides`` are
@@ -115,16 +131,18 @@ class MitsubaRenderer:
         while integ is not None and _is_perceptual(integ):
             integ = integ.nested
         if integ is None:
-            raise ValueError("the scene has no integrator: add one to the scene or pass "
-                             "integrator=")
+            raise ValueError(
+                "the scene has no integrator: add one to the scene or pass integrator="
+            )
         if not isinstance(integ, mi.Integrator):
-            raise TypeError(f"integrator must be a mitsuba.Integrator, got "
-                            f"{type(integ).__name__}")
+            raise TypeError(f"integrator must be a mitsuba.Integrator, got {type(integ).__name__}")
         self.integrator = integ
         self._is_ad = isinstance(integ, mi.CppADIntegrator)
         if not self._is_ad and not isinstance(integ, mi.SamplingIntegrator):
-            raise ValueError(f"integrator {type(integ).__name__} is not a sampling integrator; "
-                             f"per-pass rendering needs one (path, volpath, direct, aov, prb, ...)")
+            raise ValueError(
+                f"integrator {type(integ).__name__} is not a sampling integrator; "
+                f"per-pass rendering needs one (path, volpath, direct, aov, prb, ...)"
+            )
 
         #: What this renderer does differently from the scene, one sentence each (also in the
         #: result's ``notes`` and the JSON sidecar).
@@ -167,8 +185,10 @@ class MitsubaRenderer:
             if line.strip().startswith("pixel_format"):
                 fmt = line.split("=", 1)[1].strip().rstrip(",").strip()
         if fmt not in ("rgb", "rgba"):
-            self.notes.append(f"the film's pixel_format {fmt!r} is written as RGB (the stop "
-                              f"rule and the output are RGB)")
+            self.notes.append(
+                f"the film's pixel_format {fmt!r} is written as RGB (the stop "
+                f"rule and the output are RGB)"
+            )
         return "rgb", extra
 
     def _replace_sampler(self) -> None:
@@ -182,10 +202,12 @@ class MitsubaRenderer:
         So every pass draws independent uniform samples over each pixel, with the scene's
         filter, instead: the same estimator of the same image, with per-pass seeds.
         """
-        note = (f"the scene's {self.sampler_name} is replaced by independent uniform samples "
-                f"(same image in expectation, per-pass seeds): its strata cannot be split "
-                f"into progressive passes, and the stop rule assumes independent samples; use "
-                f"<sampler type=\"independent\"> to silence this")
+        note = (
+            f"the scene's {self.sampler_name} is replaced by independent uniform samples "
+            f"(same image in expectation, per-pass seeds): its strata cannot be split "
+            f"into progressive passes, and the stop rule assumes independent samples; use "
+            f'<sampler type="independent"> to silence this'
+        )
         self.notes.append(note)
         warnings.warn(note, RuntimeWarning, stacklevel=3)
 
@@ -228,8 +250,10 @@ class MitsubaRenderer:
             rgb = [names.index(c) for c in ("R", "G", "B")]
             w = names.index("W")
         except ValueError:
-            raise ValueError(f"film channels {names} lack R, G, B or W: use an hdrfilm with "
-                             f"pixel_format rgb or rgba") from None
+            raise ValueError(
+                f"film channels {names} lack R, G, B or W: use an hdrfilm with "
+                f"pixel_format rgb or rgba"
+            ) from None
         weighted = data[..., rgb].astype(np.float64)
         weight = data[..., w].astype(np.float64)
         features, extra = self._pick(names, data)
@@ -238,8 +262,7 @@ class MitsubaRenderer:
     def _sampling_integrator(self):
         """The integrator whose ``sample()``/``render()`` makes the passes: the scene's, or the
         ``aov`` wrapper that adds the denoiser's features (:meth:`enable_features`)."""
-        return self._feature_integrator if self._feature_integrator is not None \
-            else self.integrator
+        return self._feature_integrator if self._feature_integrator is not None else self.integrator
 
     def _sample_channels(self) -> list[str]:
         """Names of the values :meth:`_trace` gives per sample after R, G, B (see
@@ -253,6 +276,7 @@ class MitsubaRenderer:
         An AOV of the scene's integrator is found under its own name or, once the feature
         wrapper nests it, under the wrapper's prefix (``<prefix>.albedo.R``).
         """
+
         def index(name):
             if name in names:
                 return names.index(name)
@@ -288,14 +312,17 @@ class MitsubaRenderer:
         if not len(self.scene.shapes()):
             raise FeaturesUnavailable(
                 "denoising needs the albedo and normal of visible surfaces, but the scene has no "
-                "shapes: add geometry, or set denoise = \"none\"")
+                'shapes: add geometry, or set denoise = "none"'
+            )
         if self._is_ad:
             raise FeaturesUnavailable(
                 f"denoising needs feature buffers, which the {type(self.integrator).__name__} "
                 "integrator cannot give: use a C++ integrator (path, volpath, direct), or set "
-                "denoise = \"none\"")
-        self._feature_integrator = mi.load_dict({
-            "type": "aov", "aovs": "albedo:albedo,nn:sh_normal", "integrator": self.integrator})
+                'denoise = "none"'
+            )
+        self._feature_integrator = mi.load_dict(
+            {"type": "aov", "aovs": "albedo:albedo,nn:sh_normal", "integrator": self.integrator}
+        )
 
     def render_pass(self, spp: int, seed: int) -> PassSums:
         """Render ``spp`` samples in every pixel with the given seed; return the raw sums.
@@ -334,8 +361,9 @@ class MitsubaRenderer:
             # Box filter: per-pixel sampling of every pixel is the same estimator, and its sum
             # is deterministic.
             n_pix = self.width * self.height
-            return self._render_pixels_u32(np.arange(n_pix), np.full(n_pix, spp),
-                                           _seed_u32(seed, _STREAM_REPLACED))
+            return self._render_pixels_u32(
+                np.arange(n_pix), np.full(n_pix, spp), _seed_u32(seed, _STREAM_REPLACED)
+            )
         # A pass of 2^a + 2^b + ... samples is rendered as one native call per power of two.
         # Mitsuba accumulates samples with float32 atomic adds; with a power-of-two spp all
         # samples of a pixel fall in one of Dr.Jit's (power-of-two) work blocks, so one thread
@@ -346,12 +374,16 @@ class MitsubaRenderer:
         n_pix = self.width * self.height
         for i, part in enumerate(_powers_of_two(spp)):
             part_seed = seed if i == 0 else _seed_u32(seed, _STREAM_SUBPASS + i)
-            if self.filter_is_box and self.variant.startswith("llvm") and \
-                    not native_blocks_keep_pixels(n_pix, part, _dr().thread_count()):
+            if (
+                self.filter_is_box
+                and self.variant.startswith("llvm")
+                and not native_blocks_keep_pixels(n_pix, part, _dr().thread_count())
+            ):
                 # A small frame whose pixel count Dr.Jit's blocks do not divide: per-pixel
                 # sampling (the same estimator), summed in a fixed order, instead.
-                sums = self._render_pixels_u32(np.arange(n_pix), np.full(n_pix, part),
-                                               _seed_u32(part_seed, _STREAM_UNALIGNED))
+                sums = self._render_pixels_u32(
+                    np.arange(n_pix), np.full(n_pix, part), _seed_u32(part_seed, _STREAM_UNALIGNED)
+                )
             else:
                 sums = self.native_pass(part, part_seed)
             total = sums if total is None else total + sums
@@ -364,17 +396,20 @@ class MitsubaRenderer:
         mi = _mi()
         sampler = self.sensor.sampler()
         # An opaque seed keeps one compiled kernel for every seed.
-        seed_arg = mi.UInt32(_seed_u32(seed)) if not self.variant.startswith("scalar") \
-            else _seed_u32(seed)
+        seed_arg = (
+            mi.UInt32(_seed_u32(seed)) if not self.variant.startswith("scalar") else _seed_u32(seed)
+        )
         try:
             if self._is_ad:
                 # Python AD integrators refuse develop=False but leave the raw block on the film.
-                self.integrator.render(self.scene, self.sensor, seed=seed_arg, spp=spp,
-                                       develop=True, evaluate=True)
+                self.integrator.render(
+                    self.scene, self.sensor, seed=seed_arg, spp=spp, develop=True, evaluate=True
+                )
             else:
                 integ = self._feature_integrator or self.integrator
-                integ.render(self.scene, self.sensor, seed=seed_arg, spp=spp, develop=False,
-                             evaluate=True)
+                integ.render(
+                    self.scene, self.sensor, seed=seed_arg, spp=spp, develop=False, evaluate=True
+                )
             if self.variant.startswith("scalar") and self.integrator.should_stop():
                 # Mitsuba's own SIGINT handler cut the scalar render short (JIT kernels run to
                 # their end): the film holds part of the pass, so the pass is abandoned.
@@ -424,15 +459,18 @@ class MitsubaRenderer:
         pix = np.asarray(pixel_index)
         counts = np.asarray(spp)
         if pix.ndim != 1 or counts.ndim != 1 or pix.shape != counts.shape:
-            raise ValueError(f"pixel_index and spp must be 1-D arrays of equal length, got "
-                             f"shapes {pix.shape} and {counts.shape}")
+            raise ValueError(
+                f"pixel_index and spp must be 1-D arrays of equal length, got "
+                f"shapes {pix.shape} and {counts.shape}"
+            )
         for name, arr in (("pixel_index", pix), ("spp", counts)):
             if arr.size and not np.issubdtype(arr.dtype, np.integer):
                 raise ValueError(f"{name} must hold integers, got dtype {arr.dtype}")
         n_pix = self.width * self.height
         if pix.size and (pix.min() < 0 or pix.max() >= n_pix):
-            raise ValueError(f"pixel_index out of range [0, {n_pix}) (W={self.width}, "
-                             f"H={self.height})")
+            raise ValueError(
+                f"pixel_index out of range [0, {n_pix}) (W={self.width}, H={self.height})"
+            )
         if counts.size and counts.min() < 0:
             raise ValueError("spp must be >= 0 for every pixel")
         return pix.astype(np.int64), counts.astype(np.int64)
@@ -442,8 +480,9 @@ class MitsubaRenderer:
         if not self.filter_is_box and not self.treat_filter_as_box:
             raise ValueError(
                 f"render_pixels needs a box reconstruction filter, but the film has "
-                f"{self._film.rfilter().class_name()}: use <rfilter type=\"box\"/> (as "
-                f"default_scene_dict does) or MitsubaRenderer(..., treat_filter_as_box=True)")
+                f'{self._film.rfilter().class_name()}: use <rfilter type="box"/> (as '
+                f"default_scene_dict does) or MitsubaRenderer(..., treat_filter_as_box=True)"
+            )
         pix, counts = self._check_pixels(pixel_index, spp)
         n_pix = self.width * self.height
         names = ["R", "G", "B"] + self._sample_channels()
@@ -465,13 +504,18 @@ class MitsubaRenderer:
                     stop = int(np.searchsorted(ends, base + _MAX_SAMPLES_PER_LAUNCH, "right"))
                     stop = max(stop, start + 1)
                     chunk_seed = seed_u32 if chunk == 0 else _seed_u32(seed_u32, chunk)
-                    self._pixels_jit(pix[start:stop], counts[start:stop], chunk_seed,
-                                     weighted, weight)
+                    self._pixels_jit(
+                        pix[start:stop], counts[start:stop], chunk_seed, weighted, weight
+                    )
                     start, chunk = stop, chunk + 1
         channels = weighted.reshape(self.height, self.width, len(names))
         features, extra = self._pick(names, channels)
-        return PassSums(np.ascontiguousarray(channels[..., :3]),
-                        weight.reshape(self.height, self.width), features, extra)
+        return PassSums(
+            np.ascontiguousarray(channels[..., :3]),
+            weight.reshape(self.height, self.width),
+            features,
+            extra,
+        )
 
     def _sampler(self):
         if self._pixel_sampler is None:
@@ -508,16 +552,18 @@ class MitsubaRenderer:
             wavelength = sampler.next_1d(active)
         # Film positions are relative to the crop window, in [0, 1]^2.
         ray, ray_weight = sensor.sample_ray_differential(
-            time, wavelength, pos * mi.ScalarVector2f(1.0 / width, 1.0 / height), aperture,
-            active)
+            time, wavelength, pos * mi.ScalarVector2f(1.0 / width, 1.0 / height), aperture, active
+        )
         # Texture filtering footprint shrinks with the pixel's sample count, as in render().
         ray.scale_differential(dr.rsqrt(spp_f))
         if self._is_ad:
             spec, valid, aovs, _state = self.integrator.sample(
-                dr.ADMode.Primal, self.scene, sampler, ray, None, None, active)
+                dr.ADMode.Primal, self.scene, sampler, ray, None, None, active
+            )
         else:
             spec, valid, aovs = self._sampling_integrator().sample(
-                self.scene, sampler, ray, sensor.get_medium(), active)
+                self.scene, sampler, ray, sensor.get_medium(), active
+            )
         spec = ray_weight * spec
         if mi.is_polarized:
             spec = mi.unpolarized_spectrum(spec)
@@ -564,8 +610,9 @@ class MitsubaRenderer:
                 per_pixel[pix, c] += np.add.reduceat(ch.numpy()[:n], starts, dtype=np.float64)
         else:
             for c, ch in enumerate(channels):
-                np.add.at(per_pixel[:, c], pix,
-                          np.add.reduceat(ch.numpy()[:n], starts, dtype=np.float64))
+                np.add.at(
+                    per_pixel[:, c], pix, np.add.reduceat(ch.numpy()[:n], starts, dtype=np.float64)
+                )
         np.add.at(weight, pix, counts.astype(np.float64))
         # Drop the sampler's references to this launch's graph.
         sampler.seed(0, 1)
@@ -584,10 +631,12 @@ class MitsubaRenderer:
             for _ in range(c):
                 rgb, _pos, aovs, alpha = self._trace(sampler, p, float(c), True)
                 values = [rgb[0], rgb[1], rgb[2]] + self._extra_values(aovs, alpha)
-                weighted[stride * p:stride * (p + 1)] += [float(v) for v in values]
+                weighted[stride * p : stride * (p + 1)] += [float(v) for v in values]
                 weight[p] += 1.0
 
     def __repr__(self) -> str:
-        return (f"MitsubaRenderer({self.width}x{self.height}, variant={self.variant!r}, "
-                f"integrator={type(self.integrator).__name__}, "
-                f"filter_is_box={self.filter_is_box}, fov_x_deg={self.fov_x_deg})")
+        return (
+            f"MitsubaRenderer({self.width}x{self.height}, variant={self.variant!r}, "
+            f"integrator={type(self.integrator).__name__}, "
+            f"filter_is_box={self.filter_is_box}, fov_x_deg={self.fov_x_deg})"
+        )

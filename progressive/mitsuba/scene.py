@@ -5,17 +5,18 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
 from progressive.mitsuba.backend import _mi, _short_message, _variant_ready
 
-
 # --------------------------------------------------------------------------------------------
 # Scene input
 # --------------------------------------------------------------------------------------------
+
 
 def parse_defines(items: Iterable[str] | None) -> dict[str, str]:
     """Turn command-line ``-D key=value`` strings into a dict for :func:`load_scene`.
@@ -41,8 +42,9 @@ def parse_defines(items: Iterable[str] | None) -> dict[str, str]:
         key, value = item.split("=", 1)
         key = key.strip()
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
-            raise ValueError(f"bad -D {item!r}: expected key=value with key a name "
-                             f"(letters, digits, _)")
+            raise ValueError(
+                f"bad -D {item!r}: expected key=value with key a name (letters, digits, _)"
+            )
         out[key] = value
     return out
 
@@ -104,10 +106,15 @@ def check_defines(defines) -> dict[str, str]:
     if defines is None:
         return {}
     if not isinstance(defines, Mapping):
-        hint = (" (for 'name=value' strings, use progressive.mitsuba.parse_defines)"
-                if isinstance(defines, (list, tuple)) else "")
-        raise TypeError(f"defines must be a dict of scene parameter name to value, got "
-                        f"{type(defines).__name__}{hint}")
+        hint = (
+            " (for 'name=value' strings, use progressive.mitsuba.parse_defines)"
+            if isinstance(defines, (list, tuple))
+            else ""
+        )
+        raise TypeError(
+            f"defines must be a dict of scene parameter name to value, got "
+            f"{type(defines).__name__}{hint}"
+        )
     out = {}
     for key, value in defines.items():
         if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key):
@@ -163,8 +170,10 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
         except Exception as exc:  # Mitsuba reports every parse problem as RuntimeError
             raise ValueError(f"could not load scene dict: {_short_message(exc)}") from exc
         if not isinstance(loaded, mi.Scene):
-            raise ValueError(f"the dict describes a {type(loaded).__name__}, not a scene: give "
-                             f"it 'type': 'scene' at the top level")
+            raise ValueError(
+                f"the dict describes a {type(loaded).__name__}, not a scene: give "
+                f"it 'type': 'scene' at the top level"
+            )
         return loaded
     if isinstance(scene, (str, os.PathLike)):
         path = Path(scene).expanduser()
@@ -175,15 +184,19 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
         kwargs = dict(defines)
         taken = sorted(set(kwargs) & {"parallel", "optimize"})
         if taken:
-            raise ValueError(f"-D {', '.join(taken)}: Mitsuba's loader takes this name for its "
-                             f"own option, so a scene parameter of that name cannot be set; "
-                             f"rename ${taken[0]} in {path}")
+            raise ValueError(
+                f"-D {', '.join(taken)}: Mitsuba's loader takes this name for its "
+                f"own option, so a scene parameter of that name cannot be set; "
+                f"rename ${taken[0]} in {path}"
+            )
         unused = _unused_defines(mi, path, kwargs) if kwargs else []
         if unused:
             used = _xml_parameters(path)
-            raise ValueError(f"-D {', '.join(unused)}: scene {path} has no such parameter "
-                             f"(it uses: {', '.join(used) if used else 'none'}); drop the "
-                             f"define or check its spelling")
+            raise ValueError(
+                f"-D {', '.join(unused)}: scene {path} has no such parameter "
+                f"(it uses: {', '.join(used) if used else 'none'}); drop the "
+                f"define or check its spelling"
+            )
         try:
             loaded = mi.load_file(str(path), **LOAD_OPTIONS, **kwargs)
         except Exception as exc:  # Mitsuba reports every load problem as RuntimeError
@@ -191,8 +204,9 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
         if not isinstance(loaded, mi.Scene):
             raise ValueError(f"{path} describes a {type(loaded).__name__}, not a <scene>")
         return loaded
-    raise TypeError(f"scene must be a mitsuba.Scene, an XML path or a scene dict, got "
-                    f"{type(scene).__name__}")
+    raise TypeError(
+        f"scene must be a mitsuba.Scene, an XML path or a scene dict, got {type(scene).__name__}"
+    )
 
 
 def check_sensor_finite(sensor) -> None:
@@ -212,9 +226,11 @@ def check_sensor_finite(sensor) -> None:
             continue  # not a number (a bitmap, a string): not ours to judge
         if not np.isfinite(array).all():
             shown = array.ravel()[0] if array.size == 1 else "not finite"
-            raise ValueError(f"the sensor's {key} is {shown}: Mitsuba would render a black image "
-                             f"from it; give the sensor finite values (check its fov, clip "
-                             f"planes and transforms, and the scene's -D values)")
+            raise ValueError(
+                f"the sensor's {key} is {shown}: Mitsuba would render a black image "
+                f"from it; give the sensor finite values (check its fov, clip "
+                f"planes and transforms, and the scene's -D values)"
+            )
 
 
 def default_scene_dict(resolution: int = 256) -> dict:
@@ -233,8 +249,11 @@ def default_scene_dict(resolution: int = 256) -> dict:
     dict
         A scene dict for :func:`load_scene`.
     """
-    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)) \
-            or resolution < 1:
+    if (
+        isinstance(resolution, bool)
+        or not isinstance(resolution, (int, np.integer))
+        or resolution < 1
+    ):
         raise ValueError(f"resolution must be a positive integer, got {resolution!r}")
     mi = _mi()
     d = mi.cornell_box()
@@ -250,6 +269,7 @@ def default_scene_dict(resolution: int = 256) -> dict:
 # --------------------------------------------------------------------------------------------
 # Field of view
 # --------------------------------------------------------------------------------------------
+
 
 def fov_x_deg_from_axis(fov_deg: float, fov_axis: str, width: int, height: int) -> float:
     """Horizontal field of view of a perspective camera, as Mitsuba's ``fov_axis`` defines it.
@@ -287,7 +307,4 @@ def fov_x_deg_from_axis(fov_deg: float, fov_axis: str, width: int, height: int) 
         # The diagonal's half-extent on the unit-distance image plane is half_tan.
         half_w = half_tan * aspect / math.sqrt(1 + aspect * aspect)
         return math.degrees(2 * math.atan(half_w))
-    raise ValueError(f"fov_axis must be one of x, y, diagonal, smaller, larger; got "
-                     f"{fov_axis!r}")
-
-
+    raise ValueError(f"fov_axis must be one of x, y, diagonal, smaller, larger; got {fov_axis!r}")

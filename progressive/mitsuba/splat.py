@@ -45,8 +45,15 @@ import numpy as np
 from progressive.mitsuba.backend import _dr, _mi
 from progressive.mitsuba.lanes import MIN_LANES, aligned, seed_u32
 
-__all__ = ["MAX_SLOT_LANES", "MAX_TILE_LANES", "footprint_px", "splat_pass", "tile_classes",
-           "tile_lanes", "tile_px"]
+__all__ = [
+    "MAX_SLOT_LANES",
+    "MAX_TILE_LANES",
+    "footprint_px",
+    "splat_pass",
+    "tile_classes",
+    "tile_lanes",
+    "tile_px",
+]
 
 #: Most samples of one pixel in one splat kernel (a power of two).
 MAX_SLOT_LANES = 1 << 10
@@ -96,8 +103,7 @@ def tile_classes(width: int, height: int, tile: int) -> list[np.ndarray]:
     """
     local = np.arange(tile * tile)
     ly, lx = np.divmod(local, tile)
-    ty, tx = np.meshgrid(np.arange(-(-height // tile)), np.arange(-(-width // tile)),
-                         indexing="ij")
+    ty, tx = np.meshgrid(np.arange(-(-height // tile)), np.arange(-(-width // tile)), indexing="ij")
     classes = []
     for cy in (0, 1):
         for cx in (0, 1):
@@ -133,15 +139,17 @@ def tile_lanes(tiles: np.ndarray, samples: int, workers: int) -> tuple[np.ndarra
     tiles = np.asarray(tiles, np.int64)
     slot = 1 << (max(1, samples) - 1).bit_length()
     if samples < 1 or samples > MAX_SLOT_LANES or tiles.shape[1] * slot > MAX_TILE_LANES:
-        raise ValueError(f"{samples} samples of {tiles.shape[1]}-pixel tiles do not fit a "
-                         f"splat kernel: at most {MAX_SLOT_LANES} a pixel and "
-                         f"{MAX_TILE_LANES} lanes a tile")
+        raise ValueError(
+            f"{samples} samples of {tiles.shape[1]}-pixel tiles do not fit a "
+            f"splat kernel: at most {MAX_SLOT_LANES} a pixel and "
+            f"{MAX_TILE_LANES} lanes a tile"
+        )
     step = 2 * max(1, int(workers))
     units = -(-len(tiles) // step) * step
     while units * tiles.shape[1] * slot < MIN_LANES:
         units += step
     pixel = np.full((units, tiles.shape[1]), -1, np.int64)
-    pixel[:len(tiles)] = tiles
+    pixel[: len(tiles)] = tiles
     lane = np.arange(slot, dtype=np.int64)
     index = pixel[:, :, None] * samples + lane
     valid = (pixel[:, :, None] >= 0) & (lane < samples)
@@ -152,8 +160,9 @@ def tile_lanes(tiles: np.ndarray, samples: int, workers: int) -> tuple[np.ndarra
 def _chunks(spp: int, n_pixels: int, tile: int) -> list[int]:
     """Samples per pixel of each trace kernel: a tile's slots fit a work block, and a bounded
     lane count."""
-    room = max(1, min(MAX_SLOT_LANES, MAX_TILE_LANES // (tile * tile),
-                      _MAX_SAMPLES_PER_CHUNK // n_pixels))
+    room = max(
+        1, min(MAX_SLOT_LANES, MAX_TILE_LANES // (tile * tile), _MAX_SAMPLES_PER_CHUNK // n_pixels)
+    )
     cap = 1 << (room.bit_length() - 1)
     full, rest = divmod(spp, cap)
     return [cap] * full + ([rest] if rest else [])
@@ -197,8 +206,9 @@ def splat_pass(renderer, spp: int, seed: int):
     with dr.suspend_grad():
         for i, samples in enumerate(_chunks(spp, n_grid, tile)):
             chunk_seed = seed if i == 0 else seed_u32(seed, i)
-            stored = _trace_chunk(renderer, sampler, n_grid, samples, spp, chunk_seed, border,
-                                  alpha)
+            stored = _trace_chunk(
+                renderer, sampler, n_grid, samples, spp, chunk_seed, border, alpha
+            )
             n_colour = 3 + alpha
             for tiles in classes:
                 index, valid = tile_lanes(tiles, samples, dr.thread_count())
@@ -206,7 +216,7 @@ def splat_pass(renderer, spp: int, seed: int):
                 active = mi.Bool(aligned(valid))
                 got = [dr.gather(mi.Float, ch, lanes, active) for ch in stored]
                 pos = mi.Point2f(got[0], got[1]) + offset
-                values = got[2:2 + n_colour] + [mi.Float(1.0)] + got[2 + n_colour:]
+                values = got[2 : 2 + n_colour] + [mi.Float(1.0)] + got[2 + n_colour :]
                 # A fresh block per class: on a small target Dr.Jit's LLVM scatter-add keeps one
                 # copy of it per thread (ReduceMode.Expand) and sums the copies afterwards, so
                 # adds into a block that already holds values would start from the old value
@@ -235,8 +245,9 @@ def _trace_chunk(renderer, sampler, n_grid, samples, spp, seed, border, alpha) -
     lane = dr.arange(mi.UInt32, n_lanes)
     active = lane < dr.opaque(mi.UInt32, n)
     pixel = lane // dr.opaque(mi.UInt32, samples)
-    rgb, pos, aovs, valid_alpha = renderer._trace(sampler, pixel, dr.opaque(mi.Float, spp),
-                                                  active, border=border)
+    rgb, pos, aovs, valid_alpha = renderer._trace(
+        sampler, pixel, dr.opaque(mi.Float, spp), active, border=border
+    )
     stored = [pos.x, pos.y, rgb.x, rgb.y, rgb.z] + ([valid_alpha] if alpha else []) + list(aovs)
     stored = [mi.Float(v) for v in stored]
     dr.eval(stored)
@@ -247,14 +258,14 @@ def _trace_chunk(renderer, sampler, n_grid, samples, spp, seed, border, alpha) -
 
 def _splat_scalar(renderer, sampler, n_grid, spp, seed, border, alpha, offset) -> None:
     """Scalar variants: one sample at a time from one random stream, in a fixed order."""
-    mi = _mi()
     film = renderer._film
     block = film.create_block()
     sampler.seed(seed, 1)
     for pixel in range(n_grid):
         for _ in range(spp):
-            rgb, pos, aovs, valid_alpha = renderer._trace(sampler, pixel, float(spp), True,
-                                                          border=border)
+            rgb, pos, aovs, valid_alpha = renderer._trace(
+                sampler, pixel, float(spp), True, border=border
+            )
             values = [rgb[0], rgb[1], rgb[2]] + ([valid_alpha] if alpha else [])
             block.put(pos + offset, values + [1.0] + [float(v) for v in aovs])
     film.put_block(block)

@@ -17,10 +17,35 @@ Look-ups are case-insensitive (:func:`get_unit`); an unknown name lists the vali
 ``docs/stop-rule.md`` describes the units and how to add one.
 """
 
-from ._base import (DECAY_GUARD_SLACK, DENOISED_JUDGES, UNITS, EnergyUnit, FrameEstimator, Unit,
-                    decay_guard, get_unit, register_denoised_judge, register_unit, unit_names)
-# Each unit registers itself when its module is imported; the order is the registry's.
-from . import visibility, relative, jod  # noqa: F401 (registered on import)
+from ._base import (
+    DECAY_GUARD_SLACK,
+    DENOISED_JUDGES,
+    UNITS,
+    EnergyUnit,
+    FrameEstimator,
+    Unit,
+    decay_guard,
+    get_unit,
+    register_denoised_judge,
+    register_unit,
+    unit_names,
+)
 
-__all__ = ["DECAY_GUARD_SLACK", "DENOISED_JUDGES", "UNITS", "EnergyUnit", "FrameEstimator", "Unit",
-           "decay_guard", "get_unit", "register_denoised_judge", "register_unit", "unit_names"]
+# Each unit registers itself when its module is imported; the order is the registry's.
+# isort: off
+from . import visibility, relative, jod  # noqa: F401 (registered on import)
+# isort: on
+
+__all__ = [
+    "DECAY_GUARD_SLACK",
+    "DENOISED_JUDGES",
+    "UNITS",
+    "EnergyUnit",
+    "FrameEstimator",
+    "Unit",
+    "decay_guard",
+    "get_unit",
+    "register_denoised_judge",
+    "register_unit",
+    "unit_names",
+]

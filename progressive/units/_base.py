@@ -60,8 +60,7 @@ class EnergyUnit(Protocol):
 DECAY_GUARD_SLACK = 0.7
 
 
-def decay_guard(estimate, previous, *, spp_before: int, spp_after: int,
-                noise_ceiling: float = 1.0):
+def decay_guard(estimate, previous, *, spp_before: int, spp_after: int, noise_ceiling: float = 1.0):
     """The estimate, floored at ``DECAY_GUARD_SLACK * previous * sqrt(spp_before / spp_after)``.
 
     Monte Carlo error cannot fall faster than 1/sqrt(N). When the estimate does, a rare light
@@ -75,8 +74,11 @@ def decay_guard(estimate, previous, *, spp_before: int, spp_after: int,
     if estimate is None or previous is None:
         return estimate
     previous = np.asarray(previous, dtype=np.float64)
-    floor = (DECAY_GUARD_SLACK * np.where(previous <= noise_ceiling, previous, 0.0)
-             * np.sqrt(spp_before / spp_after))
+    floor = (
+        DECAY_GUARD_SLACK
+        * np.where(previous <= noise_ceiling, previous, 0.0)
+        * np.sqrt(spp_before / spp_after)
+    )
     return np.maximum(estimate, floor)
 
 
@@ -138,8 +140,13 @@ class FrameEstimator:
 
     def guard(self, estimate, previous, *, spp_before, spp_after):
         """The decay guard of this unit: :func:`decay_guard` below :attr:`noise_ceiling`."""
-        return decay_guard(estimate, previous, spp_before=spp_before, spp_after=spp_after,
-                           noise_ceiling=self.noise_ceiling)
+        return decay_guard(
+            estimate,
+            previous,
+            spp_before=spp_before,
+            spp_after=spp_after,
+            noise_ceiling=self.noise_ceiling,
+        )
 
 
 class Unit:
@@ -222,8 +229,10 @@ class Unit:
     def check_target(self, target: float) -> None:
         """Raise ValueError, in one line with the fix, for a target this unit cannot stop at."""
         if not target > 0:
-            raise ValueError(f"threshold must be positive (in the unit '{self.name}'), got "
-                             f"{target}; or give quality (a JOD such as 9.5)")
+            raise ValueError(
+                f"threshold must be positive (in the unit '{self.name}'), got "
+                f"{target}; or give quality (a JOD such as 9.5)"
+            )
 
     def target_for(self, quality_jod: float) -> float:
         """The target in this unit for a quality in JOD (the calibration's table; ValueError
@@ -286,8 +295,10 @@ class Unit:
         own, as it imports the registry). Only called when :meth:`energy` is None."""
         factory = DENOISED_JUDGES.get(self.name)
         if factory is None:
-            raise ValueError(f"unit '{self.name}' has no denoised estimator: set denoise = "
-                             "\"none\", or use another unit")
+            raise ValueError(
+                f"unit '{self.name}' has no denoised estimator: set denoise = "
+                '"none", or use another unit'
+            )
         return factory(denoiser, settings, threshold=threshold, seed=seed, clock=clock)
 
 

@@ -96,8 +96,9 @@ def block_background(y: np.ndarray, floor: float) -> np.ndarray:
     h, w = y.shape
     rows = np.add.reduceat(y, np.arange(0, h, b), axis=0, dtype=np.float64)
     sums = np.add.reduceat(rows, np.arange(0, w, b), axis=1)
-    counts = np.outer(np.diff(np.append(np.arange(0, h, b), h)),
-                      np.diff(np.append(np.arange(0, w, b), w)))
+    counts = np.outer(
+        np.diff(np.append(np.arange(0, h, b), h)), np.diff(np.append(np.arange(0, w, b), w))
+    )
     return np.maximum(sums / counts, floor).astype(np.float32)
 
 
@@ -126,9 +127,9 @@ class JodEstimator(FrameEstimator):
         super().__init__(settings)
         self.target = float(settings.threshold)
         self.model: metric_core.JodModel | None = None  # made at the first frame (its ppd)
-        self.e_prev: float | None = None    # the last pass's noise amplitude
-        self.spp_prev: int | None = None    # and the spp it was measured at
-        self.anchor: tuple | None = None    # (e, JOD) of the last evaluation
+        self.e_prev: float | None = None  # the last pass's noise amplitude
+        self.spp_prev: int | None = None  # and the spp it was measured at
+        self.anchor: tuple | None = None  # (e, JOD) of the last evaluation
         self.evaluations = 0
         self.model_s = 0.0
         self._tiles = None  # (prepared frame, its regions' JODs) of the last evaluation
@@ -138,9 +139,11 @@ class JodEstimator(FrameEstimator):
     def _prepare(self, image):
         if self.model is None:
             ppd = metric_core.ViewingGeometry.resolve(
-                width_px=image.shape[1], **self.settings.view_kwargs()).ppd
-            self.model = metric_core.JodModel(ppd=ppd,
-                                              luminance_scale=self.settings.luminance_scale)
+                width_px=image.shape[1], **self.settings.view_kwargs()
+            ).ppd
+            self.model = metric_core.JodModel(
+                ppd=ppd, luminance_scale=self.settings.luminance_scale
+            )
         rgb = np.asarray(image, dtype=np.float32)
         rgb = rgb if rgb.shape[-1] == 3 else np.ascontiguousarray(rgb[..., :3])
         y = rgb @ LUMINANCE_WEIGHTS
@@ -156,8 +159,7 @@ class JodEstimator(FrameEstimator):
         scale = self.settings.calibration * math.sqrt(spp_before / pass_spp)
         e = scale * noise_amplitude(current, previous)
         first = self.e_prev is None or self.spp_prev != spp_before
-        risen = not first and e * math.sqrt(spp) > RISE_FACTOR * self.e_prev * math.sqrt(
-            spp_before)
+        risen = not first and e * math.sqrt(spp) > RISE_FACTOR * self.e_prev * math.sqrt(spp_before)
         vanished = not first and e == 0 < self.e_prev
         self.e_prev, self.spp_prev = e, spp
         if first or risen or vanished:
@@ -210,7 +212,7 @@ class JodEstimator(FrameEstimator):
             return estimate
         previous = np.asarray(previous, dtype=np.float64)
         ratio = np.asarray(spp_before, dtype=np.float64) / np.asarray(spp_after, np.float64)
-        floor = DECAY_GUARD_SLACK ** (2 * ALPHA) * (JOD_MAX - previous) * ratio ** ALPHA
+        floor = DECAY_GUARD_SLACK ** (2 * ALPHA) * (JOD_MAX - previous) * ratio**ALPHA
         out = np.minimum(estimate, JOD_MAX - floor)
         return float(out) if np.ndim(out) == 0 else out
 
@@ -236,16 +238,18 @@ class JodEstimator(FrameEstimator):
         ``d``'s energy."""
         noisy = self.model.contrast(np.maximum(frame + d, 0.0))  # once, for both uses
         prepared = metric_core.prepare_noisy(self.model, frame, noisy)
-        result = self.model.score(prepared, noisy,
-                                  tile_px=self.settings.tile_px if tiles else None)
+        result = self.model.score(prepared, noisy, tile_px=self.settings.tile_px if tiles else None)
         return float(result.jod), result.tile_jod
 
     # -- checkpoints ---------------------------------------------------------------------
 
     def state(self) -> dict:
         anchor = (np.nan, np.nan, np.nan) if self.anchor is None else self.anchor
-        values = [np.nan if self.e_prev is None else self.e_prev,
-                  np.nan if self.spp_prev is None else self.spp_prev, *anchor]
+        values = [
+            np.nan if self.e_prev is None else self.e_prev,
+            np.nan if self.spp_prev is None else self.spp_prev,
+            *anchor,
+        ]
         return {"jod_state": np.array(values, dtype=np.float64)}
 
     def restore(self, state: dict) -> None:
@@ -258,17 +262,24 @@ class JodEstimator(FrameEstimator):
 
     def record(self) -> dict:
         """What the result's JSON says of the estimator: model evaluations and their time."""
-        return {"model_evaluations": self.evaluations, "model_s": self.model_s,
-                "alpha": ALPHA, "evaluate_within": EVALUATE_WITHIN,
-                "anchor_reach": ANCHOR_REACH, "rise_factor": RISE_FACTOR}
+        return {
+            "model_evaluations": self.evaluations,
+            "model_s": self.model_s,
+            "alpha": ALPHA,
+            "evaluate_within": EVALUATE_WITHIN,
+            "anchor_reach": ANCHOR_REACH,
+            "rise_factor": RISE_FACTOR,
+        }
 
 
 class Jod(Unit):
     """The registry entry of ``unit = "jod"``: a quality in JOD, higher is better."""
 
     name = "jod"
-    description = ("the JOD a person would give the frame against the converged image "
-                   "(ColorVideoVDP; 10 = no visible difference), estimated without a reference")
+    description = (
+        "the JOD a person would give the frame against the converged image "
+        "(ColorVideoVDP; 10 = no visible difference), estimated without a reference"
+    )
     label = "estimated quality (JOD, ColorVideoVDP)"
     symbol = "JOD"
     higher_is_better = True
@@ -291,7 +302,7 @@ class Jod(Unit):
         j = np.asarray(estimates, dtype=np.float64)
         q = np.vectorize(lambda v: q_from_jod(min(v, JOD_MAX), params))(j)
         w = np.ones_like(q) if pixels is None else np.asarray(pixels, np.float64).reshape(q.shape)
-        pooled = (np.sum(w * q ** params.beta) / np.sum(w)) ** (1.0 / params.beta)
+        pooled = (np.sum(w * q**params.beta) / np.sum(w)) ** (1.0 / params.beta)
         return float(jod_from_q(pooled, params))
 
     def title(self, settings) -> str:
@@ -312,9 +323,11 @@ class Jod(Unit):
 
     def check_target(self, target: float) -> None:
         if not (math.isfinite(target) and 0 < target < JOD_MAX):
-            raise ValueError(f"quality must be a JOD between 0 and {JOD_MAX:g}, not including "
-                             f"{JOD_MAX:g} (no visible difference, which a render only "
-                             f"approaches; draft 8, final 9.5), got {target}")
+            raise ValueError(
+                f"quality must be a JOD between 0 and {JOD_MAX:g}, not including "
+                f"{JOD_MAX:g} (no visible difference, which a render only "
+                f"approaches; draft 8, final 9.5), got {target}"
+            )
 
     def target_for(self, quality_jod: float) -> float:
         self.check_target(quality_jod)
@@ -340,8 +353,9 @@ class Jod(Unit):
         spp = np.asarray(spp, dtype=np.float64)
         deficit = JOD_MAX - np.asarray(estimate, dtype=np.float64)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            need = spp * margin * np.power(np.maximum(deficit, 0.0) / (JOD_MAX - target),
-                                           1.0 / ALPHA)
+            need = (
+                spp * margin * np.power(np.maximum(deficit, 0.0) / (JOD_MAX - target), 1.0 / ALPHA)
+            )
         return float(need) if need.ndim == 0 else need
 
     def denoised_guard(self, estimate, previous, *, spp_before, spp_after):
@@ -353,11 +367,13 @@ class Jod(Unit):
         """ColorVideoVDP's JOD (:class:`metric_core.JodModel`) of ``image`` against
         ``reference`` at the settings' display."""
         ref = np.asarray(reference, dtype=np.float32)
-        ppd = metric_core.ViewingGeometry.resolve(width_px=ref.shape[1],
-                                                  **settings.view_kwargs()).ppd
+        ppd = metric_core.ViewingGeometry.resolve(
+            width_px=ref.shape[1], **settings.view_kwargs()
+        ).ppd
         model = metric_core.JodModel(ppd=ppd, luminance_scale=settings.luminance_scale)
-        return float(model.judge(np.maximum(np.asarray(image, np.float32), 0),
-                                 np.maximum(ref, 0)).jod)
+        return float(
+            model.judge(np.maximum(np.asarray(image, np.float32), 0), np.maximum(ref, 0)).jod
+        )
 
 
 register_unit(Jod())

@@ -77,9 +77,15 @@ class RelativeEstimator(FrameEstimator):
         # Every region is judged against the whole signal: remove the frame's noise energy from
         # the denominator once, with the pooled estimate (see signal_relative).
         pooled = float(np.sqrt(np.mean(raw**2)))
-        return self.settings.calibration * raw * (signal_relative(pooled) / pooled
-                                                  if 0 < pooled < 1 else
-                                                  (1.0 if pooled == 0 else np.inf))
+        return (
+            self.settings.calibration
+            * raw
+            * (
+                signal_relative(pooled) / pooled
+                if 0 < pooled < 1
+                else (1.0 if pooled == 0 else np.inf)
+            )
+        )
 
 
 class RelativeEnergy:
@@ -97,8 +103,10 @@ class RelativeEnergy:
     def __init__(self, **metric_kwargs):
         self.metric_kwargs = dict(metric_kwargs)
         if not metric_core.get_model(self.metric_kwargs.get("model", "model3")).spectral:
-            raise ValueError(f"model '{self.metric_kwargs.get('model')}' has no linear "
-                             "CSF-filtered spectrum: use model1, model3 or fft")
+            raise ValueError(
+                f"model '{self.metric_kwargs.get('model')}' has no linear "
+                "CSF-filtered spectrum: use model1, model3 or fft"
+            )
 
     def prepare(self, image):
         # Undershoot of negative-lobed filters (and of probes) is black to the eye.
@@ -124,8 +132,10 @@ class RelativeEnergy:
     @staticmethod
     def _signal(reference) -> float:
         if not reference.energy > 0:
-            raise ValueError("the reference frame has no perceptual energy (black under this "
-                             "model); check the exposure or luminance_scale")
+            raise ValueError(
+                "the reference frame has no perceptual energy (black under this "
+                "model); check the exposure or luminance_scale"
+            )
         return reference.energy
 
 
@@ -133,8 +143,10 @@ class Relative(Unit):
     """The registry entry of ``unit = "relative"``."""
 
     name = "relative"
-    description = ("relative perceptual RMS error of the paper's Models 1/3: RMS of the "
-                   "CSF-filtered error over that of the image (0.05 = 5%)")
+    description = (
+        "relative perceptual RMS error of the paper's Models 1/3: RMS of the "
+        "CSF-filtered error over that of the image (0.05 = 5%)"
+    )
     label = "relative perceptual RMS error"
 
     def title(self, settings) -> str:
@@ -161,8 +173,10 @@ class Relative(Unit):
         else:
             d = metric_core.difference_energy(current, ref)
         if not ref.energy > 0:
-            raise ValueError("the reference has no perceptual energy (it is black under this "
-                             "model); check its exposure or luminance_scale")
+            raise ValueError(
+                "the reference has no perceptual energy (it is black under this "
+                "model); check its exposure or luminance_scale"
+            )
         return float(np.sqrt(d / ref.energy))
 
 

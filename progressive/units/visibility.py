@@ -60,17 +60,20 @@ class VisibilityEstimator(FrameEstimator):
         if current is None or previous is None:
             return None
         correction = math.sqrt(spp_before / pass_spp)
-        raw = metric_core.visible_error(current, previous, pooling=self.pooling,
-                                        tile_px=self.settings.tile_px)
+        raw = metric_core.visible_error(
+            current, previous, pooling=self.pooling, tile_px=self.settings.tile_px
+        )
         return self.settings.calibration * raw * correction
 
     def tile_estimates(self, current, previous, *, correction=1.0):
         if current is None or previous is None:
             return None
         # Linear in the difference: each region's RMS times its own correction.
-        return (self.settings.calibration * correction
-                * metric_core.visible_region_error(current, previous,
-                                                   tile_px=self.settings.tile_px))
+        return (
+            self.settings.calibration
+            * correction
+            * metric_core.visible_region_error(current, previous, tile_px=self.settings.tile_px)
+        )
 
 
 class VisibilityEnergy:
@@ -97,7 +100,7 @@ class VisibilityEnergy:
     def prepare(self, image):
         return metric_core.prepare_visibility(np.maximum(image, 0.0), **self.visibility_kwargs)
 
-    def anchored(self, frame) -> "VisibilityEnergy":
+    def anchored(self, frame) -> VisibilityEnergy:
         """This unit with every difference taken at ``frame``'s adaptation (and mask).
 
         :func:`metric_core.visible_contrast` divides by its first frame's adaptation. Left to
@@ -134,8 +137,10 @@ class Visibility(Unit):
     """The registry entry of ``unit = "visibility"``."""
 
     name = "visibility"
-    description = ("RMS visible difference in multiples of the detection threshold (Daly's CSF "
-                   "on contrast; 1 = just visible)")
+    description = (
+        "RMS visible difference in multiples of the detection threshold (Daly's CSF "
+        "on contrast; 1 = just visible)"
+    )
     label = "visible error (multiples of the detection threshold)"
 
     def title(self, settings) -> str:
@@ -155,8 +160,7 @@ class Visibility(Unit):
         current = metric_core.prepare_visibility(np.maximum(image, 0), name="image", **kwargs)
         if current.shape != ref.shape:
             raise ValueError(f"image {current.shape} and reference {ref.shape} differ in size")
-        return metric_core.visible_error(ref, current, pooling=pooling(),
-                                         tile_px=settings.tile_px)
+        return metric_core.visible_error(ref, current, pooling=pooling(), tile_px=settings.tile_px)
 
 
 register_unit(Visibility())

@@ -54,7 +54,8 @@ def write_ply(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
         "property float x\nproperty float y\nproperty float z\n"
         "property float nx\nproperty float ny\nproperty float nz\n"
         "property float u\nproperty float v\n"
-        f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+        f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
     with open(path, "wb") as f:
         f.write(header.encode("ascii"))
         f.write(verts.astype("<f4").tobytes())
@@ -64,12 +65,43 @@ def write_ply(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
 
 def blob(subdivisions=2, bump=0.08):
     """A subdivided icosahedron with a smooth radial bump: vertices (n x 3) and triangles."""
-    t = (1 + 5 ** 0.5) / 2
-    v = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t),
-         (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
-    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
-         (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
-         (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    t = (1 + 5**0.5) / 2
+    v = [
+        (-1, t, 0),
+        (1, t, 0),
+        (-1, -t, 0),
+        (1, -t, 0),
+        (0, -1, t),
+        (0, 1, t),
+        (0, -1, -t),
+        (0, 1, -t),
+        (t, 0, -1),
+        (t, 0, 1),
+        (-t, 0, -1),
+        (-t, 0, 1),
+    ]
+    f = [
+        (0, 11, 5),
+        (0, 5, 1),
+        (0, 1, 7),
+        (0, 7, 10),
+        (0, 10, 11),
+        (1, 5, 9),
+        (5, 11, 4),
+        (11, 10, 2),
+        (10, 7, 6),
+        (7, 1, 8),
+        (3, 9, 4),
+        (3, 4, 2),
+        (3, 2, 6),
+        (3, 6, 8),
+        (3, 8, 9),
+        (4, 9, 5),
+        (2, 4, 11),
+        (6, 2, 10),
+        (8, 6, 7),
+        (9, 8, 1),
+    ]
     verts = [np.array(p, float) / np.linalg.norm(p) for p in v]
     for _ in range(subdivisions):
         cache: dict[tuple[int, int], int] = {}
@@ -82,9 +114,16 @@ def blob(subdivisions=2, bump=0.08):
                 cache[key] = len(verts) - 1
             return cache[key]
 
-        f = [tri for a, b, c in f for tri in
-             ((a, mid(a, b), mid(c, a)), (b, mid(b, c), mid(a, b)), (c, mid(c, a), mid(b, c)),
-              (mid(a, b), mid(b, c), mid(c, a)))]
+        f = [
+            tri
+            for a, b, c in f
+            for tri in (
+                (a, mid(a, b), mid(c, a)),
+                (b, mid(b, c), mid(a, b)),
+                (c, mid(c, a), mid(b, c)),
+                (mid(a, b), mid(b, c), mid(c, a)),
+            )
+        ]
     pts = np.array(verts)
     radius = 1 + bump * np.sin(3 * pts[:, 0]) * np.cos(4 * pts[:, 1]) * np.sin(2 * pts[:, 2])
     return pts * radius[:, None], np.array(f, np.int32)
@@ -105,17 +144,19 @@ def write_obj(path: Path, pts: np.ndarray, faces: np.ndarray) -> None:
 
 def sky(width=64, height=32) -> np.ndarray:
     """Linear RGB lat-long map: zenith blue to horizon white, a dim ground, a small warm sun."""
-    theta = (np.arange(height) + 0.5) / height * math.pi          # 0 at the zenith
+    theta = (np.arange(height) + 0.5) / height * math.pi  # 0 at the zenith
     phi = (np.arange(width) + 0.5) / width * 2 * math.pi
     tt, pp = np.meshgrid(theta, phi, indexing="ij")
     up = np.cos(tt)
-    zenith, horizon, ground = (np.array(c, np.float32) for c in
-                               ((0.25, 0.45, 0.9), (0.95, 0.95, 1.0), (0.18, 0.16, 0.14)))
+    zenith, horizon, ground = (
+        np.array(c, np.float32) for c in ((0.25, 0.45, 0.9), (0.95, 0.95, 1.0), (0.18, 0.16, 0.14))
+    )
     w = np.clip(up, 0, 1)[..., None]
     img = np.where(up[..., None] > 0, horizon * (1 - w) + zenith * w, ground)
     sun_dir = (math.radians(50), math.radians(120))
-    cos_d = (np.cos(tt) * math.cos(sun_dir[0])
-             + np.sin(tt) * math.sin(sun_dir[0]) * np.cos(pp - sun_dir[1]))
+    cos_d = np.cos(tt) * math.cos(sun_dir[0]) + np.sin(tt) * math.sin(sun_dir[0]) * np.cos(
+        pp - sun_dir[1]
+    )
     img = img + (cos_d > math.cos(math.radians(6)))[..., None] * np.float32((40, 36, 30))
     return img.astype(np.float32)
 
