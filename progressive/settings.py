@@ -259,6 +259,8 @@ class Settings:
           whose target is the quality itself);
         - a ``ppd`` without ``viewing`` means ``viewing = "display"`` (a display is what has
           pixels per degree);
+        - a ``max_spp`` below the base's ``min_spp``, without ``min_spp``, lowers ``min_spp``
+          to it (the caller's cap wins over a preset's floor: ``--preset final --max-spp 8``);
         - ``threshold`` and ``quality`` together are an error.
         """
         if "threshold" in user and "quality" in user and user["quality"] > 0:
@@ -272,6 +274,9 @@ class Settings:
             values["unit"] = QUALITY_UNIT
         if "ppd" in user and "viewing" not in user:
             values["viewing"] = "display"
+        cap = values.get("max_spp")
+        if "max_spp" in user and "min_spp" not in user and type(cap) is int and cap >= 1:
+            values["min_spp"] = min(values.get("min_spp", cls.min_spp), cap)
         return cls(**values)
 
     def as_dict(self) -> dict:

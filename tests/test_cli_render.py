@@ -241,9 +241,12 @@ def test_quality_flag_sets_the_target_in_both_units(tmp_path):
         proc.stderr
     )
     # The JSON's estimate is the estimated JOD, and each pass's estimate is one (or null while
-    # not yet known).
+    # not yet known: the first pair, and below min_spp, where the model does not run).
     assert meta["estimated_jod"] == meta["estimated_error"]
     assert 0 < meta["estimated_jod"] <= 10
-    assert [p["estimated_error"] is None for p in meta["passes"]][:2] == [True, True]
-    assert all(0 < p["estimated_error"] <= 10 for p in meta["passes"][2:])
+    floor = meta["settings"]["min_spp"]
+    early = [p for p in meta["passes"] if p["spp_total"] < floor]
+    assert len(early) >= 2 and all(p["estimated_error"] is None for p in early)
+    late = [p for p in meta["passes"] if p["spp_total"] >= floor]
+    assert late and all(0 < p["estimated_error"] <= 10 for p in late)
     assert meta["estimator"]["model_evaluations"] >= 1

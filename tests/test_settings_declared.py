@@ -245,3 +245,14 @@ def test_one_table_through_the_api_the_cli_the_plugin_and_batch(row, tmp_path):
     )
     for key in ("unit", "quality", "threshold", "viewing", "ppd", "schedule"):
         assert got["api"][key] == getattr(expected, key), key
+
+
+def test_a_given_max_spp_lowers_a_presets_min_spp_but_not_a_given_one():
+    """The cap the caller gives wins over a preset's floor; a floor the caller gives above the
+    cap stays an error (one line, before any pass)."""
+    s = progressive.resolve_settings(preset="final", max_spp=8)
+    assert (s.min_spp, s.max_spp) == (8, 8)
+    s = progressive.resolve_settings(preset="final", max_spp=64)
+    assert (s.min_spp, s.max_spp) == (16, 64)
+    with pytest.raises(ValueError, match=r"min_spp \(12\) is larger than max_spp \(8\)"):
+        progressive.resolve_settings(preset="final", max_spp=8, min_spp=12)

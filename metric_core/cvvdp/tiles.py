@@ -40,15 +40,25 @@ def tile_means(
 
     ``d`` is one band's C x h x w masked difference, its coefficients ``step_px`` pixels apart.
     """
-    powered = safe_power(np.asarray(d, np.float32), beta).astype(np.float64)
-    # A summed-area table: each region's sum from four corners.
-    s = np.zeros((powered.shape[0], powered.shape[1] + 1, powered.shape[2] + 1))
-    s[:, 1:, 1:] = powered.cumsum(axis=1).cumsum(axis=2)
+    powered = safe_power(np.asarray(d, np.float32), beta)
     r0, r1 = _ranges(powered.shape[1], grid[0], step_px, tile_px)
     c0, c1 = _ranges(powered.shape[2], grid[1], step_px, tile_px)
-    total = s[:, r1][:, :, c1] - s[:, r0][:, :, c1] - s[:, r1][:, :, c0] + s[:, r0][:, :, c0]
     count = (r1 - r0)[:, None] * (c1 - c0)[None, :]
+    if _partition(r0, r1, powered.shape[1]) and _partition(c0, c1, powered.shape[2]):
+        # The fine bands (coefficients no wider than a region): every coefficient in exactly
+        # one region, so block sums in one pass (float64 accumulation), no summed-area table.
+        rows = np.add.reduceat(powered, r0, axis=1, dtype=np.float64)
+        return np.add.reduceat(rows, c0, axis=2) / count
+    # Coarse bands overlap several regions: a summed-area table, each sum from four corners.
+    s = np.zeros((powered.shape[0], powered.shape[1] + 1, powered.shape[2] + 1))
+    s[:, 1:, 1:] = powered.astype(np.float64).cumsum(axis=1).cumsum(axis=2)
+    total = s[:, r1][:, :, c1] - s[:, r0][:, :, c1] - s[:, r1][:, :, c0] + s[:, r0][:, :, c0]
     return total / count
+
+
+def _partition(lo: np.ndarray, hi: np.ndarray, n: int) -> bool:
+    """Whether the ranges ``[lo, hi)`` cover ``0 .. n`` once, in order, without overlap."""
+    return bool(lo[0] == 0 and hi[-1] == n and np.array_equal(hi[:-1], lo[1:]))
 
 
 def tile_q(means: np.ndarray, beta: float) -> np.ndarray:

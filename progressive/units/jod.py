@@ -19,7 +19,8 @@ cheap noise amplitude of the same change, ``e``: the RMS over the pixels of ``d`
 Weber contrast against the background before the pass (8-pixel block means, floored at 1%
 of the mean), one pass over the pixels (the visibility unit's CSF filtering costs as much as the
 JOD model at 1080p); it serves the decay guard and "not yet known" below. The model is
-evaluated when no JOD is known yet, and whenever the JOD predicted from the last evaluation,
+evaluated (from ``min_spp`` on: below it no estimate can stop the render) when no JOD is
+known yet, and whenever the JOD predicted from the last evaluation,
 ``10 - (10 - J_a) (N / N_a)^-ALPHA`` (the deficit falls like ``N^-ALPHA``), could be within
 :data:`EVALUATE_WITHIN` of the target's deficit, or is :data:`ANCHOR_REACH` times the samples
 away. A prediction is returned only when it is clearly short of the target, so every stop is
@@ -167,6 +168,10 @@ class JodEstimator(FrameEstimator):
             # a pass that changed nothing after one that did missed what the other saw. The
             # next known estimate is evaluated afresh.
             self.anchor = None
+            return None
+        if spp < self.settings.min_spp:
+            # Below min_spp no estimate can stop the render, and the schedule goes straight to
+            # min_spp whatever it says (at most doubling): the model would run for nothing.
             return None
         predicted = self.predicted(spp)
         far = EVALUATE_WITHIN * self.deficit_target()
