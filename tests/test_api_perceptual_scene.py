@@ -61,7 +61,9 @@ def test_the_scenes_preset_and_cap_are_used(mi):
     assert r.settings.threshold == 1e-6
     # Everything the scene does not set is the draft preset's, not the default preview's.
     draft = settings_mod.resolve(preset="draft")
-    assert r.settings.min_spp == draft.min_spp and r.settings.schedule == draft.schedule
+    # (its floor lowered to the scene's cap: the caller's max_spp wins over a preset's min_spp)
+    assert r.settings.min_spp == min(draft.min_spp, 8) and r.settings.schedule == draft.schedule
+    assert (r.settings.max_spp, r.settings.initial_spp) == (8, draft.initial_spp)
 
 
 def test_keyword_arguments_win_over_the_scene(mi):

@@ -116,6 +116,27 @@ def test_stops_at_the_first_pass_whose_estimate_reaches_the_target(target):
     assert res.estimator["model_evaluations"] >= 1
 
 
+def test_the_model_waits_for_min_spp():
+    """Below min_spp no estimate can stop the render: the JOD model does not run there, and
+    the passes' estimates are "not yet known"; from min_spp on they are JODs."""
+    clean = _clean()
+    counts = []
+    for floor in (4, 32):
+        res = progressive.render_renderer(
+            FakeRenderer(clean, sigma=0.3, fov_x_deg=None),
+            preset=None,
+            overrides=dict(
+                unit="jod", threshold=9.9, viewing="display", ppd=60.0, min_spp=floor, max_spp=64
+            ),
+        )
+        early = [p.estimated_error for p in res.passes if p.spp_total < floor]
+        # (the first pair, two passes, is "not yet known" at any floor)
+        late = [p.estimated_error for p in res.passes[2:] if p.spp_total >= floor]
+        assert early and all(e is None for e in early) and late and None not in late
+        counts.append(res.estimator["model_evaluations"])
+    assert counts[1] < counts[0]
+
+
 def test_more_quality_costs_more_samples():
     clean = _clean()
     spp = [
