@@ -109,7 +109,7 @@ def _top(module: str) -> str:
 def test_the_graph_sees_function_level_imports():
     # progressive.cli builds its parser from its commands inside a function.
     assert "progressive.cli.render" in GRAPH["progressive.cli"]
-    assert "metric_core" in GRAPH["progressive.settings"]
+    assert "metric_core" in GRAPH["progressive.settings._declared"]
 
 
 def test_no_import_circles():

@@ -473,7 +473,7 @@ def test_render_pixels_subset_repeats_and_zero_spp(box_renderer):
 
 def test_render_pixels_in_several_launches(box_renderer, box_reference, monkeypatch):
     """Large requests are cut into launches at pixel boundaries, with the same result."""
-    monkeypatch.setattr(ma.renderer, "_MAX_SAMPLES_PER_LAUNCH", 700)
+    monkeypatch.setattr(ma.pixels, "_MAX_SAMPLES_PER_LAUNCH", 700)
     n, k = 32 * 32, 8
     spp = np.full(n, 4)
     spp[100] = 900  # more than one launch holds: goes alone

@@ -107,10 +107,12 @@ def test_validate_changes_nothing():
 def test_the_config_file_is_read_once(tmp_path, monkeypatch):
     cfg = tmp_path / "mine.toml"
     cfg.write_text("max_spp = 64\nthreshold = 0.2\n")
+    from progressive.settings import _layers  # the module that reads the files
+
     reads = []
-    real = S.read_toml
+    real = _layers.read_toml
     monkeypatch.setattr(
-        S, "read_toml", lambda path, **kw: (reads.append(Path(path)), real(path, **kw))[1]
+        _layers, "read_toml", lambda path, **kw: (reads.append(Path(path)), real(path, **kw))[1]
     )
     s = S.resolve(preset="final", config=cfg)
     assert (s.max_spp, s.threshold, s.unit) == (64, 0.2, "relative")

@@ -7,8 +7,9 @@ after pointing Dr.Jit at a usable libLLVM. The modules, bottom up:
   :func:`parse_llvm_major`), :func:`select_variant`, :func:`mitsuba_version`;
 - :mod:`~progressive.mitsuba.scene`: :func:`load_scene`, :func:`parse_defines`,
   :func:`default_scene_dict`, :func:`fov_x_deg_from_axis`;
-- :mod:`~progressive.mitsuba.renderer`: :class:`MitsubaRenderer` (full-frame passes and
-  per-pixel adaptive sampling, as raw sums), with :mod:`~progressive.mitsuba.splat` below it
+- :mod:`~progressive.mitsuba.renderer`: :class:`MitsubaRenderer` (full-frame passes and, from
+  :mod:`~progressive.mitsuba.pixels`, per-pixel adaptive sampling, as raw sums), with
+  :mod:`~progressive.mitsuba.splat` below it
   (bit-reproducible passes through non-box filters); :mod:`~progressive.mitsuba.albedo`:
   :func:`render_albedo`;
 - :mod:`~progressive.mitsuba.plugin`: the ``perceptual`` integrator (:func:`register_plugin`),
