@@ -202,7 +202,11 @@ def describe(facts: dict) -> list[tuple[str, str]]:
         jod = facts.get("target_quality_jod")
         entry = _unit(unit)
         if entry is not None and entry.jod_of(1.0) is not None:
-            jod = None  # the target is a JOD already: "9.50 JOD", not "9.50 JOD (quality 9.5 JOD)"
+            # The target is a JOD already: the quality asked for ("9.50 JOD"; the stop waited
+            # for its margin above it), not "9.55 JOD (quality 9.5 JOD)".
+            if jod is not None:
+                target = format_value(float(jod), unit)
+            jod = None
         if jod is not None:
             target += (
                 f" (quality {float(jod):.3g} JOD)"

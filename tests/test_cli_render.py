@@ -15,6 +15,7 @@ import pytest
 from cli_errors import one_line_error
 
 from metric_core import read_image
+from progressive.units.jod import STOP_MARGIN_JOD
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
 CLI = [sys.executable, "-m", "progressive.cli", "render"]
@@ -36,10 +37,11 @@ def test_render_writes_exr_json_and_plot(tmp_path):
     # The sidecar records the display and the target in both units (issue 11).
     assert meta["display"]["viewing"] == "display" and meta["display"]["ppd"] == 60.0
     assert meta["display"]["ppd_used"] == pytest.approx(60.0)
-    # The presets' unit is the JOD itself: the target is the quality, no table between.
+    # The presets' unit is the JOD itself: the target is the quality, no table between (the
+    # stop waits for the unit's margin above it).
     assert meta["target"] == {
         "quality_jod": 8.0,
-        "threshold": 8.0,
+        "threshold": 8.0 + STOP_MARGIN_JOD,
         "unit": "jod",
         "quality_given": True,
     }

@@ -258,7 +258,11 @@ def test_the_unit_is_a_quality_higher_is_better():
     assert unit.name == "jod" and unit.higher_is_better and unit.supports_regions
     assert unit.meets(9.52, 9.5) and not unit.meets(9.49, 9.5)
     assert unit.format(9.5234) == "9.52 JOD" and unit.format(9.5, "g") == "9.5 JOD"
-    assert unit.target_for(9.5) == 9.5 and unit.quality_for(8.0) == 8.0
+    # The target is the quality plus the margin (at most half the way to 10), and back.
+    m = jod.STOP_MARGIN_JOD
+    assert unit.target_for(9.5) == 9.5 + m and unit.quality_for(8.0 + m) == pytest.approx(8.0)
+    assert unit.target_for(9.98) == pytest.approx(9.99) and unit.target_for(9.98) < 10
+    assert unit.quality_for(unit.target_for(9.98)) == pytest.approx(9.98)
     # The schedule's need: the deficit falls like N^-ALPHA.
     need = unit.spp_needed(100, 9.0, 9.5)
     assert need == pytest.approx(100 * 2 ** (1 / jod.ALPHA))

@@ -21,6 +21,7 @@ import pytest
 import progressive.mitsuba as ma
 from progressive.renderer import PassSums, Renderer
 from progressive.settings import DEFAULT_PRESET
+from progressive.units.jod import STOP_MARGIN_JOD
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -676,7 +677,7 @@ def test_plugin_quality_and_unit_reach_the_settings(mi):
     mi.render(scene, seed=1)
     s = scene.integrator().last_result.settings
     assert (s.unit, s.quality, s.viewing, s.ppd) == ("jod", 9.5, "display", 60.0)
-    assert s.threshold == 9.5
+    assert s.threshold == 9.5 + STOP_MARGIN_JOD  # the quality and the jod unit's margin
     d["integrator"] = {
         "type": "perceptual",
         "threshold": 3.0,

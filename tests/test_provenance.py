@@ -23,6 +23,7 @@ from progressive import provenance
 from progressive import settings as settings_mod
 from progressive.loop import run
 from progressive.outputs import write_render
+from progressive.units.jod import STOP_MARGIN_JOD
 
 SCENE = Path(__file__).parent / "data" / "small.xml"
 CLI = [sys.executable, "-m", "progressive.cli"]
@@ -99,7 +100,9 @@ def test_a_render_writes_its_facts_into_the_exr(tmp_path):
     assert got[p + "estimated_error"] == pytest.approx(result.estimated_error, rel=1e-6)
     assert got[p + "unit"] == "jod"  # the presets' unit
     assert got[p + "unit_label"] == "estimated quality (JOD, ColorVideoVDP)"
-    assert got[p + "target"] == pytest.approx(result.settings.threshold, rel=1e-6) == 8.0
+    # The stop's own target: the quality and the jod unit's margin (the quality beside it).
+    assert got[p + "target"] == pytest.approx(result.settings.threshold, rel=1e-6)
+    assert result.settings.threshold == pytest.approx(8.0 + STOP_MARGIN_JOD)
     assert got[p + "target_quality_jod"] == pytest.approx(8.0)  # the draft preset's
     assert got[p + "viewing"] == "display" and got[p + "ppd"] == pytest.approx(60.0)
     assert got[p + "luminance_scale_cd_m2"] == pytest.approx(100.0)

@@ -13,6 +13,7 @@ import metric_core as mc
 import progressive
 from progressive import loop, quality
 from progressive.settings import PRESET_DIR, Settings, resolve
+from progressive.units.jod import STOP_MARGIN_JOD
 
 PROMISES = {"draft": 8.0, "preview": 9.0, "final": 9.5}
 
@@ -59,7 +60,8 @@ def test_quality_nan_is_refused():
 def test_presets_promise_their_jod_at_the_default_display(name, jod):
     s = resolve(preset=name)
     assert (s.unit, s.quality, s.viewing, s.ppd) == ("jod", jod, "display", 60.0)
-    assert s.threshold == jod  # the jod unit stops at the quality itself: no table between
+    # The jod unit stops at the quality itself, no table between, plus its measured margin.
+    assert s.threshold == jod + STOP_MARGIN_JOD
     # Each preset file says so in words.
     head = (PRESET_DIR / f"{name}.toml").read_text().split("\n\n")[0]
     assert f"at least {jod:.1f} JOD" in head and "60 pixels per degree" in head
@@ -91,10 +93,11 @@ def test_quality_maps_through_the_calibration():
 
 def test_a_quality_without_unit_is_the_jod_units_target():
     s = resolve(quality=9.2)
-    assert (s.unit, s.threshold) == ("jod", 9.2)
+    # The stop waits for the jod unit's margin above the quality (docs/jod-stop.md#measured).
+    assert (s.unit, s.threshold) == ("jod", 9.2 + STOP_MARGIN_JOD)
     assert s.target() == {
         "quality_jod": 9.2,
-        "threshold": 9.2,
+        "threshold": 9.2 + STOP_MARGIN_JOD,
         "unit": "jod",
         "quality_given": True,
     }
@@ -132,7 +135,7 @@ def test_relative_unit_maps_quality_through_its_own_table():
 def test_denoise_judges_in_the_presets_unit():
     """The denoised stop judges in the stop's own unit: a preset's quality keeps its threshold."""
     s = resolve(denoise="oidn")
-    assert (s.unit, s.quality, s.threshold) == ("jod", 9.0, 9.0)
+    assert (s.unit, s.quality, s.threshold) == ("jod", 9.0, 9.0 + STOP_MARGIN_JOD)
     assert s.threshold == pytest.approx(resolve().threshold)
     r = resolve(denoise="oidn", unit="relative")
     assert r.unit == "relative"

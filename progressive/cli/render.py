@@ -425,8 +425,10 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
     # The denoised frame is held to the calibration's stricter denoised table.
     den = f", the denoised frame {unit.format(den_t)}" if unit.better(den_t, s.threshold) else ""
     if unit.higher_is_better:  # the estimate is the quality itself: "9.52 JOD estimated"
+        # The target the user asked for (the quality), not the margin above it the stop waits for.
+        asked = unit.quality_for(s.threshold) if s.quality > 0 else s.threshold
         summary = (
-            f"{err} estimated, target {unit.format(s.threshold, 'g')} at "
+            f"{err} estimated, target {unit.format(round(asked, 6), 'g')} at "
             f"{result.ppd:.3g} ppd, {result.stop_reason}"
         )
     else:

@@ -70,6 +70,15 @@ ANCHOR_REACH = 4.0
 RISE_FACTOR = 1.5
 
 
+#: The stop waits for an estimate this much above the quality asked for. The estimate is
+#: unbiased near the presets' targets (median +0.01 to +0.02 JOD), so a stop at the first pass
+#: whose estimate reaches the quality itself lands the judged JOD on both sides of it: in the
+#: judged benchmark 23 of 150 runs missed without a margin, 15 of them by at most 0.06 JOD; with
+#: this one 11 missed (4 by at most 0.06), for 1.0-1.3x the samples (``benchmarks/RESULTS.md``,
+#: "Does the JOD stop meet each preset's JOD": the arm ``jod-q05`` is this configuration).
+STOP_MARGIN_JOD = 0.05
+
+
 #: Luminance weights of linear Rec. 709 (ITU-R BT.709 [ITU2015]), for the noise amplitude.
 LUMINANCE_WEIGHTS = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 #: The noise amplitude's contrast is taken against the frame's luminance floored at this share
@@ -274,6 +283,7 @@ class JodEstimator(FrameEstimator):
             "evaluate_within": EVALUATE_WITHIN,
             "anchor_reach": ANCHOR_REACH,
             "rise_factor": RISE_FACTOR,
+            "stop_margin_jod": STOP_MARGIN_JOD,
         }
 
 
@@ -335,11 +345,15 @@ class Jod(Unit):
             )
 
     def target_for(self, quality_jod: float) -> float:
+        """The estimate the stop waits for: the quality plus :data:`STOP_MARGIN_JOD` (at most
+        half the way to 10, so that a quality near 10 stays reachable)."""
         self.check_target(quality_jod)
-        return float(quality_jod)
+        q = float(quality_jod)
+        return min(q + STOP_MARGIN_JOD, (q + JOD_MAX) / 2)
 
     def quality_for(self, target: float) -> float | None:
-        return float(target)
+        t = float(target)
+        return max(t - STOP_MARGIN_JOD, 2 * t - JOD_MAX)
 
     def jod_range(self) -> tuple[float, float]:
         return (0.0, JOD_MAX)
