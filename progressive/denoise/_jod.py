@@ -34,6 +34,7 @@ import numpy as np
 import metric_core
 
 from ..units import register_denoised_judge
+from ..units.jod import jod_model
 from ..units.visibility import VisibilityEnergy, visibility_kwargs
 from ._estimators import sure_error
 from ._judge import DenoisedJudge, DenoiseRecord
@@ -84,12 +85,7 @@ class JodDenoisedJudge(DenoisedJudge):
 
     def model(self, width_px: int) -> metric_core.JodModel:
         if self._model is None:
-            ppd = metric_core.ViewingGeometry.resolve(
-                width_px=width_px, **self.settings.view_kwargs()
-            ).ppd
-            self._model = metric_core.JodModel(
-                ppd=ppd, luminance_scale=self.settings.luminance_scale
-            )
+            self._model = jod_model(self.settings, width_px)
         return self._model
 
     def judge(

@@ -89,6 +89,14 @@ CONTRAST_FLOOR = 0.01
 BACKGROUND_PX = 8
 
 
+def jod_model(settings, width_px: int) -> metric_core.JodModel:
+    """The JOD model of the settings' display for a frame ``width_px`` wide (its ppd from the
+    viewing geometry, its cd/m^2 per unit from ``luminance_scale``): the one the estimate, the
+    denoised estimate and :meth:`Jod.measure` judge with."""
+    ppd = metric_core.ViewingGeometry.resolve(width_px=width_px, **settings.view_kwargs()).ppd
+    return metric_core.JodModel(ppd=ppd, luminance_scale=settings.luminance_scale)
+
+
 class JodFrame(NamedTuple):
     """A prepared frame: the image (H x W x 3 float32, non-negative), its luminance and the
     mean luminance of each :data:`BACKGROUND_PX` block (floored), against which the noise
@@ -148,12 +156,7 @@ class JodEstimator(FrameEstimator):
 
     def _prepare(self, image):
         if self.model is None:
-            ppd = metric_core.ViewingGeometry.resolve(
-                width_px=image.shape[1], **self.settings.view_kwargs()
-            ).ppd
-            self.model = metric_core.JodModel(
-                ppd=ppd, luminance_scale=self.settings.luminance_scale
-            )
+            self.model = jod_model(self.settings, image.shape[1])
         rgb = np.asarray(image, dtype=np.float32)
         rgb = rgb if rgb.shape[-1] == 3 else np.ascontiguousarray(rgb[..., :3])
         y = rgb @ LUMINANCE_WEIGHTS
@@ -386,10 +389,7 @@ class Jod(Unit):
         """ColorVideoVDP's JOD (:class:`metric_core.JodModel`) of ``image`` against
         ``reference`` at the settings' display."""
         ref = np.asarray(reference, dtype=np.float32)
-        ppd = metric_core.ViewingGeometry.resolve(
-            width_px=ref.shape[1], **settings.view_kwargs()
-        ).ppd
-        model = metric_core.JodModel(ppd=ppd, luminance_scale=settings.luminance_scale)
+        model = jod_model(settings, ref.shape[1])
         return float(
             model.judge(np.maximum(np.asarray(image, np.float32), 0), np.maximum(ref, 0)).jod
         )
