@@ -77,7 +77,11 @@ class PassSums:
     def develop(self) -> np.ndarray:
         """The image these sums stand for: weighted sum over weight, float32, H x W x C."""
         safe = np.where(self.weight > 0, self.weight, 1.0)
-        return (self.weighted / safe[..., None]).astype(np.float32)
+        # Divided in float64 and rounded once into float32, as (a / b).astype(float32) would,
+        # without the float64 image in between (half the memory traffic of every pass).
+        out = np.empty(self.weighted.shape, dtype=np.float32)
+        np.divide(self.weighted, safe[..., None], out=out, casting="same_kind")
+        return out
 
 
 @runtime_checkable

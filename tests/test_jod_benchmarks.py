@@ -1,5 +1,6 @@
 """The JOD model's benchmarks (benchmarks.jod_agreement, benchmarks.jod_speed) without the
-judge: the pairs they build, a tiny timing row, their tables and their one-line refusals."""
+judge: the pairs they build, a tiny timing row, their tables and their one-line refusals; and
+the stop's trace (benchmarks.stop_trace) of one scene and its comparison."""
 
 from __future__ import annotations
 
@@ -69,3 +70,57 @@ def test_speed_refuses_zero_repeats(capsys):
     assert jod_speed.main(["--no-cvvdp", "--repeats", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--repeats must be at least 1" in err[0]
+
+
+def test_stop_trace_of_one_scene_and_its_comparison(tmp_path):
+    # The real trace (Mitsuba, the shipped stop) of one suite scene through the command, then
+    # the comparison: a trace against itself changes nothing; a run stopped elsewhere is named
+    # and makes the command exit 1.
+    import subprocess
+    import sys
+
+    from benchmarks import stop_trace
+
+    out = tmp_path / "a"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "benchmarks.stop_trace",
+            "--scenes",
+            "cornell_box",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((out / stop_trace.NAME).read_text())
+    runs = data["runs"]
+    assert len(runs) == 3 * 2 * 2 and {r["preset"] for r in runs} == {"draft", "preview", "final"}
+    for r in runs:
+        assert r["passes"][-1][0] == r["spp"] and r["model_evaluations"] >= 1
+    same = stop_trace.compare(data, data)
+    assert same["same_stop"] == 12 and same["different_stop"] == 0
+    assert same["max_estimate_difference_jod"] == 0.0
+    other = json.loads(json.dumps(data))
+    other["runs"][0]["spp"] += 1
+    changed = stop_trace.compare(data, other)
+    assert changed["different_stop"] == 1 and changed["changed"][0]["run"][0] == "cornell_box"
+    (tmp_path / "b.json").write_text(json.dumps(other))
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "benchmarks.stop_trace",
+            "--compare",
+            str(out / stop_trace.NAME),
+            str(tmp_path / "b.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 1 and '"different_stop": 1' in proc.stdout

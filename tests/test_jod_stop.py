@@ -348,6 +348,30 @@ def test_region_jods_pool_to_the_frames_jod():
     one = model.score(model.prepare(clean), test, tile_px=1000).tile_jod
     assert one.shape == (1, 1) and one[0, 0] == pytest.approx(whole.jod, abs=1e-9)
     assert get_unit("jod").pool_regions(whole.tile_jod) == pytest.approx(whole.jod, abs=0.02)
+    # Kept band differences pool to the very same regions later, and only when asked.
+    kept = model.score(model.prepare(clean), test, keep_differences=True)
+    assert kept.tile_jod is None and kept.jod == whole.jod
+    assert np.array_equal(kept.tile_jods(16), whole.tile_jod)
+    with pytest.raises(ValueError, match="keep_differences"):
+        whole.tile_jods(16)
+
+
+def test_the_regions_of_an_evaluated_frame_come_from_its_own_evaluation():
+    # The estimate keeps its evaluation; the regions of the same frame (the live view's map, the
+    # adaptive loop) are pooled from it, equal to a fresh evaluation of the same pair.
+    clean = _clean()
+    a, b, frame = _halves(clean, 0.3, 8, 8, seed=3)
+    est = get_unit("jod").estimator(_settings())
+    current, previous = est.prepare(frame), est.prepare(a)
+    d = (previous.image - current.image).astype(np.float32)
+    est.judge(current.image, d, current=current)
+    regions = est.tile_estimates(current, previous)
+    fresh = get_unit("jod").estimator(_settings())
+    fresh.model = est.model
+    again = fresh.tile_estimates(current, previous)
+    assert regions.shape == again.shape == (4, 6)
+    assert np.array_equal(regions, again)
+    assert est.evaluations == 1 and fresh.evaluations == 0
 
 
 # --- the denoised stop in JOD -----------------------------------------------------------------

@@ -72,19 +72,20 @@ class CSFTable:
         return s[:, :, i] + (s[:, :, i + 1] - s[:, :, i]) * t
 
     def luminance_index(self, log_bkg: np.ndarray) -> tuple:
-        """Step 2's position: lower row, upper row and weight of each ``log10 L_bkg``.
+        """Step 2's position: lower row and weight of each ``log10 L_bkg`` (the upper row is
+        the next, or the last row itself at the table's top, where the weight is 0).
 
         The table's rows are evenly spaced in ``log10 L``; the position is clamped to them (cvvdp
-        0.5.7 ``interp.get_interpolants_quick``).
+        0.5.7 ``interp.get_interpolants_quick``). The rows are int32: 32 rows need no more, and
+        half the bytes of a pointer-sized index make the per-pixel gather faster.
         """
         x0, x1 = self.log_luminance[0], self.log_luminance[-1]
         n = self.log_luminance.size
         pos = np.asarray((log_bkg - np.float32(x0)) * np.float32((n - 1) / (x1 - x0)))
-        pos = np.clip(pos, np.float32(0), np.float32(n - 1))
-        lo = pos.astype(np.intp)
+        np.clip(pos, np.float32(0), np.float32(n - 1), out=pos)
+        lo = pos.astype(np.int32)
         frac = pos - lo
-        hi = np.minimum(lo + 1, n - 1)
-        return lo, hi, frac.astype(np.float32, copy=False)
+        return lo, frac.astype(np.float32, copy=False)
 
 
 @lru_cache(maxsize=1)
@@ -122,20 +123,28 @@ def sensitivity(rho_cpd: float, log_bkg: np.ndarray, *, correction_db: float) ->
     """
     lut = table()
     by_lum = lut.at_frequency(rho_cpd).astype(np.float32)  # 3 x 32
+    # Each row's step to the next (0 past the last row, where the position is clamped): the
+    # same float32 difference the interpolation would take per pixel, taken once per row.
+    step = np.zeros_like(by_lum)
+    step[:, :-1] = by_lum[:, 1:] - by_lum[:, :-1]
     log_bkg = np.asarray(log_bkg, dtype=np.float32)
-    lo, hi, frac = lut.luminance_index(log_bkg)
+    lo, frac = lut.luminance_index(log_bkg)
     from ._parallel import run_all
 
     gain = np.float32(10.0 ** (correction_db / 20.0))
+    ln10 = np.float32(np.log(10.0))
     out = np.empty((3,) + log_bkg.shape, dtype=np.float32)
 
     def channel(c: int) -> None:
-        # Steps 2-3 (module docstring).
-        v_lo = by_lum[c][lo]
-        v = np.asarray(by_lum[c][hi] - v_lo)
+        # Steps 2-3 (module docstring); 10^v as exp(v ln 10), which NumPy vectorises (its
+        # float32 power it does not): within 1e-6 relative of 10^v.
+        v = np.asarray(np.take(step[c], lo))
         v *= frac
-        v += v_lo
-        out[c] = np.power(np.float32(10.0), v) * gain
+        v += np.take(by_lum[c], lo)
+        v *= ln10
+        np.exp(v, out=v)
+        v *= gain
+        out[c] = v
 
     run_all(channel, range(3))
     return out

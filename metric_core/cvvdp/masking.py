@@ -107,9 +107,14 @@ def cross_channel_weights(params: Parameters, n_channels: int = 3) -> np.ndarray
     return w[:n_channels, :n_channels].astype(np.float32)
 
 
-def weighted_contrast(band: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Step 1: ``band_c S_c g_c``, 3 x h x w float32 (a new array)."""
+def weighted_contrast(band: np.ndarray, s: np.ndarray, *, channel: int | None = None) -> np.ndarray:
+    """Step 1: ``band_c S_c g_c``, 3 x h x w float32 (a new array); with ``channel``, of that
+    channel alone (``band`` and ``s`` h x w)."""
     out = band * s
+    if channel is not None:
+        if CHANNEL_GAIN[channel] != 1.0:
+            out *= np.float32(CHANNEL_GAIN[channel])
+        return out
     for c, g in enumerate(CHANNEL_GAIN):
         if g != 1.0:
             out[c] *= np.float32(g)
@@ -125,13 +130,15 @@ def masked_difference(
     *,
     rows: tuple | None = None,
     blur: bool | None = None,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Steps 1-4 for one band: the soft-clamped masked difference ``D``, 3 x h x w float32.
 
     ``t_band`` is the test's contrast band, ``s`` the CSF sensitivity, ``r_w`` the reference's
     CSF-weighted contrast (step 1) and ``r_abs`` its ``|r_w|`` (kept with a prepared reference).
     ``rows = (a, b)`` computes the rows ``a:b`` only (a strip; ``blur`` then says whether the
-    whole band is blurred), reading the ``len(kernel) // 2`` rows either side it needs.
+    whole band is blurred), reading the ``len(kernel) // 2`` rows either side it needs. ``out``
+    (3 x (b - a) x w float32), when given, receives ``D``.
     """
     h = t_band.shape[1]
     a, b = (0, h) if rows is None else rows
@@ -141,7 +148,7 @@ def masked_difference(
     a0, b0 = max(0, a - halo), min(h, b + halo)
     inner = slice(a - a0, b - a0)
     t_w = weighted_contrast(t_band[:, a0:b0], s[:, a0:b0])
-    diff = np.subtract(t_w[:, inner], r_w[:, a:b])
+    diff = np.subtract(t_w[:, inner], r_w[:, a:b], out=out)
     np.abs(diff, out=diff)
     np.abs(t_w, out=t_w)
     # Step 2, the mutual mask min(|T'|, |R'|), blurred (cvvdp 0.5.7 apply_masking_model).

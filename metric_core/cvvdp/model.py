@@ -64,6 +64,10 @@ class JodResult:
     tile_jod : ndarray or None
         rows x cols float64: the JOD of each ``tile_px`` square region, pooled over its own
         coefficients (:mod:`metric_core.cvvdp.tiles`), when asked for.
+    band_differences : tuple of ndarray or None
+        Per band (finest first, the base band last), the C x h x w masked difference ``D`` the
+        scores were pooled from, when kept (``keep_differences=True``): :meth:`tile_jods` pools
+        them region by region later, only if someone asks.
     """
 
     jod: float
@@ -78,6 +82,24 @@ class JodResult:
     parameters: Parameters = field(repr=False)
     difference_map: np.ndarray | None = field(default=None, repr=False)
     tile_jod: np.ndarray | None = field(default=None, repr=False)
+    band_differences: tuple | None = field(default=None, repr=False)
+
+    def tile_jods(self, tile_px: int) -> np.ndarray:
+        """The JOD of each ``tile_px`` square region (as ``score(..., tile_px=tile_px)``
+        gives), from the kept band differences."""
+        if self.band_differences is None:
+            raise ValueError(
+                "this result kept no band differences: score with keep_differences=True"
+            )
+        return _frozen(
+            tiles.tile_jods(
+                list(self.band_differences),
+                self.parameters,
+                height_px=self.height_px,
+                width_px=self.width_px,
+                tile_px=tile_px,
+            )
+        )
 
     def as_dict(self) -> dict:
         """JSON-ready: the scores, the per-band table and every parameter (not the map)."""
@@ -201,11 +223,13 @@ class JodModel:
         n = pyramid.band_count(dkl.shape[1], dkl.shape[2], self.ppd)
         return pyramid.contrast_pyramid(dkl, n, log_background=log_background)
 
-    def prepare(self, reference) -> PreparedReference:
+    def prepare(self, reference, *, masker: bool = True) -> PreparedReference:
         """Everything of the judgement that depends on the reference alone.
 
         ``reference`` is H x W (grey), H x W x 1, H x W x 3 or H x W x 4 (alpha ignored) linear
-        Rec. 709 float; at least 8 x 8 pixels, finite and non-negative.
+        Rec. 709 float; at least 8 x 8 pixels, finite and non-negative. ``masker=False`` leaves
+        out the masking contrast ``weighted_abs`` (an empty tuple), for a caller that puts its
+        own in its place (:func:`metric_core.prepare_noisy`).
         """
         bands, log_bkg = self._contrast(reference, "reference", log_background=True)
         h, w = bands[0].shape[1:]
@@ -218,7 +242,8 @@ class JodModel:
             if k < len(bands) - 1:
                 r_w = masking.weighted_contrast(band, s)
                 weighted.append(_frozen(r_w))
-                weighted_abs.append(_frozen(np.abs(r_w)))
+                if masker:
+                    weighted_abs.append(_frozen(np.abs(r_w)))
         return PreparedReference(
             model=self,
             height_px=h,
@@ -243,13 +268,15 @@ class JodModel:
         *,
         difference_map: bool = False,
         tile_px: int | None = None,
+        keep_differences: bool = False,
     ) -> JodResult:
         """The JOD of ``test`` against a reference prepared by this model's :meth:`prepare`.
 
         ``test`` is an image, or its :meth:`contrast` from this model. ``difference_map=True``
         also returns the per-pixel JOD deficit map (costs one more pyramid reconstruction);
         ``tile_px`` also the JOD of each square region of that many pixels
-        (:mod:`metric_core.cvvdp.tiles`).
+        (:mod:`metric_core.cvvdp.tiles`); ``keep_differences=True`` keeps every band's masked
+        difference in the result, for :meth:`JodResult.tile_jods` later.
         """
         if not isinstance(prepared, PreparedReference):
             raise TypeError(
@@ -278,7 +305,7 @@ class JodModel:
         p = self.parameters
         n = len(bands)
         q = np.empty((3, n))
-        maps = [] if difference_map or tile_px is not None else None
+        maps = [] if difference_map or tile_px is not None or keep_differences else None
         for k in range(n - 1):
             q[:, k], d = self._band(prepared, k, bands[k], keep=maps is not None)
             if maps is not None:
@@ -302,6 +329,7 @@ class JodModel:
                     )
                 )
         q.setflags(write=False)
+        kept = tuple(_frozen(m) for m in maps) if keep_differences else None
         return JodResult(
             jod=float(pooling.jod_from_q(q_pooled, p)),
             q=q_pooled,
@@ -315,6 +343,7 @@ class JodModel:
             parameters=p,
             difference_map=dmap,
             tile_jod=tiles_jod,
+            band_differences=kept,
         )
 
     def _band(self, prepared: PreparedReference, k: int, t_band: np.ndarray, *, keep: bool):
@@ -323,16 +352,19 @@ class JodModel:
         blur = masking.blurs(t_band.shape, p)
         s, r_w, r_abs = prepared.sensitivity[k], prepared.weighted[k], prepared.weighted_abs[k]
 
+        d_band = np.empty(t_band.shape, dtype=np.float32) if keep else None
+
         def strip(rows):
-            d = masking.masked_difference(t_band, s, r_w, r_abs, p, rows=rows, blur=blur)
-            return pooling.power_sums(d, p.beta), (d if keep else None)
+            out = None if d_band is None else d_band[:, rows[0] : rows[1]]
+            d = masking.masked_difference(t_band, s, r_w, r_abs, p, rows=rows, blur=blur, out=out)
+            return pooling.power_sums(d, p.beta)
 
         parts = _parallel.run_all(strip, _parallel.strips(t_band.shape[1], ROWS_PER_STRIP))
-        sums = parts[0][0].copy()
-        for part, _ in parts[1:]:
+        sums = parts[0].copy()
+        for part in parts[1:]:
             sums += part
         q = pooling.pixel_pool_from_sums(sums, t_band.shape[1] * t_band.shape[2], p.beta)
-        return q, (np.concatenate([d for _, d in parts], axis=1) if keep else None)
+        return q, d_band
 
     def judge(self, test, reference, *, difference_map: bool = False) -> JodResult:
         """Prepare ``reference`` and score ``test`` against it (one pair)."""

@@ -26,7 +26,7 @@ import dataclasses
 
 import numpy as np
 
-from . import masking
+from . import _parallel, masking
 from .model import ContrastPyramid, JodModel, PreparedReference
 
 #: Width of the local mean of the noise's energy, in samples of each band (chosen by
@@ -61,7 +61,7 @@ def prepare_noisy(
         raise ValueError(f"sigma_px must be a positive number of samples, got {sigma_px!r}")
     import scipy.ndimage  # here: a render in another unit does not load it at start-up
 
-    prepared = model.prepare(frame)
+    prepared = model.prepare(frame, masker=False)  # its masker is the deflated one below
     if not isinstance(noisy, ContrastPyramid):
         noisy = model.contrast(noisy)
     bands = noisy.bands
@@ -70,17 +70,25 @@ def prepare_noisy(
             f"frame and noisy differ in size: {prepared.height_px}x"
             f"{prepared.width_px} against {bands[0].shape[1]}x{bands[0].shape[2]}"
         )
-    deflated = []
-    for k, r_w in enumerate(prepared.weighted):
-        noise_w = masking.weighted_contrast(bands[k], prepared.sensitivity[k])
+    deflated = [np.empty_like(r_w) for r_w in prepared.weighted]
+
+    def deflate(task) -> None:
+        # One band and channel (the Gaussian mean releases the GIL: the tasks share the cores).
+        k, c = task
+        r_w = prepared.weighted[k][c]
+        noise_w = masking.weighted_contrast(bands[k][c], prepared.sensitivity[k][c], channel=c)
         noise_w -= r_w
         np.square(noise_w, out=noise_w)
-        for c in range(noise_w.shape[0]):
-            scipy.ndimage.gaussian_filter(noise_w[c], sigma_px, mode="mirror", output=noise_w[c])
-        energy = np.square(r_w)
+        scipy.ndimage.gaussian_filter(noise_w, sigma_px, mode="mirror", output=noise_w)
+        energy = deflated[k][c]
+        np.square(r_w, out=energy)
         energy -= noise_w
         np.maximum(energy, 0, out=energy)
         np.sqrt(energy, out=energy)
+
+    _parallel.run_all(
+        deflate, [(k, c) for k, r_w in enumerate(prepared.weighted) for c in range(len(r_w))]
+    )
+    for energy in deflated:
         energy.setflags(write=False)
-        deflated.append(energy)
     return dataclasses.replace(prepared, weighted_abs=tuple(deflated))

@@ -36,7 +36,7 @@ than ``1/sqrt(N)``; a faster fall means both halves missed a rare path [Dammertz
 
 References
 ----------
-[Mantiuk2024], [Dammertz2010] (entries in :mod:`metric_core.references`)
+[Mantiuk2024], [Dammertz2010], [ITU2015] (entries in :mod:`metric_core.references`)
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ import numpy as np
 
 import metric_core
 from metric_core.cvvdp import default_parameters, jod_from_q, q_from_jod
+from metric_core.luminance import REC709_Y  # Rec. 709 luminance weights [ITU2015]
 
 from ._base import DECAY_GUARD_SLACK, FrameEstimator, Unit, register_unit
 
@@ -79,8 +80,6 @@ RISE_FACTOR = 1.5
 STOP_MARGIN_JOD = 0.05
 
 
-#: Luminance weights of linear Rec. 709 (ITU-R BT.709 [ITU2015]), for the noise amplitude.
-LUMINANCE_WEIGHTS = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 #: The noise amplitude's contrast is taken against the frame's luminance floored at this share
 #: of its mean: black pixels would make any change infinite contrast.
 CONTRAST_FLOOR = 0.01
@@ -154,14 +153,19 @@ class JodEstimator(FrameEstimator):
 
     # -- frames --------------------------------------------------------------------------
 
-    def _prepare(self, image):
-        if self.model is None:
-            self.model = jod_model(self.settings, image.shape[1])
+    def prepare(self, image):
+        """The base's preparation (negative values clipped; None for a black frame, which has
+        nothing to judge yet), its black-frame test read off the luminance this unit computes
+        anyway: one luminance and one mean per pass, not two."""
         rgb = np.asarray(image, dtype=np.float32)
-        rgb = rgb if rgb.shape[-1] == 3 else np.ascontiguousarray(rgb[..., :3])
-        y = rgb @ LUMINANCE_WEIGHTS
-        floor = CONTRAST_FLOOR * float(y.mean(dtype=np.float64))
-        return JodFrame(rgb, y, block_background(y, floor))
+        rgb = np.maximum(rgb if rgb.shape[-1] == 3 else rgb[..., :3], np.float32(0))
+        y = rgb @ REC709_Y
+        mean = float(y.mean(dtype=np.float64))
+        if not mean > 0:
+            return None
+        if self.model is None:
+            self.model = jod_model(self.settings, rgb.shape[1])
+        return JodFrame(rgb, y, block_background(y, CONTRAST_FLOOR * mean))
 
     # -- the estimate --------------------------------------------------------------------
 
@@ -190,22 +194,21 @@ class JodEstimator(FrameEstimator):
         if predicted is not None and JOD_MAX - predicted > far:
             return predicted
         d = (previous.image - current.image) * np.float32(scale)
-        # Where a stop is likely, the same evaluation also pools the regions (the result's map).
-        likely = predicted is None or predicted >= self.target - 0.5 * self.deficit_target()
-        value = self.judge(current.image, d, current=current if likely else None)
+        value = self.judge(current.image, d, current=current)
         self.anchor = (e, value, spp)
         return value
 
     def judge(self, frame: np.ndarray, d: np.ndarray, *, current=None) -> float:
         """The JOD of ``frame + d`` against ``frame``, the masker without ``d``'s energy; with
-        ``current`` (the prepared frame) its regions' JODs too, kept for
-        :meth:`tile_estimates`."""
+        ``current`` (the prepared frame) the evaluation is kept, so that :meth:`tile_estimates`
+        of the same frame pools its regions from it (only then: a whole-frame render with no
+        live view never asks)."""
         start = time.perf_counter()
-        value, tiles = self._evaluate(frame, d, tiles=current is not None)
-        self._tiles = None if current is None else (current, tiles)
+        result = self._evaluate(frame, d, keep=current is not None)
+        self._tiles = None if current is None else (current, result)
         self.model_s += time.perf_counter() - start
         self.evaluations += 1
-        return value
+        return float(result.jod)
 
     def predicted(self, spp: int) -> float | None:
         """The JOD at ``spp`` from the last evaluation, ``10 - (10 - J_a) (N / N_a)^-ALPHA``
@@ -241,22 +244,22 @@ class JodEstimator(FrameEstimator):
         if current is None or previous is None:
             return None
         t = self.settings.tile_px
-        if self._tiles is not None and self._tiles[0] is current and np.ndim(correction) == 0:
-            return self._tiles[1]  # the last estimate's own evaluation of this very frame
+        kept = self._tiles  # once: the live view calls this from its own thread
+        if kept is not None and kept[0] is current and np.ndim(correction) == 0:
+            return kept[1].tile_jods(t)  # the last estimate's own evaluation of this very frame
         scale = np.asarray(correction, dtype=np.float64) * self.settings.calibration
         if scale.ndim == 2:  # one per region -> one per pixel
             h, w = current.image.shape[:2]
             scale = np.repeat(np.repeat(scale, t, axis=0), t, axis=1)[:h, :w, None]
         d = (previous.image - current.image) * scale.astype(np.float32)
-        return self._evaluate(current.image, d.astype(np.float32), tiles=True)[1]
+        return self._evaluate(current.image, d.astype(np.float32), keep=True).tile_jods(t)
 
-    def _evaluate(self, frame: np.ndarray, d: np.ndarray, *, tiles: bool):
-        """(JOD, per-region JODs or None) of ``frame + d`` against ``frame``, the masker without
-        ``d``'s energy."""
+    def _evaluate(self, frame: np.ndarray, d: np.ndarray, *, keep: bool):
+        """ColorVideoVDP's result of ``frame + d`` against ``frame``, the masker without ``d``'s
+        energy (with its band differences when ``keep``, for the regions' JODs)."""
         noisy = self.model.contrast(np.maximum(frame + d, 0.0))  # once, for both uses
         prepared = metric_core.prepare_noisy(self.model, frame, noisy)
-        result = self.model.score(prepared, noisy, tile_px=self.settings.tile_px if tiles else None)
-        return float(result.jod), result.tile_jod
+        return self.model.score(prepared, noisy, keep_differences=keep)
 
     # -- checkpoints ---------------------------------------------------------------------
 
