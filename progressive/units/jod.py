@@ -204,6 +204,9 @@ class JodEstimator(FrameEstimator):
         of the same frame pools its regions from it (only then: a whole-frame render with no
         live view never asks)."""
         start = time.perf_counter()
+        # The last evaluation's band differences go first: two sets at once would double the
+        # model's peak memory on a large frame (about 16 bytes per pixel each).
+        self._tiles = None
         result = self._evaluate(frame, d, keep=current is not None)
         self._tiles = None if current is None else (current, result)
         self.model_s += time.perf_counter() - start
