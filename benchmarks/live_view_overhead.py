@@ -17,6 +17,7 @@ render's thread no more than one copy of the frame per pass, which is timed on i
 (``copy ms``), as is one ``LiveView.show`` call with a receiver connected (``show ms``).
 
     python -m benchmarks.live_view_overhead [--resolution 512] [--max-spp 256] [--rounds 3]
+    python -m benchmarks.live_view_overhead --unit jod    # the presets' unit and its region map
 """
 
 from __future__ import annotations
@@ -41,6 +42,16 @@ CLI = tk.Cli(__name__, __doc__, out=True)
 CLI.add_argument("--resolution", type=int, default=512, help="pixels, square (default 512)")
 CLI.add_argument("--max-spp", type=int, default=256, help="samples per pixel (default 256)")
 CLI.add_argument("--rounds", type=int, default=3, help="rounds of the three runs (default 3)")
+CLI.add_argument(
+    "--unit",
+    choices=("visibility", "jod"),
+    default="visibility",
+    help="the stop's unit (default visibility; jod: the presets' unit, whose region map the "
+    "view's thread computes or predicts; written to live_view_overhead_jod.json)",
+)
+
+#: A target each unit cannot meet within the passes, so that every run renders the same passes.
+UNREACHABLE = {"visibility": 1e-6, "jod": 9.999}
 
 #: A receiver that accepts connections and reads everything (what tev's socket loop does before
 #: it decodes); it prints the bytes read when its stdin closes.
@@ -69,7 +80,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _run(renderer, *, max_spp: int, tev: str) -> dict:
+def _run(renderer, *, max_spp: int, tev: str, unit: str) -> dict:
     r = progressive.render_renderer(
         renderer,
         preset="preview",
@@ -78,8 +89,8 @@ def _run(renderer, *, max_spp: int, tev: str) -> dict:
             schedule="fixed",
             initial_spp=16,
             increment_spp=16,
-            threshold=1e-6,
-            unit="visibility",
+            threshold=UNREACHABLE[unit],
+            unit=unit,
             max_spp=max_spp,
             tev=tev,
         ),
@@ -127,7 +138,7 @@ def run(args) -> int:
             for kind, tev in (("off", ""), ("on", on), ("absent", absent)):
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # the absent viewer's one warning
-                    rows[kind].append(_run(renderer, max_spp=args.max_spp, tev=tev))
+                    rows[kind].append(_run(renderer, max_spp=args.max_spp, tev=tev, unit=args.unit))
         frame = np.random.default_rng(0).random(
             (args.resolution, args.resolution, 3), dtype=np.float32
         )
@@ -138,7 +149,7 @@ def run(args) -> int:
             width=args.resolution,
             height=args.resolution,
             channels=3,
-            map_name="estimate.visibility",
+            map_name=f"estimate.{args.unit}",
             tile_px=16,
         )
         show_ms = _time_ms(lambda: view.show(frame))
@@ -158,7 +169,7 @@ def run(args) -> int:
     }
     base = summary["off"]
     print(
-        f"variant {variant}, {args.resolution}x{args.resolution}, passes of 16 spp to "
+        f"variant {variant}, unit {args.unit}, {args.resolution}x{args.resolution}, passes of 16 spp to "
         f"{args.max_spp}, {args.rounds} rounds, {platform.machine()}, {time.strftime('%Y-%m-%d')}"
         f", load average {load[0]:.2f} / {load[1]:.2f} / {load[2]:.2f}"
     )
@@ -175,11 +186,13 @@ def run(args) -> int:
         f"one copy of the frame: {copy_ms:.2f} ms; one LiveView.show: {show_ms:.2f} ms; "
         f"bytes the receiver read: {received / 2**20:.1f} MiB"
     )
+    name = "live_view_overhead.json" if args.unit == "visibility" else "live_view_overhead_jod.json"
     tk.write_json(
-        args.out / "live_view_overhead.json",
+        args.out / name,
         {
             "command": args.command,
             "variant": variant,
+            "unit": args.unit,
             "resolution": args.resolution,
             "max_spp": args.max_spp,
             "rounds": rows,

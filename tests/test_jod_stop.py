@@ -374,6 +374,33 @@ def test_the_regions_of_an_evaluated_frame_come_from_its_own_evaluation():
     assert est.evaluations == 1 and fresh.evaluations == 0
 
 
+def test_the_live_view_predicts_the_regions_of_a_frame_it_did_not_evaluate(monkeypatch):
+    # Frames of 4, 8, 16, 32 spp of known noise: 16 is evaluated, 32 is predicted (far from the
+    # target). The live view's regions of the 32-spp frame are those of the 16-spp evaluation
+    # predicted as the frame's estimate is, without running the model again; the evaluated
+    # frame's own are its evaluation's.
+    clean = _clean()
+    rng = np.random.default_rng(7)
+    passes = clean + 1.5 * rng.standard_normal((32,) + clean.shape)
+    est = get_unit("jod").estimator(_settings(min_spp=16))
+    frames = {n: est.prepare(passes[:n].mean(axis=0)) for n in (4, 8, 16, 32)}
+    assert est.estimate(frames[8], frames[4], spp_before=4, pass_spp=4) is None
+    at16 = est.estimate(frames[16], frames[8], spp_before=8, pass_spp=8)
+    at32 = est.estimate(frames[32], frames[16], spp_before=16, pass_spp=16)
+    assert est.evaluations == 1 and at16 < at32 < 8.5  # 32 predicted, not evaluated
+    own = est.live_tile_estimates(frames[16], frames[8], spp=16)
+    assert np.array_equal(own, est.tile_estimates(frames[16], frames[8]))
+
+    def no_model(*args, **kwargs):
+        raise AssertionError("the live view ran the model")
+
+    monkeypatch.setattr(est, "_evaluate", no_model)
+    predicted = est.live_tile_estimates(frames[32], frames[16], spp=32)
+    expected = 10 - (10 - own) * 2.0 ** (-jod.ALPHA)
+    assert predicted.shape == own.shape and np.allclose(predicted, expected)
+    assert est.predicted(32) == pytest.approx(at32)
+
+
 # --- the denoised stop in JOD -----------------------------------------------------------------
 
 

@@ -262,12 +262,15 @@ class Session:
     def live_regions(self, current, previous, *, spp_before: int, pass_spp: int):
         """The live view's region map of a whole-frame pass, to be made on the view's thread:
         the unit's region estimates of the two prepared frames
-        (:meth:`~progressive.units.FrameEstimator.tile_estimates`; None when there is no view,
+        (:meth:`~progressive.units.FrameEstimator.live_tile_estimates`; None when there is no view,
         or nothing to compare yet)."""
         if self.live is None or current is None or previous is None or spp_before <= 0:
             return None
         estimator, correction = self.estimator, math.sqrt(spp_before / pass_spp)
-        return lambda: estimator.tile_estimates(current, previous, correction=correction)
+        spp = spp_before + pass_spp
+        return lambda: estimator.live_tile_estimates(
+            current, previous, correction=correction, spp=spp
+        )
 
     def close_live(self, *, flush: bool = True) -> None:
         """Stop the live view (after its last frame, unless ``flush`` is False); idempotent."""

@@ -125,6 +125,12 @@ class FrameEstimator:
         A unit without per-region estimates (``Unit.supports_regions`` False) returns None."""
         raise NotImplementedError
 
+    def live_tile_estimates(self, current, previous, *, correction=1.0, spp: int):
+        """What the live view shows of each region of the frame at ``spp``: by default
+        :meth:`tile_estimates`; a unit whose estimate is predicted between costly evaluations
+        predicts its regions the same way. Called from the view's thread: no state changes."""
+        return self.tile_estimates(current, previous, correction=correction)
+
     def state(self) -> dict:
         """What a checkpoint must carry for a resumed run to estimate as this one: a dict of
         numpy arrays (names unique to the unit; empty for a stateless estimator)."""

@@ -134,6 +134,22 @@ def noise_amplitude(current: JodFrame, previous: JodFrame) -> float:
     return float(np.sqrt((energy / np.square(previous.background)).sum() / (h * w)))
 
 
+class _Kept:
+    """The last evaluation of a run's frame: the prepared frame, the model's result (its band
+    differences kept) and the frame's spp; its regions' JODs pooled once, when first asked."""
+
+    __slots__ = ("frame", "result", "spp", "_regions")
+
+    def __init__(self, frame, result, spp):
+        self.frame, self.result, self.spp, self._regions = frame, result, spp, None
+
+    def regions(self, tile_px: int) -> np.ndarray:
+        cached = self._regions
+        if cached is None or cached[0] != tile_px:
+            cached = self._regions = (tile_px, self.result.tile_jods(tile_px))
+        return cached[1]
+
+
 class JodEstimator(FrameEstimator):
     """One run's JOD estimates (see the module docstring), with its state across passes."""
 
@@ -194,21 +210,22 @@ class JodEstimator(FrameEstimator):
         if predicted is not None and JOD_MAX - predicted > far:
             return predicted
         d = (previous.image - current.image) * np.float32(scale)
-        value = self.judge(current.image, d, current=current)
+        value = self.judge(current.image, d, current=current, spp=spp)
         self.anchor = (e, value, spp)
         return value
 
-    def judge(self, frame: np.ndarray, d: np.ndarray, *, current=None) -> float:
+    def judge(self, frame: np.ndarray, d: np.ndarray, *, current=None, spp=None) -> float:
         """The JOD of ``frame + d`` against ``frame``, the masker without ``d``'s energy; with
         ``current`` (the prepared frame) the evaluation is kept, so that :meth:`tile_estimates`
         of the same frame pools its regions from it (only then: a whole-frame render with no
-        live view never asks)."""
+        live view never asks), and, with ``spp`` (the frame's), :meth:`live_tile_estimates` of
+        later frames predicts theirs from it."""
         start = time.perf_counter()
         # The last evaluation's band differences go first: two sets at once would double the
         # model's peak memory on a large frame (about 16 bytes per pixel each).
         self._tiles = None
         result = self._evaluate(frame, d, keep=current is not None)
-        self._tiles = None if current is None else (current, result)
+        self._tiles = None if current is None else _Kept(current, result, spp)
         self.model_s += time.perf_counter() - start
         self.evaluations += 1
         return float(result.jod)
@@ -248,14 +265,36 @@ class JodEstimator(FrameEstimator):
             return None
         t = self.settings.tile_px
         kept = self._tiles  # once: the live view calls this from its own thread
-        if kept is not None and kept[0] is current and np.ndim(correction) == 0:
-            return kept[1].tile_jods(t)  # the last estimate's own evaluation of this very frame
+        if kept is not None and kept.frame is current and np.ndim(correction) == 0:
+            return kept.regions(t)  # the last estimate's own evaluation of this very frame
         scale = np.asarray(correction, dtype=np.float64) * self.settings.calibration
         if scale.ndim == 2:  # one per region -> one per pixel
             h, w = current.image.shape[:2]
             scale = np.repeat(np.repeat(scale, t, axis=0), t, axis=1)[:h, :w, None]
         d = (previous.image - current.image) * scale.astype(np.float32)
         return self._evaluate(current.image, d.astype(np.float32), keep=True).tile_jods(t)
+
+    def live_tile_estimates(self, current, previous, *, correction=1.0, spp: int):
+        """The live view's regions: the evaluated frame's own, or, for a frame whose estimate
+        was predicted (no evaluation since the last one), each region predicted from that
+        evaluation as the frame is, ``10 - (10 - J_a) (N / N_a)^-ALPHA``, instead of a full
+        evaluation of the model on the view's thread for every pass (which would take a core
+        from the render). Anything else (no evaluation kept, an estimate not yet known, a
+        frame beyond the prediction's reach) is evaluated as :meth:`tile_estimates` is."""
+        kept, anchor = self._tiles, self.anchor  # once each: called from the view's thread
+        t = self.settings.tile_px
+        if kept is not None and kept.frame is current and np.ndim(correction) == 0:
+            return kept.regions(t)
+        if (
+            kept is not None
+            and kept.spp is not None
+            and anchor is not None
+            and anchor[2] == kept.spp
+            and kept.spp <= spp <= ANCHOR_REACH * kept.spp
+        ):
+            deficit = JOD_MAX - np.minimum(kept.regions(t), JOD_MAX)
+            return JOD_MAX - deficit * (spp / kept.spp) ** (-ALPHA)
+        return self.tile_estimates(current, previous, correction=correction)
 
     def _evaluate(self, frame: np.ndarray, d: np.ndarray, *, keep: bool):
         """ColorVideoVDP's result of ``frame + d`` against ``frame``, the masker without ``d``'s
