@@ -88,8 +88,14 @@ CLI_CASES = [
     # render: numbers
     (R + ["--threshold", "abc"], "argument --threshold: invalid float value: 'abc'"),
     (R + ["--threshold", ""], "argument --threshold: invalid float value: ''"),
-    (R + ["--threshold", "-inf"], "argument --threshold: expected one argument"),
+    (
+        R + ["--threshold", "-inf"],
+        "argument --threshold: expected one argument; a value that starts with '-' is "
+        "written --threshold=VALUE",
+    ),
     (R + ["--threshold=-inf"], "threshold must be a finite number"),
+    # a value left out is not a value starting with '-': no hint about '='
+    (["render", "{scene}", "-o"], "argument -o/--output: expected one argument (see --help)"),
     (R + ["--threshold", "1e400"], "threshold must be a finite number"),
     (R + ["--threshold", "-1"], "threshold must be positive"),
     (R + ["--threshold", "0"], "threshold must be positive"),

@@ -44,7 +44,18 @@ EXIT_BROKEN_PIPE = 141
 
 
 class _Parser(argparse.ArgumentParser):
+    def parse_known_args(self, args=None, namespace=None):
+        self._argv = list(sys.argv[1:] if args is None else args)  # for error()'s hint
+        return super().parse_known_args(args, namespace)
+
     def error(self, message):  # one line, not argparse's usage block
+        if message.startswith("argument ") and message.endswith(": expected one argument"):
+            # argparse reads a value such as -inf or -1e3 after an option as another option,
+            # and reports the value missing: say how to write it.
+            names = message.removeprefix("argument ").split(":")[0].split("/")
+            argv = getattr(self, "_argv", [])
+            if any(a in names and b.startswith("-") for a, b in zip(argv, argv[1:])):
+                message += f"; a value that starts with '-' is written {names[-1]}=VALUE"
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
 
 
