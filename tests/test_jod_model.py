@@ -294,6 +294,11 @@ def test_a_reference_prepared_by_another_model_is_refused(rng):
         JodModel(ppd=60).score(ref, ref)
     with pytest.raises(ValueError, match="differ in size"):
         JodModel(ppd=60).score(prepared, ref[:16])
+    # Prepared without its masker (for prepare_noisy to put its own in): not scored as it is.
+    bare = JodModel(ppd=60).prepare(ref, masker=False)
+    assert bare.weighted_abs == () and len(bare.weighted) > 0
+    with pytest.raises(ValueError, match="without its masker"):
+        JodModel(ppd=60).score(bare, ref)
 
 
 # --- bad input ----------------------------------------------------------------------------------

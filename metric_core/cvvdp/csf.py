@@ -77,7 +77,7 @@ class CSFTable:
 
         The table's rows are evenly spaced in ``log10 L``; the position is clamped to them (cvvdp
         0.5.7 ``interp.get_interpolants_quick``). The rows are int32: 32 rows need no more, and
-        half the bytes of a pointer-sized index make the per-pixel gather faster.
+        the per-pixel index takes half the memory of a pointer-sized one.
         """
         x0, x1 = self.log_luminance[0], self.log_luminance[-1]
         n = self.log_luminance.size

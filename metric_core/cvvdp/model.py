@@ -288,6 +288,11 @@ class JodModel:
                 "this reference was prepared by another JodModel (other ppd, "
                 "luminance scale, display or parameters): prepare it with this one"
             )
+        if len(prepared.weighted_abs) != len(prepared.weighted):
+            raise ValueError(
+                "this reference was prepared without its masker (prepare(..., masker=False)): "
+                "prepare it with masker=True, or through metric_core.prepare_noisy"
+            )
         if isinstance(test, ContrastPyramid):
             if test.model != self:
                 raise ValueError(
