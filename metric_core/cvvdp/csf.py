@@ -138,13 +138,13 @@ def sensitivity(rho_cpd: float, log_bkg: np.ndarray, *, correction_db: float) ->
     def channel(c: int) -> None:
         # Steps 2-3 (module docstring); 10^v as exp(v ln 10), which NumPy vectorises (its
         # float32 power it does not): within 1e-6 relative of 10^v.
-        v = np.asarray(np.take(step[c], lo))
+        v = out[c, ...]  # computed in place, channel by channel (a view, also when 0-d)
+        np.take(step[c], lo, out=v)
         v *= frac
         v += np.take(by_lum[c], lo)
         v *= ln10
         np.exp(v, out=v)
         v *= gain
-        out[c] = v
 
     run_all(channel, range(3))
     return out
