@@ -155,8 +155,12 @@ class ProgressBar:
         if _higher_is_better(event):  # a quality (JOD): "9.52 JOD estimated, target 9.5 JOD"
             post = (
                 f"pass {event.pass_index}, {_error_text(event)} estimated, target "
-                f"{_format(event, event.threshold, 'g')}"
+                f"{_format(event, event.quality or event.threshold, 'g')}"
             )
+            if event.quality and event.quality != event.threshold:
+                # The target asked for, as the summary line names it, and the level the stop
+                # waits for (the jod unit's margin above it), which the estimate must reach.
+                post += f" (stops at {event.threshold:g})"
         else:
             post = (
                 f"pass {event.pass_index}, err {_error_text(event)}/"

@@ -28,6 +28,9 @@ class ProgressEvent:
     stop_reason: str | None = None
     #: The stop's unit (``settings.unit``): how the estimate and the threshold are written.
     unit: str = ""
+    #: The JOD asked for (``settings.quality``; 0 when the target was given as a threshold).
+    #: In the ``jod`` unit the stop waits for ``threshold``, a margin above it.
+    quality: float = 0.0
 
 
 class PassRecord(NamedTuple):

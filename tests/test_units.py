@@ -217,6 +217,34 @@ def test_the_progress_bar_writes_values_in_the_unit(rising):
     assert "8.5000 pts estimated, target 9 pts" in out.getvalue()
 
 
+def test_the_progress_bar_names_the_quality_and_where_the_jod_stop_waits():
+    # The jod unit's stop waits 0.05 above the quality asked for: the bar names both, the
+    # quality as the summary line does; a threshold given as such is shown alone.
+    import io
+
+    import progressive
+    from progressive.progress import ProgressBar
+    from progressive.result import ProgressEvent
+
+    def line(**kw):
+        out = io.StringIO()
+        ProgressBar(stream=out)(
+            ProgressEvent(8, 3, 9.52, 9.55, 64, 16, 1.0, None, unit="jod", **kw)
+        )
+        return out.getvalue()
+
+    assert "9.52 JOD estimated, target 9.5 JOD (stops at 9.55)," in line(quality=9.5)
+    assert "9.52 JOD estimated, target 9.55 JOD," in line()
+    events = []
+    r = progressive.render_renderer(
+        FakeRenderer(_clean(), sigma=0.2),
+        preset="final",
+        overrides={"max_spp": 64},
+        progress=events.append,
+    )
+    assert events and {e.quality for e in events} == {9.5} and r.settings.threshold == 9.55
+
+
 def test_a_unit_without_an_energy_form_needs_its_own_denoised_judge(rising, monkeypatch):
     monkeypatch.setitem(dn.DENOISERS, "oidn", lambda: BlurDenoiser(0.7))
     s = Settings(unit="rising", threshold=9.0, denoise="oidn", viewing="display", ppd=30.0)

@@ -192,6 +192,7 @@ class Session:
                     eta_s,
                     active_share=active_share,
                     unit=s.unit,
+                    quality=s.quality,
                 )
             )
 
@@ -255,6 +256,7 @@ class Session:
                     done=True,
                     stop_reason=reason,
                     unit=s.unit,
+                    quality=s.quality,
                 )
             )
         return result
