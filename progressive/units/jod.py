@@ -282,17 +282,15 @@ class JodEstimator(FrameEstimator):
         from the render). Anything else (no evaluation kept, an estimate not yet known, a
         frame beyond the prediction's reach) is evaluated as :meth:`tile_estimates` is."""
         kept, anchor = self._tiles, self.anchor  # once each: called from the view's thread
-        t = self.settings.tile_px
-        if kept is not None and kept.frame is current and np.ndim(correction) == 0:
-            return kept.regions(t)
         if (
             kept is not None
+            and kept.frame is not current  # an evaluated frame's own: tile_estimates below
             and kept.spp is not None
             and anchor is not None
             and anchor[2] == kept.spp
             and kept.spp <= spp <= ANCHOR_REACH * kept.spp
         ):
-            deficit = JOD_MAX - np.minimum(kept.regions(t), JOD_MAX)
+            deficit = JOD_MAX - np.minimum(kept.regions(self.settings.tile_px), JOD_MAX)
             return JOD_MAX - deficit * (spp / kept.spp) ** (-ALPHA)
         return self.tile_estimates(current, previous, correction=correction)
 
