@@ -81,21 +81,16 @@ def test_stop_trace_of_one_scene_and_its_comparison(tmp_path):
 
     from benchmarks import stop_trace
 
+    def command(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "benchmarks.stop_trace", *map(str, args)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+
     out = tmp_path / "a"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "benchmarks.stop_trace",
-            "--scenes",
-            "cornell_box",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = command("--scenes", "cornell_box", "--out", out)
     assert proc.returncode == 0, proc.stderr
     data = json.loads((out / stop_trace.NAME).read_text())
     runs = data["runs"]
@@ -110,17 +105,5 @@ def test_stop_trace_of_one_scene_and_its_comparison(tmp_path):
     changed = stop_trace.compare(data, other)
     assert changed["different_stop"] == 1 and changed["changed"][0]["run"][0] == "cornell_box"
     (tmp_path / "b.json").write_text(json.dumps(other))
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "benchmarks.stop_trace",
-            "--compare",
-            str(out / stop_trace.NAME),
-            str(tmp_path / "b.json"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    proc = command("--compare", out / stop_trace.NAME, tmp_path / "b.json")
     assert proc.returncode == 1 and '"different_stop": 1' in proc.stdout
