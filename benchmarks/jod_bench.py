@@ -323,6 +323,16 @@ def reference(src, renderer, judges: Judges | None, scale: Scale, log):
     return ref, record
 
 
+def cached_reference(src, scale: Scale):
+    """The scene's reference as :func:`reference` left it in the cache (None where this machine
+    has none): to judge against without growing or rendering one."""
+    return judged_references.cached_reference(
+        f"{src.name}-w{scale.width_of(src.name)}",
+        src.identity,
+        mitsuba_version=adapter.mitsuba_version(),
+    )
+
+
 def _ladder_key(src, seed: int) -> str:
     return tk.cache_key(f"{src.identity}|ladder {jod_estimator.LADDER_SEED}+{seed}")
 

@@ -102,8 +102,9 @@ def _geomean(xs):
     return float(math.exp(np.mean(np.log(xs)))) if xs else None
 
 
-def _stats(runs, names, oracle, target, min_spp, judged) -> dict:
-    """The columns of one method's row: runs are dicts with ``scene``, ``spp`` and ``jod``."""
+def row_stats(runs, names, oracle, target, min_spp, judged, *, judge: str = "cvvdp") -> dict:
+    """The columns of one method's row: runs are dicts with ``scene``, ``spp`` and ``jod``
+    (judge name -> JOD; ``judge`` is the one the row is read by)."""
     mean_spp = {
         s: float(np.mean([r["spp"] for r in runs if r["scene"] == s]))
         for s in names
@@ -112,7 +113,7 @@ def _stats(runs, names, oracle, target, min_spp, judged) -> dict:
     out = {"runs": len(runs), "total_spp": float(sum(mean_spp.values())), "spp": mean_spp}
     if not judged or not runs:
         return out
-    jods = [r["jod"]["cvvdp"] for r in runs]
+    jods = [r["jod"][judge] for r in runs]
     out.update(
         met=float(np.mean([q >= target for q in jods])),
         jod_min=float(min(jods)),
@@ -236,7 +237,7 @@ def analyse(data: dict) -> dict:
                         "method": arm,
                         "kind": "stop",
                         "max_spp_stops": sum(r["stop_reason"] == "max_spp" for r in runs),
-                        **_stats(runs, names, ref_oracle, target, own["min_spp"], judged),
+                        **row_stats(runs, names, ref_oracle, target, own["min_spp"], judged),
                         **_estimate_errors(runs),
                     }
                     rows.append(row)
@@ -303,7 +304,7 @@ def _peer_rows(data, base, names, oracle, d_oracle, cycles, judged) -> list:
                 "kind": "peer",
                 "method": "cycles",
                 "tau": tau,
-                **_stats(runs, names, oracle, target, own["min_spp"], True),
+                **row_stats(runs, names, oracle, target, own["min_spp"], True),
             }
         )
     return out

@@ -99,6 +99,22 @@ def _save(
     tmp.replace(path)
 
 
+def cached_reference(
+    tag: str, identity: str, *, mitsuba_version: str, cache_dir: Path | None = None
+) -> JudgedReference | None:
+    """The reference :func:`judged_reference` grew and cached for this scene, as it is (no
+    judge runs, nothing grows), or None where there is none: for a tool that judges against
+    the references a judged run made and must not render an uncertified one in their place."""
+    path = Path(cache_dir or CACHE_DIR) / f"{tag}.{cache_key(identity, mitsuba_version)}.npz"
+    if not path.exists():
+        return None
+    a, b, spp_half, seconds, history, _ = _load(path)
+    last = {ppd: q for n, ppd, q in history if n == 2 * spp_half}
+    return JudgedReference(
+        tag, path.stem.split(".")[-1], 2 * spp_half, seconds, last, history, a, b
+    )
+
+
 def judged_reference(
     tag: str,
     identity: str,

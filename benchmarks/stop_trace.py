@@ -14,6 +14,21 @@ JOD model's evaluations and their seconds. ``--compare`` reads two traces and re
 whose stop or passes differ, the largest difference of an estimate, and the model's seconds of
 each (a ratio of a sum over the same runs; comparable only where both traces were made on the
 same, quiet machine).
+
+    python -m benchmarks.stop_trace --judge benchmarks/results/jod_bench_floor.json --out DIR
+    python -m benchmarks.stop_trace --arm jod-m8 min_spp=8 --judge BENCH.json --out DIR
+
+``--judge`` also judges every run's frame at its stop, in minutes instead of the judged
+benchmark's half hour and more: by :class:`metric_core.JodModel` (ColorVideoVDP's still-image
+path in NumPy, within 1.4e-6 JOD of ``cvvdp`` 0.5.7: ``benchmarks/RESULTS.md``), against the
+references the judged benchmark certified and left in ``benchmarks/cache`` (it refuses a scene
+without one: ``python -m benchmarks.jod_bench --only data`` makes them), and reads the judged
+benchmark's rows from them (per group, display and preset: the share of runs that meet their
+JOD, spp over the JOD oracle of ``BENCH.json``'s ladders, the scenes' geometric mean and worst,
+|estimated - judged| at the stop), leaving out the (scene, display) pairs ``BENCH.json`` left
+out. It is for trying a change to the stop before the judged run, which stays the result (its
+second judge, FovVideoVDP, is not here). ``--arm NAME KEY=VALUE ...`` traces a stop other than
+the shipped one, as the judged benchmark's ``--stop`` (``min_spp=8``, ``threshold+=0.1``).
 """
 
 from __future__ import annotations
@@ -26,11 +41,16 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
+
 import progressive
 from benchmarks import jod_bench, realscenes
+from benchmarks import jod_bench_report as report
 from benchmarks import toolkit as tk
+from progressive.units import get_unit
 
 NAME = "stop_trace.json"
+JOD = get_unit("jod")
 
 
 def _commit() -> str:
@@ -43,13 +63,25 @@ def _commit() -> str:
         return "unknown"
 
 
-def trace(names, *, presets, ppds, seeds, log=print) -> dict:
-    """Every run's decisions (see the module docstring), JSON-ready."""
+def trace(names, *, presets, ppds, seeds, arm=None, bench: dict | None = None, log=print) -> dict:
+    """Every run's decisions (see the module docstring), JSON-ready; with ``bench`` (a judged
+    benchmark's JSON) every run judged at its stop too, and the rows read from them."""
     scale = jod_bench.FULL
-    arm = jod_bench.ARMS["jod"]
+    arm = arm or jod_bench.ARMS["jod"]
     runs = []
     start = time.perf_counter()
-    for src in jod_bench.sources(scale, names):
+    sources = jod_bench.sources(scale, names)
+    references = {}
+    if bench is not None:
+        for src in sources:  # all of them before the first render: a missing one is bad input
+            ref = jod_bench.cached_reference(src, scale)
+            if ref is None:
+                raise tk.BadInput(
+                    f"--judge: no certified reference of {src.name} in benchmarks/cache: "
+                    "make them with python -m benchmarks.jod_bench --only data"
+                )
+            references[src.name] = ref.image
+    for src in sources:
         renderer = src.renderer()
         renderer.render_pass(1, 12345)  # compile outside the runs
         for preset in presets:
@@ -61,6 +93,12 @@ def trace(names, *, presets, ppds, seeds, log=print) -> dict:
                         renderer, preset=preset, seed=seed, overrides=overrides
                     )
                     est = result.estimator or {}
+                    judged = None
+                    if src.name in references:
+                        # In JOD whatever the arm's unit, at the run's display.
+                        judged = JOD.measure(
+                            result.image, references[src.name], settings=result.settings
+                        )
                     runs.append(
                         {
                             "scene": src.name,
@@ -71,6 +109,9 @@ def trace(names, *, presets, ppds, seeds, log=print) -> dict:
                             "spp": int(result.spp),
                             "stop_reason": result.stop_reason,
                             "estimated_jod": result.estimated_jod,
+                            "quality_jod": result.settings.quality,
+                            "min_spp": result.settings.min_spp,
+                            "judged_jod": judged,
                             "passes": [
                                 [int(p.spp_total), p.estimated_error] for p in result.passes
                             ],
@@ -85,15 +126,94 @@ def trace(names, *, presets, ppds, seeds, log=print) -> dict:
                         f"{src.name} {preset} {ppd:g} ppd seed {seed}: {r['spp']} spp, "
                         f"{r['model_evaluations']} evaluations"
                     )
-    return {
+    out = {
         "command": "python -m benchmarks.stop_trace",
         "commit": _commit(),
         "code": jod_bench.code_version(),
         "date": time.strftime("%Y-%m-%d %H:%M"),
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs",
+        "arm": {"name": arm.name, "overrides": arm.overrides},
         "seconds": time.perf_counter() - start,
         "runs": runs,
     }
+    if bench is not None:
+        out["judged"] = {
+            "by": "metric_core.JodModel (ColorVideoVDP 0.5.7's still-image path in NumPy)",
+            "references": "the judged benchmark's, cached",
+            "rows": judged_rows(runs, bench),
+        }
+    return out
+
+
+def judged_rows(runs: list, bench: dict) -> list:
+    """The judged benchmark's rows of the arm (:func:`benchmarks.jod_bench_report.row_stats`)
+    from judged runs: per group, display and preset, the oracle from ``bench``'s ladders, the
+    (scene, display) pairs ``bench`` left out left out."""
+    excluded = {
+        (e["group"], float(e["ppd"]), e["scene"])
+        for e in (bench.get("analysis") or {}).get("excluded", [])
+    }
+    keys = sorted(
+        {(r["group"], r["ppd"], r["preset"]) for r in runs},
+        key=lambda k: (report.GROUPS.index(k[0]), -k[1], jod_bench.PRESETS.index(k[2])),
+    )
+    rows = []
+    for group, ppd, preset in keys:
+        mine = [
+            {**r, "jod": {"metric_core": r["judged_jod"]}}
+            for r in runs
+            if (r["group"], r["ppd"], r["preset"]) == (group, ppd, preset)
+            and (group, float(ppd), r["scene"]) not in excluded
+        ]
+        if not mine:
+            continue
+        quality, min_spp = mine[0]["quality_jod"], mine[0]["min_spp"]
+        names = sorted({r["scene"] for r in mine})
+        oracle = {
+            s: report.oracle_spp(bench["ladders"][s], ppd, quality)
+            for s in names
+            if s in bench.get("ladders", {})
+        }
+        stats = report.row_stats(mine, names, oracle, quality, min_spp, True, judge="metric_core")
+        errors = [abs(r["estimated_jod"] - r["judged_jod"]) for r in mine]
+        rows.append(
+            {
+                "group": group,
+                "ppd": ppd,
+                "preset": preset,
+                "quality_jod": quality,
+                **{k: v for k, v in stats.items() if k != "scene_ratios"},
+                "est_error_median": float(np.median(errors)),
+                "est_error_p90": float(np.percentile(errors, 90)),
+                "misses": [
+                    f"{r['scene']} seed {r['seed']}: {r['judged_jod']:.2f}"
+                    for r in mine
+                    if r["judged_jod"] < quality
+                ],
+            }
+        )
+    return rows
+
+
+def rows_markdown(rows: list) -> str:
+    """The judged rows as a table (ratios of the arm's spp to the oracle's)."""
+    lines = [
+        "| group | ppd | preset | met | spp / oracle | scenes: geomean, worst | "
+        "\\|est - judged\\| median, p90 | misses |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ratio = r.get("oracle_ratio")
+        scenes = (
+            f"{r['scene_geomean']:.2f}, {r['scene_worst']:.2f}" if "scene_geomean" in r else "-"
+        )
+        lines.append(
+            f"| {r['group']} | {r['ppd']:g} | {r['preset']} | {r['met']:.0%} | "
+            f"{'-' if ratio is None else f'{ratio:.2f}'} | {scenes} | "
+            f"{r['est_error_median']:.2f}, {r['est_error_p90']:.2f} | "
+            f"{'; '.join(r['misses']) or '-'} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def _key(run: dict) -> tuple:
@@ -154,6 +274,20 @@ CLI = tk.Cli(
     ),
 )
 CLI.add_argument("--compare", nargs=2, type=Path, metavar="JSON", help="two traces to compare")
+CLI.add_argument(
+    "--judge",
+    type=Path,
+    metavar="BENCH_JSON",
+    help="judge every stop against the judged benchmark's cached references; the oracle and "
+    "the scenes left out from this judged benchmark's JSON (e.g. "
+    "benchmarks/results/jod_bench_floor.json)",
+)
+CLI.add_argument(
+    "--arm",
+    nargs="+",
+    metavar="WORD",
+    help="NAME KEY=VALUE ...: trace this stop instead of the shipped one (as jod_bench --stop)",
+)
 
 
 def _main(args) -> int:
@@ -161,18 +295,33 @@ def _main(args) -> int:
         result = compare(*(tk.read_json(p) for p in args.compare))
         print(json.dumps(result, indent=1))
         return 0 if result["different_stop"] == 0 else 1
+    arm = jod_bench.parse_arm(args.arm) if args.arm else None
+    bench = None
+    if args.judge:
+        bench = tk.read_json(args.judge)
+        if not isinstance(bench, dict) or "ladders" not in bench:
+            raise tk.BadInput(
+                f"--judge {args.judge}: not a judged benchmark's JSON (it has no ladders); "
+                "give one python -m benchmarks.jod_bench wrote"
+            )
     try:
         data = trace(
             list(args.scenes),
             presets=jod_bench.PRESETS,
             ppds=jod_bench.FULL.ppds,
             seeds=jod_bench.FULL.seeds,
+            arm=arm,
+            bench=bench,
             log=tk.log,
         )
     except (realscenes.RealSceneError, OSError) as exc:
         raise tk.BadInput(exc) from None
     path = Path(args.out) / NAME
     tk.write_json(path, data)
+    if "judged" in data:
+        table = rows_markdown(data["judged"]["rows"])
+        tk.write_text(path.with_suffix(".md"), table)
+        print(table)
     print(f"{len(data['runs'])} runs in {data['seconds']:.0f} s: {path}")
     return 0
 

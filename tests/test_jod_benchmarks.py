@@ -1,6 +1,7 @@
 """The JOD model's benchmarks (benchmarks.jod_agreement, benchmarks.jod_speed) without the
 judge: the pairs they build, a tiny timing row, their tables and their one-line refusals; and
-the stop's trace (benchmarks.stop_trace) of one scene and its comparison."""
+the stop's trace (benchmarks.stop_trace) of one scene and its comparison, and its stops judged
+against a cached reference."""
 
 from __future__ import annotations
 
@@ -107,3 +108,113 @@ def test_stop_trace_of_one_scene_and_its_comparison(tmp_path):
     (tmp_path / "b.json").write_text(json.dumps(other))
     proc = command("--compare", out / stop_trace.NAME, tmp_path / "b.json")
     assert proc.returncode == 1 and '"different_stop": 1' in proc.stdout
+
+
+def _bench(ladder_jods: dict, excluded=()) -> dict:
+    """A judged benchmark's JSON as --judge reads it: ladders (one seed, 60 ppd) and the pairs
+    it left out."""
+    return {
+        "ladders": {
+            scene: {"seeds": {"0": [{"spp": n, "jod": {"cvvdp": {"60.0": j}}} for n, j in rungs]}}
+            for scene, rungs in ladder_jods.items()
+        },
+        "analysis": {"excluded": [{"group": g, "ppd": p, "scene": s} for g, p, s in excluded]},
+    }
+
+
+def test_judged_rows_read_the_benchmarks_row_and_leave_out_what_it_left_out():
+    from benchmarks import stop_trace
+
+    def run(scene, seed, spp, est, judged, ppd=60.0):
+        return dict(
+            scene=scene, group="suite", ppd=ppd, preset="draft", seed=seed, spp=spp,
+            estimated_jod=est, judged_jod=judged, quality_jod=8.0, min_spp=4,
+        )  # fmt: skip
+
+    runs = [
+        run("a", 0, 16, 8.1, 8.2),
+        run("a", 1, 32, 8.2, 7.9),  # a miss
+        run("b", 0, 8, 8.3, 8.3),
+        run("b", 0, 999, 8.0, 1.0, ppd=30.0),  # its own row: left out below
+    ]
+    bench = _bench({"a": [(8, 7.0), (32, 9.0)], "b": [(2, 7.0), (8, 8.0)]}, [("suite", 30, "b")])
+    rows = stop_trace.judged_rows(runs, bench)
+    assert len(rows) == 1  # the 30 ppd row had only a pair the benchmark left out
+    (row,) = rows
+    assert row["met"] == 2 / 3 and row["misses"] == ["a seed 1: 7.90"]
+    # Oracle: a crosses 8 JOD half way from 8 to 32 spp in log2 (16), b at 8; a's mean spp 24.
+    assert row["oracle_ratio"] == (24 + 8) / (16 + 8)
+    assert row["scene_worst_name"] == "a" and row["scene_worst"] == 24 / 16
+    assert abs(row["est_error_median"] - 0.1) < 1e-9
+    text = stop_trace.rows_markdown(rows)
+    assert "| suite | 60 | draft | 67% | 1.33 |" in text and "a seed 1: 7.90" in text
+
+
+def test_stop_trace_judges_each_stop_against_the_cached_reference(tmp_path, monkeypatch):
+    # A real Mitsuba reference (small, cached in tmp_path as the judged benchmark caches its
+    # own), the real shipped stop of one scene at draft, each stop judged by the JOD model.
+    import pytest
+
+    from benchmarks import jod_bench, judged_references, stop_trace
+    from progressive import loop
+    from progressive import mitsuba as adapter
+    from progressive.units import get_unit
+
+    (src,) = jod_bench.sources(jod_bench.FULL, ["cornell_box"])
+    tag, version = "cornell_box-test", adapter.mitsuba_version()
+    made = judged_references.judged_reference(
+        tag, src.identity, src.renderer(), [], start_spp=128, max_spp=128,
+        render_pass=loop.render_pass_chunked, mitsuba_version=version, cache_dir=tmp_path,
+    )  # fmt: skip
+    cached = judged_references.cached_reference(
+        tag, src.identity, mitsuba_version=version, cache_dir=tmp_path
+    )
+    assert cached.spp == made.spp == 128 and np.array_equal(cached.image, made.image)
+    monkeypatch.setattr(
+        jod_bench,
+        "cached_reference",
+        lambda s, scale: judged_references.cached_reference(
+            tag, s.identity, mitsuba_version=version, cache_dir=tmp_path
+        ),
+    )
+    bench = _bench({"cornell_box": [(1, 7.0), (4, 8.5)]})
+
+    def quiet(*args, **kwargs):
+        pass
+
+    data = stop_trace.trace(
+        ["cornell_box"], presets=("draft",), ppds=(60.0,), seeds=(0,), bench=bench, log=quiet
+    )
+    (r,) = data["runs"]
+    assert 6.0 < r["judged_jod"] < 10.0 and r["quality_jod"] == 8.0
+    (row,) = data["judged"]["rows"]
+    assert row["met"] == float(r["judged_jod"] >= 8.0) and row["runs"] == 1
+    assert row["oracle_ratio"] == pytest.approx(r["spp"] / 2 ** (2 * 2 / 3))
+    # The JOD the trace recorded is the model's of that stop: the same render again, judged.
+    import progressive
+
+    overrides = jod_bench.run_overrides(jod_bench.ARMS["jod"], "draft", 60.0, jod_bench.FULL)
+    again = progressive.render_renderer(src.renderer(), preset="draft", seed=0, overrides=overrides)
+    assert again.spp == r["spp"]
+    judged = get_unit("jod").measure(again.image, cached.image, settings=again.settings)
+    assert judged == pytest.approx(r["judged_jod"], abs=1e-9)
+    # Without a cached reference: one line naming the fix, before any rendering.
+    monkeypatch.setattr(jod_bench, "cached_reference", lambda s, scale: None)
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("rendered before refusing")
+
+    monkeypatch.setattr(progressive, "render_renderer", no_render)
+    with pytest.raises(stop_trace.tk.BadInput, match="jod_bench --only data"):
+        stop_trace.trace(
+            ["cornell_box"], presets=("draft",), ppds=(60.0,), seeds=(0,), bench=bench, log=quiet
+        )
+
+
+def test_stop_trace_refuses_a_json_that_is_not_a_judged_benchmarks(tmp_path, capsys):
+    from benchmarks import stop_trace
+
+    (tmp_path / "x.json").write_text(json.dumps({"runs": []}))
+    code = stop_trace.main(["--judge", str(tmp_path / "x.json"), "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "not a judged benchmark's JSON" in err[0]
