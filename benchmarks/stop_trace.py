@@ -28,7 +28,8 @@ JOD, spp over the JOD oracle of ``BENCH.json``'s ladders, the scenes' geometric 
 |estimated - judged| at the stop), leaving out the (scene, display) pairs ``BENCH.json`` left
 out. It is for trying a change to the stop before the judged run, which stays the result (its
 second judge, FovVideoVDP, is not here). ``--arm NAME KEY=VALUE ...`` traces a stop other than
-the shipped one, as the judged benchmark's ``--stop`` (``min_spp=8``, ``threshold+=0.1``).
+the shipped one, as the judged benchmark's ``--stop`` (``min_spp=8``; ``unit=jod
+threshold+=0.1``: a threshold given without its unit is in the relative unit, as in a preset file).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 import progressive
-from benchmarks import jod_bench, realscenes
+from benchmarks import jod_bench, presets_bench, realscenes
 from benchmarks import jod_bench_report as report
 from benchmarks import toolkit as tk
 from progressive.units import get_unit
@@ -72,6 +73,8 @@ def trace(names, *, presets, ppds, seeds, arm=None, bench: dict | None = None, l
     start = time.perf_counter()
     sources = jod_bench.sources(scale, names)
     references = {}
+    targets = {p: presets_bench.preset_target(p) for p in presets}
+    targets.update((bench or {}).get("targets") or {})
     if bench is not None:
         for src in sources:  # all of them before the first render: a missing one is bad input
             ref = jod_bench.cached_reference(src, scale)
@@ -109,7 +112,9 @@ def trace(names, *, presets, ppds, seeds, arm=None, bench: dict | None = None, l
                             "spp": int(result.spp),
                             "stop_reason": result.stop_reason,
                             "estimated_jod": result.estimated_jod,
-                            "quality_jod": result.settings.quality,
+                            # The preset's promise, which the judged benchmark judges every
+                            # arm against (an arm's own threshold may leave no quality).
+                            "target_jod": targets[preset],
                             "min_spp": result.settings.min_spp,
                             "judged_jod": judged,
                             "passes": [
@@ -167,7 +172,7 @@ def judged_rows(runs: list, bench: dict) -> list:
         ]
         if not mine:
             continue
-        quality, min_spp = mine[0]["quality_jod"], mine[0]["min_spp"]
+        quality, min_spp = mine[0]["target_jod"], mine[0]["min_spp"]
         names = sorted({r["scene"] for r in mine})
         oracle = {
             s: report.oracle_spp(bench["ladders"][s], ppd, quality)
@@ -181,7 +186,7 @@ def judged_rows(runs: list, bench: dict) -> list:
                 "group": group,
                 "ppd": ppd,
                 "preset": preset,
-                "quality_jod": quality,
+                "target_jod": quality,
                 **{k: v for k, v in stats.items() if k != "scene_ratios"},
                 "est_error_median": float(np.median(errors)),
                 "est_error_p90": float(np.percentile(errors, 90)),

@@ -128,7 +128,7 @@ def test_judged_rows_read_the_benchmarks_row_and_leave_out_what_it_left_out():
     def run(scene, seed, spp, est, judged, ppd=60.0):
         return dict(
             scene=scene, group="suite", ppd=ppd, preset="draft", seed=seed, spp=spp,
-            estimated_jod=est, judged_jod=judged, quality_jod=8.0, min_spp=4,
+            estimated_jod=est, judged_jod=judged, target_jod=8.0, min_spp=4,
         )  # fmt: skip
 
     runs = [
@@ -186,7 +186,7 @@ def test_stop_trace_judges_each_stop_against_the_cached_reference(tmp_path, monk
         ["cornell_box"], presets=("draft",), ppds=(60.0,), seeds=(0,), bench=bench, log=quiet
     )
     (r,) = data["runs"]
-    assert 6.0 < r["judged_jod"] < 10.0 and r["quality_jod"] == 8.0
+    assert 6.0 < r["judged_jod"] < 10.0 and r["target_jod"] == 8.0
     (row,) = data["judged"]["rows"]
     assert row["met"] == float(r["judged_jod"] >= 8.0) and row["runs"] == 1
     assert row["oracle_ratio"] == pytest.approx(r["spp"] / 2 ** (2 * 2 / 3))
@@ -198,6 +198,16 @@ def test_stop_trace_judges_each_stop_against_the_cached_reference(tmp_path, monk
     assert again.spp == r["spp"]
     judged = get_unit("jod").measure(again.image, cached.image, settings=again.settings)
     assert judged == pytest.approx(r["judged_jod"], abs=1e-9)
+    # An arm with its own threshold (no quality left in its settings) is judged against the
+    # preset's JOD, as the judged benchmark judges every arm.
+    arm = jod_bench.parse_arm(["margin", "unit=jod", "threshold+=0.05"])
+    data = stop_trace.trace(
+        ["cornell_box"], presets=("draft",), ppds=(60.0,), seeds=(0,), arm=arm, bench=bench,
+        log=quiet,
+    )  # fmt: skip
+    (r2,) = data["runs"]
+    assert r2["target_jod"] == 8.0 and data["judged"]["rows"][0]["target_jod"] == 8.0
+    assert data["arm"] == {"name": "margin", "overrides": {"unit": "jod", "threshold+": 0.05}}
     # Without a cached reference: one line naming the fix, before any rendering.
     monkeypatch.setattr(jod_bench, "cached_reference", lambda s, scale: None)
 
