@@ -159,13 +159,14 @@ def judged_reference(
         seconds, history, step = time.perf_counter() - start, [], 1
         _save(path, a, b, spp_half, seconds, history, step)
     while True:
-        checks = {}
+        checks, judged = {}, len(history)
         for j in judges:
             known = [q for n, ppd, q in history if n == 2 * spp_half and ppd == j.protocol.ppd]
             checks[j.protocol.ppd] = known[-1] if known else j.jod(a.develop(), b.develop())
             if not known:
                 history.append((2 * spp_half, j.protocol.ppd, checks[j.protocol.ppd]))
-        _save(path, a, b, spp_half, seconds, history, step)
+        if len(history) > judged:  # only what is new: a cached reference's file stays untouched
+            _save(path, a, b, spp_half, seconds, history, step)
         if log:
             log(
                 f"reference {tag}: {2 * spp_half} spp, half vs half "
@@ -180,12 +181,14 @@ def judged_reference(
         spp_half *= 2
         step += 1
         _save(path, a, b, spp_half, seconds, history, step)
+    judged = len(history)
     for j in also:
         known = [q for n, ppd, q in history if n == 2 * spp_half and ppd == j.protocol.ppd]
         checks[j.protocol.ppd] = known[-1] if known else j.jod(a.develop(), b.develop())
         if not known:
             history.append((2 * spp_half, j.protocol.ppd, checks[j.protocol.ppd]))
-    _save(path, a, b, spp_half, seconds, history, step)
+    if len(history) > judged:
+        _save(path, a, b, spp_half, seconds, history, step)
     return JudgedReference(
         tag, path.stem.split(".")[-1], 2 * spp_half, seconds, checks, history, a, b
     )

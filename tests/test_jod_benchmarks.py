@@ -170,6 +170,16 @@ def test_stop_trace_judges_each_stop_against_the_cached_reference(tmp_path, monk
         tag, src.identity, mitsuba_version=version, cache_dir=tmp_path
     )
     assert cached.spp == made.spp == 128 and np.array_equal(cached.image, made.image)
+    # Asked for again with nothing to judge or grow, the cached file is left as it is (not
+    # rewritten, which would race with another process reading it).
+    with monkeypatch.context() as m:
+        m.setattr(judged_references, "_save", lambda *a: pytest.fail("rewrote the cached file"))
+        again = judged_references.judged_reference(
+            tag, src.identity, None, [], start_spp=128, max_spp=128,
+            render_pass=lambda *a: pytest.fail("cached: nothing to render"),
+            mitsuba_version=version, cache_dir=tmp_path,
+        )  # fmt: skip
+    assert again.spp == 128
     monkeypatch.setattr(
         jod_bench,
         "cached_reference",
