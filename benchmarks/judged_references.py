@@ -72,6 +72,10 @@ def cache_key(identity: str, mitsuba_version: str) -> str:
     return tk.cache_key(f"{identity}|mitsuba {mitsuba_version}|seed {REFERENCE_SEED}")
 
 
+def _path(tag: str, identity: str, mitsuba_version: str, cache_dir: Path | None) -> Path:
+    return Path(cache_dir or CACHE_DIR) / f"{tag}.{cache_key(identity, mitsuba_version)}.npz"
+
+
 def _load(path: Path):
     with np.load(path, allow_pickle=False) as z:
         a = PassSums(z["a_weighted"], z["a_weight"])
@@ -105,7 +109,7 @@ def cached_reference(
     """The reference :func:`judged_reference` grew and cached for this scene, as it is (no
     judge runs, nothing grows), or None where there is none: for a tool that judges against
     the references a judged run made and must not render an uncertified one in their place."""
-    path = Path(cache_dir or CACHE_DIR) / f"{tag}.{cache_key(identity, mitsuba_version)}.npz"
+    path = _path(tag, identity, mitsuba_version, cache_dir)
     if not path.exists():
         return None
     a, b, spp_half, seconds, history, _ = _load(path)
@@ -147,7 +151,7 @@ def judged_reference(
     render_pass : callable
         ``render_pass(renderer, spp, seed) -> PassSums`` (the controller's chunked pass).
     """
-    path = Path(cache_dir or CACHE_DIR) / f"{tag}.{cache_key(identity, mitsuba_version)}.npz"
+    path = _path(tag, identity, mitsuba_version, cache_dir)
     if path.exists():
         a, b, spp_half, seconds, history, step = _load(path)
     else:
