@@ -170,15 +170,16 @@ SMALL = Scale(
 # --- the stops under test -------------------------------------------------------------------
 
 
-def parse_arm(words: list[str]) -> Arm:
+def parse_arm(words: list[str], *, option: str = "--stop") -> Arm:
     """``NAME KEY=VALUE ...`` (values in TOML: ``min_spp=16``, ``unit="jod"`` or ``unit=jod``);
-    ``KEY+=VALUE`` adds to each preset's own value (``quality+=0.05``: a margin on its target)."""
+    ``KEY+=VALUE`` adds to each preset's own value (``quality+=0.05``: a margin on its target).
+    ``option`` is the command-line option the words came with, for the message of a bad one."""
     name, *pairs = words
     overrides = {}
     for pair in pairs:
         key, sep, text = pair.partition("=")
         if not sep or not key:
-            raise tk.BadInput(f"--stop {name}: {pair!r} is not KEY=VALUE (e.g. min_spp=16)")
+            raise tk.BadInput(f"{option} {name}: {pair!r} is not KEY=VALUE (e.g. min_spp=16)")
         try:
             overrides[key] = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:

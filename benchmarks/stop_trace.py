@@ -300,9 +300,14 @@ def _main(args) -> int:
         result = compare(*(tk.read_json(p) for p in args.compare))
         print(json.dumps(result, indent=1))
         return 0 if result["different_stop"] == 0 else 1
-    arm = jod_bench.parse_arm(args.arm) if args.arm else None
+    arm = jod_bench.parse_arm(args.arm, option="--arm") if args.arm else None
     bench = None
     if args.judge:
+        if not args.judge.is_file():
+            raise tk.BadInput(
+                f"--judge {args.judge}: no such file; give the JSON python -m "
+                "benchmarks.jod_bench wrote (e.g. benchmarks/results/jod_bench_floor.json)"
+            )
         bench = tk.read_json(args.judge)
         if not isinstance(bench, dict) or "ladders" not in bench:
             raise tk.BadInput(

@@ -231,10 +231,18 @@ def test_stop_trace_judges_each_stop_against_the_cached_reference(tmp_path, monk
         )
 
 
-def test_stop_trace_refuses_a_json_that_is_not_a_judged_benchmarks(tmp_path, capsys):
+def test_stop_trace_refuses_bad_judge_and_arm_input_in_one_line(tmp_path, capsys):
     from benchmarks import stop_trace
 
+    def refused(*args) -> str:
+        code = stop_trace.main([*args, "--out", str(tmp_path)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1, err
+        return err[0]
+
     (tmp_path / "x.json").write_text(json.dumps({"runs": []}))
-    code = stop_trace.main(["--judge", str(tmp_path / "x.json"), "--out", str(tmp_path)])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(err) == 1 and "not a judged benchmark's JSON" in err[0]
+    assert "not a judged benchmark's JSON" in refused("--judge", str(tmp_path / "x.json"))
+    line = refused("--judge", str(tmp_path / "missing.json"))
+    assert "--judge" in line and "no such file" in line and "jod_bench" in line
+    line = refused("--arm", "m", "min_spp")
+    assert line.endswith("--arm m: 'min_spp' is not KEY=VALUE (e.g. min_spp=16)")
