@@ -150,9 +150,12 @@ def estimated_jod(run: dict) -> float | None:
     return run.get("estimate") if run.get("unit") == "jod" else None
 
 
-def _estimate_errors(runs) -> dict:
+def estimate_errors(runs, *, judge: str = "cvvdp") -> dict:
+    """Estimated minus judged JOD at the stop over the runs that estimate a JOD (``judge`` names
+    the judgement in each run's ``jod``): the median, and the median and 90th percentile of its
+    size; empty where no run estimates one."""
     errs = [
-        estimated_jod(r) - r["jod"]["cvvdp"]
+        estimated_jod(r) - r["jod"][judge]
         for r in runs
         if estimated_jod(r) is not None and r.get("jod")
     ]
@@ -238,7 +241,7 @@ def analyse(data: dict) -> dict:
                         "kind": "stop",
                         "max_spp_stops": sum(r["stop_reason"] == "max_spp" for r in runs),
                         **row_stats(runs, names, ref_oracle, target, own["min_spp"], judged),
-                        **_estimate_errors(runs),
+                        **estimate_errors(runs),
                     }
                     rows.append(row)
                     by_arm[arm] = row

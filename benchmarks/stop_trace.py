@@ -42,8 +42,6 @@ import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
-
 import progressive
 from benchmarks import jod_bench, presets_bench, realscenes
 from benchmarks import jod_bench_report as report
@@ -180,7 +178,7 @@ def judged_rows(runs: list, bench: dict) -> list:
             if s in bench.get("ladders", {})
         }
         stats = report.row_stats(mine, names, oracle, quality, min_spp, True, judge="metric_core")
-        errors = [abs(r["estimated_jod"] - r["judged_jod"]) for r in mine]
+        errors = report.estimate_errors(mine, judge="metric_core")  # {} in a unit without JOD
         rows.append(
             {
                 "group": group,
@@ -188,8 +186,8 @@ def judged_rows(runs: list, bench: dict) -> list:
                 "preset": preset,
                 "target_jod": quality,
                 **{k: v for k, v in stats.items() if k != "scene_ratios"},
-                "est_error_median": float(np.median(errors)),
-                "est_error_p90": float(np.percentile(errors, 90)),
+                "est_error_median": errors.get("est_abs_median"),
+                "est_error_p90": errors.get("est_abs_p90"),
                 "misses": [
                     f"{r['scene']} seed {r['seed']}: {r['judged_jod']:.2f}"
                     for r in mine
@@ -212,10 +210,14 @@ def rows_markdown(rows: list) -> str:
         scenes = (
             f"{r['scene_geomean']:.2f}, {r['scene_worst']:.2f}" if "scene_geomean" in r else "-"
         )
+        est = (
+            "-"
+            if r["est_error_median"] is None
+            else f"{r['est_error_median']:.2f}, {r['est_error_p90']:.2f}"
+        )
         lines.append(
             f"| {r['group']} | {r['ppd']:g} | {r['preset']} | {r['met']:.0%} | "
-            f"{'-' if ratio is None else f'{ratio:.2f}'} | {scenes} | "
-            f"{r['est_error_median']:.2f}, {r['est_error_p90']:.2f} | "
+            f"{'-' if ratio is None else f'{ratio:.2f}'} | {scenes} | {est} | "
             f"{'; '.join(r['misses']) or '-'} |"
         )
     return "\n".join(lines) + "\n"

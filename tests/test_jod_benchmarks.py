@@ -148,6 +148,11 @@ def test_judged_rows_read_the_benchmarks_row_and_leave_out_what_it_left_out():
     assert abs(row["est_error_median"] - 0.1) < 1e-9
     text = stop_trace.rows_markdown(rows)
     assert "| suite | 60 | draft | 67% | 1.33 |" in text and "a seed 1: 7.90" in text
+    # An arm in a unit that estimates no JOD: its rows are judged, with no estimate error.
+    other = [{**r, "estimated_jod": None, "preset": "final", "target_jod": 9.5} for r in runs[:3]]
+    (row,) = stop_trace.judged_rows(other, bench)
+    assert row["est_error_median"] is None and row["est_error_p90"] is None and row["met"] == 0
+    assert "| suite | 60 | final | 0% |" in stop_trace.rows_markdown([row])
 
 
 def test_stop_trace_judges_each_stop_against_the_cached_reference(tmp_path, monkeypatch):
