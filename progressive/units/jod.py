@@ -88,6 +88,14 @@ CONTRAST_FLOOR = 0.01
 BACKGROUND_PX = 8
 
 
+def predict_jod(jod_a, spp_a, spp):
+    """The JOD at ``spp`` of a frame (or regions) judged ``jod_a`` at ``spp_a``, the deficit
+    falling like ``N^-ALPHA``: ``10 - (10 - J_a) (N / N_a)^-ALPHA`` (scalars or arrays; a JOD
+    above 10 reads as 10)."""
+    deficit = JOD_MAX - np.minimum(jod_a, JOD_MAX)
+    return JOD_MAX - deficit * (spp / spp_a) ** (-ALPHA)
+
+
 def jod_model(settings, width_px: int) -> metric_core.JodModel:
     """The JOD model of the settings' display for a frame ``width_px`` wide (its ppd from the
     viewing geometry, its cd/m^2 per unit from ``luminance_scale``): the one the estimate, the
@@ -237,7 +245,7 @@ class JodEstimator(FrameEstimator):
         if self.anchor is None or spp > ANCHOR_REACH * self.anchor[2]:
             return None
         _, j_a, spp_a = self.anchor
-        return JOD_MAX - (JOD_MAX - j_a) * (spp / spp_a) ** (-ALPHA)
+        return float(predict_jod(j_a, spp_a, spp))
 
     def deficit_target(self) -> float:
         return max(JOD_MAX - self.target, 1e-3)
@@ -290,8 +298,7 @@ class JodEstimator(FrameEstimator):
             and anchor[2] == kept.spp
             and kept.spp <= spp <= ANCHOR_REACH * kept.spp
         ):
-            deficit = JOD_MAX - np.minimum(kept.regions(self.settings.tile_px), JOD_MAX)
-            return JOD_MAX - deficit * (spp / kept.spp) ** (-ALPHA)
+            return predict_jod(kept.regions(self.settings.tile_px), kept.spp, spp)
         return self.tile_estimates(current, previous, correction=correction)
 
     def _evaluate(self, frame: np.ndarray, d: np.ndarray, *, keep: bool):
