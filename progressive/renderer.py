@@ -84,6 +84,66 @@ class PassSums:
         return out
 
 
+class RunningSum:
+    """The running total of many :class:`PassSums`, added in place into arrays it owns.
+
+    ``a + b`` allocates a new set of float64 sums for every pass: at 1920 x 1080 about 66 MB,
+    whose fresh pages cost 0.03-0.1 s a pass (measured in ``benchmarks.jod_cost``), more than
+    the addition itself. The total is copied once, at the second :meth:`add` (its first part may
+    be an array its maker keeps: a renderer's cache, a checkpoint, a test's constant), and every
+    later part is added into that copy. So the parts are never written, and the
+    :attr:`total` returned is overwritten by the next :meth:`add`: whoever keeps sums past the
+    next pass keeps a copy (the loop's checkpoints are written before it).
+    """
+
+    def __init__(self, start: PassSums | None = None) -> None:
+        self.total: PassSums | None = start
+        self._owned = False
+
+    def add(self, part: PassSums) -> PassSums:
+        """Add ``part`` to the total and return the total."""
+        if self.total is None:
+            self.total = part
+        elif not self._owned or not _fits(self.total, part):
+            self.total = self.total + part  # new arrays, this total's own from now on
+            self._owned = True
+        else:
+            t = self.total
+            if (t.features is None) != (part.features is None) or (t.extra is None) != (
+                part.extra is None
+            ):
+                # As ``+`` does: a channel one side lacks is dropped from the total.
+                self.total = t = PassSums(
+                    t.weighted,
+                    t.weight,
+                    None if part.features is None else t.features,
+                    None if part.extra is None else t.extra,
+                )
+            for mine, theirs in (
+                (t.weighted, part.weighted),
+                (t.weight, part.weight),
+                (t.features, part.features),
+                (t.extra, part.extra),
+            ):
+                if mine is not None:
+                    np.add(mine, theirs, out=mine)
+        return self.total
+
+
+def _fits(total: PassSums, part: PassSums) -> bool:
+    """Whether ``part`` adds into ``total``'s arrays exactly as ``+`` would (the same shape,
+    no wider type)."""
+    return all(
+        a is None or b is None or (a.shape == b.shape and np.result_type(a, b) == a.dtype)
+        for a, b in (
+            (total.weighted, part.weighted),
+            (total.weight, part.weight),
+            (total.features, part.features),
+            (total.extra, part.extra),
+        )
+    )
+
+
 @runtime_checkable
 class Renderer(Protocol):
     """One scene and sensor, rendered in independent passes.

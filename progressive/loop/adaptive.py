@@ -43,6 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..renderer import RunningSum
 from ..result import PassRecord, RenderResult
 from .bookkeeping import Session
 from .estimate import tile_errors
@@ -110,7 +111,8 @@ class AdaptiveLoop:
             self.tile_of_pixel.ravel(), minlength=self.shape_tiles[0] * self.shape_tiles[1]
         )
         self.floor_spp = max(settings.min_spp, settings.region_min_spp)
-        self.sums = None
+        self.sums = None  # the accumulated raw sums (self.running's total)
+        self.running = RunningSum()
         self.tile_spp = np.zeros(self.shape_tiles, dtype=np.int64)
         self.last_before = np.zeros(self.shape_tiles, dtype=np.int64)  # each tile's spp before
         self.last_k = np.zeros(self.shape_tiles, dtype=np.int64)  # ... its own last pass
@@ -162,6 +164,7 @@ class AdaptiveLoop:
         ckpt = self.session.load_checkpoint()
         if ckpt is not None:
             self.sums, self.index = ckpt.sums, ckpt.pass_index
+            self.running = RunningSum(ckpt.sums)
             extra = ckpt.extra or {}
             self.tile_spp, self.last_before, self.last_k = (
                 extra[k].astype(np.int64) for k in ("tile_spp", "last_before", "last_k")
@@ -265,7 +268,7 @@ class AdaptiveLoop:
             self.composite[pixel_mask] = self.frame[pixel_mask]
         self.last_before = np.where(active, self.tile_spp, self.last_before)
         self.last_k = np.where(active, k, self.last_k)
-        self.sums = new if self.sums is None else self.sums + new
+        self.sums = self.running.add(new)
         self.tile_spp = self.tile_spp + k
         self.index += 1
         self.frame = self.sums.develop()

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..renderer import PassSums, Renderer
+from ..renderer import PassSums, Renderer, RunningSum
 from ..settings import Settings
 from ..units import Unit, get_unit
 
@@ -60,14 +60,14 @@ def render_pass_chunked(renderer: Renderer, spp: int, seed: int) -> PassSums:
     chunk = max(1, CHUNK_SAMPLES // (renderer.width * renderer.height))
     if spp <= chunk:
         return renderer.render_pass(spp, seed)
-    sums, done, j = None, 0, 0
+    total, done, j = RunningSum(), 0, 0
     while done < spp:
         k = min(chunk, spp - done)
         part = renderer.render_pass(k, pass_seed(seed, j))
-        sums = part if sums is None else sums + part
+        total.add(part)
         done += k
         j += 1
-    return sums
+    return total.total
 
 
 #: Under a time limit no renderer call is planned longer than this share of the limit (and
@@ -117,7 +117,7 @@ def render_pass_timed(
         sums = renderer.render_pass(spp, seed)
         return sums, spp, max((clock() - t0) / spp, 1e-12)
     chunk = 1 << (chunk.bit_length() - 1)
-    sums, done, j = None, 0, 0
+    total, done, j = RunningSum(), 0, 0
     while done < spp:
         k = min(chunk, spp - done)
         if done and clock() + k * seconds_per_spp > deadline:
@@ -129,10 +129,10 @@ def render_pass_timed(
         if unmeasured:  # the first call of an unsized pass: size the others from it
             chunk = 1 << (_slice_spp(seconds_per_spp, deadline, clock, by_samples).bit_length() - 1)
             unmeasured = False
-        sums = part if sums is None else sums + part
+        total.add(part)
         done += k
         j += 1
-    return sums, done, seconds_per_spp
+    return total.total, done, seconds_per_spp
 
 
 def render_pass_sized(

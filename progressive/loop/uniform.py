@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import math
 
+from ..renderer import RunningSum
 from ..result import PassRecord, RenderResult
 from .bookkeeping import Session
 from .estimate import tile_errors
@@ -38,7 +39,8 @@ class UniformLoop:
         self.settings = run.settings
         self.estimator = run.estimator
         self.denoised = run.denoised
-        self.sums = None  # the accumulated raw sums
+        self.sums = None  # the accumulated raw sums (self.running's total)
+        self.running = RunningSum()
         self.spp = 0
         self.index = 0  # passes so far
         self.estimate = None  # the stop's estimate (with denoising, the better of both)
@@ -74,6 +76,7 @@ class UniformLoop:
         ckpt = run.load_checkpoint()
         if ckpt is not None:
             self.sums, self.spp, self.index = ckpt.sums, ckpt.spp, ckpt.pass_index
+            self.running = RunningSum(ckpt.sums)
             self.estimate = run.passes[-1].estimated_error if run.passes else None
             self.prepared = self.estimator.prepare(self.sums.develop())
             if self.denoised is not None:
@@ -143,7 +146,7 @@ class UniformLoop:
         self.spp_before = self.spp
         self.previous_frame = self.frame
         self.pass_sums = new
-        self.sums = new if self.sums is None else self.sums + new
+        self.sums = self.running.add(new)
         self.spp += k
         self.index += 1
         self.frame = self.sums.develop()

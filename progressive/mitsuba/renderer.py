@@ -25,7 +25,7 @@ from progressive.mitsuba.lanes import seed_u32 as _seed_u32
 from progressive.mitsuba.pixels import PixelSampling
 from progressive.mitsuba.scene import check_sensor_finite, load_scene
 from progressive.mitsuba.splat import splat_pass
-from progressive.renderer import PassSums
+from progressive.renderer import PassSums, RunningSum
 
 # --------------------------------------------------------------------------------------------
 # The renderer
@@ -363,7 +363,7 @@ class MitsubaRenderer(PixelSampling):
         # adds them in a fixed order, and with a box filter the pass is bit-reproducible. Any
         # other spp lets two threads race on the pixels that straddle a block boundary, and the
         # last bits of the sum (6e-8 relative) change from run to run.
-        total = None
+        total = RunningSum()
         n_pix = self.width * self.height
         for i, part in enumerate(_powers_of_two(spp)):
             part_seed = seed if i == 0 else _seed_u32(seed, _STREAM_SUBPASS + i)
@@ -379,8 +379,8 @@ class MitsubaRenderer(PixelSampling):
                 )
             else:
                 sums = self.native_pass(part, part_seed)
-            total = sums if total is None else total + sums
-        return total
+            total.add(sums)
+        return total.total
 
     def native_pass(self, spp: int, seed: int) -> PassSums:
         """One ``integrator.render`` call of ``spp`` samples with the scene's own sampler and
