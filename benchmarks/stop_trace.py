@@ -297,35 +297,45 @@ CLI.add_argument(
 )
 
 
+def read_judged_benchmark(path: Path) -> dict:
+    """The judged benchmark's JSON at ``path``, for ``--judge`` (bad input: missing, or not a
+    judged benchmark's)."""
+    if not path.is_file():
+        raise tk.BadInput(
+            f"--judge {path}: no such file; give the JSON python -m "
+            "benchmarks.jod_bench wrote (e.g. benchmarks/results/jod_bench_floor.json)"
+        )
+    bench = tk.read_json(path)
+    if not isinstance(bench, dict) or "ladders" not in bench:
+        raise tk.BadInput(
+            f"--judge {path}: not a judged benchmark's JSON (it has no ladders); "
+            "give one python -m benchmarks.jod_bench wrote"
+        )
+    return bench
+
+
+def trace_full(names, *, arm=None, bench: dict | None = None) -> dict:
+    """:func:`trace` of the judged benchmark's presets, displays and seeds."""
+    return trace(
+        list(names),
+        presets=jod_bench.PRESETS,
+        ppds=jod_bench.FULL.ppds,
+        seeds=jod_bench.FULL.seeds,
+        arm=arm,
+        bench=bench,
+        log=tk.log,
+    )
+
+
 def _main(args) -> int:
     if args.compare:
         result = compare(*(tk.read_json(p) for p in args.compare))
         print(json.dumps(result, indent=1))
         return 0 if result["different_stop"] == 0 else 1
     arm = jod_bench.parse_arm(args.arm, option="--arm") if args.arm else None
-    bench = None
-    if args.judge:
-        if not args.judge.is_file():
-            raise tk.BadInput(
-                f"--judge {args.judge}: no such file; give the JSON python -m "
-                "benchmarks.jod_bench wrote (e.g. benchmarks/results/jod_bench_floor.json)"
-            )
-        bench = tk.read_json(args.judge)
-        if not isinstance(bench, dict) or "ladders" not in bench:
-            raise tk.BadInput(
-                f"--judge {args.judge}: not a judged benchmark's JSON (it has no ladders); "
-                "give one python -m benchmarks.jod_bench wrote"
-            )
+    bench = read_judged_benchmark(args.judge) if args.judge else None
     try:
-        data = trace(
-            list(args.scenes),
-            presets=jod_bench.PRESETS,
-            ppds=jod_bench.FULL.ppds,
-            seeds=jod_bench.FULL.seeds,
-            arm=arm,
-            bench=bench,
-            log=tk.log,
-        )
+        data = trace_full(args.scenes, arm=arm, bench=bench)
     except (realscenes.RealSceneError, OSError) as exc:
         raise tk.BadInput(exc) from None
     path = Path(args.out) / NAME
