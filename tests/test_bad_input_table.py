@@ -88,14 +88,14 @@ CLI_CASES = [
     # render: numbers
     (R + ["--threshold", "abc"], "argument --threshold: invalid float value: 'abc'"),
     (R + ["--threshold", ""], "argument --threshold: invalid float value: ''"),
-    (
-        R + ["--threshold", "-inf"],
-        "argument --threshold: expected one argument; a value that starts with '-' is "
-        "written --threshold=VALUE",
-    ),
+    # a number that starts with '-' after an option is its value, as with '='
+    (R + ["--threshold", "-inf"], "threshold must be a finite number"),
+    (R + ["--threshold", "-1e3"], "threshold must be positive"),
     (R + ["--threshold=-inf"], "threshold must be a finite number"),
-    # a value left out is not a value starting with '-': no hint about '='
+    (R + ["--quality", "-inf"], "quality must be a finite number"),
+    # a value left out, or one that is no number, is argparse's "expected one argument"
     (["render", "{scene}", "-o"], "argument -o/--output: expected one argument (see --help)"),
+    (R + ["--threshold", "-x"], "argument --threshold: expected one argument (see --help)"),
     (R + ["--threshold", "1e400"], "threshold must be a finite number"),
     (R + ["--threshold", "-1"], "threshold must be positive"),
     (R + ["--threshold", "0"], "threshold must be positive"),

@@ -252,3 +252,22 @@ def test_quality_flag_sets_the_target_in_both_units(tmp_path):
     late = [p for p in meta["passes"] if p["spp_total"] >= floor]
     assert late and all(0 < p["estimated_error"] <= 10 for p in late)
     assert meta["estimator"]["model_evaluations"] >= 1
+
+
+def test_a_number_after_an_option_is_its_value_even_when_it_starts_with_a_minus():
+    """``--threshold -inf`` / ``-1e3`` parse as ``--threshold=...``; a flag keeps its meaning
+    (a number after it stays a positional) and nothing after ``--`` is rewritten."""
+    from progressive.cli._common import _Parser
+
+    p = _Parser(prog="t")
+    p.add_argument("--threshold", type=float)
+    p.add_argument("--plot", action="store_true")
+    p.add_argument("rest", nargs="*")
+    group = p.add_argument_group("in a group")
+    group.add_argument("--quality", type=float)
+    ns = p.parse_args(["--threshold", "-inf", "--quality", "-1e3"])
+    assert ns.threshold == float("-inf") and ns.quality == -1000.0
+    ns = p.parse_args(["--plot", "-1"])
+    assert ns.plot and ns.rest == ["-1"]
+    ns = p.parse_args(["--", "--threshold", "-inf"])
+    assert ns.threshold is None and ns.rest == ["--threshold", "-inf"]

@@ -43,19 +43,45 @@ EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
 
 
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
 class _Parser(argparse.ArgumentParser):
+    """argparse with our one-line error, and numbers such as ``-inf`` or ``-1e3`` after an
+    option read as its value (argparse reads them as another option and reports the value
+    missing; it knows only ``-1`` and ``-.5`` as negative numbers)."""
+
     def parse_known_args(self, args=None, namespace=None):
-        self._argv = list(sys.argv[1:] if args is None else args)  # for error()'s hint
-        return super().parse_known_args(args, namespace)
+        args = list(sys.argv[1:] if args is None else args)
+        # The options of exactly one value, argument groups' included. argparse lists them only
+        # in this attribute (stable since Python 2.7); its error message for the case is
+        # translated text, which no rule here should read.
+        valued = {o for o, a in self._option_string_actions.items() if a.nargs is None}
+        joined, i = [], 0
+        while i < len(args):
+            if args[i] == "--":  # positionals only from here on, as they are
+                joined += args[i:]
+                break
+            if (
+                args[i] in valued
+                and i + 1 < len(args)
+                and args[i + 1].startswith("-")
+                and _is_number(args[i + 1])
+            ):
+                # No option name is a number: "--threshold -inf" is "--threshold=-inf".
+                joined.append(f"{args[i]}={args[i + 1]}")
+                i += 2
+            else:
+                joined.append(args[i])
+                i += 1
+        return super().parse_known_args(joined, namespace)
 
     def error(self, message):  # one line, not argparse's usage block
-        if message.startswith("argument ") and message.endswith(": expected one argument"):
-            # argparse reads a value such as -inf or -1e3 after an option as another option,
-            # and reports the value missing: say how to write it.
-            names = message.removeprefix("argument ").split(":")[0].split("/")
-            argv = getattr(self, "_argv", [])
-            if any(a in names and b.startswith("-") for a, b in zip(argv, argv[1:])):
-                message += f"; a value that starts with '-' is written {names[-1]}=VALUE"
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
 
 
