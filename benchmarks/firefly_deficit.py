@@ -9,7 +9,7 @@ pixel by pixel, and it is symmetric. A pixel lit by a rare path (a caustic found
 hitting a small light) is not: most frames of a few samples miss the path there and are too
 dark, and a few pixels have a firefly, one sample's light worth many times the mean. So the
 error of a *typical* frame is a broad deficit around fireflies, which a symmetric ``d`` does not
-have, and the model reads the fireflies themselves as masked by the frame they sit in.
+have (and the fireflies themselves sit in the frame that masks them).
 
 ``--blocks`` shows it on the suite's caustic (the judged benchmark's ladders and reference): the
 frames' luminance over the reference's in 4 x 4 pixel blocks, at 16, 32 and 256 spp.
