@@ -88,12 +88,13 @@ class RunningSum:
     """The running total of many :class:`PassSums`, added in place into arrays it owns.
 
     ``a + b`` allocates a new set of float64 sums for every pass: at 1920 x 1080 about 66 MB,
-    whose fresh pages cost 0.03-0.1 s a pass (measured in ``benchmarks.jod_cost``), more than
-    the addition itself. The total is copied once, at the second :meth:`add` (its first part may
-    be an array its maker keeps: a renderer's cache, a checkpoint, a test's constant), and every
-    later part is added into that copy. So the parts are never written, and the
-    :attr:`total` returned is overwritten by the next :meth:`add`: whoever keeps sums past the
-    next pass keeps a copy (the loop's checkpoints are written before it).
+    whose fresh pages cost 0.09-0.12 s on a pass's first addition (profiled on the Cornell box:
+    ``benchmarks/RESULTS.md``), more than the addition itself. The total is copied once, at the
+    second :meth:`add` (its first part may be an array its maker keeps: a renderer's cache, a
+    checkpoint, a test's constant), and every later part is added into that copy. So the parts
+    are never written, and the :attr:`total` returned is overwritten by the next :meth:`add`:
+    whoever keeps sums past the next pass keeps a copy (the loop's checkpoints are written
+    before it).
     """
 
     def __init__(self, start: PassSums | None = None) -> None:

@@ -111,8 +111,7 @@ class AdaptiveLoop:
             self.tile_of_pixel.ravel(), minlength=self.shape_tiles[0] * self.shape_tiles[1]
         )
         self.floor_spp = max(settings.min_spp, settings.region_min_spp)
-        self.sums = None  # the accumulated raw sums (self.running's total)
-        self.running = RunningSum()
+        self.running = RunningSum()  # the accumulated raw sums (self.sums)
         self.tile_spp = np.zeros(self.shape_tiles, dtype=np.int64)
         self.last_before = np.zeros(self.shape_tiles, dtype=np.int64)  # each tile's spp before
         self.last_k = np.zeros(self.shape_tiles, dtype=np.int64)  # ... its own last pass
@@ -121,6 +120,11 @@ class AdaptiveLoop:
         self.frame = None
         self.errors = None  # each tile's estimate (decay-guarded)
         self.seconds_per_sample = None
+
+    @property
+    def sums(self):
+        """The accumulated raw sums (the running total's; None before the first pass)."""
+        return self.running.total
 
     def run(self) -> RenderResult:
         self.resume()
@@ -163,8 +167,8 @@ class AdaptiveLoop:
         saved_errors = None
         ckpt = self.session.load_checkpoint()
         if ckpt is not None:
-            self.sums, self.index = ckpt.sums, ckpt.pass_index
             self.running = RunningSum(ckpt.sums)
+            self.index = ckpt.pass_index
             extra = ckpt.extra or {}
             self.tile_spp, self.last_before, self.last_k = (
                 extra[k].astype(np.int64) for k in ("tile_spp", "last_before", "last_k")
@@ -268,7 +272,7 @@ class AdaptiveLoop:
             self.composite[pixel_mask] = self.frame[pixel_mask]
         self.last_before = np.where(active, self.tile_spp, self.last_before)
         self.last_k = np.where(active, k, self.last_k)
-        self.sums = self.running.add(new)
+        self.running.add(new)
         self.tile_spp = self.tile_spp + k
         self.index += 1
         self.frame = self.sums.develop()

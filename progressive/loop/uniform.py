@@ -39,8 +39,7 @@ class UniformLoop:
         self.settings = run.settings
         self.estimator = run.estimator
         self.denoised = run.denoised
-        self.sums = None  # the accumulated raw sums (self.running's total)
-        self.running = RunningSum()
+        self.running = RunningSum()  # the accumulated raw sums (self.sums)
         self.spp = 0
         self.index = 0  # passes so far
         self.estimate = None  # the stop's estimate (with denoising, the better of both)
@@ -52,6 +51,11 @@ class UniformLoop:
         self.pass_sums = None  # the last pass alone
         self.spp_before = 0  # spp before the last pass
         self.seconds_per_spp = None
+
+    @property
+    def sums(self):
+        """The accumulated raw sums (the running total's; None before the first pass)."""
+        return self.running.total
 
     def run(self) -> RenderResult:
         self.resume()
@@ -75,8 +79,8 @@ class UniformLoop:
         run = self.session
         ckpt = run.load_checkpoint()
         if ckpt is not None:
-            self.sums, self.spp, self.index = ckpt.sums, ckpt.spp, ckpt.pass_index
             self.running = RunningSum(ckpt.sums)
+            self.spp, self.index = ckpt.spp, ckpt.pass_index
             self.estimate = run.passes[-1].estimated_error if run.passes else None
             self.prepared = self.estimator.prepare(self.sums.develop())
             if self.denoised is not None:
@@ -146,7 +150,7 @@ class UniformLoop:
         self.spp_before = self.spp
         self.previous_frame = self.frame
         self.pass_sums = new
-        self.sums = self.running.add(new)
+        self.running.add(new)
         self.spp += k
         self.index += 1
         self.frame = self.sums.develop()
