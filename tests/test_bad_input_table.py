@@ -90,6 +90,8 @@ CLI_CASES = [
     (R + ["--threshold", ""], "argument --threshold: invalid float value: ''"),
     # a number that starts with '-' after an option is its value, as with '='
     (R + ["--threshold", "-inf"], "threshold must be a finite number"),
+    (R + ["--thresh", "-inf"], "threshold must be a finite number"),
+    (R + ["--qual", "-1"], "quality must be a JOD between 0 and 10"),
     (R + ["--threshold", "-1e3"], "threshold must be positive"),
     (R + ["--threshold=-inf"], "threshold must be a finite number"),
     (R + ["--quality", "-inf"], "quality must be a finite number"),
@@ -320,6 +322,14 @@ CLI_CASES = [
     (B + ["-m", "scalar_rbg"], "unknown Mitsuba variant 'scalar_rbg'"),
     (B + ["-D", "noequals"], "bad -D 'noequals'"),
     (B + ["-D", "2=3"], "bad -D '2=3'"),
+    # batch: -D values and scene files Mitsuba's parser refuses, before any job renders
+    (B + ["-D", "width=abc"], 'could not parse integer value "abc"'),
+    (B + ["-D", "nosuch=3"], "-D nosuch: scene"),
+    (B + ["-D", "parallel=1"], "-D parallel: Mitsuba's loader takes this name"),
+    (
+        ["batch", "{notxml_xml}", "-o", "{tmp}/out/{{seed}}.exr", "--workers", "0", "-q"],
+        "could not load scene",
+    ),
 ]
 
 
@@ -466,6 +476,9 @@ JOB_CASES = [
     (S + "defines = {width = {start = 9, stop = 1}}\n", "the range [9, 1, 1] is empty"),
     (S + "defines = {width = []}\n", "define 'width' is an empty list"),
     (S + "defines = {width = [[8]]}\n", "define 'width' must hold strings or numbers"),
+    (S + 'defines = {width = ["64", "x4"]}\n', 'could not parse integer value "x4"'),
+    (S + O + "defines = {max_depth = 2.5}\n", 'could not parse integer value "2.5"'),
+    (S + O + 'defines = {widht = "64"}\n', "-D widht: scene"),
     (S + "config = 3\n", "'config' must be a path string"),
     (S + 'config = "missing.toml"\n', "config file not found"),
     (S + "output = 3\n", "'output' must be a string pattern"),
@@ -1068,6 +1081,14 @@ API_CASES = [
         lambda: batch.run_batch(["a.xml"], progress=False),
         TypeError,
         "jobs must be progressive.batch.Job objects",
+    ),
+    (
+        "run_batch bad define value",
+        lambda: batch.run_batch(
+            batch.jobs_from_scenes([str(SCENE)], defines={"width": "wide"}), progress=False
+        ),
+        ValueError,
+        'could not parse integer value "wide"',
     ),
     ("run_batch retries -1", _run_batch(retries=-1), ValueError, "retries must be an integer"),
     ("run_batch retries str", _run_batch(retries="2"), ValueError, "retries must be an integer"),

@@ -271,3 +271,27 @@ def test_a_number_after_an_option_is_its_value_even_when_it_starts_with_a_minus(
     assert ns.plot and ns.rest == ["-1"]
     ns = p.parse_args(["--", "--threshold", "-inf"])
     assert ns.threshold is None and ns.rest == ["--threshold", "-inf"]
+
+
+def test_an_abbreviated_option_reads_a_negative_number_as_its_value():
+    """``--thr -inf`` is ``--threshold=-inf`` as argparse's abbreviations read it; a prefix of
+    two options, or of a flag, is left to argparse (``--t -5``: "ambiguous", or "expected one
+    argument"; either way exit 2)."""
+    from progressive.cli._common import _Parser
+
+    p = _Parser(prog="t")
+    p.add_argument("--threshold", type=float)
+    p.add_argument("--time-limit", type=float)
+    p.add_argument("--plot", action="store_true")
+    p.add_argument("rest", nargs="*")
+    ns = p.parse_args(["--thr", "-inf", "--time", "-1e3"])
+    assert ns.threshold == float("-inf") and ns.time_limit == -1000.0
+    ns = p.parse_args(["--pl", "-1"])
+    assert ns.plot and ns.rest == ["-1"]
+    with pytest.raises(SystemExit) as exc:  # "--t" could be either: argparse says so
+        p.parse_args(["--t=-5"])
+    assert exc.value.code == 2
+    strict = _Parser(prog="t", allow_abbrev=False)
+    strict.add_argument("--threshold", type=float)
+    with pytest.raises(SystemExit):
+        strict.parse_args(["--thr", "-inf"])

@@ -748,3 +748,59 @@ def test_a_define_is_checked_in_every_file_the_scene_reads(variant, tmp_path):
         r"parameter",
     ):
         ma.load_scene(main, defines={"r": "0.25", "rr": "1", "bogus": "2"})
+
+
+CHECK_SCENE_SCRIPT = r"""
+import json, sys
+import progressive.mitsuba as ma
+problems = {}
+for name, defines in [("good", {"r": "0.25"}), ("value", {"r": "wide"}), ("unused", {"q": "1"})]:
+    try:
+        ma.check_scene_file(sys.argv[1], defines)
+        problems[name] = None
+    except ValueError as exc:
+        problems[name] = str(exc)
+try:
+    ma.check_scene_file(sys.argv[2])
+    problems["plugin"] = None
+except ValueError as exc:
+    problems["plugin"] = str(exc)
+import mitsuba
+print(json.dumps({"problems": problems, "variant": mitsuba.variant()}))
+"""
+
+
+def test_a_scene_file_is_checked_by_the_parser_without_a_variant(tmp_path):
+    # What a batch does before any job renders: a value the included file's <float> cannot
+    # take and an unused define are refused; a plugin Mitsuba does not know is the loader's
+    # to find (nothing is made); and no variant is set in the checking process.
+    (tmp_path / "part.xml").write_text(
+        '<scene version="3.0.0"><shape type="sphere"><float name="radius" value="$r"/>'
+        "</shape></scene>"
+    )
+    main = tmp_path / "main.xml"
+    main.write_text(
+        SCENE_XML.replace(
+            "</scene>", '<default name="r" value="0.5"/><include filename="part.xml"/></scene>'
+        )
+    )
+    plugin = tmp_path / "plugin.xml"
+    plugin.write_text('<scene version="3.0.0"><shape type="no_such_plugin"/></scene>')
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    done = subprocess.run(
+        [sys.executable, "-c", CHECK_SCENE_SCRIPT, str(main), str(plugin)],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout.splitlines()[-1])
+    problems = out["problems"]
+    assert problems["good"] is None and problems["plugin"] is None
+    assert problems["value"].startswith(f"could not load scene {main}: ")
+    assert 'could not parse floating point value "wide"' in problems["value"]
+    assert "part.xml" in problems["value"] and "\n" not in problems["value"]
+    assert problems["unused"].startswith(f"-D q: scene {main} has no such parameter")
+    assert out["variant"] is None

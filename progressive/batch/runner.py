@@ -175,14 +175,20 @@ def _retries(retries) -> int:
 
 def _check_before_start(jobs: list[Job], summary: Path | None) -> None:
     """Bad input fails here, before any engine starts or any job renders: settings, seeds,
-    output locations, the summary's location and the variant."""
+    output locations, the summary's location, the variant, and each scene file with each of
+    its ``-D`` sets as Mitsuba's parser reads it (a value its tag cannot take, a define the
+    scene does not use, a malformed file; once per pair, without loading anything)."""
     from ..loop.schedule import as_int_seed
+    from ..mitsuba import check_scene_file
     from ..outputs import check_output
 
     for job in jobs:
         job.settings()
         as_int_seed(job.seed)
         check_output(job.output, create=False)
+    for scene, defines in dict.fromkeys((j.scene, j.defines) for j in jobs):
+        if isinstance(scene, (str, os.PathLike)):
+            check_scene_file(scene, dict(defines))
     if summary is not None:
         _check_summary_path(summary)
     if named := {j.variant for j in jobs} - {"auto"}:

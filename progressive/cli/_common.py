@@ -68,7 +68,7 @@ class _Parser(argparse.ArgumentParser):
                 joined += args[i:]
                 break
             if (
-                args[i] in valued
+                self._takes_one_value(args[i], valued)
                 and i + 1 < len(args)
                 and args[i + 1].startswith("-")
                 and _is_number(args[i + 1])
@@ -80,6 +80,17 @@ class _Parser(argparse.ArgumentParser):
                 joined.append(args[i])
                 i += 1
         return super().parse_known_args(joined, namespace)
+
+    def _takes_one_value(self, arg: str, valued: set) -> bool:
+        """Whether ``arg`` names an option of one value: its full name, or (as argparse reads
+        ``--thr`` for ``--threshold`` when ``allow_abbrev``) the prefix of exactly one long
+        option name. A prefix of several is left to argparse, which calls it ambiguous."""
+        if arg in valued:
+            return True
+        if not (self.allow_abbrev and arg.startswith("--") and len(arg) > 2 and "=" not in arg):
+            return False
+        names = [o for o in self._option_string_actions if o.startswith(arg)]
+        return len(names) == 1 and names[0] in valued
 
     def error(self, message):  # one line, not argparse's usage block
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")

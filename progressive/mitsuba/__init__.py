@@ -36,12 +36,20 @@ from .backend import (
 )
 from .plugin import plugin_class, register_plugin
 from .renderer import MitsubaRenderer
-from .scene import check_defines, default_scene_dict, fov_x_deg_from_axis, load_scene, parse_defines
+from .scene import (
+    check_defines,
+    check_scene_file,
+    default_scene_dict,
+    fov_x_deg_from_axis,
+    load_scene,
+    parse_defines,
+)
 
 __all__ = [
     "MIN_LLVM_MAJOR",
     "MitsubaRenderer",
     "check_defines",
+    "check_scene_file",
     "check_variant_name",
     "check_variant_usable",
     "default_scene_dict",

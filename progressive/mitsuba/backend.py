@@ -214,6 +214,13 @@ def _mitsuba_imported():
     return sys.modules.get("mitsuba")
 
 
+def _mitsuba_module_unset():
+    """The mitsuba module, imported (:func:`_import_mitsuba`) if nothing has yet; its variant left
+    as it is (None when none is set): for checks that need Mitsuba's names or parser only."""
+    mi = _mitsuba_imported()
+    return _import_mitsuba()[0] if mi is None else mi
+
+
 def _import_mitsuba():
     """Import mitsuba, having pointed Dr.Jit at a usable libLLVM first when there is one.
 
@@ -263,9 +270,7 @@ def check_variant_name(requested: str) -> str:
     name = requested.strip()
     if name == "auto":
         return name
-    mi = _mitsuba_imported()
-    if mi is None:
-        mi, _ = _import_mitsuba()
+    mi = _mitsuba_module_unset()
     valid = list(mi.variants())
     if name not in valid:
         raise ValueError(
@@ -457,14 +462,15 @@ def mitsuba_version() -> str:
         return str(mi.__version__)
 
 
-def _short_message(exc: BaseException, limit: int = 200) -> str:
-    """First meaningful line of a Mitsuba error, without its ``[file.cpp:123]`` tags.
+def _short_message(exc: BaseException, limit: int = 300) -> str:
+    """First meaningful line of a Mitsuba error, without its ``[file.cpp:123]`` tags (at most
+    ``limit`` characters: a longer one loses its middle, not its reason at the end).
 
     Text processing, for the one-line message only: Mitsuba raises every load or variant
     problem as a RuntimeError whose text is all it carries (no error class or fields per
     problem; a Python plugin's exception arrives as a traceback inside that text), so the text
     is shortened here and nothing decides on it. (Unused ``-D`` parameters are found before
-    loading instead, through ``mi.parser``: :func:`progressive.mitsuba.scene.load_scene`.)
+    loading instead, through ``mi.parser``: :func:`progressive.mitsuba.scene.check_scene_file`.)
     """
     text = str(exc)
     if "Traceback (most recent call last):" in text:
@@ -484,5 +490,8 @@ def _short_message(exc: BaseException, limit: int = 200) -> str:
         line = line + " " + "; ".join(lines[1:4])
     line = re.sub(r"\[[\w.]+:\d+\]\s*", "", line).strip()
     if len(line) > limit:
-        line = line[: limit - 3].rstrip() + "..."
+        # Cut from the middle: a nested error ("Error while loading A: while processing
+        # <include>: Error while loading B (line 1): could not parse ...") ends in its reason.
+        head = limit // 3
+        line = line[:head].rstrip() + " ... " + line[-(limit - head - 5) :].lstrip()
     return line

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from progressive.mitsuba.backend import _mi, _short_message, _variant_ready
+from progressive.mitsuba.backend import _mi, _mitsuba_module_unset, _short_message, _variant_ready
 
 # --------------------------------------------------------------------------------------------
 # Scene input
@@ -74,20 +74,14 @@ def _xml_parameters(path: Path) -> list[str]:
     return sorted(names)
 
 
-def _unused_defines(mi, path: Path, defines: Mapping[str, str]) -> list[str]:
-    """The defines that no file of the scene substitutes, found before loading.
+def _unused_defines(state, defines: Mapping[str, str]) -> list[str]:
+    """The defines that no file of a parsed scene substitutes.
 
-    Mitsuba's parser (``mi.parser``, a parse without loading anything) lists every file the
-    scene reads, includes too; a define none of them names as ``$name`` is unused. Mitsuba's
-    own check raises a RuntimeError whose text is all it says, which this replaces. A file the
-    parser cannot read is left to the loader, whose message says why.
+    The parse state (``mi.parser.parse_file``) lists every file the scene reads, includes too;
+    a define none of them names as ``$name`` is unused. Mitsuba's own check raises a
+    RuntimeError whose text is all it says, which this replaces. A file that cannot be read
+    again is left to the loader, whose message says why.
     """
-    config = mi.parser.ParserConfig(mi.variant())
-    config.unused_parameters = mi.LogLevel.Debug  # reported below, in one line
-    try:
-        state = mi.parser.parse_file(config, str(path), **defines)
-    except RuntimeError:
-        return []
     used: set[str] = set()
     for file in state.files:
         try:
@@ -123,6 +117,56 @@ def check_defines(defines) -> dict[str, str]:
             raise TypeError(f"defines: {key} must be a string or a number, got {value!r}")
         out[key] = str(value).lower() if isinstance(value, bool) else str(value)
     return out
+
+
+def check_scene_file(scene, defines: Mapping[str, Any] | None = None) -> None:
+    """Refuse an XML scene file that cannot load with these defines, found by Mitsuba's parser
+    (``mi.parser``: the XML and every file it includes read, no plugin made, no mesh or texture
+    loaded; well under a millisecond for a small file) instead of by loading it.
+
+    What it finds: a missing file, a folder, a define Mitsuba's loader takes for its own option,
+    a define the scene does not use, and anything the parser refuses (a malformed file, a value
+    that is not the number or boolean its tag wants, as ``-D spp=abc`` for an ``<integer>``).
+    A plugin name Mitsuba does not know is found only when the scene loads. Imports Mitsuba
+    without setting a variant, so a batch checks every job's scene before any job renders.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the path does not exist.
+    ValueError
+        For the rest (the message carries Mitsuba's reason).
+    """
+    defines = check_defines(defines)
+    path = Path(scene).expanduser()
+    if not path.exists():
+        raise FileNotFoundError(f"scene file not found: {path}")
+    if not path.is_file():
+        raise ValueError(f"scene path is not a file: {path}")
+    taken = sorted(set(defines) & {"parallel", "optimize"})
+    if taken:
+        raise ValueError(
+            f"-D {', '.join(taken)}: Mitsuba's loader takes this name for its "
+            f"own option, so a scene parameter of that name cannot be set; "
+            f"rename ${taken[0]} in {path}"
+        )
+    mi = _mitsuba_module_unset()
+    # The parser's config wants a variant's name; parsing reads text into typed properties the
+    # same way in every variant (colours become spectra only when plugins are made).
+    config = mi.parser.ParserConfig(mi.variant() or "scalar_rgb")
+    config.unused_parameters = mi.LogLevel.Debug  # reported below, in one line
+    try:
+        state = mi.parser.parse_file(config, str(path), **defines)
+    except Exception as exc:  # Mitsuba reports every parse problem as RuntimeError
+        raise ValueError(f"could not load scene {path}: {_short_message(exc)}") from exc
+    unused = _unused_defines(state, defines)
+    if unused:
+        used = _xml_parameters(path)
+        raise ValueError(
+            f"-D {', '.join(unused)}: scene {path} has no such parameter "
+            f"(it uses: {', '.join(used) if used else 'none'}); drop the "
+            f"define or check its spelling"
+        )
 
 
 def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
@@ -177,26 +221,8 @@ def load_scene(scene: Any, *, defines: Mapping[str, Any] | None = None):
         return loaded
     if isinstance(scene, (str, os.PathLike)):
         path = Path(scene).expanduser()
-        if not path.exists():
-            raise FileNotFoundError(f"scene file not found: {path}")
-        if not path.is_file():
-            raise ValueError(f"scene path is not a file: {path}")
+        check_scene_file(path, defines)
         kwargs = dict(defines)
-        taken = sorted(set(kwargs) & {"parallel", "optimize"})
-        if taken:
-            raise ValueError(
-                f"-D {', '.join(taken)}: Mitsuba's loader takes this name for its "
-                f"own option, so a scene parameter of that name cannot be set; "
-                f"rename ${taken[0]} in {path}"
-            )
-        unused = _unused_defines(mi, path, kwargs) if kwargs else []
-        if unused:
-            used = _xml_parameters(path)
-            raise ValueError(
-                f"-D {', '.join(unused)}: scene {path} has no such parameter "
-                f"(it uses: {', '.join(used) if used else 'none'}); drop the "
-                f"define or check its spelling"
-            )
         try:
             loaded = mi.load_file(str(path), **LOAD_OPTIONS, **kwargs)
         except Exception as exc:  # Mitsuba reports every load problem as RuntimeError
