@@ -35,7 +35,6 @@ certified references, with its rows (met, spp over the oracle, |est - judged|). 
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,7 +42,6 @@ import numpy as np
 from scipy import ndimage
 
 from metric_core.luminance import REC709_Y
-from progressive.units import UNITS, register_unit
 from progressive.units.jod import Jod, JodEstimator
 
 from . import jod_bench, stop_trace
@@ -135,18 +133,10 @@ class FireflyJod(Jod):
         return FireflyEstimator(settings, self.variant)
 
 
-@contextlib.contextmanager
 def registered():
-    """The variants' units in the registry while the study runs, and only then: a process that
-    imports this module (the tests') keeps the registry the package ships."""
-    added = [v.unit for v in VARIANTS if v.unit not in UNITS]
-    for v in VARIANTS:
-        register_unit(FireflyJod(v))
-    try:
-        yield
-    finally:
-        for name in added:
-            UNITS.pop(name, None)
+    """The variants' units in the registry while the study runs, and only then
+    (:func:`benchmarks.stop_trace.registered`)."""
+    return stop_trace.registered([FireflyJod(v) for v in VARIANTS])
 
 
 # --- the caustic in blocks --------------------------------------------------------------------
@@ -190,12 +180,7 @@ def blocks(block_px: int = 4, spps=(16, 32, 256)) -> str:
 # --- the command ------------------------------------------------------------------------------
 
 CLI = tk.Cli(__name__, __doc__, out=True)
-CLI.add_argument(
-    "--judge",
-    type=Path,
-    metavar="BENCH_JSON",
-    help="the judged benchmark's JSON (e.g. benchmarks/results/jod_bench_floor.json)",
-)
+stop_trace.add_judge_option(CLI)
 CLI.add_argument("--blocks", action="store_true", help="only the caustic's frames in blocks")
 
 
@@ -206,24 +191,14 @@ def _main(args) -> int:
         tk.write_text(out / "firefly_blocks.md", text)
         print(text)
         return 0
-    if args.judge is None:
-        raise tk.BadInput(
-            "--judge: give the JSON python -m benchmarks.jod_bench wrote "
-            "(e.g. benchmarks/results/jod_bench_floor.json)"
-        )
-    bench = stop_trace.read_judged_benchmark(args.judge)
-    names = [*jod_bench.FULL.suite, *jod_bench.FULL.held_out]
-    arms = [jod_bench.ARMS["jod"]] + [
-        jod_bench.Arm(v.name, {"unit": v.unit}, "benchmarks.firefly_deficit") for v in VARIANTS
-    ]
-    for arm in arms:
-        with registered():
-            data = stop_trace.trace_full(names, arm=arm, bench=bench)
-        data["command"] = "python -m benchmarks.firefly_deficit"
-        table = stop_trace.rows_markdown(data["judged"]["rows"])
-        tk.write_json(out / f"firefly_{arm.name}.json", data)
-        tk.write_text(out / f"firefly_{arm.name}.md", table)
-        print(f"## {arm.name} ({data['seconds']:.0f} s)\n\n{table}\n")
+    stop_trace.judge_study(
+        args.judge,
+        units=[FireflyJod(v) for v in VARIANTS],
+        variants=[(v.name, v.unit) for v in VARIANTS],
+        out=out,
+        prefix="firefly",
+        command="python -m benchmarks.firefly_deficit",
+    )
     return 0
 
 

@@ -34,6 +34,7 @@ threshold+=0.1``: a threshold given without its unit is in the relative unit, as
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -46,7 +47,7 @@ import progressive
 from benchmarks import jod_bench, presets_bench, realscenes
 from benchmarks import jod_bench_report as report
 from benchmarks import toolkit as tk
-from progressive.units import get_unit
+from progressive.units import UNITS, get_unit, register_unit
 
 NAME = "stop_trace.json"
 JOD = get_unit("jod")
@@ -295,6 +296,54 @@ CLI.add_argument(
     metavar="WORD",
     help="NAME KEY=VALUE ...: trace this stop instead of the shipped one (as jod_bench --stop)",
 )
+
+
+@contextlib.contextmanager
+def registered(units):
+    """A study's units in the registry while it runs, and only then: a process that imports the
+    study (the tests') keeps the registry the package ships."""
+    added = [u.name for u in units if u.name not in UNITS]
+    for unit in units:
+        register_unit(unit)
+    try:
+        yield
+    finally:
+        for name in added:
+            UNITS.pop(name, None)
+
+
+def add_judge_option(cli) -> None:
+    """A study's ``--judge BENCH_JSON`` option (the judged benchmark's JSON)."""
+    cli.add_argument(
+        "--judge",
+        type=Path,
+        metavar="BENCH_JSON",
+        help="the judged benchmark's JSON (e.g. benchmarks/results/jod_bench_floor.json)",
+    )
+
+
+def judge_study(judge, *, units, variants, out: Path, prefix: str, command: str, hint="") -> None:
+    """A study's judged traces: the shipped stop, then each of ``variants`` (``(name, unit)``),
+    the study's ``units`` registered while they run; each arm's JSON and rows written as
+    ``PREFIX_ARM.{json,md}`` in ``out`` and its rows printed."""
+    if judge is None:
+        raise tk.BadInput(
+            "--judge: give the JSON python -m benchmarks.jod_bench wrote "
+            f"(e.g. benchmarks/results/jod_bench_floor.json){hint}"
+        )
+    bench = read_judged_benchmark(judge)
+    names = [*jod_bench.FULL.suite, *jod_bench.FULL.held_out]
+    arms = [jod_bench.ARMS["jod"]] + [
+        jod_bench.Arm(name, {"unit": unit}, command) for name, unit in variants
+    ]
+    for arm in arms:
+        with registered(units):
+            data = trace_full(names, arm=arm, bench=bench)
+        data["command"] = command
+        table = rows_markdown(data["judged"]["rows"])
+        tk.write_json(out / f"{prefix}_{arm.name}.json", data)
+        tk.write_text(out / f"{prefix}_{arm.name}.md", table)
+        print(f"## {arm.name} ({data['seconds']:.0f} s)\n\n{table}\n")
 
 
 def read_judged_benchmark(path: Path) -> dict:

@@ -196,6 +196,13 @@ REFERENCES: dict[str, Reference] = {
             "distribution. *The Annals of Statistics* 9(6), 1135-1151.",
             doi="10.1214/aos/1176345632",
         ),
+        Reference(
+            "Zirr2018",
+            "Zirr, T., Hanika, J. & Dachsbacher, C. (2018). Re-weighting firefly samples for "
+            "improved finite-sample Monte Carlo estimates. *Computer Graphics Forum* 37(6), "
+            "410-421.",
+            doi="10.1111/cgf.13335",
+        ),
     )
 }
 

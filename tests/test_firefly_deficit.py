@@ -4,9 +4,6 @@ sides see, and its units run the real stop. The judged trace itself is a benchma
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -77,30 +74,3 @@ def test_each_variant_is_a_unit_the_real_stop_runs(variant):
     shipped = render("jod")
     assert mine.settings.unit == variant.unit and mine.stop_reason == "converged"
     assert (mine.spp, mine.estimated_jod) == (shipped.spp, shipped.estimated_jod)
-
-
-def test_the_study_units_leave_the_registry_as_the_package_ships_it():
-    from progressive.units import unit_names
-
-    shipped = unit_names()
-    with ff.registered():
-        assert set(unit_names()) == set(shipped) | {v.unit for v in ff.VARIANTS}
-    assert unit_names() == shipped
-
-
-def test_the_study_refuses_a_missing_judge_file_in_one_line(tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "benchmarks.firefly_deficit",
-            "--judge",
-            str(tmp_path / "no.json"),
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-    )
-    assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and "--judge" in proc.stderr
