@@ -103,6 +103,25 @@ def _save(
     tmp.replace(path)
 
 
+def _reference(tag, path: Path, spp_half, seconds, checks, history, a, b) -> JudgedReference:
+    """The record of a reference as the cache file at ``path`` holds it."""
+    return JudgedReference(
+        tag, path.stem.split(".")[-1], 2 * spp_half, seconds, checks, history, a, b
+    )
+
+
+def _half_jod(judge, a: PassSums, b: PassSums, spp_half: int, history: list) -> float:
+    """The halves' JOD at ``judge``'s display: the one ``history`` has at this spp, else judged
+    now and added to it."""
+    ppd = judge.protocol.ppd
+    known = [q for n, p, q in history if n == 2 * spp_half and p == ppd]
+    if known:
+        return known[-1]
+    q = judge.jod(a.develop(), b.develop())
+    history.append((2 * spp_half, ppd, q))
+    return q
+
+
 def cached_reference(
     tag: str, identity: str, *, mitsuba_version: str, cache_dir: Path | None = None
 ) -> JudgedReference | None:
@@ -114,9 +133,7 @@ def cached_reference(
         return None
     a, b, spp_half, seconds, history, _ = _load(path)
     last = {ppd: q for n, ppd, q in history if n == 2 * spp_half}
-    return JudgedReference(
-        tag, path.stem.split(".")[-1], 2 * spp_half, seconds, last, history, a, b
-    )
+    return _reference(tag, path, spp_half, seconds, last, history, a, b)
 
 
 def judged_reference(
@@ -163,12 +180,8 @@ def judged_reference(
         seconds, history, step = time.perf_counter() - start, [], 1
         _save(path, a, b, spp_half, seconds, history, step)
     while True:
-        checks, judged = {}, len(history)
-        for j in judges:
-            known = [q for n, ppd, q in history if n == 2 * spp_half and ppd == j.protocol.ppd]
-            checks[j.protocol.ppd] = known[-1] if known else j.jod(a.develop(), b.develop())
-            if not known:
-                history.append((2 * spp_half, j.protocol.ppd, checks[j.protocol.ppd]))
+        judged = len(history)
+        checks = {j.protocol.ppd: _half_jod(j, a, b, spp_half, history) for j in judges}
         if len(history) > judged:  # only what is new: a cached reference's file stays untouched
             _save(path, a, b, spp_half, seconds, history, step)
         if log:
@@ -186,13 +199,7 @@ def judged_reference(
         step += 1
         _save(path, a, b, spp_half, seconds, history, step)
     judged = len(history)
-    for j in also:
-        known = [q for n, ppd, q in history if n == 2 * spp_half and ppd == j.protocol.ppd]
-        checks[j.protocol.ppd] = known[-1] if known else j.jod(a.develop(), b.develop())
-        if not known:
-            history.append((2 * spp_half, j.protocol.ppd, checks[j.protocol.ppd]))
+    checks.update({j.protocol.ppd: _half_jod(j, a, b, spp_half, history) for j in also})
     if len(history) > judged:
         _save(path, a, b, spp_half, seconds, history, step)
-    return JudgedReference(
-        tag, path.stem.split(".")[-1], 2 * spp_half, seconds, checks, history, a, b
-    )
+    return _reference(tag, path, spp_half, seconds, checks, history, a, b)
