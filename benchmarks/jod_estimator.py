@@ -523,6 +523,7 @@ def run(args) -> int:
         replay_figure,
         replay_report,
         report,
+        split_report,
     )
 
     replay_json = args.out / "jod_estimator_replay.json"
@@ -542,6 +543,7 @@ def run(args) -> int:
     data = tk.read_json(study_json)
     print(report(data))
     print(corrections_report(data))
+    print(split_report(data))
     if denoised_json.exists():
         print(denoised_report(tk.read_json(denoised_json)))
     if replay_json.exists():

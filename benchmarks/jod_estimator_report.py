@@ -128,6 +128,43 @@ def apply(spec, fitted, rows):
     return coef[0] + feats @ coef[1:]
 
 
+def split_report(data: dict, key: str = "deflated_2", lo: float = 7.0, hi: float = 9.8) -> str:
+    """The shipped estimate (``deflated_2``) of the same frame from its 1:1 split (the frame
+    before the last pass against that pass) and from its 3:1 split (a predictive top-up of a
+    quarter), per scene, over the rungs judged ``lo``-``hi``: every row, certified or not (the
+    question is how the split moves the estimate, asked of the same frame and reference)."""
+    pairs = {}
+    for r in data["rows"]:
+        pairs.setdefault((r["scene"], r["seed"], r["ppd"], r["spp"]), {})[r["split"]] = r
+    by_scene: dict = {}
+    for (scene, *_), v in pairs.items():
+        if "1:1" in v and "3:1" in v and lo <= v["1:1"]["true"] <= hi:
+            e = [v[s][key] - v[s]["true"] for s in ("1:1", "3:1")]
+            by_scene.setdefault(scene, []).append(e)
+    lines = [
+        f"The estimate ({key}) of one frame from its 1:1 and its 3:1 split, estimate - judged "
+        f"JOD over the rungs judged {lo:g}-{hi:g} (both displays, both seeds): median, p90",
+        "",
+        "| scene | rungs | 1:1 | 3:1 |",
+        "|---|---|---|---|",
+    ]
+    everything = []
+    for scene in sorted(by_scene):
+        e = np.asarray(by_scene[scene])
+        everything += by_scene[scene]
+        lines.append(
+            f"| {scene} | {len(e)} | {np.median(e[:, 0]):+.2f}, {np.percentile(e[:, 0], 90):+.2f} "
+            f"| {np.median(e[:, 1]):+.2f}, {np.percentile(e[:, 1], 90):+.2f} |"
+        )
+    e = np.asarray(everything)
+    if len(e):
+        lines.append(
+            f"| all | {len(e)} | {np.median(e[:, 0]):+.2f}, {np.percentile(e[:, 0], 90):+.2f} "
+            f"| {np.median(e[:, 1]):+.2f}, {np.percentile(e[:, 1], 90):+.2f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def corrections_report(data: dict, lo: float = 7.5, hi: float = 9.9) -> str:
     rows = [r for r in clean(data["rows"]) if lo <= r["true"] <= hi]
     suite = [r for r in rows if r["group"] == "suite"]
