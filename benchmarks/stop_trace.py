@@ -63,9 +63,21 @@ def _commit() -> str:
         return "unknown"
 
 
-def trace(names, *, presets, ppds, seeds, arm=None, bench: dict | None = None, log=print) -> dict:
+def trace(
+    names,
+    *,
+    presets,
+    ppds,
+    seeds,
+    arm=None,
+    bench: dict | None = None,
+    log=print,
+    renderer_wrapper=None,
+) -> dict:
     """Every run's decisions (see the module docstring), JSON-ready; with ``bench`` (a judged
-    benchmark's JSON) every run judged at its stop too, and the rows read from them."""
+    benchmark's JSON) every run judged at its stop too, and the rows read from them. A study
+    that renders the passes otherwise gives ``renderer_wrapper(renderer)``, the renderer the
+    runs get instead of the scene's own."""
     scale = jod_bench.FULL
     arm = arm or jod_bench.ARMS["jod"]
     runs = []
@@ -86,6 +98,8 @@ def trace(names, *, presets, ppds, seeds, arm=None, bench: dict | None = None, l
     for src in sources:
         renderer = src.renderer()
         renderer.render_pass(1, 12345)  # compile outside the runs
+        if renderer_wrapper is not None:
+            renderer = renderer_wrapper(renderer)
         for preset in presets:
             for ppd in ppds:
                 for seed in seeds:
@@ -322,10 +336,21 @@ def add_judge_option(cli) -> None:
     )
 
 
-def judge_study(judge, *, units, variants, out: Path, prefix: str, command: str, hint="") -> None:
+def judge_study(
+    judge,
+    *,
+    units,
+    variants,
+    out: Path,
+    prefix: str,
+    command: str,
+    hint="",
+    renderer_wrapper=None,
+) -> None:
     """A study's judged traces: the shipped stop, then each of ``variants`` (``(name, unit)``),
-    the study's ``units`` registered while they run; each arm's JSON and rows written as
-    ``PREFIX_ARM.{json,md}`` in ``out`` and its rows printed."""
+    the study's ``units`` registered while they run (every arm on ``renderer_wrapper``'s
+    renderers, where given); each arm's JSON and rows written as ``PREFIX_ARM.{json,md}`` in
+    ``out`` and its rows printed."""
     if judge is None:
         raise tk.BadInput(
             "--judge: give the JSON python -m benchmarks.jod_bench wrote "
@@ -338,7 +363,7 @@ def judge_study(judge, *, units, variants, out: Path, prefix: str, command: str,
     ]
     for arm in arms:
         with registered(units):
-            data = trace_full(names, arm=arm, bench=bench)
+            data = trace_full(names, arm=arm, bench=bench, renderer_wrapper=renderer_wrapper)
         data["command"] = command
         table = rows_markdown(data["judged"]["rows"])
         tk.write_json(out / f"{prefix}_{arm.name}.json", data)
@@ -363,7 +388,7 @@ def read_judged_benchmark(path: Path) -> dict:
     return bench
 
 
-def trace_full(names, *, arm=None, bench: dict | None = None) -> dict:
+def trace_full(names, *, arm=None, bench: dict | None = None, renderer_wrapper=None) -> dict:
     """:func:`trace` of the judged benchmark's presets, displays and seeds."""
     return trace(
         list(names),
@@ -373,6 +398,7 @@ def trace_full(names, *, arm=None, bench: dict | None = None) -> dict:
         arm=arm,
         bench=bench,
         log=tk.log,
+        renderer_wrapper=renderer_wrapper,
     )
 
 

@@ -1,5 +1,5 @@
-"""What every study of the stop (``benchmarks.firefly_deficit``, ``benchmarks.splat_reference``)
-shares: its units are in the registry only while it runs, and a missing ``--judge`` file is one
+"""What every study of the stop (``benchmarks.firefly_deficit``, ``benchmarks.splat_reference``,
+``benchmarks.equal_halves``) shares: its units are in the registry only while it runs, and a missing ``--judge`` file is one
 line, exit code 2."""
 
 from __future__ import annotations
@@ -9,11 +9,12 @@ import sys
 
 import pytest
 
-from benchmarks import firefly_deficit, splat_reference, stop_trace
+from benchmarks import equal_halves, firefly_deficit, splat_reference, stop_trace
 
 STUDIES = {
     "benchmarks.firefly_deficit": [firefly_deficit.FireflyJod(v) for v in firefly_deficit.VARIANTS],
     "benchmarks.splat_reference": [splat_reference.SplatJod()],
+    "benchmarks.equal_halves": [equal_halves.HalvesJod()],
 }
 
 
