@@ -802,5 +802,6 @@ def test_a_scene_file_is_checked_by_the_parser_without_a_variant(tmp_path):
     assert problems["value"].startswith(f"could not load scene {main}: ")
     assert 'could not parse floating point value "wide"' in problems["value"]
     assert "part.xml" in problems["value"] and "\n" not in problems["value"]
+    assert problems["value"].endswith("; -D r=wide")  # the defines given, for the fix
     assert problems["unused"].startswith(f"-D q: scene {main} has no such parameter")
     assert out["variant"] is None

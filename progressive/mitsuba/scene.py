@@ -158,7 +158,10 @@ def check_scene_file(scene, defines: Mapping[str, Any] | None = None) -> None:
     try:
         state = mi.parser.parse_file(config, str(path), **defines)
     except Exception as exc:  # Mitsuba reports every parse problem as RuntimeError
-        raise ValueError(f"could not load scene {path}: {_short_message(exc)}") from exc
+        # With defines, the fix is often one of them: say which were given (the file's line
+        # and Mitsuba's reason are in its message).
+        given = "; -D " + " ".join(f"{k}={v}" for k, v in defines.items()) if defines else ""
+        raise ValueError(f"could not load scene {path}: {_short_message(exc)}{given}") from exc
     unused = _unused_defines(state, defines)
     if unused:
         used = _xml_parameters(path)
