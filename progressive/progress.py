@@ -7,6 +7,7 @@ import math
 import sys
 import time
 
+from .quality import asked_target
 from .result import ProgressEvent
 
 #: Weight of the newest prediction in the smoothed total (in log spp): the total moves towards
@@ -155,7 +156,7 @@ class ProgressBar:
         if _higher_is_better(event):  # a quality (JOD): "9.52 JOD estimated, target 9.5 JOD"
             post = (
                 f"pass {event.pass_index}, {_error_text(event)} estimated, target "
-                f"{_format(event, event.quality or event.threshold, 'g')}"
+                f"{_format(event, asked_target(event.quality, event.threshold), 'g')}"
             )
             if event.quality and event.quality != event.threshold:
                 # The target asked for, as the summary line names it, and the level the stop

@@ -37,6 +37,14 @@ from functools import lru_cache
 
 import numpy as np
 
+
+def asked_target(quality, threshold):
+    """The target a user asked for: the quality in JOD where one was given (a quality of 0 or
+    None is none), else the threshold in the stop's own unit. What the summary line and the
+    progress bar name; the ``jod`` unit's stop waits for a level a margin above a quality."""
+    return quality if quality else threshold
+
+
 #: The calibration table, inside the package.
 CALIBRATION_FILE = importlib.resources.files("progressive") / "presets" / "quality.json"
 

@@ -261,3 +261,11 @@ def test_settings_give_the_margin_of_their_target():
     )
     assert Settings(unit="visibility", threshold=0.5).denoised_margin() == 1.0
     assert Settings(unit="relative", threshold=0.05).denoised_margin() == 1.0
+
+
+def test_the_target_asked_is_the_quality_where_one_was_given_else_the_threshold():
+    from progressive.quality import asked_target
+
+    assert asked_target(9.5, 9.55) == 9.5
+    assert asked_target(0.0, 0.12) == 0.12  # no quality: the threshold asked for
+    assert asked_target(None, 3.0) == 3.0  # a progress event of a unit without qualities

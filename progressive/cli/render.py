@@ -426,7 +426,9 @@ def _render(args, g, out, preset, overrides, resolved, deadline) -> int:
     den = f", the denoised frame {unit.format(den_t)}" if unit.better(den_t, s.threshold) else ""
     if unit.higher_is_better:  # the estimate is the quality itself: "9.52 JOD estimated"
         # The target the user asked for (the quality), not the margin above it the stop waits for.
-        asked = s.quality if s.quality > 0 else s.threshold
+        from ..quality import asked_target
+
+        asked = asked_target(s.quality, s.threshold)
         summary = (
             f"{err} estimated, target {unit.format(asked, 'g')} at "
             f"{result.ppd:.3g} ppd, {result.stop_reason}"
