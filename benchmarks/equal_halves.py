@@ -132,6 +132,7 @@ def _main(args) -> int:
         prefix="halves",
         command="python -m benchmarks.equal_halves",
         renderer_wrapper=HalvesRenderer,
+        record={"second_part_seed": {"salt": SECOND_PART_SALT, "index": SECOND_PART_INDEX}},
     )
     return 0
 

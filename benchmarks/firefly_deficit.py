@@ -35,7 +35,7 @@ certified references, with its rows (met, spp over the oracle, |est - judged|). 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -144,16 +144,10 @@ def registered():
 
 def blocks(block_px: int = 4, spps=(16, 32, 256)) -> str:
     """The caustic's ladder frames' luminance over the reference's, in blocks (markdown)."""
-    from . import jod_estimator
 
     scale = jod_bench.FULL
     (src,) = jod_bench.sources(scale, ["caustic"])
-    ref = jod_bench.cached_reference(src, scale)
-    if ref is None:
-        raise tk.BadInput(
-            "--blocks: no certified reference of caustic in benchmarks/cache: make it with "
-            "python -m benchmarks.jod_bench --only data"
-        )
+    ref = jod_bench.required_reference(src, scale, option="--blocks")
     y_ref = np.asarray(ref.image, np.float64) @ REC709_Y
 
     def pooled(y):
@@ -162,9 +156,7 @@ def blocks(block_px: int = 4, spps=(16, 32, 256)) -> str:
 
     lines = []
     for seed in scale.ladder_seeds:
-        ladder = jod_estimator.load_ladder(src, seed)
-        if ladder is None:
-            raise tk.BadInput(f"--blocks: no ladder of caustic seed {seed} in benchmarks/cache")
+        ladder = jod_bench.required_ladder(src, seed, option="--blocks")
         for j in range(len(ladder.passes)):
             sums = ladder.prefix(j)
             spp = int(round(float(sums.weight.mean())))
@@ -198,6 +190,7 @@ def _main(args) -> int:
         out=out,
         prefix="firefly",
         command="python -m benchmarks.firefly_deficit",
+        record={"variants": [asdict(v) for v in VARIANTS]},
     )
     return 0
 

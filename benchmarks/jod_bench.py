@@ -334,6 +334,27 @@ def cached_reference(src, scale: Scale):
     )
 
 
+def required_reference(src, scale: Scale, *, option: str):
+    """:func:`cached_reference`, or a study's one line of bad input (``option`` names the
+    command-line option that needed it) where this machine has none."""
+    ref = cached_reference(src, scale)
+    if ref is None:
+        raise tk.BadInput(
+            f"{option}: no certified reference of {src.name} in benchmarks/cache: make it "
+            "with python -m benchmarks.jod_bench --only data"
+        )
+    return ref
+
+
+def required_ladder(src, seed: int, *, option: str):
+    """The scene's cached uniform ladder of ``seed`` (:func:`benchmarks.jod_estimator.load_ladder`),
+    or a study's one line of bad input where this machine has none."""
+    ladder = jod_estimator.load_ladder(src, seed)
+    if ladder is None:
+        raise tk.BadInput(f"{option}: no ladder of {src.name} seed {seed} in benchmarks/cache")
+    return ladder
+
+
 def _ladder_key(src, seed: int) -> str:
     return tk.cache_key(f"{src.identity}|ladder {jod_estimator.LADDER_SEED}+{seed}")
 

@@ -44,6 +44,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 
 from metric_core.luminance import REC709_Y
 from progressive.units.jod import Jod, JodEstimator
@@ -151,8 +152,6 @@ def spread(excess: np.ndarray, at: tuple) -> np.ndarray:
     with splats are filtered. Each tile's window reaches the Gaussian's truncation beyond it,
     where its excess is zero, so mirroring at a window's inner edge brings back nothing but a
     tail below 1e-7 of the kernel."""
-    import scipy.ndimage  # here: importing the units stays free of scipy.ndimage
-
     h, w = excess.shape[:2]
     reach = int(4 * SPREAD_PX + 0.5)  # scipy's default truncation, 4 standard deviations
     out = np.zeros_like(excess)
@@ -165,7 +164,7 @@ def spread(excess: np.ndarray, at: tuple) -> np.ndarray:
         v0, v1 = max(c0 - reach, 0), min(c1 + reach, w)
         part = np.zeros((w1 - w0, v1 - v0, excess.shape[2]), np.float32)
         part[r0 - w0 : r1 - w0, c0 - v0 : c1 - v0] = excess[r0:r1, c0:c1]
-        out[w0:w1, v0:v1] += scipy.ndimage.gaussian_filter(
+        out[w0:w1, v0:v1] += ndimage.gaussian_filter(
             part, sigma=(SPREAD_PX, SPREAD_PX, 0), mode="mirror"
         )
     return out
@@ -269,21 +268,12 @@ def ladder_rows(names, *, ppds=(60.0, 30.0), spp_range=(16, 520)) -> list:
     pass)."""
     from progressive import resolve_settings
 
-    from . import jod_estimator
-
     scale = jod_bench.FULL
     rows = []
     for src in jod_bench.sources(scale, list(names)):
-        ref = jod_bench.cached_reference(src, scale)
-        if ref is None:
-            raise tk.BadInput(
-                f"--ladders: no certified reference of {src.name} in benchmarks/cache: make "
-                "it with python -m benchmarks.jod_bench --only data"
-            )
+        ref = jod_bench.required_reference(src, scale, option="--ladders")
         for seed in scale.ladder_seeds:
-            ladder = jod_estimator.load_ladder(src, seed)
-            if ladder is None:
-                raise tk.BadInput(f"--ladders: no ladder of {src.name} seed {seed} in the cache")
+            ladder = jod_bench.required_ladder(src, seed, option="--ladders")
             frames = [ladder.prefix(j) for j in range(len(ladder.passes))]
             for ppd in ppds:
                 settings = resolve_settings(preset="draft", viewing="display", ppd=ppd)
@@ -356,8 +346,6 @@ def synthetic_rows(cases=((0.002, 100.0), (0.0005, 400.0), (0.0005, 100.0)), spp
     (probability ``p`` per sample, ``v`` times the pixel's mean), each rare sample splatted over
     3 x 3 pixels by a tent filter; two equal halves, 60 ppd."""
     import math
-
-    from scipy import ndimage
 
     import metric_core
     from progressive import resolve_settings
@@ -446,7 +434,8 @@ def _main(args) -> int:
             rows = rows_of()
             text = markdown(rows)
             command = f"python -m benchmarks.splat_reference --{name}"
-            tk.write_json(out / f"splat_{name}.json", {"command": command, "rows": rows})
+            record = {"command": command, "splats": parameters(), "rows": rows}
+            tk.write_json(out / f"splat_{name}.json", record)
             tk.write_text(out / f"splat_{name}.md", text)
             print(text)
             return 0
@@ -458,6 +447,7 @@ def _main(args) -> int:
         prefix="splat",
         command="python -m benchmarks.splat_reference",
         hint=", or --ladders, or --synthetic",
+        record={"splats": parameters()},
     )
     return 0
 

@@ -88,12 +88,7 @@ def trace(
     targets.update((bench or {}).get("targets") or {})
     if bench is not None:
         for src in sources:  # all of them before the first render: a missing one is bad input
-            ref = jod_bench.cached_reference(src, scale)
-            if ref is None:
-                raise tk.BadInput(
-                    f"--judge: no certified reference of {src.name} in benchmarks/cache: "
-                    "make them with python -m benchmarks.jod_bench --only data"
-                )
+            ref = jod_bench.required_reference(src, scale, option="--judge")
             references[src.name] = ref.image
     for src in sources:
         renderer = src.renderer()
@@ -346,11 +341,12 @@ def judge_study(
     command: str,
     hint="",
     renderer_wrapper=None,
+    record: dict | None = None,
 ) -> None:
     """A study's judged traces: the shipped stop, then each of ``variants`` (``(name, unit)``),
     the study's ``units`` registered while they run (every arm on ``renderer_wrapper``'s
-    renderers, where given); each arm's JSON and rows written as ``PREFIX_ARM.{json,md}`` in
-    ``out`` and its rows printed."""
+    renderers, where given); each arm's JSON (with ``record``: the study's parameters) and rows
+    written as ``PREFIX_ARM.{json,md}`` in ``out`` and its rows printed."""
     if judge is None:
         raise tk.BadInput(
             "--judge: give the JSON python -m benchmarks.jod_bench wrote "
@@ -365,6 +361,7 @@ def judge_study(
         with registered(units):
             data = trace_full(names, arm=arm, bench=bench, renderer_wrapper=renderer_wrapper)
         data["command"] = command
+        data.update(record or {})
         table = rows_markdown(data["judged"]["rows"])
         tk.write_json(out / f"{prefix}_{arm.name}.json", data)
         tk.write_text(out / f"{prefix}_{arm.name}.md", table)

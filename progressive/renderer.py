@@ -91,8 +91,9 @@ class RunningSum:
     whose fresh pages cost 0.09-0.12 s on a pass's first addition (profiled on the Cornell box:
     ``benchmarks/RESULTS.md``), more than the addition itself. The total is copied once, at the
     second :meth:`add` (its first part may be an array its maker keeps: a renderer's cache, a
-    checkpoint, a test's constant), and every later part is added into that copy. So the parts
-    are never written, and the :attr:`total` returned is overwritten by the next :meth:`add`:
+    checkpoint, a test's constant), and every later part is added into that copy; a part with
+    other channels or a wider type than the total goes through ``+``, new arrays again. So the
+    parts are never written, and the :attr:`total` returned is overwritten by the next :meth:`add`:
     whoever keeps sums past the next pass keeps a copy (the loop's checkpoints are written
     before it).
     """
@@ -106,20 +107,12 @@ class RunningSum:
         if self.total is None:
             self.total = part
         elif not self._owned or not _fits(self.total, part):
-            self.total = self.total + part  # new arrays, this total's own from now on
+            # ``+``'s new arrays, this total's own from now on (and its rule for a channel one
+            # side lacks: dropped from the total).
+            self.total = self.total + part
             self._owned = True
         else:
             t = self.total
-            if (t.features is None) != (part.features is None) or (t.extra is None) != (
-                part.extra is None
-            ):
-                # As ``+`` does: a channel one side lacks is dropped from the total.
-                self.total = t = PassSums(
-                    t.weighted,
-                    t.weight,
-                    None if part.features is None else t.features,
-                    None if part.extra is None else t.extra,
-                )
             for mine, theirs in (
                 (t.weighted, part.weighted),
                 (t.weight, part.weight),
@@ -132,10 +125,11 @@ class RunningSum:
 
 
 def _fits(total: PassSums, part: PassSums) -> bool:
-    """Whether ``part`` adds into ``total``'s arrays exactly as ``+`` would (the same shape,
-    no wider type)."""
+    """Whether ``part`` adds into ``total``'s arrays exactly as ``+`` would (the same channels,
+    shapes, and no wider type)."""
     return all(
-        a is None or b is None or (a.shape == b.shape and np.result_type(a, b) == a.dtype)
+        (a is None) == (b is None)
+        and (a is None or (a.shape == b.shape and np.result_type(a, b) == a.dtype))
         for a, b in (
             (total.weighted, part.weighted),
             (total.weight, part.weight),

@@ -727,19 +727,26 @@ def test_the_apis_scalar_fallback_reaches_the_caller():
     assert out["where"] == ["<string>"]  # the caller's line, not the library's
 
 
-def test_a_define_is_checked_in_every_file_the_scene_reads(variant, tmp_path):
-    # Found through Mitsuba's parser (the files it reads), not its message: a parameter used
-    # only in an included file is one the scene has.
-    (tmp_path / "part.xml").write_text(
+def _scene_with_an_include(folder):
+    """``main.xml`` (the test scene) including ``part.xml``, whose sphere's radius is ``$r``
+    (default 0.5): a parameter used only in an included file."""
+    (folder / "part.xml").write_text(
         '<scene version="3.0.0"><shape type="sphere"><float name="radius" value="$r"/>'
         "</shape></scene>"
     )
-    main = tmp_path / "main.xml"
+    main = folder / "main.xml"
     main.write_text(
         SCENE_XML.replace(
             "</scene>", '<default name="r" value="0.5"/><include filename="part.xml"/></scene>'
         )
     )
+    return main
+
+
+def test_a_define_is_checked_in_every_file_the_scene_reads(variant, tmp_path):
+    # Found through Mitsuba's parser (the files it reads), not its message: a parameter used
+    # only in an included file is one the scene has.
+    main = _scene_with_an_include(tmp_path)
     scene = ma.load_scene(main, defines={"r": "0.25"})
     assert len(scene.shapes()) >= 2
     with pytest.raises(
@@ -774,16 +781,7 @@ def test_a_scene_file_is_checked_by_the_parser_without_a_variant(tmp_path):
     # What a batch does before any job renders: a value the included file's <float> cannot
     # take and an unused define are refused; a plugin Mitsuba does not know is the loader's
     # to find (nothing is made); and no variant is set in the checking process.
-    (tmp_path / "part.xml").write_text(
-        '<scene version="3.0.0"><shape type="sphere"><float name="radius" value="$r"/>'
-        "</shape></scene>"
-    )
-    main = tmp_path / "main.xml"
-    main.write_text(
-        SCENE_XML.replace(
-            "</scene>", '<default name="r" value="0.5"/><include filename="part.xml"/></scene>'
-        )
-    )
+    main = _scene_with_an_include(tmp_path)
     plugin = tmp_path / "plugin.xml"
     plugin.write_text('<scene version="3.0.0"><shape type="no_such_plugin"/></scene>')
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
